@@ -1,0 +1,75 @@
+"""`logtool info` and `logtool export`: what is in a log, and the log as Parquet/CSV."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from logtool.cli._common import JsonFlag, LogPath, MappingOption, cli_errors, err_console
+from logtool.errors import LogImportWarning, LogtoolError
+from logtool.export import write_export
+from logtool.io import open_log
+from logtool.model import CHANNELS, FlightLog
+
+
+def load(log: Path, mapping: Path | None) -> FlightLog:
+    """Open a log for a command, printing import warnings as one yellow line each."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter('always', LogImportWarning)
+        flight = open_log(log, mapping=mapping)
+    for w in caught:
+        if issubclass(w.category, LogImportWarning):
+            err_console.print(f'[yellow]warning:[/] {w.message}')
+    return flight
+
+
+def info(log: LogPath, mapping: MappingOption = None, as_json: JsonFlag = False) -> None:
+    """Show format, duration, topics with counts and rates, and the canonical channels present."""
+    with cli_errors():
+        flight = load(log, mapping)
+        summary = flight.summary()
+    if as_json:
+        typer.echo(json.dumps(summary, indent=2))
+        return
+    console = Console()
+    src = flight.source
+    console.print(f'[bold]{log}[/]  format {src.format}, autopilot {src.autopilot or "?"}, '
+                  f'vehicle {src.vehicle or "?"}, '
+                  f'{"SITL" if src.sitl else "hardware" if src.sitl is False else "?"}')
+    console.print(f'duration {summary["duration_s"]:.2f} s, {summary["parameters"]} parameters, '
+                  f'{"TRUNCATED, " if summary["truncated"] else ""}{len(flight.issues)} issues')
+    table = Table('topic', 'count', 'rate [Hz]')
+    for name, stats in summary['topics'].items():
+        rate = stats['rate_hz']
+        table.add_row(name, str(stats['count']), '-' if rate is None else f'{rate:.1f}')
+    console.print(table)
+    channels = Table('channel', 'unit', 'frame', 'present')
+    for name, spec in CHANNELS.items():
+        channels.add_row(name, spec.unit, spec.frame, 'yes' if flight.has(name) else '[dim]absent[/]')
+    console.print(channels)
+    for issue in flight.issues:
+        console.print(f'[yellow]issue:[/] {issue}')
+
+
+def export(
+    log: LogPath,
+    out: Annotated[Path, typer.Option('-o', '--out', help='Output .parquet or .csv (a folder '
+                                      'with one file per channel/topic is written for CSV).')],
+    mapping: MappingOption = None,
+    topics: Annotated[bool, typer.Option('--topics', help='Also export every source topic.')] = False,
+) -> None:
+    """Write the canonical channels (and optionally all topics) to Parquet or CSV."""
+    with cli_errors():
+        flight = load(log, mapping)
+        if out.suffix.lower() not in {'.parquet', '.csv'}:
+            msg = f'{out}: output must end in .parquet or .csv'
+            raise LogtoolError(msg)
+        written = write_export(flight, out, include_topics=topics)
+    for path in written:
+        typer.echo(str(path))

@@ -1,0 +1,248 @@
+"""Mapping tables: which source topic fields feed which canonical channel, with what scale.
+
+A mapping is data (TOML), one table per format in logtool/io/mappings/, and the same schema is
+the user's mapping file for CSV/Parquet logs. Each canonical channel lists candidate sources; the
+first whose topic and fields are present wins::
+
+    [[gyro]]
+    topic = "vehicle_angular_velocity"
+    x = "xyz[0]"
+    y = "xyz[1]"
+    z = { field = "xyz[2]", scale = 1.0, offset = 0.0 }
+
+    [[motor]]                       # numbered channel: m1..mN
+    topic = "actuator_outputs"
+    pattern = "output[{i}]"         # {i} counts from 0, {n} from 1
+    normalize = "pwm"               # PWM [us] -> [0, 1] with the log's PWM range
+    time = "timestamp_sample"       # optional: a column [s] to use instead of the index
+
+value = raw * scale + offset, then `normalize`. Fields named in a source must all exist.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import cache
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from logtool.errors import MappingError
+from logtool.model.channels import CHANNELS, make_channel, numbered
+from logtool.model.frames import euler_to_quat, quat_normalize, quat_to_euler
+
+_SOURCE_KEYS = {'topic', 'pattern', 'normalize', 'time', 'count', 'scale', 'offset', 'keep_zero'}
+
+
+@dataclass(frozen=True, slots=True)
+class ColumnRule:
+    """One canonical column: raw field value * scale + offset."""
+
+    field: str
+    scale: float = 1.0
+    offset: float = 0.0
+    value: float | None = None  # a constant column, e.g. x = y = 0 thrust of a multirotor
+
+
+@dataclass(frozen=True, slots=True)
+class ChannelSource:
+    """One candidate source of a canonical channel."""
+
+    topic: str
+    columns: Mapping[str, ColumnRule] = field(default_factory=dict)
+    pattern: ColumnRule | None = None
+    normalize: str | None = None
+    time: str | None = None
+    count: int | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class PwmRange:
+    """Per-output PWM range [us] used to normalise PWM to [0, 1]."""
+
+    low: np.ndarray
+    high: np.ndarray
+
+    def normalize(self, pwm: np.ndarray, i: int) -> np.ndarray:
+        """Map PWM [us] of output i to [0, 1]; values outside are clipped, 0 PWM is NaN."""
+        lo, hi = self.low[min(i, len(self.low) - 1)], self.high[min(i, len(self.high) - 1)]
+        with np.errstate(invalid='ignore'):
+            out = np.clip((pwm - lo) / (hi - lo), 0.0, 1.0)
+        out[pwm <= 0] = np.nan  # 0 PWM means 'output disabled', not 'zero throttle'
+        return out
+
+
+Mapping_ = dict[str, list[ChannelSource]]
+
+
+def parse_mapping(data: Mapping[str, Any], *, origin: str) -> Mapping_:
+    """Validate a mapping table (parsed TOML) and return channel -> candidate sources."""
+    out: Mapping_ = {}
+    for channel, sources in data.items():
+        if channel not in CHANNELS or channel == 'mode':
+            if channel in {'time', 'meta'}:
+                continue
+            msg = f'{origin}: unknown canonical channel [{channel}]; known: {", ".join(CHANNELS)}'
+            raise MappingError(msg)
+        if isinstance(sources, dict):
+            sources = [sources]
+        out[channel] = [_parse_source(channel, s, origin=origin) for s in sources]
+    return out
+
+
+def _rule(value: Any, *, where: str, scale: float = 1.0, offset: float = 0.0) -> ColumnRule:
+    if isinstance(value, str):
+        return ColumnRule(value, scale, offset)
+    if isinstance(value, dict) and set(value) == {'value'}:
+        return ColumnRule('', value=float(value['value']))
+    if isinstance(value, dict) and isinstance(value.get('field'), str):
+        extra = set(value) - {'field', 'scale', 'offset'}
+        if extra:
+            msg = f'{where}: unknown keys {sorted(extra)}'
+            raise MappingError(msg)
+        return ColumnRule(value['field'], float(value.get('scale', scale)),
+                          float(value.get('offset', offset)))
+    msg = (f'{where}: expected a field name, {{ field = ..., scale = ... }} or {{ value = ... }}, '
+           f'got {value!r}')
+    raise MappingError(msg)
+
+
+def _parse_source(channel: str, src: Any, *, origin: str) -> ChannelSource:
+    where = f'{origin}: [[{channel}]]'
+    if not isinstance(src, dict) or not isinstance(src.get('topic'), str):
+        msg = f'{where} needs topic = "..."'
+        raise MappingError(msg)
+    spec = CHANNELS[channel]
+    scale, offset = float(src.get('scale', 1.0)), float(src.get('offset', 0.0))
+    columns = {k: _rule(v, where=f'{where}.{k}', scale=scale, offset=offset)
+               for k, v in src.items() if k not in _SOURCE_KEYS}
+    if spec.columns:
+        bad = set(columns) - set(spec.columns)
+        if bad:
+            msg = f'{where}: unknown columns {sorted(bad)}; {channel} has {spec.columns}'
+            raise MappingError(msg)
+        if channel in {'attitude', 'attitude_setpoint'} and set(columns) != set(spec.columns):
+            msg = f'{where}: a quaternion needs all of w, x, y, z'
+            raise MappingError(msg)
+    pattern = None
+    if 'pattern' in src:
+        pattern = _rule(src['pattern'], where=f'{where}.pattern', scale=scale, offset=offset)
+    elif not spec.columns:
+        bad = [k for k in columns if k not in numbered(spec.prefix, len(columns))]
+        if bad:
+            msg = f'{where}: numbered channel {channel} takes pattern or {spec.prefix}1..N, got {bad}'
+            raise MappingError(msg)
+    normalize = src.get('normalize')
+    if normalize not in {None, 'pwm', 'rc'}:
+        msg = f"{where}: normalize must be 'pwm' or 'rc', got {normalize!r}"
+        raise MappingError(msg)
+    return ChannelSource(src['topic'], columns, pattern, normalize, src.get('time'),
+                         src.get('count'))
+
+
+@cache
+def builtin_mapping(name: str) -> Mapping_:
+    """Return a packaged mapping table, e.g. 'ulog' -> logtool/io/mappings/ulog.toml."""
+    text = resources.files('logtool.io').joinpath('mappings', f'{name}.toml').read_text()
+    return parse_mapping(tomllib.loads(text), origin=f'mappings/{name}.toml')
+
+
+def load_mapping_file(path: Path) -> dict[str, Any]:
+    """Read a user's mapping TOML, naming the file in any error."""
+    try:
+        return tomllib.loads(Path(path).read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
+        msg = f'{path}: cannot read mapping file: {err}'
+        raise MappingError(msg) from err
+
+
+def build_channels(topics: Mapping[str, pd.DataFrame], mapping: Mapping_, *,
+                   n_motors: int | None = None, pwm: PwmRange | None = None,
+                   ) -> dict[str, pd.DataFrame]:
+    """Build canonical channels from source topics with a mapping table.
+
+    Args:
+        topics: Source topics indexed by 't' [s].
+        mapping: Channel -> candidate sources (from `parse_mapping` / `builtin_mapping`).
+        n_motors: Number of motors, to cut numbered motor channels; None keeps all found.
+        pwm: PWM range for sources with normalize = 'pwm'.
+
+    Returns:
+        Canonical channel name -> frame, then completed with derived channels (Euler angles
+        from quaternions and back).
+    """
+    channels: dict[str, pd.DataFrame] = {}
+    for name, sources in mapping.items():
+        for src in sources:
+            frame = topics.get(src.topic)
+            if frame is None or len(frame) == 0:
+                continue
+            built = _build_one(name, frame, src, n_motors=n_motors, pwm=pwm)
+            if built is not None and len(built):
+                channels[name] = built
+                break
+    return complete_channels(channels)
+
+
+def _build_one(name: str, frame: pd.DataFrame, src: ChannelSource, *, n_motors: int | None,
+               pwm: PwmRange | None) -> pd.DataFrame | None:
+    spec = CHANNELS[name]
+    if src.time is not None and src.time not in frame.columns:
+        return None
+    t = frame[src.time].to_numpy(np.float64) if src.time else frame.index.to_numpy()
+    rules: dict[str, ColumnRule] = dict(src.columns)
+    if src.pattern is not None:
+        limit = src.count or (n_motors if spec.prefix == 'm' else None) or 64
+        for i in range(limit):
+            fld = src.pattern.field.format(i=i, n=i + 1)
+            if fld not in frame.columns:
+                break
+            rules[f'{spec.prefix}{i + 1}'] = ColumnRule(fld, src.pattern.scale, src.pattern.offset)
+    if not rules or any(r.value is None and r.field not in frame.columns for r in rules.values()):
+        return None
+    if spec.prefix == 'm' and n_motors is not None:
+        rules = {k: rules[k] for k in numbered('m', n_motors) if k in rules}
+    values: dict[str, np.ndarray] = {}
+    for i, (col, rule) in enumerate(rules.items()):
+        if rule.value is not None:
+            values[col] = np.full(len(frame), rule.value)
+            continue
+        raw = pd.to_numeric(frame[rule.field], errors='coerce').to_numpy(np.float64)
+        v = raw * rule.scale + rule.offset
+        if src.normalize == 'pwm':
+            if pwm is None:
+                return None
+            v = pwm.normalize(v, i)
+        elif src.normalize == 'rc':
+            with np.errstate(invalid='ignore'):
+                v = np.where(v > 0, np.clip((v - 1500.0) / 500.0, -1.0, 1.0), np.nan)
+        values[col] = v
+    if spec.columns:
+        values = {c: values[c] for c in spec.columns if c in values}
+        if list(values) != list(spec.columns):
+            return None
+    if name in {'attitude', 'attitude_setpoint'}:
+        q = quat_normalize(np.column_stack([values[c] for c in 'wxyz']))
+        values = dict(zip('wxyz', q.T, strict=True))
+    return make_channel(name, t, values)
+
+
+def complete_channels(channels: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
+    """Derive Euler angles from quaternions, or quaternions from Euler angles, where one is missing."""
+    for quat, euler in (('attitude', 'euler'), ('attitude_setpoint', 'euler_setpoint')):
+        if quat in channels and euler not in channels:
+            q = channels[quat]
+            rpy = quat_to_euler(q[list('wxyz')].to_numpy())
+            channels[euler] = make_channel(euler, q.index.to_numpy(),
+                                           dict(zip(('roll', 'pitch', 'yaw'), rpy.T, strict=True)))
+        elif euler in channels and quat not in channels:
+            e = channels[euler]
+            q = euler_to_quat(e['roll'].to_numpy(), e['pitch'].to_numpy(), e['yaw'].to_numpy())
+            channels[quat] = make_channel(quat, e.index.to_numpy(),
+                                          dict(zip('wxyz', q.T, strict=True)))
+    return channels

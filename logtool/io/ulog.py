@@ -1,0 +1,188 @@
+"""PX4 ULog -> FlightLog, decoded by pyulog (whole-topic numpy arrays)."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import struct
+from pathlib import Path
+from typing import ClassVar, Final
+
+import numpy as np
+import pandas as pd
+from pyulog import ULog
+
+from logtool.errors import CorruptLogError, ImportIssue
+from logtool.io.mapping import PwmRange, build_channels, builtin_mapping
+from logtool.io.protocol import LogFormat
+from logtool.io.vehicle import vehicle_from_mav_type
+from logtool.model import FlightLog, SourceInfo, make_channel, to_seconds
+
+MAGIC: Final = b'ULog\x01\x12\x35'
+_HEADER_SIZE: Final = 16
+_LEVELS: Final = {48 + i: name for i, name in enumerate(
+    ('emergency', 'alert', 'critical', 'error', 'warning', 'notice', 'info', 'debug'))}
+# PX4 vehicle_status.nav_state values (uORB vehicle_status.msg).
+NAV_STATES: Final = {
+    0: 'MANUAL', 1: 'ALTCTL', 2: 'POSCTL', 3: 'AUTO_MISSION', 4: 'AUTO_LOITER', 5: 'AUTO_RTL',
+    6: 'POSITION_SLOW', 7: 'FREE5', 8: 'AUTO_LANDENGFAIL', 9: 'FREE3', 10: 'ACRO',
+    11: 'FREE2', 12: 'DESCEND', 13: 'TERMINATION', 14: 'OFFBOARD', 15: 'STAB', 16: 'FREE1',
+    17: 'AUTO_TAKEOFF', 18: 'AUTO_LAND', 19: 'AUTO_FOLLOW_TARGET', 20: 'AUTO_PRECLAND',
+    21: 'ORBIT', 22: 'AUTO_VTOL_TAKEOFF',
+}
+_PYULOG_ERRORS: Final = (TypeError, ValueError, struct.error, IndexError, KeyError,
+                         OverflowError, AttributeError, UnicodeDecodeError, MemoryError)
+
+
+class UlogReader:
+    """Read PX4 ULog files (multi-instance topics, appended data, dropouts, nested ESC reports)."""
+
+    format: ClassVar[LogFormat] = LogFormat.ULOG
+
+    @staticmethod
+    def sniff(path: Path, head: bytes) -> bool:
+        """Recognise the ULog magic bytes."""
+        return head.startswith(MAGIC[:7])
+
+    def read(self, path: Path, *, mapping: Path | None = None) -> FlightLog:
+        """Decode a ULog file; a truncated or corrupt tail becomes an ImportIssue."""
+        del mapping
+        data = path.read_bytes()
+        if len(data) < _HEADER_SIZE:
+            raise CorruptLogError(path, f'{len(data)} bytes is shorter than the 16-byte header')
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):  # pyulog prints its warnings
+                ulog = ULog(io.BytesIO(data), disable_str_exceptions=True)
+        except _PYULOG_ERRORS as err:
+            raise CorruptLogError(path, f'pyulog cannot parse it ({err})') from err
+        if not ulog.data_list:
+            raise CorruptLogError(path, 'no data messages could be decoded')
+        t0 = int(ulog.start_timestamp)
+        issues = _damage(ulog, data, t0)
+        topics = {}
+        for d in ulog.data_list:
+            key = d.name if d.multi_id == 0 else f'{d.name}.{d.multi_id}'
+            topics[key] = _topic_frame(d.data, t0)
+        params: dict[str, float | int | str] = dict(ulog.initial_parameters)
+        vehicle, n_rotors = vehicle_from_mav_type(params.get('MAV_TYPE'))
+        n_rotors = int(params['CA_ROTOR_COUNT']) if params.get('CA_ROTOR_COUNT') else n_rotors
+        channels = build_channels(topics, builtin_mapping('ulog'), n_motors=n_rotors,
+                                  pwm=_pwm_range(params))
+        if 'rotor_speed' in channels:
+            channels['rotor_speed'] = _valid_esc(channels['rotor_speed'], topics['esc_status'])
+            if not len(channels['rotor_speed']):
+                del channels['rotor_speed']
+        if 'vehicle_status' in topics and 'nav_state' in topics['vehicle_status']:
+            channels['mode'] = _mode_changes(topics['vehicle_status'])
+        info = ulog.msg_info_dict
+        hw = str(info.get('ver_hw', '')) or None
+        source = SourceInfo(
+            format=self.format.value, path=str(path), autopilot='px4', vehicle=vehicle,
+            sitl=None if hw is None else 'SITL' in hw.upper(), start_time=None,
+            software=str(info.get('ver_sw_release', info.get('ver_sw', ''))) or None, hardware=hw)
+        return FlightLog(source=source, topics=topics, parameters=params, channels=channels,
+                         messages=_messages(ulog, t0), issues=tuple(issues),
+                         metadata={'info': dict(info), 'parameter_changes': [
+                             (float(ts - t0) * 1e-6, k, v) for ts, k, v in ulog.changed_parameters]})
+
+
+def _topic_frame(fields: dict[str, np.ndarray], t0: int) -> pd.DataFrame:
+    columns = dict(fields)
+    t = to_seconds(columns.pop('timestamp'), scale=1e-6, t0=t0)
+    if 'timestamp_sample' in columns:  # the sensor sampling time; 0 where the driver sets none
+        ts = columns['timestamp_sample']
+        columns['timestamp_sample'] = np.where(ts > 0, to_seconds(ts, scale=1e-6, t0=t0), np.nan)
+    return pd.DataFrame(columns, index=pd.Index(t, name='t'), copy=False)
+
+
+def _damage(ulog: ULog, data: bytes, t0: int) -> list[ImportIssue]:
+    issues = [ImportIssue('dropout', f'{d.duration} ms of data lost by the logger',
+                          t=(d.timestamp - t0) * 1e-6) for d in ulog.dropouts]
+    end = _message_stream_end(data)
+    if ulog.file_corruption:
+        issues.append(ImportIssue('corrupt', 'corrupt messages were skipped (pyulog resynced)'))
+    elif end != len(data):
+        issues.append(ImportIssue(
+            'truncated', f'file ends inside a message ({len(data) - end} bytes left undecoded)',
+            t=(ulog.last_timestamp - t0) * 1e-6))
+    return issues
+
+
+def _message_stream_end(data: bytes) -> int:
+    """Return the offset where the last complete message ends (walk from the last append)."""
+    start = _HEADER_SIZE
+    flags = data[_HEADER_SIZE + 2:_HEADER_SIZE + 3] if len(data) > _HEADER_SIZE + 3 else b''
+    if flags == b'B' and len(data) >= _HEADER_SIZE + 3 + 40:
+        incompat = data[_HEADER_SIZE + 3 + 8]
+        offsets = struct.unpack_from('<3Q', data, _HEADER_SIZE + 3 + 16)
+        appended = [o for o in offsets if 0 < o < len(data)]
+        if incompat & 1 and appended:
+            start = max(appended)
+    return _walk(np.frombuffer(data, dtype=np.uint8), start)
+
+
+def _walk(buf: np.ndarray, start: int) -> int:
+    return int(_walk_kernel()(buf, start))
+
+
+_KERNEL: list[object] = []
+
+
+def _walk_kernel():  # noqa: ANN202 - returns a numba dispatcher
+    """Compile (once, cached on disk) the header walk: 3-byte headers, size little-endian."""
+    if not _KERNEL:
+        from numba import njit
+
+        @njit(cache=True, nogil=True)
+        def walk(buf: np.ndarray, pos: int) -> int:
+            n = buf.shape[0]
+            while pos + 3 <= n:
+                nxt = pos + 3 + (buf[pos] | (buf[pos + 1] << 8))
+                if nxt > n:
+                    break
+                pos = nxt
+            return pos
+
+        _KERNEL.append(walk)
+    return _KERNEL[0]
+
+
+def _pwm_range(params: dict[str, float | int | str]) -> PwmRange:
+    """PWM range [us] per output: PWM_MAIN_MIN<n>/MAX<n> (v1.13+), else PWM_MIN/PWM_MAX."""
+    default_lo = float(params.get('PWM_MAIN_MIN', params.get('PWM_MIN', 1000)))
+    default_hi = float(params.get('PWM_MAIN_MAX', params.get('PWM_MAX', 2000)))
+    lo = [float(params.get(f'PWM_MAIN_MIN{i}', default_lo)) for i in range(1, 17)]
+    hi = [float(params.get(f'PWM_MAIN_MAX{i}', default_hi)) for i in range(1, 17)]
+    return PwmRange(np.array(lo), np.array(hi))
+
+
+def _valid_esc(rotor: pd.DataFrame, esc: pd.DataFrame) -> pd.DataFrame:
+    """Keep only reports with ESCs online (esc_count > 0) and columns of reporting ESCs."""
+    if 'esc_count' in esc:
+        count = esc['esc_count'].to_numpy()
+        rotor = rotor.iloc[count > 0]
+        n = int(count.max()) if len(count) else 0
+        rotor = rotor[[c for c in rotor.columns if int(c[1:]) <= n]]
+    return rotor
+
+
+def _mode_changes(status: pd.DataFrame) -> pd.DataFrame:
+    nav = status['nav_state'].to_numpy()
+    change = np.r_[True, nav[1:] != nav[:-1]]
+    t = status.index.to_numpy()[change]
+    names = np.array([NAV_STATES.get(int(v), f'NAV_STATE_{int(v)}') for v in nav[change]],
+                     dtype=object)
+    return make_channel('mode', t, {'mode': names})
+
+
+def _messages(ulog: ULog, t0: int) -> pd.DataFrame:
+    logged = list(ulog.logged_messages)
+    for tagged in ulog.logged_messages_tagged.values():
+        logged.extend(tagged)
+    logged.sort(key=lambda m: m.timestamp)
+    t = np.array([(m.timestamp - t0) * 1e-6 for m in logged], dtype=np.float64)
+    return pd.DataFrame(
+        {'level': pd.Series([_LEVELS.get(m.log_level, str(m.log_level)) for m in logged],
+                            dtype=object),
+         'text': pd.Series([m.message for m in logged], dtype=object)},
+        index=pd.Index(t, name='t'))

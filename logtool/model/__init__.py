@@ -1,0 +1,21 @@
+"""Canonical flight-log model: FlightLog, channel registry, frames, time base."""
+
+from logtool.model.channels import CHANNELS, ChannelSpec, make_channel, numbered
+from logtool.model.flightlog import FlightLog, ParamValue, SourceInfo, empty_messages
+from logtool.model.timebase import align, resample, sample_rate, to_seconds, uniform_grid
+
+__all__ = [
+    'CHANNELS',
+    'ChannelSpec',
+    'FlightLog',
+    'ParamValue',
+    'SourceInfo',
+    'align',
+    'empty_messages',
+    'make_channel',
+    'numbered',
+    'resample',
+    'sample_rate',
+    'to_seconds',
+    'uniform_grid',
+]

@@ -1,0 +1,147 @@
+"""The canonical, format-blind flight log."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from datetime import datetime
+from types import MappingProxyType
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from logtool.errors import ImportIssue, LogtoolError, MissingChannelError
+from logtool.model.channels import CHANNELS
+from logtool.model.timebase import sample_rate
+
+ParamValue = float | int | str
+
+
+@dataclass(frozen=True, slots=True)
+class SourceInfo:
+    """Where a log came from.
+
+    Attributes:
+        format: Reader format name ('ulog', 'dataflash', 'dataflash_text', 'tlog', 'rosbag1',
+            'rosbag2', 'mcap', 'tabular').
+        path: Path of the file or bag folder.
+        autopilot: 'px4', 'ardupilot', 'ros' or None when unknown.
+        vehicle: Vehicle type, e.g. 'quadrotor', 'hexarotor', 'octorotor', 'vtol', or None.
+        sitl: True for a simulation (SITL), False for hardware, None when unknown.
+        start_time: UTC wall-clock time of t = 0, where the log records it.
+        software: Autopilot software version string, where known.
+        hardware: Flight-controller hardware name, where known.
+    """
+
+    format: str
+    path: str
+    autopilot: str | None = None
+    vehicle: str | None = None
+    sitl: bool | None = None
+    start_time: datetime | None = None
+    software: str | None = None
+    hardware: str | None = None
+
+
+def empty_messages() -> pd.DataFrame:
+    """Return an empty text-message frame (index 't' [s], columns level, text)."""
+    return pd.DataFrame({'level': pd.Series([], dtype=object), 'text': pd.Series([], dtype=object)},
+                        index=pd.Index([], dtype=np.float64, name='t'))
+
+
+@dataclass(frozen=True, slots=True)
+class FlightLog:
+    """One flight, format-blind.
+
+    Every frame is indexed by 't' [s, float64] from log start. `topics` keeps the source's own
+    field names and units (keys: topic name for instance 0, 'NAME.N' for instance N; ROS topics
+    keep their full name). `channels` is the canonical layer: fixed names, SI units, body FRD,
+    world NED, quaternions w-x-y-z (see logtool.model.channels.CHANNELS).
+    """
+
+    source: SourceInfo
+    topics: Mapping[str, pd.DataFrame]
+    parameters: Mapping[str, ParamValue] = field(default_factory=dict)
+    channels: Mapping[str, pd.DataFrame] = field(default_factory=dict)
+    messages: pd.DataFrame = field(default_factory=empty_messages)
+    issues: tuple[ImportIssue, ...] = ()
+    metadata: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name, frame in (*self.topics.items(), *self.channels.items()):
+            _check_frame(name, frame)
+        unknown = set(self.channels) - set(CHANNELS)
+        if unknown:
+            msg = f'unknown canonical channels: {sorted(unknown)}'
+            raise LogtoolError(msg)
+        object.__setattr__(self, 'topics', MappingProxyType(dict(self.topics)))
+        object.__setattr__(self, 'channels', MappingProxyType(dict(self.channels)))
+        object.__setattr__(self, 'parameters', MappingProxyType(dict(self.parameters)))
+
+    @property
+    def truncated(self) -> bool:
+        """True if the file ended mid-record or was cut short."""
+        return any(issue.kind == 'truncated' for issue in self.issues)
+
+    @property
+    def duration(self) -> float:
+        """Time [s] from log start to the last sample of any topic."""
+        ends = [float(f.index[-1]) for f in self.topics.values() if len(f)]
+        return max(ends, default=0.0)
+
+    def has(self, name: str) -> bool:
+        """Return True if the canonical channel `name` is present with at least one sample."""
+        frame = self.channels.get(name)
+        return frame is not None and len(frame) > 0
+
+    def channel(self, name: str) -> pd.DataFrame:
+        """Return the canonical channel `name`; raise MissingChannelError if the log lacks it."""
+        if name not in CHANNELS:
+            msg = f'unknown canonical channel {name!r}; known: {", ".join(CHANNELS)}'
+            raise LogtoolError(msg)
+        if not self.has(name):
+            msg = f'{self.source.path}: the log has no {name!r} channel ({CHANNELS[name].description})'
+            raise MissingChannelError(msg)
+        return self.channels[name]
+
+    def topic_stats(self) -> dict[str, dict[str, float | int]]:
+        """Return {topic: {'count': n, 'rate_hz': r}} for every topic."""
+        out: dict[str, dict[str, float | int]] = {}
+        for name, frame in self.topics.items():
+            rate = sample_rate(frame.index.to_numpy())
+            out[name] = {'count': len(frame), 'rate_hz': None if np.isnan(rate) else round(rate, 3)}
+        return out
+
+    def with_topics(self, **topics: pd.DataFrame) -> FlightLog:
+        """Return a copy with topics added or replaced."""
+        return dataclasses.replace(self, topics={**self.topics, **topics})
+
+    def with_channels(self, **channels: pd.DataFrame) -> FlightLog:
+        """Return a copy with canonical channels added or replaced."""
+        return dataclasses.replace(self, channels={**self.channels, **channels})
+
+    def summary(self) -> dict[str, Any]:
+        """Return the stable `logtool info --json` dictionary."""
+        return {
+            'format': self.source.format,
+            'duration_s': round(self.duration, 6),
+            'truncated': self.truncated,
+            'topics': self.topic_stats(),
+            'parameters': len(self.parameters),
+            'channels': [name for name in CHANNELS if self.has(name)],
+            'autopilot': self.source.autopilot,
+            'vehicle': self.source.vehicle,
+            'sitl': self.source.sitl,
+            'issues': [str(issue) for issue in self.issues],
+        }
+
+
+def _check_frame(name: str, frame: pd.DataFrame) -> None:
+    if not isinstance(frame, pd.DataFrame):
+        msg = f'{name}: expected a DataFrame, got {type(frame).__name__}'
+        raise LogtoolError(msg)
+    if frame.index.name != 't' or frame.index.dtype != np.float64:
+        msg = f"{name}: index must be float64 't' [s], got {frame.index.name!r} {frame.index.dtype}"
+        raise LogtoolError(msg)
