@@ -35,6 +35,7 @@ import pandas as pd
 from logtool.errors import MappingError
 from logtool.model.channels import CHANNELS, make_channel, numbered
 from logtool.model.frames import euler_to_quat, quat_normalize, quat_to_euler
+from logtool.model.topics import Topics
 
 _SOURCE_KEYS = {'topic', 'pattern', 'normalize', 'time', 'count', 'scale', 'offset', 'keep_zero'}
 
@@ -71,6 +72,8 @@ class PwmRange:
     def normalize(self, pwm: np.ndarray, i: int) -> np.ndarray:
         """Map PWM [us] of output i to [0, 1]; values outside are clipped, 0 PWM is NaN."""
         lo, hi = self.low[min(i, len(self.low) - 1)], self.high[min(i, len(self.high) - 1)]
+        if not hi > lo:
+            lo, hi = 1000.0, 2000.0  # a range of zero width is unset, not a real range
         with np.errstate(invalid='ignore'):
             out = np.clip((pwm - lo) / (hi - lo), 0.0, 1.0)
         out[pwm <= 0] = np.nan  # 0 PWM means 'output disabled', not 'zero throttle'
@@ -176,43 +179,46 @@ def build_channels(topics: Mapping[str, pd.DataFrame], mapping: Mapping_, *,
         Canonical channel name -> frame, then completed with derived channels (Euler angles
         from quaternions and back).
     """
+    if not isinstance(topics, Topics):
+        topics = Topics(frames=topics)
     channels: dict[str, pd.DataFrame] = {}
     for name, sources in mapping.items():
         for src in sources:
-            frame = topics.get(src.topic)
-            if frame is None or len(frame) == 0:
+            if src.topic not in topics or len(topics.times(src.topic)) == 0:
                 continue
-            built = _build_one(name, frame, src, n_motors=n_motors, pwm=pwm)
+            built = _build_one(name, topics, src, n_motors=n_motors, pwm=pwm)
             if built is not None and len(built):
                 channels[name] = built
                 break
     return complete_channels(channels)
 
 
-def _build_one(name: str, frame: pd.DataFrame, src: ChannelSource, *, n_motors: int | None,
+def _build_one(name: str, topics: Topics, src: ChannelSource, *, n_motors: int | None,
                pwm: PwmRange | None) -> pd.DataFrame | None:
     spec = CHANNELS[name]
-    if src.time is not None and src.time not in frame.columns:
+    available = set(topics.columns(src.topic))
+    if src.time is not None and src.time not in available:
         return None
-    t = frame[src.time].to_numpy(np.float64) if src.time else frame.index.to_numpy()
+    t = (topics.column(src.topic, src.time).astype(np.float64) if src.time
+         else topics.times(src.topic))
     rules: dict[str, ColumnRule] = dict(src.columns)
     if src.pattern is not None:
         limit = src.count or (n_motors if spec.prefix == 'm' else None) or 64
         for i in range(limit):
             fld = src.pattern.field.format(i=i, n=i + 1)
-            if fld not in frame.columns:
+            if fld not in available:
                 break
             rules[f'{spec.prefix}{i + 1}'] = ColumnRule(fld, src.pattern.scale, src.pattern.offset)
-    if not rules or any(r.value is None and r.field not in frame.columns for r in rules.values()):
+    if not rules or any(r.value is None and r.field not in available for r in rules.values()):
         return None
     if spec.prefix == 'm' and n_motors is not None:
         rules = {k: rules[k] for k in numbered('m', n_motors) if k in rules}
     values: dict[str, np.ndarray] = {}
     for i, (col, rule) in enumerate(rules.items()):
         if rule.value is not None:
-            values[col] = np.full(len(frame), rule.value)
+            values[col] = np.full(len(t), rule.value)
             continue
-        raw = pd.to_numeric(frame[rule.field], errors='coerce').to_numpy(np.float64)
+        raw = _as_float(topics.column(src.topic, rule.field))
         v = raw * rule.scale + rule.offset
         if src.normalize == 'pwm':
             if pwm is None:
@@ -226,10 +232,19 @@ def _build_one(name: str, frame: pd.DataFrame, src: ChannelSource, *, n_motors: 
         values = {c: values[c] for c in spec.columns if c in values}
         if list(values) != list(spec.columns):
             return None
+    if not any(np.isfinite(v).any() for v in values.values()):
+        return None  # a channel that is all NaN is absent, not present
     if name in {'attitude', 'attitude_setpoint'}:
         q = quat_normalize(np.column_stack([values[c] for c in 'wxyz']))
         values = dict(zip('wxyz', q.T, strict=True))
     return make_channel(name, t, values)
+
+
+def _as_float(values: np.ndarray) -> np.ndarray:
+    """Return values as float64; text that is not a number becomes NaN."""
+    if values.dtype.kind in 'biuf':
+        return values.astype(np.float64)
+    return pd.to_numeric(pd.Series(values), errors='coerce').to_numpy(np.float64)
 
 
 def complete_channels(channels: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:

@@ -11,12 +11,13 @@ from typing import ClassVar, Final
 import numpy as np
 import pandas as pd
 from pyulog import ULog
+from pyulog.exceptions import ULogException
 
 from logtool.errors import CorruptLogError, ImportIssue
 from logtool.io.mapping import PwmRange, build_channels, builtin_mapping
 from logtool.io.protocol import LogFormat
 from logtool.io.vehicle import vehicle_from_mav_type
-from logtool.model import FlightLog, SourceInfo, make_channel, to_seconds
+from logtool.model import FlightLog, SourceInfo, Topics, make_channel, to_seconds
 
 MAGIC: Final = b'ULog\x01\x12\x35'
 _HEADER_SIZE: Final = 16
@@ -31,7 +32,8 @@ NAV_STATES: Final = {
     21: 'ORBIT', 22: 'AUTO_VTOL_TAKEOFF',
 }
 _PYULOG_ERRORS: Final = (TypeError, ValueError, struct.error, IndexError, KeyError,
-                         OverflowError, AttributeError, UnicodeDecodeError, MemoryError)
+                         OverflowError, AttributeError, UnicodeDecodeError, MemoryError,
+                         ULogException)
 
 
 class UlogReader:
@@ -59,15 +61,17 @@ class UlogReader:
             raise CorruptLogError(path, 'no data messages could be decoded')
         t0 = int(ulog.start_timestamp)
         issues = _damage(ulog, data, t0)
-        topics = {}
-        for d in ulog.data_list:
-            key = d.name if d.multi_id == 0 else f'{d.name}.{d.multi_id}'
-            topics[key] = _topic_frame(d.data, t0)
+        topics = Topics({(d.name if d.multi_id == 0 else f'{d.name}.{d.multi_id}'):
+                         _topic_columns(d.data, t0) for d in ulog.data_list})
         params: dict[str, float | int | str] = dict(ulog.initial_parameters)
         vehicle, n_rotors = vehicle_from_mav_type(params.get('MAV_TYPE'))
         n_rotors = int(params['CA_ROTOR_COUNT']) if params.get('CA_ROTOR_COUNT') else n_rotors
         channels = build_channels(topics, builtin_mapping('ulog'), n_motors=n_rotors,
                                   pwm=_pwm_range(params))
+        if 'motor' not in channels:
+            motor = _motor_from_outputs(topics, params, n_rotors)
+            if motor is not None:
+                channels['motor'] = motor
         if 'rotor_speed' in channels:
             channels['rotor_speed'] = _valid_esc(channels['rotor_speed'], topics['esc_status'])
             if not len(channels['rotor_speed']):
@@ -86,13 +90,13 @@ class UlogReader:
                              (float(ts - t0) * 1e-6, k, v) for ts, k, v in ulog.changed_parameters]})
 
 
-def _topic_frame(fields: dict[str, np.ndarray], t0: int) -> pd.DataFrame:
+def _topic_columns(fields: dict[str, np.ndarray], t0: int) -> tuple[np.ndarray, dict]:
     columns = dict(fields)
     t = to_seconds(columns.pop('timestamp'), scale=1e-6, t0=t0)
     if 'timestamp_sample' in columns:  # the sensor sampling time; 0 where the driver sets none
         ts = columns['timestamp_sample']
         columns['timestamp_sample'] = np.where(ts > 0, to_seconds(ts, scale=1e-6, t0=t0), np.nan)
-    return pd.DataFrame(columns, index=pd.Index(t, name='t'), copy=False)
+    return t, columns
 
 
 def _damage(ulog: ULog, data: bytes, t0: int) -> list[ImportIssue]:
@@ -154,6 +158,40 @@ def _pwm_range(params: dict[str, float | int | str]) -> PwmRange:
     lo = [float(params.get(f'PWM_MAIN_MIN{i}', default_lo)) for i in range(1, 17)]
     hi = [float(params.get(f'PWM_MAIN_MAX{i}', default_hi)) for i in range(1, 17)]
     return PwmRange(np.array(lo), np.array(hi))
+
+
+UAVCAN_MAX: Final = 8191.0  # UAVCAN ESC raw command range 0..8191
+
+
+def _motor_from_outputs(topics: Topics, params: dict[str, float | int | str],
+                        n_rotors: int | None) -> pd.DataFrame | None:
+    """Normalised motor commands from the busiest actuator_outputs instance (legacy PX4).
+
+    Instances are main PWM, aux PWM or UAVCAN; the motors are on the instance whose first
+    n outputs move the most. PWM [us] uses the PWM range parameters; values above 2500 are
+    UAVCAN raw commands (0..8191).
+    """
+    n = n_rotors or 4
+    best, best_spread = None, 0.0
+    for key in topics:
+        cols = [f'output[{i}]' for i in range(n)]
+        if key.split('.')[0] != 'actuator_outputs' or not set(cols) <= set(topics.columns(key)):
+            continue
+        frame = topics[key]
+        values = frame[cols].to_numpy(np.float64)
+        spread = float(np.nanstd(values)) if len(values) > 1 else 0.0
+        if spread > best_spread:
+            best, best_spread = (frame, values), spread
+    if best is None:
+        return None
+    frame, values = best
+    if np.nanmax(values) > 2500.0:
+        norm = np.clip(values / UAVCAN_MAX, 0.0, 1.0)
+    else:
+        pwm = _pwm_range(params)
+        norm = np.column_stack([pwm.normalize(values[:, i], i) for i in range(n)])
+    return make_channel('motor', frame.index.to_numpy(),
+                        {f'm{i + 1}': norm[:, i] for i in range(n)})
 
 
 def _valid_esc(rotor: pd.DataFrame, esc: pd.DataFrame) -> pd.DataFrame:

@@ -2,6 +2,7 @@
 
 from logtool.model.channels import CHANNELS, ChannelSpec, make_channel, numbered
 from logtool.model.flightlog import FlightLog, ParamValue, SourceInfo, empty_messages
+from logtool.model.topics import Topics
 from logtool.model.timebase import align, resample, sample_rate, to_seconds, uniform_grid
 
 __all__ = [
@@ -10,6 +11,7 @@ __all__ = [
     'FlightLog',
     'ParamValue',
     'SourceInfo',
+    'Topics',
     'align',
     'empty_messages',
     'make_channel',

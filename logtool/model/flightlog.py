@@ -15,6 +15,7 @@ import pandas as pd
 from logtool.errors import ImportIssue, LogtoolError, MissingChannelError
 from logtool.model.channels import CHANNELS
 from logtool.model.timebase import sample_rate
+from logtool.model.topics import Topics
 
 ParamValue = float | int | str
 
@@ -62,7 +63,7 @@ class FlightLog:
     """
 
     source: SourceInfo
-    topics: Mapping[str, pd.DataFrame]
+    topics: Topics | Mapping[str, pd.DataFrame]
     parameters: Mapping[str, ParamValue] = field(default_factory=dict)
     channels: Mapping[str, pd.DataFrame] = field(default_factory=dict)
     messages: pd.DataFrame = field(default_factory=empty_messages)
@@ -70,13 +71,16 @@ class FlightLog:
     metadata: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name, frame in (*self.topics.items(), *self.channels.items()):
+        if not isinstance(self.topics, Topics):
+            for name, frame in self.topics.items():
+                _check_frame(name, frame)
+            object.__setattr__(self, 'topics', Topics(frames=self.topics))
+        for name, frame in self.channels.items():
             _check_frame(name, frame)
         unknown = set(self.channels) - set(CHANNELS)
         if unknown:
             msg = f'unknown canonical channels: {sorted(unknown)}'
             raise LogtoolError(msg)
-        object.__setattr__(self, 'topics', MappingProxyType(dict(self.topics)))
         object.__setattr__(self, 'channels', MappingProxyType(dict(self.channels)))
         object.__setattr__(self, 'parameters', MappingProxyType(dict(self.parameters)))
 
@@ -88,7 +92,7 @@ class FlightLog:
     @property
     def duration(self) -> float:
         """Time [s] from log start to the last sample of any topic."""
-        ends = [float(f.index[-1]) for f in self.topics.values() if len(f)]
+        ends = [float(t[-1]) for t in map(self.topics.times, self.topics) if len(t)]
         return max(ends, default=0.0)
 
     def has(self, name: str) -> bool:
@@ -109,14 +113,15 @@ class FlightLog:
     def topic_stats(self) -> dict[str, dict[str, float | int]]:
         """Return {topic: {'count': n, 'rate_hz': r}} for every topic."""
         out: dict[str, dict[str, float | int]] = {}
-        for name, frame in self.topics.items():
-            rate = sample_rate(frame.index.to_numpy())
-            out[name] = {'count': len(frame), 'rate_hz': None if np.isnan(rate) else round(rate, 3)}
+        for name in self.topics:
+            t = self.topics.times(name)
+            rate = sample_rate(t)
+            out[name] = {'count': len(t), 'rate_hz': None if np.isnan(rate) else round(rate, 3)}
         return out
 
     def with_topics(self, **topics: pd.DataFrame) -> FlightLog:
         """Return a copy with topics added or replaced."""
-        return dataclasses.replace(self, topics={**self.topics, **topics})
+        return dataclasses.replace(self, topics=self.topics.merged(topics))
 
     def with_channels(self, **channels: pd.DataFrame) -> FlightLog:
         """Return a copy with canonical channels added or replaced."""

@@ -1,0 +1,145 @@
+"""Quad-X mixer of 000 §3.5: force/torque -> throttle quantities Sigma -> motor throttles sigma.
+
+(3-33) [F, tau_phi, tau_theta, tau_psi] = D M sigma with, in PX4 Quad-X order (1 front-right CCW,
+2 rear-left CCW, 3 front-left CW, 4 rear-right CW; body FRD)::
+
+    M = [[ 1,  1,  1,  1],
+         [-1,  1,  1, -1],
+         [ 1, -1,  1, -1],
+         [ 1,  1, -1, -1]]
+
+(3-36) Sigma = diag(th2s, tx2s, ty2s, tz2s) [F, tau]; (3-37) gains from c_T, c_M, C_r, l_r;
+(3-38) sigma = (M/4)^-1 Sigma = M^T Sigma (M M^T = 4 I, E000-20). Sigma_1 is the collective
+throttle, Sigma_2..4 the normalised roll/pitch/yaw throttle differences. Pure numerics on arrays.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from logtool._typing import Float1D, Float2D
+
+QUAD_X_MATRIX: Float2D = np.array([[1.0, 1.0, 1.0, 1.0],
+                                   [-1.0, 1.0, 1.0, -1.0],
+                                   [1.0, -1.0, 1.0, -1.0],
+                                   [1.0, 1.0, -1.0, -1.0]])
+
+
+@dataclass(frozen=True, slots=True)
+class TauSigmaGains:
+    """Force/torque -> Sigma gains of 000 eq. 3-36.
+
+    Attributes:
+        th2s: Collective gain [1/N].
+        tx2s: Roll gain [1/(N m)].
+        ty2s: Pitch gain [1/(N m)].
+        tz2s: Yaw gain [1/(N m)].
+    """
+
+    th2s: float
+    tx2s: float
+    ty2s: float
+    tz2s: float
+
+    def as_array(self) -> Float1D:
+        """Return [th2s, tx2s, ty2s, tz2s] for the kernels."""
+        return np.array([self.th2s, self.tx2s, self.ty2s, self.tz2s])
+
+
+def tau_sigma_gains(c_T: float, c_M: float, C_r: float, l_r: float) -> TauSigmaGains:
+    """Return the gains of 000 eq. 3-37 (based on the approximation w^2 ~ C_r^2 sigma, 3-29).
+
+    Args:
+        c_T: Thrust coefficient [N/(rad/s)^2].
+        c_M: Torque coefficient [N m/(rad/s)^2].
+        C_r: Motor gain [rad/s per unit throttle].
+        l_r: Centre-to-motor distance [m].
+    """
+    th2s = 1.0 / (4.0 * C_r**2 * c_T)
+    txy = math.sqrt(2.0) / (4.0 * C_r**2 * l_r * c_T)
+    return TauSigmaGains(th2s, txy, txy, 1.0 / (4.0 * C_r**2 * c_M))
+
+
+def quad_x_matrix(x: Float1D, y: Float1D, spin: Float1D) -> Float2D:
+    """Return M of eq. 3-33 for rotors at (x, y) [m] FRD with spin +1 CCW / -1 CW from above.
+
+    Rows: collective, roll (-sign y), pitch (sign x), yaw (spin). Equals QUAD_X_MATRIX for the
+    PX4 order; other orders (e.g. 000 chapter 1 / 002 numbering) permute its columns.
+    """
+    x, y, spin = (np.asarray(a, dtype=np.float64) for a in (x, y, spin))
+    m = np.vstack([np.ones_like(x), -np.sign(y), np.sign(x), np.sign(spin)])
+    if m.shape[1] != 4 or not np.allclose(m @ m.T, 4.0 * np.eye(4)):
+        msg = 'rotor layout is not a quad-X (needs 4 rotors, one per quadrant, alternating spin)'
+        raise ValueError(msg)
+    return m
+
+
+@njit(cache=True, nogil=True)
+def mix_quad_x(force: float, tau: np.ndarray, gains: np.ndarray, m: np.ndarray,
+               sigma: np.ndarray, sig: np.ndarray) -> int:
+    """Mix F [N] and tau [N m] into throttles sigma in [0, 1]; return 1 if desaturation acted.
+
+    Sigma = diag(gains) [F, tau] (3-36), sigma = M^T Sigma (3-38). Outside [0, 1] the yaw part is
+    reduced first, then roll/pitch are scaled, then the collective is shifted (airmode-like).
+
+    Args:
+        force: Collective thrust [N].
+        tau: Torques [N m] FRD, shape (3,).
+        gains: [th2s, tx2s, ty2s, tz2s].
+        m: Mixer matrix M, shape (4, 4).
+        sigma: Output throttles, shape (4,).
+        sig: Output Sigma actually applied, shape (4,).
+    """
+    s1 = gains[0] * force
+    s2, s3, s4 = gains[1] * tau[0], gains[2] * tau[1], gains[3] * tau[2]
+    lo_rp = 1e9
+    hi_rp = -1e9
+    lo = 1e9
+    hi = -1e9
+    for i in range(4):
+        d_rp = m[1, i] * s2 + m[2, i] * s3
+        d = d_rp + m[3, i] * s4
+        lo_rp, hi_rp = min(lo_rp, d_rp), max(hi_rp, d_rp)
+        lo, hi = min(lo, d), max(hi, d)
+    acted = 0
+    if hi - lo > 1.0:  # differential demand too large for the throttle range: shed yaw first
+        acted = 1
+        if hi_rp - lo_rp >= 1.0:
+            s4 = 0.0
+            k = 1.0 / (hi_rp - lo_rp)
+            s2 *= k
+            s3 *= k
+        else:
+            # largest yaw fraction a in [0, 1] keeping the spread <= 1 (bisection, 20 steps)
+            a_lo, a_hi = 0.0, 1.0
+            for _ in range(20):
+                a = 0.5 * (a_lo + a_hi)
+                lo2, hi2 = 1e9, -1e9
+                for i in range(4):
+                    d = m[1, i] * s2 + m[2, i] * s3 + a * m[3, i] * s4
+                    lo2, hi2 = min(lo2, d), max(hi2, d)
+                if hi2 - lo2 <= 1.0:
+                    a_lo = a
+                else:
+                    a_hi = a
+            s4 *= a_lo
+        lo, hi = 1e9, -1e9
+        for i in range(4):
+            d = m[1, i] * s2 + m[2, i] * s3 + m[3, i] * s4
+            lo, hi = min(lo, d), max(hi, d)
+    c = s1
+    if c + hi > 1.0:
+        c = 1.0 - hi
+        acted = 1
+    if c + lo < 0.0:
+        c = -lo
+        acted = 1
+    for i in range(4):
+        v = c + m[1, i] * s2 + m[2, i] * s3 + m[3, i] * s4
+        sigma[i] = min(1.0, max(0.0, v))
+    sig[0], sig[1], sig[2], sig[3] = c, s2, s3, s4
+    return acted
