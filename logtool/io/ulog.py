@@ -83,11 +83,22 @@ class UlogReader:
         source = SourceInfo(
             format=self.format.value, path=str(path), autopilot='px4', vehicle=vehicle,
             sitl=None if hw is None else 'SITL' in hw.upper(), start_time=None,
-            software=str(info.get('ver_sw_release', info.get('ver_sw', ''))) or None, hardware=hw)
+            software=_px4_version(info), hardware=hw)
         return FlightLog(source=source, topics=topics, parameters=params, channels=channels,
                          messages=_messages(ulog, t0), issues=tuple(issues),
                          metadata={'info': dict(info), 'parameter_changes': [
                              (float(ts - t0) * 1e-6, k, v) for ts, k, v in ulog.changed_parameters]})
+
+
+def _px4_version(info: dict[str, object]) -> str | None:
+    """Decode ver_sw_release (0xMMmmpptt: major, minor, patch, type) as 'v1.9.0-beta'."""
+    release = info.get('ver_sw_release')
+    if not isinstance(release, int) or release <= 0:
+        return str(info['ver_sw']) if info.get('ver_sw') else None
+    kind = release & 0xFF
+    suffix = ('' if kind == 255 else '-rc' if kind >= 192 else '-beta' if kind >= 128
+              else '-alpha' if kind >= 64 else '-dev')
+    return f'v{release >> 24 & 0xFF}.{release >> 16 & 0xFF}.{release >> 8 & 0xFF}{suffix}'
 
 
 def _topic_columns(fields: dict[str, np.ndarray], t0: int) -> tuple[np.ndarray, dict]:

@@ -1,0 +1,53 @@
+"""`logtool report`: the self-contained HTML tuning report (plus optional JSON and Markdown)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated
+
+import typer
+from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+from logtool.cli._common import LogPath, MappingOption, cli_errors, err_console
+from logtool.cli.inspect import load
+from reports import build_report, render_html, render_markdown
+
+
+def report(
+    log: LogPath,
+    airframe: Annotated[Path | None, typer.Option('--airframe', help='Airframe TOML.')] = None,
+    out: Annotated[Path | None, typer.Option('-o', '--out', help='HTML file to write '
+                                             '(default: <log>.report.html).')] = None,
+    as_json: Annotated[bool, typer.Option('--json', help='Also write <out>.json.')] = False,
+    as_md: Annotated[bool, typer.Option('--md', help='Also write <out>.md.')] = False,
+    quiet: Annotated[bool, typer.Option('--quiet', '-q', help='No progress output.')] = False,
+    mapping: MappingOption = None,
+) -> None:
+    """Write a self-contained HTML tuning report for LOG."""
+    out = out or Path(f'{log.name}.report.html')
+    with cli_errors(), Progress(SpinnerColumn(), TextColumn('{task.description}'),
+                                TimeElapsedColumn(), console=err_console,
+                                disable=quiet, transient=True) as bar:
+        task = bar.add_task('Importing', total=None)
+        flight = load(log, mapping)
+        result = build_report(flight, airframe=airframe,
+                              progress=lambda stage: bar.update(task, description=stage))
+        bar.update(task, description='Rendering')
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(render_html(result), encoding='utf-8')
+        written = [out]
+        if as_json:
+            written.append(out.with_suffix('.json'))
+            written[-1].write_text(json.dumps(result.to_dict(), indent=2, default=_num))
+        if as_md:
+            written.append(out.with_suffix('.md'))
+            written[-1].write_text(render_markdown(result), encoding='utf-8')
+    if not quiet:
+        for path in written:
+            typer.echo(str(path))
+
+
+def _num(value: object) -> object:
+    """JSON fallback for numpy scalars."""
+    return float(value) if hasattr(value, '__float__') else str(value)

@@ -1,0 +1,110 @@
+"""Actuators: motor commands, saturation, imbalance, hover throttle."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from logtool.model import FlightLog, resample
+from reports.figures import COLORS, decimate, figure, to_svg
+from reports.model import Figure, Finding, Section, Table
+
+SAT_HIGH, SAT_LOW = 0.98, 0.02
+IN_AIR_MIN = 0.15      # mean command above this counts as flying (no landed flag needed)
+HOVER_VZ = 0.3         # m/s: |vertical speed| below this is hover
+
+
+def flying_mask(motor: np.ndarray) -> np.ndarray:
+    """Samples where the mean motor command says the vehicle is flying."""
+    return np.nanmean(motor, axis=1) > IN_AIR_MIN
+
+
+def build(log: FlightLog) -> tuple[Section, list[Finding]]:
+    """Build the actuators section from the canonical 'motor' channel."""
+    if not log.has('motor'):
+        return Section('actuators', 'Actuators', missing='no motor commands logged '
+                       '(actuator_motors/actuator_outputs, RCOUT, SERVO_OUTPUT_RAW)'), []
+    motor_frame = log.channel('motor')
+    motor = motor_frame.to_numpy()
+    t = motor_frame.index.to_numpy()
+    fly = flying_mask(motor)
+    findings: list[Finding] = []
+    paragraphs: list[str] = []
+    data: dict[str, object] = {'motors': motor.shape[1], 'flying_s': 0.0}
+    if fly.sum() < 5:
+        return Section('actuators', 'Actuators', missing='motor commands never exceed '
+                       f'{IN_AIR_MIN:.2f}: the vehicle did not fly in this log',
+                       figures=(_plot(t, motor),)), []
+    dt = np.diff(t, append=t[-1])
+    flying_s = float(dt[fly].sum())
+    m = motor[fly]
+    sat_high = (m >= SAT_HIGH).mean(axis=0)
+    sat_low = (m <= SAT_LOW).mean(axis=0)
+    mean = np.nanmean(m, axis=0)
+    rows = tuple((c, f'{mu:.3f}', f'{100 * hi:.1f} %', f'{100 * lo:.1f} %')
+                 for c, mu, hi, lo in zip(motor_frame.columns, mean, sat_high, sat_low,
+                                          strict=True))
+    data |= {'flying_s': flying_s, 'mean_command': mean.tolist(),
+             'saturated_high': sat_high.tolist(), 'saturated_low': sat_low.tolist()}
+    hover = _hover_throttle(log, t, motor, fly)
+    if hover is not None:
+        data['hover_throttle'] = hover
+        paragraphs.append(f'Hover throttle (mean command while |v_z| < {HOVER_VZ} m/s): '
+                          f'{hover:.3f}.')
+        if hover > 0.7:
+            findings.append(Finding(3, 'Reduce take-off weight or fit more thrust: hover '
+                                    'throttle leaves too little control margin',
+                                    f'hover throttle {hover:.2f} (> 0.7)', 'actuators'))
+    spread = (mean.max() - mean.min()) / mean.mean()
+    hardest = int(np.argmax(mean))
+    data['imbalance'] = float(spread)
+    paragraphs.append(f'Motor {hardest + 1} works hardest ({mean[hardest]:.3f} vs mean '
+                      f'{mean.mean():.3f}; spread {100 * spread:.0f} %). '
+                      + _imbalance_meaning(spread))
+    if spread > 0.1:
+        findings.append(Finding(2, f'Check motor {hardest + 1} and its propeller, and the '
+                                'centre of gravity', f'motor {hardest + 1} mean command '
+                                f'{100 * spread:.0f} % above the least-loaded motor in flight',
+                                'actuators'))
+    worst = float(sat_high.max())
+    if worst > 0.02:
+        findings.append(Finding(3 if worst > 0.1 else 2, 'Lower the gains or the manoeuvre '
+                                'aggressiveness: motors saturate', f'motor '
+                                f'{int(np.argmax(sat_high)) + 1} at full command '
+                                f'{100 * worst:.1f} % of flight time', 'actuators'))
+    paragraphs.insert(0, f'{motor.shape[1]} motors, {flying_s:.1f} s in flight '
+                      f'(mean command > {IN_AIR_MIN}). Saturation counts commands >= '
+                      f'{SAT_HIGH} or <= {SAT_LOW} while flying.')
+    return Section('actuators', 'Actuators', tuple(paragraphs),
+                   (Table(('motor', 'mean command', 'at max', 'at min'), rows),),
+                   (_plot(t, motor),), data=data), findings
+
+
+def _hover_throttle(log: FlightLog, t: np.ndarray, motor: np.ndarray,
+                    fly: np.ndarray) -> float | None:
+    if not log.has('velocity'):
+        return float(np.nanmedian(np.nanmean(motor[fly], axis=1)))
+    vz = resample(log.channel('velocity')[['z']], t)['z'].to_numpy()
+    hover = fly & (np.abs(vz) < HOVER_VZ)
+    if hover.sum() < 5:
+        return None
+    return float(np.nanmedian(np.nanmean(motor[hover], axis=1)))
+
+
+def _imbalance_meaning(spread: float) -> str:
+    if spread < 0.05:
+        return 'The motors share the load evenly.'
+    if spread < 0.1:
+        return 'A mild imbalance: centre of gravity slightly off, or a yaw trim.'
+    return ('A strong imbalance: the centre of gravity is off towards that motor, or its motor '
+            'or propeller is weaker, or a motor is tilted (yaw trim).')
+
+
+def _plot(t: np.ndarray, motor: np.ndarray) -> Figure:
+    with figure() as (fig, ax):
+        for i in range(motor.shape[1]):
+            tt, y = decimate(t, motor[:, i])
+            ax[0][0].plot(tt, y, color=COLORS[i % len(COLORS)], label=f'm{i + 1}')
+        ax[0][0].set_ylabel('command [0-1]')
+        ax[0][0].set_xlabel('time [s]')
+        ax[0][0].legend(loc='upper right', ncol=min(motor.shape[1], 8))
+        return Figure(to_svg(fig), 'Normalised motor commands.')

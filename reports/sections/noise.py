@@ -1,0 +1,135 @@
+"""Noise and vibration: gyro/accelerometer spectra, spectrogram vs throttle, filter advice."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy import signal
+
+from logtool.model import FlightLog, resample
+from reports.figures import COLORS, figure, to_svg
+from reports.model import Figure, Finding, Section, Table
+
+MIN_RATE_HZ = 50.0        # below this a spectrum says nothing about motor noise
+PEAK_PROMINENCE_DB = 6.0  # a peak must stand this far above its surroundings
+CONTROL_BAND_HZ = 20.0    # never advise a low-pass below the attitude loops' band
+
+
+def uniform(log: FlightLog, name: str) -> tuple[np.ndarray, np.ndarray, float] | None:
+    """Return (t, values (n, 3), rate) of a channel on its own median-rate uniform grid."""
+    frame = log.channel(name)
+    t = frame.index.to_numpy()
+    if len(t) < 256:
+        return None
+    rate = 1.0 / float(np.median(np.diff(t)))
+    grid = np.arange(t[0], t[-1], 1.0 / rate)
+    values = resample(frame, grid).to_numpy()
+    values = np.where(np.isfinite(values), values, 0.0)
+    return grid, values, rate
+
+
+def spectrum(values: np.ndarray, rate: float) -> tuple[np.ndarray, np.ndarray]:
+    """Welch PSD per column: (f [Hz], psd (m, k) [unit^2/Hz]), 1 s segments at most."""
+    nper = int(min(len(values), max(256, 2 ** int(np.log2(rate)))))
+    f, psd = signal.welch(values, fs=rate, nperseg=nper, axis=0, detrend='linear')
+    return f, psd
+
+
+def dominant_peaks(f: np.ndarray, psd: np.ndarray, *, f_min: float = 10.0,
+                   limit: int = 3) -> list[dict[str, float]]:
+    """The strongest spectral peaks above f_min [Hz]: centre, -3 dB width [Hz], height [dB]."""
+    total = psd.sum(axis=1)
+    band = f >= f_min
+    if band.sum() < 5:
+        return []
+    db = 10 * np.log10(total[band] + 1e-20)
+    idx, props = signal.find_peaks(db, prominence=PEAK_PROMINENCE_DB, width=1, rel_height=0.5)
+    df = float(f[1] - f[0])
+    order = np.argsort(props['prominences'])[::-1][:limit]
+    return [{'f_hz': float(f[band][idx[i]]), 'width_hz': float(props['widths'][i] * df),
+             'prominence_db': float(props['prominences'][i])} for i in order]
+
+
+def recommend_filters(peaks: list[dict[str, float]], rate: float) -> dict[str, float | None]:
+    """Low-pass below the first peak (never under the control band), notch on the strongest."""
+    if not peaks:
+        return {'lowpass_hz': None, 'notch_hz': None, 'notch_bandwidth_hz': None}
+    lowest = min(p['f_hz'] for p in peaks)
+    strongest = peaks[0]
+    return {'lowpass_hz': float(max(CONTROL_BAND_HZ, min(0.7 * lowest, 0.25 * rate))),
+            'notch_hz': strongest['f_hz'],
+            'notch_bandwidth_hz': float(max(2.0 * strongest['width_hz'], 0.2 * strongest['f_hz']))}
+
+
+def build(log: FlightLog) -> tuple[Section, list[Finding]]:
+    """Build the noise section from the gyro and accelerometer."""
+    if not log.has('gyro'):
+        return Section('noise', 'Noise and vibration', missing='no gyro channel'), []
+    findings: list[Finding] = []
+    tables, figures, data, paragraphs = [], [], {}, []
+    for name, unit in (('gyro', 'rad/s'), ('accel', 'm/s^2')):
+        if not log.has(name):
+            paragraphs.append(f'No {name} channel.')
+            continue
+        u = uniform(log, name)
+        if u is None:
+            paragraphs.append(f'{name}: too few samples for a spectrum.')
+            continue
+        t, values, rate = u
+        if rate < MIN_RATE_HZ:
+            paragraphs.append(f'{name} logged at {rate:.0f} Hz: the spectrum ends at '
+                              f'{rate / 2:.0f} Hz, below typical motor noise; log it faster.')
+        f, psd = spectrum(values, rate)
+        peaks = dominant_peaks(f, psd)
+        advice = recommend_filters(peaks, rate) if name == 'gyro' else {}
+        data[name] = {'rate_hz': rate, 'peaks': peaks, **advice,
+                      'rms': [float(v) for v in values.std(axis=0)]}
+        rows = tuple((name, f'{p["f_hz"]:.1f}', f'{p["width_hz"]:.1f}', f'{p["prominence_db"]:.1f}')
+                     for p in peaks)
+        if rows:
+            tables.append(Table(('signal', 'peak [Hz]', 'width [Hz]', 'prominence [dB]'), rows))
+        figures.append(_psd_figure(name, unit, f, psd))
+        if name == 'gyro' and advice.get('notch_hz'):
+            paragraphs.append(
+                f'Gyro filter recommendation: low-pass at {advice["lowpass_hz"]:.0f} Hz (70 % of '
+                f'the lowest noise peak, {min(p["f_hz"] for p in peaks):.0f} Hz, not below the '
+                f'{CONTROL_BAND_HZ:.0f} Hz control band); notch at {advice["notch_hz"]:.0f} Hz, '
+                f'bandwidth {advice["notch_bandwidth_hz"]:.0f} Hz (strongest peak).')
+            findings.append(Finding(1, f'Set a gyro notch at {advice["notch_hz"]:.0f} Hz '
+                                    f'(bandwidth {advice["notch_bandwidth_hz"]:.0f} Hz)',
+                                    f'gyro noise peak {peaks[0]["prominence_db"]:.0f} dB above '
+                                    f'its surroundings at {peaks[0]["f_hz"]:.0f} Hz', 'noise'))
+        if name == 'gyro' and log.has('motor') and rate >= MIN_RATE_HZ:
+            figures.append(_spectrogram(log, t, values, rate))
+    if 'accel' in data:
+        vib = float(np.linalg.norm(data['accel']['rms'][:2]))
+        if vib > 3.0:
+            findings.append(Finding(2, 'Improve vibration isolation or balance the propellers',
+                                    f'horizontal accelerometer RMS {vib:.1f} m/s^2 (> 3)', 'noise'))
+    return Section('noise', 'Noise and vibration', tuple(paragraphs), tuple(tables),
+                   tuple(figures), data=data), findings
+
+
+def _psd_figure(name: str, unit: str, f: np.ndarray, psd: np.ndarray) -> Figure:
+    with figure() as (fig, ax):
+        a = ax[0][0]
+        for i, axis in enumerate('xyz'):
+            a.semilogy(f, psd[:, i], color=COLORS[i], label=axis)
+        a.set_xlabel('frequency [Hz]')
+        a.set_ylabel(f'PSD [({unit})²/Hz]')
+        a.legend(loc='upper right', ncol=3)
+        return Figure(to_svg(fig), f'{name} power spectral density (Welch).')
+
+
+def _spectrogram(log: FlightLog, t: np.ndarray, values: np.ndarray, rate: float) -> Figure:
+    nper = int(min(256, len(t) // 4))
+    f, tt, sxx = signal.spectrogram(values.sum(axis=1), fs=rate, nperseg=nper,
+                                    noverlap=nper // 2)
+    throttle = resample(log.channel('motor'), t[0] + tt).mean(axis=1).to_numpy()
+    with figure(2, height=4.2) as (fig, ax):
+        ax[0][0].pcolormesh(t[0] + tt, f, 10 * np.log10(sxx + 1e-20), shading='auto',
+                            cmap='viridis', rasterized=True)
+        ax[0][0].set_ylabel('frequency [Hz]')
+        ax[1][0].plot(t[0] + tt, throttle, color=COLORS[3])
+        ax[1][0].set_ylabel('mean motor [0-1]')
+        ax[1][0].set_xlabel('time [s]')
+        return Figure(to_svg(fig), 'Gyro spectrogram (sum of axes, dB) against throttle.')

@@ -1,0 +1,29 @@
+"""Noise analysis: peaks and filter advice on synthetic gyro signals with known content."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from reports.sections.noise import CONTROL_BAND_HZ, dominant_peaks, recommend_filters, spectrum
+
+
+def test_motor_peak_found_and_notched() -> None:
+    rate = 1000.0
+    t = np.arange(0, 20, 1 / rate)
+    rng = np.random.default_rng(1)
+    gyro = np.column_stack([0.2 * np.sin(2 * np.pi * 137.0 * t) + 0.01 * rng.normal(size=len(t))
+                            for _ in range(3)])
+    f, psd = spectrum(gyro, rate)
+    peaks = dominant_peaks(f, psd)
+    assert peaks and peaks[0]['f_hz'] == pytest.approx(137.0, abs=1.5)
+    advice = recommend_filters(peaks, rate)
+    assert advice['notch_hz'] == pytest.approx(137.0, abs=1.5)
+    assert CONTROL_BAND_HZ <= advice['lowpass_hz'] < 137.0
+
+
+def test_white_noise_has_no_peaks_and_no_advice() -> None:
+    rng = np.random.default_rng(2)
+    f, psd = spectrum(rng.normal(size=(20000, 3)), 1000.0)
+    assert dominant_peaks(f, psd) == []
+    assert recommend_filters([], 1000.0)['notch_hz'] is None
