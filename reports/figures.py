@@ -10,7 +10,7 @@ from contextlib import contextmanager
 import matplotlib as mpl
 
 mpl.use('Agg')
-import matplotlib.pyplot as plt  # noqa: E402  (backend must be chosen first)
+import matplotlib.pyplot as plt
 
 STYLE = {
     'figure.figsize': (9.0, 3.2),
@@ -60,7 +60,7 @@ def to_svg(fig: object) -> str:
     return re.sub(r'<!--.*?-->', '', svg, flags=re.DOTALL)
 
 
-def decimate(t, *ys):  # noqa: ANN001, ANN201 - arrays in, arrays out
+def decimate(t, *ys):
     """Thin (t, y...) to at most MAX_POINTS samples for plotting (every k-th sample)."""
     import numpy as np
 

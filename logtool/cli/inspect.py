@@ -51,7 +51,8 @@ def info(log: LogPath, mapping: MappingOption = None, as_json: JsonFlag = False)
     console.print(table)
     channels = Table('channel', 'unit', 'frame', 'present')
     for name, spec in CHANNELS.items():
-        channels.add_row(name, spec.unit, spec.frame, 'yes' if flight.has(name) else '[dim]absent[/]')
+        present = 'yes' if flight.has(name) else '[dim]absent[/]'
+        channels.add_row(name, spec.unit, spec.frame, present)
     console.print(channels)
     for issue in flight.issues:
         console.print(f'[yellow]issue:[/] {issue}')
@@ -62,7 +63,8 @@ def export(
     out: Annotated[Path, typer.Option('-o', '--out', help='Output .parquet or .csv (a folder '
                                       'with one file per channel/topic is written for CSV).')],
     mapping: MappingOption = None,
-    topics: Annotated[bool, typer.Option('--topics', help='Also export every source topic.')] = False,
+    topics: Annotated[bool, typer.Option('--topics',
+                                         help='Also export every source topic.')] = False,
 ) -> None:
     """Write the canonical channels (and optionally all topics) to Parquet or CSV."""
     with cli_errors():

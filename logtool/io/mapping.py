@@ -138,7 +138,8 @@ def _parse_source(channel: str, src: Any, *, origin: str) -> ChannelSource:
     elif not spec.columns:
         bad = [k for k in columns if k not in numbered(spec.prefix, len(columns))]
         if bad:
-            msg = f'{where}: numbered channel {channel} takes pattern or {spec.prefix}1..N, got {bad}'
+            msg = (f'{where}: numbered channel {channel} takes pattern or '
+                   f'{spec.prefix}1..N, got {bad}')
             raise MappingError(msg)
     normalize = src.get('normalize')
     if normalize not in {None, 'pwm', 'rc'}:
@@ -248,7 +249,7 @@ def _as_float(values: np.ndarray) -> np.ndarray:
 
 
 def complete_channels(channels: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
-    """Derive Euler angles from quaternions, or quaternions from Euler angles, where one is missing."""
+    """Derive Euler angles from quaternions, or quaternions from Euler angles, if one is absent."""
     for quat, euler in (('attitude', 'euler'), ('attitude_setpoint', 'euler_setpoint')):
         if quat in channels and euler not in channels:
             q = channels[quat]

@@ -87,7 +87,8 @@ class UlogReader:
         return FlightLog(source=source, topics=topics, parameters=params, channels=channels,
                          messages=_messages(ulog, t0), issues=tuple(issues),
                          metadata={'info': dict(info), 'parameter_changes': [
-                             (float(ts - t0) * 1e-6, k, v) for ts, k, v in ulog.changed_parameters]})
+                             (float(ts - t0) * 1e-6, k, v)
+                             for ts, k, v in ulog.changed_parameters]})
 
 
 def _px4_version(info: dict[str, object]) -> str | None:
@@ -143,7 +144,7 @@ def _walk(buf: np.ndarray, start: int) -> int:
 _KERNEL: list[object] = []
 
 
-def _walk_kernel():  # noqa: ANN202 - returns a numba dispatcher
+def _walk_kernel():
     """Compile (once, cached on disk) the header walk: 3-byte headers, size little-endian."""
     if not _KERNEL:
         from numba import njit
@@ -188,21 +189,19 @@ def _motor_from_outputs(topics: Topics, params: dict[str, float | int | str],
         cols = [f'output[{i}]' for i in range(n)]
         if key.split('.')[0] != 'actuator_outputs' or not set(cols) <= set(topics.columns(key)):
             continue
-        frame = topics[key]
-        values = frame[cols].to_numpy(np.float64)
+        values = np.column_stack([topics.column(key, c) for c in cols]).astype(np.float64)
         spread = float(np.nanstd(values)) if len(values) > 1 else 0.0
         if spread > best_spread:
-            best, best_spread = (frame, values), spread
+            best, best_spread = (topics.times(key), values), spread
     if best is None:
         return None
-    frame, values = best
+    t, values = best
     if np.nanmax(values) > 2500.0:
         norm = np.clip(values / UAVCAN_MAX, 0.0, 1.0)
     else:
         pwm = _pwm_range(params)
         norm = np.column_stack([pwm.normalize(values[:, i], i) for i in range(n)])
-    return make_channel('motor', frame.index.to_numpy(),
-                        {f'm{i + 1}': norm[:, i] for i in range(n)})
+    return make_channel('motor', t, {f'm{i + 1}': norm[:, i] for i in range(n)})
 
 
 def _valid_esc(rotor: pd.DataFrame, esc: pd.DataFrame) -> pd.DataFrame:

@@ -39,7 +39,7 @@ ARDUPILOT_FRAME_CLASSES: Final[dict[int, tuple[str, int | None]]] = {
 
 
 def vehicle_from_mav_type(mav_type: object) -> tuple[str | None, int | None]:
-    """Return (vehicle name, rotor count) for a MAV_TYPE parameter value, (None, None) if unknown."""
+    """Return (vehicle name, rotor count) for a MAV_TYPE value; (None, None) if unknown."""
     try:
         return MAV_TYPES.get(int(mav_type), (None, None))  # type: ignore[call-overload]
     except (TypeError, ValueError):

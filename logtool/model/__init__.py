@@ -2,8 +2,8 @@
 
 from logtool.model.channels import CHANNELS, ChannelSpec, make_channel, numbered
 from logtool.model.flightlog import FlightLog, ParamValue, SourceInfo, empty_messages
-from logtool.model.topics import Topics
 from logtool.model.timebase import align, resample, sample_rate, to_seconds, uniform_grid
+from logtool.model.topics import Topics
 
 __all__ = [
     'CHANNELS',

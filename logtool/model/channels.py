@@ -90,13 +90,14 @@ def make_channel(name: str, t: np.ndarray, columns: dict[str, np.ndarray]) -> pd
     if not spec.columns and list(columns) != numbered(spec.prefix, len(columns)):
         msg = f'channel {name!r} needs columns {spec.prefix}1..{spec.prefix}N, got {tuple(columns)}'
         raise LogtoolError(msg)
-    index = pd.Index(np.asarray(t, dtype=np.float64), name='t')
-    frame = pd.DataFrame(
-        {k: np.asarray(v) if name == 'mode' else np.asarray(v, dtype=np.float64)
-         for k, v in columns.items()},
-        index=index,
-    )
-    frame = frame[np.isfinite(frame.index.to_numpy())]
-    if not frame.index.is_monotonic_increasing:
-        frame = frame.sort_index(kind='stable')
-    return frame
+    t = np.asarray(t, dtype=np.float64)
+    keep = np.isfinite(t)
+    order = None if np.all(t[keep][1:] >= t[keep][:-1]) else np.argsort(t[keep], kind='stable')
+    if name == 'mode':
+        values = {k: np.asarray(v, dtype=object)[keep] for k, v in columns.items()}
+        frame = pd.DataFrame(values, index=pd.Index(t[keep], name='t'))
+    else:  # one float64 block: much cheaper to build than one block per column
+        block = np.column_stack([np.asarray(v, dtype=np.float64) for v in columns.values()])
+        frame = pd.DataFrame(block[keep] if not keep.all() else block,
+                             index=pd.Index(t[keep], name='t'), columns=list(columns))
+    return frame if order is None else frame.iloc[order]

@@ -106,7 +106,8 @@ class FlightLog:
             msg = f'unknown canonical channel {name!r}; known: {", ".join(CHANNELS)}'
             raise LogtoolError(msg)
         if not self.has(name):
-            msg = f'{self.source.path}: the log has no {name!r} channel ({CHANNELS[name].description})'
+            msg = (f'{self.source.path}: the log has no {name!r} channel '
+                   f'({CHANNELS[name].description})')
             raise MissingChannelError(msg)
         return self.channels[name]
 

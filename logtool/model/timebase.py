@@ -29,7 +29,7 @@ def to_seconds(stamp: np.ndarray, *, scale: float, t0: float) -> Float1D:
 
 
 def uniform_grid(t_start: float, t_end: float, rate_hz: float) -> Float1D:
-    """Return a uniform time grid [s] from t_start to t_end (inclusive where it falls) at rate_hz."""
+    """Return a uniform time grid [s] from t_start to t_end (end included if on it) at rate_hz."""
     n = int(np.floor((t_end - t_start) * rate_hz + 1e-9)) + 1
     return t_start + np.arange(max(n, 0), dtype=np.float64) / rate_hz
 

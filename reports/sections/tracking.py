@@ -127,7 +127,7 @@ def _summarise(est: object) -> dict[str, float]:
             'steady_state': final, 'spread': float(np.mean(est.spread))}
 
 
-def _plot(loop: str, grid: pd.DataFrame, cols, axes, scale: float, unit: str,  # noqa: ANN001
+def _plot(loop: str, grid: pd.DataFrame, cols, axes, scale: float, unit: str,
           wrap: bool) -> Figure:
     with figure(len(cols)) as (fig, ax):
         for i, (col, axis) in enumerate(zip(cols, axes, strict=True)):

@@ -82,5 +82,5 @@ def test_checker_catches_errors_and_requests(browser, tmp_path) -> None:
         _check_renders(browser, page)
     page.write_text(f'<html><body>{headings}<figure><svg></svg></figure>'
                     '<img src="http://127.0.0.1:9/x.png"></body></html>')
-    with pytest.raises(AssertionError, match='127.0.0.1'):
+    with pytest.raises(AssertionError, match=r'127\.0\.0\.1'):
         _check_renders(browser, page)
