@@ -105,7 +105,7 @@ def step_metrics(t: Float1D, sp: Float1D, y: Float1D, start: int, end: int) -> S
     settled = float(tt[outside[-1] + 1]) if len(outside) and outside[-1] + 1 < len(tt) else (
         0.0 if not len(outside) else float('nan'))
     return StepMetrics(t=float(t[start]), size=float(size), rise_time=rise,
-                       overshoot=float(max(np.nanmax(yn) - 1.0, 0.0)), settling_time=settled)
+                       overshoot=float(max(np.max(yn, initial=-np.inf, where=np.isfinite(yn)) - 1.0, 0.0)), settling_time=settled)
 
 
 def deconvolved_step(sp: Float1D, y: Float1D, rate_hz: float, *, window_s: float = 2.0,

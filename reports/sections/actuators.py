@@ -7,6 +7,7 @@ import numpy as np
 from logtool.model import FlightLog, resample
 from reports.figures import COLORS, decimate, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
+from reports.stats import nan_mean, nan_median
 
 SAT_HIGH, SAT_LOW = 0.98, 0.02
 IN_AIR_MIN = 0.15      # mean command above this counts as flying (no landed flag needed)
@@ -15,7 +16,7 @@ HOVER_VZ = 0.3         # m/s: |vertical speed| below this is hover
 
 def flying_mask(motor: np.ndarray) -> np.ndarray:
     """Samples where the mean motor command says the vehicle is flying."""
-    return np.nanmean(motor, axis=1) > IN_AIR_MIN
+    return nan_mean(motor, axis=1) > IN_AIR_MIN
 
 
 def build(log: FlightLog) -> tuple[Section, list[Finding]]:
@@ -39,7 +40,7 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
     m = motor[fly]
     sat_high = (m >= SAT_HIGH).mean(axis=0)
     sat_low = (m <= SAT_LOW).mean(axis=0)
-    mean = np.nanmean(m, axis=0)
+    mean = nan_mean(m, axis=0)
     rows = tuple((c, f'{mu:.3f}', f'{100 * hi:.1f} %', f'{100 * lo:.1f} %')
                  for c, mu, hi, lo in zip(motor_frame.columns, mean, sat_high, sat_low,
                                           strict=True))
@@ -54,11 +55,15 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
             findings.append(Finding(3, 'Reduce take-off weight or fit more thrust: hover '
                                     'throttle leaves too little control margin',
                                     f'hover throttle {hover:.2f} (> 0.7)', 'actuators'))
-    spread = (mean.max() - mean.min()) / mean.mean()
-    hardest = int(np.argmax(mean))
+    active = np.isfinite(mean)
+    if not active.any():
+        return Section('actuators', 'Actuators', missing='no motor command is finite while '
+                       'flying', figures=(_plot(t, motor),)), []
+    spread = float((mean[active].max() - mean[active].min()) / mean[active].mean())
+    hardest = int(np.nanargmax(mean))
     data['imbalance'] = float(spread)
     paragraphs.append(f'Motor {hardest + 1} works hardest ({mean[hardest]:.3f} vs mean '
-                      f'{mean.mean():.3f}; spread {100 * spread:.0f} %). '
+                      f'{nan_mean(mean):.3f}; spread {100 * spread:.0f} %). '
                       + _imbalance_meaning(spread))
     if spread > 0.1:
         findings.append(Finding(2, f'Check motor {hardest + 1} and its propeller, and the '
@@ -82,12 +87,12 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
 def _hover_throttle(log: FlightLog, t: np.ndarray, motor: np.ndarray,
                     fly: np.ndarray) -> float | None:
     if not log.has('velocity'):
-        return float(np.nanmedian(np.nanmean(motor[fly], axis=1)))
+        return float(nan_median(nan_mean(motor[fly], axis=1)))
     vz = resample(log.channel('velocity')[['z']], t)['z'].to_numpy()
     hover = fly & (np.abs(vz) < HOVER_VZ)
     if hover.sum() < 5:
         return None
-    return float(np.nanmedian(np.nanmean(motor[hover], axis=1)))
+    return float(nan_median(nan_mean(motor[hover], axis=1)))
 
 
 def _imbalance_meaning(spread: float) -> str:

@@ -8,6 +8,7 @@ import pandas as pd
 from logtool.model import FlightLog, align
 from reports.figures import COLORS, decimate, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
+from reports.stats import nan_median
 from reports.tracking import deconvolved_step, detect_steps, step_metrics, tracking_errors
 
 # loop -> (setpoint channel, response channel, columns, axis names, unit scale, unit,
@@ -72,9 +73,9 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
             entry = {'rms_error': err['rms_error'] * scale, 'max_error': err['max_error'] * scale,
                      'unit': unit, 'steps': len(steps)}
             if steps:
-                entry |= {'rise_time_s': float(np.nanmedian([s.rise_time for s in steps])),
-                          'overshoot': float(np.nanmedian([s.overshoot for s in steps])),
-                          'settling_time_s': float(np.nanmedian([s.settling_time for s in steps]))}
+                entry |= {'rise_time_s': float(nan_median([s.rise_time for s in steps])),
+                          'overshoot': float(nan_median([s.overshoot for s in steps])),
+                          'settling_time_s': float(nan_median([s.settling_time for s in steps]))}
                 step_rows.append((loop, axis, str(len(steps)), f'{entry["rise_time_s"]:.3f}',
                                   f'{100 * entry["overshoot"]:.0f} %',
                                   f'{entry["settling_time_s"]:.2f}', 'detected steps'))
