@@ -1,0 +1,5 @@
+# Definition written for logtool from the public message package (field order as published),
+# used only where a ROS2 bag carries no definition of its own. ROS1 bags embed theirs.
+std_msgs/Header header
+
+float64[] motor_speed  # motor speed [rad/s], signed by spin direction in RotorS

@@ -1,0 +1,9 @@
+# Definition written for logtool from the public message package (field order as published),
+# used only where a ROS2 bag carries no definition of its own. ROS1 bags embed theirs.
+std_msgs/Header header
+bool connected
+bool armed
+bool guided
+bool manual_input
+string mode
+uint8 system_status
