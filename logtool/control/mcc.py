@@ -9,7 +9,8 @@ One MCC channel = HOD (reference derivatives) + CFO (total disturbance f_hat) + 
   pole -k_p (3-23); rule k_p = c (Table 1 prints "k_d = c", E000-13).
 
 Per-tick order of 000 section 1.12: HOD and CFO outputs, law, saturation, HOD update, CFO update
-with the u actually applied.
+with the u actually applied. The tau-Sigma gains of eq. (3-37) and the mixer live in
+logtool.control.mixer; `throttles` applies them to whole signals.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from numba import njit
 from logtool._typing import Float1D, Float2D
 from logtool.control.cfo import Cfo2, Cfo3, cfo2_output, cfo2_update, cfo3_output, cfo3_update
 from logtool.control.hod import Hod, hod_output, hod_update
+from logtool.control.mixer import QUAD_X_MATRIX
 
 
 @njit(cache=True)
@@ -114,7 +116,7 @@ class Mcc3:
 
     @classmethod
     def from_bandwidth(cls, a_h: float, a_c: float, c: float, b: float) -> Mcc3:
-        """Table 1 of 000: HOD (s+a_h)^3, CFO (s+a_c)(s+4a_c)^2, law (s+c)^2; b = 1/J [1/(kg m^2)]."""
+        """Table 1 of 000: HOD (s+a_h)^3, CFO (s+a_c)(s+4a_c)^2, law (s+c)^2, b = 1/J."""
         return cls(Hod.from_bandwidth(a_h, 3), Cfo3.from_bandwidth(a_c, b), c * c, 2.0 * c)
 
     def error_matrix(self) -> Float2D:
@@ -196,22 +198,17 @@ def position_p(x_r: Float1D, x: Float1D, gain: float, v_r: Float1D | float = 0.0
     return np.asarray(v_r, dtype=np.float64) + gain * (np.asarray(x_r) - np.asarray(x))
 
 
-# Quad-X mixer of eq. (3-33): rows F, tau_phi, tau_theta, tau_psi; PX4 numbering (E000-03).
-MIX: Final = np.array([[1.0, 1.0, 1.0, 1.0], [-1.0, 1.0, 1.0, -1.0],
-                       [1.0, -1.0, 1.0, -1.0], [1.0, 1.0, -1.0, -1.0]])
-
-
-def tau_sigma_gains(c_t: float, c_m: float, c_r: float, l_r: float) -> Float1D:
-    """Eq. (3-37): [th2s 1/N, tx2s, ty2s, tz2s 1/(N m)] from c_T, c_M, C_r [rad/s], l_r [m]."""
-    th2s = 1.0 / (4.0 * c_r**2 * c_t)
-    txy = np.sqrt(2.0) / (4.0 * c_r**2 * l_r * c_t)
-    return np.array([th2s, txy, txy, 1.0 / (4.0 * c_r**2 * c_m)])
-
-
 def throttles(wrench: Float2D, gains: Float1D) -> Float2D:
-    """Eqs. (3-36)/(3-38): sigma = M^T diag(gains) [F, tau] clipped to [0, 1]; wrench (n, 4)."""
+    """Eqs. (3-36)/(3-38) over rows: sigma = M^T diag(gains) [F, tau] clipped to [0, 1].
+
+    Args:
+        wrench: Rows [F N, tau_phi, tau_theta, tau_psi N m], shape (n, 4).
+        gains: [th2s, tx2s, ty2s, tz2s] (logtool.control.mixer.tau_sigma_gains(...).as_array()).
+
+    Without the desaturation of logtool.control.mixer.mix_quad_x (a plain clip).
+    """
     sigma_cap = np.asarray(wrench, dtype=np.float64) * np.asarray(gains)
-    return np.clip(sigma_cap @ MIX, 0.0, 1.0)  # (M^T Sigma)^T = Sigma^T M
+    return np.clip(sigma_cap @ QUAD_X_MATRIX, 0.0, 1.0)  # (M^T Sigma)^T = Sigma^T M
 
 
 def _row(hod: tuple[float, ...], cfo: tuple[float, ...], kp: float, kd: float | None,

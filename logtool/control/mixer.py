@@ -83,8 +83,9 @@ def mix_quad_x(force: float, tau: np.ndarray, gains: np.ndarray, m: np.ndarray,
                sigma: np.ndarray, sig: np.ndarray) -> int:
     """Mix F [N] and tau [N m] into throttles sigma in [0, 1]; return 1 if desaturation acted.
 
-    Sigma = diag(gains) [F, tau] (3-36), sigma = M^T Sigma (3-38). Outside [0, 1] the yaw part is
-    reduced first, then roll/pitch are scaled, then the collective is shifted (airmode-like).
+    Sigma = diag(gains) [F, tau] (3-36), sigma = M^T Sigma (3-38). Outside [0, 1] the priorities
+    are PX4's: roll/pitch first (scaled only if their spread alone exceeds the range), then the
+    collective (shifted only as far as roll/pitch need), and yaw is shed last.
 
     Args:
         force: Collective thrust [N].
@@ -94,49 +95,34 @@ def mix_quad_x(force: float, tau: np.ndarray, gains: np.ndarray, m: np.ndarray,
         sigma: Output throttles, shape (4,).
         sig: Output Sigma actually applied, shape (4,).
     """
-    s1 = gains[0] * force
+    c = gains[0] * force
     s2, s3, s4 = gains[1] * tau[0], gains[2] * tau[1], gains[3] * tau[2]
-    lo_rp = 1e9
-    hi_rp = -1e9
-    lo = 1e9
-    hi = -1e9
-    for i in range(4):
-        d_rp = m[1, i] * s2 + m[2, i] * s3
-        d = d_rp + m[3, i] * s4
-        lo_rp, hi_rp = min(lo_rp, d_rp), max(hi_rp, d_rp)
-        lo, hi = min(lo, d), max(hi, d)
     acted = 0
-    if hi - lo > 1.0:  # differential demand too large for the throttle range: shed yaw first
+    lo, hi = 1e9, -1e9
+    for i in range(4):
+        d = m[1, i] * s2 + m[2, i] * s3
+        lo, hi = min(lo, d), max(hi, d)
+    if hi - lo > 1.0:  # roll/pitch alone exceed the throttle range: scale them, drop yaw
+        k = 1.0 / (hi - lo)
+        s2, s3, s4 = s2 * k, s3 * k, 0.0
+        lo, hi = lo * k, hi * k
         acted = 1
-        if hi_rp - lo_rp >= 1.0:
-            s4 = 0.0
-            k = 1.0 / (hi_rp - lo_rp)
-            s2 *= k
-            s3 *= k
-        else:
-            # largest yaw fraction a in [0, 1] keeping the spread <= 1 (bisection, 20 steps)
-            a_lo, a_hi = 0.0, 1.0
-            for _ in range(20):
-                a = 0.5 * (a_lo + a_hi)
-                lo2, hi2 = 1e9, -1e9
-                for i in range(4):
-                    d = m[1, i] * s2 + m[2, i] * s3 + a * m[3, i] * s4
-                    lo2, hi2 = min(lo2, d), max(hi2, d)
-                if hi2 - lo2 <= 1.0:
-                    a_lo = a
-                else:
-                    a_hi = a
-            s4 *= a_lo
-        lo, hi = 1e9, -1e9
-        for i in range(4):
-            d = m[1, i] * s2 + m[2, i] * s3 + m[3, i] * s4
-            lo, hi = min(lo, d), max(hi, d)
-    c = s1
     if c + hi > 1.0:
         c = 1.0 - hi
         acted = 1
     if c + lo < 0.0:
         c = -lo
+        acted = 1
+    a = 1.0  # largest yaw fraction keeping every motor in [0, 1]
+    for i in range(4):
+        base = c + m[1, i] * s2 + m[2, i] * s3
+        y = m[3, i] * s4
+        if base + y > 1.0:
+            a = min(a, max(0.0, (1.0 - base) / y))
+        elif base + y < 0.0:
+            a = min(a, max(0.0, -base / y))
+    if a < 1.0:
+        s4 *= a
         acted = 1
     for i in range(4):
         v = c + m[1, i] * s2 + m[2, i] * s3 + m[3, i] * s4

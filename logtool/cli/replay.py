@@ -1,0 +1,106 @@
+"""`logtool replay`: what the controller saw and did, and what another one would have done."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.console import Console
+from rich.table import Table
+
+from logtool.airframe import load_airframe
+from logtool.cli._common import JsonFlag, LogPath, cli_errors
+from logtool.errors import LogtoolError
+from logtool.io import open_log
+from logtool.model import FlightLog
+from logtool.replay import STACKS, ReplayResult, run_closed_loop, run_open_loop
+from logtool.sim.disturbances import Disturbances
+
+CONTROLLERS = ('pid', 'mcc', 'ladrc', 'mc-ladrc', 'indi', 'px4', 'ardupilot')
+
+
+def _load_gains(path: Path | None) -> dict[str, Any]:
+    if path is None:
+        return {}
+    try:
+        return tomllib.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
+        msg = f'{path}: cannot read gains TOML: {err}'
+        raise LogtoolError(msg) from None
+
+
+def _closed_loop(flight: FlightLog, controller: str, gains: dict[str, Any],
+                 airframe: Path | None) -> ReplayResult:
+    """Gains TOML: stack gains at top level, [disturbances] = logtool.sim Disturbances fields,
+    optional ctrl_rate_hz, max_duration [s], seed."""
+    if airframe is None:
+        msg = 'closed-loop replay needs --airframe A.toml'
+        raise LogtoolError(msg)
+    frame = load_airframe(airframe)
+    g = dict(gains)
+    table = g.pop('disturbances', {})
+    try:
+        dist = Disturbances(**{k: tuple(v) if isinstance(v, list) else v
+                               for k, v in table.items()})
+    except TypeError as err:
+        msg = f'[disturbances]: {err}'
+        raise LogtoolError(msg) from None
+    return run_closed_loop(flight, controller, frame, g,
+                           ctrl_rate_hz=float(g.pop('ctrl_rate_hz', 250.0)),
+                           max_duration=g.pop('max_duration', None),
+                           seed=int(g.pop('seed', 0)), disturbances=dist)
+
+
+def _print(result: ReplayResult) -> None:
+    console = Console()
+    console.print(f'[bold]{result.controller}[/] replay ({result.mode} loop), '
+                  f'{len(result.t)} samples, {result.t[-1] - result.t[0]:.1f} s')
+    table = Table('axis', 'rms error', 'max error', 'fidelity R^2', 'fidelity NRMSE')
+    for axis, m in result.metrics().items():
+        def fmt(v: float | None) -> str:
+            return '-' if v is None else f'{v:.4g}'
+        table.add_row(axis, fmt(m['rms_error']), fmt(m['max_error']), fmt(m['fidelity_r2']),
+                      fmt(m['fidelity_nrmse']))
+    console.print(table)
+    for note in result.notes:
+        console.print(f'[dim]note:[/] {note}')
+
+
+def replay(
+    log: LogPath,
+    controller: Annotated[str, typer.Option(
+        '--controller', '-c', help=f'Stack to replay: {"|".join(CONTROLLERS)}.')],
+    gains: Annotated[Path | None, typer.Option(
+        '--gains', help='Gains TOML (parameter overrides for px4/ardupilot).')] = None,
+    mode: Annotated[str, typer.Option('--mode', help='open | closed.')] = 'open',
+    airframe: Annotated[Path | None, typer.Option(
+        '--airframe', help='Airframe TOML (closed loop).')] = None,
+    as_json: JsonFlag = False,
+    out: Annotated[Path | None, typer.Option(
+        '-o', '--out', help='Write the replayed signals to this .parquet file.')] = None,
+) -> None:
+    """Replay a controller on the log's setpoints and measurements; report error and fidelity."""
+    if controller not in STACKS:
+        raise typer.BadParameter(f'{controller!r}; choose from {", ".join(CONTROLLERS)}',
+                                 param_hint='--controller')
+    if mode not in ('open', 'closed'):
+        raise typer.BadParameter(f'{mode!r}; choose open or closed', param_hint='--mode')
+    with cli_errors():
+        flight = open_log(log)
+        gain_map = _load_gains(gains)
+        if mode == 'open':
+            result = run_open_loop(flight, controller, gain_map)
+        else:
+            result = _closed_loop(flight, controller, gain_map, airframe)
+        if out is not None:
+            if out.suffix.lower() != '.parquet':
+                msg = f'{out}: output must end in .parquet'
+                raise LogtoolError(msg)
+            result.to_frame().to_parquet(out)
+    if as_json:
+        typer.echo(json.dumps(result.summary(), indent=2))
+    else:
+        _print(result)

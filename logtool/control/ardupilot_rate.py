@@ -1,0 +1,145 @@
+"""ArduPilot AC_PID rate controller (Copter ATC_RAT_RLL/PIT/YAW_*), gains read from the log.
+
+Source knowledge (ArduPilot libraries/AC_PID/AC_PID.cpp, ``AC_PID::update_all``, Copter 4.x):
+
+    target  += alpha(FLTT) (target_in - target)              first-order, alpha = dt/(dt + RC)
+    error   += alpha(FLTE) ((target - measurement) - error)
+    deriv   += alpha(FLTD) ((error - error_prev) / dt - deriv)  derivative on error
+    integ   += error KI dt, clamped to +-IMAX, only reducing while the output is limited
+    output   = KP error + integ + KD deriv + KFF target       (FF added by AC_AttitudeControl)
+
+Copter 3.4-3.6 (one ATC_RAT_*_FILT parameter) filters the input error with FILT and
+differentiates it, which is the same recursion with FLTT = 0 (off), FLTE = FLTD = FILT; that is the
+fallback when FLTE/FLTD are absent. The 'limit' flag (motors.limit.roll_pitch/yaw) is not logged at
+rate; the replay treats it as never set. SMAX slew limiting (4.1+) is not modelled.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from logtool._typing import Float1D, Float2D
+from logtool.control.px4_rate import param_float
+
+AXES = ('RLL', 'PIT', 'YAW')
+
+
+@njit(cache=True)
+def _alpha(dt: float, fc: float) -> float:
+    if fc <= 0.0:
+        return 1.0
+    rc = 1.0 / (2.0 * np.pi * fc)
+    return dt / (dt + rc)
+
+
+@njit(cache=True)
+def acpid_run(target_in: np.ndarray, meas: np.ndarray, dts: np.ndarray, gains: np.ndarray,
+              filt: np.ndarray, imax: np.ndarray, integ_in: np.ndarray,
+              use_logged_i: bool, reset: np.ndarray) -> np.ndarray:
+    """Run AC_PID per axis; gains (4, 3) rows KP, KI, KD, KFF; filt (3, 3) rows FLTT, FLTE, FLTD.
+
+    reset (n,): True where Copter holds the I terms at zero (landed / spooled down).
+
+    Returns:
+        (n, 15): output(3), P(3), I(3), D(3), FF(3).
+    """
+    n = target_in.shape[0]
+    out = np.empty((n, 15))
+    for j in range(3):
+        target = target_in[0, j]
+        error = target - meas[0, j]
+        deriv = 0.0
+        integ = 0.0
+        for k in range(n):
+            dt = dts[k]
+            if k > 0:
+                error_last = error
+                target += _alpha(dt, filt[0, j]) * (target_in[k, j] - target)
+                error += _alpha(dt, filt[1, j]) * ((target - meas[k, j]) - error)
+                if dt > 0.0:
+                    deriv += _alpha(dt, filt[2, j]) * ((error - error_last) / dt - deriv)
+            if gains[1, j] != 0.0 and dt > 0.0 and not reset[k]:
+                integ = min(max(integ + error * gains[1, j] * dt, -imax[j]), imax[j])
+            else:
+                integ = 0.0
+            i_term = integ_in[k, j] if use_logged_i else integ
+            p_term = gains[0, j] * error
+            d_term = gains[2, j] * deriv
+            ff = gains[3, j] * target
+            out[k, j] = p_term + i_term + d_term + ff
+            out[k, 3 + j] = p_term
+            out[k, 6 + j] = i_term
+            out[k, 9 + j] = d_term
+            out[k, 12 + j] = ff
+    return out
+
+
+@dataclass(frozen=True, slots=True)
+class ArdupilotRateParams:
+    """AC_PID gains: gains rows KP, KI, KD, KFF; filters rows FLTT, FLTE, FLTD [Hz]; IMAX."""
+
+    gains: Float2D
+    filters: Float2D
+    imax: Float1D
+
+    @classmethod
+    def from_parameters(cls, params: Mapping[str, float | int | str]) -> ArdupilotRateParams:
+        """Read ATC_RAT_{RLL,PIT,YAW}_{P,I,D,FF,FLTT,FLTE,FLTD,FILT,IMAX}.
+
+        Raises:
+            ValueError: The parameters hold no ArduPilot rate gains (ATC_RAT_RLL_P missing).
+        """
+        if 'ATC_RAT_RLL_P' not in params:
+            msg = 'parameters hold no ArduPilot rate gains (ATC_RAT_RLL_P missing)'
+            raise ValueError(msg)
+        gains = np.zeros((4, 3))
+        filters = np.zeros((3, 3))
+        imax = np.zeros(3)
+        for j, ax in enumerate(AXES):
+            pre = f'ATC_RAT_{ax}_'
+            for i, term in enumerate(('P', 'I', 'D', 'FF')):
+                gains[i, j] = param_float(params, pre + term, 0.0)
+            legacy = param_float(params, pre + 'FILT', 0.0)
+            filters[0, j] = param_float(params, pre + 'FLTT', 0.0)
+            filters[1, j] = param_float(params, pre + 'FLTE', legacy)
+            filters[2, j] = param_float(params, pre + 'FLTD', legacy)
+            imax[j] = param_float(params, pre + 'IMAX', 0.5)
+        return cls(gains, filters, imax)
+
+
+@dataclass(frozen=True, slots=True)
+class ArdupilotRateController:
+    """ArduPilot rate PID over whole signals at the given sample times."""
+
+    params: ArdupilotRateParams
+
+    def run(self, rate: Float2D, target: Float2D, t: Float1D, *,
+            logged_integrator: Float2D | None = None,
+            reset: np.ndarray | None = None) -> dict[str, Float2D]:
+        """Replay with measured rate and rate target (n, 3) [rad/s] at times t [s].
+
+        Args:
+            logged_integrator: PIDR/PIDP/PIDY.I (n, 3), replacing the own integrator.
+            reset: True where the I terms are held at zero (on the ground), shape (n,).
+
+        Returns:
+            'output' (n, 3) normalised (RATE.ROut/POut/YOut), and 'p', 'i', 'd', 'ff' terms.
+        """
+        t = np.asarray(t, dtype=np.float64)
+        dts = np.empty(len(t))
+        dts[1:] = np.diff(t)
+        dts[0] = dts[1] if len(t) > 1 else 0.0
+        use = logged_integrator is not None
+        li = (np.ascontiguousarray(logged_integrator, np.float64) if use
+              else np.zeros((len(t), 3)))
+        out = acpid_run(np.ascontiguousarray(target, np.float64),
+                        np.ascontiguousarray(rate, np.float64), dts, self.params.gains,
+                        self.params.filters, self.params.imax, li, use,
+                        np.zeros(len(t), np.bool_) if reset is None
+                        else np.asarray(reset, np.bool_))
+        return {'output': out[:, :3], 'p': out[:, 3:6], 'i': out[:, 6:9], 'd': out[:, 9:12],
+                'ff': out[:, 12:15]}

@@ -1,0 +1,23 @@
+"""Replay controllers and observers on a flight log: open loop, and closed loop with logtool.sim."""
+
+from logtool.replay.closed_loop import run_closed_loop
+from logtool.replay.engine import STACKS, ReplayConfigError, run_open_loop
+from logtool.replay.inputs import ReplayInputError, ReplayInputs
+from logtool.replay.metrics import nrmse, r2
+from logtool.replay.result import AxisReplay, ReplayResult
+from logtool.replay.yaw_experiment import YawDisturbanceResult, yaw_disturbance_test
+
+__all__ = [
+    'STACKS',
+    'AxisReplay',
+    'ReplayConfigError',
+    'ReplayInputError',
+    'ReplayInputs',
+    'ReplayResult',
+    'YawDisturbanceResult',
+    'nrmse',
+    'r2',
+    'run_closed_loop',
+    'run_open_loop',
+    'yaw_disturbance_test',
+]

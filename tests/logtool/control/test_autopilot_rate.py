@@ -1,0 +1,98 @@
+"""PX4 RateControl and ArduPilot AC_PID kernels: gain reading, law, limits, filters."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from logtool.control.ardupilot_rate import ArdupilotRateController, ArdupilotRateParams
+from logtool.control.px4_rate import Px4RateController, Px4RateParams
+
+PX4 = {'MC_ROLLRATE_P': 0.15, 'MC_ROLLRATE_I': 0.2, 'MC_ROLLRATE_D': 0.003,
+       'MC_ROLLRATE_FF': 0.01, 'MC_ROLLRATE_K': 2.0, 'MC_PITCHRATE_P': 0.1,
+       'MC_PITCHRATE_I': 0.0, 'MC_PITCHRATE_D': 0.0, 'MC_PITCHRATE_FF': 0.0,
+       'MC_PITCHRATE_K': 1.0, 'MC_YAWRATE_P': 0.2, 'MC_YAWRATE_I': 0.1, 'MC_YAWRATE_D': 0.0,
+       'MC_YAWRATE_FF': 0.0, 'MC_YAWRATE_K': 1.0, 'MC_RR_INT_LIM': 0.05, 'MC_PR_INT_LIM': 0.3,
+       'MC_YR_INT_LIM': 0.3, 'IMU_DGYRO_CUTOFF': 30.0}
+
+
+def test_px4_gains_scale_pid_by_k_but_not_ff() -> None:
+    p = Px4RateParams.from_parameters(PX4)
+    np.testing.assert_allclose(p.gains[:, 0], [0.3, 0.4, 0.006, 0.01])
+    assert p.generation == 'v1.12+'
+    legacy = Px4RateParams.from_parameters({k: v for k, v in PX4.items()
+                                            if not k.endswith('_K') and 'IMU' not in k})
+    assert legacy.generation == 'legacy'
+    np.testing.assert_allclose(legacy.gains[:, 0], [0.15, 0.2, 0.003, 0.01])
+    with pytest.raises(ValueError, match='MC_ROLLRATE_P'):
+        Px4RateParams.from_parameters({'ATC_RAT_RLL_P': 0.1})
+
+
+def test_px4_law_terms_integrator_limit_and_i_factor() -> None:
+    ctrl = Px4RateController(Px4RateParams.from_parameters(PX4))
+    n, dt = 2000, 0.004
+    t = np.arange(n) * dt
+    w = np.zeros((n, 3))
+    sp = np.zeros((n, 3))
+    sp[:, 0] = 0.5                                   # constant roll-rate error 0.5 rad/s
+    wdot = np.zeros((n, 3))
+    wdot[:, 0] = 1.0
+    out = ctrl.run(w, sp, t, wdot=wdot)
+    np.testing.assert_allclose(out['p'][:, 0], 0.3 * 0.5)
+    np.testing.assert_allclose(out['d'][:, 0], -0.006)
+    i_factor = 1 - (0.5 / np.radians(400)) ** 2
+    np.testing.assert_allclose(out['i'][1, 0], 0.4 * i_factor * 0.5 * dt)
+    assert out['i'][:, 0].max() == pytest.approx(0.05)  # MC_RR_INT_LIM clamps
+    np.testing.assert_allclose(out['torque'][-1, 0], 0.15 + 0.05 - 0.006 + 0.01 * 0.5)
+    frozen = ctrl.run(w, sp, t, wdot=wdot, freeze=np.ones(n, dtype=bool))
+    assert np.all(frozen['i'] == 0.0)
+
+
+def test_px4_yaw_torque_lowpass() -> None:
+    ctrl = Px4RateController(Px4RateParams.from_parameters({**PX4, 'MC_YAW_TQ_CUTOFF': 2.0,
+                                                            'MC_YAWRATE_I': 0.0}))
+    n, dt = 500, 0.004
+    sp = np.zeros((n, 3))
+    sp[100:, 2] = 1.0
+    out = ctrl.run(np.zeros((n, 3)), sp, np.arange(n) * dt, wdot=np.zeros((n, 3)))
+    yaw = out['torque'][:, 2]
+    k63 = 100 + np.argmax(yaw[100:] > 0.632 * yaw[-1] * 0.999)
+    assert (k63 - 100) * dt == pytest.approx(1 / (2 * np.pi * 2.0), abs=3 * dt)
+
+
+def test_px4_formed_derivative_skips_filter_above_nyquist() -> None:
+    ctrl = Px4RateController(Px4RateParams.from_parameters(PX4))
+    t = np.arange(100) * 0.02                        # 50 Hz log, 30 Hz cut-off > Nyquist
+    w = np.column_stack([t**2, t, np.zeros_like(t)])
+    d = ctrl.derivative(w, np.full(100, 0.02))
+    np.testing.assert_allclose(d[1:, 1], 1.0)
+    np.testing.assert_allclose(d[2:, 0], 2 * t[2:] - 0.02)
+
+
+AP = {'ATC_RAT_RLL_P': 0.135, 'ATC_RAT_RLL_I': 0.135, 'ATC_RAT_RLL_D': 0.0036,
+      'ATC_RAT_RLL_FF': 0.0, 'ATC_RAT_RLL_IMAX': 0.5, 'ATC_RAT_RLL_FLTT': 0.0,
+      'ATC_RAT_RLL_FLTE': 0.0, 'ATC_RAT_RLL_FLTD': 0.0,
+      'ATC_RAT_PIT_P': 0.135, 'ATC_RAT_PIT_I': 0.135, 'ATC_RAT_PIT_D': 0.0036,
+      'ATC_RAT_PIT_FILT': 20.0, 'ATC_RAT_YAW_P': 0.18, 'ATC_RAT_YAW_I': 0.018,
+      'ATC_RAT_YAW_IMAX': 0.01, 'ATC_RAT_YAW_FF': 0.1}
+
+
+def test_ardupilot_params_and_legacy_filt() -> None:
+    p = ArdupilotRateParams.from_parameters(AP)
+    np.testing.assert_allclose(p.filters[:, 1], [0.0, 20.0, 20.0])   # 3.x FILT -> FLTE, FLTD
+    np.testing.assert_allclose(p.imax, [0.5, 0.5, 0.01])
+
+
+def test_ardupilot_unfiltered_pid_matches_closed_form() -> None:
+    ctrl = ArdupilotRateController(ArdupilotRateParams.from_parameters(AP))
+    n, dt = 400, 0.0025
+    t = np.arange(n) * dt
+    target = np.column_stack([np.sin(t), np.zeros(n), np.full(n, 2.0)])
+    rate = np.zeros((n, 3))
+    out = ctrl.run(rate, target, t)
+    e = target[:, 0]
+    np.testing.assert_allclose(out['p'][:, 0], 0.135 * e)
+    np.testing.assert_allclose(out['d'][1:, 0], 0.0036 * np.diff(e) / dt)
+    np.testing.assert_allclose(out['i'][:, 0], 0.135 * np.cumsum(e) * dt, rtol=1e-12)
+    assert out['i'][:, 2].max() == pytest.approx(0.01)            # IMAX clamps
+    np.testing.assert_allclose(out['ff'][:, 2], 0.1 * 2.0)
