@@ -5,9 +5,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+from logtool.airframe import load_airframe
 from logtool.model import FlightLog
 from reports.model import Finding, Section, TuningReport
-from reports.sections import actuators, noise, summary, tracking
+from reports.sections import actuators, noise, replay, summary, tracking
 
 SectionBuilder = Callable[[FlightLog], tuple[Section, list[Finding]]]
 Progress = Callable[[str], None]
@@ -37,7 +38,13 @@ def build_report(log: FlightLog, *, airframe: Path | None = None,
         section, found = stage(log)
         sections.append(section)
         findings.extend(found)
+    frame = load_airframe(airframe) if airframe is not None else None
     sections.extend(_pending_sections(log, airframe))
+    if progress:
+        progress('Replay')
+    section, found = replay.build(log, frame)
+    sections.append(section)
+    findings.extend(found)
     findings.sort(key=lambda f: -f.severity)
     sections.append(Section('findings', 'Findings', missing=None if findings else
                             'nothing in this log calls for a change'))
@@ -58,6 +65,4 @@ def _pending_sections(log: FlightLog, airframe: Path | None) -> list[Section]:
         Section('identification', 'Identified parameters', missing=ident),
         Section('controller', 'Controller settings', missing='controller recommendations need '
                 'the identified parameters, which this version does not compute yet'),
-        Section('replay', 'Replay', missing='controller replay is not implemented in this '
-                'version of logtool'),
     ]

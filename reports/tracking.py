@@ -104,8 +104,9 @@ def step_metrics(t: Float1D, sp: Float1D, y: Float1D, start: int, end: int) -> S
     outside = np.flatnonzero(np.abs(yn - 1.0) > 0.05)
     settled = float(tt[outside[-1] + 1]) if len(outside) and outside[-1] + 1 < len(tt) else (
         0.0 if not len(outside) else float('nan'))
+    peak = float(np.max(yn, initial=-np.inf, where=np.isfinite(yn)))
     return StepMetrics(t=float(t[start]), size=float(size), rise_time=rise,
-                       overshoot=float(max(np.max(yn, initial=-np.inf, where=np.isfinite(yn)) - 1.0, 0.0)), settling_time=settled)
+                       overshoot=max(peak - 1.0, 0.0), settling_time=settled)
 
 
 def deconvolved_step(sp: Float1D, y: Float1D, rate_hz: float, *, window_s: float = 2.0,

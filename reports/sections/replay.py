@@ -1,0 +1,127 @@
+"""Replay section: the autopilot's own rate controller replayed open loop (fidelity), and a
+closed-loop comparison of the model-based stacks on the airframe, along this flight's setpoints."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from logtool.airframe import Airframe
+from logtool.errors import LogtoolError
+from logtool.model import FlightLog
+from logtool.replay import ReplayResult, run_closed_loop, run_open_loop
+from reports.figures import COLORS, decimate, figure, to_svg
+from reports.model import Figure, Finding, Section, Table
+
+CLOSED_LOOP_STACKS = ('pid', 'mcc', 'ladrc', 'mc-ladrc')
+CLOSED_LOOP_MAX_S = 60.0   # bounds the report's run time on long logs
+SIM_KEYS = ('J_xx', 'J_yy', 'J_zz', 'c_T', 'c_M', 'C_r', 'w_b', 'T_m')
+
+
+def _fmt(value: float | None, spec: str = '.3f') -> str:
+    return '-' if value is None else format(value, spec)
+
+
+def open_loop_fidelity(log: FlightLog) -> tuple[ReplayResult | None, str | None]:
+    """Replay the autopilot's own rate controller with its own parameters."""
+    stack = {'px4': 'px4', 'ardupilot': 'ardupilot'}.get(log.source.autopilot or '')
+    if stack is None:
+        return None, f'no replayable autopilot rate controller for autopilot ' \
+                     f'{log.source.autopilot or "unknown"} (PX4 and ArduPilot are supported)'
+    try:
+        return run_open_loop(log, stack), None
+    except LogtoolError as err:
+        return None, str(err)
+
+
+def build(log: FlightLog, airframe: Airframe | None) -> tuple[Section, list[Finding]]:
+    """Build the replay section."""
+    paragraphs, tables, figures, data, findings = [], [], [], {}, []
+    result, why = open_loop_fidelity(log)
+    if result is not None:
+        metrics = result.metrics()
+        data['open_loop'] = {'controller': result.controller, 'axes': metrics,
+                             'notes': list(result.notes)}
+        rows = tuple((axis, _fmt(m['fidelity_r2']), _fmt(m['fidelity_nrmse']),
+                      _fmt(m['rms_error'], '.4g')) for axis, m in metrics.items())
+        tables.append(Table(('axis', 'fidelity R²', 'NRMSE', 'RMS rate error [rad/s]'), rows,
+                            f'{result.controller} rate controller replayed open loop with the '
+                            "log's own gains and filters against its logged output."))
+        paragraphs += [f'Open-loop note: {n}' for n in result.notes]
+        figures.append(_fidelity_plot(result))
+        low = [a for a, m in metrics.items()
+               if m['fidelity_r2'] is not None and m['fidelity_r2'] < 0.9]
+        if low:
+            paragraphs.append(f'Fidelity below R² 0.9 on {", ".join(low)}: the replayed '
+                              'controller does not fully explain the logged output (unlogged '
+                              'filter state, low logging rate or a firmware difference).')
+    else:
+        paragraphs.append(f'Open-loop replay not possible: {why}.')
+    closed = _closed_loop(log, airframe, paragraphs)
+    if closed:
+        data['closed_loop'] = {k: r.metrics() for k, r in closed.items()}
+        rows = []
+        for name, r in closed.items():
+            m = r.metrics()
+            rows.append((name, *(f'{np.degrees(m[a]["rms_error"]):.2f} / '
+                                 f'{np.degrees(m[a]["max_error"]):.2f}'
+                                 for a in ('roll', 'pitch', 'yaw'))))
+        tables.append(Table(('stack', 'roll RMS / peak [deg]', 'pitch', 'yaw'), tuple(rows),
+                            'Closed loop on the airframe model, following the flight\'s '
+                            f'attitude setpoints (first {CLOSED_LOOP_MAX_S:.0f} s).'))
+        figures.append(_closed_plot(closed))
+        best = min(closed, key=lambda k: closed[k].metrics()['roll']['rms_error'] or np.inf)
+        data['closed_loop_best'] = best
+    if result is None and not closed:
+        return Section('replay', 'Replay', tuple(paragraphs),
+                       missing='neither an open-loop nor a closed-loop replay could run'), []
+    return Section('replay', 'Replay', tuple(paragraphs), tuple(tables), tuple(figures),
+                   data=data), findings
+
+
+def _closed_loop(log: FlightLog, airframe: Airframe | None,
+                 paragraphs: list[str]) -> dict[str, ReplayResult]:
+    if airframe is None:
+        paragraphs.append('Closed-loop comparison not run: it needs an airframe model '
+                          '(--airframe with inertia and propulsion, or identified parameters).')
+        return {}
+    missing = airframe.missing(SIM_KEYS)
+    if missing:
+        paragraphs.append('Closed-loop comparison not run: the airframe lacks '
+                          f'{", ".join(missing)}.')
+        return {}
+    if not log.has('euler_setpoint'):
+        paragraphs.append('Closed-loop comparison not run: the log has no attitude setpoint.')
+        return {}
+    out = {}
+    for stack in CLOSED_LOOP_STACKS:
+        try:
+            out[stack] = run_closed_loop(log, stack, airframe, max_duration=CLOSED_LOOP_MAX_S)
+        except LogtoolError as err:
+            paragraphs.append(f'Closed loop {stack}: {err}.')
+    return out
+
+
+def _fidelity_plot(result: ReplayResult) -> Figure:
+    axes = [a for a, ax in result.axes.items() if ax.logged is not None]
+    with figure(max(len(axes), 1)) as (fig, ax):
+        for i, axis in enumerate(axes):
+            a = result.axes[axis]
+            t, logged, replayed = decimate(result.t, a.logged, result.outputs[a.output])
+            ax[i][0].plot(t, logged, color=COLORS[0], label='logged')
+            ax[i][0].plot(t, replayed, color=COLORS[1], label='replayed', alpha=0.8)
+            ax[i][0].set_ylabel(f'{axis} output [-]')
+        ax[0][0].legend(loc='upper right', ncol=2)
+        ax[-1][0].set_xlabel('time [s]')
+        return Figure(to_svg(fig), 'Rate-controller output: logged vs replayed open loop.')
+
+
+def _closed_plot(closed: dict[str, ReplayResult]) -> Figure:
+    with figure(3) as (fig, ax):
+        for j, axis in enumerate(('roll', 'pitch', 'yaw')):
+            for k, (name, r) in enumerate(closed.items()):
+                t, err = decimate(r.t, np.degrees(r.axes[axis].error))
+                ax[j][0].plot(t, err, color=COLORS[k], label=name)
+            ax[j][0].set_ylabel(f'{axis} error [deg]')
+        ax[0][0].legend(loc='upper right', ncol=len(closed))
+        ax[-1][0].set_xlabel('time [s]')
+        return Figure(to_svg(fig), 'Closed-loop attitude tracking error per stack.')
