@@ -184,16 +184,22 @@ def dump_airframe(frame: Airframe) -> str:
     """Return the airframe as TOML text in the stable schema (loads back equal)."""
     data = frame.to_dict()
     lines = [f'name = {_toml_value(data["name"])}', f'mass = {_toml_value(data["mass"])}']
-    tables = [(k, v) for k, v in data.items() if k not in {'name', 'mass', 'rotor'}]
-    for key, value in tables:
-        if not isinstance(value, Mapping):
-            lines.insert(2, f'{key} = {_toml_value(value)}')
-    for key, value in tables:
+    rest = {k: v for k, v in data.items() if k not in {'name', 'mass', 'rotor'}}
+    lines += [f'{k} = {_toml_value(v)}' for k, v in rest.items() if not isinstance(v, Mapping)]
+    for key, value in rest.items():
         if isinstance(value, Mapping):
-            lines += ['', f'[{key}]', *(f'{k} = {_toml_value(v)}' for k, v in value.items())]
+            _dump_table(key, value, lines)
     for rotor in data['rotor']:
         lines += ['', '[[rotor]]', *(f'{k} = {_toml_value(v)}' for k, v in rotor.items())]
     return '\n'.join(lines) + '\n'
+
+
+def _dump_table(name: str, table: Mapping[str, Any], lines: list[str]) -> None:
+    lines += ['', f'[{name}]']
+    lines += [f'{k} = {_toml_value(v)}' for k, v in table.items() if not isinstance(v, Mapping)]
+    for key, value in table.items():
+        if isinstance(value, Mapping):
+            _dump_table(f'{name}.{key}', value, lines)
 
 
 def _toml_value(value: Any) -> str:
@@ -249,11 +255,16 @@ def _rotors(raw: Any) -> tuple[Rotor, ...]:
 
 
 def _check_inertia(frame: Airframe) -> None:
-    """Principal moments of a rigid body obey the triangle inequality."""
+    """Principal moments of a rigid body obey the triangle inequality.
+
+    Measured tables break it a little (FX350 of 000: J_xx + J_yy = 0.84 J_zz), so only a breach
+    by more than a factor 2 (a units or typing error) is rejected.
+    """
     j = (frame.J_xx, frame.J_yy, frame.J_zz)
     if any(v is None for v in j):
         return
     a, b, c = (float(v) for v in j)  # type: ignore[arg-type]
-    if a + b < c * (1 - 1e-9) or a + c < b * (1 - 1e-9) or b + c < a * (1 - 1e-9):
-        msg = f"'inertia' J_xx, J_yy, J_zz = {j} violate the triangle inequality of a rigid body"
+    if 2 * (a + b) < c or 2 * (a + c) < b or 2 * (b + c) < a:
+        msg = (f"'inertia' J_xx, J_yy, J_zz = {j} break the triangle inequality of a rigid "
+               'body by more than a factor 2')
         raise AirframeError(msg)

@@ -4,11 +4,12 @@ Equations (002, corrected readings of the digest §3.4/§3.6 and errata E002-04/
 
 * position P (4.13)/(4.18): v_d = K_p (p_d - p) + v_ff (per axis; a zero mask drops the P term);
 * velocity PID (4.14)-(4.17): e_vh = sat_gd(v_h - v_hd, a1),
-  theta_hd = sat_gd(g^-1 A_psi^-1 (K_vhp e + K_vhi int e + K_vhd de/dt), a2);
-* altitude (4.19)-(4.21): e_vz = sat_gd(v_z - v_zd, a3), f_d = m (g + k_vzp e + k_vzi int e +
-  k_vzd de/dt), divided by cos(phi) cos(theta) when `tilt_compensation` (an addition to 002 that
-  PX4 also makes), then clamped to [f_min, f_max] with the sat_gd form of E002-04 (not the
-  symmetric (4.22), E002-09);
+  theta_hd = sat_gd(g^-1 A_psi^-1 (K_vhp e + K_vhi int e + K_vhd de/dt - a_ff), a2), with an
+  optional acceleration feed-forward a_ff (the p''_d of the PD form 4.9; zero gives 4.16);
+* altitude (4.19)-(4.21): e_vz = sat_gd(v_z - v_zd, a3),
+  f_d = m (g + k_vzp e + k_vzi int e + k_vzd de/dt - a_ff,z), divided by cos(phi) cos(theta)
+  when `tilt_compensation` (an addition to 002 that PX4 also makes), then clamped to
+  [f_min, f_max] with the sat_gd form of E002-04 (not the symmetric (4.22), E002-09);
 * attitude P (5.2): w_d = -K_theta (theta - theta_d) + w_ff (yaw error wrapped to [-pi, pi]);
 * rate PID (5.5): e_w = sat_gd(w - w_d, a9), tau_d = sat_gd(-K_wp e - K_wi int e - K_wd de/dt, a10).
 

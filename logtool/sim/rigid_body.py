@@ -43,6 +43,24 @@ GRAVITY: Final = 9.80665
 
 
 @njit(cache=True, nogil=True)
+def dcm(qw: float, qx: float, qy: float, qz: float) -> tuple[float, ...]:
+    """Return the body -> NED rotation matrix of a unit quaternion, row-major (9 floats)."""
+    return (1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy),
+            2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx),
+            2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy))
+
+
+@njit(cache=True, nogil=True)
+def quat_rate(x: np.ndarray, dx: np.ndarray) -> None:
+    """Write q' = 0.5 q * [0, w] (x[6:10] = q w-x-y-z, x[10:13] = w [rad/s]) into dx[6:10]."""
+    qw, qx, qy, qz, p, q, r = x[6], x[7], x[8], x[9], x[10], x[11], x[12]
+    dx[6] = 0.5 * (-qx * p - qy * q - qz * r)
+    dx[7] = 0.5 * (qw * p + qy * r - qz * q)
+    dx[8] = 0.5 * (qw * q + qz * p - qx * r)
+    dx[9] = 0.5 * (qw * r + qx * q - qy * p)
+
+
+@njit(cache=True, nogil=True)
 def derivative(x: np.ndarray, w_ss: np.ndarray, wind: np.ndarray, f_ext: np.ndarray,
                tau_ext: np.ndarray, prm: np.ndarray, r_pos: np.ndarray, r_axis: np.ndarray,
                r_spin: np.ndarray, dx: np.ndarray) -> None:
@@ -61,17 +79,7 @@ def derivative(x: np.ndarray, w_ss: np.ndarray, wind: np.ndarray, f_ext: np.ndar
         dx: Output, same shape as x.
     """
     n = r_spin.shape[0]
-    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-    # body -> NED rotation matrix
-    r00 = 1 - 2 * (qy * qy + qz * qz)
-    r01 = 2 * (qx * qy - qw * qz)
-    r02 = 2 * (qx * qz + qw * qy)
-    r10 = 2 * (qx * qy + qw * qz)
-    r11 = 1 - 2 * (qx * qx + qz * qz)
-    r12 = 2 * (qy * qz - qw * qx)
-    r20 = 2 * (qx * qz - qw * qy)
-    r21 = 2 * (qy * qz + qw * qx)
-    r22 = 1 - 2 * (qx * qx + qy * qy)
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm(x[6], x[7], x[8], x[9])
     p, q, r = x[10], x[11], x[12]
     ct, cm, tm, jr = prm[P_CT], prm[P_CM], prm[P_TM], prm[P_JR]
     fx = fy = fz = 0.0
@@ -109,10 +117,7 @@ def derivative(x: np.ndarray, w_ss: np.ndarray, wind: np.ndarray, f_ext: np.ndar
     dx[3] = (r00 * fx + r01 * fy + r02 * fz + f_ext[0]) / m
     dx[4] = (r10 * fx + r11 * fy + r12 * fz + f_ext[1]) / m
     dx[5] = (r20 * fx + r21 * fy + r22 * fz + f_ext[2]) / m + prm[P_G]
-    dx[6] = 0.5 * (-qx * p - qy * q - qz * r)
-    dx[7] = 0.5 * (qw * p + qy * r - qz * q)
-    dx[8] = 0.5 * (qw * q + qz * p - qx * r)
-    dx[9] = 0.5 * (qw * r + qx * q - qy * p)
+    quat_rate(x, dx)
     jxx, jyy, jzz = prm[P_JXX], prm[P_JYY], prm[P_JZZ]
     cdm = prm[P_CDM]
     # J w' = tau - w x (J w) - w x h
@@ -158,14 +163,11 @@ def rk4_step(x: np.ndarray, dt: float, w_ss: np.ndarray, wind: np.ndarray, f_ext
 @njit(cache=True, nogil=True)
 def specific_force(x: np.ndarray, dx: np.ndarray, g: float, out: np.ndarray) -> None:
     """Write the accelerometer's specific force [m/s^2] in FRD, R^T (v' - g e3), into out."""
-    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = dcm(x[6], x[7], x[8], x[9])
     ax, ay, az = dx[3], dx[4], dx[5] - g
-    out[0] = (1 - 2 * (qy * qy + qz * qz)) * ax + 2 * (qx * qy + qw * qz) * ay \
-        + 2 * (qx * qz - qw * qy) * az
-    out[1] = 2 * (qx * qy - qw * qz) * ax + (1 - 2 * (qx * qx + qz * qz)) * ay \
-        + 2 * (qy * qz + qw * qx) * az
-    out[2] = 2 * (qx * qz + qw * qy) * ax + 2 * (qy * qz - qw * qx) * ay \
-        + (1 - 2 * (qx * qx + qy * qy)) * az
+    out[0] = r00 * ax + r10 * ay + r20 * az
+    out[1] = r01 * ax + r11 * ay + r21 * az
+    out[2] = r02 * ax + r12 * ay + r22 * az
 
 
 @njit(cache=True, nogil=True)

@@ -14,6 +14,7 @@ import numpy as np
 
 from logtool._typing import Float1D, Float2D
 from logtool.airframe import Airframe, AirframeError
+from logtool.control.mixer import quad_x_matrix
 from logtool.sim.rigid_body import GRAVITY, N_BODY, N_PARAMS
 
 SIM_KEYS = ('J_xx', 'J_yy', 'J_zz', 'c_T', 'c_M', 'C_r', 'w_b', 'T_m')
@@ -54,7 +55,8 @@ def plant_from_airframe(frame: Airframe, *, g: float = GRAVITY) -> Plant:
     """Build the kernel arrays; J_r, drag and C_dm default to 0 when not given.
 
     Raises:
-        AirframeError: A parameter the simulator needs (inertia, c_T, c_M, C_r, w_b, T_m) is missing.
+        AirframeError: A parameter the simulator needs (inertia, c_T, c_M, C_r, w_b, T_m) is
+            missing.
     """
     frame.require(SIM_KEYS, purpose='simulation')
     prm = np.zeros(N_PARAMS)
@@ -65,6 +67,21 @@ def plant_from_airframe(frame: Airframe, *, g: float = GRAVITY) -> Plant:
     r_axis = np.array([[-math.sin(r.tilt), 0.0, -math.cos(r.tilt)] for r in frame.rotors])
     r_spin = np.array([float(r.spin) for r in frame.rotors])
     return Plant(prm, r_pos, r_axis, r_spin, float(frame.C_r), float(frame.w_b))  # type: ignore[arg-type]
+
+
+def quad_x_plant(frame: Airframe, *, purpose: str) -> tuple[Plant, Float2D]:
+    """Return the kernel arrays and the quad-X mixer matrix M (000 eq. 3-33) of an airframe.
+
+    Raises:
+        AirframeError: A simulation parameter is missing or the rotors are not a quad-X.
+    """
+    plant = plant_from_airframe(frame)
+    try:
+        mix_m = quad_x_matrix(plant.r_pos[:, 0], plant.r_pos[:, 1], plant.r_spin)
+    except ValueError as err:
+        msg = f'airframe {frame.name!r}: {purpose} needs a quad-X ({err})'
+        raise AirframeError(msg) from err
+    return plant, mix_m
 
 
 def motor_speed(sigma: np.ndarray, C_r: float, w_b: float) -> np.ndarray:

@@ -1,0 +1,38 @@
+"""Flight simulator: ground truth with known parameters.
+
+Closed-loop 6-DOF quad-X with the reference PID and sensor models (flight.py); the 001 tilt-rotor
+plant (tiltrotor.py) flown closed loop with 001's allocation (tiltrotor_flight.py); the open-loop
+plant of the 003 ducted fan (ducted_fan.py).
+
+World NED, body FRD, quaternions w-x-y-z, SI units, time [s] from the start of the flight.
+"""
+
+from logtool.sim.disturbances import Disturbances
+from logtool.sim.ducted_fan import hover_fan_speed, simulate_ducted_fan
+from logtool.sim.flight import FlightResult, SimConfig, default_gains, simulate
+from logtool.sim.manoeuvres import MANOEUVRES, ManoeuvreError, Reference, make_reference
+from logtool.sim.output import OutputFormatError, save_flight
+from logtool.sim.sensors import SensorConfig
+from logtool.sim.tiltrotor import Nozzles, simulate_tiltrotor
+from logtool.sim.tiltrotor_flight import TiltrotorFlight, fly_tiltrotor
+
+__all__ = [
+    'MANOEUVRES',
+    'Disturbances',
+    'FlightResult',
+    'ManoeuvreError',
+    'Nozzles',
+    'OutputFormatError',
+    'Reference',
+    'SensorConfig',
+    'SimConfig',
+    'TiltrotorFlight',
+    'default_gains',
+    'fly_tiltrotor',
+    'hover_fan_speed',
+    'make_reference',
+    'save_flight',
+    'simulate',
+    'simulate_ducted_fan',
+    'simulate_tiltrotor',
+]

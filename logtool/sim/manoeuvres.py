@@ -1,0 +1,238 @@
+"""Manoeuvre scripts: reference arrays for the cascaded PID on the controller time grid.
+
+A `Reference` holds, per controller tick, the layout of logtool.control.pid (R_* indices):
+position setpoint [m NED], velocity feed-forward [m/s NED], position-loop mask, yaw setpoint
+[rad], attitude offsets [rad], rate offsets [rad/s] and acceleration feed-forward [m/s^2],
+plus the PX4 nav_state to log.
+Positions are relative to the hover point (0, 0, -altitude). All functions are vectorised.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+
+from logtool._typing import Float1D, Float2D
+from logtool.control.pid import N_REF, R_AFF, R_ATT_ADD, R_MASK, R_POS, R_RATE_ADD, R_VFF, R_YAW
+from logtool.errors import LogtoolError
+
+NAV_POSCTL: Final = 2
+NAV_AUTO_MISSION: Final = 3
+
+
+class ManoeuvreError(LogtoolError, ValueError):
+    """An unknown manoeuvre name or an impossible duration."""
+
+
+@dataclass(frozen=True, slots=True)
+class Reference:
+    """Controller reference per tick: t [s], ref (n, N_REF) in pid.R_* layout, nav_state (n,)."""
+
+    t: Float1D
+    ref: Float2D
+    nav_state: np.ndarray
+
+
+def _empty(t: Float1D, altitude: float) -> Float2D:
+    ref = np.zeros((len(t), N_REF))
+    ref[:, R_POS + 2] = -altitude
+    ref[:, R_MASK:R_MASK + 3] = 1.0
+    return ref
+
+
+def _window(t: Float1D, t0: float, t1: float) -> np.ndarray:
+    return (t >= t0) & (t < t1)
+
+
+def doublet(t: Float1D, t0: float, width: float, amplitude: float) -> Float1D:
+    """Return +amplitude on [t0, t0+width), -amplitude on [t0+width, t0+2 width), else 0."""
+    return amplitude * (_window(t, t0, t0 + width).astype(float)
+                        - _window(t, t0 + width, t0 + 2 * width))
+
+
+def chirp(t: Float1D, t0: float, duration: float, f0: float, f1: float,
+          amplitude: float) -> Float1D:
+    """Return a linear chirp f0 -> f1 [Hz] on [t0, t0+duration) with 0.5 s cosine tapers."""
+    tau = t - t0
+    inside = _window(t, t0, t0 + duration)
+    phase = 2 * np.pi * (f0 * tau + 0.5 * (f1 - f0) / duration * tau**2)
+    ramp = np.clip(np.minimum(tau, duration - tau) / 0.5, 0.0, 1.0)
+    taper = 0.5 - 0.5 * np.cos(np.pi * ramp)
+    return np.where(inside, amplitude * taper * np.sin(phase), 0.0)
+
+
+def trapezoid(t: Float1D, t0: float, ramp: float, cruise: float, speed: float) -> Float1D:
+    """Return a trapezoidal speed profile [m/s]: ramp up, cruise, ramp down, starting at t0."""
+    tau = t - t0
+    up = np.clip(tau / ramp, 0.0, 1.0)
+    down = np.clip((2 * ramp + cruise - tau) / ramp, 0.0, 1.0)
+    return speed * np.minimum(up, down)
+
+
+def _integrate(v: Float1D, t: Float1D) -> Float1D:
+    dt = np.diff(t, prepend=t[0])
+    return np.cumsum(v * dt)
+
+
+def _set_velocity(ref: Float2D, t: Float1D, axis: int, v: Float1D) -> None:
+    ref[:, R_VFF + axis] += v
+    ref[:, R_POS + axis] += _integrate(v, t)
+    ref[:, R_AFF + axis] += np.gradient(v, t)
+
+
+def hover(t: Float1D, *, altitude: float = 5.0) -> Reference:
+    """Hold (0, 0, -altitude)."""
+    return Reference(t, _empty(t, altitude), np.full(len(t), NAV_POSCTL, dtype=np.uint8))
+
+
+def vertical_steps(t: Float1D, *, altitude: float = 5.0, step: float = 1.0,
+                   period: float = 3.0, t0: float = 0.0) -> Reference:
+    """Alternate 'up by `step` m' and 'back' every `period` s from t0."""
+    ref = _empty(t, altitude)
+    up = (np.floor((t - t0) / period) % 2 == 0) & (t >= t0)
+    ref[:, R_POS + 2] -= step * up
+    return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8))
+
+
+def _doublets(t: Float1D, column: int, amplitudes: tuple[float, float, float], width: float,
+              spacing: float, t0: float, altitude: float) -> Reference:
+    """Roll, pitch, yaw doublets into ref[:, column + axis], repeated every 3 spacings.
+
+    The yaw doublet is twice as wide (the yaw channel is slower).
+    """
+    ref = _empty(t, altitude)
+    cycle = 3 * spacing
+    for k in range(int(np.ceil((t[-1] - t0) / cycle)) + 1):
+        for axis in range(3):
+            start = t0 + k * cycle + axis * spacing
+            ref[:, column + axis] += doublet(t, start, width * (2 if axis == 2 else 1),
+                                             amplitudes[axis])
+    return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8))
+
+
+def attitude_doublets(t: Float1D, *, altitude: float = 5.0, amplitude: float = 0.15,
+                      width: float = 0.4, spacing: float = 2.5, t0: float = 0.5) -> Reference:
+    """Roll, then pitch, then yaw (twice the amplitude) attitude doublets [rad]."""
+    amps = (amplitude, amplitude, 2.0 * amplitude)
+    return _doublets(t, R_ATT_ADD, amps, width, spacing, t0, altitude)
+
+
+def rate_doublets(t: Float1D, *, altitude: float = 5.0, amplitude: float = 1.0,
+                  width: float = 0.2, spacing: float = 1.0, t0: float = 0.3) -> Reference:
+    """Roll, pitch and yaw (0.6 times the amplitude) rate doublets [rad/s]."""
+    amps = (amplitude, amplitude, 0.6 * amplitude)
+    return _doublets(t, R_RATE_ADD, amps, width, spacing, t0, altitude)
+
+
+def chirps(t: Float1D, *, altitude: float = 5.0, amplitude: float = 0.8,
+           f0: float = 0.3, f1: float = 5.0) -> Reference:
+    """One rate chirp per axis (roll, pitch, yaw), each a third of the span."""
+    ref = _empty(t, altitude)
+    span = (t[-1] - t[0]) / 3
+    for axis in range(3):
+        amp = amplitude
+        ref[:, R_RATE_ADD + axis] += chirp(t, t[0] + axis * span, span, f0, f1, amp)
+    return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8))
+
+
+def yaw_steps(t: Float1D, *, altitude: float = 5.0, step: float = np.pi / 6,
+              period: float = 2.0) -> Reference:
+    """Alternate yaw between +step and 0 every `period` s."""
+    ref = _empty(t, altitude)
+    ref[:, R_YAW] = step * (np.floor((t - t[0]) / period) % 2 == 0)
+    return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8))
+
+
+def velocity_steps(t: Float1D, *, altitude: float = 5.0, speed: float = 6.0, ramp: float = 2.5,
+                   cruise: float = 1.5, axis: int = 0) -> Reference:
+    """Fly out at `speed` m/s along `axis` (0 north, 1 east) and back to the start."""
+    ref = _empty(t, altitude)
+    leg = 2 * ramp + cruise
+    v = trapezoid(t, t[0], ramp, cruise, speed) - trapezoid(t, t[0] + leg, ramp, cruise, speed)
+    _set_velocity(ref, t, axis, v)
+    return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8))
+
+
+def u_track(t: Float1D, *, altitude: float = 3.0, length: float = 30.0, width: float = 4.0,
+            speed: float = 3.0, ramp: float = 1.5) -> Reference:
+    """The U-shaped spraying track of 001 (Fig. 8): north `length`, east `width`, south back.
+
+    Each leg is a trapezoidal speed profile that stops at the corner (AUTO_MISSION mode).
+    """
+    ref = _empty(t, altitude)
+    start = t[0] + 1.0
+    for axis, dist, sign in ((0, length, 1.0), (1, width, 1.0), (0, length, -1.0)):
+        cruise = max(dist / speed - ramp, 0.0)
+        v_max = dist / (ramp + cruise)
+        _set_velocity(ref, t, axis, sign * trapezoid(t, start, ramp, cruise, v_max))
+        start += 2 * ramp + cruise + 1.0
+    return Reference(t, ref, np.full(len(t), NAV_AUTO_MISSION, dtype=np.uint8))
+
+
+# (name, nominal duration [s]) of the identification sequence; 60 s in all
+_ID_SEQUENCE: Final = (('hover', 3.0), ('vertical_steps', 6.0), ('velocity_x', 13.0),
+                       ('attitude_doublets', 6.0), ('chirps', 15.0), ('yaw_steps', 4.0),
+                       ('rate_doublets', 3.0), ('velocity_y', 10.0))
+
+
+def identification(t: Float1D, *, altitude: float = 5.0) -> Reference:
+    """Rich excitation: hover, vertical steps, fast forward flight, doublets, chirps, yaw steps.
+
+    The 60 s sequence (`_ID_SEQUENCE`) repeats when the flight is longer and is cut when shorter.
+    """
+    ref = _empty(t, altitude)
+    nav = np.full(len(t), NAV_POSCTL, dtype=np.uint8)
+    start = t[0]
+    while start < t[-1]:
+        for name, dur in _ID_SEQUENCE:
+            sel = _window(t, start, start + dur)
+            if sel.any():
+                part = _segment(name, t[sel] - start, altitude)
+                ref[sel] = part.ref
+            start += dur
+    return Reference(t, ref, nav)
+
+
+def _segment(name: str, tau: Float1D, altitude: float) -> Reference:
+    if name == 'velocity_x':
+        return velocity_steps(tau, altitude=altitude, speed=6.0, ramp=2.5, cruise=1.5, axis=0)
+    if name == 'velocity_y':
+        return velocity_steps(tau, altitude=altitude, speed=4.0, ramp=2.0, cruise=1.0, axis=1)
+    if name == 'vertical_steps':
+        return vertical_steps(tau, altitude=altitude, step=1.5, period=3.0)
+    if name == 'attitude_doublets':
+        return attitude_doublets(tau, altitude=altitude, spacing=2.0, t0=0.3)
+    if name == 'rate_doublets':
+        return rate_doublets(tau, altitude=altitude)
+    return MANOEUVRES[name](tau, altitude=altitude)
+
+
+MANOEUVRES: Final[dict[str, Callable[..., Reference]]] = {
+    'hover': hover,
+    'vertical_steps': vertical_steps,
+    'attitude_doublets': attitude_doublets,
+    'rate_doublets': rate_doublets,
+    'chirps': chirps,
+    'yaw_steps': yaw_steps,
+    'velocity_steps': velocity_steps,
+    'u_track': u_track,
+    'identification': identification,
+}
+
+
+def make_reference(name: str, t: Float1D, *, altitude: float = 5.0) -> Reference:
+    """Return the reference of manoeuvre `name` on the tick times t [s].
+
+    Raises:
+        ManoeuvreError: Unknown name or empty time grid.
+    """
+    if name not in MANOEUVRES:
+        msg = f'unknown manoeuvre {name!r}; known: {", ".join(MANOEUVRES)}'
+        raise ManoeuvreError(msg)
+    if len(t) < 2:
+        msg = 'the flight needs at least two controller ticks'
+        raise ManoeuvreError(msg)
+    return MANOEUVRES[name](t, altitude=altitude)

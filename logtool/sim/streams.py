@@ -1,0 +1,114 @@
+"""Turn a simulated flight's arrays into the log streams the writers take (SI units).
+
+Stream names and columns (every stream has 't' [s from start]); the writers convert them to each
+format's native topics, fields and units:
+
+* imu: gyro_x..z [rad/s], accel_x..z [m/s^2] (raw IMU, FRD)
+* angular_velocity: x, y, z [rad/s] (the gyro the rate controller used)
+* attitude: w, x, y, z (estimate); local_position: x, y, z [m], vx, vy, vz [m/s] (NED),
+  heading [rad]
+* trajectory_setpoint: x, y, z [m], vx, vy, vz [m/s], ax, ay, az [m/s^2] (feed-forward), yaw [rad]
+* attitude_setpoint: w, x, y, z, roll, pitch, yaw [rad], thrust (collective Sigma_1 in [0, 1])
+* rates_setpoint: x, y, z [rad/s], thrust; torque_setpoint: x, y, z (Sigma_2..4, normalised)
+* controller: force [N], torque_x..z [N m] (physical PID outputs before the mixer)
+* motors: m1..mN (throttle in [0, 1]), also as motors_slow at 10 Hz
+* rotor_speed: m1..mN [rad/s] (ESC telemetry)
+* battery: voltage [V], current [A], discharged_mah, remaining [0, 1]
+* mode: nav_state (PX4 numbering), one row per change
+* truth: x, y, z, vx, vy, vz, qw, qx, qy, qz, p, q, r, w1..wN [rad/s], fx, fy, fz [m/s^2]
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from logtool._typing import Float1D, Float2D
+from logtool.control.pid import (
+    O_EULER_SP,
+    O_FORCE,
+    O_RATE_SP,
+    O_TORQUE,
+    O_VEL_SP,
+    R_AFF,
+    R_POS,
+    R_YAW,
+)
+from logtool.model.frames import euler_to_quat, quat_to_euler
+from logtool.sim import sensors
+from logtool.sim.rigid_body import N_BODY
+
+if TYPE_CHECKING:
+    from logtool.airframe import Airframe
+    from logtool.sim.flight import SimConfig
+    from logtool.sim.manoeuvres import Reference
+
+Streams = dict[str, dict[str, Float1D]]
+
+
+def _cols(t: Float1D, names: str | list[str], values: Float2D) -> dict[str, Float1D]:
+    names = list(names)
+    out = {'t': t}
+    for i, name in enumerate(names):
+        out[name] = np.ascontiguousarray(values[:, i])
+    return out
+
+
+def log_streams(t: Float1D, xs: Float2D, fs: Float2D, t_ctrl: Float1D, reference: Reference,
+                ctrl: Float2D, sigma: Float2D, sig: Float2D, meas: Float2D, frame: Airframe,
+                config: SimConfig, rng: np.random.Generator) -> tuple[Streams, Float2D]:
+    """Build every log stream from the truth (physics grid) and the per-tick controller arrays.
+
+    Returns:
+        The streams and the IMU biases, shape (2, 3): gyro [rad/s], accel [m/s^2].
+    """
+    cfg = config.sensors
+    n_rot = xs.shape[1] - N_BODY
+    motors = [f'm{i + 1}' for i in range(n_rot)]
+    fast = sensors.sample_indices(len(t_ctrl), config.ctrl_rate_hz,
+                                  min(config.log_rate_hz, config.ctrl_rate_hz))
+    slow = sensors.sample_indices(len(t_ctrl), config.ctrl_rate_hz,
+                                  min(config.slow_log_rate_hz, config.ctrl_rate_hz))
+    est = sensors.sample_indices(len(t_ctrl), config.ctrl_rate_hz,
+                                 min(cfg.est_rate_hz, config.ctrl_rate_hz))
+    imu_idx = sensors.sample_indices(len(t) - 1, config.physics_rate_hz, cfg.imu_rate_hz)
+    streams: Streams = {}
+    streams['imu'], imu_bias = sensors.imu(t, xs[:, 10:13], fs, imu_idx, cfg, rng)
+    streams['angular_velocity'] = _cols(t_ctrl[fast], 'xyz', meas[fast, 10:13])
+    streams['attitude'] = _cols(t_ctrl[est], 'wxyz', meas[est, 6:10])
+    heading = quat_to_euler(meas[est, 6:10])[:, 2]
+    streams['local_position'] = _cols(t_ctrl[est], ['x', 'y', 'z', 'vx', 'vy', 'vz', 'heading'],
+                                      np.column_stack([meas[est, 0:6], heading]))
+    ref = reference.ref
+    traj = np.column_stack([ref[slow, R_POS:R_POS + 3], ctrl[slow, O_VEL_SP:O_VEL_SP + 3],
+                            ref[slow, R_AFF:R_AFF + 3], ref[slow, R_YAW]])
+    streams['trajectory_setpoint'] = _cols(
+        t_ctrl[slow], ['x', 'y', 'z', 'vx', 'vy', 'vz', 'ax', 'ay', 'az', 'yaw'], traj)
+    eul = ctrl[:, O_EULER_SP:O_EULER_SP + 3]
+    yaw = (eul[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    q_sp = euler_to_quat(eul[:, 0], eul[:, 1], yaw)
+    att_sp = np.column_stack([q_sp, eul[:, 0], eul[:, 1], yaw, sig[:, 0]])
+    streams['attitude_setpoint'] = _cols(t_ctrl[slow], ['w', 'x', 'y', 'z', 'roll', 'pitch', 'yaw',
+                                                        'thrust'], att_sp[slow])
+    rates = np.column_stack([ctrl[:, O_RATE_SP:O_RATE_SP + 3], sig[:, 0]])
+    streams['rates_setpoint'] = _cols(t_ctrl[fast], ['x', 'y', 'z', 'thrust'], rates[fast])
+    streams['torque_setpoint'] = _cols(t_ctrl[fast], 'xyz', sig[fast, 1:4])
+    phys = np.column_stack([ctrl[:, O_FORCE], ctrl[:, O_TORQUE:O_TORQUE + 3]])
+    streams['controller'] = _cols(t_ctrl[fast], ['force', 'torque_x', 'torque_y', 'torque_z'],
+                                  phys[fast])
+    streams['motors'] = _cols(t_ctrl[fast], motors, sigma[fast])
+    pwm = sensors.sample_indices(len(t_ctrl), config.ctrl_rate_hz, 10.0)  # PX4 logs at 100 ms
+    streams['motors_slow'] = _cols(t_ctrl[pwm], motors, sigma[pwm])
+    streams['rotor_speed'] = sensors.esc_rpm(t, xs[:, N_BODY:], config.physics_rate_hz, cfg)
+    streams['battery'] = sensors.battery(t, xs[:, N_BODY:], float(frame.c_M),  # type: ignore[arg-type]
+                                         config.physics_rate_hz, cfg)
+    nav = reference.nav_state
+    change = np.r_[True, nav[1:] != nav[:-1]]
+    streams['mode'] = {'t': t_ctrl[change], 'nav_state': nav[change].astype(np.float64)}
+    div = round(config.physics_rate_hz / config.ctrl_rate_hz)
+    k = fast * div
+    truth_cols = ['x', 'y', 'z', 'vx', 'vy', 'vz', 'qw', 'qx', 'qy', 'qz', 'p', 'q', 'r',
+                  *[f'w{i + 1}' for i in range(n_rot)], 'fx', 'fy', 'fz']
+    streams['truth'] = _cols(t[k], truth_cols, np.column_stack([xs[k], fs[k]]))
+    return streams, imu_bias
