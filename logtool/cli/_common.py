@@ -9,6 +9,7 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 
 from logtool.errors import LogReadError, LogtoolError
 
@@ -28,11 +29,11 @@ def cli_errors() -> Iterator[None]:
     try:
         yield
     except LogReadError as err:
-        err_console.print(f'[red]error:[/] {err}')
+        err_console.print(f'[red]error:[/] {escape(str(err))}')
         raise typer.Exit(code=2) from None
     except LogtoolError as err:
-        err_console.print(f'[red]error:[/] {err}')
+        err_console.print(f'[red]error:[/] {escape(str(err))}')
         raise typer.Exit(code=1) from None
     except (PermissionError, IsADirectoryError) as err:
-        err_console.print(f'[red]error:[/] {err}')
+        err_console.print(f'[red]error:[/] {escape(str(err))}')
         raise typer.Exit(code=2) from None

@@ -9,6 +9,7 @@ from typing import Annotated
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from logtool.cli._common import JsonFlag, LogPath, MappingOption, cli_errors, err_console
@@ -25,7 +26,7 @@ def load(log: Path, mapping: Path | None) -> FlightLog:
         flight = open_log(log, mapping=mapping)
     for w in caught:
         if issubclass(w.category, LogImportWarning):
-            err_console.print(f'[yellow]warning:[/] {w.message}')
+            err_console.print(f'[yellow]warning:[/] {escape(str(w.message))}')
     return flight
 
 
@@ -55,7 +56,7 @@ def info(log: LogPath, mapping: MappingOption = None, as_json: JsonFlag = False)
         channels.add_row(name, spec.unit, spec.frame, present)
     console.print(channels)
     for issue in flight.issues:
-        console.print(f'[yellow]issue:[/] {issue}')
+        console.print(f'[yellow]issue:[/] {escape(str(issue))}')
 
 
 def export(

@@ -125,3 +125,11 @@ def test_no_time_column_is_said_not_invented(tmp_path) -> None:
     path.write_text('pwm,rpm\n1000,0\n1500,9000\n')
     log = open_log(path)
     assert any(i.kind == 'no_time' for i in log.issues)
+
+
+def test_cli_error_line_keeps_brackets(tmp_path) -> None:
+    frame = pd.DataFrame({'time': [0.0, 0.1], 'gx': [0.0, 0.0]})
+    path = _write(tmp_path, frame, '[time]\ncolumn = "time"\n[[gyro]]\nx = "gx"\ny = "gy"\n'
+                                   'z = "gz"\n')
+    result = CliRunner().invoke(app, ['info', str(path)])
+    assert "[[gyro]] names columns not in the table: ['gy', 'gz']" in result.output.replace('\n', '')
