@@ -20,21 +20,25 @@ MAV_TYPES: Final[dict[int, tuple[str, int | None]]] = {
     29: ('dodecarotor', 12),
 }
 
-# ArduPilot FRAME_CLASS -> (vehicle name, number of motors).
+# ArduPilot FRAME_CLASS (AP_Motors motor_frame_class) -> (vehicle name, number of motors).
 ARDUPILOT_FRAME_CLASSES: Final[dict[int, tuple[str, int | None]]] = {
     1: ('quadrotor', 4),
     2: ('hexarotor', 6),
     3: ('octorotor', 8),
-    4: ('octorotor', 8),  # octa-quad
-    5: ('hexarotor', 6),  # Y6
+    4: ('octorotor', 8),   # octa-quad
+    5: ('hexarotor', 6),   # Y6
     6: ('helicopter', 1),
     7: ('tricopter', 3),
-    10: ('single_copter', 1),
-    11: ('coaxial_copter', 2),
-    12: ('bicopter', 2),
-    13: ('helicopter', 2),
-    14: ('deca', 10),
+    8: ('single_copter', 1),
+    9: ('coaxial_copter', 2),
+    10: ('bicopter', 2),   # Copter's BiCopter; AP_Motors calls the class TAILSITTER
+    11: ('helicopter', 2),  # dual heli
+    12: ('dodecarotor', 12),
+    13: ('helicopter', 4),  # heli-quad
+    14: ('decarotor', 10),
     15: ('scripting', None),
+    16: ('scripting', None),
+    17: ('scripting', None),
 }
 
 

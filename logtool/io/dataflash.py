@@ -1,0 +1,411 @@
+"""ArduPilot DataFlash binary (.bin) -> FlightLog with a numpy decoder of our own.
+
+A .bin file is a stream of messages `A3 95 <type> <body>`, each body of the fixed length its FMT
+record gives. One numba pass finds the message boundaries exactly as pymavlink's DFReader_binary
+walks them (skip a byte where no known header starts, stop at a message cut short); then every
+message type is decoded with one structured `np.frombuffer` over all its bodies. Values equal
+pymavlink's (same format codes and multipliers).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from datetime import UTC, datetime, timedelta
+from functools import cache
+from pathlib import Path
+from typing import ClassVar, Final
+
+import numpy as np
+import pandas as pd
+
+from logtool.errors import CorruptLogError, ImportIssue
+from logtool.io.ardupilot import (
+    FMT_TYPE,
+    FORMAT_DTYPES,
+    MULTIPLIERS,
+    STRING_CODES,
+    DfFormat,
+    apply_multiplier,
+    dataflash_channels,
+    decode_df_strings,
+    null_term,
+    quiet_nans,
+)
+from logtool.io.protocol import LogFormat
+from logtool.model import FlightLog, empty_messages
+
+MAGIC: Final = b'\xa3\x95'
+_FMT_DTYPE: Final = np.dtype([('Type', 'u1'), ('Length', 'u1'), ('Name', 'S4'),
+                              ('Format', 'S16'), ('Columns', 'S64')])
+_FMT_BUILTIN: Final = DfFormat(FMT_TYPE, 'FMT', 89, 'BBnNZ',
+                               ('Type', 'Length', 'Name', 'Format', 'Columns'))
+_GPS_EPOCH: Final = datetime(1980, 1, 6, tzinfo=UTC)
+
+
+def _char_sizes() -> np.ndarray:
+    sizes = np.zeros(256, dtype=np.int64)
+    for code, (base, count) in FORMAT_DTYPES.items():
+        sizes[ord(code)] = np.dtype(base).itemsize * max(count, 1)
+    return sizes
+
+
+class DataflashReader:
+    """Read ArduPilot DataFlash binary logs (.bin/.BIN), Copter 3.x to 4.x formats."""
+
+    format: ClassVar[LogFormat] = LogFormat.DATAFLASH
+
+    @staticmethod
+    def sniff(path: Path, head: bytes) -> bool:
+        """Recognise the DataFlash message header bytes 0xA3 0x95 at the start."""
+        del path
+        return head.startswith(MAGIC)
+
+    def read(self, path: Path, *, mapping: Path | None = None) -> FlightLog:
+        """Decode a .bin file; damage after a valid start becomes ImportIssues.
+
+        Raises:
+            CorruptLogError: no DataFlash message could be decoded.
+        """
+        buf = np.frombuffer(path.read_bytes(), dtype=np.uint8)
+        pos, types, issues = scan(buf, path)
+        decoded = decode_types(buf, pos, types)
+        return assemble(path, self.format, decoded, len(pos), issues, mapping=mapping)
+
+
+def scan(buf: np.ndarray, path: Path) -> tuple[np.ndarray, np.ndarray, list[ImportIssue]]:
+    """Find message starts and types; report skipped bytes and a cut-off tail as issues.
+
+    Raises:
+        CorruptLogError: no message starts where a DataFlash log must (garbage from byte 0).
+    """
+    out_pos = np.empty(len(buf) // 3 + 1, dtype=np.int64)
+    out_type = np.empty(len(buf) // 3 + 1, dtype=np.uint8)
+    m, end, status, skipped, regions, first_skip = _scan_kernel()(
+        buf, _char_sizes(), out_pos, out_type)
+    if m == 0 or not np.any(out_type[:m] == FMT_TYPE):
+        raise CorruptLogError(path, 'no DataFlash message (A3 95 header with a known FMT type) '
+                              'found', offset=0)
+    pos = out_pos[:m].copy()
+    issues = []  # t: index of the message before the damage, made a time by assemble()
+    if skipped:
+        before = int(np.searchsorted(pos, first_skip)) - 1
+        issues.append(ImportIssue('corrupt', f'{skipped} bytes in {regions} region(s) did not '
+                                  f'form DataFlash messages and were skipped (first at byte '
+                                  f'{first_skip})', t=float(max(before, 0))))
+    if status or end < len(buf):
+        issues.append(ImportIssue('truncated', f'the log ends inside a message at byte {end}; '
+                                  f'{len(buf) - end} bytes left undecoded', t=float(m - 1)))
+    return pos, out_type[:m].copy(), issues
+
+
+@cache
+def _scan_kernel():
+    """Compile (once, cached on disk) the sequential header walk of pymavlink's DFReader."""
+    from numba import njit
+
+    @njit(cache=True, nogil=True)
+    def walk(buf: np.ndarray, sizes: np.ndarray, out_pos: np.ndarray,
+             out_type: np.ndarray) -> tuple[int, int, int, int, int, int]:
+        n = buf.shape[0]
+        length = np.zeros(256, dtype=np.int64)
+        good = np.zeros(256, dtype=np.bool_)
+        length[0x80] = 89
+        good[0x80] = True
+        m = pos = skipped = regions = status = 0
+        first_skip = -1
+        in_gap = False
+        while n - pos >= 3:
+            t = buf[pos + 2]
+            if buf[pos] == 0xA3 and buf[pos + 1] == 0x95 and length[t] > 0:
+                size = length[t]
+                if n - pos < size:
+                    status = 1  # cut inside the last message
+                    break
+                if not good[t]:  # FMT length disagrees with its format: body unreadable
+                    if n - pos - 3 < 528:
+                        status = 2
+                        break
+                    pos += 3
+                    skipped += 3
+                    continue
+                if t == 0x80:
+                    body_size = 0
+                    valid = True
+                    for k in range(16):
+                        c = buf[pos + 9 + k]
+                        if c == 0:
+                            break
+                        if sizes[c] == 0:
+                            valid = False
+                            break
+                        body_size += sizes[c]
+                    if not valid:  # pymavlink drops this FMT and resyncs after its header
+                        pos += 3
+                        skipped += 3
+                        continue
+                    ftype, flen = buf[pos + 3], buf[pos + 4]
+                    if ftype != 0x80:
+                        length[ftype] = flen if flen >= 3 else 0
+                        good[ftype] = body_size == flen - 3
+                out_pos[m] = pos
+                out_type[m] = t
+                m += 1
+                pos += size
+                in_gap = False
+            else:
+                if not in_gap:
+                    regions += 1
+                    in_gap = True
+                    if first_skip < 0:
+                        first_skip = pos
+                skipped += 1
+                pos += 1
+        return m, pos, status, skipped, regions, first_skip
+
+    return walk
+
+
+def decode_types(buf: np.ndarray, pos: np.ndarray, types: np.ndarray) -> list[DecodedType]:
+    """Decode every message type with one structured read over all its bodies."""
+    fmt_index = np.flatnonzero(types == FMT_TYPE)
+    defs = _definitions(buf, pos[fmt_index], fmt_index)
+    order = np.argsort(types, kind='stable')
+    bounds = np.searchsorted(types[order], np.arange(257))
+    out = []
+    for t in np.flatnonzero(np.diff(bounds)):
+        idx = order[bounds[t]:bounds[t + 1]]
+        versions = [(0, _FMT_BUILTIN)] if t == FMT_TYPE else defs.get(int(t), [])
+        if len(versions) > 1:
+            starts = np.array([first for first, _ in versions], dtype=np.int64)
+            epoch = np.searchsorted(starts, idx, side='right') - 1
+            groups = [(fmt, idx[epoch == e]) for e, (_, fmt) in enumerate(versions)]
+        else:
+            groups = [(fmt, idx) for _, fmt in versions]
+        out.extend(DecodedType(fmt, sel, _decode_bodies(buf, pos[sel], fmt))
+                   for fmt, sel in groups if len(sel))
+    return out
+
+
+def _definitions(buf: np.ndarray, fmt_pos: np.ndarray,
+                 fmt_index: np.ndarray) -> dict[int, list[tuple[int, DfFormat]]]:
+    """Return type -> [(stream index where it starts, definition)]; repeats of one are merged."""
+    rows = np.frombuffer(_pack(buf, fmt_pos + 3, _FMT_DTYPE.itemsize), _FMT_DTYPE)
+    defs: dict[int, list[tuple[int, DfFormat]]] = {}
+    for k, (ftype, flen, name, fmt, cols) in enumerate(rows.tolist()):
+        if ftype == FMT_TYPE:
+            continue
+        columns = null_term(cols)
+        new = DfFormat(ftype, null_term(name), flen, null_term(fmt),
+                       tuple(columns.split(',')) if columns else ())
+        prev = defs.setdefault(ftype, [])
+        if not prev or prev[-1][1] != new:
+            prev.append((int(fmt_index[k]), new))
+    return defs
+
+
+def _pack(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
+    """Return the `width` bytes at each of `starts`, packed back to back (n * width bytes)."""
+    out = np.empty(len(starts) * width, dtype=np.uint8)
+    _pack_kernel()(buf, starts, width, out)
+    return out
+
+
+@cache
+def _pack_kernel():
+    from numba import njit
+
+    @njit(cache=True, nogil=True)
+    def pack(buf: np.ndarray, starts: np.ndarray, width: int, out: np.ndarray) -> None:
+        for k in range(starts.shape[0]):
+            s = starts[k]
+            o = k * width
+            for j in range(width):
+                out[o + j] = buf[s + j]
+
+    return pack
+
+
+def _decode_bodies(buf: np.ndarray, starts: np.ndarray, fmt: DfFormat) -> dict[str, np.ndarray]:
+    """Decode the bodies of one message type into pymavlink's values, column by column."""
+    dtype = fmt.dtype()
+    raw = np.frombuffer(_pack(buf, starts + 3, dtype.itemsize), dtype)
+    columns: dict[str, np.ndarray] = {}
+    for name, i in fmt.fields():
+        code, values = fmt.format[i], raw[f'f{i}']
+        if code in MULTIPLIERS:
+            columns[name] = apply_multiplier(values, MULTIPLIERS[code])
+        elif code in STRING_CODES:
+            if code == 'Z' and fmt.name == 'FILE':  # pymavlink keeps FILE data as raw bytes
+                full = _pack(buf, starts + 3 + dtype.fields[f'f{i}'][1], 64).reshape(-1, 64)
+                columns[name] = np.array([r.tobytes() for r in full], dtype=object)
+            else:
+                columns[name] = decode_df_strings(values)
+        elif code == 'a':
+            for j in range(values.shape[1]):
+                columns[f'{name}[{j}]'] = values[:, j]
+        else:
+            columns[name] = quiet_nans(values)
+    return columns
+
+
+@dataclass(frozen=True, slots=True)
+class DecodedType:
+    """All messages of one FMT definition, decoded column-wise.
+
+    Attributes:
+        fmt: The FMT definition.
+        index: Position of each message in the log's message stream, shape (n,).
+        columns: Column -> values as pymavlink gives them (multipliers applied, text decoded).
+    """
+
+    fmt: DfFormat
+    index: np.ndarray
+    columns: dict[str, np.ndarray]
+
+
+def assemble(path: Path, fmt: LogFormat, decoded: list[DecodedType], n_messages: int,
+             issues: list[ImportIssue], *, mapping: Path | None) -> FlightLog:
+    """Build the FlightLog from decoded DataFlash messages (shared by the .bin and .log readers).
+
+    Topics: one per message type and instance ('XKF1', 'XKF1.1', ...), indexed by t [s] from the
+    first log timestamp; messages without a clock field take the time of the message before.
+    Parameters: the first value logged for each PARM name (later changes are in
+    metadata['parameter_changes'] as (t, name, value)). An issue's `t` comes in as the index of
+    the last good message before the damage and leaves as that message's time [s].
+    """
+    stamp, scale = _clock(decoded, n_messages)
+    issues = [replace(i, t=None if i.t is None else float(stamp[int(i.t)] * scale))
+              for i in issues]
+    instances = _instance_fields(decoded)
+    parts: dict[str, list[tuple[np.ndarray, pd.DataFrame]]] = {}
+    for d in decoded:
+        t = stamp[d.index] * scale
+        for key, rows in _instances(d, instances.get(d.fmt.name)):
+            cols = d.columns if rows is None else {k: v[rows] for k, v in d.columns.items()}
+            frame = pd.DataFrame(cols, index=pd.Index(t if rows is None else t[rows], name='t'),
+                                 copy=False)
+            parts.setdefault(key, []).append((d.index if rows is None else d.index[rows], frame))
+    topics = {key: _join(p) for key, p in parts.items()}
+    params, changes, defaults = _parameters(topics.get('PARM'))
+    messages = _messages(topics.get('MSG'))
+    channels, source = dataflash_channels(topics, params, list(messages['text']),
+                                          fmt=fmt.value, path=path, mapping=mapping)
+    source = replace(source, start_time=_start_time(topics.get('GPS')))
+    return FlightLog(source=source, topics=topics, parameters=params, channels=channels,
+                     messages=messages, issues=tuple(issues),
+                     metadata={'parameter_changes': changes, 'parameter_defaults': defaults,
+                               'formats': {d.fmt.name: (d.fmt.format, d.fmt.columns)
+                                           for d in decoded},
+                               'instance_fields': instances})
+
+
+def _clock(decoded: list[DecodedType], n: int) -> tuple[np.ndarray, float]:
+    """Return each message's log time in native units from log start, and seconds per unit."""
+    fields = {d.fmt.name: d.fmt.time_field() for d in decoded}
+    scale = 1e-6 if any(f and f[1] == 1e-6 for f in fields.values()) else 1e-3
+    stamp = np.full(n, -1, dtype=np.int64)
+    for d in decoded:
+        f = fields[d.fmt.name]
+        if f and f[1] == scale and f[0] in d.columns:
+            raw = d.columns[f[0]]
+            ok = (raw >= 0) & (raw < 2**62)  # a damaged or unparsable stamp is not a time
+            stamp[d.index[ok]] = raw[ok].astype(np.int64)
+    valid = np.flatnonzero(stamp >= 0)
+    if not len(valid):
+        return np.zeros(n, dtype=np.float64), scale
+    t0 = stamp[valid[0]]
+    last = np.maximum.accumulate(np.where(stamp >= 0, np.arange(n), -1))
+    filled = np.where(last >= 0, stamp[np.maximum(last, 0)], t0)
+    return (filled - t0).astype(np.float64), scale
+
+
+def _instance_fields(decoded: list[DecodedType]) -> dict[str, str]:
+    """Return message name -> instance column: the FMTU '#' unit, else an integer I/Instance/C."""
+    by_type = {d.fmt.type: d.fmt for d in decoded}
+    marked: dict[str, str | None] = {}
+    for d in decoded:
+        if d.fmt.name != 'FMTU' or 'FmtType' not in d.columns or 'UnitIds' not in d.columns:
+            continue
+        for ftype, units in zip(d.columns['FmtType'].tolist(), d.columns['UnitIds'].tolist(),
+                                strict=True):
+            target = by_type.get(int(ftype))
+            if target is not None:
+                k = units.find('#')
+                marked[target.name] = (target.columns[k] if 0 <= k < len(target.columns)
+                                       else None)
+    out = {}
+    for d in decoded:
+        name = marked[d.fmt.name] if d.fmt.name in marked else d.fmt.fallback_instance()
+        if name is not None and name in d.columns:
+            out[d.fmt.name] = name
+    return out
+
+
+def _instances(d: DecodedType, field: str | None) -> list[tuple[str, np.ndarray | None]]:
+    """Split one type by instance: value 0 -> NAME, k -> NAME.k (text instances in order seen)."""
+    if field is None:
+        return [(d.fmt.name, None)]
+    values = d.columns[field]
+    uniq, first, inverse = np.unique(values, return_index=True, return_inverse=True)
+    if len(uniq) == 1 and (values.dtype == object or uniq[0] == 0):
+        return [(d.fmt.name, None)]
+    out = []
+    for rank, u in enumerate(np.argsort(first, kind='stable')):
+        number = rank if values.dtype == object else int(uniq[u])
+        key = d.fmt.name if number == 0 else f'{d.fmt.name}.{number}'
+        out.append((key, np.flatnonzero(inverse.ravel() == u)))
+    return out
+
+
+def _join(parts: list[tuple[np.ndarray, pd.DataFrame]]) -> pd.DataFrame:
+    """Concatenate the parts of one topic (several FMT definitions) in stream order."""
+    if len(parts) == 1:
+        return parts[0][1]
+    order = np.argsort(np.concatenate([idx for idx, _ in parts]), kind='stable')
+    return pd.concat([frame for _, frame in parts]).iloc[order]
+
+
+def _parameters(parm: pd.DataFrame | None,
+                ) -> tuple[dict[str, float], list[tuple[float, str, float]], dict[str, float]]:
+    """Return (first value per PARM name, later changes as (t, name, value), defaults)."""
+    if parm is None or 'Name' not in parm or 'Value' not in parm:
+        return {}, [], {}
+    names = parm['Name'].to_numpy(dtype=object)
+    values = parm['Value'].to_numpy(dtype=np.float64)
+    _, first, code = np.unique(names, return_index=True, return_inverse=True)
+    params = {names[i]: float(values[i]) for i in np.sort(first)}
+    order = np.lexsort((np.arange(len(names)), code.ravel()))
+    same = code.ravel()[order][1:] == code.ravel()[order][:-1]
+    moved = same & (values[order][1:] != values[order][:-1]) & ~(
+        np.isnan(values[order][1:]) & np.isnan(values[order][:-1]))
+    t = parm.index.to_numpy()
+    changes = sorted((float(t[i]), str(names[i]), float(values[i])) for i in order[1:][moved])
+    defaults = {}
+    if 'Default' in parm:
+        dflt = parm['Default'].to_numpy(dtype=np.float64)
+        defaults = {names[i]: float(dflt[i]) for i in np.sort(first)}
+    return params, changes, defaults
+
+
+def _messages(msg: pd.DataFrame | None) -> pd.DataFrame:
+    """Return the MSG text lines (index t [s]); DataFlash records no severity (level '')."""
+    if msg is None or 'Message' not in msg:
+        return empty_messages()
+    text = msg['Message'].to_numpy(dtype=object)
+    return pd.DataFrame({'level': np.full(len(text), '', dtype=object), 'text': text},
+                        index=pd.Index(msg.index.to_numpy(), name='t'))
+
+
+def _start_time(gps: pd.DataFrame | None) -> datetime | None:
+    """Return the UTC time of t = 0 from the first GPS fix with a week number (GWk, GMS)."""
+    if gps is None or 'GWk' not in gps or 'GMS' not in gps:
+        return None
+    week = gps['GWk'].to_numpy()
+    ok = np.flatnonzero((week > 0) & (week < 10000))
+    if not len(ok):
+        return None
+    i = ok[0]
+    gps_s = float(week[i]) * 604800.0 + float(gps['GMS'].to_numpy()[i]) * 1e-3
+    utc = _GPS_EPOCH + timedelta(seconds=gps_s)
+    leap = 18 if utc.year >= 2017 else 17 if utc >= datetime(2015, 7, 1, tzinfo=UTC) else 16
+    return utc - timedelta(seconds=leap + float(gps.index[i]))

@@ -1,0 +1,664 @@
+"""MAVLink telemetry logs (.tlog) -> FlightLog, with a frame scanner of our own.
+
+A .tlog is a sequence of [8-byte big-endian receive time (us since 1970)][MAVLink v1 or v2
+frame]. One numba pass replays what pymavlink's `mavlink_connection(path).recv_msg()` loop does
+(timestamp reads, the parser's buffer, prefix resync, CRC check with CRC_EXTRA, the switch to
+the v2 dialect) so that the messages kept, dropped for a bad CRC, and their counts are
+pymavlink's (as in a fresh process: pymavlink keeps its dialect choice in process state). Each
+message id is then decoded with one structured read over all its payloads (MAVLink 2 truncated
+payloads are zero-padded back) using the field layout of pymavlink's generated 'all' dialect.
+
+Instances: a message sent by several (system, component) pairs is split; instance 0 is the
+autopilot's (the sender of a HEARTBEAT whose autopilot is not MAV_AUTOPILOT_INVALID), or the
+first sender when the autopilot does not send it; the others are 'NAME.1', 'NAME.2', ... in
+order of first appearance. Each topic has the columns srcSystem, srcComponent and, where the
+message has time_boot_ms or time_usec, time_msg_s [s] (the sender's own clock).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from datetime import UTC, datetime
+from functools import cache
+from pathlib import Path
+from types import ModuleType
+from typing import ClassVar, Final
+
+import numpy as np
+import pandas as pd
+
+from logtool.errors import CorruptLogError, ImportIssue
+from logtool.io.ardupilot import (
+    MODES,
+    RPM_TO_RAD_S,
+    board_name,
+    family_from_mav_type,
+    frame_from,
+    is_sitl,
+    mapping_table,
+    pwm_range,
+    quiet_nans,
+    set_motors,
+    vehicle_of,
+    version_line,
+    wrap_yaw,
+)
+from logtool.io.mapping import build_channels
+from logtool.io.protocol import LogFormat
+from logtool.model import FlightLog, SourceInfo, empty_messages, make_channel, to_seconds
+
+MAX_ID: Final = 1 << 16  # ids the 'all' dialect defines are < 60054
+OK, BAD, UNKNOWN = 0, 1, 2
+_AUTOPILOT_INVALID: Final = 8
+_BYTES_MIN: Final = 32  # uint8 arrays this long are kept as one bytes column, not N columns
+_NUMPY_TYPES: Final = {'float': '<f4', 'double': '<f8', 'uint8_t': 'u1', 'int8_t': 'i1',
+                       'uint16_t': '<u2', 'int16_t': '<i2', 'uint32_t': '<u4', 'int32_t': '<i4',
+                       'uint64_t': '<u8', 'int64_t': '<i8', 'uint8_t_mavlink_version': 'u1'}
+
+
+@dataclass(frozen=True, slots=True)
+class Dialect:
+    """Lookup tables of one generated pymavlink dialect module, by message id."""
+
+    module: ModuleType
+    known: np.ndarray      # bool, shape (MAX_ID,)
+    crc_extra: np.ndarray  # uint8, shape (MAX_ID,)
+    instanced: np.ndarray  # bool: the class names an instance field (pymavlink indexes it)
+
+
+@cache
+def dialect(version: int) -> Dialect:
+    """Return pymavlink's 'all' dialect tables for wire protocol 1 or 2 (imported on first use)."""
+    if version == 2:
+        from pymavlink.dialects.v20 import all as module
+    else:
+        from pymavlink.dialects.v10 import all as module
+    known = np.zeros(MAX_ID, dtype=np.bool_)
+    crc = np.zeros(MAX_ID, dtype=np.uint8)
+    instanced = np.zeros(MAX_ID, dtype=np.bool_)
+    for msgid, cls in module.mavlink_map.items():
+        if 0 <= msgid < MAX_ID:
+            known[msgid] = True
+            crc[msgid] = cls.crc_extra
+            instanced[msgid] = getattr(cls, 'instance_field', None) is not None
+    return Dialect(module, known, crc, instanced)
+
+
+class TlogReader:
+    """Read MAVLink telemetry logs written by MAVProxy, Mission Planner or QGroundControl."""
+
+    format: ClassVar[LogFormat] = LogFormat.TLOG
+
+    @staticmethod
+    def sniff(path: Path, head: bytes) -> bool:
+        """Recognise [8-byte time][0xFE or 0xFD frame] records: the first three must line up."""
+        if len(head) < 16 or head[8] not in (0xFE, 0xFD):
+            return False
+        if path.is_file():
+            with path.open('rb') as fh:
+                head = fh.read(3 * (8 + 280))  # three records of the longest frame
+        at, first = 0, int.from_bytes(head[:8], 'big')
+        for _ in range(3):
+            if at + 11 > len(head):
+                return at > 0  # a whole record, then the end of a (maybe cut) file
+            if head[at + 8] not in (0xFE, 0xFD):
+                return False
+            if head[at + 8] == 0xFD and head[at + 10] & 0xFE:
+                return False  # MAVLink 2 incompat_flags other than 'signed'
+            if abs(int.from_bytes(head[at:at + 8], 'big') - first) > 86_400_000_000:
+                return False  # receive times more than a day apart [us]
+            at += 8 + _frame_len(head, at + 8)
+        return True
+
+    def read(self, path: Path, *, mapping: Path | None = None) -> FlightLog:
+        """Decode a .tlog; bad-CRC frames are dropped (as pymavlink drops them) and reported.
+
+        Raises:
+            CorruptLogError: no MAVLink message could be decoded.
+        """
+        data = np.frombuffer(path.read_bytes(), dtype=np.uint8)
+        frames = scan(data)
+        if not np.any(frames.kind == OK):
+            raise CorruptLogError(path, 'no MAVLink frame with a valid checksum found', offset=0)
+        topics, counts = decode(frames)
+        good = frames.stamp[frames.kind != BAD]
+        end = float(good[-1].astype(np.float64) - good[0].astype(np.float64)) * 1e-6
+        issues = [replace(i, t=end) if i.kind == 'truncated' else i
+                  for i in _issues(frames, len(data))]
+        return _flight_log(path, topics, counts, issues, int(good[0]), mapping)
+
+
+def _frame_len(head: bytes, at: int) -> int:
+    """Length [bytes] of the frame starting at `at` (v1: 8 + payload; v2: 12 + payload [+13])."""
+    if len(head) < at + 3:
+        return 0
+    if head[at] == 0xFE:
+        return head[at + 1] + 8
+    return head[at + 1] + 12 + (13 if head[at + 2] & 1 else 0)
+
+
+@dataclass(frozen=True, slots=True)
+class Frames:
+    """Every message pymavlink's recv_msg() returns, in order (BAD_DATA included)."""
+
+    kind: np.ndarray     # OK, BAD or UNKNOWN
+    msgid: np.ndarray
+    v2: np.ndarray       # decoded with the v2 dialect
+    system: np.ndarray
+    component: np.ndarray
+    stamp: np.ndarray    # receive time [us since 1970]
+    offset: np.ndarray   # payload offset in `arena`
+    length: np.ndarray   # payload length [bytes] (BAD: bytes dropped)
+    arena: np.ndarray    # the payloads, back to back
+    leftover: int        # bytes at the end that formed no message
+    end: int             # file offset where reading stopped
+
+
+def scan(data: np.ndarray) -> Frames:
+    """Run the recv_msg() replay over the whole file."""
+    v1, v2 = dialect(1), dialect(2)
+    size = len(data) // 8 + 1024
+    while True:
+        out = (np.empty(size, np.uint8), np.empty(size, np.int32), np.empty(size, np.bool_),
+               np.empty(size, np.uint8), np.empty(size, np.uint8), np.empty(size, np.uint64),
+               np.empty(size, np.int64), np.empty(size, np.int32))
+        arena = np.empty(len(data), dtype=np.uint8)
+        m, leftover, end = _replay_kernel()(data, v1.known, v1.crc_extra, v1.instanced,
+                                            v2.known, v2.crc_extra, v2.instanced, *out, arena)
+        if m >= 0:
+            break
+        size = len(data) + 16  # more messages than len/8: every byte could be one BAD_DATA
+    kind, msgid, is_v2, system, comp, stamp, offset, length = (a[:m] for a in out)
+    return Frames(kind, msgid, is_v2, system, comp, stamp, offset, length, arena, int(leftover),
+                  int(end))
+
+
+@cache
+def _replay_kernel():
+    """Compile the byte-level replay of mavmmaplog: its index pass, then recv_msg() to the end.
+
+    The index pass matters: its recv_msg() calls fix the dialect and leave the parser's buffer
+    and last-message state that the reading loop starts from. One function (no closures), so
+    that numba can cache it on disk.
+    """
+    from numba import njit
+
+    @njit(cache=True, nogil=True)
+    def replay(data, known1, crc1, inst1, known2, crc2, inst2, out_kind, out_id, out_v2,
+               out_sys, out_comp, out_stamp, out_off, out_len, arena):
+        n = data.shape[0]
+        cap = out_kind.shape[0]
+        buf = np.empty(1024, dtype=np.uint8)  # the parser's buffer, [bs, be)
+        bs = be = fp = ao = m = 0
+        expected, first_byte, v2 = 8, True, False
+        have_last = last_bad = False
+        last_t = 0.0
+        stamp = np.uint64(0)
+        indexing = True  # mavmmaplog.init_arrays() runs first, seeking to each new type
+        seen = np.zeros(known1.shape[0], dtype=np.bool_)
+        indexed = np.zeros(known1.shape[0], dtype=np.bool_)
+        ofs = pending = payload_end = size = 0
+        tail_fp = tail_buf = 0
+        while True:
+            if indexing:  # find the next record of a type not seen yet
+                found = False
+                while ofs + 14 < n:
+                    marker, size = data[ofs + 8], np.int64(data[ofs + 9]) + 8
+                    if marker == 0xFE:
+                        mtype, size = np.int64(data[ofs + 13]), size + 8
+                        payload_end = ofs + 14 + data[ofs + 9]
+                    elif marker == 0xFD:
+                        if ofs + 18 > n:
+                            break
+                        mtype = (np.int64(data[ofs + 15]) | (np.int64(data[ofs + 16]) << 8)
+                                 | (np.int64(data[ofs + 17]) << 16))
+                        size += 12 + (13 if data[ofs + 10] & 1 else 0)
+                        payload_end = ofs + 18 + data[ofs + 9]
+                    else:
+                        ofs += 1
+                        continue
+                    if mtype >= seen.shape[0] or (not seen[mtype] and not (
+                            known2[mtype] if v2 else known1[mtype])):
+                        ofs += size
+                        continue
+                    if not seen[mtype]:
+                        seen[mtype] = True
+                        pending, found = mtype, True
+                        break
+                    if indexed[mtype] and payload_end > n:
+                        break
+                    ofs += size
+                if not found:
+                    indexing = False
+                    fp = ao = 0  # _rewind(): back to the start, parser state kept
+                    continue
+                fp = ofs
+            # ---- one recv_msg(): pre_message() reads the record's receive time
+            if n - fp >= 8:
+                tus = np.uint64(0)
+                for i in range(8):
+                    tus = (tus << np.uint64(8)) | np.uint64(data[fp + i])
+                fp += 8
+                t = float(tus) * 1e-6
+                if have_last and last_bad and abs(t - last_t) > 259200.0:
+                    s = fp - 8  # scan_timestamp(): slide byte by byte to a plausible time
+                    while True:
+                        tus = np.uint64(0)
+                        for i in range(8):
+                            tus = (tus << np.uint64(8)) | np.uint64(data[s + i])
+                        t = float(tus) * 1e-6
+                        if abs(t - last_t) <= 259200.0 or fp >= n:
+                            break
+                        fp += 1
+                        s += 1
+                stamp = tus
+            else:
+                fp = n
+            kind, msgid, sysid, compid, plo, plen = -1, -1, 0, 0, 0, 0
+            while True:  # read what the parser asks for until a message or end of file
+                need = expected - (be - bs)
+                need = 1 if need <= 0 else need
+                k = min(need, n - fp)
+                if k > 0:
+                    if first_byte and (data[fp] == 0xFE or data[fp] == 0xFD):
+                        first_byte = False
+                        if data[fp] == 0xFD and not v2:  # auto_mavlink_version(): new parser
+                            v2 = True
+                            bs = be = 0
+                            expected = 8
+                    if bs > 0:
+                        buf[:be - bs] = buf[bs:be].copy()
+                        be -= bs
+                        bs = 0
+                    buf[be:be + k] = data[fp:fp + k]
+                    be += k
+                    fp += k
+                blen = be - bs
+                if blen >= 1 and buf[bs] != 0xFE and buf[bs] != 0xFD:  # bad prefix
+                    i = bs + 1
+                    while i < be and buf[i] != 0xFE and buf[i] != 0xFD:
+                        i += 1
+                    kind, plen = 1, i - bs
+                    bs = i
+                    expected = 8
+                    break
+                header = 10 if blen >= 1 and buf[bs] == 0xFD else 6
+                magic = incompat = 0
+                if blen >= 3:
+                    magic, incompat = buf[bs], buf[bs + 2]
+                    expected = buf[bs + 1] + header + 2 + (
+                        13 if magic == 0xFD and incompat & 1 else 0)
+                if expected >= header + 2 and blen >= expected:
+                    fs, flen = bs, expected
+                    bs += flen
+                    expected = header + 2
+                    kind, plen = 1, flen
+                    if magic == 0xFD and (incompat & 0xFE) != 0:
+                        break
+                    if buf[fs] != 0xFE:
+                        hl, mlen = 10, buf[fs + 1]
+                        sysid, compid = buf[fs + 5], buf[fs + 6]
+                        msgid = (np.int64(buf[fs + 7]) | (np.int64(buf[fs + 8]) << 8)
+                                 | (np.int64(buf[fs + 9]) << 16))
+                        sig = 13 if buf[fs + 2] & 1 else 0
+                    else:
+                        hl, mlen, sig = 6, buf[fs + 1], 0
+                        sysid, compid, msgid = buf[fs + 3], buf[fs + 4], np.int64(buf[fs + 5])
+                    if mlen != flen - (hl + 2 + sig):
+                        msgid = -1
+                        break
+                    if msgid >= known1.shape[0] or not (known2[msgid] if v2 else known1[msgid]):
+                        kind, plen = 2, 0  # UNKNOWN_<id>: no checksum test
+                        break
+                    crc = 0xFFFF  # x25 over header and payload, then CRC_EXTRA
+                    for i in range(fs + 1, fs + flen - sig - 1):
+                        b = buf[i] if i < fs + flen - sig - 2 else (
+                            crc2[msgid] if v2 else crc1[msgid])
+                        tmp = (b ^ (crc & 0xFF)) & 0xFF
+                        tmp = (tmp ^ (tmp << 4)) & 0xFF
+                        crc = ((crc >> 8) ^ (tmp << 8) ^ (tmp << 3) ^ (tmp >> 4)) & 0xFFFF
+                    got = (np.int64(buf[fs + flen - sig - 2])
+                           | (np.int64(buf[fs + flen - sig - 1]) << 8))
+                    if got == crc:
+                        kind, plo, plen = 0, ao, mlen
+                        arena[ao:ao + mlen] = buf[fs + hl:fs + hl + mlen]
+                        ao += mlen
+                    else:
+                        msgid = -1
+                    break
+                if k == 0:
+                    break
+            if kind >= 0:  # post_message()
+                if kind != 1:
+                    have_last = True
+                    last_t = float(stamp) * 1e-6
+                last_bad = kind == 1
+            # ---- what the caller does with it
+            if indexing:
+                if kind < 0:  # pymavlink itself fails here (recv_msg() gave None)
+                    indexing = False
+                    fp = ao = 0
+                    continue
+                if kind == 0 and (inst2[msgid] if v2 else inst1[msgid]):
+                    indexed[pending] = True
+                if indexed[pending] and payload_end > n:
+                    indexing = False
+                    fp = ao = 0
+                    continue
+                ofs += size
+                continue
+            if kind < 0:
+                break
+            if m >= cap:
+                return -1, 0, 0
+            out_kind[m], out_id[m], out_v2[m] = kind, msgid, v2
+            out_sys[m], out_comp[m], out_stamp[m] = sysid, compid, stamp
+            out_off[m], out_len[m] = plo, plen
+            m += 1
+            tail_fp, tail_buf = fp, be - bs
+        return m, n - tail_fp + tail_buf, fp
+
+    return replay
+
+
+def decode(frames: Frames) -> tuple[dict[str, pd.DataFrame], dict[str, int]]:
+    """Decode each (dialect, message id) with one structured read; split by sender.
+
+    Returns:
+        Topics keyed 'NAME' / 'NAME.N' indexed by t [s] from the first message, and the number
+        of messages per pymavlink type name (UNKNOWN_<id> and BAD_DATA included).
+    """
+    # float64 holds receive times [us since 1970] exactly; damaged ones may exceed int64
+    stamp = frames.stamp.astype(np.float64)
+    t = to_seconds(stamp, scale=1e-6, t0=float(stamp[frames.kind != BAD][0]))
+    key = frames.msgid.astype(np.int64) * 2 + frames.v2
+    key[frames.kind != OK] = -1
+    order = np.argsort(key, kind='stable')
+    uniq, first = np.unique(key[order], return_index=True)
+    bounds = [*first.tolist(), len(order)]
+    groups: dict[str, list[tuple[np.ndarray, dict[str, np.ndarray]]]] = {}
+    for j, k in enumerate(uniq.tolist()):
+        if k >= 0:
+            idx = order[bounds[j]:bounds[j + 1]]
+            cls = dialect(2 if k & 1 else 1).module.mavlink_map[k >> 1]
+            groups.setdefault(cls.msgname, []).append((idx, _payload_columns(frames, idx, cls)))
+    counts = {name: sum(len(i) for i, _ in g) for name, g in groups.items()}
+    if np.any(frames.kind == BAD):
+        counts['BAD_DATA'] = int(np.count_nonzero(frames.kind == BAD))
+    unknown = frames.msgid[frames.kind == UNKNOWN]
+    for msgid, n in zip(*np.unique(unknown, return_counts=True), strict=True):
+        counts[f'UNKNOWN_{int(msgid)}'] = int(n)
+    sender = frames.system.astype(np.int64) * 256 + frames.component
+    autopilot = _autopilot_source(groups.get('HEARTBEAT'), sender)
+    topics: dict[str, pd.DataFrame] = {}
+    for name, g in groups.items():
+        for key_name, (idx, cols) in _by_sender(name, g, sender, autopilot):
+            cols['srcSystem'] = frames.system[idx]
+            cols['srcComponent'] = frames.component[idx]
+            topics[key_name] = pd.DataFrame(cols, index=pd.Index(t[idx], name='t'), copy=False)
+    return topics, counts
+
+
+def _payload_columns(frames: Frames, idx: np.ndarray, cls: type) -> dict[str, np.ndarray]:
+    """Decode the payloads of one message class (zero-padded to full length) into columns."""
+    types = dict(zip(cls.fieldnames, cls.fieldtypes, strict=True))
+    spec = []
+    for name, alen in zip(cls.ordered_fieldnames, cls.array_lengths, strict=True):
+        ftype = types[name]
+        if ftype == 'char':
+            spec.append((name, f'S{max(alen, 1)}'))
+        else:
+            base = _NUMPY_TYPES[ftype]
+            spec.append((name, base, (alen,)) if alen else (name, base))
+    dtype = np.dtype(spec)
+    raw = np.frombuffer(_pack_padded(frames, idx, dtype.itemsize), dtype=dtype)
+    out: dict[str, np.ndarray] = {}
+    for name in cls.fieldnames:
+        values = raw[name]
+        if values.dtype.kind == 'S':
+            out[name] = _mavlink_strings(values)
+        elif values.ndim == 2 and values.dtype == np.uint8 and values.shape[1] >= _BYTES_MIN:
+            out[name] = np.ascontiguousarray(values).view(f'V{values.shape[1]}').ravel().astype(
+                object)  # bulk data (FTP, RTCM, LOG_DATA): one bytes value per message
+        elif values.ndim == 2:
+            for j in range(values.shape[1]):
+                out[f'{name}[{j}]'] = quiet_nans(values[:, j])
+        else:
+            out[name] = quiet_nans(values)
+    if 'time_boot_ms' in out:
+        out['time_msg_s'] = out['time_boot_ms'].astype(np.float64) * 1e-3
+    elif 'time_usec' in out:
+        out['time_msg_s'] = out['time_usec'].astype(np.float64) * 1e-6
+    return out
+
+
+def _pack_padded(frames: Frames, idx: np.ndarray, width: int) -> np.ndarray:
+    """Return the payloads of `idx`, each cut or zero-padded to `width` bytes, back to back."""
+    out = np.zeros(len(idx) * width, dtype=np.uint8)
+    _pad_kernel()(frames.arena, frames.offset[idx], frames.length[idx], width, out)
+    return out
+
+
+@cache
+def _pad_kernel():
+    from numba import njit
+
+    @njit(cache=True, nogil=True)
+    def pad(arena: np.ndarray, offset: np.ndarray, length: np.ndarray, width: int,
+            out: np.ndarray) -> None:
+        for k in range(offset.shape[0]):
+            o, n = offset[k], min(length[k], width)
+            for j in range(n):
+                out[k * width + j] = arena[o + j]
+
+    return pad
+
+
+def _mavlink_strings(raw: np.ndarray) -> np.ndarray:
+    """Decode char[] fields as pymavlink does: cut at the first NUL, ASCII with replacement."""
+    uniq, inverse = np.unique(raw, return_inverse=True)
+    table = np.array([b.split(b'\0', 1)[0].decode('ascii', errors='replace')
+                      for b in uniq.tolist()], dtype=object)
+    return table[inverse.ravel()]
+
+
+def _autopilot_source(heartbeat: list[tuple[np.ndarray, dict[str, np.ndarray]]] | None,
+                      sender: np.ndarray) -> int | None:
+    """Return system*256+component of the first HEARTBEAT with a valid autopilot field."""
+    if not heartbeat:
+        return None
+    idx = np.concatenate([i for i, _ in heartbeat])
+    valid = np.concatenate([c['autopilot'] for _, c in heartbeat]) != _AUTOPILOT_INVALID
+    return int(sender[np.min(idx[valid])]) if np.any(valid) else None
+
+
+def _by_sender(name: str, groups: list[tuple[np.ndarray, dict[str, np.ndarray]]],
+               sender: np.ndarray, autopilot: int | None,
+               ) -> list[tuple[str, tuple[np.ndarray, dict[str, np.ndarray]]]]:
+    """Split one message by (system, component): the autopilot first, then in order seen."""
+    if len(groups) == 1:
+        idx, cols = groups[0]
+    else:  # v1 and v2 dialect versions of one message: union of columns in stream order
+        idx = np.concatenate([i for i, _ in groups])
+        order = np.argsort(idx, kind='stable')
+        names = list(dict.fromkeys(c for _, g in groups for c in g))
+        cols = {c: np.concatenate([g[c].astype(np.float64) if c in g and g[c].dtype != object
+                                   else g.get(c, np.full(len(i), np.nan))
+                                   for i, g in groups])[order] for c in names}
+        idx = idx[order]
+    src = sender[idx]
+    uniq, first = np.unique(src, return_index=True)
+    if len(uniq) == 1:
+        return [(name, (idx, cols))]
+    ranked = [int(u) for u in uniq[np.argsort(first, kind='stable')]]
+    if autopilot in ranked:
+        ranked.remove(autopilot)
+        ranked.insert(0, autopilot)
+    out = []
+    for k, s in enumerate(ranked):
+        rows = np.flatnonzero(src == s)
+        out.append((name if k == 0 else f'{name}.{k}',
+                    (idx[rows], {c: v[rows] for c, v in cols.items()})))
+    return out
+
+
+def _issues(frames: Frames, size: int) -> list[ImportIssue]:
+    """Report dropped (bad CRC / bad prefix) bytes and a cut-off last record."""
+    issues = []
+    bad = frames.kind == BAD
+    if np.any(bad):
+        issues.append(ImportIssue('corrupt', f'{int(np.count_nonzero(bad))} pieces of bad data '
+                                  f'({int(frames.length[bad].sum())} bytes: bad checksum or no '
+                                  'MAVLink start byte) were dropped, as pymavlink drops them'))
+    if frames.leftover:
+        issues.append(ImportIssue('truncated', f'the log ends inside a record; the last '
+                                  f'{frames.leftover} of {size} bytes formed no message'))
+    return issues
+
+
+_SEVERITY: Final = ('emergency', 'alert', 'critical', 'error', 'warning', 'notice', 'info',
+                    'debug')
+_PX4_MODES: Final = {1: 'MANUAL', 2: 'ALTCTL', 3: 'POSCTL', 5: 'ACRO', 6: 'OFFBOARD',
+                     7: 'STABILIZED', 8: 'RATTITUDE'}
+_PX4_AUTO: Final = {2: 'TAKEOFF', 3: 'LOITER', 4: 'MISSION', 5: 'RTL', 6: 'LAND', 7: 'RTGS',
+                    8: 'FOLLOWME'}
+_PX4_INT_TYPES: Final = {1: (0xFF, False), 2: (0xFF, True), 3: (0xFFFF, False),
+                          4: (0xFFFF, True), 5: (0xFFFFFFFF, False), 6: (0xFFFFFFFF, True)}
+
+
+def _flight_log(path: Path, topics: dict[str, pd.DataFrame], counts: dict[str, int],
+                issues: list[ImportIssue], t0_us: int, mapping: Path | None) -> FlightLog:
+    """Parameters (last PARAM_VALUE per id), messages, mode, channels and source of a tlog."""
+    hb = topics.get('HEARTBEAT')
+    autopilot = int(hb['autopilot'].iloc[0]) if hb is not None and len(hb) else None
+    mav_type = int(hb['type'].iloc[0]) if hb is not None and len(hb) else None
+    params = _parameters(topics.get('PARAM_VALUE'), px4=autopilot == 12)
+    messages = _messages(topics)
+    lines = list(messages['text'])
+    family = family_from_mav_type(mav_type) if autopilot == 3 else None
+    vehicle, n_motors = frame_from(params, lines, family) if family else (None, None)
+    vehicle = vehicle or vehicle_of(mav_type)
+    pwm = pwm_range(params, quadplane=vehicle == 'vtol')
+    with np.errstate(over='ignore', invalid='ignore', divide='ignore'):  # damaged values: inf/NaN
+        channels = build_channels(topics, mapping_table('tlog', mapping), n_motors=n_motors,
+                                  pwm=pwm)
+        if autopilot == 3:
+            set_motors(channels, topics.get('SERVO_OUTPUT_RAW'), 'servo{n}_raw', params,
+                       n_motors, pwm)
+        _battery_unknowns(channels, topics.get('SYS_STATUS'))
+        speed = _esc_rpm(topics)
+        if speed is not None:
+            channels['rotor_speed'] = speed
+        wrap_yaw(channels)
+    if hb is not None and len(hb):
+        channels['mode'] = _mode_changes(hb, autopilot, family)
+    sitl = is_sitl(params, topics)
+    plausible = 946_684_800e6 < t0_us < 4_102_444_800e6  # receive time 2000..2100
+    start = datetime.fromtimestamp(t0_us * 1e-6, UTC) if plausible else None
+    source = SourceInfo(format=LogFormat.TLOG.value, path=str(path),
+                        autopilot={3: 'ardupilot', 12: 'px4'}.get(autopilot or -1),
+                        vehicle=vehicle, sitl=sitl, start_time=start,
+                        software=version_line(lines) or _autopilot_version(topics),
+                        hardware=board_name(lines) or ('SITL' if sitl else None))
+    return FlightLog(source=source, topics=topics, parameters=params, channels=channels,
+                     messages=messages, issues=tuple(issues),
+                     metadata={'message_counts': counts, 'mav_type': mav_type})
+
+
+def _parameters(pv: pd.DataFrame | None, *, px4: bool) -> dict[str, float | int]:
+    """Return the last PARAM_VALUE of each param_id (PX4 sends integers bit-cast to float)."""
+    if pv is None or not len(pv):
+        return {}
+    names = pv['param_id'].to_numpy(dtype=object)
+    _, last = np.unique(names[::-1], return_index=True)
+    sel = np.sort(len(names) - 1 - last)
+    value = pv['param_value'].to_numpy(dtype=np.float32)[sel]
+    out: list[float | int] = value.astype(np.float64).tolist()
+    if px4:  # MAV_PARAM_TYPE 1..6: integer bytes in the float's place
+        bits = value.view(np.uint32).astype(np.int64)
+        ptype = pv['param_type'].to_numpy()[sel]
+        for code, (mask, signed) in _PX4_INT_TYPES.items():
+            hit = np.flatnonzero(ptype == code)
+            v = bits[hit] & mask
+            v = np.where(signed & (v > mask >> 1), v - mask - 1, v)
+            for i, x in zip(hit.tolist(), v.tolist(), strict=True):
+                out[i] = int(x)
+    return dict(zip(names[sel].tolist(), out, strict=True))
+
+
+def _messages(topics: dict[str, pd.DataFrame]) -> pd.DataFrame:
+    """Return STATUSTEXT lines of every sender in time order; chunked texts are joined."""
+    frames = [f for k, f in topics.items() if k.split('.')[0] == 'STATUSTEXT']
+    if not frames:
+        return empty_messages()
+    st = pd.concat(frames).sort_index(kind='stable') if len(frames) > 1 else frames[0]
+    text = st['text'].to_numpy(dtype=object)
+    severity = st['severity'].to_numpy()
+    t = st.index.to_numpy()
+    if 'id' in st and np.any(st['id'].to_numpy() != 0):
+        ids = st['id'].to_numpy()
+        key = np.where(ids == 0, -np.arange(1, len(ids) + 1), ids)
+        grouped = pd.DataFrame({'key': key, 't': t, 's': severity, 'text': text}).groupby(
+            'key', sort=False).agg(t=('t', 'first'), s=('s', 'first'), text=('text', ''.join))
+        t, severity, text = (grouped['t'].to_numpy(), grouped['s'].to_numpy(),
+                             grouped['text'].to_numpy(dtype=object))
+    level = np.array((*_SEVERITY, ''), dtype=object)[np.clip(severity.astype(np.int64), 0, 8)]
+    return pd.DataFrame({'level': level, 'text': text}, index=pd.Index(t, name='t'))
+
+
+def _mode_changes(hb: pd.DataFrame, autopilot: int | None, family: str | None) -> pd.DataFrame:
+    """Return the autopilot's flight mode from HEARTBEAT custom_mode, one row per change."""
+    mode = hb['custom_mode'].to_numpy().astype(np.int64)
+    change = np.r_[True, mode[1:] != mode[:-1]]
+    if autopilot == 12:
+        main, sub = (mode[change] >> 16) & 0xFF, (mode[change] >> 24) & 0xFF
+        names = [(_PX4_AUTO.get(int(s), 'AUTO') if m == 4 else _PX4_MODES.get(int(m), 'UNKNOWN'))
+                 for m, s in zip(main, sub, strict=True)]
+    else:
+        table = MODES.get(family or 'copter', {})
+        names = [table.get(int(v), f'MODE_{int(v)}') for v in mode[change]]
+    return make_channel('mode', hb.index.to_numpy()[change],
+                        {'mode': np.array(names, dtype=object)})
+
+
+def _battery_unknowns(channels: dict[str, pd.DataFrame], status: pd.DataFrame | None) -> None:
+    """SYS_STATUS marks an unknown voltage with UINT16_MAX and an unknown current with -1;
+    a voltage that is always 0 means no battery monitor (the channel is dropped)."""
+    bat = channels.get('battery')
+    if bat is None or status is None or len(status) != len(bat):
+        return
+    volt = np.where(status['voltage_battery'].to_numpy() == 0xFFFF, np.nan, bat['voltage'])
+    curr = np.where(status['current_battery'].to_numpy() == -1, np.nan, bat['current'])
+    if not np.any(np.nan_to_num(volt) != 0):
+        del channels['battery']
+        return
+    channels['battery'] = make_channel('battery', bat.index.to_numpy(),
+                                       {'voltage': volt, 'current': curr})
+
+
+def _esc_rpm(topics: dict[str, pd.DataFrame]) -> pd.DataFrame | None:
+    """Rotor speed [rad/s] from ESC_TELEMETRY_1_TO_4 (m1..m4) and 5_TO_8 (m5..m8) rpm."""
+    first = topics.get('ESC_TELEMETRY_1_TO_4')
+    if first is None or not len(first):
+        return None
+    base = first.index.to_numpy()
+    values = {f'm{j + 1}': first[f'rpm[{j}]'].to_numpy(np.float64) for j in range(4)}
+    for block, group in enumerate(('5_TO_8', '9_TO_12'), start=1):
+        more = topics.get(f'ESC_TELEMETRY_{group}')
+        if more is None or len(more) < 2:
+            break
+        for j in range(4):
+            values[f'm{4 * block + j + 1}'] = np.interp(base, more.index.to_numpy(),
+                                                         more[f'rpm[{j}]'].to_numpy(np.float64))
+    if not any(np.any(v != 0) for v in values.values()):
+        return None
+    return make_channel('rotor_speed', base, {k: v * RPM_TO_RAD_S for k, v in values.items()})
+
+
+def _autopilot_version(topics: dict[str, pd.DataFrame]) -> str | None:
+    """Return 'major.minor.patch' from AUTOPILOT_VERSION.flight_sw_version."""
+    av = topics.get('AUTOPILOT_VERSION')
+    if av is None or not len(av):
+        return None
+    v = int(av['flight_sw_version'].iloc[0])
+    return f'{(v >> 24) & 0xFF}.{(v >> 16) & 0xFF}.{(v >> 8) & 0xFF}' if v else None

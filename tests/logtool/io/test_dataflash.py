@@ -1,0 +1,417 @@
+"""DataFlash .bin and text .log readers against pymavlink on the shared ArduPilot logs."""
+
+from __future__ import annotations
+
+import collections
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from pymavlink import DFReader
+
+from logtool.errors import CorruptLogError, LogImportWarning, LogReadError, UnsupportedFormatError
+from logtool.io import open_log, sniff_format
+from logtool.io.ardupilot import COPTER_MODES, esc_rotor_speed
+from logtool.io.dataflash import DataflashReader, scan
+from logtool.io.dataflash_text import DataflashTextReader
+from logtool.model import FlightLog
+from tests.conftest import FIXTURE_LOGS, fixture_log, fixture_logs
+
+BINS = fixture_logs('.bin')
+FIXTURE_CHECK = HealthCheck.function_scoped_fixture  # tmp_path is only overwritten
+TEXT_SOURCE = 'rrc_sitl_quadx_motorfail_m1.bin'
+MANIFEST_SOFTWARE = {
+    'rrc_hw_quad_goodprop_hover1.BIN': ('ArduCopter V4.1.3 (2fb939a1)', 'CUAVv5Nano', False),
+    'rrc_sitl_quadx_motorfail_m1.bin': ('ArduCopter V4.2.0-dev (308f4e99)', 'SITL', True),
+    'danigitman_uavsysid_00000001.BIN': ('ArduCopter V4.7.0-dev (26920e3b)', 'SITL', True),
+    'beastayyg_ap344_pixhawk_log_0036_mechanical_failure.bin': (
+        'APM:Copter V3.4.4-rc1 (65ffe9d7)', 'PX4v2', False),
+}
+
+
+class Reference:
+    """Every message pymavlink's DFReader returns, by type (parsed once per file)."""
+
+    def __init__(self, reader: DFReader.DFReader) -> None:
+        self.messages: dict[str, list[DFReader.DFMessage]] = collections.defaultdict(list)
+        self.first_time_us = None
+        while (m := reader.recv_msg()) is not None:
+            self.messages[m.get_type()].append(m)
+            if self.first_time_us is None and 'TimeUS' in m.fmt.columns:
+                self.first_time_us = int(m.TimeUS)
+        self.params = dict(reader.params)
+        self.formats = {f.name: f for f in reader.formats.values()}
+
+    def counts(self) -> dict[str, int]:
+        return {k: len(v) for k, v in self.messages.items()}
+
+
+_CACHE: dict[str, Reference] = {}
+
+
+def reference(path: Path) -> Reference:
+    key = str(path)
+    if key not in _CACHE:
+        reader_cls = DFReader.DFReader_text if path.suffix == '.log' else DFReader.DFReader_binary
+        _CACHE[key] = Reference(reader_cls(key))
+    return _CACHE[key]
+
+
+@pytest.fixture(scope='module', params=BINS or ['(no shared .bin logs)'])
+def binlog(request: pytest.FixtureRequest) -> tuple[Path, FlightLog, Reference]:
+    path = fixture_log(request.param)
+    return path, DataflashReader().read(path), reference(path)
+
+
+def counts_by_type(log: FlightLog) -> dict[str, int]:
+    out: collections.Counter[str] = collections.Counter()
+    for key, frame in log.topics.items():
+        out[key.split('.')[0]] += len(frame)
+    return dict(out)
+
+
+def instance_messages(key: str, log: FlightLog, ref: Reference) -> list[DFReader.DFMessage]:
+    """The pymavlink messages that belong to topic `key` (type NAME, instance N)."""
+    name, _, number = key.partition('.')
+    msgs = ref.messages[name]
+    field = log.metadata['instance_fields'].get(name)
+    if field is None:
+        return msgs
+    values = [getattr(m, field) for m in msgs]
+    k = int(number or 0)
+    if isinstance(values[0], str):
+        k_value = list(dict.fromkeys(values))[k]
+        return [m for m, v in zip(msgs, values, strict=True) if v == k_value]
+    return [m for m, v in zip(msgs, values, strict=True) if v == k]
+
+
+def assert_topic_equals(frame: pd.DataFrame, msgs: list[DFReader.DFMessage], key: str) -> None:
+    fmt = msgs[0].fmt
+    for col in dict.fromkeys(c for c in fmt.columns if c):
+        ref = [getattr(m, col) for m in msgs]
+        if fmt.format[fmt.colhash[col]] == 'a':
+            ours = np.column_stack([frame[f'{col}[{j}]'].to_numpy() for j in range(32)])
+            np.testing.assert_array_equal(ours, np.array([list(r) for r in ref]), err_msg=key)
+        elif isinstance(ref[0], str | bytes):
+            assert list(frame[col]) == ref, f'{key}.{col}'
+        else:
+            np.testing.assert_array_equal(frame[col].to_numpy(dtype=np.float64),
+                                          np.array(ref, dtype=np.float64), err_msg=f'{key}.{col}')
+
+
+@pytest.mark.fixture_logs
+def test_counts_per_type_equal_pymavlink(binlog: tuple[Path, FlightLog, Reference]) -> None:
+    _, log, ref = binlog
+    assert counts_by_type(log) == ref.counts()
+
+
+@pytest.mark.fixture_logs
+def test_every_field_of_every_type_equals_pymavlink(
+        binlog: tuple[Path, FlightLog, Reference]) -> None:
+    _, log, ref = binlog
+    for key, frame in log.topics.items():
+        msgs = instance_messages(key, log, ref)
+        assert len(msgs) == len(frame), key
+        assert_topic_equals(frame, msgs, key)
+
+
+@pytest.mark.fixture_logs
+def test_parameters_are_first_values_and_changes_give_pymavlinks_last(
+        binlog: tuple[Path, FlightLog, Reference]) -> None:
+    _, log, ref = binlog
+    first: dict[str, float] = {}
+    for m in ref.messages['PARM']:
+        first.setdefault(m.Name, m.Value)
+    assert dict(log.parameters) == first
+    changes = {name: value for _, name, value in log.metadata['parameter_changes']}
+    assert dict(log.parameters) | changes == ref.params
+
+
+@pytest.mark.fixture_logs
+def test_messages_and_time_base(binlog: tuple[Path, FlightLog, Reference]) -> None:
+    _, log, ref = binlog
+    assert list(log.messages['text']) == [m.Message for m in ref.messages['MSG']]
+    t0 = ref.first_time_us
+    for key, frame in log.topics.items():
+        assert frame.index.is_monotonic_increasing, key
+        if 'TimeUS' in frame:
+            np.testing.assert_array_equal(
+                frame.index.to_numpy(),
+                (frame['TimeUS'].to_numpy().astype(np.int64) - t0).astype(float) * 1e-6)
+
+
+@pytest.mark.fixture_logs
+def test_physical_sanity(binlog: tuple[Path, FlightLog, Reference]) -> None:
+    path, log, _ = binlog
+    accel = log.channel('accel')
+    first = accel[accel.index < accel.index[0] + 3.0].to_numpy()
+    assert 9.5 < np.median(np.linalg.norm(first, axis=1)) < 10.1, 'at rest |a| = g [m/s^2]'
+    q = log.channel('attitude')[list('wxyz')].to_numpy()
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
+    gyro, rate = log.channel('gyro'), log.topics['RATE']
+    if np.std(rate['R']) > 1.0:  # the vehicle moved: RATE.R [deg/s] tracks the gyro [rad/s]
+        gx = np.interp(rate.index, gyro.index, gyro['x'])
+        assert 0.7 < np.std(rate['R']) / np.std(np.degrees(gx)) < 1.4
+    np.testing.assert_allclose(log.channel('rate_setpoint')['x'].to_numpy(),
+                               np.radians(rate['RDes'].to_numpy(np.float64)), rtol=1e-12)
+    yaw = log.channel('euler')['yaw'].to_numpy()
+    assert np.all((yaw >= -np.pi) & (yaw < np.pi))
+    motor = log.channel('motor')
+    assert list(motor.columns) == ['m1', 'm2', 'm3', 'm4']
+    assert np.nanmin(motor.to_numpy()) >= 0 and np.nanmax(motor.to_numpy()) <= 1
+    software, hardware, sitl = MANIFEST_SOFTWARE[path.name]
+    assert (log.source.software, log.source.hardware, log.source.sitl) == (software, hardware,
+                                                                           sitl)
+    assert log.source.autopilot == 'ardupilot' and log.source.vehicle == 'quadrotor'
+    assert set(log.channel('mode')['mode']) <= set(COPTER_MODES.values())
+
+
+@pytest.mark.fixture_logs
+def test_instances_and_old_names() -> None:
+    new = DataflashReader().read(fixture_log('rrc_hw_quad_goodprop_hover1.BIN'))
+    assert {'IMU', 'IMU.1', 'IMU.2', 'XKF1', 'XKF1.1'} <= set(new.topics)
+    assert set(new.topics['IMU.2']['I']) == {2}
+    assert 'PIDR.1' not in new.topics  # PIDR's I is the integrator, not an instance
+    old = DataflashReader().read(fixture_log(
+        'beastayyg_ap344_pixhawk_log_0036_mechanical_failure.bin'))
+    assert {'IMU', 'IMU2', 'NKF1', 'CURR'} <= set(old.topics) and 'IMU.1' not in old.topics
+    assert old.has('battery') and list(old.channel('mode')['mode']) == [
+        COPTER_MODES[int(v)] for v in old.topics['MODE']['ModeNum']]
+
+
+@pytest.mark.fixture_logs
+def test_motor_normalisation_uses_rc3_range_when_mot_pwm_is_zero() -> None:
+    log = DataflashReader().read(fixture_log('rrc_hw_quad_goodprop_hover1.BIN'))
+    assert log.parameters['MOT_PWM_MIN'] == 0
+    lo, hi = log.parameters['RC3_MIN'], log.parameters['RC3_MAX']
+    expected = np.clip((log.topics['RCOU']['C2'].to_numpy() - lo) / (hi - lo), 0, 1)
+    np.testing.assert_allclose(log.channel('motor')['m2'].to_numpy(), expected)
+
+
+def test_rotor_speed_from_esc_instances() -> None:
+    t = np.arange(5, dtype=np.float64)
+    esc = {f'ESC{"" if i == 0 else f".{i}"}': pd.DataFrame(
+        {'RPM': np.full(5, 600.0 * (i + 1))}, index=pd.Index(t + 0.01 * i, name='t'))
+        for i in range(4)}
+    speed = esc_rotor_speed(esc, 4)
+    assert speed is not None and list(speed.columns) == ['m1', 'm2', 'm3', 'm4']
+    np.testing.assert_allclose(speed['m3'].iloc[1:].to_numpy(), 1800 * 2 * np.pi / 60)
+    zero = {k: f.assign(RPM=0.0) for k, f in esc.items()}
+    assert esc_rotor_speed(zero, 4) is None
+
+
+# Damage ----------------------------------------------------------------------------------------
+
+def _source(name: str) -> bytes:
+    path = FIXTURE_LOGS / name
+    return path.read_bytes() if path.exists() else b''
+
+
+_DAMAGE_SOURCES = {name: _source(name) for name in BINS}
+
+
+def read_damaged(data: bytes, tmp: Path) -> FlightLog | LogReadError:
+    path = tmp / 'damaged.bin'
+    path.write_bytes(data)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', LogImportWarning)
+            return open_log(path)
+    except LogReadError as err:
+        return err
+
+
+@pytest.mark.fixture_logs
+@pytest.mark.parametrize('name', BINS)
+@settings(max_examples=25, deadline=None, suppress_health_check=[FIXTURE_CHECK])
+@given(data=st.data())
+def test_cut_or_corrupted_bin_gives_partial_log_or_one_error(name: str, data: st.DataObject,
+                                                             tmp_path: Path) -> None:
+    raw = bytearray(_DAMAGE_SOURCES[name])
+    cut = data.draw(st.integers(0, len(raw)), label='cut')
+    if data.draw(st.booleans(), label='corrupt'):
+        at = data.draw(st.integers(0, len(raw) - 1))
+        junk = data.draw(st.binary(min_size=1, max_size=400))
+        raw[at:at + len(junk)] = junk
+    result = read_damaged(bytes(raw[:cut]), tmp_path)
+    if isinstance(result, FlightLog):
+        assert all(i.kind in {'corrupt', 'truncated'} for i in result.issues)
+    else:
+        assert 'damaged.bin' in str(result)
+
+
+@pytest.mark.fixture_logs
+@settings(max_examples=25, deadline=None, suppress_health_check=[FIXTURE_CHECK])
+@given(fraction=st.floats(0.0, 1.0))
+def test_a_cut_inside_a_message_is_reported_as_truncated(fraction: float, tmp_path: Path) -> None:
+    raw = _DAMAGE_SOURCES.get(TEXT_SOURCE) or fixture_log(TEXT_SOURCE).read_bytes()
+    cut = int(fraction * len(raw))
+    starts = set(scan(np.frombuffer(raw, np.uint8), Path(TEXT_SOURCE))[0].tolist())
+    result = read_damaged(raw[:cut], tmp_path)
+    if isinstance(result, FlightLog):
+        assert result.truncated == (cut not in starts), cut
+    else:
+        assert cut < 4096  # only a cut before the first complete messages leaves nothing
+
+
+@pytest.mark.fixture_logs
+def test_cut_and_zeroed_bytes_match_pymavlink(tmp_path: Path) -> None:
+    raw = bytearray(fixture_log('danigitman_uavsysid_00000001.BIN').read_bytes())
+    raw[500_000:500_300] = bytes(300)
+    path = tmp_path / 'damaged.bin'
+    path.write_bytes(bytes(raw[:1_234_567]))
+    log = DataflashReader().read(path)
+    assert {i.kind for i in log.issues} == {'corrupt', 'truncated'}
+    corrupt = next(i for i in log.issues if i.kind == 'corrupt')
+    assert 'bytes in 1 region' in corrupt.detail
+    assert counts_by_type(log) == Reference(DFReader.DFReader_binary(str(path))).counts()
+
+
+def test_garbage_is_one_clear_error(tmp_path: Path) -> None:
+    noise = np.random.default_rng(0).integers(0, 256, 5000, dtype=np.uint8).tobytes()
+    path = tmp_path / 'noise.bin'
+    path.write_bytes(b'\x00' + noise)
+    with pytest.raises(UnsupportedFormatError, match=r'noise\.bin'):
+        open_log(path)
+    path.write_bytes(b'\xa3\x95' + noise)
+    with pytest.raises(CorruptLogError, match=r'noise\.bin'):
+        open_log(path)
+
+
+# Text logs -------------------------------------------------------------------------------------
+
+def write_text_log(source: Path, target: Path) -> None:
+    """Dump a .bin as a DataFlash text log, one 'NAME, v1, v2, ...' line per message."""
+    reader = DFReader.DFReader_binary(str(source))
+    with target.open('w') as fh:
+        while (m := reader.recv_msg()) is not None:
+            if m.get_type() == 'FILE':
+                continue
+            values = [getattr(m, c) for c in m.fmt.columns]
+            fh.write(', '.join([m.get_type(), *(repr(v) if isinstance(v, float) else str(v)
+                                               for v in values)]) + '\n')
+
+
+@pytest.fixture(scope='module')
+def textlog(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    source = fixture_log(TEXT_SOURCE)
+    target = tmp_path_factory.mktemp('text') / 'dump.log'
+    write_text_log(source, target)
+    return source, target
+
+
+@pytest.mark.fixture_logs
+def test_text_log_equals_pymavlink_text_reader(textlog: tuple[Path, Path]) -> None:
+    _, path = textlog
+    assert sniff_format(path) is DataflashTextReader
+    log = DataflashTextReader().read(path)
+    ref = reference(path)
+    assert counts_by_type(log) == ref.counts()
+    for key, frame in log.topics.items():
+        msgs = instance_messages(key, log, ref)
+        for col in frame.columns:
+            values = [getattr(m, col) for m in msgs]
+            fmt = msgs[0].fmt
+            if fmt.format[fmt.colhash[col]] == 'M':  # pymavlink leaves text 'M' unparsed
+                values = [int(v) for v in values]
+            if isinstance(values[0], str):
+                assert list(frame[col]) == values, f'{key}.{col}'
+            else:
+                np.testing.assert_array_equal(frame[col].to_numpy(dtype=np.float64),
+                                              np.array(values, dtype=np.float64), err_msg=key)
+
+
+@pytest.mark.fixture_logs
+def test_text_log_equals_binary(textlog: tuple[Path, Path]) -> None:
+    source, path = textlog
+    text, binary = DataflashTextReader().read(path), DataflashReader().read(source)
+    assert dict(text.parameters) == dict(binary.parameters)
+    assert set(text.topics) == set(binary.topics)
+    for key, b in binary.topics.items():
+        if key == 'UNIT':  # a text line cannot end in an empty field (UNIT '-' has no label)
+            b = b[b['Label'] != '']
+        a = text.topics[key]
+        assert list(a.columns) == list(b.columns), key
+        np.testing.assert_array_equal(a.index.to_numpy(), b.index.to_numpy(), err_msg=key)
+        for col in b.columns:
+            if b[col].dtype.kind in 'biuf':
+                np.testing.assert_array_equal(a[col].to_numpy(np.float64),
+                                              b[col].to_numpy(np.float64), err_msg=key)
+            else:
+                assert list(a[col]) == list(b[col]), f'{key}.{col}'
+    assert set(text.channels) == set(binary.channels)
+    for name, frame in binary.channels.items():
+        pd.testing.assert_frame_equal(text.channels[name], frame, check_dtype=False)
+
+
+@pytest.mark.fixture_logs
+@settings(max_examples=25, deadline=None, suppress_health_check=[FIXTURE_CHECK])
+@given(data=st.data())
+def test_cut_or_corrupted_text_log_gives_partial_log_or_one_error(
+        textlog: tuple[Path, Path], data: st.DataObject, tmp_path: Path) -> None:
+    raw = bytearray(textlog[1].read_bytes())
+    cut = data.draw(st.integers(0, len(raw)), label='cut')
+    for _ in range(data.draw(st.integers(0, 3), label='n_corrupt')):
+        at = data.draw(st.integers(0, len(raw) - 1))
+        junk = data.draw(st.binary(min_size=1, max_size=300))
+        raw[at:at + len(junk)] = junk
+    path = tmp_path / 'damaged.log'
+    path.write_bytes(bytes(raw[:cut]))
+    try:
+        log = DataflashTextReader().read(path)
+    except LogReadError as err:
+        assert 'damaged.log' in str(err)
+    else:
+        assert all(i.kind in {'corrupt', 'truncated'} for i in log.issues)
+
+
+def test_text_log_damage(tmp_path: Path) -> None:
+    path = tmp_path / 'small.log'
+    path.write_text('FMT, 128, 89, FMT, BBnNZ, Type,Length,Name,Format,Columns\n'
+                    'FMT, 1, 23, ATT, Qcc, TimeUS,Roll,Pitch\n'
+                    'ATT, 1000, 1.5, -2.25\n'
+                    'XYZ, 1, 2\n'
+                    'ATT, 2000, 1.75\n'
+                    'ATT, 3000, 2.5, 3.5\n'
+                    'ATT, 4000, 9')
+    log = DataflashTextReader().read(path)
+    att = log.topics['ATT']
+    np.testing.assert_array_equal(att.index.to_numpy(), [0.0, 0.002])
+    np.testing.assert_array_equal(att['Pitch'].to_numpy(), [-2.25, 3.5])
+    assert {i.kind for i in log.issues} == {'corrupt', 'truncated'}
+    assert Reference(DFReader.DFReader_text(str(path))).counts() == counts_by_type(log)
+    path.write_text('no FMT here\n')
+    with pytest.raises(UnsupportedFormatError):
+        open_log(path)
+
+
+def test_text_log_with_bare_comma_delimiter(tmp_path: Path) -> None:
+    path = tmp_path / 'bare.log'
+    path.write_text('FMT,128,89,FMT,BBnNZ,Type,Length,Name,Format,Columns\n'
+                    'FMT,2,20,MSG,QZ,TimeUS,Message\n'
+                    'FMT,3,20,PARM,QNf,TimeUS,Name,Value\n'
+                    'PARM,10,MOT_PWM_MIN,1100\n'
+                    'MSG,20,ArduCopter V4.5.0 (abc)\n'
+                    'PARM,30,MOT_PWM_MIN,1000\n')
+    log = DataflashTextReader().read(path)
+    ref = Reference(DFReader.DFReader_text(str(path)))
+    assert counts_by_type(log) == ref.counts()
+    assert dict(log.parameters) == {'MOT_PWM_MIN': 1100.0}
+    assert log.metadata['parameter_changes'] == [(20 * 1e-6, 'MOT_PWM_MIN', 1000.0)]  # t [s]
+    assert log.source.software == 'ArduCopter V4.5.0 (abc)'
+    assert list(log.messages['text']) == [m.Message for m in ref.messages['MSG']]
+
+
+@pytest.mark.fixture_logs
+def test_user_mapping_overrides_a_channel(tmp_path: Path) -> None:
+    mapping = tmp_path / 'map.toml'
+    mapping.write_text('[[gyro]]\ntopic = "IMU.1"\nx = "GyrX"\ny = "GyrY"\nz = "GyrZ"\n')
+    path = fixture_log('rrc_hw_quad_goodprop_hover1.BIN')
+    log = DataflashReader().read(path, mapping=mapping)
+    np.testing.assert_array_equal(log.channel('gyro')['x'].to_numpy(),
+                                  log.topics['IMU.1']['GyrX'].to_numpy(np.float64))
+    assert log.has('accel')  # channels the user file does not name keep the packaged source

@@ -1,0 +1,241 @@
+"""MAVLink .tlog reader against pymavlink's mavlink_connection() on the shared telemetry logs."""
+
+from __future__ import annotations
+
+import collections
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from pymavlink import mavutil
+
+from logtool.errors import CorruptLogError, LogImportWarning, LogReadError, UnsupportedFormatError
+from logtool.io import open_log, sniff_format
+from logtool.io.tlog import TlogReader
+from logtool.model import FlightLog
+from tests.conftest import FIXTURE_LOGS, fixture_log, fixture_logs
+
+TLOGS = fixture_logs('.tlog')
+SMALL = 'danigitman_uavsysid_mav.tlog'
+FIXTURE_CHECK = HealthCheck.function_scoped_fixture  # tmp_path is only overwritten
+
+
+def pymavlink_messages(path: Path) -> dict[str, list[object]]:
+    """Every message recv_msg() returns, by type, as in a fresh process.
+
+    pymavlink switches its module-wide dialect to MAVLink 2 when it meets a v2 file and keeps
+    it (MAVLINK20 in os.environ); reset that so each file is read as on its own.
+    """
+    os.environ.pop('MAVLINK20', None)
+    mavutil.set_dialect('all')
+    conn = mavutil.mavlink_connection(str(path))
+    out: dict[str, list[object]] = collections.defaultdict(list)
+    while (m := conn.recv_msg()) is not None:
+        out[m.get_type()].append(m)
+    conn.close()
+    return out
+
+
+_CACHE: dict[str, dict[str, list[object]]] = {}
+
+
+@pytest.fixture(scope='module', params=TLOGS or ['(no shared .tlog logs)'])
+def tlog(request: pytest.FixtureRequest) -> tuple[Path, FlightLog, dict[str, list[object]]]:
+    path = fixture_log(request.param)
+    if request.param not in _CACHE:
+        _CACHE[request.param] = pymavlink_messages(path)
+    return path, TlogReader().read(path), _CACHE[request.param]
+
+
+def counts(ref: dict[str, list[object]]) -> dict[str, int]:
+    return {k: len(v) for k, v in ref.items()}
+
+
+@pytest.mark.fixture_logs
+def test_counts_per_type_equal_pymavlink(tlog: tuple[Path, FlightLog, dict]) -> None:
+    path, log, ref = tlog
+    assert sniff_format(path) is TlogReader
+    assert log.metadata['message_counts'] == counts(ref)
+    by_type: collections.Counter[str] = collections.Counter()
+    for key, frame in log.topics.items():
+        by_type[key.split('.')[0]] += len(frame)
+    assert dict(by_type) == {k: n for k, n in counts(ref).items()
+                             if k != 'BAD_DATA' and not k.startswith('UNKNOWN_')}
+
+
+@pytest.mark.fixture_logs
+def test_every_field_equals_pymavlink(tlog: tuple[Path, FlightLog, dict]) -> None:
+    _, log, ref = tlog
+    for key, frame in log.topics.items():
+        senders = set(zip(frame['srcSystem'], frame['srcComponent'], strict=True))
+        msgs = [m for m in ref[key.split('.')[0]]
+                if (m.get_srcSystem(), m.get_srcComponent()) in senders]
+        assert len(msgs) == len(frame), key
+        for field in msgs[0].fieldnames:
+            values = [getattr(m, field) for m in msgs]
+            if isinstance(values[0], list) and field in frame:  # bulk uint8 data as bytes
+                assert [list(b) for b in frame[field]] == values, f'{key}.{field}'
+            elif isinstance(values[0], list):
+                ours = np.column_stack([frame[f'{field}[{j}]'] for j in range(len(values[0]))])
+                np.testing.assert_array_equal(ours.astype(np.float64),
+                                              np.array(values, dtype=np.float64), err_msg=key)
+            elif isinstance(values[0], str):
+                assert list(frame[field]) == values, f'{key}.{field}'
+            else:
+                np.testing.assert_array_equal(frame[field].to_numpy(np.float64),
+                                              np.array(values, dtype=np.float64),
+                                              err_msg=f'{key}.{field}')
+        extra = {c.split('[')[0] for c in frame.columns} - set(msgs[0].fieldnames)
+        assert extra <= {'srcSystem', 'srcComponent', 'time_msg_s'}, key
+
+
+@pytest.mark.fixture_logs
+def test_instances_parameters_messages_time(tlog: tuple[Path, FlightLog, dict]) -> None:
+    _, log, ref = tlog
+    hb = log.topics['HEARTBEAT']
+    assert np.all(hb['autopilot'] != 8)  # instance 0 is the autopilot, GCS heartbeats are .N
+    for key in (k for k in log.topics if k.startswith('HEARTBEAT.')):
+        assert len(set(log.topics[key]['srcSystem'])) == 1
+    last = {m.param_id: m.param_value for m in ref['PARAM_VALUE']}
+    assert dict(log.parameters) == last
+    texts = sorted(m.text for m in ref['STATUSTEXT'])
+    assert sorted(log.messages['text']) == texts
+    stamps = [m._timestamp for ms in ref.values() for m in ms if m.get_type() != 'BAD_DATA']
+    first = min(stamps)
+    att = log.topics['ATTITUDE']
+    np.testing.assert_allclose(att.index.to_numpy(),
+                               np.array([m._timestamp for m in ref['ATTITUDE']]) - first,
+                               atol=2e-6)
+    np.testing.assert_array_equal(att['time_msg_s'], att['time_boot_ms'] * 1e-3)
+    for key, frame in log.topics.items():
+        assert frame.index.is_monotonic_increasing, key
+
+
+@pytest.mark.fixture_logs
+def test_channels_are_si(tlog: tuple[Path, FlightLog, dict]) -> None:
+    _, log, _ = tlog
+    accel = log.channel('accel')
+    first = accel[accel.index < accel.index[0] + 5.0].to_numpy()
+    assert 9.5 < np.median(np.linalg.norm(first, axis=1)) < 10.1  # mG converted to m/s^2
+    raw = log.topics['RAW_IMU']
+    np.testing.assert_allclose(log.channel('gyro')['z'], raw['zgyro'] * 1e-3)
+    q = log.channel('attitude')[list('wxyz')].to_numpy()
+    np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
+    status = log.topics['SYS_STATUS']['voltage_battery'].to_numpy()
+    if np.any(status != 0):
+        volt = log.channel('battery')['voltage'].to_numpy()
+        assert 5.0 < np.nanmedian(volt) < 60.0  # mV converted to V
+    else:  # SITL without a battery monitor reports 0 mV: no battery channel
+        assert not log.has('battery')
+    motor = log.channel('motor').to_numpy()
+    assert np.nanmin(motor) >= 0.0 and np.nanmax(motor) <= 1.0
+    assert log.source.autopilot == 'ardupilot' and log.source.sitl is True
+    assert log.has('mode')
+
+
+@pytest.mark.fixture_logs
+def test_source_facts() -> None:
+    copter = TlogReader().read(fixture_log(SMALL))
+    assert copter.source.vehicle == 'quadrotor'
+    assert copter.source.software == 'ArduCopter V4.7.0-dev (26920e3b)'
+    plane = TlogReader().read(fixture_log('uavlogviewer_vtol.tlog'))
+    assert plane.source.vehicle == 'vtol'  # ArduPlane with Q_ENABLE = 1
+    assert plane.channel('motor').shape[1] == 3  # Q_FRAME_CLASS 7: tricopter
+    assert 'onboard_control_sensors_present_extended' not in plane.topics['SYS_STATUS']  # v1
+
+
+# Damage ----------------------------------------------------------------------------------------
+
+def _source(name: str) -> bytes:
+    path = FIXTURE_LOGS / name
+    return path.read_bytes() if path.exists() else b''
+
+
+_SOURCES = {name: _source(name) for name in TLOGS}
+
+
+def read_damaged(data: bytes, tmp: Path) -> FlightLog | LogReadError:
+    path = tmp / 'damaged.tlog'
+    path.write_bytes(data)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', LogImportWarning)
+            return open_log(path)
+    except LogReadError as err:
+        return err
+
+
+@pytest.mark.fixture_logs
+def test_bad_crc_frames_are_dropped_as_pymavlink_drops_them(tmp_path: Path) -> None:
+    raw = bytearray(fixture_log(SMALL).read_bytes())
+    for at in (20_000, 150_000, 250_000):
+        raw[at] ^= 0x5A
+    path = tmp_path / 'crc.tlog'
+    path.write_bytes(bytes(raw[:-7]))
+    log = TlogReader().read(path)
+    ref = counts(pymavlink_messages(path))
+    assert log.metadata['message_counts'] == ref and ref.get('BAD_DATA', 0) >= 1
+    assert {i.kind for i in log.issues} == {'corrupt', 'truncated'}
+
+
+@pytest.mark.fixture_logs
+@settings(max_examples=15, deadline=None, suppress_health_check=[FIXTURE_CHECK])
+@given(cut=st.floats(0.0, 1.0), at=st.floats(0.0, 1.0), junk=st.binary(max_size=64))
+def test_damage_matches_pymavlink_counts(cut: float, at: float, junk: bytes,
+                                         tmp_path: Path) -> None:
+    raw = bytearray(_SOURCES.get(SMALL) or fixture_log(SMALL).read_bytes())
+    i = int(at * len(raw))
+    raw[i:i + len(junk)] = junk
+    path = tmp_path / 'damaged.tlog'
+    path.write_bytes(bytes(raw[:int(cut * len(raw))]))
+    ref = counts(pymavlink_messages(path))
+    try:  # the reader itself: a damaged first record no longer sniffs as a tlog
+        assert TlogReader().read(path).metadata['message_counts'] == ref
+    except CorruptLogError:
+        assert not any(k != 'BAD_DATA' and not k.startswith('UNKNOWN_') for k in ref)
+
+
+@pytest.mark.fixture_logs
+@pytest.mark.parametrize('name', TLOGS)
+@settings(max_examples=25, deadline=None, suppress_health_check=[FIXTURE_CHECK])
+@given(data=st.data())
+def test_cut_or_corrupted_tlog_gives_partial_log_or_one_error(name: str, data: st.DataObject,
+                                                              tmp_path: Path) -> None:
+    raw = bytearray(_SOURCES[name])
+    cut = data.draw(st.integers(0, len(raw)), label='cut')
+    for _ in range(data.draw(st.integers(0, 3), label='n_corrupt')):
+        at = data.draw(st.integers(0, len(raw) - 1))
+        junk = data.draw(st.binary(min_size=1, max_size=300))
+        raw[at:at + len(junk)] = junk
+    result = read_damaged(bytes(raw[:cut]), tmp_path)
+    if isinstance(result, FlightLog):
+        assert all(i.kind in {'corrupt', 'truncated'} for i in result.issues)
+    else:
+        assert 'damaged.tlog' in str(result)
+
+
+def test_garbage_is_one_clear_error(tmp_path: Path) -> None:
+    path = tmp_path / 'noise.tlog'
+    path.write_bytes(np.random.default_rng(1).integers(0, 256, 4000, dtype=np.uint8).tobytes())
+    with pytest.raises(UnsupportedFormatError, match=r'noise\.tlog'):
+        open_log(path)
+
+
+def test_esc_telemetry_rotor_speed() -> None:
+    import pandas as pd
+
+    from logtool.io.tlog import _esc_rpm
+
+    t = np.arange(4, dtype=np.float64)
+    first = pd.DataFrame({f'rpm[{j}]': np.full(4, 1000.0 * (j + 1)) for j in range(4)},
+                         index=pd.Index(t, name='t'))
+    second = first.set_axis(pd.Index(t + 0.5, name='t')) * 2
+    speed = _esc_rpm({'ESC_TELEMETRY_1_TO_4': first, 'ESC_TELEMETRY_5_TO_8': second})
+    assert speed is not None and list(speed.columns) == [f'm{i}' for i in range(1, 9)]
+    np.testing.assert_allclose(speed['m2'], 2000 * 2 * np.pi / 60)
+    np.testing.assert_allclose(speed['m5'], 2000 * 2 * np.pi / 60)
+    assert _esc_rpm({'ESC_TELEMETRY_1_TO_4': first * 0}) is None
