@@ -47,7 +47,8 @@ def build(log: FlightLog, airframe: Airframe | None) -> tuple[Section, list[Find
                             f'{result.controller} rate controller replayed open loop with the '
                             "log's own gains and filters against its logged output."))
         paragraphs += [f'Open-loop note: {n}' for n in result.notes]
-        figures.append(_fidelity_plot(result))
+        if any(ax.logged is not None for ax in result.axes.values()):
+            figures.append(_fidelity_plot(result))
         low = [a for a, m in metrics.items()
                if m['fidelity_r2'] is not None and m['fidelity_r2'] < 0.9]
         if low:

@@ -37,14 +37,16 @@ def _report(path, out):
     return html
 
 
-def _check_renders(browser, page) -> None:
+def _check_renders(browser, page, figures: int | None = None) -> None:
     browser.log('browser')
     browser.log('performance')
     browser.open(page)
     headings = browser.run("return [...document.querySelectorAll('h2')].map(h => h.textContent)")
     for word in HEADINGS:
         assert any(word in h for h in headings), f'no <h2> containing {word!r}: {headings}'
-    assert browser.run('return document.querySelectorAll("figure svg").length') >= 1
+    rendered = browser.run('return document.querySelectorAll("figure svg").length')
+    expected = page.read_text().count('<figure>') if figures is None else figures
+    assert rendered == expected, f'{rendered} of {expected} figures rendered as SVG'
     errors = [e for e in browser.log('browser') if e['level'] in {'SEVERE', 'WARNING'}]
     assert not errors, errors
     external = [u for u in browser.requested_urls() if not u.startswith(('file:', 'data:'))]
@@ -56,7 +58,8 @@ def test_bundled_sample_report_renders(browser, tmp_path) -> None:
     if not sample.exists():
         pytest.skip('fixtures/sample.ulg not generated yet')
     page = tmp_path / 'sample.html'
-    _report(sample, page)
+    html = _report(sample, page)
+    assert html.count('<figure>') >= 8, 'the sample flight supports every plot'
     _check_renders(browser, page)
 
 
