@@ -16,7 +16,10 @@ from reports import build_report, render_html, render_markdown
 
 def report(
     log: LogPath,
-    airframe: Annotated[Path | None, typer.Option('--airframe', help='Airframe TOML.')] = None,
+    airframe: Annotated[Path | None, typer.Option(
+        '--airframe', help="Airframe TOML (at least mass and rotors: the owner's file).")] = None,
+    mass: Annotated[float | None, typer.Option(
+        '--mass', help='Mass [kg] without --airframe (rotor geometry from the log).')] = None,
     out: Annotated[Path | None, typer.Option('-o', '--out', help='HTML file to write '
                                              '(default: <log>.report.html).')] = None,
     as_json: Annotated[bool, typer.Option('--json', help='Also write <out>.json.')] = False,
@@ -31,7 +34,7 @@ def report(
                                 disable=quiet, transient=True) as bar:
         task = bar.add_task('Importing', total=None)
         flight = load(log, mapping)
-        result = build_report(flight, airframe=airframe,
+        result = build_report(flight, airframe=airframe, mass=mass,
                               progress=lambda stage: bar.update(task, description=stage))
         bar.update(task, description='Rendering')
         out.parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,69 @@
+"""Airframe geometry from the log's parameters when no airframe file is given.
+
+PX4: CA_ROTOR_COUNT and CA_ROTORn_PX/PY/PZ [m, FRD], spin from the sign of CA_ROTORn_KM
+(+ = CCW seen from above). ArduPilot: FRAME_CLASS/FRAME_TYPE give the motor angles and spins
+(quad X and +), but no arm length, which must then be given.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Final
+
+from logtool.airframe import Airframe, Rotor
+from logtool.errors import LogtoolError
+
+# ArduPilot (FRAME_CLASS, FRAME_TYPE) -> motor angles [deg, clockwise from the nose], +1 CCW
+ARDUPILOT_FRAMES: Final[dict[tuple[int, int], tuple[tuple[float, int], ...]]] = {
+    (1, 1): ((45.0, 1), (-135.0, 1), (-45.0, -1), (135.0, -1)),   # quad X
+    (1, 0): ((90.0, 1), (-90.0, 1), (0.0, -1), (180.0, -1)),      # quad +
+}
+
+
+class GeometryError(LogtoolError):
+    """The log does not say enough to build the airframe; the message names what is missing."""
+
+
+def airframe_from_log(parameters: Mapping[str, float | int | str], *, mass: float | None,
+                      arm_length: float | None = None, name: str = 'from-log') -> Airframe:
+    """Build an owner's airframe (mass + rotors) from log parameters.
+
+    Raises:
+        GeometryError: Mass or rotor geometry cannot be determined; the message names what.
+    """
+    missing = []
+    rotors: tuple[Rotor, ...] | None = None
+    if 'CA_ROTOR_COUNT' in parameters:
+        n = int(parameters['CA_ROTOR_COUNT'])
+        keys = [k for i in range(n) for k in (f'CA_ROTOR{i}_PX', f'CA_ROTOR{i}_PY')]
+        absent = [k for k in keys if k not in parameters]
+        if n < 1 or absent:
+            missing.append(f'PX4 rotor positions ({", ".join(absent) or "CA_ROTOR_COUNT = 0"})')
+        else:
+            rotors = tuple(Rotor(float(parameters[f'CA_ROTOR{i}_PX']),
+                                 float(parameters[f'CA_ROTOR{i}_PY']),
+                                 float(parameters.get(f'CA_ROTOR{i}_PZ', 0.0)),
+                                 'ccw' if float(parameters.get(f'CA_ROTOR{i}_KM', 0.05)) >= 0
+                                 else 'cw') for i in range(n))
+    elif 'FRAME_CLASS' in parameters:
+        key = (int(parameters['FRAME_CLASS']), int(parameters.get('FRAME_TYPE', 1)))
+        layout = ARDUPILOT_FRAMES.get(key)
+        if layout is None:
+            missing.append(f'rotor geometry for ArduPilot FRAME_CLASS/FRAME_TYPE {key} '
+                           '(only quad X and + are known)')
+        elif arm_length is None:
+            missing.append('the arm length (ArduPilot logs carry motor angles, not distances)')
+        else:
+            rotors = tuple(Rotor(arm_length * math.cos(math.radians(a)),
+                                 arm_length * math.sin(math.radians(a)), 0.0,
+                                 'ccw' if s > 0 else 'cw') for a, s in layout)
+    else:
+        missing.append('rotor geometry (no PX4 CA_ROTOR* or ArduPilot FRAME_CLASS parameters)')
+    if mass is None:
+        missing.append('the mass (--mass KG)')
+    if missing or rotors is None:
+        msg = ('cannot build the airframe from the log: missing ' + '; '.join(missing)
+               + '; give --airframe AIRFRAME.toml')
+        raise GeometryError(msg)
+    return Airframe(name=name, mass=float(mass), rotors=rotors)  # type: ignore[arg-type]

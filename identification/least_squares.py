@@ -1,0 +1,120 @@
+"""Weighted linear least squares with honest standard errors.
+
+Solves min ||W^(1/2) (y - A theta)|| with a column-scaled lstsq (never inv(A^T A)); the
+covariance comes from the SVD of the same scaled matrix. Standard
+errors come from the residual covariance, inflated for serially correlated residuals: filtered,
+oversampled flight data are not independent samples, so the effective sample count
+n_eff = n / (1 + 2 sum_k rho_k) (residual autocorrelation rho_k, summed to its first zero) is used.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from identification.estimate import FitQuality
+from logtool.errors import LogtoolError
+
+
+class IdentificationError(LogtoolError):
+    """Identification cannot run on this input (missing channel, bad airframe, no usable data)."""
+
+
+@dataclass(frozen=True, slots=True)
+class LsResult:
+    """Least-squares solution.
+
+    Attributes:
+        theta: Parameters, shape (p,).
+        cov: Parameter covariance, shape (p, p), from the residual variance and n_eff.
+        names: Parameter labels, shape (p,).
+        quality: R^2, residual RMS, condition number, n and n_eff.
+        residual: y - A theta, shape (n,).
+    """
+
+    theta: np.ndarray
+    cov: np.ndarray
+    names: tuple[str, ...]
+    quality: FitQuality
+    residual: np.ndarray
+
+    @property
+    def stderr(self) -> np.ndarray:
+        """Return one standard error per parameter."""
+        return np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
+
+    def __getitem__(self, name: str) -> tuple[float, float]:
+        """Return (value, stderr) of parameter `name`."""
+        i = self.names.index(name)
+        return float(self.theta[i]), float(self.stderr[i])
+
+
+def effective_samples(residual: np.ndarray, *, max_lag: int = 2000) -> float:
+    """Return n / (1 + 2 sum rho_k), the residual autocorrelation summed up to its first zero."""
+    r = np.asarray(residual, dtype=np.float64) - np.mean(residual)
+    n = len(r)
+    if n < 8 or not np.any(r):
+        return float(n)
+    m = int(2 ** np.ceil(np.log2(2 * n)))
+    spec = np.fft.rfft(r, m)
+    acf = np.fft.irfft(spec * np.conj(spec), m)[: min(n, max_lag)]
+    rho = acf / acf[0]
+    below = np.nonzero(rho <= 0.0)[0]
+    k_end = int(below[0]) if len(below) else len(rho)
+    tau = 1.0 + 2.0 * float(np.sum(rho[1:k_end]))
+    return float(n / max(tau, 1.0))
+
+
+def fit(A: np.ndarray, y: np.ndarray, names: Sequence[str], *,
+        weights: np.ndarray | None = None) -> LsResult:
+    """Solve the weighted least-squares problem y ~ A theta.
+
+    Args:
+        A: Regressors, shape (n, p).
+        y: Regressand, shape (n,).
+        names: One label per column of A.
+        weights: Optional non-negative sample weights, shape (n,).
+
+    Raises:
+        IdentificationError: Fewer samples than parameters, or non-finite data.
+    """
+    A = np.asarray(A, dtype=np.float64)
+    y = np.asarray(y, dtype=np.float64)
+    if A.ndim == 1:
+        A = A[:, None]
+    n, p = A.shape
+    if n <= p:
+        msg = f'least squares needs more samples than parameters ({n} <= {p})'
+        raise IdentificationError(msg)
+    if not (np.all(np.isfinite(A)) and np.all(np.isfinite(y))):
+        msg = 'least squares got non-finite regressors or regressand'
+        raise IdentificationError(msg)
+    sw = np.ones(n) if weights is None else np.sqrt(np.clip(weights, 0.0, None))
+    Aw, yw = A * sw[:, None], y * sw
+    scale = np.linalg.norm(Aw, axis=0)
+    scale[scale == 0] = 1.0
+    As = Aw / scale
+    theta_s, *_ = np.linalg.lstsq(As, yw, rcond=None)
+    _, sv, vt = np.linalg.svd(As, full_matrices=False)
+    condition = float(sv[0] / sv[-1]) if sv[-1] > sv[0] * 1e-15 else float('inf')
+    theta = theta_s / scale
+    resid_w = yw - Aw @ theta
+    resid = y - A @ theta
+    n_eff = effective_samples(resid_w)
+    dof = max(n_eff - p, 1.0)
+    sigma2 = float(resid_w @ resid_w) / n * n_eff / dof  # per-sample variance, small-n corrected
+    # cov = sigma2 (A^T A)^-1 (n / n_eff), from the SVD of the column-scaled matrix
+    if condition == float('inf'):
+        cov = np.full((p, p), np.inf)
+    else:
+        cov_s = (vt.T / sv**2) @ vt * sigma2 * (n / n_eff)
+        cov = cov_s / np.outer(scale, scale)
+    ybar = np.average(y, weights=None if weights is None else sw**2)
+    ss_tot = float(np.sum(sw**2 * (y - ybar) ** 2))
+    ss_res = float(resid_w @ resid_w)
+    r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else float('nan')
+    rms = float(np.sqrt(np.mean(resid**2)))
+    quality = FitQuality(r2=r2, rms=rms, condition=condition, n=n, n_eff=n_eff)
+    return LsResult(theta, cov, tuple(names), quality, resid)

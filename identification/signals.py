@@ -1,0 +1,229 @@
+"""Canonical channels of a FlightLog on one uniform grid, time-aligned, ready for regression.
+
+All arrays are SI: body rates [rad/s] FRD, specific force [m/s^2] FRD, NED velocity [m/s],
+body velocity [m/s] FRD (no wind assumed: air-relative = ground velocity), motor commands in [0, 1],
+rotor speeds [rad/s]. Streams are resampled with logtool.model.timebase; commands with a
+zero-order hold, measurements linearly. Differentiation always follows a zero-phase Butterworth.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+from scipy import signal
+
+from identification.least_squares import IdentificationError
+from logtool.model import FlightLog
+from logtool.model.frames import quat_to_dcm
+from logtool.model.timebase import resample, sample_rate, uniform_grid
+
+MAX_GRID_HZ = 250.0
+
+
+@dataclass(frozen=True)
+class FlightSignals:
+    """Streams of one log on a common grid.
+
+    Attributes:
+        t: Grid times [s], shape (n,).
+        fs: Grid rate [Hz].
+        gyro: Body rates [rad/s] FRD, shape (n, 3).
+        accel: Specific force [m/s^2] FRD, shape (n, 3).
+        R: Body->NED rotation matrices, shape (n, 3, 3), or None.
+        vel_ned: NED velocity [m/s], shape (n, 3), or None.
+        v_body: Body-frame velocity [m/s], shape (n, 3), or None.
+        sigma: Motor commands in [0, 1], shape (n, N), or None.
+        omega: Rotor speeds [rad/s], shape (n, N), or None (after removing `rpm_delay`).
+        rates: Native rate [Hz] of each source stream.
+        rpm_delay: Delay [s] of the RPM stream behind the IMU that was removed (0 if not estimated).
+        raw: Native frames of 'motor' and 'rotor_speed' (for telemetry checks).
+    """
+
+    t: np.ndarray
+    fs: float
+    gyro: np.ndarray
+    accel: np.ndarray
+    R: np.ndarray | None
+    vel_ned: np.ndarray | None
+    v_body: np.ndarray | None
+    sigma: np.ndarray | None
+    omega: np.ndarray | None
+    rates: dict[str, float]
+    rpm_delay: float = 0.0
+    raw: dict[str, pd.DataFrame] = field(default_factory=dict)
+    omega2: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        """Return the number of grid samples."""
+        return len(self.t)
+
+    def match_rpm(self, x: np.ndarray) -> np.ndarray:
+        """Pass a grid signal through the RPM stream's sample-and-interpolate operator.
+
+        Linear interpolation of a slow stream is a low-pass (sinc^2 at its rate); putting the
+        fast side of a regression through the same operator keeps the two consistent, so a
+        torque from 50 Hz RPM and an angular acceleration from a 250 Hz gyro see the same filter.
+        """
+        raw = self.raw.get('rotor_speed')
+        if raw is None or self.omega is None or self.rates.get('rotor_speed', 0) >= 0.9 * self.fs:
+            return x
+        tr = raw.index.to_numpy(dtype=np.float64) - self.rpm_delay
+        tr = tr[(tr >= self.t[0]) & (tr <= self.t[-1])]
+        x2 = x if x.ndim == 2 else x[:, None]
+        out = np.column_stack([np.interp(self.t, tr, np.interp(tr, self.t, x2[:, j]))
+                               for j in range(x2.shape[1])])
+        return out if x.ndim == 2 else out[:, 0]
+
+
+def row_mean(x: np.ndarray) -> np.ndarray:
+    """Mean of the finite values of each row (NaN where a row has none), without warnings."""
+    ok = np.isfinite(x)
+    count = ok.sum(axis=1)
+    total = np.where(ok, x, 0.0).sum(axis=1)
+    return np.where(count > 0, total / np.maximum(count, 1), np.nan)
+
+
+def finite_median(x: np.ndarray) -> float:
+    """Median of the finite values of x (NaN when there are none), without warnings."""
+    v = np.asarray(x, dtype=np.float64).ravel()
+    v = v[np.isfinite(v)]
+    return float(np.median(v)) if len(v) else float('nan')
+
+
+def lowpass(x: np.ndarray, fs: float, fc: float, *, order: int = 4) -> np.ndarray:
+    """Zero-phase Butterworth low-pass [fc Hz] along axis 0 (no lag, squared magnitude)."""
+    x = np.asarray(x, dtype=np.float64)
+    fc = min(fc, 0.45 * fs)
+    if len(x) < 3 * (order + 1) * 2:
+        return x.copy()
+    sos = signal.butter(order, fc, fs=fs, output='sos')
+    return signal.sosfiltfilt(sos, x, axis=0)
+
+
+def derivative(x: np.ndarray, fs: float, fc: float) -> np.ndarray:
+    """Return d/dt of x after the zero-phase low-pass at fc [Hz] (central differences)."""
+    return np.gradient(lowpass(x, fs, fc), 1.0 / fs, axis=0)
+
+
+def estimate_delay(x: np.ndarray, y: np.ndarray, fs: float, *, max_lag_s: float = 0.2,
+                   min_corr: float = 0.7) -> float:
+    """Return d [s] such that y(t) ~ x(t - d), from the peak of the normalised cross-correlation.
+
+    Both signals are detrended and band-passed (0.3 Hz .. fs/4) first; the peak is refined by a
+    parabola through its neighbours. Positive d: y lags x. Returns 0 when the peak correlation is
+    below `min_corr` (no common excitation to align on).
+    """
+    def prep(s: np.ndarray) -> np.ndarray:
+        s = signal.detrend(np.asarray(s, dtype=np.float64))
+        sos = signal.butter(2, [0.3, min(0.25 * fs, 20.0)], btype='band', fs=fs, output='sos')
+        return signal.sosfiltfilt(sos, s)
+
+    a, b = prep(x), prep(y)
+    max_lag = max(1, round(max_lag_s * fs))
+    full = signal.correlate(b, a, mode='full', method='fft')
+    lags = np.arange(-len(a) + 1, len(b))
+    keep = np.abs(lags) <= max_lag
+    c, lags = full[keep], lags[keep]
+    k = int(np.argmax(c))
+    norm = float(np.sqrt(np.sum(a**2) * np.sum(b**2)))
+    if norm == 0 or c[k] / norm < min_corr:
+        return 0.0
+    frac = 0.0
+    if 0 < k < len(c) - 1:
+        denom = c[k - 1] - 2 * c[k] + c[k + 1]
+        frac = 0.5 * (c[k - 1] - c[k + 1]) / denom if denom != 0 else 0.0
+    return float((lags[k] + frac) / fs)
+
+
+def _frame_rate(frame: pd.DataFrame) -> float:
+    rate = sample_rate(frame.index.to_numpy(dtype=np.float64))
+    return 0.0 if np.isnan(rate) else rate
+
+
+def _numbered(frame: pd.DataFrame, n_rotors: int) -> pd.DataFrame:
+    cols = [f'm{i + 1}' for i in range(n_rotors)]
+    missing = [c for c in cols if c not in frame.columns]
+    if missing:
+        msg = f'the airframe has {n_rotors} rotors but the log lacks columns {missing}'
+        raise IdentificationError(msg)
+    return frame[cols]
+
+
+def build_signals(log: FlightLog, n_rotors: int, *, align_rpm: bool = True) -> FlightSignals:
+    """Resample the log's gyro, accel, attitude, velocity, motor and rotor_speed onto one grid.
+
+    Args:
+        log: The flight log (canonical channels).
+        n_rotors: Rotors of the airframe (columns m1..mN are used).
+        align_rpm: Estimate and remove the delay of the RPM stream behind the accelerometer.
+
+    Raises:
+        IdentificationError: The log lacks the gyro or accelerometer, or they do not overlap.
+    """
+    for name in ('gyro', 'accel'):
+        if not log.has(name):
+            msg = f'identification needs the {name!r} channel, which the log does not carry'
+            raise IdentificationError(msg)
+    gyro_f, accel_f = log.channel('gyro'), log.channel('accel')
+    rates = {'gyro': _frame_rate(gyro_f), 'accel': _frame_rate(accel_f)}
+    fs = float(np.clip(max(rates['gyro'], rates['accel']), 1.0, MAX_GRID_HZ))
+    t0 = max(float(gyro_f.index[0]), float(accel_f.index[0]))
+    t1 = min(float(gyro_f.index[-1]), float(accel_f.index[-1]))
+    if t1 - t0 < 2.0:
+        msg = 'gyro and accelerometer overlap for less than 2 s'
+        raise IdentificationError(msg)
+    t = uniform_grid(t0, t1, fs)
+    gyro = resample(gyro_f, t).to_numpy()
+    accel = resample(accel_f, t).to_numpy()
+    R = vel = vb = sigma = omega = None
+    raw: dict[str, pd.DataFrame] = {}
+    if log.has('attitude'):
+        att = log.channel('attitude')
+        rates['attitude'] = _frame_rate(att)
+        q = np.array(resample(att, t).to_numpy(), dtype=np.float64)
+        q /= np.linalg.norm(q, axis=1, keepdims=True)
+        R = quat_to_dcm(q) if np.all(np.isfinite(q)) else _dcm_nan(q)
+    if log.has('velocity'):
+        vel_f = log.channel('velocity')
+        rates['velocity'] = _frame_rate(vel_f)
+        vel = resample(vel_f, t).to_numpy()
+        if R is not None:
+            vb = np.einsum('nji,nj->ni', R, vel)
+    if log.has('motor'):
+        mot = _numbered(log.channel('motor'), n_rotors)
+        rates['motor'] = _frame_rate(mot)
+        raw['motor'] = mot
+        # zero-order hold; 1 us tolerance so a command stamped on a grid time is not missed
+        sigma = resample(mot, t + 1e-6, method='previous').to_numpy(dtype=np.float64)
+    rpm_delay = 0.0
+    if log.has('rotor_speed'):
+        rs = _numbered(log.channel('rotor_speed'), n_rotors)
+        rates['rotor_speed'] = _frame_rate(rs)
+        raw['rotor_speed'] = rs
+        omega = resample(rs, t).to_numpy()
+        ok = np.all(np.isfinite(omega), axis=1) & np.all(np.isfinite(accel), axis=1)
+        if align_rpm and ok.sum() > 10 * fs and rates['rotor_speed'] >= 10.0:
+            s2 = np.sum(omega[ok] ** 2, axis=1)
+            rpm_delay = estimate_delay(-accel[ok, 2], s2, fs, max_lag_s=0.1)
+            if abs(rpm_delay) > 0.5 / fs:
+                omega = resample(rs.set_axis(rs.index - rpm_delay, axis=0), t).to_numpy()
+            else:
+                rpm_delay = 0.0
+        # squares at the native samples, then interpolated: keeps T = c_T w^2 linear in the data
+        shifted = rs.set_axis(rs.index - rpm_delay, axis=0)
+        omega2 = resample(shifted**2, t).to_numpy()
+    else:
+        omega2 = None
+    return FlightSignals(t, fs, gyro, accel, R, vel, vb, sigma, omega, rates, rpm_delay, raw,
+                         omega2)
+
+
+def _dcm_nan(q: np.ndarray) -> np.ndarray:
+    good = np.all(np.isfinite(q), axis=1)
+    out = np.full((len(q), 3, 3), np.nan)
+    if good.any():
+        out[good] = quat_to_dcm(q[good])
+    return out

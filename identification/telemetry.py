@@ -1,0 +1,131 @@
+"""Telemetry traps to detect and report, rather than absorb into a wrong value.
+
+* RPM that only echoes the command (PX4 SITL `simulator_mavlink` writes esc_rpm = command x 6000):
+  an affine, lag-free, scatter-free relation through the origin.
+* A wrong motor pole count: the rotor frequency against the vibration peak in the gyro/accel
+  spectrum (needs an IMU rate above twice the rotor frequency).
+* Motor outputs or RPM logged too slowly to resolve the motor time constant (PX4's default
+  10 Hz actuator logging).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from identification.signals import FlightSignals, finite_median
+from logtool.model.timebase import resample
+
+PX4_SITL_RPM_SCALE = 6000.0 * 2.0 * np.pi / 60.0  # rad/s per unit command (6000 rpm magic number)
+MIN_DYNAMIC_RATE_HZ = 20.0  # below this, command or RPM logging cannot resolve T_m ~ 0.05 s
+
+
+@dataclass(frozen=True, slots=True)
+class Finding:
+    """One telemetry finding: a short code, one readable sentence, and whether it blocks RPM use."""
+
+    code: str
+    detail: str
+    blocks_rpm: bool = False
+
+    def to_dict(self) -> dict[str, str | bool]:
+        """Return a JSON-ready dictionary."""
+        return {'code': self.code, 'detail': self.detail, 'blocks_rpm': self.blocks_rpm}
+
+
+def rpm_echo(sig: FlightSignals, air: np.ndarray) -> Finding | None:
+    """Return a finding if the RPM is an exact affine copy of the command (no motor physics).
+
+    A real motor lags its command and never reads exactly zero at zero command while the rotor
+    still spins, so a fit omega = a sigma + b at the RPM's own timestamps with R^2 > 0.999 and
+    |b| below 1 % of the speed range is the signature of simulated/echoed telemetry.
+    """
+    mot, rs = sig.raw.get('motor'), sig.raw.get('rotor_speed')
+    if mot is None or rs is None or len(rs) < 20:
+        return None
+    t = rs.index.to_numpy(dtype=np.float64)
+    cmd = resample(mot, t, method='linear').to_numpy()
+    w = rs.to_numpy(dtype=np.float64)
+    ok = np.all(np.isfinite(cmd), axis=1) & np.all(np.isfinite(w), axis=1)
+    if ok.sum() < 20:
+        return None
+    s, w = cmd[ok].ravel(), w[ok].ravel()
+    if np.ptp(s) < 0.05:
+        return None
+    A = np.c_[s, np.ones_like(s)]
+    (a, b), *_ = np.linalg.lstsq(A, w, rcond=None)
+    resid = w - A @ np.array([a, b])
+    r2 = 1.0 - float(np.var(resid) / np.var(w))
+    span = float(np.ptp(w))
+    if r2 > 0.999 and abs(b) < 0.01 * span and a > 0:
+        magic = abs(a / PX4_SITL_RPM_SCALE - 1.0) < 0.01
+        why = (f'rotor speed equals {a:.1f} rad/s x command + {b:.2f} rad/s with R^2 = {r2:.5f} '
+               'and no motor lag: the RPM telemetry only echoes the command')
+        if magic:
+            why += ' (the PX4 SITL esc_rpm = command x 6000 magic number)'
+        return Finding('rpm_echoes_command', why, blocks_rpm=True)
+    return None
+
+
+def logging_rates(sig: FlightSignals) -> list[Finding]:
+    """Return findings on motor and RPM logging rates too low for motor dynamics."""
+    out = []
+    for name in ('motor', 'rotor_speed'):
+        rate = sig.rates.get(name)
+        if rate is not None and 0 < rate < MIN_DYNAMIC_RATE_HZ:
+            out.append(Finding(f'slow_{name}_logging',
+                               f'{name} is logged at {rate:.1f} Hz '
+                               f'(< {MIN_DYNAMIC_RATE_HZ:.0f} Hz): '
+                               'a motor time constant of tens of ms cannot be resolved; '
+                               'raise the logging rate (PX4: SDLOG_PROFILE high rate)'))
+    return out
+
+
+def pole_count(sig: FlightSignals, hover: np.ndarray) -> Finding | None:
+    """Compare the rotor frequency with the vibration peak of the IMU spectrum in hover.
+
+    Returns a finding when the check is impossible (IMU too slow) or the ratio of the spectral
+    peak to the RPM-derived rotor frequency is off a whole number (1x, 2x blade pass) by > 8 %,
+    which is what a wrong pole count (e.g. 12 vs 14 poles: x 1.17) looks like.
+    """
+    if sig.omega is None:
+        return None
+    if hover.sum() < 4 * sig.fs:
+        return Finding('pole_count_unchecked',
+                       'no 4 s of hover to compare the RPM with the vibration spectrum; the RPM '
+                       'scale (motor pole count) was not checked')
+    f_rotor = finite_median(sig.omega[hover]) / (2 * np.pi)
+    if not f_rotor > 0:
+        return None
+    imu_rate = max(sig.rates.get('gyro', 0.0), sig.rates.get('accel', 0.0))
+    # Nyquist with room for a pole-count error of up to ~35 % above the rotor line
+    if sig.fs < 2.7 * f_rotor or imu_rate < 2.7 * f_rotor:
+        return Finding('pole_count_unchecked',
+                       f'rotor frequency {f_rotor:.0f} Hz is above the IMU Nyquist '
+                       f'({0.5 * min(sig.fs, imu_rate):.0f} Hz on the analysis grid): the RPM '
+                       'scale '
+                       '(motor pole count) cannot be checked against the vibration spectrum')
+    x = np.nan_to_num(sig.accel[hover])
+    x -= x.mean(axis=0)
+    f, p = signal.welch(x, fs=sig.fs, axis=0, nperseg=min(len(x), int(4 * sig.fs)))
+    p = p.sum(axis=1)
+    band = f > 0.5 * f_rotor
+    if not band.any():
+        return None
+    k = int(np.argmax(np.where(band, p, 0.0)))
+    floor = float(np.median(p[band]))
+    if p[k] < 20 * floor:
+        return Finding('pole_count_unchecked',
+                       'no clear motor-vibration peak in the hover IMU spectrum; '
+                       'the RPM scale (pole count) could not be checked')
+    ratio = f[k] / f_rotor
+    nearest = max(1.0, round(ratio))
+    if abs(ratio / nearest - 1.0) > 0.08:
+        return Finding('pole_count_suspect',
+                       f'vibration peak at {f[k]:.1f} Hz vs rotor frequency {f_rotor:.1f} Hz from '
+                       f'RPM (ratio {ratio:.3f}): the ESC pole-count setting is probably wrong; '
+                       'RPM-based '
+                       'values are scaled by that ratio', blocks_rpm=True)
+    return None
