@@ -8,7 +8,15 @@ from pathlib import Path
 from logtool.airframe import load_airframe
 from logtool.model import FlightLog
 from reports.model import Finding, Section, TuningReport
-from reports.sections import actuators, noise, replay, summary, tracking
+from reports.sections import (
+    actuators,
+    controller,
+    identification,
+    noise,
+    replay,
+    summary,
+    tracking,
+)
 
 SectionBuilder = Callable[[FlightLog], tuple[Section, list[Finding]]]
 Progress = Callable[[str], None]
@@ -21,48 +29,41 @@ STAGES: tuple[tuple[str, SectionBuilder], ...] = (
 )
 
 
-def build_report(log: FlightLog, *, airframe: Path | None = None,
+def build_report(log: FlightLog, *, airframe: Path | None = None, mass: float | None = None,
                  progress: Progress | None = None) -> TuningReport:
     """Build the report's sections and ranked findings.
 
     Args:
         log: The flight.
-        airframe: Airframe TOML (mass, rotors, known parameters) for identification.
+        airframe: Airframe TOML: at least mass and rotors (the owner's file); known
+            parameters in it complete what the log cannot identify.
+        mass: Vehicle mass [kg] when no airframe file is given (geometry from the log).
         progress: Called with each stage's name before it runs.
     """
     sections: list[Section] = []
     findings: list[Finding] = []
+
+    def add(built: tuple[Section, list[Finding]]) -> None:
+        sections.append(built[0])
+        findings.extend(built[1])
+
     for name, stage in STAGES:
         if progress:
             progress(name)
-        section, found = stage(log)
-        sections.append(section)
-        findings.extend(found)
-    frame = load_airframe(airframe) if airframe is not None else None
-    sections.extend(_pending_sections(log, airframe))
+        add(stage(log))
+    if progress:
+        progress('Identification')
+    frame, why = identification.owner_airframe(
+        log, load_airframe(airframe) if airframe is not None else None, mass)
+    result = identification.run(log, frame) if frame is not None else None
+    add(identification.build(log, frame, result, why))
+    model, sources = identification.model_airframe(frame, result)
+    sections.append(controller.build(model, sources))
     if progress:
         progress('Replay')
-    section, found = replay.build(log, frame)
-    sections.append(section)
-    findings.extend(found)
+    add(replay.build(log, model))
     findings.sort(key=lambda f: -f.severity)
     sections.append(Section('findings', 'Findings', missing=None if findings else
                             'nothing in this log calls for a change'))
     title = f'Tuning report: {Path(log.source.path).name}'
     return TuningReport(title, log.source.path, tuple(sections), tuple(findings))
-
-
-def _pending_sections(log: FlightLog, airframe: Path | None) -> list[Section]:
-    """Sections whose analyses (identification, controller design, replay) are not built yet.
-
-    They say so in one line rather than show numbers this version cannot compute.
-    """
-    needs = 'rotor_speed' if log.has('rotor_speed') else None
-    ident = ('airframe identification is not implemented in this version of logtool'
-             + ('' if needs else '; the log also has no ESC RPM (rotor_speed), so c_T, C_r, w_b '
-                'and T_m could not be identified from it'))
-    return [
-        Section('identification', 'Identified parameters', missing=ident),
-        Section('controller', 'Controller settings', missing='controller recommendations need '
-                'the identified parameters, which this version does not compute yet'),
-    ]

@@ -117,6 +117,8 @@ def mix_quad_x(force: float, tau: np.ndarray, gains: np.ndarray, m: np.ndarray,
     for i in range(4):
         base = c + m[1, i] * s2 + m[2, i] * s3
         y = m[3, i] * s4
+        if y == 0.0:  # no yaw share on this motor; rounding may leave base a hair outside
+            continue
         if base + y > 1.0:
             a = min(a, max(0.0, (1.0 - base) / y))
         elif base + y < 0.0:

@@ -153,7 +153,7 @@ def _walk_kernel():
         def walk(buf: np.ndarray, pos: int) -> int:
             n = buf.shape[0]
             while pos + 3 <= n:
-                nxt = pos + 3 + (buf[pos] | (buf[pos + 1] << 8))
+                nxt = pos + 3 + (int(buf[pos]) | (int(buf[pos + 1]) << 8))
                 if nxt > n:
                     break
                 pos = nxt

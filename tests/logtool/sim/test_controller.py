@@ -139,3 +139,13 @@ def test_cascade_holds_level_at_the_setpoint():
     assert out[0] == pytest.approx(1.0)   # velocity mode: no position term
     assert out[1 + 3] < 0                 # pitch down to accelerate north
     assert out[8] > 0                     # yaw rate towards +0.3 rad
+
+
+def test_mixer_survives_zero_yaw_on_a_saturated_collective() -> None:
+    """Regression: with the collective at its lower limit, rounding left a motor a hair below 0
+    with zero yaw share, and the yaw-shedding step divided by zero (numba ZeroDivisionError)."""
+    gains = np.array([1.0, 1.0, 1.0, 1.0])
+    sigma, sig = np.empty(4), np.empty(4)
+    tau = np.array([-0.12465489250747044, 0.00826519586944872, 0.0])  # found by random search
+    mix_quad_x(-10.0, tau, gains, QUAD_X_MATRIX, sigma, sig)
+    assert np.all((sigma >= 0.0) & (sigma <= 1.0))
