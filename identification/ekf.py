@@ -33,6 +33,7 @@ START_OFFSET = 0.95    # multipliers start 5 % off the least-squares value: the 
 PARAM_WALK = 1e-9       # random-walk variance per step of each multiplier
 ACCEL_BIAS_PRIOR = 0.1  # m/s^2
 MAX_EKF_SECONDS = 120.0  # in-air data the recursion runs over (least squares uses it all)
+MULT_BOUNDS = (0.1, 10.0)  # multipliers are clipped here; ending on a bound means divergence
 
 
 def _noise_std(x: np.ndarray) -> float:
@@ -264,7 +265,7 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe,
             kf.update(z, lambda s, a=args: model.measure(s, *a)[1],
                       lambda s, a=args: model.measure(s, *a)[0], R=Rn if have_rpm else R6)
             # keep the multipliers physical (a negative 1/T_m or c_T makes the model unstable)
-            np.clip(kf.x[model.ip:model.ib], 0.1, 10.0, out=kf.x[model.ip:model.ib])
+            np.clip(kf.x[model.ip:model.ib], *MULT_BOUNDS, out=kf.x[model.ip:model.ib])
             nis += float(kf.y @ kf.SI @ kf.y) / len(z)
             innov[k + 1, :len(z)] = kf.y / np.sqrt(np.diag(kf.S))
             used += 1
@@ -273,6 +274,13 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe,
         return {k: not_identifiable(k, f'only {used} in-air EKF steps', method='ekf')
                 for k in names}
     mult = kf.x[model.ip:model.ib]
+    pinned = [name for name, mu, f in zip(EKF_PARAMS, mult, free, strict=True)
+              if f and not MULT_BOUNDS[0] * 1.01 < mu < MULT_BOUNDS[1] * 0.99]
+    if pinned:
+        why = (f'the EKF diverged: {", ".join(pinned)} ended on the x{MULT_BOUNDS[0]:g} / '
+               f'x{MULT_BOUNDS[1]:g} bound of the least-squares value; use the least-squares '
+               'estimates')
+        return {k: not_identifiable(k, why, method='ekf') for k in names}
     # covariance matching: innovations larger than predicted (mean NIS per measurement > 1)
     # mean the noise model is optimistic; widen the parameter errors by that factor
     # and serially correlated innovations (model mismatch) carry less information than the
@@ -301,14 +309,13 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe,
         out['c_M'] = not_identifiable('c_M', ls['c_M'].reason or 'needs c_M/J_zz', method='ekf')
         out['J_zz'] = not_identifiable('J_zz', ls['J_zz'].reason or 'needs c_M/J_zz',
                                        method='ekf')
-    elif frame.J_zz is not None:
+        return out
+    if frame.J_zz is not None:
         out['c_M'] = estimated('c_M', k * frame.J_zz, ke * frame.J_zz, method='ekf',
                                segments=segs, note='(c_M/J_zz) x J_zz from the airframe file')
     else:
         out['c_M'] = not_identifiable('c_M', ls['c_M'].reason or 'needs J_zz', method='ekf')
-    if frozen[EKF_PARAMS.index('c_M_over_J_zz')]:
-        pass  # both set above
-    elif frame.c_M is not None:
+    if frame.c_M is not None:
         out['J_zz'] = estimated('J_zz', frame.c_M / k, frame.c_M * ke / k**2, method='ekf',
                                 segments=segs, note='c_M from the airframe file / (c_M/J_zz)')
     else:

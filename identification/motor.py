@@ -19,6 +19,7 @@ from identification.estimate import ParameterEstimate, estimated, not_identifiab
 from identification.segments import labels_for
 from identification.signals import FlightSignals
 from identification.telemetry import MIN_DYNAMIC_RATE_HZ
+from logtool.model import resample
 
 TM_BOUNDS = (0.003, 0.5)  # s
 MAX_DELAY_S = 0.06
@@ -164,6 +165,8 @@ def fit_motor(sig: FlightSignals, use: np.ndarray) -> MotorFit:
     lin = least_squares.fit(J, resid + J @ np.array([C_r, w_b, T_m, d]),
                             ('C_r', 'w_b', 'T_m', 'delay'))
     se = lin.stderr
+    sampling = _command_sampling_error(sig, smp, np.array([C_r, w_b, T_m]), res.x)
+    se = np.r_[np.hypot(se[:3], sampling), se[3:]]
     segs = labels_for(use, sig, 'in_air+rpm')
     spread = float(np.std(smp.sigma[use]))
     if spread < 0.01 or se[0] > 0.05 * abs(C_r) or lin.quality.condition > 1e5:
@@ -188,11 +191,35 @@ def fit_motor(sig: FlightSignals, use: np.ndarray) -> MotorFit:
             f'about {0.5 * resolution * 1e3:.0f} ms', fit=lin.quality, segments=segs)
     else:
         est_t = estimated('T_m', T_m, se[2], fit=lin.quality, segments=segs,
-                          note=(f'output-error first-order fit; command-to-RPM delay '
+                          note=(f'output-error first-order fit; stderr includes '
+                                f'{sampling[2] * 1e3:.2g} ms for the command log rate; '
+                                f'command-to-RPM delay '
                                 f'{delay * 1e3:.1f} +- {se[3] * 1e3:.1f} ms fitted with it; '
                                 f'sample-rate limit '
                                 f'~{0.5 * resolution * 1e3:.0f} ms'))
     return MotorFit(est_c, est_w, est_t, delay, resolution)
+
+
+def _command_sampling_error(sig: FlightSignals, smp: _Samples, fitted: np.ndarray,
+                            z0: np.ndarray) -> np.ndarray:
+    """Systematic error [C_r, w_b, T_m] from logging the commands at a finite rate.
+
+    A command log that misses what the controller did between samples acts as input noise and
+    biases the map's slope towards zero (errors in variables); the residual covariance does not
+    see that. Refitting with every other logged command shows how much the estimates move when
+    the sampling error doubles; that shift is taken as the size of the error at the logged rate.
+    """
+    mot = sig.raw.get('motor')
+    if mot is None or len(mot) < 20:
+        return np.zeros(3)
+    half = resample(mot.iloc[::2], sig.t + 1e-6, method='previous').to_numpy(np.float64)
+    smp_h = _Samples(smp.omega, smp.pos, _fill(half), smp.dt)
+    res = optimize.minimize(lambda z: _sse(smp_h, float(np.exp(z[0])), float(z[1]) * smp.dt)[0],
+                            x0=z0, method='Nelder-Mead',
+                            options={'xatol': 1e-4, 'fatol': 1e-9, 'maxiter': 400})
+    T_h = float(np.clip(np.exp(res.x[0]), *TM_BOUNDS))
+    _, (C_h, w_h) = _sse(smp_h, T_h, float(res.x[1]) * smp.dt)
+    return np.abs(np.array([C_h, w_h, T_h]) - fitted)
 
 
 def _steady(sig: FlightSignals, use: np.ndarray, resolution: float) -> MotorFit:

@@ -95,8 +95,8 @@ def model_airframe(frame: Airframe | None, result: IdentificationResult | str | 
         return None, {}
     if result is None or isinstance(result, str):
         return frame, {}
-    return (identified_airframe(frame, result.parameters, result.derived),
-            result.derived.get('sources', {}))
+    sources = {name: est.method for name, est in result.parameters.items() if est.identifiable}
+    return identified_airframe(frame, result.parameters, result.derived), sources
 
 
 def _estimate(result: IdentificationResult, name: str) -> float | None:

@@ -132,4 +132,5 @@ def test_cli_error_line_keeps_brackets(tmp_path) -> None:
     path = _write(tmp_path, frame, '[time]\ncolumn = "time"\n[[gyro]]\nx = "gx"\ny = "gy"\n'
                                    'z = "gz"\n')
     result = CliRunner().invoke(app, ['info', str(path)])
-    assert "[[gyro]] names columns not in the table: ['gy', 'gz']" in result.output.replace('\n', '')
+    flat = result.output.replace('\n', '')
+    assert "[[gyro]] names columns not in the table: ['gy', 'gz']" in flat
