@@ -2,9 +2,11 @@
 
 Usage: python bench/bench_import.py [--repeat N] [--json OUT] [FILES...]
 Default files: every log in ../shared/fixtures/logs/. Reference: pyulog (ULog), pymavlink
-(DataFlash, tlog; every message decoded), rosbags (bags: read + deserialise every message),
-mcap + mcap-ros2-support (MCAP), pandas.read_csv (CSV). Times are the best of --repeat runs
-after one warm-up; peak memory [MiB] is measured in a separate run with tracemalloc.
+(DataFlash, tlog with the 'all' dialect as a fresh process uses it; every message decoded),
+rosbags (bags: read + deserialise every message), mcap + mcap-ros2-support (MCAP),
+pandas.read_csv (CSV). Times are the best of --repeat runs after one warm-up ('cold' is that
+first logtool run, which includes loading numba's cache); peak memory [MiB] is measured in a
+separate run with tracemalloc (--memory).
 Targets (issue 2): ratio <= 1.5 for ULog and bags, <= 0.2 for DataFlash and tlog.
 """
 
@@ -14,6 +16,7 @@ import argparse
 import contextlib
 import io
 import json
+import os
 import sys
 import time
 import tracemalloc
@@ -42,7 +45,9 @@ def ref_pymavlink_dataflash(path: Path) -> None:
 
 def ref_pymavlink_tlog(path: Path) -> None:
     from pymavlink import mavutil
-    conn = mavutil.mavlink_connection(str(path), dialect='ardupilotmega')
+    os.environ.pop('MAVLINK20', None)  # pymavlink keeps its v2 switch in process state
+    mavutil.set_dialect('all')
+    conn = mavutil.mavlink_connection(str(path))
     while conn.recv_msg() is not None:
         pass
     conn.close()
@@ -83,15 +88,17 @@ def reference_for(path: Path) -> tuple[str, Callable[[Path], None]]:
     }[suffix]
 
 
-def best_time(fn: Callable[[], object], repeat: int) -> float:
-    """Best wall time [s] of `repeat` runs after one warm-up."""
+def timed(fn: Callable[[], object], repeat: int) -> tuple[float, float]:
+    """Return (first run [s], best of `repeat` further runs [s])."""
+    start = time.perf_counter()
     fn()
-    times = []
+    first = time.perf_counter() - start
+    best = float('inf')
     for _ in range(repeat):
         start = time.perf_counter()
         fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
+        best = min(best, time.perf_counter() - start)
+    return first, best
 
 
 def peak_mib(fn: Callable[[], object]) -> float:
@@ -117,6 +124,7 @@ def main() -> None:
                                  if p.name not in {'README.md', 'manifest.json'})
     rows = []
     print(f'{"file":58s} {"MB":>6s} {"ref":>9s} {"ref s":>8s} {"logtool s":>9s} {"ratio":>6s}'
+          f' {"cold s":>7s}'
           + (f' {"ref MiB":>8s} {"lt MiB":>8s}' if args.memory else ''))
     for path in files:
         name, ref = reference_for(path)
@@ -129,16 +137,17 @@ def main() -> None:
                 open_log(path)
 
         try:
-            t_ours = best_time(ours, args.repeat)
+            cold, t_ours = timed(ours, args.repeat)
         except LogtoolError as err:
             print(f'{path.name:58s} logtool cannot read it: {err}')
             continue
-        t_ref = best_time(lambda path=path, ref=ref: ref(path), 1 if name == 'pymavlink'
-                          else args.repeat)
+        _, t_ref = timed(lambda path=path, ref=ref: ref(path), 1 if name == 'pymavlink'
+                         else args.repeat)
         row = {'file': path.name, 'size_mb': round(size, 3), 'reference': name,
-               'reference_s': t_ref, 'logtool_s': t_ours, 'ratio': t_ours / t_ref}
+               'reference_s': t_ref, 'logtool_s': t_ours, 'ratio': t_ours / t_ref,
+               'logtool_first_s': cold}
         line = (f'{path.name[:58]:58s} {size:6.2f} {name:>9s} {t_ref:8.3f} {t_ours:9.3f} '
-                f'{row["ratio"]:6.2f}')
+                f'{row["ratio"]:6.2f} {cold:7.3f}')
         if args.memory:
             row['reference_peak_mib'] = peak_mib(lambda path=path, ref=ref: ref(path))
             row['logtool_peak_mib'] = peak_mib(ours)

@@ -21,11 +21,11 @@ from typing import Any, Final
 import numpy as np
 from numba import njit
 
-from logtool.airframe import Airframe, AirframeError
+from logtool.airframe import Airframe
 from logtool.control.cfo import cfo2_output, cfo2_update, cfo3_output, cfo3_update
 from logtool.control.hod import hod_output, hod_update
 from logtool.control.ladrc import leso_update, td_update
-from logtool.control.mixer import mix_quad_x, quad_x_matrix, tau_sigma_gains
+from logtool.control.mixer import mix_quad_x, tau_sigma_gains
 from logtool.control.pid import (
     G_VKI_Z,
     S_INIT,
@@ -43,7 +43,7 @@ from logtool.replay.result import AxisReplay, ReplayResult
 from logtool.sim.disturbances import Disturbances
 from logtool.sim.flight import default_gains
 from logtool.sim.rigid_body import rk4_step
-from logtool.sim.rotors import hover_speed, hover_state, hover_throttle, plant_from_airframe
+from logtool.sim.rotors import hover_speed, hover_state, hover_throttle, quad_x_plant
 
 KINDS: Final = {'pid': 0, 'mcc': 1, 'ladrc': 2, 'mc-ladrc': 3}
 RPY: Final = ('roll', 'pitch', 'yaw')
@@ -214,12 +214,7 @@ def run_closed_loop(log: FlightLog, controller: str, frame: Airframe,
         msg = f'closed loop supports {", ".join(KINDS)}; not {controller!r}'
         raise LogtoolError(msg)
     g = dict(gains or {})
-    plant = plant_from_airframe(frame)
-    try:
-        mix_m = quad_x_matrix(plant.r_pos[:, 0], plant.r_pos[:, 1], plant.r_spin)
-    except ValueError as err:
-        msg = f'airframe {frame.name!r}: closed-loop replay needs a quad-X ({err})'
-        raise AirframeError(msg) from err
+    plant, mix_m = quad_x_plant(frame, purpose='closed-loop replay')
     inputs = ReplayInputs.uniform(log, ('euler_setpoint',), ctrl_rate_hz, max_duration)
     t = inputs.t
     div = round(PHYSICS_HZ / ctrl_rate_hz)

@@ -18,6 +18,7 @@ from reports.figures import COLORS, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 
 TITLE = 'Identified parameters'
+SCATTER_POINTS = 4000  # per figure: keeps the SVG of a long log small
 
 
 def _cell(est: ParameterEstimate | None) -> str:
@@ -110,11 +111,12 @@ def _motor_plot(log: FlightLog, result: IdentificationResult) -> Figure | None:
         return None
     rpm = log.channel('rotor_speed')
     cmd = resample(log.channel('motor'), rpm.index.to_numpy(), method='previous')
+    step = max(1, len(rpm) * len(rpm.columns) // SCATTER_POINTS)
     with figure(height=3.4) as (fig, ax):
         a = ax[0][0]
         for i, col in enumerate(rpm.columns):
             if col in cmd:
-                a.plot(cmd[col].to_numpy()[::5], rpm[col].to_numpy()[::5], '.', ms=2,
+                a.plot(cmd[col].to_numpy()[::step], rpm[col].to_numpy()[::step], '.', ms=2,
                        color=COLORS[i % len(COLORS)], alpha=0.4, label=col)
         s = np.linspace(0.0, 1.0, 20)
         a.plot(s, C_r * s + w_b, color='k', label=f'ω = {C_r:.0f}σ + {w_b:.0f}')
@@ -135,9 +137,10 @@ def _thrust_plot(log: FlightLog, result: IdentificationResult) -> Figure | None:
     ok = np.isfinite(acc) & np.isfinite(pred) & (pred < -2.0)
     if ok.sum() < 10:
         return None
+    step = max(1, int(ok.sum()) // SCATTER_POINTS)
     with figure(height=3.2) as (fig, ax):
-        t = rpm.index.to_numpy()[ok]
-        ax[0][0].plot(t, acc[ok] - pred[ok], '.', ms=2, color=COLORS[0])
+        t = rpm.index.to_numpy()[ok][::step]
+        ax[0][0].plot(t, (acc[ok] - pred[ok])[::step], '.', ms=2, color=COLORS[0])
         ax[0][0].axhline(0.0, color='k', lw=0.8)
         ax[0][0].set_xlabel('time [s]')
         ax[0][0].set_ylabel('a_z - (-c_T Σω²/m) [m/s²]')
