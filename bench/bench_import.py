@@ -35,22 +35,21 @@ def ref_pyulog(path: Path) -> None:
         ULog(str(path))
 
 
-def ref_pymavlink_dataflash(path: Path) -> None:
+def ref_pymavlink_dataflash(path: Path) -> int:
     from pymavlink import DFReader
     reader = (DFReader.DFReader_binary(str(path)) if path.suffix.lower() == '.bin'
               else DFReader.DFReader_text(str(path)))
-    while reader.recv_msg() is not None:
-        pass
+    return sum(1 for _ in iter(reader.recv_msg, None))
 
 
-def ref_pymavlink_tlog(path: Path) -> None:
+def ref_pymavlink_tlog(path: Path) -> int:
     from pymavlink import mavutil
     os.environ.pop('MAVLINK20', None)  # pymavlink keeps its v2 switch in process state
     mavutil.set_dialect('all')
     conn = mavutil.mavlink_connection(str(path))
-    while conn.recv_msg() is not None:
-        pass
+    count = sum(1 for _ in iter(conn.recv_msg, None))
     conn.close()
+    return count
 
 
 def ref_rosbags(path: Path) -> None:
@@ -60,12 +59,12 @@ def ref_rosbags(path: Path) -> None:
             reader.deserialize(raw, conn.msgtype)
 
 
-def ref_mcap(path: Path) -> None:
+def ref_mcap(path: Path) -> int:
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
     with path.open('rb') as fh:
-        for _ in make_reader(fh, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
-            pass
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        return sum(1 for _ in reader.iter_decoded_messages())
 
 
 def ref_csv(path: Path) -> None:
