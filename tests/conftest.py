@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import pytest
+
+from logtool import FlightLog, LogImportWarning, LogReadError, open_log
 
 REPO = Path(__file__).resolve().parents[1]
 FIXTURE_LOGS = REPO.parent / 'shared' / 'fixtures' / 'logs'
@@ -26,3 +29,20 @@ def fixture_logs(*suffixes: str) -> list[str]:
         return []
     return sorted(p.name for p in FIXTURE_LOGS.iterdir()
                   if p.name.lower().endswith(tuple(s.lower() for s in suffixes)))
+
+
+def fixture_bytes(name: str) -> bytes:
+    """The bytes of a shared fixture log, or b'' if the folder is absent (for module constants)."""
+    path = FIXTURE_LOGS / name
+    return path.read_bytes() if path.exists() else b''
+
+
+def read_damaged(data: bytes, path: Path) -> FlightLog | LogReadError:
+    """Write damaged bytes to `path` and open them: a partial FlightLog or the one LogReadError."""
+    path.write_bytes(data)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', LogImportWarning)
+            return open_log(path)
+    except LogReadError as err:
+        return err

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import collections
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -13,13 +12,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink import DFReader
 
-from logtool.errors import CorruptLogError, LogImportWarning, LogReadError, UnsupportedFormatError
+from logtool.errors import CorruptLogError, LogReadError, UnsupportedFormatError
 from logtool.io import open_log, sniff_format
 from logtool.io.ardupilot import COPTER_MODES, esc_rotor_speed
 from logtool.io.dataflash import DataflashReader, scan
 from logtool.io.dataflash_text import DataflashTextReader
 from logtool.model import FlightLog
-from tests.conftest import FIXTURE_LOGS, fixture_log, fixture_logs
+from tests.conftest import fixture_bytes, fixture_log, fixture_logs, read_damaged
 
 BINS = fixture_logs('.bin')
 FIXTURE_CHECK = HealthCheck.function_scoped_fixture  # tmp_path is only overwritten
@@ -206,23 +205,7 @@ def test_rotor_speed_from_esc_instances() -> None:
 
 # Damage ----------------------------------------------------------------------------------------
 
-def _source(name: str) -> bytes:
-    path = FIXTURE_LOGS / name
-    return path.read_bytes() if path.exists() else b''
-
-
-_DAMAGE_SOURCES = {name: _source(name) for name in BINS}
-
-
-def read_damaged(data: bytes, tmp: Path) -> FlightLog | LogReadError:
-    path = tmp / 'damaged.bin'
-    path.write_bytes(data)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter('ignore', LogImportWarning)
-            return open_log(path)
-    except LogReadError as err:
-        return err
+_DAMAGE_SOURCES = {name: fixture_bytes(name) for name in BINS}
 
 
 @pytest.mark.fixture_logs
@@ -237,7 +220,7 @@ def test_cut_or_corrupted_bin_gives_partial_log_or_one_error(name: str, data: st
         at = data.draw(st.integers(0, len(raw) - 1))
         junk = data.draw(st.binary(min_size=1, max_size=400))
         raw[at:at + len(junk)] = junk
-    result = read_damaged(bytes(raw[:cut]), tmp_path)
+    result = read_damaged(bytes(raw[:cut]), tmp_path / 'damaged.bin')
     if isinstance(result, FlightLog):
         assert all(i.kind in {'corrupt', 'truncated'} for i in result.issues)
     else:
@@ -251,7 +234,7 @@ def test_a_cut_inside_a_message_is_reported_as_truncated(fraction: float, tmp_pa
     raw = _DAMAGE_SOURCES.get(TEXT_SOURCE) or fixture_log(TEXT_SOURCE).read_bytes()
     cut = int(fraction * len(raw))
     starts = set(scan(np.frombuffer(raw, np.uint8), Path(TEXT_SOURCE))[0].tolist())
-    result = read_damaged(raw[:cut], tmp_path)
+    result = read_damaged(raw[:cut], tmp_path / 'damaged.bin')
     if isinstance(result, FlightLog):
         assert result.truncated == (cut not in starts), cut
     else:

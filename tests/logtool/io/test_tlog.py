@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import collections
 import os
-import warnings
 from pathlib import Path
 
 import numpy as np
@@ -13,11 +12,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink import mavutil
 
-from logtool.errors import CorruptLogError, LogImportWarning, LogReadError, UnsupportedFormatError
+from logtool.errors import CorruptLogError, UnsupportedFormatError
 from logtool.io import open_log, sniff_format
 from logtool.io.tlog import TlogReader
 from logtool.model import FlightLog
-from tests.conftest import FIXTURE_LOGS, fixture_log, fixture_logs
+from tests.conftest import fixture_bytes, fixture_log, fixture_logs, read_damaged
 
 TLOGS = fixture_logs('.tlog')
 SMALL = 'danigitman_uavsysid_mav.tlog'
@@ -150,23 +149,7 @@ def test_source_facts() -> None:
 
 # Damage ----------------------------------------------------------------------------------------
 
-def _source(name: str) -> bytes:
-    path = FIXTURE_LOGS / name
-    return path.read_bytes() if path.exists() else b''
-
-
-_SOURCES = {name: _source(name) for name in TLOGS}
-
-
-def read_damaged(data: bytes, tmp: Path) -> FlightLog | LogReadError:
-    path = tmp / 'damaged.tlog'
-    path.write_bytes(data)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter('ignore', LogImportWarning)
-            return open_log(path)
-    except LogReadError as err:
-        return err
+_SOURCES = {name: fixture_bytes(name) for name in TLOGS}
 
 
 @pytest.mark.fixture_logs
@@ -211,7 +194,7 @@ def test_cut_or_corrupted_tlog_gives_partial_log_or_one_error(name: str, data: s
         at = data.draw(st.integers(0, len(raw) - 1))
         junk = data.draw(st.binary(min_size=1, max_size=300))
         raw[at:at + len(junk)] = junk
-    result = read_damaged(bytes(raw[:cut]), tmp_path)
+    result = read_damaged(bytes(raw[:cut]), tmp_path / 'damaged.tlog')
     if isinstance(result, FlightLog):
         assert all(i.kind in {'corrupt', 'truncated'} for i in result.issues)
     else:
