@@ -40,7 +40,10 @@ WXYZ: Final = ('w', 'x', 'y', 'z')
 RPY: Final = ('roll', 'pitch', 'yaw')
 
 CHANNELS: Final[dict[str, ChannelSpec]] = {
-    'gyro': ChannelSpec(XYZ, 'rad/s', 'body FRD', 'angular rate from the gyroscope'),
+    'gyro': ChannelSpec(XYZ, 'rad/s', 'body FRD',
+                        'angular rate from the gyroscope, as the rate controller sees it'),
+    'gyro_raw': ChannelSpec(XYZ, 'rad/s', 'body FRD',
+                            'raw gyroscope at the IMU log rate, before the controller filters'),
     'accel': ChannelSpec(XYZ, 'm/s^2', 'body FRD', 'specific force from the accelerometer'),
     'attitude': ChannelSpec(WXYZ, '1', 'body FRD -> world NED', 'attitude quaternion'),
     'euler': ChannelSpec(RPY, 'rad', 'ZYX Euler angles, NED', 'attitude as roll, pitch, yaw'),

@@ -66,7 +66,9 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
         return Section('noise', 'Noise and vibration', missing='no gyro channel'), []
     findings: list[Finding] = []
     tables, figures, data, paragraphs = [], [], {}, []
-    for name, unit in (('gyro', 'rad/s'), ('accel', 'm/s^2')):
+    gyro = max((n for n in ('gyro_raw', 'gyro') if log.has(n)),
+               key=lambda n: len(log.channel(n)) / max(log.duration, 1e-9))
+    for name, unit in ((gyro, 'rad/s'), ('accel', 'm/s^2')):
         if not log.has(name):
             paragraphs.append(f'No {name} channel.')
             continue
@@ -80,7 +82,7 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
                               f'{rate / 2:.0f} Hz, below typical motor noise; log it faster.')
         f, psd = spectrum(values, rate)
         peaks = dominant_peaks(f, psd)
-        advice = recommend_filters(peaks, rate) if name == 'gyro' else {}
+        advice = recommend_filters(peaks, rate) if name == gyro else {}
         data[name] = {'rate_hz': rate, 'peaks': peaks, **advice,
                       'rms': [float(v) for v in values.std(axis=0)]}
         rows = tuple((name, f'{p["f_hz"]:.1f}', f'{p["width_hz"]:.1f}', f'{p["prominence_db"]:.1f}')
@@ -88,7 +90,7 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
         if rows:
             tables.append(Table(('signal', 'peak [Hz]', 'width [Hz]', 'prominence [dB]'), rows))
         figures.append(_psd_figure(name, unit, f, psd))
-        if name == 'gyro' and advice.get('notch_hz'):
+        if name == gyro and advice.get('notch_hz'):
             paragraphs.append(
                 f'Gyro filter recommendation: low-pass at {advice["lowpass_hz"]:.0f} Hz (70 % of '
                 f'the lowest noise peak, {min(p["f_hz"] for p in peaks):.0f} Hz, not below the '
@@ -98,7 +100,7 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
                                     f'(bandwidth {advice["notch_bandwidth_hz"]:.0f} Hz)',
                                     f'gyro noise peak {peaks[0]["prominence_db"]:.0f} dB above '
                                     f'its surroundings at {peaks[0]["f_hz"]:.0f} Hz', 'noise'))
-        if name == 'gyro' and log.has('motor') and rate >= MIN_RATE_HZ:
+        if name == gyro and log.has('motor') and rate >= MIN_RATE_HZ:
             figures.append(_spectrogram(log, t, values, rate))
     if 'accel' in data:
         vib = float(np.linalg.norm(data['accel']['rms'][:2]))

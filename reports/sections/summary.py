@@ -9,7 +9,8 @@ from reports.figures import COLORS, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 
 # Canonical channels whose rate limits what the rest of the report can resolve.
-KEY_CHANNELS = ('gyro', 'accel', 'attitude', 'rate_setpoint', 'torque_setpoint', 'motor',
+KEY_CHANNELS = ('gyro', 'gyro_raw', 'accel', 'attitude', 'rate_setpoint', 'torque_setpoint',
+                'motor',
                 'rotor_speed', 'velocity', 'position')
 GAP_FACTOR = 5.0  # a sample gap longer than 5 median periods counts as a dropout
 
@@ -58,7 +59,8 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
     if dropouts:
         lost = sum(float(i.detail.split()[0]) for i in dropouts if i.detail.split()[0].isdigit())
         paragraphs.append(f'{len(dropouts)} logger dropouts, {lost:.0f} ms of data lost.')
-    gyro_rate = quality.get('gyro', {}).get('rate_hz', float('nan'))
+    gyro_rate = max((quality[n]['rate_hz'] for n in ('gyro', 'gyro_raw') if n in quality),
+                    default=float('nan'))
     if np.isfinite(gyro_rate) and gyro_rate < 200:
         findings.append(Finding(
             1, 'Log the gyro faster (high-rate logging profile) for noise and step analysis',
