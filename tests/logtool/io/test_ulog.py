@@ -98,6 +98,15 @@ def test_esc_rpm_is_converted_to_rad_per_s() -> None:
     assert list(log.channel('rotor_speed').columns) == ['m1', 'm2', 'm3', 'm4']
 
 
+def test_raw_gyro_is_the_imu_rate_gyro() -> None:
+    log = _open_quiet(fixture_log('auterion_quadrotor_local.ulg'))
+    raw, ctrl = log.channel('gyro_raw'), log.channel('gyro')
+    assert len(raw) == log.summary()['topics']['sensor_combined']['count']
+    assert len(raw) > 3 * len(ctrl), 'sensor_combined ~219 Hz vs vehicle_angular_velocity 50 Hz'
+    np.testing.assert_allclose(np.median(raw.to_numpy(), axis=0),
+                               np.median(ctrl.to_numpy(), axis=0), atol=0.02)
+
+
 def test_roboto_log_with_zero_esc_count_has_no_rotor_speed() -> None:
     log = _open_quiet(fixture_log('roboto_test.ulg'))
     assert 'esc_status' in log.topics
