@@ -15,6 +15,7 @@ first whose topic and fields are present wins::
     pattern = "output[{i}]"         # {i} counts from 0, {n} from 1
     normalize = "pwm"               # PWM [us] -> [0, 1] with the log's PWM range
     time = "timestamp_sample"       # optional: a column [s] to use instead of the index
+    prefer = "rate"                 # optional: among candidates saying so, the fastest wins
 
 value = raw * scale + offset, then `normalize`. Fields named in a source must all exist.
 """
@@ -37,7 +38,7 @@ from logtool.model.channels import CHANNELS, make_channel, numbered
 from logtool.model.frames import euler_to_quat, quat_normalize, quat_to_euler
 from logtool.model.topics import Topics
 
-_SOURCE_KEYS = {'topic', 'pattern', 'normalize', 'time', 'count', 'scale', 'offset', 'keep_zero'}
+_SOURCE_KEYS = {'topic', 'pattern', 'normalize', 'time', 'count', 'scale', 'offset', 'prefer'}
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,6 +61,7 @@ class ChannelSource:
     normalize: str | None = None
     time: str | None = None
     count: int | None = None
+    prefer_rate: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,8 +147,12 @@ def _parse_source(channel: str, src: Any, *, origin: str) -> ChannelSource:
     if normalize not in {None, 'pwm', 'rc'}:
         msg = f"{where}: normalize must be 'pwm' or 'rc', got {normalize!r}"
         raise MappingError(msg)
+    prefer = src.get('prefer')
+    if prefer not in {None, 'rate'}:
+        msg = f"{where}: prefer must be 'rate', got {prefer!r}"
+        raise MappingError(msg)
     return ChannelSource(src['topic'], columns, pattern, normalize, src.get('time'),
-                         src.get('count'))
+                         src.get('count'), prefer == 'rate')
 
 
 @cache
@@ -188,9 +194,14 @@ def build_channels(topics: Mapping[str, pd.DataFrame], mapping: Mapping_, *,
             if src.topic not in topics or len(topics.times(src.topic)) == 0:
                 continue
             built = _build_one(name, topics, src, n_motors=n_motors, pwm=pwm)
-            if built is not None and len(built):
+            if built is None or not len(built):
+                continue
+            if not src.prefer_rate:
                 channels[name] = built
                 break
+            # prefer = "rate": of the candidates that say so, keep the fastest stream
+            if name not in channels or _rate(built) > _rate(channels[name]):
+                channels[name] = built
     return complete_channels(channels)
 
 
@@ -239,6 +250,12 @@ def _build_one(name: str, topics: Topics, src: ChannelSource, *, n_motors: int |
         q = quat_normalize(np.column_stack([values[c] for c in 'wxyz']))
         values = dict(zip('wxyz', q.T, strict=True))
     return make_channel(name, t, values)
+
+
+def _rate(frame: pd.DataFrame) -> float:
+    """Samples per second of a channel over its span."""
+    t = frame.index.to_numpy()
+    return (len(t) - 1) / (t[-1] - t[0]) if len(t) > 1 and t[-1] > t[0] else 0.0
 
 
 def _as_float(values: np.ndarray) -> np.ndarray:
