@@ -25,6 +25,38 @@ class GeometryError(LogtoolError):
     """The log does not say enough to build the airframe; the message names what is missing."""
 
 
+def rotors_from_log(parameters: Mapping[str, float | int | str], *,
+                    arm_length: float | None = None) -> tuple[tuple[Rotor, ...] | None, list[str]]:
+    """Rotor positions [m, FRD] and spins from log parameters, and what is missing for them.
+
+    PX4 logs give positions; ArduPilot logs give motor angles only, so their rotors are at
+    `arm_length` (None: nothing can be placed, and the arm length is named as missing).
+    """
+    if 'CA_ROTOR_COUNT' in parameters:
+        n = int(parameters['CA_ROTOR_COUNT'])
+        keys = [k for i in range(n) for k in (f'CA_ROTOR{i}_PX', f'CA_ROTOR{i}_PY')]
+        absent = [k for k in keys if k not in parameters]
+        if n < 1 or absent:
+            return None, [f'PX4 rotor positions ({", ".join(absent) or "CA_ROTOR_COUNT = 0"})']
+        return tuple(Rotor(float(parameters[f'CA_ROTOR{i}_PX']),
+                           float(parameters[f'CA_ROTOR{i}_PY']),
+                           float(parameters.get(f'CA_ROTOR{i}_PZ', 0.0)),
+                           'ccw' if float(parameters.get(f'CA_ROTOR{i}_KM', 0.05)) >= 0
+                           else 'cw') for i in range(n)), []
+    if 'FRAME_CLASS' in parameters:
+        key = (int(parameters['FRAME_CLASS']), int(parameters.get('FRAME_TYPE', 1)))
+        layout = ARDUPILOT_FRAMES.get(key)
+        if layout is None:
+            return None, [f'rotor geometry for ArduPilot FRAME_CLASS/FRAME_TYPE {key} '
+                          '(only quad X and + are known)']
+        if arm_length is None:
+            return None, ['the arm length (ArduPilot logs carry motor angles, not distances)']
+        return tuple(Rotor(arm_length * math.cos(math.radians(a)),
+                           arm_length * math.sin(math.radians(a)), 0.0,
+                           'ccw' if s > 0 else 'cw') for a, s in layout), []
+    return None, ['rotor geometry (no PX4 CA_ROTOR* or ArduPilot FRAME_CLASS parameters)']
+
+
 def airframe_from_log(parameters: Mapping[str, float | int | str], *, mass: float | None,
                       arm_length: float | None = None, name: str = 'from-log') -> Airframe:
     """Build an owner's airframe (mass + rotors) from log parameters.
@@ -32,34 +64,7 @@ def airframe_from_log(parameters: Mapping[str, float | int | str], *, mass: floa
     Raises:
         GeometryError: Mass or rotor geometry cannot be determined; the message names what.
     """
-    missing = []
-    rotors: tuple[Rotor, ...] | None = None
-    if 'CA_ROTOR_COUNT' in parameters:
-        n = int(parameters['CA_ROTOR_COUNT'])
-        keys = [k for i in range(n) for k in (f'CA_ROTOR{i}_PX', f'CA_ROTOR{i}_PY')]
-        absent = [k for k in keys if k not in parameters]
-        if n < 1 or absent:
-            missing.append(f'PX4 rotor positions ({", ".join(absent) or "CA_ROTOR_COUNT = 0"})')
-        else:
-            rotors = tuple(Rotor(float(parameters[f'CA_ROTOR{i}_PX']),
-                                 float(parameters[f'CA_ROTOR{i}_PY']),
-                                 float(parameters.get(f'CA_ROTOR{i}_PZ', 0.0)),
-                                 'ccw' if float(parameters.get(f'CA_ROTOR{i}_KM', 0.05)) >= 0
-                                 else 'cw') for i in range(n))
-    elif 'FRAME_CLASS' in parameters:
-        key = (int(parameters['FRAME_CLASS']), int(parameters.get('FRAME_TYPE', 1)))
-        layout = ARDUPILOT_FRAMES.get(key)
-        if layout is None:
-            missing.append(f'rotor geometry for ArduPilot FRAME_CLASS/FRAME_TYPE {key} '
-                           '(only quad X and + are known)')
-        elif arm_length is None:
-            missing.append('the arm length (ArduPilot logs carry motor angles, not distances)')
-        else:
-            rotors = tuple(Rotor(arm_length * math.cos(math.radians(a)),
-                                 arm_length * math.sin(math.radians(a)), 0.0,
-                                 'ccw' if s > 0 else 'cw') for a, s in layout)
-    else:
-        missing.append('rotor geometry (no PX4 CA_ROTOR* or ArduPilot FRAME_CLASS parameters)')
+    rotors, missing = rotors_from_log(parameters, arm_length=arm_length)
     if mass is None:
         missing.append('the mass (--mass KG)')
     if missing or rotors is None:

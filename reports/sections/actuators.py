@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from identification.geometry import rotors_from_log
 from logtool.model import FlightLog, resample
 from reports.figures import COLORS, decimate, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
@@ -65,11 +66,24 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
     paragraphs.append(f'Motor {hardest + 1} works hardest ({mean[hardest]:.3f} vs mean '
                       f'{nan_mean(mean):.3f}; spread {100 * spread:.0f} %). '
                       + _imbalance_meaning(spread))
+    trim = trim_components(log, mean)
+    if trim is not None:
+        data['trim'] = trim
+        paragraphs.append(_trim_meaning(trim))
     if spread > 0.1:
-        findings.append(Finding(2, f'Check motor {hardest + 1} and its propeller, and the '
-                                'centre of gravity', f'motor {hardest + 1} mean command '
-                                f'{100 * spread:.0f} % above the least-loaded motor in flight',
-                                'actuators'))
+        evidence = (f'motor {hardest + 1} mean command {100 * spread:.0f} % above the '
+                    'least-loaded motor in flight')
+        axis = max(('roll', 'pitch', 'yaw'), key=lambda k: abs(trim[k])) if trim else None
+        if axis == 'yaw':
+            title = ('Check motor alignment (tilt) and the propellers of one spin direction: '
+                     'the airframe holds a steady yaw torque')
+        elif axis is not None:
+            title = f'Move the centre of gravity: the {axis} trim carries the imbalance'
+        else:
+            title = f'Check motor {hardest + 1} and its propeller, and the centre of gravity'
+        if axis is not None:
+            evidence += f'; {axis} trim {100 * trim[axis]:+.1f} % of the collective'
+        findings.append(Finding(2, title, evidence, 'actuators'))
     worst = float(sat_high.max())
     if worst > 0.02:
         findings.append(Finding(3 if worst > 0.1 else 2, 'Lower the gains or the manoeuvre '
@@ -93,6 +107,46 @@ def _hover_throttle(log: FlightLog, t: np.ndarray, motor: np.ndarray,
     if hover.sum() < 5:
         return None
     return float(nan_median(nan_mean(motor[hover], axis=1)))
+
+
+def trim_components(log: FlightLog, mean: np.ndarray) -> dict[str, float] | None:
+    """Split the mean motor commands into collective, roll, pitch and yaw trim.
+
+    mean_i = c + a_roll (-y_i / r_i) + a_pitch (x_i / r_i) + a_yaw s_i (s = +1 CCW) by least
+    squares over the rotor layout the log's parameters give; each trim is a fraction of c.
+    A positive roll trim means the left motors work harder (centre of gravity left), positive
+    pitch the front ones (CG forward), positive yaw the CCW ones (yaw torque needed: tilted
+    motors, frame twist, or weaker CW propellers). None when the layout is unknown.
+    """
+    rotors, _ = rotors_from_log(log.parameters, arm_length=1.0)
+    if rotors is None or len(rotors) != len(mean) or len(mean) < 4:
+        return None
+    r = np.array([max(np.hypot(rt.x, rt.y), 1e-9) for rt in rotors])
+    A = np.column_stack([np.ones(len(rotors)), [-rt.y for rt in rotors] / r,
+                         [rt.x for rt in rotors] / r, [rt.spin for rt in rotors]])
+    ok = np.isfinite(mean)
+    if ok.sum() < 4 or np.linalg.matrix_rank(A[ok]) < 4:
+        return None
+    (c, roll, pitch, yaw), *_ = np.linalg.lstsq(A[ok], mean[ok], rcond=None)
+    return {'collective': float(c), 'roll': float(roll / c), 'pitch': float(pitch / c),
+            'yaw': float(yaw / c)}
+
+
+def _trim_meaning(trim: dict[str, float]) -> str:
+    parts = []
+    for axis, pos, neg in (('roll', 'left', 'right'), ('pitch', 'front', 'rear'),
+                           ('yaw', 'counter-clockwise', 'clockwise')):
+        share = trim[axis]
+        side = pos if share > 0 else neg
+        parts.append(f'{axis} {100 * share:+.1f} % ({side} motors harder)')
+    worst = max(('roll', 'pitch', 'yaw'), key=lambda k: abs(trim[k]))
+    meaning = {'roll': 'the centre of gravity is off to one side',
+               'pitch': 'the centre of gravity is off fore or aft',
+               'yaw': 'the airframe needs a steady yaw torque: tilted motors, a twisted frame, '
+                      'or propellers of one spin direction weaker'}[worst]
+    verdict = (f'the largest is {worst}: {meaning}.' if abs(trim[worst]) >= 0.03 else
+               'all below 3 %: well trimmed.')
+    return 'Trim split over the rotor layout: ' + ', '.join(parts) + f'; {verdict}'
 
 
 def _imbalance_meaning(spread: float) -> str:

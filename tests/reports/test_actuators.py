@@ -1,0 +1,41 @@
+"""Motor trim decomposition on a layout with a known imbalance."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from logtool.model import FlightLog, SourceInfo, make_channel
+from reports.sections.actuators import trim_components
+
+# PX4 quad X: 1 front-right CCW, 2 rear-left CCW, 3 front-left CW, 4 rear-right CW
+PX4_QUAD_X = {'CA_ROTOR_COUNT': 4,
+              'CA_ROTOR0_PX': 0.15, 'CA_ROTOR0_PY': 0.15, 'CA_ROTOR0_KM': 0.05,
+              'CA_ROTOR1_PX': -0.15, 'CA_ROTOR1_PY': -0.15, 'CA_ROTOR1_KM': 0.05,
+              'CA_ROTOR2_PX': 0.15, 'CA_ROTOR2_PY': -0.15, 'CA_ROTOR2_KM': -0.05,
+              'CA_ROTOR3_PX': -0.15, 'CA_ROTOR3_PY': 0.15, 'CA_ROTOR3_KM': -0.05}
+
+
+def _log(parameters) -> FlightLog:
+    t = np.arange(10.0)
+    motor = make_channel('motor', t, {f'm{i}': np.full(10, 0.5) for i in range(1, 5)})
+    return FlightLog(SourceInfo('ulog', 'x.ulg', 'px4'), topics={}, parameters=parameters,
+                     channels={'motor': motor})
+
+
+@pytest.mark.parametrize(('mean', 'axis', 'share'), [
+    ([0.55, 0.55, 0.45, 0.45], 'yaw', 0.1),      # CCW pair harder
+    ([0.55, 0.45, 0.55, 0.45], 'pitch', 0.1),    # front pair harder: CG forward
+    ([0.45, 0.55, 0.55, 0.45], 'roll', 0.1),     # left pair harder: CG left
+])
+def test_trim_recovers_the_imbalance(mean, axis, share) -> None:
+    trim = trim_components(_log(PX4_QUAD_X), np.array(mean))
+    assert trim is not None
+    assert trim['collective'] == pytest.approx(0.5)
+    assert trim[axis] == pytest.approx(share)
+    for other in {'roll', 'pitch', 'yaw'} - {axis}:
+        assert trim[other] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_unknown_layout_gives_no_trim() -> None:
+    assert trim_components(_log({}), np.array([0.5, 0.5, 0.5, 0.5])) is None
