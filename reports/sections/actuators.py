@@ -112,8 +112,9 @@ def _hover_throttle(log: FlightLog, t: np.ndarray, motor: np.ndarray,
 def trim_components(log: FlightLog, mean: np.ndarray) -> dict[str, float] | None:
     """Split the mean motor commands into collective, roll, pitch and yaw trim.
 
-    mean_i = c + a_roll (-y_i / r_i) + a_pitch (x_i / r_i) + a_yaw s_i (s = +1 CCW) by least
-    squares over the rotor layout the log's parameters give; each trim is a fraction of c.
+    mean_i = c + a_roll (-y_i / max|y|) + a_pitch (x_i / max|x|) + a_yaw s_i (s = +1 CCW) by
+    least squares over the rotor layout the log's parameters give; each trim is a fraction of c
+    (0.1: the outermost motors on that side command 10 % more than the collective).
     A positive roll trim means the left motors work harder (centre of gravity left), positive
     pitch the front ones (CG forward), positive yaw the CCW ones (yaw torque needed: tilted
     motors, frame twist, or weaker CW propellers). None when the layout is unknown.
@@ -121,9 +122,12 @@ def trim_components(log: FlightLog, mean: np.ndarray) -> dict[str, float] | None
     rotors, _ = rotors_from_log(log.parameters, arm_length=1.0)
     if rotors is None or len(rotors) != len(mean) or len(mean) < 4:
         return None
-    r = np.array([max(np.hypot(rt.x, rt.y), 1e-9) for rt in rotors])
-    A = np.column_stack([np.ones(len(rotors)), [-rt.y for rt in rotors] / r,
-                         [rt.x for rt in rotors] / r, [rt.spin for rt in rotors]])
+    x = np.array([rt.x for rt in rotors])
+    y = np.array([rt.y for rt in rotors])
+    if not (np.abs(x).max() > 0 and np.abs(y).max() > 0):
+        return None
+    A = np.column_stack([np.ones(len(rotors)), -y / np.abs(y).max(), x / np.abs(x).max(),
+                         [rt.spin for rt in rotors]])
     ok = np.isfinite(mean)
     if ok.sum() < 4 or np.linalg.matrix_rank(A[ok]) < 4:
         return None
