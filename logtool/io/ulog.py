@@ -73,11 +73,14 @@ class UlogReader:
             if motor is not None:
                 channels['motor'] = motor
         if 'rotor_speed' in channels:
-            channels['rotor_speed'] = _valid_esc(channels['rotor_speed'], topics['esc_status'])
+            count = (topics.column('esc_status', 'esc_count')
+                     if 'esc_count' in topics.columns('esc_status') else None)
+            channels['rotor_speed'] = _valid_esc(channels['rotor_speed'], count)
             if not len(channels['rotor_speed']):
                 del channels['rotor_speed']
-        if 'vehicle_status' in topics and 'nav_state' in topics['vehicle_status']:
-            channels['mode'] = _mode_changes(topics['vehicle_status'])
+        if 'vehicle_status' in topics and 'nav_state' in topics.columns('vehicle_status'):
+            channels['mode'] = _mode_changes(topics.times('vehicle_status'),
+                                             topics.column('vehicle_status', 'nav_state'))
         info = ulog.msg_info_dict
         hw = str(info.get('ver_hw', '')) or None
         source = SourceInfo(
@@ -204,23 +207,21 @@ def _motor_from_outputs(topics: Topics, params: dict[str, float | int | str],
     return make_channel('motor', t, {f'm{i + 1}': norm[:, i] for i in range(n)})
 
 
-def _valid_esc(rotor: pd.DataFrame, esc: pd.DataFrame) -> pd.DataFrame:
+def _valid_esc(rotor: pd.DataFrame, esc_count: np.ndarray | None) -> pd.DataFrame:
     """Keep only reports with ESCs online (esc_count > 0) and columns of reporting ESCs."""
-    if 'esc_count' in esc:
-        count = esc['esc_count'].to_numpy()
-        rotor = rotor.iloc[count > 0]
-        n = int(count.max()) if len(count) else 0
+    if esc_count is not None:
+        rotor = rotor.iloc[esc_count > 0]
+        n = int(esc_count.max()) if len(esc_count) else 0
         rotor = rotor[[c for c in rotor.columns if int(c[1:]) <= n]]
     return rotor
 
 
-def _mode_changes(status: pd.DataFrame) -> pd.DataFrame:
-    nav = status['nav_state'].to_numpy()
+def _mode_changes(t: np.ndarray, nav: np.ndarray) -> pd.DataFrame:
+    """One row per change of PX4's vehicle_status.nav_state, named."""
     change = np.r_[True, nav[1:] != nav[:-1]]
-    t = status.index.to_numpy()[change]
     names = np.array([NAV_STATES.get(int(v), f'NAV_STATE_{int(v)}') for v in nav[change]],
                      dtype=object)
-    return make_channel('mode', t, {'mode': names})
+    return make_channel('mode', t[change], {'mode': names})
 
 
 def _messages(ulog: ULog, t0: int) -> pd.DataFrame:

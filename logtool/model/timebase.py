@@ -23,7 +23,7 @@ def to_seconds(stamp: np.ndarray, *, scale: float, t0: float) -> Float1D:
     """
     # Subtract in integer arithmetic first where possible so that ns stamps keep precision.
     s = np.asarray(stamp)
-    if np.issubdtype(s.dtype, np.integer):
+    if s.dtype.kind in 'iu':  # (np.issubdtype is slow for the thousands of topics of a log)
         return (s.astype(np.int64) - np.int64(t0)).astype(np.float64) * scale
     return (s.astype(np.float64) - float(t0)) * scale
 
