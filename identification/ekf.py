@@ -11,6 +11,9 @@ Measurements: gyro (p, q, r), accelerometer specific force (f_x = -C_d_x u|u|/m 
 f_y = -C_d_y v|v|/m + b_y, f_z = -(c_T sum w^2 + C_d_z w|w|)/m + b_z with body velocity from the
 log as an input), and the RPM samples when they arrive. Measurement noise comes from the data
 (second differences of each stream); nominal values and a broad prior from the least-squares fit.
+Commands logged slower than every third step (e.g. 50 Hz actuator outputs of a 250 Hz controller)
+are interpolated between their samples, and what the controller did in between enters as process
+noise on the rotor speeds (holding them lagged the input and ran T_m to its bound).
 The recursion is inherently sequential (one filterpy predict/update per sample).
 """
 
@@ -34,6 +37,8 @@ PARAM_WALK = 1e-9       # random-walk variance per step of each multiplier
 ACCEL_BIAS_PRIOR = 0.1  # m/s^2
 MAX_EKF_SECONDS = 120.0  # in-air data the recursion runs over (least squares uses it all)
 MULT_BOUNDS = (0.1, 10.0)  # multipliers are clipped here; ending on a bound means divergence
+SLOW_COMMANDS = 3.0  # commands logged slower than every 3rd EKF step are interpolated
+CMD_NOISE_GAIN = 4.0  # safety factor on the unlogged-command process noise (see _slow_commands)
 
 
 def _noise_std(x: np.ndarray) -> float:
@@ -54,6 +59,40 @@ def _colour_factor(innov: np.ndarray) -> float:
         rho = min(max(rho, 0.0), 0.99)
         worst = max(worst, (1 + rho) / (1 - rho))
     return worst
+
+
+def _slow_commands(sig: FlightSignals, idx: np.ndarray,
+                   dt: float) -> tuple[np.ndarray, float, float] | None:
+    """Commands logged slower than the EKF steps: interpolated input and its error variance.
+
+    Holding a slow sample lags the command by (h - dt) / 2 on average (h the logged interval)
+    and steps it; interpolating between the logged samples does neither. What the controller
+    did between samples stays unknown: its variance per step is taken from the deviation of
+    each sample from its neighbours' mean (var = 1.5 v for white command noise of variance v).
+
+    Returns:
+        (commands at the step times, shape (len(idx), N); v [1]; h [s]), or None when the
+        commands are logged faster than 1 / (SLOW_COMMANDS dt) (the held grid input is then
+        exact or close: at 100 Hz and 250 Hz steps the held input measured as good).
+    """
+    raw = sig.raw.get('motor')
+    rate = sig.rates.get('motor', 0.0)
+    if raw is None or not rate or 1.0 / rate < SLOW_COMMANDS * dt:
+        return None
+    t_raw = raw.index.to_numpy(dtype=np.float64)
+    vals = raw.to_numpy(dtype=np.float64)
+    out = np.zeros((len(idx), vals.shape[1]))
+    dev = [np.zeros(0)]
+    for j in range(vals.shape[1]):
+        ok = np.isfinite(vals[:, j])
+        if ok.sum() < 2:
+            continue
+        x = vals[ok, j]
+        out[:, j] = np.interp(sig.t[idx], t_raw[ok], x)
+        dev.append(x[1:-1] - 0.5 * (x[:-2] + x[2:]))
+    d = np.concatenate(dev)
+    v_cmd = float((1.4826 * np.median(np.abs(d - np.median(d)))) ** 2 / 1.5) if len(d) else 0.0
+    return out, v_cmd, 1.0 / rate
 
 
 def _inv(x: float) -> float:
@@ -166,7 +205,8 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe,
     The recursion runs over at most `max_seconds` of in-air data (the first segments): the
     parameters are constants, and a sequential filter over a long log costs time linearly.
     `rpm_delay` [s] is the extra RPM delay behind the commands that the motor fit found (on top
-    of the RPM-to-IMU alignment already removed in `sig`).
+    of the RPM-to-IMU alignment already removed in `sig`), against the held grid commands; with
+    slow commands the hold's mean lag (h - dt) / 2 is added back, as they are interpolated here.
 
     A parameter the least-squares stage found not identifiable is not estimated (the EKF cannot
     create excitation the log lacks); it is reported with the same reason.
@@ -201,6 +241,14 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe,
     sigma = np.einsum('ksn,s->kn', np.nan_to_num(sig.sigma[:k_end]).reshape(-1, step, n),
                       wts / wts.sum())
     idx = np.arange(0, k_end, step)
+    slow = _slow_commands(sig, idx, dt)
+    q_cmd = 0.0
+    if slow is not None:
+        sigma, v_cmd, h_cmd = slow
+        rpm_delay += 0.5 * (h_cmd - dt)  # the fitted delay was against the held (lagging) input
+        # the interpolation error is correlated over the h / dt steps of one logged interval,
+        # so its effect on the rotor speed adds up coherently: (h / dt)^2 white-step variances
+        q_cmd = v_cmd * (h_cmd / dt) ** 2
     gyro, acc, vb = sig.gyro[idx], sig.accel[idx], np.nan_to_num(sig.v_body[idx])
     air = m.in_air[idx] & m.rpm[idx]
     raw = sig.raw['rotor_speed']
@@ -223,6 +271,8 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe,
     kf.P[model.ib:, model.ib:] = np.eye(3) * ACCEL_BIAS_PRIOR**2
     q = np.zeros(model.dim)
     q[:n] = (5.0 * dt / v['T_m']) ** 2           # unmodelled motor effects [rad/s]^2
+    phi0 = 1.0 - np.exp(-dt / v['T_m'])
+    q[:n] += CMD_NOISE_GAIN * (phi0 * v['C_r']) ** 2 * q_cmd  # unlogged command variation
     q[n:n + 3] = (2.0 * dt) ** 2                 # unmodelled torque: 2 rad/s^2
     q[model.ip:model.ib] = PARAM_WALK * free
     q[n:n + 3] += (~free[4:7]) * (20.0 * dt) ** 2  # unknown effectiveness: rates follow the gyro
