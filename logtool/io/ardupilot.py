@@ -201,7 +201,7 @@ def version_line(lines: Iterable[str]) -> str | None:
 
 
 def board_name(lines: Iterable[str]) -> str | None:
-    """Return the board name from a 'NAME XXXXXXXX XXXXXXXX XXXXXXXX' serial-number line."""
+    """Return the board name from a serial-number line: NAME and three 8-digit hex words."""
     for line in lines:
         m = _BOARD_RE.match(line)
         if m:
