@@ -36,6 +36,7 @@ import pandas as pd
 from logtool.errors import MappingError
 from logtool.model.channels import CHANNELS, make_channel, numbered
 from logtool.model.frames import euler_to_quat, quat_normalize, quat_to_euler
+from logtool.model.timebase import sample_rate
 from logtool.model.topics import Topics
 
 _SOURCE_KEYS = {'topic', 'pattern', 'normalize', 'time', 'count', 'scale', 'offset', 'prefer'}
@@ -253,9 +254,7 @@ def _build_one(name: str, topics: Topics, src: ChannelSource, *, n_motors: int |
 
 
 def _rate(frame: pd.DataFrame) -> float:
-    """Samples per second of a channel over its span."""
-    t = frame.index.to_numpy()
-    return (len(t) - 1) / (t[-1] - t[0]) if len(t) > 1 and t[-1] > t[0] else 0.0
+    return float(np.nan_to_num(sample_rate(frame.index.to_numpy())))
 
 
 def _as_float(values: np.ndarray) -> np.ndarray:

@@ -2,7 +2,14 @@
 
 from logtool.model.channels import CHANNELS, ChannelSpec, make_channel, numbered
 from logtool.model.flightlog import FlightLog, ParamValue, SourceInfo, empty_messages
-from logtool.model.timebase import align, resample, sample_rate, to_seconds, uniform_grid
+from logtool.model.timebase import (
+    align,
+    median_rate,
+    resample,
+    sample_rate,
+    to_seconds,
+    uniform_grid,
+)
 from logtool.model.topics import Topics
 
 __all__ = [
@@ -15,6 +22,7 @@ __all__ = [
     'align',
     'empty_messages',
     'make_channel',
+    'median_rate',
     'numbered',
     'resample',
     'sample_rate',

@@ -104,3 +104,10 @@ def sample_rate(t: np.ndarray) -> float:
     if len(t) < 2 or t[-1] <= t[0]:
         return float('nan')
     return float((len(t) - 1) / (t[-1] - t[0]))
+
+
+def median_rate(t: np.ndarray) -> float:
+    """Sample rate [Hz] from the median sample period: robust to gaps; NaN if undefined."""
+    dt = np.diff(np.asarray(t, dtype=np.float64))
+    median = float(np.median(dt)) if len(dt) else 0.0
+    return 1.0 / median if median > 0 else float('nan')

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
-from logtool.model import FlightLog, resample
+from logtool.model import FlightLog, median_rate, resample
 from reports.figures import COLORS, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 
@@ -20,7 +20,7 @@ def uniform(log: FlightLog, name: str) -> tuple[np.ndarray, np.ndarray, float] |
     t = frame.index.to_numpy()
     if len(t) < 256:
         return None
-    rate = 1.0 / float(np.median(np.diff(t)))
+    rate = median_rate(t)
     grid = np.arange(t[0], t[-1], 1.0 / rate)
     values = resample(frame, grid).to_numpy()
     values = np.where(np.isfinite(values), values, 0.0)
@@ -67,7 +67,7 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
     findings: list[Finding] = []
     tables, figures, data, paragraphs = [], [], {}, []
     gyro = max((n for n in ('gyro_raw', 'gyro') if log.has(n)),
-               key=lambda n: len(log.channel(n)) / max(log.duration, 1e-9))
+               key=lambda n: np.nan_to_num(median_rate(log.channel(n).index.to_numpy())))
     for name, unit in ((gyro, 'rad/s'), ('accel', 'm/s^2')):
         if not log.has(name):
             paragraphs.append(f'No {name} channel.')

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from logtool.model import FlightLog
+from logtool.model import FlightLog, median_rate
 from reports.figures import COLORS, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 
@@ -19,12 +19,11 @@ def channel_quality(log: FlightLog, name: str) -> dict[str, float]:
     """Rate [Hz], longest gap [s] and the number of gaps of a canonical channel."""
     t = log.channel(name).index.to_numpy()
     dt = np.diff(t)
+    rate = median_rate(t)
     if len(dt) == 0:
-        return {'rate_hz': float('nan'), 'max_gap_s': float('nan'), 'gaps': 0, 'samples': len(t)}
-    median = float(np.median(dt))
-    gaps = int(np.sum(dt > GAP_FACTOR * median)) if median > 0 else 0
-    return {'rate_hz': 1.0 / median if median > 0 else float('nan'),
-            'max_gap_s': float(dt.max()), 'gaps': gaps, 'samples': len(t)}
+        return {'rate_hz': rate, 'max_gap_s': float('nan'), 'gaps': 0, 'samples': len(t)}
+    gaps = int(np.sum(dt > GAP_FACTOR / rate)) if np.isfinite(rate) else 0
+    return {'rate_hz': rate, 'max_gap_s': float(dt.max()), 'gaps': gaps, 'samples': len(t)}
 
 
 def build(log: FlightLog) -> tuple[Section, list[Finding]]:

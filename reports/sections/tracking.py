@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
-from logtool.model import FlightLog, align
+from logtool.model import FlightLog, align, median_rate
 from reports.figures import COLORS, decimate, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 from reports.stats import nan_median
@@ -29,7 +29,8 @@ MAX_GRID_HZ = 250.0
 def loop_grid(log: FlightLog, sp_name: str, y_name: str) -> pd.DataFrame:
     """Setpoint and response of one loop on one uniform grid (at most 250 Hz)."""
     sp, y = log.channel(sp_name), log.channel(y_name)
-    rate = min(MAX_GRID_HZ, max(_rate(sp), _rate(y)))
+    rates = [median_rate(f.index.to_numpy()) for f in (sp, y)]
+    rate = min(MAX_GRID_HZ, max(np.nan_to_num(rates, nan=1.0)))
     return align({'sp': sp, 'y': y}, rate_hz=rate)
 
 
@@ -39,11 +40,6 @@ def unwrap(angle: np.ndarray) -> np.ndarray:
     ok = np.isfinite(angle)
     out[ok] = np.unwrap(angle[ok])
     return out
-
-
-def _rate(frame: pd.DataFrame) -> float:
-    dt = np.diff(frame.index.to_numpy())
-    return float(1.0 / np.median(dt)) if len(dt) and np.median(dt) > 0 else 1.0
 
 
 def build(log: FlightLog) -> tuple[Section, list[Finding]]:
@@ -59,7 +55,7 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
             missing.append(f'{loop} (setpoint and response do not overlap in time)')
             continue
         t = grid.index.to_numpy()
-        rate = 1.0 / float(np.median(np.diff(t)))
+        rate = median_rate(t)
         data[loop] = {}
         for col, axis in zip(cols, axes, strict=True):
             sp, y = grid[f'sp.{col}'].to_numpy(), grid[f'y.{col}'].to_numpy()
