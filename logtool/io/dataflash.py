@@ -32,7 +32,7 @@ from logtool.io.ardupilot import (
     quiet_nans,
 )
 from logtool.io.protocol import LogFormat
-from logtool.model import FlightLog, empty_messages
+from logtool.model import FlightLog, empty_messages, make_messages
 
 MAGIC: Final = b'\xa3\x95'
 _FMT_DTYPE: Final = np.dtype([('Type', 'u1'), ('Length', 'u1'), ('Name', 'S4'),
@@ -388,12 +388,10 @@ def _parameters(parm: pd.DataFrame | None,
 
 
 def _messages(msg: pd.DataFrame | None) -> pd.DataFrame:
-    """Return the MSG text lines (index t [s]); DataFlash records no severity (level '')."""
+    """Return the MSG text lines (index t [s]); DataFlash MSG records no severity ('info')."""
     if msg is None or 'Message' not in msg:
         return empty_messages()
-    text = msg['Message'].to_numpy(dtype=object)
-    return pd.DataFrame({'level': np.full(len(text), '', dtype=object), 'text': text},
-                        index=pd.Index(msg.index.to_numpy(), name='t'))
+    return make_messages(msg.index.to_numpy(), 'info', 'MSG', msg['Message'].to_numpy(dtype=object))
 
 
 def _start_time(gps: pd.DataFrame | None) -> datetime | None:

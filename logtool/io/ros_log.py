@@ -20,7 +20,7 @@ import pandas as pd
 from logtool.errors import CorruptLogError, ImportIssue
 from logtool.io.ros_channels import ros_channels
 from logtool.io.ros_msgs import Typesdict, complete_types, decode, missing_types
-from logtool.model import FlightLog, SourceInfo, Topics, empty_messages, to_seconds
+from logtool.model import FlightLog, SourceInfo, Topics, make_messages, merge_messages, to_seconds
 
 _SIM: Final = re.compile(r'gazebo|ground_truth|rotors', re.IGNORECASE)
 _WALL_CLOCK_MIN_NS: Final = 946_684_800 * 10**9  # 2000-01-01: earlier stamps are sim time
@@ -141,11 +141,7 @@ def _rosout(topics: Topics, msgtypes: dict[str, str]) -> pd.DataFrame:
                   'rcl_interfaces/msg/Log': _ROS2_LEVELS}.get(kind)
         if levels is None or not {'level', 'msg'} <= set(topics.columns(key)):
             continue
-        level = [levels.get(int(v), str(int(v))) for v in topics.column(key, 'level')]
-        parts.append(pd.DataFrame(
-            {'level': np.array(level, dtype=object),
-             'text': np.asarray(topics.column(key, 'msg'), dtype=object)},
-            index=pd.Index(topics.times(key), name='t')))
-    if not parts:
-        return empty_messages()
-    return pd.concat(parts).sort_index(kind='stable')
+        level = [levels.get(int(v), 'info') for v in topics.column(key, 'level')]
+        parts.append(make_messages(topics.times(key), level, 'rosout',
+                                   np.asarray(topics.column(key, 'msg'), dtype=object)))
+    return merge_messages(*parts)

@@ -43,7 +43,15 @@ from logtool.io.ardupilot import (
 from logtool.io.mapping import build_channels
 from logtool.io.mavlink_frames import BAD, OK, UNKNOWN, Frames, dialect, frame_len, scan
 from logtool.io.protocol import LogFormat
-from logtool.model import FlightLog, SourceInfo, empty_messages, make_channel, to_seconds
+from logtool.model import (
+    FlightLog,
+    SourceInfo,
+    empty_messages,
+    make_channel,
+    make_messages,
+    syslog_severity,
+    to_seconds,
+)
 
 _AUTOPILOT_INVALID: Final = 8
 _BYTES_MIN: Final = 32  # uint8 arrays this long are kept as one bytes column, not N columns
@@ -251,8 +259,6 @@ def _issues(frames: Frames, size: int) -> list[ImportIssue]:
     return issues
 
 
-_SEVERITY: Final = ('emergency', 'alert', 'critical', 'error', 'warning', 'notice', 'info',
-                    'debug')
 _PX4_MODES: Final = {1: 'MANUAL', 2: 'ALTCTL', 3: 'POSCTL', 5: 'ACRO', 6: 'OFFBOARD',
                      7: 'STABILIZED', 8: 'RATTITUDE'}
 _PX4_AUTO: Final = {2: 'TAKEOFF', 3: 'LOITER', 4: 'MISSION', 5: 'RTL', 6: 'LAND', 7: 'RTGS',
@@ -337,8 +343,7 @@ def _messages(topics: dict[str, pd.DataFrame]) -> pd.DataFrame:
             'key', sort=False).agg(t=('t', 'first'), s=('s', 'first'), text=('text', ''.join))
         t, severity, text = (grouped['t'].to_numpy(), grouped['s'].to_numpy(),
                              grouped['text'].to_numpy(dtype=object))
-    level = np.array((*_SEVERITY, ''), dtype=object)[np.clip(severity.astype(np.int64), 0, 8)]
-    return pd.DataFrame({'level': level, 'text': text}, index=pd.Index(t, name='t'))
+    return make_messages(t, syslog_severity(severity), 'STATUSTEXT', text)
 
 
 def _mode_changes(hb: pd.DataFrame, autopilot: int | None, family: str | None) -> pd.DataFrame:

@@ -17,12 +17,19 @@ from logtool.errors import CorruptLogError, ImportIssue
 from logtool.io.mapping import PwmRange, build_channels, builtin_mapping
 from logtool.io.protocol import LogFormat
 from logtool.io.vehicle import vehicle_from_mav_type
-from logtool.model import FlightLog, SourceInfo, Topics, make_channel, to_seconds
+from logtool.model import (
+    SEVERITIES,
+    FlightLog,
+    SourceInfo,
+    Topics,
+    make_channel,
+    make_messages,
+    to_seconds,
+)
 
 MAGIC: Final = b'ULog\x01\x12\x35'
 _HEADER_SIZE: Final = 16
-_LEVELS: Final = {48 + i: name for i, name in enumerate(
-    ('emergency', 'alert', 'critical', 'error', 'warning', 'notice', 'info', 'debug'))}
+_LEVELS: Final = {48 + i: name for i, name in enumerate(SEVERITIES)}  # ASCII '0'..'7'
 # PX4 vehicle_status.nav_state values (uORB vehicle_status.msg).
 NAV_STATES: Final = {
     0: 'MANUAL', 1: 'ALTCTL', 2: 'POSCTL', 3: 'AUTO_MISSION', 4: 'AUTO_LOITER', 5: 'AUTO_RTL',
@@ -230,8 +237,5 @@ def _messages(ulog: ULog, t0: int) -> pd.DataFrame:
         logged.extend(tagged)
     logged.sort(key=lambda m: m.timestamp)
     t = np.array([(m.timestamp - t0) * 1e-6 for m in logged], dtype=np.float64)
-    return pd.DataFrame(
-        {'level': pd.Series([_LEVELS.get(m.log_level, str(m.log_level)) for m in logged],
-                            dtype=object),
-         'text': pd.Series([m.message for m in logged], dtype=object)},
-        index=pd.Index(t, name='t'))
+    return make_messages(t, [_LEVELS.get(m.log_level, 'info') for m in logged], 'logged_message',
+                         [m.message for m in logged])

@@ -64,6 +64,8 @@ CHANNELS: Final[dict[str, ChannelSpec]] = {
     'battery': ChannelSpec(('voltage', 'current'), 'V, A', '-', 'battery voltage and current'),
     'rc': ChannelSpec((), '1', 'RC channel order', 'RC inputs normalised to [-1, 1]', 'ch'),
     'mode': ChannelSpec(('mode',), '-', '-', 'flight-mode changes (one row per change)'),
+    'messages': ChannelSpec(('severity', 'source', 'text'), '-', '-',
+                            "the autopilot's text messages and events (FlightLog.messages)"),
 }
 
 

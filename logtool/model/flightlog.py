@@ -14,6 +14,7 @@ import pandas as pd
 
 from logtool.errors import ImportIssue, LogtoolError, MissingChannelError
 from logtool.model.channels import CHANNELS
+from logtool.model.messages import empty_messages
 from logtool.model.timebase import sample_rate
 from logtool.model.topics import Topics
 
@@ -44,12 +45,6 @@ class SourceInfo:
     start_time: datetime | None = None
     software: str | None = None
     hardware: str | None = None
-
-
-def empty_messages() -> pd.DataFrame:
-    """Return an empty text-message frame (index 't' [s], columns level, text)."""
-    return pd.DataFrame({'level': pd.Series([], dtype=object), 'text': pd.Series([], dtype=object)},
-                        index=pd.Index([], dtype=np.float64, name='t'))
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,7 +92,7 @@ class FlightLog:
 
     def has(self, name: str) -> bool:
         """Return True if the canonical channel `name` is present with at least one sample."""
-        frame = self.channels.get(name)
+        frame = self.messages if name == 'messages' else self.channels.get(name)
         return frame is not None and len(frame) > 0
 
     def channel(self, name: str) -> pd.DataFrame:
@@ -109,7 +104,7 @@ class FlightLog:
             msg = (f'{self.source.path}: the log has no {name!r} channel '
                    f'({CHANNELS[name].description})')
             raise MissingChannelError(msg)
-        return self.channels[name]
+        return self.messages if name == 'messages' else self.channels[name]
 
     def topic_stats(self) -> dict[str, dict[str, float | int]]:
         """Return {topic: {'count': n, 'rate_hz': r}} for every topic."""

@@ -506,7 +506,7 @@ def test_px4_and_mavros_topics_without_definitions_in_the_bag(tmp_path: Path) ->
     assert list(mode['mode']) == ['POSCTL', 'OFFBOARD']
     np.testing.assert_allclose(mode.index.to_numpy(), [0.0, 0.3])
     assert list(log.messages['text']) == ['event 10', 'event 30']
-    assert set(log.messages['level']) == {'warning'}
+    assert set(log.messages['severity']) == {'warning'}
 
 
 # -- damage -------------------------------------------------------------------------------
