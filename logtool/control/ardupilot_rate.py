@@ -18,6 +18,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Final
 
 import numpy as np
 from numba import njit
@@ -36,45 +37,60 @@ def _alpha(dt: float, fc: float) -> float:
     return dt / (dt + rc)
 
 
+AP_STATE: Final = 13  # per axis target, error, deriv, integ (3 x 4), initialised flag
+
+
+@njit(cache=True)
+def acpid_step(st: np.ndarray, target_in: np.ndarray, meas: np.ndarray, dt: float,
+               gains: np.ndarray, filt: np.ndarray, imax: np.ndarray, i_in: np.ndarray,
+               use_i_in: bool, reset: bool, out: np.ndarray) -> None:
+    """One tick of AC_PID::update_all on 3 axes; state st (AP_STATE,) in place.
+
+    gains (4, 3) rows KP, KI, KD, KFF; filt (3, 3) rows FLTT, FLTE, FLTD [Hz]; reset: I held
+    at zero (landed / spooled down); i_in replaces the own I term when use_i_in.
+    out (15,): output(3), P(3), I(3), D(3), FF(3).
+    """
+    first = st[12] == 0.0
+    for j in range(3):
+        s = st[4 * j:4 * j + 4]
+        if first:
+            s[0] = target_in[j]
+            s[1] = target_in[j] - meas[j]
+            s[2] = 0.0
+            s[3] = 0.0
+        else:
+            error_last = s[1]
+            s[0] += _alpha(dt, filt[0, j]) * (target_in[j] - s[0])
+            s[1] += _alpha(dt, filt[1, j]) * ((s[0] - meas[j]) - s[1])
+            if dt > 0.0:
+                s[2] += _alpha(dt, filt[2, j]) * ((s[1] - error_last) / dt - s[2])
+        if gains[1, j] != 0.0 and dt > 0.0 and not reset:
+            s[3] = min(max(s[3] + s[1] * gains[1, j] * dt, -imax[j]), imax[j])
+        else:
+            s[3] = 0.0
+        i_term = i_in[j] if use_i_in else s[3]
+        p_term = gains[0, j] * s[1]
+        d_term = gains[2, j] * s[2]
+        ff = gains[3, j] * s[0]
+        out[j] = p_term + i_term + d_term + ff
+        out[3 + j] = p_term
+        out[6 + j] = i_term
+        out[9 + j] = d_term
+        out[12 + j] = ff
+    st[12] = 1.0
+
+
 @njit(cache=True)
 def acpid_run(target_in: np.ndarray, meas: np.ndarray, dts: np.ndarray, gains: np.ndarray,
               filt: np.ndarray, imax: np.ndarray, integ_in: np.ndarray,
               use_logged_i: bool, reset: np.ndarray) -> np.ndarray:
-    """Run AC_PID per axis; gains (4, 3) rows KP, KI, KD, KFF; filt (3, 3) rows FLTT, FLTE, FLTD.
-
-    reset (n,): True where Copter holds the I terms at zero (landed / spooled down).
-
-    Returns:
-        (n, 15): output(3), P(3), I(3), D(3), FF(3).
-    """
+    """Run `acpid_step` over samples (n, 3); reset (n,). Returns (n, 15) as acpid_step."""
     n = target_in.shape[0]
     out = np.empty((n, 15))
-    for j in range(3):
-        target = target_in[0, j]
-        error = target - meas[0, j]
-        deriv = 0.0
-        integ = 0.0
-        for k in range(n):
-            dt = dts[k]
-            if k > 0:
-                error_last = error
-                target += _alpha(dt, filt[0, j]) * (target_in[k, j] - target)
-                error += _alpha(dt, filt[1, j]) * ((target - meas[k, j]) - error)
-                if dt > 0.0:
-                    deriv += _alpha(dt, filt[2, j]) * ((error - error_last) / dt - deriv)
-            if gains[1, j] != 0.0 and dt > 0.0 and not reset[k]:
-                integ = min(max(integ + error * gains[1, j] * dt, -imax[j]), imax[j])
-            else:
-                integ = 0.0
-            i_term = integ_in[k, j] if use_logged_i else integ
-            p_term = gains[0, j] * error
-            d_term = gains[2, j] * deriv
-            ff = gains[3, j] * target
-            out[k, j] = p_term + i_term + d_term + ff
-            out[k, 3 + j] = p_term
-            out[k, 6 + j] = i_term
-            out[k, 9 + j] = d_term
-            out[k, 12 + j] = ff
+    st = np.zeros(AP_STATE)
+    for k in range(n):
+        acpid_step(st, target_in[k], meas[k], dts[k], gains, filt, imax, integ_in[k],
+                   use_logged_i, reset[k], out[k])
     return out
 
 
@@ -140,6 +156,6 @@ class ArdupilotRateController:
                         np.ascontiguousarray(rate, np.float64), dts, self.params.gains,
                         self.params.filters, self.params.imax, li, use,
                         np.zeros(len(t), np.bool_) if reset is None
-                        else np.asarray(reset, np.bool_))
+                        else np.asarray(reset, np.bool_), np.zeros((4, 3)), False)
         return {'output': out[:, :3], 'p': out[:, 3:6], 'i': out[:, 6:9], 'd': out[:, 9:12],
                 'ff': out[:, 12:15]}

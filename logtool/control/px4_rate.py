@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Final
 
 import numpy as np
 from numba import njit
@@ -37,12 +38,54 @@ AXES = ('ROLL', 'PITCH', 'YAW')
 _INT_LIM = ('MC_RR_INT_LIM', 'MC_PR_INT_LIM', 'MC_YR_INT_LIM')
 
 
+P4_STATE: Final = 5   # integrator x, y, z; yaw torque filter state; initialised flag
+
+
+@njit(cache=True)
+def px4_rate_step(st: np.ndarray, w: np.ndarray, sp: np.ndarray, wdot: np.ndarray, dt: float,
+                  freeze: bool, i_in: np.ndarray, use_i_in: bool, gains: np.ndarray,
+                  lim: np.ndarray, i_factor: bool, yaw_alpha_fc: float,
+                  out: np.ndarray) -> None:
+    """One tick of PX4's RateControl::update on 3 axes; state st (P4_STATE,) in place.
+
+    Args:
+        w, sp, wdot: Rate, setpoint [rad/s] and rate derivative [rad/s^2], shape (3,).
+        freeze: Integrator frozen (landed, ...). i_in: integrator to use instead of the own
+            one when use_i_in (the logged rate_ctrl_status). yaw_alpha_fc: MC_YAW_TQ_CUTOFF [Hz].
+        out: (12,) torque x..z (normalised), then the P, I and D terms.
+    """
+    for j in range(3):
+        e = sp[j] - w[j]
+        i_term = i_in[j] if use_i_in else st[j]
+        p_term = gains[0, j] * e
+        d_term = -gains[2, j] * wdot[j]
+        u = p_term + i_term + d_term + gains[3, j] * sp[j]
+        if j == 2 and yaw_alpha_fc > 0.0:
+            rc = 1.0 / (2.0 * np.pi * yaw_alpha_fc)
+            a = dt / (dt + rc)
+            st[3] = u if st[4] == 0.0 else st[3] + a * (u - st[3])
+            u = st[3]
+        out[j] = u
+        out[3 + j] = p_term
+        out[6 + j] = i_term
+        out[9 + j] = d_term
+        if not freeze:
+            f = 1.0
+            if i_factor:
+                r = e / np.radians(400.0)
+                f = max(0.0, 1.0 - r * r)
+            v = st[j] + f * gains[1, j] * e * dt
+            if np.isfinite(v):
+                st[j] = min(max(v, -lim[j]), lim[j])
+    st[4] = 1.0
+
+
 @njit(cache=True)
 def px4_rate_run(w: np.ndarray, sp: np.ndarray, wdot: np.ndarray, dts: np.ndarray,
                  freeze: np.ndarray, integ_in: np.ndarray, use_logged_i: bool,
                  gains: np.ndarray, lim: np.ndarray, i_factor: bool, yaw_alpha_fc: float,
                  integ0: np.ndarray) -> np.ndarray:
-    """Run the PX4 rate law over samples; gains (4, 3) rows P, I, D, FF.
+    """Run `px4_rate_step` over samples; gains (4, 3) rows P, I, D, FF.
 
     Args:
         w, sp, wdot: Rate, setpoint [rad/s] and rate derivative [rad/s^2], shape (n, 3).
@@ -55,33 +98,11 @@ def px4_rate_run(w: np.ndarray, sp: np.ndarray, wdot: np.ndarray, dts: np.ndarra
     """
     n = w.shape[0]
     out = np.empty((n, 12))
-    integ = integ0.copy()
-    yaw_state = 0.0
+    st = np.zeros(P4_STATE)
+    st[:3] = integ0
     for k in range(n):
-        dt = dts[k]
-        for j in range(3):
-            e = sp[k, j] - w[k, j]
-            i_term = integ_in[k, j] if use_logged_i else integ[j]
-            p_term = gains[0, j] * e
-            d_term = -gains[2, j] * wdot[k, j]
-            u = p_term + i_term + d_term + gains[3, j] * sp[k, j]
-            if j == 2 and yaw_alpha_fc > 0.0:
-                rc = 1.0 / (2.0 * np.pi * yaw_alpha_fc)
-                a = dt / (dt + rc)
-                yaw_state = u if k == 0 else yaw_state + a * (u - yaw_state)
-                u = yaw_state
-            out[k, j] = u
-            out[k, 3 + j] = p_term
-            out[k, 6 + j] = i_term
-            out[k, 9 + j] = d_term
-            if not freeze[k]:
-                f = 1.0
-                if i_factor:
-                    r = e / np.radians(400.0)
-                    f = max(0.0, 1.0 - r * r)
-                v = integ[j] + f * gains[1, j] * e * dt
-                if np.isfinite(v):
-                    integ[j] = min(max(v, -lim[j]), lim[j])
+        px4_rate_step(st, w[k], sp[k], wdot[k], dts[k], freeze[k], integ_in[k], use_logged_i,
+                      gains, lim, i_factor, yaw_alpha_fc, out[k])
     return out
 
 
@@ -237,5 +258,5 @@ class Px4RateController:
                            use_logged, self.params.gains, self.params.int_limit,
                            self.params.generation != 'legacy',
                            self.params.yaw_torque_cutoff_hz,
-                           np.zeros(3) if integ0 is None else np.asarray(integ0, np.float64))
+                           np.zeros(3) if integ0 is None else np.array(integ0, np.float64))
         return {'torque': out[:, 0:3], 'p': out[:, 3:6], 'i': out[:, 6:9], 'd': out[:, 9:12]}
