@@ -83,14 +83,25 @@ def acpid_step(st: np.ndarray, target_in: np.ndarray, meas: np.ndarray, dt: floa
 @njit(cache=True)
 def acpid_run(target_in: np.ndarray, meas: np.ndarray, dts: np.ndarray, gains: np.ndarray,
               filt: np.ndarray, imax: np.ndarray, integ_in: np.ndarray,
-              use_logged_i: bool, reset: np.ndarray) -> np.ndarray:
-    """Run `acpid_step` over samples (n, 3); reset (n,). Returns (n, 15) as acpid_step."""
+              use_logged_i: bool, reset: np.ndarray, state: np.ndarray,
+              resume: bool) -> np.ndarray:
+    """Run `acpid_step` over samples (n, 3); reset (n,). Returns (n, 15) as acpid_step.
+
+    state (4, 3): rows target, error, deriv, integ per axis; used as the start when resume,
+    and always left holding the state after the last sample.
+    """
     n = target_in.shape[0]
     out = np.empty((n, 15))
     st = np.zeros(AP_STATE)
+    if resume:
+        for j in range(3):
+            st[4 * j:4 * j + 4] = state[:, j]
+        st[12] = 1.0
     for k in range(n):
         acpid_step(st, target_in[k], meas[k], dts[k], gains, filt, imax, integ_in[k],
                    use_logged_i, reset[k], out[k])
+    for j in range(3):
+        state[:, j] = st[4 * j:4 * j + 4]
     return out
 
 

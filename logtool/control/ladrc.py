@@ -84,6 +84,26 @@ def leso_run(y: np.ndarray, u: np.ndarray, w0: np.ndarray, beta: np.ndarray, b: 
 
 
 @njit(cache=True)
+def lsef(v: np.ndarray, z: np.ndarray, w0: float, b: float, kp: float, kd: float, umin: float,
+         umax: float) -> float:
+    """LSEF (37)/(42) with saturation: u = k_p (v1 - z1) + k_d (v2 - z2) - z3 / b - w0."""
+    u = kp * (v[0] - z[0]) + kd * (v[1] - z[1]) - z[2] / b - w0
+    return min(max(u, umin), umax)
+
+
+@njit(cache=True)
+def ladrc_step(v: np.ndarray, z: np.ndarray, v0: float, w0: float, r: float, h: float,
+               b: float, kp: float, kd: float, umin: float, umax: float, dt: float) -> float:
+    """One tick of a (MC-)LADRC channel up to the command (digest 2.9 steps 1-3).
+
+    Advances the TD towards v0 and returns the saturated u; the caller then runs
+    `leso_update(z, y, u_applied, w0, beta, b, dt)` with the input the plant really got.
+    """
+    td_update(v, v0, r, h, dt)
+    return lsef(v, z, w0, b, kp, kd, umin, umax)
+
+
+@njit(cache=True)
 def ladrc_run(v0: np.ndarray, y: np.ndarray, w0: np.ndarray, u_applied: np.ndarray,
               use_applied: bool, r: float, h: float, beta: np.ndarray, b: float, kp: float,
               kd: float, umin: float, umax: float, dt: float, v: np.ndarray,
@@ -92,9 +112,7 @@ def ladrc_run(v0: np.ndarray, y: np.ndarray, w0: np.ndarray, u_applied: np.ndarr
     n = y.shape[0]
     out = np.empty((n, 6))
     for k in range(n):
-        td_update(v, v0[k], r, h, dt)
-        u = kp * (v[0] - z[0]) + kd * (v[1] - z[1]) - z[2] / b - w0[k]
-        u = min(max(u, umin), umax)
+        u = ladrc_step(v, z, v0[k], w0[k], r, h, b, kp, kd, umin, umax, dt)
         out[k, 0] = u
         out[k, 1] = z[0]
         out[k, 2] = z[1]

@@ -28,6 +28,37 @@ from logtool.control.mixer import QUAD_X_MATRIX
 
 
 @njit(cache=True)
+def mcc3_step(zh: np.ndarray, zc: np.ndarray, yr: float, y: float, ydot: float, hg: np.ndarray,
+              lc1: float, lc2: float, b: float, kp: float, kd: float, umin: float, umax: float,
+              dt: float, h: np.ndarray) -> tuple[float, float]:
+    """One tick of a 3rd-order MCC channel up to the command (000 section 1.12).
+
+    HOD and CFO outputs, law (3-19), saturation, HOD update; h (3,) receives the HOD outputs.
+    Returns (u, f_hat); the caller then runs `cfo3_update` with the input really applied.
+    """
+    hod_output(zh, yr, hg, h)
+    f_hat = cfo3_output(zc, y, ydot, lc1, lc2)
+    u = (kp * (yr - y) + kd * (h[1] - ydot) + h[2] - f_hat) / b
+    hod_update(zh, yr, hg, dt)
+    return min(max(u, umin), umax), f_hat
+
+
+@njit(cache=True)
+def mcc2_step(zh: np.ndarray, zc: np.ndarray, vr: float, v: float, hg: np.ndarray, lc: float,
+              b: float, kp: float, umin: float, umax: float, dt: float,
+              h: np.ndarray) -> tuple[float, float]:
+    """One tick of a 2nd-order MCC channel up to the command: law (3-22); h (2,) HOD outputs.
+
+    Returns (u, f_hat); the caller then runs `cfo2_update` with the input really applied.
+    """
+    hod_output(zh, vr, hg, h)
+    f_hat = cfo2_output(zc, v, lc)
+    u = (kp * (vr - v) + h[1] - f_hat) / b
+    hod_update(zh, vr, hg, dt)
+    return min(max(u, umin), umax), f_hat
+
+
+@njit(cache=True)
 def mcc3_run(yr: np.ndarray, y: np.ndarray, ydot: np.ndarray, u_applied: np.ndarray,
              use_applied: bool, hg: np.ndarray, zh: np.ndarray, cp: np.ndarray,
              zc: np.ndarray, kp: float, kd: float, umin: float, umax: float,
@@ -42,16 +73,13 @@ def mcc3_run(yr: np.ndarray, y: np.ndarray, ydot: np.ndarray, u_applied: np.ndar
     h = np.empty(3)
     b = cp[3]
     for k in range(n):
-        hod_output(zh, yr[k], hg, h)
-        f_hat = cfo3_output(zc, y[k], ydot[k], cp[0], cp[1])
-        u = (kp * (yr[k] - y[k]) + kd * (h[1] - ydot[k]) + h[2] - f_hat) / b
-        u = min(max(u, umin), umax)
+        u, f_hat = mcc3_step(zh, zc, yr[k], y[k], ydot[k], hg, cp[0], cp[1], b, kp, kd, umin,
+                             umax, dt, h)
         out[k, 0] = u
         out[k, 1] = f_hat
         out[k, 2] = h[0]
         out[k, 3] = h[1]
         out[k, 4] = h[2]
-        hod_update(zh, yr[k], hg, dt)
         ua = u_applied[k] if use_applied else u
         cfo3_update(zc, y[k], ydot[k], ua, cp[0], cp[1], cp[2], b, dt)
     return out
@@ -71,15 +99,11 @@ def mcc2_run(vr: np.ndarray, v: np.ndarray, u_applied: np.ndarray, use_applied: 
     h = np.empty(2)
     b = cp[2]
     for k in range(n):
-        hod_output(zh, vr[k], hg, h)
-        f_hat = cfo2_output(zc, v[k], cp[0])
-        u = (kp * (vr[k] - v[k]) + h[1] - f_hat) / b
-        u = min(max(u, umin), umax)
+        u, f_hat = mcc2_step(zh, zc, vr[k], v[k], hg, cp[0], b, kp, umin, umax, dt, h)
         out[k, 0] = u
         out[k, 1] = f_hat
         out[k, 2] = h[0]
         out[k, 3] = h[1]
-        hod_update(zh, vr[k], hg, dt)
         ua = u_applied[k] if use_applied else u
         cfo2_update(zc, v[k], ua, cp[0], cp[1], b, dt)
     return out

@@ -94,7 +94,8 @@ def px4_rate_run(w: np.ndarray, sp: np.ndarray, wdot: np.ndarray, dts: np.ndarra
         yaw_alpha_fc: MC_YAW_TQ_CUTOFF [Hz] (<= 0: off).
 
     Returns:
-        (n, 12): torque x..z, then the P, I and D terms x..z.
+        (n, 12): torque x..z, then the P, I and D terms x..z. integ0 (3,) is the integrator at
+        the start and is left holding it after the last sample.
     """
     n = w.shape[0]
     out = np.empty((n, 12))
@@ -103,6 +104,7 @@ def px4_rate_run(w: np.ndarray, sp: np.ndarray, wdot: np.ndarray, dts: np.ndarra
     for k in range(n):
         px4_rate_step(st, w[k], sp[k], wdot[k], dts[k], freeze[k], integ_in[k], use_logged_i,
                       gains, lim, i_factor, yaw_alpha_fc, out[k])
+    integ0[:] = st[:3]
     return out
 
 
