@@ -1,7 +1,14 @@
 """logtool: multirotor flight-log import, controller replay and airframe identification.
 
 Time [s] from log start, SI units, body FRD, world NED, quaternions w-x-y-z.
+
+The package imports lazily: `import logtool` loads only the error types; `open_log`,
+`FlightLog` and `SourceInfo` load the importers and model (numpy, pandas) on first access.
 """
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
 
 from logtool.errors import (
     CorruptLogError,
@@ -12,8 +19,10 @@ from logtool.errors import (
     MissingChannelError,
     UnsupportedFormatError,
 )
-from logtool.io import open_log
-from logtool.model import FlightLog, SourceInfo
+
+if TYPE_CHECKING:
+    from logtool.io import open_log
+    from logtool.model import FlightLog, SourceInfo
 
 __all__ = [
     'CorruptLogError',
@@ -27,3 +36,17 @@ __all__ = [
     'UnsupportedFormatError',
     'open_log',
 ]
+
+_LAZY = {'open_log': 'logtool.io', 'FlightLog': 'logtool.model', 'SourceInfo': 'logtool.model'}
+
+
+def __getattr__(name: str) -> Any:
+    """Import `open_log`, `FlightLog` and `SourceInfo` on first access."""
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    msg = f'module {__name__!r} has no attribute {name!r}'
+    raise AttributeError(msg)

@@ -5,16 +5,34 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Final
+from typing import TYPE_CHECKING, Any, Final
 
 from logtool.errors import ImportIssue, LogImportWarning, LogReadError, UnsupportedFormatError
-from logtool.io.protocol import LogFormat, LogReader
-from logtool.io.registry import READERS
-from logtool.model import FlightLog
+
+if TYPE_CHECKING:
+    from logtool.io.protocol import LogFormat, LogReader
+    from logtool.io.registry import READERS
+    from logtool.model import FlightLog
 
 HEAD_BYTES: Final = 64
 
 __all__ = ['READERS', 'LogFormat', 'LogReader', 'open_log', 'sniff_format', 'warn_issues']
+
+# Imported on first access, so that `import logtool.io` does not load every reader's libraries.
+_LAZY: Final = {'READERS': 'logtool.io.registry', 'LogFormat': 'logtool.io.protocol',
+                'LogReader': 'logtool.io.protocol'}
+
+
+def __getattr__(name: str) -> Any:
+    """Import READERS, LogFormat and LogReader on first access."""
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    msg = f'module {__name__!r} has no attribute {name!r}'
+    raise AttributeError(msg)
 
 
 def sniff_format(path: Path) -> type[LogReader]:
@@ -34,6 +52,8 @@ def sniff_format(path: Path) -> type[LogReader]:
             raise LogReadError(msg)
         with path.open('rb') as fh:
             head = fh.read(HEAD_BYTES)
+    from logtool.io.registry import READERS
+
     for reader in READERS.values():
         if reader.sniff(path, head):
             return reader

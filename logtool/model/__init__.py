@@ -1,44 +1,89 @@
-"""Canonical flight-log model: FlightLog, channel registry, frames, time base."""
+"""Canonical flight-log model: FlightLog, channel registry, frames, time base.
 
-from logtool.model.channels import CHANNELS, ChannelSpec, make_channel, numbered
-from logtool.model.flightlog import FlightLog, ParamValue, SourceInfo
-from logtool.model.messages import (
-    SEVERITIES,
-    empty_messages,
-    make_messages,
-    merge_messages,
-    severity_rank,
-    syslog_severity,
-)
-from logtool.model.timebase import (
-    align,
-    median_rate,
-    resample,
-    sample_rate,
-    to_seconds,
-    uniform_grid,
-)
-from logtool.model.topics import Topics
+Names are imported from their submodules on first access (pandas loads then, not at import).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, Final
+
+if TYPE_CHECKING:
+    from logtool.model.battery import normalised_command, reference_voltage
+    from logtool.model.channels import CHANNELS, ChannelSpec, make_channel, numbered
+    from logtool.model.flightlog import FlightLog, ParamValue, SourceInfo
+    from logtool.model.limits import OutputLimits, output_limits, saturated
+    from logtool.model.messages import (
+        SEVERITIES,
+        empty_messages,
+        make_messages,
+        merge_messages,
+        severity_rank,
+        syslog_severity,
+    )
+    from logtool.model.phases import FlightPhases, flight_phases
+    from logtool.model.timebase import (
+        align,
+        median_rate,
+        resample,
+        sample_rate,
+        to_seconds,
+        uniform_grid,
+    )
+    from logtool.model.topics import Topics
 
 __all__ = [
     'CHANNELS',
     'SEVERITIES',
     'ChannelSpec',
     'FlightLog',
+    'FlightPhases',
+    'OutputLimits',
     'ParamValue',
     'SourceInfo',
     'Topics',
     'align',
     'empty_messages',
+    'flight_phases',
     'make_channel',
     'make_messages',
     'median_rate',
     'merge_messages',
+    'normalised_command',
     'numbered',
+    'output_limits',
+    'reference_voltage',
     'resample',
     'sample_rate',
+    'saturated',
     'severity_rank',
     'syslog_severity',
     'to_seconds',
     'uniform_grid',
 ]
+
+
+# name -> submodule that defines it
+_LAZY: Final = {
+    'CHANNELS': 'channels', 'ChannelSpec': 'channels', 'make_channel': 'channels',
+    'numbered': 'channels', 'FlightLog': 'flightlog', 'ParamValue': 'flightlog',
+    'SourceInfo': 'flightlog', 'SEVERITIES': 'messages', 'empty_messages': 'messages',
+    'make_messages': 'messages', 'merge_messages': 'messages', 'severity_rank': 'messages',
+    'syslog_severity': 'messages', 'align': 'timebase', 'median_rate': 'timebase',
+    'resample': 'timebase', 'sample_rate': 'timebase', 'to_seconds': 'timebase',
+    'uniform_grid': 'timebase', 'Topics': 'topics',
+    'FlightPhases': 'phases', 'flight_phases': 'phases', 'OutputLimits': 'limits',
+    'output_limits': 'limits', 'saturated': 'limits', 'normalised_command': 'battery',
+    'reference_voltage': 'battery',
+}
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name from its submodule on first access."""
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(f'{__name__}.{_LAZY[name]}'), name)
+        globals()[name] = value
+        return value
+    msg = f'module {__name__!r} has no attribute {name!r}'
+    raise AttributeError(msg)
