@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from datetime import datetime
 from types import MappingProxyType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
@@ -17,6 +17,9 @@ from logtool.model.channels import CHANNELS
 from logtool.model.messages import empty_messages
 from logtool.model.timebase import sample_rate
 from logtool.model.topics import Topics
+
+if TYPE_CHECKING:
+    from logtool.model.phases import FlightPhases
 
 ParamValue = float | int | str
 
@@ -64,6 +67,7 @@ class FlightLog:
     messages: pd.DataFrame = field(default_factory=empty_messages)
     issues: tuple[ImportIssue, ...] = ()
     metadata: Mapping[str, Any] = field(default_factory=dict)
+    _phases: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.topics, Topics):
@@ -89,6 +93,15 @@ class FlightLog:
         """Time [s] from log start to the last sample of any topic."""
         ends = [float(t[-1]) for t in map(self.topics.times, self.topics) if len(t)]
         return max(ends, default=0.0)
+
+    @property
+    def phases(self) -> FlightPhases:
+        """Armed, in-air and steady-hover intervals [s] (logtool.model.phases), computed once."""
+        if self._phases is None:
+            from logtool.model.phases import flight_phases
+
+            object.__setattr__(self, '_phases', flight_phases(self))
+        return self._phases
 
     def has(self, name: str) -> bool:
         """Return True if the canonical channel `name` is present with at least one sample."""
@@ -136,6 +149,8 @@ class FlightLog:
             'vehicle': self.source.vehicle,
             'sitl': self.source.sitl,
             'issues': [str(issue) for issue in self.issues],
+            'flight': self.phases.summary(),
+            'messages': len(self.messages),
         }
 
 

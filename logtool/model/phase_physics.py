@@ -1,0 +1,145 @@
+"""Flight phases from physics, for logs without the autopilot's own land detector.
+
+In the air = collective thrust well above its ground level, confirmed (where the log has a
+position) by a height change: a vehicle on the ground with spinning motors does not climb.
+Steady hover = in the air with low body rates, low speed and near-constant thrust.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Final
+
+import numpy as np
+import pandas as pd
+
+from logtool.model import intervals as iv
+from logtool.model.intervals import Intervals
+from logtool.model.timebase import GridTooLargeError, resample, uniform_grid
+
+if TYPE_CHECKING:
+    from logtool.model.flightlog import FlightLog
+
+GRID_HZ: Final = 10.0           # phase decisions need no finer time resolution [Hz]
+THRUST_SPAN_MIN: Final = 0.05   # thrust range [1] below which thrust tells nothing
+CLIMB_MIN_M: Final = 0.5        # height change [m] that confirms a thrust-high span as flight
+MIN_FLIGHT_S: Final = 1.0       # shorter thrust-high spans are not flights [s]
+RUNNING_MIN: Final = 0.02       # mean motor command [1] above which motors run
+HOVER_RATE_MAX: Final = 0.15    # body-rate norm [rad/s], 1 s mean
+HOVER_SPEED_MAX: Final = 0.5    # speed [m/s], 1 s mean
+HOVER_THRUST_STD_MAX: Final = 0.03  # thrust standard deviation [1] over 1 s
+HOVER_MIN_S: Final = 2.0        # shortest steady-hover segment [s]
+
+
+def _grid(t0: float, t1: float) -> np.ndarray | None:
+    try:
+        return uniform_grid(t0, t1, GRID_HZ)
+    except GridTooLargeError:
+        return None
+
+
+def _on_grid(log: FlightLog, name: str, grid: np.ndarray) -> np.ndarray | None:
+    """A channel's columns on the grid, (n, k), NaN outside its span; None if absent."""
+    if not log.has(name):
+        return None
+    frame = log.channel(name)
+    frame = frame[~frame.index.duplicated()]
+    if len(frame) < 2:
+        return None
+    return resample(frame.astype(np.float64), grid).to_numpy()
+
+
+def thrust_proxy(log: FlightLog, grid: np.ndarray) -> tuple[np.ndarray, str] | None:
+    """Collective thrust on the grid in [0, 1] (setpoint, else mean motor, else rotor speed)."""
+    sp = _on_grid(log, 'thrust_setpoint', grid)
+    if sp is not None and np.isfinite(sp[:, 2]).any():
+        return -sp[:, 2], 'thrust_setpoint'
+    for name in ('motor', 'rotor_speed'):
+        values = _on_grid(log, name, grid)
+        if values is not None and np.isfinite(values).any():
+            mean = np.nanmean(np.abs(values), axis=1) if values.shape[1] else None
+            if mean is None:
+                continue
+            top = np.nanmax(mean)
+            return (mean / top if name == 'rotor_speed' and top > 0 else mean), name
+    return None
+
+
+def motors_running(log: FlightLog, end: float) -> Intervals | None:
+    """When the motors ran (mean motor command or rotor speed above zero), or None if unknown."""
+    grid = _grid(0.0, end)
+    for name in ('motor', 'rotor_speed'):
+        values = None if grid is None else _on_grid(log, name, grid)
+        if values is None or not values.shape[1]:
+            continue
+        mean = np.nanmean(np.abs(values), axis=1)
+        level = RUNNING_MIN if name == 'motor' else RUNNING_MIN * np.nanmax(mean)
+        return iv.runs(grid, np.nan_to_num(mean) > level, end)
+    return None
+
+
+def in_air_from_physics(log: FlightLog, end: float,
+                        guard: Intervals | None) -> tuple[Intervals, str] | None:
+    """In-air intervals from thrust and height, inside `guard` (armed/motors-running) if given."""
+    grid = _grid(0.0, end)
+    if grid is None or len(grid) < 2:
+        return None
+    thrust = thrust_proxy(log, grid)
+    pos = _on_grid(log, 'position', grid)
+    height = -pos[:, 2] if pos is not None and np.isfinite(pos[:, 2]).any() else None
+    spans: Intervals | None = None
+    what = ''
+    if thrust is not None:
+        lo, hi = np.nanpercentile(thrust[0], [5, 90])
+        if hi - lo >= THRUST_SPAN_MIN:
+            high = np.nan_to_num(thrust[0], nan=lo) > lo + 0.5 * (hi - lo)
+            spans = iv.drop_short(iv.bridge(iv.runs(grid, high, end), 0.5), MIN_FLIGHT_S)
+            what = f'physics: {thrust[1]} above half its range'
+            if height is not None:
+                spans = tuple(s for s in spans if _height_range(grid, height, s) >= CLIMB_MIN_M)
+                what += f', height change >= {CLIMB_MIN_M} m'
+    if spans is None and height is not None:
+        ground = np.nanpercentile(height, 2)
+        aloft = np.nan_to_num(height, nan=ground) > ground + CLIMB_MIN_M
+        spans = iv.drop_short(iv.runs(grid, aloft, end), MIN_FLIGHT_S)
+        what = f'physics: height > {CLIMB_MIN_M} m above its lowest level'
+    if spans is None:
+        return None
+    if guard is not None:
+        spans = iv.intersect(spans, guard)
+    return spans, what
+
+
+def _height_range(grid: np.ndarray, height: np.ndarray, span: tuple[float, float]) -> float:
+    inside = (grid >= span[0]) & (grid <= span[1]) & np.isfinite(height)
+    return float(np.ptp(height[inside])) if inside.any() else 0.0
+
+
+def _rolling(x: np.ndarray, stat: str) -> np.ndarray:
+    roll = pd.Series(x).rolling(int(GRID_HZ), center=True, min_periods=int(GRID_HZ) // 2)
+    return (roll.mean() if stat == 'mean' else roll.std()).to_numpy()
+
+
+def hover_segments(log: FlightLog, in_air: Intervals) -> Intervals:
+    """Steady-hover segments inside `in_air`: low rates, low speed, near-constant thrust."""
+    if not in_air:
+        return ()
+    grid = _grid(in_air[0][0], in_air[-1][1])
+    if grid is None or len(grid) < 2:
+        return ()
+    ok = iv.mask(in_air, grid)
+    tests = 0
+    gyro = _on_grid(log, 'gyro', grid)
+    if gyro is not None:
+        ok &= _rolling(np.linalg.norm(gyro, axis=1), 'mean') < HOVER_RATE_MAX
+        tests += 1
+    vel = _on_grid(log, 'velocity', grid)
+    if vel is not None:
+        ok &= _rolling(np.linalg.norm(vel, axis=1), 'mean') < HOVER_SPEED_MAX
+        tests += 1
+    thrust = thrust_proxy(log, grid)
+    if thrust is not None:
+        ok &= _rolling(thrust[0], 'std') < HOVER_THRUST_STD_MAX
+    if not tests:
+        return ()
+    steady = iv.intersect(iv.runs(grid, ok, in_air[-1][1]), in_air)
+    return iv.drop_short(steady, HOVER_MIN_S)

@@ -1,0 +1,170 @@
+"""The autopilot's own armed and landed signals, per format, as time intervals [s].
+
+Each reader keeps the source's topic and field names, so this module names them: PX4 uORB
+(`actuator_armed.armed`, `vehicle_status.arming_state`, `vehicle_land_detected.landed`), PX4
+sdlog2 (`STAT.ArmS`, `LAND.Landed`), ArduPilot DataFlash (`ARM.ArmState`, `EV` ids, ArduPlane
+`STAT.Armed` / `STAT.isFlying`), MAVLink (`HEARTBEAT.base_mode`, `EXTENDED_SYS_STATE.landed_state`)
+and ROS mavros (`.../mavros/state` armed, `.../mavros/extended_state` landed_state).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Final
+
+import numpy as np
+
+from logtool.model.intervals import Intervals, runs
+
+if TYPE_CHECKING:
+    from logtool.model.flightlog import FlightLog
+
+Signal = tuple[Intervals, str]
+_Test = Callable[[np.ndarray], np.ndarray]
+
+ARMING_STATE_ARMED: Final = 2  # PX4 vehicle_status / sdlog2 STAT arming_state (v1.6 .. v1.17)
+MAV_MODE_FLAG_SAFETY_ARMED: Final = 128
+MAV_TYPE_GCS: Final = 6
+MAV_AUTOPILOT_INVALID: Final = 8
+MAV_LANDED_STATE_IN_AIR: Final = (2, 3, 4)  # IN_AIR, TAKEOFF, LANDING
+# ArduPilot LogEvent ids (AP_Logger LogStructure.h; the same numbers since Copter 3.x).
+EV_ARMED: Final = 10
+EV_DISARMED: Final = 11
+EV_LAND_COMPLETE: Final = 18
+EV_NOT_LANDED: Final = 28
+
+
+def _nonzero(v: np.ndarray) -> np.ndarray:
+    return np.nan_to_num(v.astype(np.float64)) != 0
+
+
+def _zero(v: np.ndarray) -> np.ndarray:
+    return np.nan_to_num(v.astype(np.float64), nan=1.0) == 0
+
+
+def _armed_state(v: np.ndarray) -> np.ndarray:
+    return v.astype(np.float64) == ARMING_STATE_ARMED
+
+
+def _landed_state_in_air(v: np.ndarray) -> np.ndarray:
+    return np.isin(v.astype(np.float64), MAV_LANDED_STATE_IN_AIR)
+
+
+# (topic, field, state test), tried in order; the first topic present with samples wins.
+ARMED_FIELDS: Final[tuple[tuple[str, str, _Test], ...]] = (
+    ('actuator_armed', 'armed', _nonzero),
+    ('vehicle_status', 'arming_state', _armed_state),
+    ('STAT', 'ArmS', _armed_state),         # PX4 sdlog2
+    ('STAT', 'Armed', _nonzero),            # ArduPlane
+    ('mavros/state', 'armed', _nonzero),    # ROS, matched as a topic-name suffix
+)
+IN_AIR_FIELDS: Final[tuple[tuple[str, str, _Test], ...]] = (
+    ('vehicle_land_detected', 'landed', _zero),
+    ('LAND', 'Landed', _zero),              # PX4 sdlog2
+    ('STAT', 'isFlying', _nonzero),         # ArduPlane
+    ('EXTENDED_SYS_STATE', 'landed_state', _landed_state_in_air),
+    ('mavros/extended_state', 'landed_state', _landed_state_in_air),
+)
+
+
+def armed_signal(log: FlightLog, end: float) -> Signal | None:
+    """Armed intervals from the autopilot's own signal, or None when the log has none."""
+    found = _fields(log, ARMED_FIELDS, end)
+    if found is not None:
+        return found
+    ta, sa = _event_stream(log, 'ARM', 'ArmState', {})
+    te, se = _event_stream(log, 'EV', 'Id', {EV_ARMED: True, EV_DISARMED: False})
+    if len(ta) or len(te):
+        names = (('ARM.ArmState', len(ta)), (f'EV ids {EV_ARMED}/{EV_DISARMED}', len(te)))
+        what = ' + '.join(name for name, count in names if count)
+        return _from_events(np.r_[ta, te], np.r_[sa, se], end), what
+    return _heartbeat_armed(log, end)
+
+
+def in_air_signal(log: FlightLog, end: float) -> Signal | None:
+    """In-air intervals from the autopilot's own land detector, or None when the log has none."""
+    found = _fields(log, IN_AIR_FIELDS, end)
+    if found is not None:
+        return found
+    return _events(log, 'EV', 'Id', end, {EV_NOT_LANDED: True, EV_LAND_COMPLETE: False})
+
+
+def _topic_key(log: FlightLog, name: str) -> str | None:
+    if name in log.topics:
+        return name
+    if '/' in name:
+        return next((k for k in log.topics if k.endswith(name)), None)
+    return None
+
+
+def _fields(log: FlightLog, table: tuple[tuple[str, str, _Test], ...], end: float,
+            ) -> Signal | None:
+    for topic, name, test in table:
+        key = _topic_key(log, topic)
+        if key is None or name not in log.topics.columns(key):
+            continue
+        t = log.topics.times(key)
+        if not len(t):
+            continue
+        try:
+            state = test(np.asarray(log.topics.column(key, name)))
+        except (TypeError, ValueError):
+            continue
+        ok = np.isfinite(t)
+        t, state = t[ok], state[ok]
+        if not len(t):
+            continue
+        t = np.r_[min(0.0, float(t[0])), t[1:]]  # the first state holds back to log start
+        return runs(t, state, end), f'{key}.{name}'
+    return None
+
+
+def _event_stream(log: FlightLog, topic: str, name: str,
+                  states: dict[int, bool]) -> tuple[np.ndarray, np.ndarray]:
+    """(t, state) of the events of `topic` that set a state; ARM.ArmState is its own state."""
+    if topic not in log.topics or name not in log.topics.columns(topic):
+        return np.empty(0), np.empty(0, dtype=bool)
+    t = log.topics.times(topic)
+    v = np.nan_to_num(np.asarray(log.topics.column(topic, name), dtype=np.float64), nan=-1.0)
+    if not states:
+        return t, v != 0
+    keep = np.isin(v, list(states))
+    return t[keep], np.array([states[int(x)] for x in v[keep]], dtype=bool)
+
+
+def _from_events(t: np.ndarray, state: np.ndarray, end: float) -> Intervals:
+    """Intervals of an event stream; before the first event the opposite state holds."""
+    order = np.argsort(t, kind='stable')
+    t, state = t[order], state[order]
+    return runs(np.r_[0.0, t], np.r_[not state[0], state], end)
+
+
+def _events(log: FlightLog, topic: str, name: str, end: float,
+            states: dict[int, bool]) -> Signal | None:
+    t, state = _event_stream(log, topic, name, states)
+    if not len(t):
+        return None
+    what = f'{topic}.{name}' if not states else f'{topic} ids ' + '/'.join(map(str, states))
+    return _from_events(t, state, end), what
+
+
+def _heartbeat_armed(log: FlightLog, end: float) -> Signal | None:
+    """MAVLink HEARTBEAT base_mode armed bit of the vehicle (not ground stations)."""
+    for key in log.topics:
+        if key.split('.')[0] != 'HEARTBEAT':
+            continue
+        cols = log.topics.columns(key)
+        if 'base_mode' not in cols:
+            continue
+        t = log.topics.times(key)
+        keep = np.ones(len(t), dtype=bool)
+        for col, bad in (('type', MAV_TYPE_GCS), ('autopilot', MAV_AUTOPILOT_INVALID)):
+            if col in cols:
+                keep &= np.asarray(log.topics.column(key, col)).astype(np.float64) != bad
+        if not keep.any():
+            continue
+        mode = np.nan_to_num(np.asarray(log.topics.column(key, 'base_mode'), np.float64))
+        armed = (mode[keep].astype(np.int64) & MAV_MODE_FLAG_SAFETY_ARMED) != 0
+        tk = t[keep]
+        return runs(np.r_[min(0.0, float(tk[0])), tk[1:]], armed, end), f'{key}.base_mode'
+    return None
