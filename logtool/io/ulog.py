@@ -174,11 +174,19 @@ def _walk_kernel():
 
 
 def _pwm_range(params: dict[str, float | int | str]) -> PwmRange:
-    """PWM range [us] per output: PWM_MAIN_MIN<n>/MAX<n> (v1.13+), else PWM_MIN/PWM_MAX."""
-    default_lo = float(params.get('PWM_MAIN_MIN', params.get('PWM_MIN', 1000)))
-    default_hi = float(params.get('PWM_MAIN_MAX', params.get('PWM_MAX', 2000)))
-    lo = [float(params.get(f'PWM_MAIN_MIN{i}', default_lo)) for i in range(1, 17)]
-    hi = [float(params.get(f'PWM_MAIN_MAX{i}', default_hi)) for i in range(1, 17)]
+    """PWM range [us] per output: PWM_MAIN_MIN<n>/MAX<n>, else the global PWM_MIN/PWM_MAX.
+
+    A per-output value of -1 (PX4 v1.9-v1.12's default) means 'use the global PWM_MIN/PWM_MAX';
+    without those, 1000/2000 us (PX4's defaults).
+    """
+    def value(name: str, fallback: float) -> float:
+        v = params.get(name)
+        return float(v) if isinstance(v, int | float) and np.isfinite(v) and v > 0 else fallback
+
+    default_lo = value('PWM_MAIN_MIN', value('PWM_MIN', 1000.0))
+    default_hi = value('PWM_MAIN_MAX', value('PWM_MAX', 2000.0))
+    lo = [value(f'PWM_MAIN_MIN{i}', default_lo) for i in range(1, 17)]
+    hi = [value(f'PWM_MAIN_MAX{i}', default_hi) for i in range(1, 17)]
     return PwmRange(np.array(lo), np.array(hi))
 
 
