@@ -114,8 +114,8 @@ def _px4(log: FlightLog, n: int) -> OutputLimits:
     dis = []
     for i in range(n):
         value = _num(p, f'PWM_MAIN_DIS{i + 1}')
-        if value is None or value < 0:
-            value = _num(p, 'PWM_DISARMED')
+        if value is None or value < 0:  # -1: the global disarmed value (v1.12: PWM_MAIN_DISARM)
+            value = _num(p, 'PWM_MAIN_DISARM') or _num(p, 'PWM_DISARMED')
         lo, hi = pwm.low[min(i, len(pwm.low) - 1)], pwm.high[min(i, len(pwm.high) - 1)]
         dis.append(np.nan if value is None or not hi > lo else (value - lo) / (hi - lo))
     disarmed = np.array(dis) if n else None

@@ -28,6 +28,7 @@ HOVER_RATE_MAX: Final = 0.15    # body-rate norm [rad/s], 1 s mean
 HOVER_SPEED_MAX: Final = 0.5    # speed [m/s], 1 s mean
 HOVER_THRUST_STD_MAX: Final = 0.03  # thrust standard deviation [1] over 1 s
 HOVER_MIN_S: Final = 2.0        # shortest steady-hover segment [s]
+WINGED: Final = frozenset({'vtol', 'fixed_wing'})
 
 
 def _grid(t0: float, t1: float) -> np.ndarray | None:
@@ -88,6 +89,8 @@ def in_air_from_physics(log: FlightLog, end: float,
     height = -pos[:, 2] if pos is not None and np.isfinite(pos[:, 2]).any() else None
     spans: Intervals | None = None
     what = ''
+    if log.source.vehicle in WINGED:  # lift motors stop in forward flight: height decides
+        thrust = None
     if thrust is not None:
         lo, hi = np.nanpercentile(thrust[0], [5, 90])
         if hi - lo >= THRUST_SPAN_MIN:

@@ -30,6 +30,7 @@ MAV_LANDED_STATE_IN_AIR: Final = (2, 3, 4)  # IN_AIR, TAKEOFF, LANDING
 # ArduPilot LogEvent ids (AP_Logger LogStructure.h; the same numbers since Copter 3.x).
 EV_ARMED: Final = 10
 EV_DISARMED: Final = 11
+EV_AUTO_ARMED: Final = 15  # armed with throttle raised: armed at that time
 EV_LAND_COMPLETE: Final = 18
 EV_NOT_LANDED: Final = 28
 
@@ -78,6 +79,12 @@ def armed_signal(log: FlightLog, end: float) -> Signal | None:
         names = (('ARM.ArmState', len(ta)), (f'EV ids {EV_ARMED}/{EV_DISARMED}', len(te)))
         what = ' + '.join(name for name, count in names if count)
         return _from_events(np.r_[ta, te], np.r_[sa, se], end), what
+    if 'EV' in log.topics and log.parameters.get('LOG_DISARMED') == 0:
+        # ArduPilot with LOG_DISARMED = 0 logs only while armed: no event, armed throughout
+        return ((0.0, end),), 'LOG_DISARMED = 0 (ArduPilot logs only while armed), no arm event'
+    t_auto, _ = _event_stream(log, 'EV', 'Id', {EV_AUTO_ARMED: True})
+    if len(t_auto):
+        return ((float(t_auto.min()), end),), f'EV id {EV_AUTO_ARMED} AUTO_ARMED, no arm event'
     return _heartbeat_armed(log, end)
 
 
@@ -86,7 +93,18 @@ def in_air_signal(log: FlightLog, end: float) -> Signal | None:
     found = _fields(log, IN_AIR_FIELDS, end)
     if found is not None:
         return found
-    return _events(log, 'EV', 'Id', end, {EV_NOT_LANDED: True, EV_LAND_COMPLETE: False})
+    found = _events(log, 'EV', 'Id', end, {EV_NOT_LANDED: True, EV_LAND_COMPLETE: False})
+    if found is None and _copter_events(log):
+        # ArduCopter starts landed and logs EV NOT_LANDED at take-off: none means no take-off
+        return (), f'EV (no id {EV_NOT_LANDED} NOT_LANDED: ArduCopter saw no take-off)'
+    return found
+
+
+def _copter_events(log: FlightLog) -> bool:
+    """True for an ArduPilot multirotor log with an EV stream (its land detector's events)."""
+    return (log.source.autopilot == 'ardupilot' and 'EV' in log.topics
+            and len(log.topics.times('EV')) > 0
+            and log.source.vehicle not in {'vtol', 'fixed_wing', None})
 
 
 def _topic_key(log: FlightLog, name: str) -> str | None:

@@ -88,19 +88,31 @@ class FlightPhases:
 
 
 def logging_gaps(log: FlightLog, max_gap_s: float = GAP_S) -> Intervals:
-    """Spans longer than `max_gap_s` [s] in which no topic of the log has a sample."""
-    covered: list[tuple[float, float]] = []
-    for key in log.topics:
-        t = np.asarray(log.topics.times(key), dtype=np.float64)
+    """Spans longer than `max_gap_s` [s] in which the flight data has no sample.
+
+    The flight data are the canonical channels (all topics for a log without any). A stream
+    covers the time between two of its samples up to max(max_gap_s, 3 x its 95th-percentile
+    sample interval) apart. Streams at 2 Hz or faster decide; only a log without any (bursty
+    telemetry) uses its slower ones.
+    """
+    streams = ([frame.index.to_numpy() for name, frame in log.channels.items() if name != 'mode']
+               or [log.topics.times(key) for key in log.topics])
+    spans: list[tuple[np.ndarray, float]] = []
+    for t in streams:
+        t = np.asarray(t, dtype=np.float64)
         t = t[np.isfinite(t)]
-        if len(t) < 2:
-            continue
-        cut = np.flatnonzero(np.diff(t) > max_gap_s)
+        if len(t) >= 10:
+            spans.append((t, float(np.percentile(np.diff(t), 95))))
+    fast = [s for s in spans if s[1] <= max_gap_s / 2]
+    covered: list[tuple[float, float]] = []
+    for t, p95 in fast or spans:
+        cut = np.flatnonzero(np.diff(t) > max(max_gap_s, 3.0 * p95))
         starts = np.r_[t[0], t[cut + 1]]
         ends = np.r_[t[cut], t[-1]]
         covered.extend(zip(starts.tolist(), ends.tolist(), strict=True))
-    end = log.duration
-    holes = iv.complement(iv.normalise(covered), 0.0, end)
+    if not covered:
+        return ()
+    holes = iv.complement(iv.normalise(covered), 0.0, log.duration)
     return tuple(h for h in holes if h[1] - h[0] > max_gap_s)
 
 
