@@ -91,6 +91,17 @@ def rate_command(e_r: Float1D, k_r: Float1D, euler: Float1D, euler_d_dot: Float1
 
 
 @njit(cache=True)
+def indi_base(wdot_s: float, u_s: float, g: float) -> float:
+    """INDI increment base (2-45 / 2-54): u_s - wdot_s / g.
+
+    The input that would cancel the measured (filtered) angular acceleration wdot_s [rad/s^2]
+    given the filtered applied input u_s and the control effectiveness g [rad/s^2 per unit];
+    the command is this plus the virtual feedback nu_f = K_w (omega_d - omega) / g.
+    """
+    return u_s - wdot_s / g
+
+
+@njit(cache=True)
 def indi_rate_run(omega: np.ndarray, omega_d: np.ndarray, fan: np.ndarray, fan_d: np.ndarray,
                   p: np.ndarray, bmat: np.ndarray, bpinv: np.ndarray, nv: np.ndarray,
                   lo: np.ndarray, hi: np.ndarray, filt: np.ndarray, dt: float,
@@ -143,7 +154,7 @@ def indi_rate_run(omega: np.ndarray, omega_d: np.ndarray, fan: np.ndarray, fan_d
             h2 = p[j] * fan_s * fan_s
             hgj = hg0 if j == 0 else (hg1 if j == 1 else 0.0)
             tj = (2.0 * p[j] * nu_s[j] * fan_s + hgj) * dfan
-            nu_i[j] = -(wdot_s[j] + tj) / h2 + nu_s[j] - nu_g[j]
+            nu_i[j] = indi_base(wdot_s[j] + tj, nu_s[j], h2) - nu_g[j]
             fb = p[8 + j] * (omega_d[k, j] - omega[k, j])
             nu_f[j] = fb if fb_in_nu else fb / h2
         if priority:

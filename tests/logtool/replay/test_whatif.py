@@ -1,0 +1,94 @@
+"""What-if flights and observers on what was applied (issue 14): simulated truth and the sample."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from logtool.control.px4_rate import Px4RateParams
+from logtool.io import open_log
+from logtool.replay.inputs import ReplayInputs
+from logtool.replay.observers import unexplained_torque
+from logtool.replay.plant import RatePlant, identify_rate_plant
+from logtool.replay.whatif import MODEL_STACKS, fly, what_if
+from tests.conftest import REPO
+
+PLANT = RatePlant(np.array([250.0, 230.0, 20.0]), np.array([0.012, 0.012, 0.012]),
+                  np.array([0.04, 0.04, 0.05]))
+PX4 = Px4RateParams.from_parameters({
+    'MC_ROLLRATE_P': 0.15, 'MC_ROLLRATE_I': 0.2, 'MC_ROLLRATE_D': 0.003, 'MC_ROLLRATE_K': 1.0,
+    'MC_PITCHRATE_P': 0.15, 'MC_PITCHRATE_I': 0.2, 'MC_PITCHRATE_D': 0.003,
+    'MC_PITCHRATE_K': 1.0, 'MC_YAWRATE_P': 0.2, 'MC_YAWRATE_I': 0.1, 'MC_YAWRATE_K': 1.0,
+    'IMU_DGYRO_CUTOFF': 30.0})
+D_STEP = np.array([6.0, -4.0, 0.8])   # injected disturbance [rad/s^2] from T_ON
+T_ON = 4.0
+
+
+def _flight(stack: str, d: np.ndarray, n: int = 3000, dt: float = 0.004,
+            seed: int = 0) -> tuple[ReplayInputs, np.ndarray, np.ndarray, np.ndarray]:
+    t = np.arange(n) * dt
+    rng = np.random.default_rng(seed)
+    sp = 0.4 * np.sign(np.sin(2 * np.pi * 0.4 * t))[:, None] * np.array([1.0, -0.7, 0.5])
+    sp = sp + 0.05 * rng.standard_normal((n, 3))
+    inputs = ReplayInputs(t, {'rate_setpoint': sp, 'gyro': np.zeros((n, 3))}, {}, {}, 'px4')
+    dist = (t >= T_ON)[:, None] * d + 0.5 * rng.standard_normal((n, 3)) * np.abs(d) / 10
+    known = (t >= T_ON)[:, None] * d / PLANT.b    # MC-LADRC's w0: the step, as a model knows it
+    omega, _, u_app, _ = fly(stack, inputs, PLANT, dist, known,
+                             PX4 if stack == 'px4' else None, mixer=False)
+    return inputs, omega, u_app, dist
+
+
+def test_open_loop_observers_recover_injected_torque_within_10_percent() -> None:
+    inputs, omega, u_app, _ = _flight('px4', D_STEP)
+    est = unexplained_torque(inputs.t, omega, u_app, PLANT)
+    steady = (inputs.t > T_ON + 3.0)
+    for j in range(3):
+        for series in (est.accel, est.accel_leso):
+            got = float(np.mean(series[steady, j]))
+            assert abs(got - D_STEP[j]) <= 0.10 * abs(D_STEP[j]), (j, got, D_STEP[j])
+        before = float(np.mean(est.accel[(inputs.t > 1.0) & (inputs.t < T_ON), j]))
+        assert abs(before) <= 0.10 * abs(D_STEP[j])
+    # equivalent command = accel / b [normalised torque]
+    np.testing.assert_allclose(est.command * PLANT.b, est.accel, rtol=1e-12)
+
+
+def test_identify_rate_plant_recovers_simulated_plant() -> None:
+    inputs, omega, u_app, _ = _flight('px4', np.zeros(3), n=6000)
+    fit = identify_rate_plant(inputs.t, omega, u_app)
+    np.testing.assert_allclose(fit.b, PLANT.b, rtol=0.15)
+    assert np.all(np.abs(fit.lag - PLANT.lag) < 0.02)
+
+
+def test_stacks_differ_from_each_other_with_disturbance() -> None:
+    runs = {s: _flight(s, D_STEP)[1] for s in ('px4', *MODEL_STACKS)}
+    names = list(runs)
+    for i, a in enumerate(names):
+        assert np.all(np.isfinite(runs[a])) and np.max(np.abs(runs[a])) < 5.0, a
+        for b in names[i + 1:]:
+            assert not np.allclose(runs[a], runs[b], atol=1e-6), (a, b)
+
+
+def test_what_if_on_the_sample() -> None:
+    w = what_if(open_log(REPO / 'fixtures' / 'sample.ulg'))
+    rows = dict(w.rows())
+    assert set(MODEL_STACKS) <= set(rows)
+    assert any('autopilot controller not flown' in n for n in w.notes)  # no MC_* gains logged
+    keys = {'rms_error', 'max_error', 'effort_rms', 'saturation_s'}
+    vals = {}
+    for name, m in rows.items():
+        for axis in ('roll', 'pitch', 'yaw'):
+            assert keys <= set(m[axis]), (name, axis)
+            assert m[axis]['rms_error'] is not None and m[axis]['rms_error'] > 0
+        vals[name] = tuple(m[a]['rms_error'] for a in ('roll', 'pitch', 'yaw'))
+    assert len(set(vals.values())) == len(vals), vals   # every row differs
+    # MC-LADRC's w0 (the known, slow disturbance) makes it differ from LADRC
+    assert not np.allclose(w.flights['ladrc'].omega, w.flights['mc-ladrc'].omega)
+
+
+@pytest.mark.parametrize('stack', MODEL_STACKS)
+def test_model_stacks_track_a_square_wave(stack: str) -> None:
+    inputs, omega, _, _ = _flight(stack, np.zeros(3))
+    sp = inputs['rate_setpoint']
+    late = inputs.t > 2.0
+    err = np.sqrt(np.mean((sp[late] - omega[late]) ** 2, axis=0))
+    assert np.all(err < 0.9 * np.sqrt(np.mean(sp[late] ** 2, axis=0))), err
