@@ -7,6 +7,7 @@ Steady hover = in the air with low body rates, low speed and near-constant thrus
 
 from __future__ import annotations
 
+import warnings
 from typing import TYPE_CHECKING, Final
 
 import numpy as np
@@ -38,6 +39,13 @@ def _grid(t0: float, t1: float) -> np.ndarray | None:
         return None
 
 
+def _row_mean(values: np.ndarray) -> np.ndarray:
+    """Mean |value| per row over finite columns; NaN where a row has none."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', RuntimeWarning)  # all-NaN rows: NaN is the answer
+        return np.nanmean(np.abs(values), axis=1)
+
+
 def _on_grid(log: FlightLog, name: str, grid: np.ndarray) -> np.ndarray | None:
     """A channel's columns on the grid, (n, k), NaN outside its span; None if absent."""
     if not log.has(name):
@@ -57,9 +65,9 @@ def thrust_proxy(log: FlightLog, grid: np.ndarray) -> tuple[np.ndarray, str] | N
     for name in ('motor', 'rotor_speed'):
         values = _on_grid(log, name, grid)
         if values is not None and np.isfinite(values).any():
-            mean = np.nanmean(np.abs(values), axis=1) if values.shape[1] else None
-            if mean is None:
+            if not values.shape[1]:
                 continue
+            mean = _row_mean(values)
             top = np.nanmax(mean)
             return (mean / top if name == 'rotor_speed' and top > 0 else mean), name
     return None
@@ -72,7 +80,7 @@ def motors_running(log: FlightLog, end: float) -> Intervals | None:
         values = None if grid is None else _on_grid(log, name, grid)
         if values is None or not values.shape[1]:
             continue
-        mean = np.nanmean(np.abs(values), axis=1)
+        mean = _row_mean(values)
         level = RUNNING_MIN if name == 'motor' else RUNNING_MIN * np.nanmax(mean)
         return iv.runs(grid, np.nan_to_num(mean) > level, end)
     return None
