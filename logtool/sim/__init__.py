@@ -9,9 +9,11 @@ World NED, body FRD, quaternions w-x-y-z, SI units, time [s] from the start of t
 
 from logtool.sim.disturbances import Disturbances
 from logtool.sim.ducted_fan import hover_fan_speed, simulate_ducted_fan
+from logtool.sim.faults import FaultError, Faults, MotorFailure, RotorLoss, parse_fault
 from logtool.sim.flight import FlightResult, SimConfig, default_gains, simulate
 from logtool.sim.manoeuvres import MANOEUVRES, ManoeuvreError, Reference, make_reference
 from logtool.sim.output import OutputFormatError, save_flight
+from logtool.sim.realism import Realism, RealismError
 from logtool.sim.sensors import SensorConfig
 from logtool.sim.tiltrotor import Nozzles, simulate_tiltrotor
 from logtool.sim.tiltrotor_flight import TiltrotorFlight, fly_tiltrotor
@@ -19,11 +21,17 @@ from logtool.sim.tiltrotor_flight import TiltrotorFlight, fly_tiltrotor
 __all__ = [
     'MANOEUVRES',
     'Disturbances',
+    'FaultError',
+    'Faults',
     'FlightResult',
     'ManoeuvreError',
+    'MotorFailure',
     'Nozzles',
     'OutputFormatError',
+    'Realism',
+    'RealismError',
     'Reference',
+    'RotorLoss',
     'SensorConfig',
     'SimConfig',
     'TiltrotorFlight',
@@ -31,6 +39,7 @@ __all__ = [
     'fly_tiltrotor',
     'hover_fan_speed',
     'make_reference',
+    'parse_fault',
     'save_flight',
     'simulate',
     'simulate_ducted_fan',

@@ -15,16 +15,14 @@ from the repository root with:
 
 from __future__ import annotations
 
-import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from logtool._typing import Float1D, Float2D
 from logtool.airframe import Airframe
-from logtool.control.mixer import mix_quad_x, tau_sigma_gains
+from logtool.control.mixer import tau_sigma_gains
 from logtool.control.pid import (
     G_VKI_Z,
     N_OUT,
@@ -33,13 +31,26 @@ from logtool.control.pid import (
     CascadeGains,
     RateGains,
     VelocityGains,
-    cascade_step,
     init_state,
 )
 from logtool.sim import sensors
 from logtool.sim.disturbances import Disturbances
+from logtool.sim.faults import Faults
+from logtool.sim.kernel import (
+    B_VREF,
+    M_CM,
+    M_CT,
+    M_FLOOR,
+    M_LOSS,
+    M_T_FAIL,
+    M_T_LOSS,
+    N_MOTOR_COLS,
+    closed_loop,
+    pack_state,
+)
 from logtool.sim.manoeuvres import Reference, make_reference
-from logtool.sim.rigid_body import N_BODY, derivative, rk4_step, specific_force
+from logtool.sim.realism import Realism
+from logtool.sim.rigid_body import P_CM, P_GROUND, P_MASS
 from logtool.sim.rotors import hover_speed, hover_state, hover_throttle, quad_x_plant
 from logtool.sim.streams import log_streams
 
@@ -60,6 +71,8 @@ class SimConfig:
         slow_log_rate_hz: Rate [Hz] of attitude and trajectory setpoints.
         sensors: Sensor settings.
         disturbances: Wind and disturbances.
+        faults: Injected faults (faults.Faults); none by default.
+        realism: Realism switches (realism.Realism); the identification model by default.
     """
 
     manoeuvre: str = 'hover'
@@ -72,6 +85,8 @@ class SimConfig:
     slow_log_rate_hz: float = 50.0
     sensors: sensors.SensorConfig = field(default_factory=sensors.SensorConfig)
     disturbances: Disturbances = field(default_factory=Disturbances)
+    faults: Faults = field(default_factory=Faults)
+    realism: Realism = field(default_factory=Realism)
 
     def __post_init__(self) -> None:
         div = self.physics_rate_hz / self.ctrl_rate_hz
@@ -111,57 +126,6 @@ def default_gains(frame: Airframe) -> CascadeGains:
     return CascadeGains(velocity=vel, rate=rate, attitude=att)
 
 
-@njit(cache=True, nogil=True)
-def _closed_loop(x0: np.ndarray, dt: float, div: int, n_ticks: int, prm: np.ndarray,
-                 r_pos: np.ndarray, r_axis: np.ndarray, r_spin: np.ndarray, c_r: float,
-                 w_b: float, gains: np.ndarray, cstate: np.ndarray, ref: np.ndarray,
-                 n_gyro: np.ndarray, n_att: np.ndarray, n_pos: np.ndarray, n_vel: np.ndarray,
-                 mix_g: np.ndarray, mix_m: np.ndarray, wind: np.ndarray, f_ext: np.ndarray,
-                 tau_ext: np.ndarray, xs: np.ndarray, fs: np.ndarray, ctrl: np.ndarray,
-                 sigmas: np.ndarray, sig: np.ndarray, sat: np.ndarray, meas: np.ndarray) -> None:
-    nx = x0.shape[0]
-    x = x0.copy()
-    work = np.empty((5, nx))
-    dx = np.empty(nx)
-    w_ss = np.empty(4)
-    out = np.empty(N_OUT)
-    q = np.empty(4)
-    dtc = dt * div
-    xs[0] = x
-    derivative(x, x[N_BODY:], wind[0], f_ext[0], tau_ext[0], prm, r_pos, r_axis, r_spin, dx)
-    specific_force(x, dx, prm[1], fs[0])
-    k = 0
-    for j in range(n_ticks):
-        # what the controller sees: truth + noise (attitude noise as a small rotation)
-        ax, ay, az = 0.5 * n_att[j, 0], 0.5 * n_att[j, 1], 0.5 * n_att[j, 2]
-        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-        q[0] = qw - qx * ax - qy * ay - qz * az
-        q[1] = qx + qw * ax + qy * az - qz * ay
-        q[2] = qy + qw * ay + qz * ax - qx * az
-        q[3] = qz + qw * az + qx * ay - qy * ax
-        qn = math.sqrt(q[0] ** 2 + q[1] ** 2 + q[2] ** 2 + q[3] ** 2)
-        for i in range(4):
-            q[i] /= qn
-            meas[j, 6 + i] = q[i]
-        for i in range(3):
-            meas[j, i] = x[i] + n_pos[j, i]
-            meas[j, 3 + i] = x[3 + i] + n_vel[j, i]
-            meas[j, 10 + i] = x[10 + i] + n_gyro[j, i]
-        cascade_step(gains, cstate, meas[j, 0:3], meas[j, 3:6], q, meas[j, 10:13], ref[j],
-                     dtc, out)
-        sat[j] = mix_quad_x(out[9], out[10:13], mix_g, mix_m, sigmas[j], sig[j])
-        ctrl[j] = out
-        for i in range(4):
-            w_ss[i] = c_r * sigmas[j, i] + w_b
-        for _ in range(div):
-            rk4_step(x, dt, w_ss, wind[k], f_ext[k], tau_ext[k], prm, r_pos, r_axis, r_spin, work)
-            k += 1
-            xs[k] = x
-            derivative(x, w_ss, wind[k - 1], f_ext[k - 1], tau_ext[k - 1], prm, r_pos, r_axis,
-                       r_spin, dx)
-            specific_force(x, dx, prm[1], fs[k])
-
-
 @dataclass(frozen=True, slots=True)
 class FlightResult:
     """A simulated flight: truth on the physics grid, controller signals per tick, log streams.
@@ -176,7 +140,13 @@ class FlightResult:
         saturated: 1 where the mixer had to desaturate, shape (m,).
         measured: What the controller saw per tick: pos, vel, q, gyro (m, 13).
         streams: Log streams (see logtool.io.write_ulog) in SI units.
-        truth: Every true parameter (airframe, sensors, disturbances, gains, seed).
+        truth: Every true parameter (airframe, sensors, disturbances, faults, realism, gains,
+            seed).
+        speed_cmd: Commanded steady rotor speeds [rad/s] per physics step, before the motor
+            delay, shape (n + 1, 4).
+        battery: Pack voltage [V], current [A], charge used [mAh] per physics step (n + 1, 3).
+        wind: Wind [m/s NED] per physics step, shape (n + 1, 3).
+        rotor_gain: Per-rotor (c_T, c_M) factors at the end of the flight, shape (4, 2).
     """
 
     airframe: Airframe
@@ -193,6 +163,10 @@ class FlightResult:
     measured: Float2D
     streams: dict[str, dict[str, Float1D]]
     truth: dict[str, Any]
+    speed_cmd: Float2D
+    battery: Float2D
+    wind: Float2D
+    rotor_gain: Float2D
 
     @property
     def saturation_fraction(self) -> float:
@@ -200,14 +174,45 @@ class FlightResult:
         return float(np.mean(self.saturated))
 
 
+def _motor_table(n: int, faults: Faults, realism: Realism, seed: int) -> Float2D:
+    """Per-rotor rows of kernel.closed_loop's motor table (c_T spread, losses, failures)."""
+    motor = np.zeros((n, N_MOTOR_COLS))
+    motor[:, [M_CT, M_CM]] = 1.0
+    motor[:, [M_T_LOSS, M_T_FAIL]] = np.inf
+    if realism.ct_spread > 0:   # own stream: the other draws stay those of the nominal flight
+        spread = np.random.default_rng([seed, 1]).normal(0.0, realism.ct_spread, n)
+        motor[:, M_CT] = np.clip(1.0 + spread, 0.5, 1.5)
+    for loss in faults.rotor_loss:
+        i = loss.motor - 1
+        motor[i, M_LOSS] = 1.0 - (1.0 - motor[i, M_LOSS]) * (1.0 - loss.fraction)
+        motor[i, M_T_LOSS] = min(motor[i, M_T_LOSS], loss.t)
+    for fail in faults.motor_failure:
+        i = fail.motor - 1
+        motor[i, M_T_FAIL] = fail.t
+        motor[i, M_FLOOR] = fail.floor if fail.mode == 'output' else -1.0
+    return motor
+
+
+def _battery_array(cfg: sensors.SensorConfig) -> Float1D:
+    """kernel.closed_loop's battery vector; V_ref is set from the starting state later."""
+    return np.array([cfg.cells * cfg.v_full, cfg.cells * cfg.v_empty, cfg.capacity_mah * 3.6,
+                     cfg.r_internal, cfg.efficiency, cfg.i_avionics, 1.0])
+
+
 def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None = None,
              ) -> FlightResult:
     """Fly `config.manoeuvre` with the reference PID on a quad-X airframe.
 
+    The controller is tuned for, and its mixer built from, the nominal airframe: the faults'
+    CG offset, added mass, rotor losses and failures are unknown to it.
+
     Raises:
         AirframeError: The airframe lacks a simulation parameter or is not a quad-X.
+        FaultError: A fault names a motor the airframe does not have.
     """
     plant, mix_m = quad_x_plant(frame, purpose='the reference flight controller')
+    faults, realism = config.faults, config.realism
+    faults.check_motors(frame.n_rotors)
     sigma_h = hover_throttle(frame)
     gains = gains or default_gains(frame)
     mix = tau_sigma_gains(frame.c_T, frame.c_M, frame.C_r, frame.arm_length)  # type: ignore[arg-type]
@@ -228,6 +233,16 @@ def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None =
     u0 = sigma_h / (mix.th2s * frame.mass) - gains.velocity.g
     cstate[S_VI + 2] = u0 / packed[G_VKI_Z] if packed[G_VKI_Z] > 0 else 0.0
     x0 = hover_state(frame, plant, altitude=config.altitude)
+    prm = plant.prm.copy()
+    prm[P_MASS] += faults.added_mass
+    if realism.ground:
+        prm[P_GROUND] = 0.0
+    r_pos = plant.r_pos - np.asarray(faults.cg_offset, dtype=np.float64)
+    motor = _motor_table(plant.n_rotors, faults, realism, config.seed)
+    opts = np.array([realism.thr_mdl_fac, round(realism.motor_delay_s * config.physics_rate_hz),
+                     float(faults.battery_sag), float(faults.esc_compensated)])
+    bat = _battery_array(config.sensors)
+    bat[B_VREF] = pack_state(x0, float(prm[P_CM]), motor[:, :2].copy(), 0.0, bat)[0]
     xs = np.empty((n_steps + 1, plant.n_state))
     fs = np.empty((n_steps + 1, 3))
     ctrl = np.empty((n_ticks, N_OUT))
@@ -235,12 +250,17 @@ def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None =
     sig = np.empty((n_ticks, 4))
     sat = np.empty(n_ticks, dtype=np.int64)
     meas = np.empty((n_ticks, 13))
-    _closed_loop(x0, dt, div, n_ticks, plant.prm, plant.r_pos, plant.r_axis, plant.r_spin,
-                 plant.C_r, plant.w_b, packed, cstate, reference.ref, noise['gyro'],
-                 noise['att'], noise['pos'], noise['vel'], mix.as_array(), mix_m, wind, f_ext,
-                 tau_ext, xs, fs, ctrl, sigma, sig, sat, meas)
-    streams, imu_bias = log_streams(t, xs, fs, t_ctrl, reference, ctrl, sigma, sig, meas,
-                                    frame, config, rng)
+    speed_cmd = np.empty((n_steps + 1, plant.n_rotors))
+    battery = np.empty((n_steps + 1, 3))
+    closed_loop(x0, dt, div, n_ticks, prm, r_pos, plant.r_axis, plant.r_spin,
+                plant.C_r, plant.w_b, packed, cstate, reference.ref, noise['gyro'],
+                noise['att'], noise['pos'], noise['vel'], mix.as_array(), mix_m, wind, f_ext,
+                tau_ext, motor, opts, bat, xs, fs, ctrl, sigma, sig, sat, meas, speed_cmd,
+                battery)
+    gain_end = motor[:, :2] * (1.0 - np.where(t[-1] >= motor[:, M_T_LOSS],
+                                              motor[:, M_LOSS], 0.0))[:, None]
+    streams, imu_bias, imu_info = log_streams(t, xs, fs, t_ctrl, reference, ctrl, sigma, sig,
+                                              meas, battery, frame, config, rng)
     truth = {
         'airframe': frame.to_dict(),
         'seed': config.seed,
@@ -248,9 +268,22 @@ def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None =
         'duration_s': config.duration,
         'physics_rate_hz': config.physics_rate_hz,
         'ctrl_rate_hz': config.ctrl_rate_hz,
+        'log_rate_hz': min(config.log_rate_hz, config.ctrl_rate_hz),
+        'slow_log_rate_hz': min(config.slow_log_rate_hz, config.ctrl_rate_hz),
         'altitude_m': config.altitude,
         'sensors': config.sensors.to_dict(),
         'disturbances': config.disturbances.to_dict(),
+        'wind_mean_m_s_ned': np.mean(wind, axis=0).tolist(),
+        'faults': faults.to_dict(),
+        'realism': realism.to_dict(),
+        'imu': imu_info,
+        'mass_true_kg': frame.mass + faults.added_mass,
+        'rotors': [{'motor': i + 1, 'c_T': float(frame.c_T * motor[i, M_CT]),  # type: ignore[operator]
+                    'c_T_end': float(frame.c_T * gain_end[i, 0]),  # type: ignore[operator]
+                    'c_M_end': float(frame.c_M * gain_end[i, 1]),  # type: ignore[operator]
+                    'thrust_factor': float(motor[i, M_CT]),
+                    'thrust_factor_end': float(gain_end[i, 0])} for i in range(plant.n_rotors)],
+        'battery_v_ref': float(bat[B_VREF]),
         'gains': gains.to_dict(),
         'mixer': asdict(mix),
         'motor_order': 'as listed in airframe.rotor (the autopilot motor order)',
@@ -263,4 +296,4 @@ def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None =
         'frames': 'world NED, body FRD, quaternion w-x-y-z body->NED, time s from start',
     }
     return FlightResult(frame, config, gains, t, xs, fs, reference, ctrl, sigma, sig, sat, meas,
-                        streams, truth)
+                        streams, truth, speed_cmd, battery, wind, gain_end)

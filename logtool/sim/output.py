@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
-from typing import Final
+from typing import Any, Final
+
+import numpy as np
 
 from logtool.errors import LogtoolError
 from logtool.io.write_dataflash import ardupilot_parameters, write_dataflash
@@ -19,6 +22,19 @@ _PX4_LOG_LEVEL_INFO: Final = 54
 
 class OutputFormatError(LogtoolError, ValueError):
     """The output file extension names no format the simulator writes."""
+
+
+def json_safe(value: Any) -> Any:
+    """Return value with every non-finite float (inf step time, NaN) replaced by None."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    if isinstance(value, np.generic):
+        return json_safe(value.item())
+    return value
 
 
 def save_flight(result: FlightResult, path: Path | str, *, groundtruth: bool = True,
@@ -63,6 +79,7 @@ def save_flight(result: FlightResult, path: Path | str, *, groundtruth: bool = T
     else:
         write_tabular(path, streams, n_motors=n)
     truth = path.with_name(truth_name)
-    text = json.dumps({**result.truth, 'log': path.name}, indent=2, sort_keys=True)
+    text = json.dumps(json_safe({**result.truth, 'log': path.name}), indent=2, sort_keys=True,
+                      allow_nan=False)
     truth.write_text(text + '\n')
     return path, truth

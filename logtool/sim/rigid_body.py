@@ -13,6 +13,8 @@ T_i = c_T w_i^2 along a_i, reaction torque -s_i c_M w_i^2 a_i, rotor momentum
 h_r = sum_i J_r s_i w_i a_i (gyroscopic torque -w x h_r, equal to 000 eq. 1-18 / 002 eq. 2.9 with
 the body axis, E002-01), F_drag = -C_d (.) v_b|v_b| on the air-relative body velocity (000 eq. 1-15,
 the 1/m made explicit as in eq. 2-1), tau_drag = -C_dm w|w| (000 eq. 1-17).
+Below the ground plane z = prm[P_GROUND] (NED; inf = none) a spring-damper pushes up and the
+horizontal and angular velocities are damped (a crash's impact shows in the specific force).
 
 State layout x: [p(3), v(3), q(4), w(3), rotor speeds(n)]. Parameter vector: see `P_*` indices.
 """
@@ -37,9 +39,16 @@ P_CDX: Final = 9
 P_CDY: Final = 10
 P_CDZ: Final = 11
 P_CDM: Final = 12
-N_PARAMS: Final = 13
+P_GROUND: Final = 13  # NED z [m] of a flat ground (inf: no ground)
+N_PARAMS: Final = 14
+# ground contact per unit mass: spring [1/s^2], damping [1/s], horizontal and angular damping [1/s]
+GROUND_K: Final = 900.0
+GROUND_C: Final = 60.0
+GROUND_FRICTION: Final = 5.0
 N_BODY: Final = 13  # p, v, q, w
 GRAVITY: Final = 9.80665
+MAX_ROTORS: Final = 16
+UNIT_GAIN: Final = np.ones((MAX_ROTORS, 2))  # nominal rotors (a numba compile-time constant)
 
 
 @njit(cache=True, nogil=True)
@@ -64,7 +73,15 @@ def quat_rate(x: np.ndarray, dx: np.ndarray) -> None:
 def derivative(x: np.ndarray, w_ss: np.ndarray, wind: np.ndarray, f_ext: np.ndarray,
                tau_ext: np.ndarray, prm: np.ndarray, r_pos: np.ndarray, r_axis: np.ndarray,
                r_spin: np.ndarray, dx: np.ndarray) -> None:
-    """Write dx/dt of state x into dx.
+    """Write dx/dt of state x into dx (every rotor at its nominal c_T, c_M); see `derivative_g`."""
+    derivative_g(x, w_ss, wind, f_ext, tau_ext, prm, r_pos, r_axis, r_spin, UNIT_GAIN, dx)
+
+
+@njit(cache=True, nogil=True)
+def derivative_g(x: np.ndarray, w_ss: np.ndarray, wind: np.ndarray, f_ext: np.ndarray,
+                 tau_ext: np.ndarray, prm: np.ndarray, r_pos: np.ndarray, r_axis: np.ndarray,
+                 r_spin: np.ndarray, r_gain: np.ndarray, dx: np.ndarray) -> None:
+    """Write dx/dt of state x into dx, rotor i's thrust and drag torque scaled by r_gain[i].
 
     Args:
         x: State [p m, v m/s (NED), q (w-x-y-z), w rad/s (FRD), rotor speeds rad/s].
@@ -76,6 +93,8 @@ def derivative(x: np.ndarray, w_ss: np.ndarray, wind: np.ndarray, f_ext: np.ndar
         r_pos: Rotor positions [m] FRD, shape (n, 3).
         r_axis: Unit thrust axes (FRD), shape (n, 3).
         r_spin: +1 CCW / -1 CW seen from above, shape (n,).
+        r_gain: Per-rotor factors (thrust c_T, drag torque c_M), shape (>= n, 2): c_T spread,
+            a damaged propeller; 1 is nominal.
         dx: Output, same shape as x.
     """
     n = r_spin.shape[0]
@@ -89,7 +108,7 @@ def derivative(x: np.ndarray, w_ss: np.ndarray, wind: np.ndarray, f_ext: np.ndar
         wi = x[N_BODY + i]
         wdot = (w_ss[i] - wi) / tm
         dx[N_BODY + i] = wdot
-        thrust = ct * wi * wi
+        thrust = ct * r_gain[i, 0] * wi * wi
         ax, ay, az = r_axis[i, 0], r_axis[i, 1], r_axis[i, 2]
         fix, fiy, fiz = thrust * ax, thrust * ay, thrust * az
         fx += fix
@@ -97,7 +116,8 @@ def derivative(x: np.ndarray, w_ss: np.ndarray, wind: np.ndarray, f_ext: np.ndar
         fz += fiz
         px, py, pz = r_pos[i, 0], r_pos[i, 1], r_pos[i, 2]
         s = r_spin[i]
-        react = -s * (cm * wi * wi + jr * wdot)  # reaction + spin-up torque (002 eq. 3.5)
+        # reaction + spin-up torque (002 eq. 3.5)
+        react = -s * (cm * r_gain[i, 1] * wi * wi + jr * wdot)
         tx += py * fiz - pz * fiy + react * ax
         ty += pz * fix - px * fiz + react * ay
         tz += px * fiy - py * fix + react * az
@@ -113,12 +133,20 @@ def derivative(x: np.ndarray, w_ss: np.ndarray, wind: np.ndarray, f_ext: np.ndar
     fy -= prm[P_CDY] * vb * abs(vb)
     fz -= prm[P_CDZ] * wb * abs(wb)
     m = prm[P_MASS]
-    dx[0], dx[1], dx[2] = x[3], x[4], x[5]
-    dx[3] = (r00 * fx + r01 * fy + r02 * fz + f_ext[0]) / m
-    dx[4] = (r10 * fx + r11 * fy + r12 * fz + f_ext[1]) / m
-    dx[5] = (r20 * fx + r21 * fy + r22 * fz + f_ext[2]) / m + prm[P_G]
-    quat_rate(x, dx)
+    gx = gy = gz = 0.0  # ground contact acceleration [m/s^2] NED
     jxx, jyy, jzz = prm[P_JXX], prm[P_JYY], prm[P_JZZ]
+    depth = x[2] - prm[P_GROUND]
+    if depth > 0.0:
+        gz = min(-(GROUND_K * depth + GROUND_C * x[5]), 0.0)  # pushes up, never pulls
+        gx, gy = -GROUND_FRICTION * x[3], -GROUND_FRICTION * x[4]
+        tx -= GROUND_FRICTION * jxx * p
+        ty -= GROUND_FRICTION * jyy * q
+        tz -= GROUND_FRICTION * jzz * r
+    dx[0], dx[1], dx[2] = x[3], x[4], x[5]
+    dx[3] = (r00 * fx + r01 * fy + r02 * fz + f_ext[0]) / m + gx
+    dx[4] = (r10 * fx + r11 * fy + r12 * fz + f_ext[1]) / m + gy
+    dx[5] = (r20 * fx + r21 * fy + r22 * fz + f_ext[2]) / m + prm[P_G] + gz
+    quat_rate(x, dx)
     cdm = prm[P_CDM]
     # J w' = tau - w x (J w) - w x h
     tx += tau_ext[0] - cdm * p * abs(p) - ((jzz - jyy) * q * r + (q * hz - r * hy))
@@ -141,18 +169,26 @@ def rk4_step(x: np.ndarray, dt: float, w_ss: np.ndarray, wind: np.ndarray, f_ext
         w_ss, wind, f_ext, tau_ext, prm, r_pos, r_axis, r_spin: As in `derivative`.
         work: Scratch, shape (5, len(x)).
     """
+    rk4_step_g(x, dt, w_ss, wind, f_ext, tau_ext, prm, r_pos, r_axis, r_spin, UNIT_GAIN, work)
+
+
+@njit(cache=True, nogil=True)
+def rk4_step_g(x: np.ndarray, dt: float, w_ss: np.ndarray, wind: np.ndarray, f_ext: np.ndarray,
+               tau_ext: np.ndarray, prm: np.ndarray, r_pos: np.ndarray, r_axis: np.ndarray,
+               r_spin: np.ndarray, r_gain: np.ndarray, work: np.ndarray) -> None:
+    """`rk4_step` with per-rotor thrust / drag-torque factors r_gain (see `derivative_g`)."""
     k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
     nx = x.shape[0]
-    derivative(x, w_ss, wind, f_ext, tau_ext, prm, r_pos, r_axis, r_spin, k1)
+    derivative_g(x, w_ss, wind, f_ext, tau_ext, prm, r_pos, r_axis, r_spin, r_gain, k1)
     for j in range(nx):
         xt[j] = x[j] + 0.5 * dt * k1[j]
-    derivative(xt, w_ss, wind, f_ext, tau_ext, prm, r_pos, r_axis, r_spin, k2)
+    derivative_g(xt, w_ss, wind, f_ext, tau_ext, prm, r_pos, r_axis, r_spin, r_gain, k2)
     for j in range(nx):
         xt[j] = x[j] + 0.5 * dt * k2[j]
-    derivative(xt, w_ss, wind, f_ext, tau_ext, prm, r_pos, r_axis, r_spin, k3)
+    derivative_g(xt, w_ss, wind, f_ext, tau_ext, prm, r_pos, r_axis, r_spin, r_gain, k3)
     for j in range(nx):
         xt[j] = x[j] + dt * k3[j]
-    derivative(xt, w_ss, wind, f_ext, tau_ext, prm, r_pos, r_axis, r_spin, k4)
+    derivative_g(xt, w_ss, wind, f_ext, tau_ext, prm, r_pos, r_axis, r_spin, r_gain, k4)
     for j in range(nx):
         x[j] += dt / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
     norm = np.sqrt(x[6] ** 2 + x[7] ** 2 + x[8] ** 2 + x[9] ** 2)

@@ -114,31 +114,17 @@ def esc_rpm(t: Float1D, rotor_speed: Float2D, physics_rate_hz: float, cfg: Senso
     return out
 
 
-def battery(t: Float1D, rotor_speed: Float2D, c_M: float, physics_rate_hz: float,
-            cfg: SensorConfig) -> dict[str, Float1D]:
-    """Battery voltage [V] sag and current [A] from shaft power sum(c_M w^3) [W].
+def battery(t: Float1D, pack: Float2D, physics_rate_hz: float, cfg: SensorConfig,
+            ) -> dict[str, Float1D]:
+    """Sample the pack voltage [V], current [A] and charge used [mAh] at battery_rate_hz.
 
-    Open-circuit voltage falls linearly with the charge used; V = V_oc - R I with
-    I = P / (efficiency V) + i_avionics solved in closed form. Not fed back to the motors.
+    `pack` (n, 3) per physics step comes from the flight kernel (kernel.pack_state: V_oc falls
+    with the charge used, V = V_oc - R I, I from the shaft power / efficiency + avionics).
     """
-    power = c_M * np.sum(np.abs(rotor_speed) ** 3, axis=1) / cfg.efficiency
-    dt = 1.0 / physics_rate_hz
-    v_oc = np.full(len(t), cfg.cells * cfg.v_full)
-    current = np.zeros(len(t))
-    # two passes: charge from the first-pass current, then the sagged voltage
-    for _ in range(2):
-        used_mah = np.cumsum(current) * dt / 3.6
-        soc = np.clip(1.0 - used_mah / cfg.capacity_mah, 0.0, 1.0)
-        v_oc = cfg.cells * (cfg.v_empty + (cfg.v_full - cfg.v_empty) * soc)
-        disc = np.maximum(v_oc**2 - 4.0 * cfg.r_internal * power, 0.0)
-        current = ((v_oc - np.sqrt(disc)) / (2.0 * cfg.r_internal) if cfg.r_internal > 0
-                   else power / v_oc) + cfg.i_avionics
-    voltage = v_oc - cfg.r_internal * current
-    used_mah = np.cumsum(current) * dt / 3.6
     idx = sample_indices(len(t), physics_rate_hz, cfg.battery_rate_hz)
-    return {'t': t[idx], 'voltage': voltage[idx], 'current': current[idx],
-            'discharged_mah': used_mah[idx],
-            'remaining': np.clip(1.0 - used_mah[idx] / cfg.capacity_mah, 0.0, 1.0)}
+    used = pack[idx, 2]
+    return {'t': t[idx], 'voltage': pack[idx, 0], 'current': pack[idx, 1],
+            'discharged_mah': used, 'remaining': np.clip(1.0 - used / cfg.capacity_mah, 0.0, 1.0)}
 
 
 def estimator_noise(n: int, cfg: SensorConfig, gyro_bias: Float1D,

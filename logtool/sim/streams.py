@@ -14,13 +14,15 @@ format's native topics, fields and units:
 * motors: m1..mN (throttle in [0, 1]), also as motors_slow at 10 Hz
 * rotor_speed: m1..mN [rad/s] (ESC telemetry)
 * battery: voltage [V], current [A], discharged_mah, remaining [0, 1]
+* vibration: vibe_x..z [m/s^2] (ArduPilot VIBE), clip (any axis), clip_x..z: cumulative
+  clipped accelerometer samples, at 10 Hz (see imu.py)
 * mode: nav_state (PX4 numbering), one row per change
 * truth: x, y, z, vx, vy, vz, qw, qx, qy, qz, p, q, r, w1..wN [rad/s], fx, fy, fz [m/s^2]
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -36,8 +38,9 @@ from logtool.control.pid import (
     R_YAW,
 )
 from logtool.model.frames import euler_to_quat, quat_to_euler
-from logtool.sim import sensors
+from logtool.sim import imu, sensors
 from logtool.sim.rigid_body import N_BODY
+from logtool.sim.rotors import hover_speed
 
 if TYPE_CHECKING:
     from logtool.airframe import Airframe
@@ -56,12 +59,17 @@ def _cols(t: Float1D, names: str | list[str], values: Float2D) -> dict[str, Floa
 
 
 def log_streams(t: Float1D, xs: Float2D, fs: Float2D, t_ctrl: Float1D, reference: Reference,
-                ctrl: Float2D, sigma: Float2D, sig: Float2D, meas: Float2D, frame: Airframe,
-                config: SimConfig, rng: np.random.Generator) -> tuple[Streams, Float2D]:
+                ctrl: Float2D, sigma: Float2D, sig: Float2D, meas: Float2D, battery: Float2D,
+                frame: Airframe, config: SimConfig, rng: np.random.Generator,
+                ) -> tuple[Streams, Float2D, dict[str, Any]]:
     """Build every log stream from the truth (physics grid) and the per-tick controller arrays.
 
+    Args:
+        battery: Pack voltage [V], current [A], charge used [mAh] per physics step.
+
     Returns:
-        The streams and the IMU biases, shape (2, 3): gyro [rad/s], accel [m/s^2].
+        The streams, the IMU biases, shape (2, 3): gyro [rad/s], accel [m/s^2], and the IMU
+        truth note (raw rate, decimation).
     """
     cfg = config.sensors
     n_rot = xs.shape[1] - N_BODY
@@ -72,9 +80,9 @@ def log_streams(t: Float1D, xs: Float2D, fs: Float2D, t_ctrl: Float1D, reference
                                   min(config.slow_log_rate_hz, config.ctrl_rate_hz))
     est = sensors.sample_indices(len(t_ctrl), config.ctrl_rate_hz,
                                  min(cfg.est_rate_hz, config.ctrl_rate_hz))
-    imu_idx = sensors.sample_indices(len(t) - 1, config.physics_rate_hz, cfg.imu_rate_hz)
     streams: Streams = {}
-    streams['imu'], imu_bias = sensors.imu(t, xs[:, 10:13], fs, imu_idx, cfg, rng)
+    streams['imu'], imu_bias, streams['vibration'], imu_info = imu.imu_streams(
+        t, xs, fs, hover_speed(frame), config, rng)
     streams['angular_velocity'] = _cols(t_ctrl[fast], 'xyz', meas[fast, 10:13])
     streams['attitude'] = _cols(t_ctrl[est], 'wxyz', meas[est, 6:10])
     heading = quat_to_euler(meas[est, 6:10])[:, 2]
@@ -101,8 +109,7 @@ def log_streams(t: Float1D, xs: Float2D, fs: Float2D, t_ctrl: Float1D, reference
     pwm = sensors.sample_indices(len(t_ctrl), config.ctrl_rate_hz, 10.0)  # PX4 logs at 100 ms
     streams['motors_slow'] = _cols(t_ctrl[pwm], motors, sigma[pwm])
     streams['rotor_speed'] = sensors.esc_rpm(t, xs[:, N_BODY:], config.physics_rate_hz, cfg)
-    streams['battery'] = sensors.battery(t, xs[:, N_BODY:], float(frame.c_M),  # type: ignore[arg-type]
-                                         config.physics_rate_hz, cfg)
+    streams['battery'] = sensors.battery(t, battery, config.physics_rate_hz, cfg)
     nav = reference.nav_state
     change = np.r_[True, nav[1:] != nav[:-1]]
     streams['mode'] = {'t': t_ctrl[change], 'nav_state': nav[change].astype(np.float64)}
@@ -111,4 +118,4 @@ def log_streams(t: Float1D, xs: Float2D, fs: Float2D, t_ctrl: Float1D, reference
     truth_cols = ['x', 'y', 'z', 'vx', 'vy', 'vz', 'qw', 'qx', 'qy', 'qz', 'p', 'q', 'r',
                   *[f'w{i + 1}' for i in range(n_rot)], 'fx', 'fy', 'fz']
     streams['truth'] = _cols(t[k], truth_cols, np.column_stack([xs[k], fs[k]]))
-    return streams, imu_bias
+    return streams, imu_bias, imu_info

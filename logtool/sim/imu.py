@@ -1,0 +1,133 @@
+"""IMU model: raw sensor at kHz with blade-pass vibration, clipping at full scale, decimation to
+the logged rate (aliasing), and the vibration / clip metrics the autopilots log.
+
+Without vibration and without a raw rate (realism.imu_sample_rate_hz None) the IMU is sampled
+at the log rate straight from the physics grid (sensors.imu), the identification model.
+Otherwise the raw IMU runs at imu_sample_rate_hz (default: the physics rate), truth linearly
+interpolated; each rotor adds sinusoids at blades x its angle (blade pass) with amplitude
+growing as (w / w_hover)^2 and a random phase per axis; white noise has the configured std per
+raw sample; accelerometer samples clip at +-accel_range_g. The logged sample is the latest raw
+one (aliasing) or the mean since the previous (realism.imu_average).
+
+Vibration metrics (stream 'vibration' at 10 Hz, as ArduPilot logs VIBE): ArduPilot's
+VibeX/Y/Z = sqrt(LPF_2Hz((a - LPF_5Hz(a))^2)) per axis [m/s^2] on the raw (or logged) samples;
+clip = cumulative count of samples with any axis at full scale (VIBE.Clip); clip_x..z =
+cumulative per axis (PX4 vehicle_imu_status.accel_clipping).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, Final
+
+import numpy as np
+
+from logtool._typing import Float1D, Float2D
+from logtool.sim import sensors
+from logtool.sim.rigid_body import GRAVITY, N_BODY
+
+if TYPE_CHECKING:
+    from logtool.sim.flight import SimConfig
+
+VIBE_RATE_HZ: Final = 10.0
+ACCEL_AXIS_WEIGHT: Final = (0.6, 0.6, 1.0)
+GYRO_AXIS_WEIGHT: Final = (1.0, 1.0, 0.5)
+
+
+def _lowpass(x: Float2D, fc: float, fs: float) -> Float2D:
+    """First-order low-pass (ArduPilot LowPassFilter) along axis 0, started at x[0]."""
+    from scipy.signal import lfilter
+    a = 1.0 - np.exp(-2.0 * np.pi * fc / fs)
+    y, _ = lfilter([a], [1.0, a - 1.0], x, axis=0, zi=(1.0 - a) * x[:1])
+    return y
+
+
+def vibration_metrics(t: Float1D, acc: Float2D, clipped: np.ndarray,
+                      rate_hz: float) -> dict[str, Float1D]:
+    """Return the 10 Hz vibration stream of accelerometer samples acc [m/s^2] at rate_hz."""
+    floor = _lowpass(acc, 5.0, rate_hz)
+    vibe = np.sqrt(_lowpass((acc - floor) ** 2, 2.0, rate_hz))
+    idx = sensors.sample_indices(len(t), rate_hz, VIBE_RATE_HZ)
+    per_axis = np.cumsum(clipped, axis=0)[idx]
+    total = np.cumsum(np.any(clipped, axis=1))[idx]
+    out = {'t': t[idx], 'clip': total.astype(np.float64)}
+    for i, ax in enumerate('xyz'):
+        out[f'vibe_{ax}'] = vibe[idx, i]
+        out[f'clip_{ax}'] = per_axis[:, i].astype(np.float64)
+    return out
+
+
+def _blade_pass(t_raw: Float1D, t: Float1D, rotor_speed: Float2D, w_hover: float, blades: int,
+                amplitude: float, weights: tuple[float, float, float],
+                phase: Float2D) -> Float2D:
+    """Sum over rotors of amplitude w_a (w_i / w_h)^2 / sqrt(n) sin(blades theta_i + phase)."""
+    n = rotor_speed.shape[1]
+    dt = np.diff(t)
+    theta = np.vstack([np.zeros((1, n)),
+                       np.cumsum(0.5 * (rotor_speed[1:] + rotor_speed[:-1]) * dt[:, None], axis=0)])
+    out = np.zeros((len(t_raw), 3))
+    for i in range(n):
+        th = np.interp(t_raw, t, theta[:, i]) * blades
+        level = (np.interp(t_raw, t, rotor_speed[:, i]) / w_hover) ** 2 * amplitude / np.sqrt(n)
+        for a in range(3):
+            out[:, a] += weights[a] * level * np.sin(th + phase[i, a])
+    return out
+
+
+def imu_streams(t: Float1D, xs: Float2D, fs: Float2D, w_hover: float, config: SimConfig,
+                rng: np.random.Generator) -> tuple[dict[str, Float1D], Float2D,
+                                                   dict[str, Float1D], dict[str, Any]]:
+    """Return the logged IMU stream, its biases (2, 3), the vibration stream and a truth note."""
+    cfg, faults, realism = config.sensors, config.faults, config.realism
+    limit = faults.accel_range_g * GRAVITY
+    raw = faults.vibration_g > 0 or faults.vibration_gyro > 0 \
+        or realism.imu_sample_rate_hz is not None
+    if not raw:
+        idx = sensors.sample_indices(len(t) - 1, config.physics_rate_hz, cfg.imu_rate_hz)
+        stream, bias = sensors.imu(t, xs[:, 10:13], fs, idx, cfg, rng)
+        acc = np.column_stack([stream[f'accel_{a}'] for a in 'xyz'])
+        clipped = np.abs(acc) >= limit
+        for i, a in enumerate('xyz'):
+            stream[f'accel_{a}'] = np.clip(acc[:, i], -limit, limit)
+        vib = vibration_metrics(stream['t'], np.clip(acc, -limit, limit), clipped,
+                                cfg.imu_rate_hz)
+        info = {'raw_rate_hz': None, 'log_rate_hz': cfg.imu_rate_hz, 'decimation': 'none'}
+        return stream, bias, vib, info
+    raw_hz = realism.imu_sample_rate_hz or config.physics_rate_hz
+    t_raw = np.arange(0.0, t[-1] - 0.5 / raw_hz, 1.0 / raw_hz)
+    omega = np.column_stack([np.interp(t_raw, t, xs[:, 10 + i]) for i in range(3)])
+    acc = np.column_stack([np.interp(t_raw, t, fs[:, i]) for i in range(3)])
+    bias = np.vstack([rng.normal(0.0, cfg.gyro_bias_std, 3),
+                      rng.normal(0.0, cfg.accel_bias_std, 3)])
+    omega += bias[0] + rng.normal(0.0, cfg.gyro_noise, omega.shape)
+    acc += bias[1] + rng.normal(0.0, cfg.accel_noise, acc.shape)
+    speeds = xs[:, N_BODY:]
+    phases = np.random.default_rng([config.seed, 2]).uniform(0, 2 * np.pi, (2, speeds.shape[1], 3))
+    if faults.vibration_g > 0:
+        acc += _blade_pass(t_raw, t, speeds, w_hover, realism.blades,
+                           faults.vibration_g * GRAVITY, ACCEL_AXIS_WEIGHT, phases[0])
+    if faults.vibration_gyro > 0:
+        omega += _blade_pass(t_raw, t, speeds, w_hover, realism.blades, faults.vibration_gyro,
+                             GYRO_AXIS_WEIGHT, phases[1])
+    clipped = np.abs(acc) >= limit
+    acc = np.clip(acc, -limit, limit)
+    idx = sensors.sample_indices(len(t_raw), raw_hz, min(cfg.imu_rate_hz, raw_hz))
+    if realism.imu_average:
+        starts = np.r_[0, idx[:-1] + 1]
+        starts = np.minimum(starts, idx)
+        csum_g = np.vstack([np.zeros((1, 3)), np.cumsum(omega, axis=0)])
+        csum_a = np.vstack([np.zeros((1, 3)), np.cumsum(acc, axis=0)])
+        cnt = (idx + 1 - starts)[:, None]
+        gyro_log = (csum_g[idx + 1] - csum_g[starts]) / cnt
+        acc_log = (csum_a[idx + 1] - csum_a[starts]) / cnt
+    else:
+        gyro_log, acc_log = omega[idx], acc[idx]
+    stream = {'t': t_raw[idx]}
+    for i, ax in enumerate('xyz'):
+        stream[f'gyro_{ax}'] = gyro_log[:, i]
+        stream[f'accel_{ax}'] = acc_log[:, i]
+    vib = vibration_metrics(t_raw, acc, clipped, raw_hz)
+    info = {'raw_rate_hz': raw_hz, 'log_rate_hz': min(cfg.imu_rate_hz, raw_hz),
+            'decimation': 'mean' if realism.imu_average else 'latest sample (aliasing)',
+            'blade_pass_hz_hover': realism.blades * w_hover / (2 * np.pi),
+            'clipped_samples': int(np.any(clipped, axis=1).sum())}
+    return stream, bias, vib, info

@@ -1,0 +1,69 @@
+"""Physics and sensing realism of a simulated flight beyond the identification model.
+
+Each switch is off by default (the flight is then the estimator's own model: speed affine in the
+command, equal rotors, no motor delay, IMU sampled at the log rate). Rotor inertia J_r (reaction
+torque J_r dw/dt, spin-signed, and the rotor gyroscopic torque) comes from the airframe's
+[propulsion] J_r; wind and gusts from `Disturbances`; ESC telemetry delay / RPM quantisation
+and the log rates from `SensorConfig` / `SimConfig`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from logtool.errors import LogtoolError
+
+
+class RealismError(LogtoolError, ValueError):
+    """A realism setting out of range."""
+
+
+@dataclass(frozen=True, slots=True)
+class Realism:
+    """Realism switches.
+
+    Attributes:
+        thr_mdl_fac: Motor thrust curve in PX4's THR_MDL_FAC form: with u the command in [0, 1],
+            rotor speed w = w_b + C_r sqrt(f u^2 + (1 - f) u), so with w_b = 0 the thrust is
+            c_T C_r^2 (f u^2 + (1 - f) u); f = 1 is the affine speed map of the identification.
+        ct_spread: Std of a per-rotor c_T factor (1 + ct_spread N(0, 1)), drawn per flight.
+        motor_delay_s: Transport delay [s] between the autopilot's output and the motor (ESC
+            frame, filtering), rounded to physics steps.
+        imu_sample_rate_hz: Raw IMU rate [Hz] (kHz: vibration, clipping and noise happen there);
+            the logged IMU stream picks every k-th raw sample (aliasing) unless imu_average.
+            None: the raw IMU runs at the physics rate when vibration is on, otherwise the IMU is
+            sampled at the log rate directly.
+        imu_average: The logged IMU sample is the mean of the raw samples since the last one
+            (PX4's integrated sensor_combined); False picks the latest (aliasing in full).
+        blades: Blades per propeller (blade-pass frequency = rotor speed x blades).
+        ground: A flat ground at the origin's height (z = 0 NED, `altitude` m below the start):
+            a falling vehicle hits it (impact spike in the accelerometer) and comes to rest.
+    """
+
+    thr_mdl_fac: float = 1.0
+    ct_spread: float = 0.0
+    motor_delay_s: float = 0.0
+    imu_sample_rate_hz: float | None = None
+    imu_average: bool = False
+    blades: int = 2
+    ground: bool = False
+
+    def __post_init__(self) -> None:
+        rate = self.imu_sample_rate_hz
+        checks = ((0.0 <= self.thr_mdl_fac <= 1.0, f'thr_mdl_fac {self.thr_mdl_fac} not in [0, 1]'),
+                  (0.0 <= self.ct_spread <= 0.3, f'ct_spread {self.ct_spread} not in [0, 0.3]'),
+                  (0.0 <= self.motor_delay_s <= 0.2,
+                   f'motor delay {self.motor_delay_s} s not in [0, 0.2]'),
+                  (rate is None or (math.isfinite(rate) and 10.0 <= rate <= 100_000.0),
+                   f'IMU sample rate {rate} Hz not in [10, 100000]'),
+                  (isinstance(self.blades, int) and 1 <= self.blades <= 12,
+                   f'blades {self.blades} not an integer in [1, 12]'))
+        for ok, msg in checks:
+            if not ok:
+                raise RealismError(msg)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Return the settings for truth.json."""
+        return asdict(self)
