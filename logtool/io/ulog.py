@@ -1,21 +1,23 @@
-"""PX4 ULog -> FlightLog, decoded by pyulog (whole-topic numpy arrays)."""
+"""PX4 ULog -> FlightLog, decoded by logtool's own decoder (logtool.io.ulog_decoder).
+
+Topics are decoded lazily, one at a time, on first access; their columns stay numpy arrays
+until a DataFrame is asked for. pyulog remains the reference the decoder is tested against.
+"""
 
 from __future__ import annotations
 
-import contextlib
-import io
-import struct
+from collections.abc import Callable
 from pathlib import Path
 from typing import ClassVar, Final
 
 import numpy as np
 import pandas as pd
-from pyulog import ULog
-from pyulog.exceptions import ULogException
 
 from logtool.errors import CorruptLogError, ImportIssue
 from logtool.io.mapping import PwmRange, build_channels, builtin_mapping
 from logtool.io.protocol import LogFormat
+from logtool.io.ulog_decoder import MAGIC, TopicIndex, UlogFile, UnknownIncompatibleFlagError
+from logtool.io.ulog_events import event_messages
 from logtool.io.vehicle import vehicle_from_mav_type
 from logtool.model import (
     SEVERITIES,
@@ -24,10 +26,10 @@ from logtool.model import (
     Topics,
     make_channel,
     make_messages,
+    merge_messages,
     to_seconds,
 )
 
-MAGIC: Final = b'ULog\x01\x12\x35'
 _HEADER_SIZE: Final = 16
 _LEVELS: Final = {48 + i: name for i, name in enumerate(SEVERITIES)}  # ASCII '0'..'7'
 # PX4 vehicle_status.nav_state values (uORB vehicle_status.msg).
@@ -38,11 +40,6 @@ NAV_STATES: Final = {
     17: 'AUTO_TAKEOFF', 18: 'AUTO_LAND', 19: 'AUTO_FOLLOW_TARGET', 20: 'AUTO_PRECLAND',
     21: 'ORBIT', 22: 'AUTO_VTOL_TAKEOFF',
 }
-_PYULOG_ERRORS: Final = (TypeError, ValueError, struct.error, IndexError, KeyError,
-                         OverflowError, AttributeError, UnicodeDecodeError, MemoryError,
-                         ULogException)
-
-
 class UlogReader:
     """Read PX4 ULog files (multi-instance topics, appended data, dropouts, nested ESC reports)."""
 
@@ -60,16 +57,21 @@ class UlogReader:
         if len(data) < _HEADER_SIZE:
             raise CorruptLogError(path, f'{len(data)} bytes is shorter than the 16-byte header')
         try:
-            with contextlib.redirect_stdout(io.StringIO()):  # pyulog prints its warnings
-                ulog = ULog(io.BytesIO(data), disable_str_exceptions=True)
-        except _PYULOG_ERRORS as err:
-            raise CorruptLogError(path, f'pyulog cannot parse it ({err})') from err
-        if not ulog.data_list:
+            ulog = UlogFile(data)
+        except (ValueError, UnknownIncompatibleFlagError) as err:
+            raise CorruptLogError(path, str(err)) from err
+        if not ulog.topics:
             raise CorruptLogError(path, 'no data messages could be decoded')
         t0 = int(ulog.start_timestamp)
-        issues = _damage(ulog, data, t0)
-        topics = Topics({(d.name if d.multi_id == 0 else f'{d.name}.{d.multi_id}'):
-                         _topic_columns(d.data, t0) for d in ulog.data_list})
+        issues = _damage(ulog, len(data), t0)
+        raw: dict[str, object] = {}
+        for topic in ulog.topics:
+            if topic.layout.timestamp_offset < 0:
+                issues.append(ImportIssue('skipped_topic', 'its format has no uint64 timestamp '
+                                          'field, so its samples have no time', topic=topic.key))
+                continue
+            raw[topic.key] = _loader(ulog, topic, t0)
+        topics = Topics(raw)
         params: dict[str, float | int | str] = dict(ulog.initial_parameters)
         vehicle, n_rotors = vehicle_from_mav_type(params.get('MAV_TYPE'))
         n_rotors = int(params['CA_ROTOR_COUNT']) if params.get('CA_ROTOR_COUNT') else n_rotors
@@ -88,17 +90,27 @@ class UlogReader:
         if 'vehicle_status' in topics and 'nav_state' in topics.columns('vehicle_status'):
             channels['mode'] = _mode_changes(topics.times('vehicle_status'),
                                              topics.column('vehicle_status', 'nav_state'))
-        info = ulog.msg_info_dict
+        info = ulog.info
         hw = str(info.get('ver_hw', '')) or None
         source = SourceInfo(
             format=self.format.value, path=str(path), autopilot='px4', vehicle=vehicle,
             sitl=None if hw is None else 'SITL' in hw.upper(), start_time=None,
             software=_px4_version(info), hardware=hw)
+        event = ({c: topics.column('event', c) for c in topics.columns('event')}, topics.times(
+            'event')) if 'event' in topics else (None, None)
+        messages = merge_messages(_messages(ulog, t0),
+                                  event_messages(*event, ulog.info_multiple, issues))
         return FlightLog(source=source, topics=topics, parameters=params, channels=channels,
-                         messages=_messages(ulog, t0), issues=tuple(issues),
+                         messages=messages, issues=tuple(issues),
                          metadata={'info': dict(info), 'parameter_changes': [
-                             (float(ts - t0) * 1e-6, k, v)
+                             (float(int(ts) - t0) * 1e-6, k, v)
                              for ts, k, v in ulog.changed_parameters]})
+
+
+def _loader(ulog: UlogFile, topic: TopicIndex,
+            t0: int) -> Callable[[], tuple[np.ndarray, dict[str, np.ndarray]]]:
+    """A closure decoding one topic into (time [s], columns) on first access."""
+    return lambda: _topic_columns(ulog.columns(topic), t0)
 
 
 def _px4_version(info: dict[str, object]) -> str | None:
@@ -121,56 +133,20 @@ def _topic_columns(fields: dict[str, np.ndarray], t0: int) -> tuple[np.ndarray, 
     return t, columns
 
 
-def _damage(ulog: ULog, data: bytes, t0: int) -> list[ImportIssue]:
+def _damage(ulog: UlogFile, size: int, t0: int) -> list[ImportIssue]:
     issues = [ImportIssue('dropout', f'{d.duration} ms of data lost by the logger',
-                          t=(d.timestamp - t0) * 1e-6) for d in ulog.dropouts]
-    end = _message_stream_end(data)
+                          t=(int(d.timestamp) - t0) * 1e-6) for d in ulog.dropouts]
     if ulog.file_corruption:
-        issues.append(ImportIssue('corrupt', 'corrupt messages were skipped (pyulog resynced)'))
-    elif end != len(data):
+        where = ', '.join(f'byte {o}: {what}' for o, what in ulog.corruption[:3])
+        more = f' (+{len(ulog.corruption) - 3} more)' if len(ulog.corruption) > 3 else ''
+        issues.append(ImportIssue('corrupt', 'corrupt messages were skipped and the decoder '
+                                  f'resynced ({where}{more})' if where else
+                                  'corrupt messages were skipped (the decoder resynced)'))
+    elif ulog.stream_end != size:
         issues.append(ImportIssue(
-            'truncated', f'file ends inside a message ({len(data) - end} bytes left undecoded)',
-            t=(ulog.last_timestamp - t0) * 1e-6))
+            'truncated', f'file ends inside a message ({size - ulog.stream_end} bytes left '
+            'undecoded)', t=(int(ulog.last_timestamp) - t0) * 1e-6))
     return issues
-
-
-def _message_stream_end(data: bytes) -> int:
-    """Return the offset where the last complete message ends (walk from the last append)."""
-    start = _HEADER_SIZE
-    flags = data[_HEADER_SIZE + 2:_HEADER_SIZE + 3] if len(data) > _HEADER_SIZE + 3 else b''
-    if flags == b'B' and len(data) >= _HEADER_SIZE + 3 + 40:
-        incompat = data[_HEADER_SIZE + 3 + 8]
-        offsets = struct.unpack_from('<3Q', data, _HEADER_SIZE + 3 + 16)
-        appended = [o for o in offsets if 0 < o < len(data)]
-        if incompat & 1 and appended:
-            start = max(appended)
-    return _walk(np.frombuffer(data, dtype=np.uint8), start)
-
-
-def _walk(buf: np.ndarray, start: int) -> int:
-    return int(_walk_kernel()(buf, start))
-
-
-_KERNEL: list[object] = []
-
-
-def _walk_kernel():
-    """Compile (once, cached on disk) the header walk: 3-byte headers, size little-endian."""
-    if not _KERNEL:
-        from numba import njit
-
-        @njit(cache=True, nogil=True)
-        def walk(buf: np.ndarray, pos: int) -> int:
-            n = buf.shape[0]
-            while pos + 3 <= n:
-                nxt = pos + 3 + (int(buf[pos]) | (int(buf[pos + 1]) << 8))
-                if nxt > n:
-                    break
-                pos = nxt
-            return pos
-
-        _KERNEL.append(walk)
-    return _KERNEL[0]
 
 
 def _pwm_range(params: dict[str, float | int | str]) -> PwmRange:
@@ -239,11 +215,11 @@ def _mode_changes(t: np.ndarray, nav: np.ndarray) -> pd.DataFrame:
     return make_channel('mode', t[change], {'mode': names})
 
 
-def _messages(ulog: ULog, t0: int) -> pd.DataFrame:
+def _messages(ulog: UlogFile, t0: int) -> pd.DataFrame:
     logged = list(ulog.logged_messages)
     for tagged in ulog.logged_messages_tagged.values():
         logged.extend(tagged)
     logged.sort(key=lambda m: m.timestamp)
-    t = np.array([(m.timestamp - t0) * 1e-6 for m in logged], dtype=np.float64)
+    t = np.array([(int(m.timestamp) - t0) * 1e-6 for m in logged], dtype=np.float64)
     return make_messages(t, [_LEVELS.get(m.log_level, 'info') for m in logged], 'logged_message',
                          [m.message for m in logged])

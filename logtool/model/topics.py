@@ -25,16 +25,25 @@ class Topics(Mapping[str, pd.DataFrame]):
         """Hold decoded topics.
 
         Args:
-            raw: Key -> (time [s] shape (n,), column name -> values shape (n,)).
+            raw: Key -> (time [s] shape (n,), column name -> values shape (n,)), or a
+                callable returning that pair, called once on first access (lazy decoding).
             frames: Key -> ready DataFrames (indexed by 't').
         """
         self._raw: dict[str, tuple[np.ndarray, Columns]] = dict(raw or {})
         self._cache: dict[str, pd.DataFrame] = dict(frames or {})
 
+    def _load(self, key: str) -> tuple[np.ndarray, Columns]:
+        """Return a raw topic's (time, columns), decoding it first if a reader left a loader."""
+        value = self._raw[key]
+        if callable(value):  # a reader's per-topic decoder (e.g. ULog), run on first use
+            value = value()
+            self._raw[key] = value
+        return value
+
     def __getitem__(self, key: str) -> pd.DataFrame:
         frame = self._cache.get(key)
         if frame is None:
-            t, columns = self._raw[key]
+            t, columns = self._load(key)
             frame = pd.DataFrame(dict(columns), index=pd.Index(t, name='t'))
             self._cache[key] = frame
         return frame
@@ -52,19 +61,19 @@ class Topics(Mapping[str, pd.DataFrame]):
     def times(self, key: str) -> np.ndarray:
         """Return the sample times [s] of a topic without building its frame."""
         if key in self._raw:
-            return self._raw[key][0]
+            return self._load(key)[0]
         return self._cache[key].index.to_numpy()
 
     def columns(self, key: str) -> list[str]:
         """Return a topic's column names without building its frame."""
         if key in self._raw:
-            return list(self._raw[key][1])
+            return list(self._load(key)[1])
         return list(self._cache[key].columns)
 
     def column(self, key: str, name: str) -> np.ndarray:
         """Return one column's values without building the topic's frame."""
         if key in self._raw:
-            return np.asarray(self._raw[key][1][name])
+            return np.asarray(self._load(key)[1][name])
         return self._cache[key][name].to_numpy()
 
     def merged(self, other: Mapping[str, pd.DataFrame]) -> Topics:

@@ -1,0 +1,391 @@
+"""logtool's own PX4 ULog decoder: one walk over the message headers, numpy records per topic.
+
+The walk (pure Python: cheaper than loading numba for any log size met in practice, about
+0.5 us per message) visits every message header once, handles the few definition, info,
+parameter, logging, dropout and subscription messages as it meets them, and only records the
+offsets of data messages. Each
+topic is decoded on demand: its payloads are gathered into one buffer and viewed through a
+packed structured dtype built from the format messages (`np.frombuffer`), so columns are
+numpy views until a DataFrame is asked for.
+
+Values, counts, multi-instance handling, appended data, tagged messages, dropouts and the
+corruption flag are those of pyulog (the reference, tested field by field) on undamaged logs
+and on the damage pyulog survives. Where pyulog silently stops reading (a message of size 0
+or too short for its type, a format without a timestamp), this decoder records the damage in
+`corruption` and resynchronises; a format nesting itself is corrupt, not a RecursionError.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import re
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Final, NamedTuple
+
+import numpy as np
+
+from logtool.io.ulog_format import FormatError, Layout, layout, parse_format, parse_info, text
+
+MAGIC: Final = b'ULog\x01\x12\x35'
+SYNC: Final = b'\x2f\x73\x13\x20\x25\x0c\xbb\x12'
+HEADER_SIZE: Final = 16
+MAX_PLAUSIBLE: Final = 10000  # pyulog: an unknown message larger than this is corruption
+_NONZERO: Final = re.compile(rb'[^\x00]')
+_U16: Final = struct.Struct('<H')
+_U64: Final = struct.Struct('<Q')
+_HBH: Final = struct.Struct('<HBH')  # message size, type, data message id
+_DEFINITION_TYPES: Final = frozenset(b'IMFPQB')
+_DATA_SECTION_START: Final = frozenset(b'ALC')
+_KNOWN: Final = frozenset(b'ALCOSIMPQ')  # handled in the data section (R, F, B are not)
+
+
+class LoggedMessage(NamedTuple):
+    """A logged string (ULog 'L', or 'C' with a tag)."""
+
+    log_level: int  # ASCII '0' (emergency) .. '7' (debug)
+    timestamp: int  # [us]
+    message: str
+    tag: int | None = None
+
+
+class Dropout(NamedTuple):
+    """Data the logger lost: `duration` [ms] after the last data `timestamp` [us]."""
+
+    timestamp: int
+    duration: int
+
+
+@dataclass
+class TopicIndex:
+    """One logged topic instance: its layout and the file offsets of its records."""
+
+    name: str
+    multi_id: int
+    msg_id: int
+    layout: Layout
+    offsets: list[int] = field(default_factory=list)  # record starts (payload + 2)
+
+    @property
+    def key(self) -> str:
+        """Topic key in logtool: 'name' for instance 0, else 'name.<multi_id>'."""
+        return self.name if self.multi_id == 0 else f'{self.name}.{self.multi_id}'
+
+
+class UlogFile:
+    """A decoded ULog file (the attributes mirror pyulog's ULog where they exist)."""
+
+    def __init__(self, data: bytes | bytearray | memoryview) -> None:
+        """Decode the definitions and index the data section.
+
+        Raises:
+            ValueError: not a ULog file (short or wrong magic).
+        """
+        self._buf = memoryview(data).cast('B')
+        if len(self._buf) < HEADER_SIZE or bytes(self._buf[:7]) != MAGIC:
+            msg = 'not a ULog file (header too short or wrong magic)'
+            raise ValueError(msg)
+        self.file_version = self._buf[7]
+        self.start_timestamp: int = _U64.unpack_from(self._buf, 8)[0]
+        self.last_timestamp: int = self.start_timestamp
+        self.compat_flags = [0] * 8
+        self.incompat_flags = [0] * 8
+        self.appended_offsets: list[int] = []
+        self.info: dict[str, object] = {}
+        self.info_types: dict[str, str] = {}
+        self.info_multiple: dict[str, list[list[object]]] = {}
+        self.initial_parameters: dict[str, int | float] = {}
+        self.default_parameters: dict[int, dict[str, int | float]] = {}
+        self.changed_parameters: list[tuple[int, str, int | float]] = []
+        self.formats: dict[str, list] = {}
+        self.logged_messages: list[LoggedMessage] = []
+        self.logged_messages_tagged: dict[int, list[LoggedMessage]] = {}
+        self.dropouts: list[Dropout] = []
+        self.sync_count = 0
+        self.file_corruption = False
+        self.corruption: list[tuple[int, str]] = []  # (offset, what), beyond pyulog's flag
+        self.stream_end = HEADER_SIZE  # where the walk stopped (the file's length if complete)
+        self._subs: dict[int, TopicIndex] = {}
+        self._fast: dict[int, tuple[int, int, object]] = {}  # msg_id -> (min, max size, append)
+        self._retired: list[TopicIndex] = []
+        self._events: list[tuple[int, str, object]] = []  # (offset, key or 'dropout', value)
+        self._missing_ids: set[int] = set()
+        self._has_sync = True
+        self._cache: dict[str, dict[str, np.ndarray]] = {}
+        pos = self._read_definitions(HEADER_SIZE)
+        if self.incompat_flags[0] & 1 and self.appended_offsets:
+            for offset in self.appended_offsets:  # as pyulog: read up to each, then jump there
+                self._read_data(pos, read_until=offset)
+                if offset > len(self._buf):
+                    self._corrupt(offset, 'appended-data offset beyond the end of the file')
+                pos = offset
+        self.stream_end = min(self._read_data(pos, read_until=1 << 62), len(self._buf))
+        self._stamp_events()
+        self.topics: list[TopicIndex] = sorted(
+            (s for s in self._subs.values() if s.offsets and s.layout.dtype.itemsize),
+            key=lambda s: (s.name, s.multi_id))
+
+    @classmethod
+    def from_path(cls, path: Path | str) -> UlogFile:
+        """Read and decode a ULog file."""
+        return cls(Path(path).read_bytes())
+
+    # -- data access -------------------------------------------------------------------------
+
+    def records(self, topic: TopicIndex) -> np.ndarray:
+        """Return the topic's records as a structured array (one row per message)."""
+        size = topic.layout.dtype.itemsize
+        buf = self._buf
+        raw = b''.join([buf[o:o + size] for o in topic.offsets])
+        return np.frombuffer(raw, dtype=topic.layout.dtype)
+
+    def columns(self, topic: TopicIndex) -> dict[str, np.ndarray]:
+        """Return field name -> values (views of one structured array; cached per topic)."""
+        cols = self._cache.get(topic.key)
+        if cols is None:
+            rec = self.records(topic)
+            cols = {name: rec[name] for name in topic.layout.names}
+            self._cache[topic.key] = cols
+        return cols
+
+    def timestamps(self, topic: TopicIndex) -> np.ndarray | None:
+        """Return the uint64 'timestamp' field [us] of every record, or None without one."""
+        if topic.layout.timestamp_offset < 0:
+            return None
+        return self.columns(topic)['timestamp']
+
+    def _stamps(self, topic: TopicIndex) -> np.ndarray:
+        """The uint64 timestamps [us] of a topic's records, gathered without decoding the rest."""
+        offsets = np.asarray(topic.offsets, dtype=np.int64) + topic.layout.timestamp_offset
+        arr = np.frombuffer(self._buf, dtype=np.uint8)
+        return arr[offsets[:, None] + np.arange(8)].view('<u8').ravel()
+
+    # -- walk ----------------------------------------------------------------------------------
+
+    def _stamp_events(self) -> None:
+        """Set last_timestamp, and the stamps of dropouts and changed parameters, as pyulog.
+
+        pyulog stamps them with the largest data timestamp read so far (the header's at first).
+        """
+        per_topic = []
+        for topic in (*self._subs.values(), *self._retired):
+            if topic.offsets and topic.layout.timestamp_offset >= 0:
+                stamps = self._stamps(topic)
+                per_topic.append((np.asarray(topic.offsets), np.maximum.accumulate(stamps)))
+                self.last_timestamp = max(self.last_timestamp, int(stamps.max()))
+        for pos, key, value in self._events:
+            stamp = self.start_timestamp
+            for offsets, running in per_topic:
+                i = int(np.searchsorted(offsets, pos)) - 1
+                if i >= 0:
+                    stamp = max(stamp, int(running[i]))
+            if key == 'dropout':
+                self.dropouts.append(Dropout(stamp, int(value)))
+            else:
+                self.changed_parameters.append((stamp, key, value))
+        self._events.clear()
+
+
+    def _corrupt(self, offset: int, what: str) -> None:
+        self.file_corruption = True
+        if len(self.corruption) < 1000:
+            self.corruption.append((offset, what))
+
+    def _read_definitions(self, pos: int) -> int:
+        """Parse the definitions section; return the offset of the first data-section message."""
+        buf, n = self._buf, len(self._buf)
+        while pos < n:
+            if pos + 3 > n:
+                return pos
+            size, typ = buf[pos] | buf[pos + 1] << 8, buf[pos + 2]
+            end = min(pos + 3 + size, n)
+            if typ in _DATA_SECTION_START:
+                return pos
+            payload = bytes(buf[pos + 3:end])
+            try:
+                if typ in _DEFINITION_TYPES:
+                    self._definition(typ, payload, pos)
+                elif typ == 0 or size == 0 or size > MAX_PLAUSIBLE:
+                    self._corrupt(pos, 'corrupt message header in the definitions')
+                    end = pos + 1  # advance one byte and try again (as pyulog)
+            except (IndexError, ValueError, KeyError, OverflowError, struct.error):
+                self._corrupt(pos, 'undecodable definition message')
+            pos = end
+        return pos
+
+    def _definition(self, typ: int, payload: bytes, pos: int) -> None:
+        if typ == ord('F'):
+            name, fields = parse_format(payload)
+            self.formats[name] = fields
+        elif typ == ord('B'):
+            if pos != HEADER_SIZE:
+                self._corrupt(pos, 'FLAG_BITS message is not the first message')
+            self.compat_flags = list(payload[0:8])
+            self.incompat_flags = list(payload[8:16])
+            if len(self.compat_flags) < 8 or len(self.incompat_flags) < 8:
+                raise IndexError('short flag bits')
+            offsets = list(struct.unpack_from('<3Q', payload, 16))
+            while offsets and offsets[-1] == 0:
+                offsets.pop()
+            self.appended_offsets = offsets
+            if self.incompat_flags[0] & ~1 or any(self.incompat_flags[1:]):
+                msg = 'unknown incompatible flag set: the log cannot be parsed'
+                raise UnknownIncompatibleFlagError(msg)
+        else:
+            self._info(typ, payload, self.start_timestamp, in_data=False)
+
+    def _info(self, typ: int, payload: bytes, stamp: int, *, in_data: bool) -> None:
+        if typ == ord('I'):
+            type_str, key, value = parse_info(payload)
+            self.info[key] = value
+            self.info_types[key] = type_str
+        elif typ == ord('M'):
+            continued = payload[0]
+            type_str, key, value = parse_info(payload[1:])
+            if key in self.info_multiple:
+                if continued:
+                    self.info_multiple[key][-1].append(value)
+                else:
+                    self.info_multiple[key].append([value])
+            else:
+                self.info_multiple[key] = [[value]]
+        elif typ == ord('P'):
+            _, key, value = parse_info(payload)
+            if in_data:
+                self._events.append((stamp, key, value))  # stamp: the offset, for now
+            else:
+                self.initial_parameters[key] = value
+        elif typ == ord('Q'):
+            bits = payload[0]
+            _, key, value = parse_info(payload[1:])
+            for bit in range(8):
+                if bits >> bit & 1:
+                    self.default_parameters.setdefault(bit, {})[key] = value
+
+    def _read_data(self, pos: int, *, read_until: int) -> int:
+        """Walk the data section from `pos` to the end or `read_until`; return where it stopped.
+
+        The hot path handles a valid data message in a few operations: its record offset is
+        appended to its topic; the running 'last timestamp' pyulog keeps is computed after the
+        walk from the records (`_stamp_events`).
+        """
+        buf, n = self._buf, len(self._buf)
+        stop = min(n, read_until)
+        hbh = _HBH.unpack_from
+        fast = self._fast
+        while pos + 5 <= n:
+            size, typ, msg_id = hbh(buf, pos)
+            end = pos + 3 + size
+            if end > stop:
+                break
+            if typ == 68:  # 'D'
+                entry = fast.get(msg_id)
+                if entry is not None and entry[0] <= size <= entry[1]:
+                    entry[2](pos + 5)
+                    pos = end
+                    continue
+                if size >= 2:
+                    self._bad_data(pos, size, self._subs.get(msg_id))
+                    pos = end
+                    continue
+            try:
+                pos = self._other(pos, size, typ, end, read_until)
+            except (IndexError, ValueError, KeyError, OverflowError, struct.error, FormatError):
+                self._corrupt(pos, f'undecodable {chr(typ)!r} message')
+                pos = end
+        if pos + 3 <= n < pos + 5:  # a last message of 0..1 payload bytes
+            size, typ = buf[pos] | buf[pos + 1] << 8, buf[pos + 2]
+            end = pos + 3 + size
+            if end <= stop and typ != 68:
+                with contextlib.suppress(IndexError, ValueError, KeyError, struct.error):
+                    pos = self._other(pos, size, typ, end, read_until)
+        return pos
+
+    def _bad_data(self, pos: int, size: int, sub: TopicIndex | None) -> None:
+        msg_id = self._buf[pos + 3] | self._buf[pos + 4] << 8
+        if sub is not None:
+            self._corrupt(pos, f'data message of {sub.name} has {size - 2} bytes, expected '
+                          f'{sub.layout.dtype.itemsize}..{sub.layout.max_size}')
+        elif msg_id not in self._missing_ids:
+            self._missing_ids.add(msg_id)
+            self._corrupt(pos, f'data message for unsubscribed id {msg_id}')
+        else:
+            self.file_corruption = True
+
+    def _other(self, pos: int, size: int, typ: int, end: int, read_until: int) -> int:
+        """Handle one non-data message; return the offset to continue at."""
+        buf = self._buf
+        if typ == ord('D') or (size == 0 and typ != ord('S')):
+            # pyulog stops reading here (struct.error) and loses the rest silently: resync
+            self._corrupt(pos, f'message of type {typ} with size {size}')
+            return self._resync(pos + 1, read_until)
+        if typ not in _KNOWN:
+            if typ == 0 or size > MAX_PLAUSIBLE:  # garbage: advance one byte (as pyulog)
+                self._corrupt(pos, f'corrupt message header (type {typ}, size {size})')
+                return self._resync(pos + 1, read_until)
+            # an unknown but plausible message: skip it, unless a sync sequence is inside
+            found = bytes(buf[pos + 3:end]).find(SYNC) if self._has_sync else -1
+            if found >= 0:
+                self._corrupt(pos, 'sync sequence inside an unknown message')
+                return pos + 3 + found + len(SYNC)
+            return end
+        payload = bytes(buf[pos + 3:end])
+        if typ == ord('A'):
+            multi_id, msg_id = payload[0], _U16.unpack_from(payload, 1)[0]
+            name = text(payload[3:])
+            topic = TopicIndex(name, multi_id, msg_id, layout(name, self.formats))
+            old = self._subs.get(msg_id)
+            if old is not None:
+                self._retired.append(old)  # pyulog drops its data but its stamps still count
+            self._subs[msg_id] = topic
+            item = topic.layout.dtype.itemsize
+            self._fast[msg_id] = (item + 2, topic.layout.max_size + 2, topic.offsets.append)
+        elif typ == ord('L'):
+            level, stamp = payload[0], _U64.unpack_from(payload, 1)[0]
+            self.logged_messages.append(LoggedMessage(level, stamp, text(payload[9:])))
+        elif typ == ord('C'):
+            level, tag = payload[0], _U16.unpack_from(payload, 1)[0]
+            stamp = _U64.unpack_from(payload, 3)[0]
+            self.logged_messages_tagged.setdefault(tag, []).append(
+                LoggedMessage(level, stamp, text(payload[11:]), tag))
+        elif typ == ord('O'):
+            (duration,) = struct.unpack('<H', payload)
+            self._events.append((pos, 'dropout', duration))
+        elif typ == ord('S'):
+            self.sync_count += 1
+        else:  # I, M, P, Q
+            self._info(typ, payload, pos, in_data=True)
+        return end
+
+    def _resync(self, pos: int, read_until: int) -> int:
+        """Continue after damage at `pos`: the next sync sequence, else the next nonzero header."""
+        buf = self._buf
+        if self._has_sync:
+            found = bytes(buf[pos:]).find(SYNC) if len(buf) - pos < (64 << 20) else \
+                _find_large(buf, pos)
+            if found >= 0:
+                return pos + found + len(SYNC)
+            self._has_sync = False
+        # pyulog then tries every byte; all-zero headers are all corrupt: skip zero runs at once
+        if pos + 3 <= len(buf) and not (buf[pos] or buf[pos + 1] or buf[pos + 2]):
+            m = _NONZERO.search(buf, pos)
+            nxt = len(buf) - 2 if m is None else m.start() - 2
+            return max(pos, min(nxt, read_until - 2))
+        return pos
+
+
+class UnknownIncompatibleFlagError(Exception):
+    """The log sets an incompatible flag this decoder does not know."""
+
+
+def _find_large(buf: memoryview, pos: int) -> int:
+    """Find SYNC from `pos` in chunks (no copy of the whole rest); -1 if absent."""
+    chunk = 16 << 20
+    start = pos
+    while start < len(buf):
+        found = bytes(buf[start:start + chunk + len(SYNC) - 1]).find(SYNC)
+        if found >= 0:
+            return start + found - pos
+        start += chunk
+    return -1

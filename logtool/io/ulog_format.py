@@ -1,0 +1,142 @@
+"""ULog definitions: field types, format messages, and the flattened layout of a logged topic.
+
+The layout follows pyulog exactly (the reference): nested types are flattened as
+`outer.inner`, arrays as `name[i]`, trailing `_padding` fields are dropped from the record but
+count toward the largest accepted payload, `bool` and `char` decode as int8.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+from typing import Final
+
+import numpy as np
+
+# type name -> (struct code, size [bytes], numpy dtype)
+TYPES: Final[dict[str, tuple[str, int, type]]] = {
+    'int8_t': ('b', 1, np.int8), 'uint8_t': ('B', 1, np.uint8),
+    'int16_t': ('h', 2, np.int16), 'uint16_t': ('H', 2, np.uint16),
+    'int32_t': ('i', 4, np.int32), 'uint32_t': ('I', 4, np.uint32),
+    'int64_t': ('q', 8, np.int64), 'uint64_t': ('Q', 8, np.uint64),
+    'float': ('f', 4, np.float32), 'double': ('d', 8, np.float64),
+    'bool': ('?', 1, np.int8), 'char': ('c', 1, np.int8),
+}
+MAX_ARRAY: Final = 0xFFFF  # larger array sizes are corrupt (as pyulog)
+MAX_FIELDS: Final = 1 << 16  # a flattened topic with more fields is corrupt (nesting bombs)
+
+Field = tuple[str, int, str]  # (type name, array size (0: scalar), field name)
+
+
+class FormatError(ValueError):
+    """A format or subscription message that cannot be laid out."""
+
+
+def text(raw: bytes) -> str:
+    """Decode a ULog string (UTF-8, undecodable bytes dropped, as pyulog)."""
+    return raw.decode('utf-8', 'ignore')
+
+
+def parse_format(payload: bytes) -> tuple[str, list[Field]]:
+    """Parse a FORMAT message 'name:type field;type[n] field;...'."""
+    name, _, body = text(payload).partition(':')
+    fields = []
+    for item in body.split(';'):
+        if not item:
+            continue
+        parts = item.split(' ')
+        type_str, field_name = parts[0], parts[1]  # IndexError: corrupt
+        a_pos = type_str.find('[')
+        if a_pos == -1:
+            fields.append((type_str, 0, field_name))
+            continue
+        size = int(type_str[a_pos + 1:type_str.find(']')])
+        if size < 0 or size > MAX_ARRAY:
+            msg = f'invalid array size {size}'
+            raise FormatError(msg)
+        fields.append((type_str[:a_pos], size, field_name))
+    return name, fields
+
+
+@dataclass(frozen=True)
+class Layout:
+    """The record of one logged topic.
+
+    Attributes:
+        names: Flattened field names, in record order.
+        types: ULog type name per field.
+        dtype: Packed little-endian numpy dtype of one record (trailing padding dropped).
+        max_size: Largest accepted payload [bytes] (record plus trailing padding).
+        timestamp_offset: Byte offset of the uint64 'timestamp' field, or -1 if there is none.
+    """
+
+    names: tuple[str, ...]
+    types: tuple[str, ...]
+    dtype: np.dtype
+    max_size: int
+    timestamp_offset: int
+
+
+def layout(name: str, formats: dict[str, list[Field]]) -> Layout:
+    """Flatten topic `name` (nested types, arrays) into a record layout.
+
+    Raises:
+        KeyError: a format is missing.
+        FormatError: the type nests itself, or the record is absurdly large, or names repeat.
+    """
+    fields: list[tuple[str, str]] = []
+
+    def flatten(prefix: str, type_name: str, stack: tuple[str, ...]) -> None:
+        if type_name in stack:
+            msg = f'format {type_name} contains itself'
+            raise FormatError(msg)
+        for type_fmt, size, field in formats[type_name]:
+            if len(fields) > MAX_FIELDS:
+                msg = f'topic {name} flattens to more than {MAX_FIELDS} fields'
+                raise FormatError(msg)
+            if type_fmt in TYPES:
+                if size > 0:
+                    fields.extend((f'{prefix}{field}[{i}]', type_fmt) for i in range(size))
+                else:
+                    fields.append((prefix + field, type_fmt))
+            elif size > 0:
+                for i in range(size):
+                    flatten(f'{prefix}{field}[{i}].', type_fmt, (*stack, type_name))
+            else:
+                flatten(f'{prefix}{field}.', type_fmt, (*stack, type_name))
+
+    flatten('', name, ())
+    max_size = sum(TYPES[t][1] for _, t in fields)
+    while fields and fields[-1][0].startswith('_padding'):
+        fields.pop()
+    offset, ts_offset = 0, -1
+    for field, type_fmt in fields:
+        if field == 'timestamp':
+            ts_offset = offset
+            break
+        offset += TYPES[type_fmt][1]
+    if ts_offset >= 0 and dict(fields)['timestamp'] != 'uint64_t':
+        ts_offset = -1  # pyulog reads 8 bytes there; only a uint64 stamp is a time base
+    try:
+        dtype = np.dtype([(f, TYPES[t][2]) for f, t in fields]).newbyteorder('<')
+    except ValueError as err:  # repeated field names
+        raise FormatError(str(err)) from err
+    return Layout(tuple(f for f, _ in fields), tuple(t for _, t in fields), dtype, max_size,
+                  ts_offset)
+
+
+def parse_info(payload: bytes) -> tuple[str, str, object]:
+    """Parse an INFO/PARAMETER payload: key length, 'type key', value. Returns (type, key, value).
+
+    Strings decode as str, basic types as Python numbers, other types stay bytes (as pyulog).
+    """
+    key_len = payload[0]
+    type_key = text(payload[1:1 + key_len]).split(' ')
+    type_str, key = type_key[0], type_key[1]
+    raw = payload[1 + key_len:]
+    if type_str.startswith('char['):
+        return type_str, key, text(raw)
+    if type_str in TYPES:
+        (value,) = struct.unpack('<' + TYPES[type_str][0], raw)
+        return type_str, key, value
+    return type_str, key, bytes(raw)
