@@ -15,8 +15,8 @@ import pandas as pd
 from logtool.errors import ImportIssue, LogtoolError, MissingChannelError
 from logtool.model.channels import CHANNELS
 from logtool.model.messages import empty_messages
-from logtool.model.timebase import sample_rate
-from logtool.model.topics import Topics
+from logtool.model.timebase import log_duration, sample_rate
+from logtool.model.topics import Topics, drop_time_outliers
 
 if TYPE_CHECKING:
     from logtool.model.phases import FlightPhases
@@ -76,6 +76,18 @@ class FlightLog:
             object.__setattr__(self, 'topics', Topics(frames=self.topics))
         for name, frame in self.channels.items():
             _check_frame(name, frame)
+        topics, channels, messages, found, dropped = drop_time_outliers(
+            self.topics, self.channels, self.messages)
+        if found:  # damaged time stamps (see logtool.model.topics.drop_time_outliers)
+            if dropped:  # samples excluded per topic, beside the reader's own metadata
+                before = dict(self.metadata.get('time_outliers', {}))
+                object.__setattr__(self, 'metadata', {**self.metadata, 'time_outliers': {
+                    k: before.get(k, 0) + dropped.get(k, 0) for k in before.keys() | dropped}})
+            object.__setattr__(self, 'topics', topics)
+            object.__setattr__(self, 'channels', channels)
+            object.__setattr__(self, 'messages', messages)
+            object.__setattr__(self, 'issues', tuple(self.issues) + tuple(
+                i for i in found if i not in self.issues))
         unknown = set(self.channels) - set(CHANNELS)
         if unknown:
             msg = f'unknown canonical channels: {sorted(unknown)}'
@@ -90,9 +102,10 @@ class FlightLog:
 
     @property
     def duration(self) -> float:
-        """Time [s] from log start to the last sample of any topic."""
-        ends = [float(t[-1]) for t in map(self.topics.times, self.topics) if len(t)]
-        return max(ends, default=0.0)
+        """Time [s] from log start to the last sample of any topic (from the first sample
+        where the start stamp is far from the samples: see timebase.log_duration)."""
+        times = [t for t in map(self.topics.times, self.topics) if len(t)]
+        return log_duration((float(t[0]) for t in times), (float(t[-1]) for t in times))
 
     @property
     def phases(self) -> FlightPhases:

@@ -5,12 +5,22 @@ This is the only module that converts native timestamps and the only one that in
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
+from typing import Final
 
 import numpy as np
 import pandas as pd
 
 from logtool._typing import Float1D
+from logtool.errors import LogtoolError
+
+MAX_GRID_SAMPLES: Final = 20_000_000  # one uniform grid at most: 160 MB of float64, 5.5 h at 1 kHz
+BULK_QUANTILES: Final = (0.005, 0.995)  # the log's bulk: where 99 % of its samples lie
+FENCE_MARGIN_S: Final = 0.5  # slack [s] of the outlier fence beyond one bulk length each side
+GAP_PERIODS: Final = 20.0  # a gap of more median periods than this splits a topic's samples
+STALE_MAX_S: Final = 3 * 3600.0  # a topic's leading samples may be this much older than the bulk
+_INT64: Final = (-(2**63), 2**63 - 1)
 
 
 def to_seconds(stamp: np.ndarray, *, scale: float, t0: float) -> Float1D:
@@ -22,15 +32,40 @@ def to_seconds(stamp: np.ndarray, *, scale: float, t0: float) -> Float1D:
         t0: Native stamp of the log start, in the same unit as `stamp`.
     """
     # Subtract in integer arithmetic first where possible so that ns stamps keep precision.
+    # A damaged start stamp outside int64 (>= 2**63) falls back to float arithmetic; stamps
+    # that wrap are garbage either way and are excluded later as time outliers.
     s = np.asarray(stamp)
-    if s.dtype.kind in 'iu':  # (np.issubdtype is slow for the thousands of topics of a log)
-        return (s.astype(np.int64) - np.int64(t0)).astype(np.float64) * scale
+    exact = isinstance(t0, int | np.integer) or float(t0).is_integer()
+    if s.dtype.kind in 'iu' and exact and _INT64[0] <= int(t0) <= _INT64[1]:
+        # (np.issubdtype is slow for the thousands of topics of a log)
+        with np.errstate(over='ignore'):
+            return (s.astype(np.int64) - np.int64(int(t0))).astype(np.float64) * scale
     return (s.astype(np.float64) - float(t0)) * scale
 
 
-def uniform_grid(t_start: float, t_end: float, rate_hz: float) -> Float1D:
-    """Return a uniform time grid [s] from t_start to t_end (end included if on it) at rate_hz."""
-    n = int(np.floor((t_end - t_start) * rate_hz + 1e-9)) + 1
+class GridTooLargeError(LogtoolError):
+    """A uniform grid would hold more than MAX_GRID_SAMPLES samples."""
+
+
+def uniform_grid(t_start: float, t_end: float, rate_hz: float, *,
+                 max_samples: int = MAX_GRID_SAMPLES) -> Float1D:
+    """Return a uniform time grid [s] from t_start to t_end (end included if on it) at rate_hz.
+
+    Raises:
+        GridTooLargeError: the span or rate is not finite, or the grid would hold more than
+            `max_samples` samples (the time base of a damaged log must not allocate GiBs).
+    """
+    span = (t_end - t_start) * rate_hz
+    if not np.isfinite(span) or not np.isfinite(t_start) or not rate_hz > 0:
+        msg = (f'cannot make a time grid from {t_start:g} s to {t_end:g} s at {rate_hz:g} Hz '
+               '(span and rate must be finite and positive)')
+        raise GridTooLargeError(msg)
+    n = int(np.floor(span + 1e-9)) + 1
+    if n > max_samples:
+        msg = (f'a {rate_hz:g} Hz grid from {t_start:.6g} s to {t_end:.6g} s needs {n} samples, '
+               f'more than the maximum of {max_samples} (a {max_samples / rate_hz / 3600:.2g} h '
+               'span at this rate); the log\'s time stamps are probably damaged')
+        raise GridTooLargeError(msg)
     return t_start + np.arange(max(n, 0), dtype=np.float64) / rate_hz
 
 
@@ -111,3 +146,120 @@ def median_rate(t: np.ndarray) -> float:
     dt = np.diff(np.asarray(t, dtype=np.float64))
     median = float(np.median(dt)) if len(dt) else 0.0
     return 1.0 / median if median > 0 else float('nan')
+
+
+@dataclass(frozen=True, slots=True)
+class TimeFence:
+    """Where a log's samples lie [s from log start].
+
+    Attributes:
+        start, end: The bulk: weighted quantiles BULK_QUANTILES of every topic's samples.
+        lo, hi: The fence: one bulk length (plus FENCE_MARGIN_S) beyond the bulk each side. A
+            topic's run of samples lying wholly outside it is a time outlier.
+        stale_lo: How far back a topic's leading samples may lie: ten bulk lengths or
+            STALE_MAX_S before the bulk, whichever is longer (PX4's logger writes the last
+            message of each topic, stamped when it was published, before the log start).
+    """
+
+    start: float
+    end: float
+    lo: float
+    hi: float
+    stale_lo: float
+
+
+def time_fence(times: Iterable[np.ndarray], *, points: int = 200) -> TimeFence | None:
+    """The bulk and outlier fence of a log from its topics' sample times (None if no samples).
+
+    Each topic enters with `points` samples at evenly spaced mid-ranks (its extremes left out),
+    weighted by its sample count, so one damaged stamp per topic (or a few thousand in a
+    million) moves neither quantile.
+    """
+    pts, wts = [], []
+    for t in times:
+        n = len(t)
+        if n == 0:
+            continue
+        if n > 1 and not bool((t[1:] >= t[:-1]).all()):
+            t = np.sort(t[np.isfinite(t)])
+            n = len(t)
+        elif not (np.isfinite(t[0]) and np.isfinite(t[-1])):
+            t = t[np.isfinite(t)]
+            n = len(t)
+        if n == 0:
+            continue
+        m = min(n, points)
+        pts.append(t[((np.arange(m) + 0.5) * (n / m)).astype(np.int64)])  # mid-ranks
+        wts.append(np.full(m, n / m))
+    if not pts:
+        return None
+    p, w = np.concatenate(pts), np.concatenate(wts)
+    order = np.argsort(p, kind='stable')
+    cum = np.cumsum(w[order])
+    idx = np.searchsorted(cum, np.asarray(BULK_QUANTILES) * cum[-1])
+    start, end = (float(v) for v in p[order][np.minimum(idx, len(p) - 1)])
+    width = end - start + FENCE_MARGIN_S
+    return TimeFence(start, end, start - width, end + width,
+                     start - max(10 * width, STALE_MAX_S))
+
+
+def time_outliers(t: np.ndarray, fence: TimeFence) -> np.ndarray | None:
+    """Mask of a topic's time outliers, or None when there are none (the common, O(n) case).
+
+    Outliers: non-finite times, and every run of samples (split where the gap between sorted
+    samples exceeds GAP_PERIODS median periods) lying wholly outside the fence. A topic that
+    keeps publishing past the others is one run and stays; an isolated damaged stamp goes.
+    Leading samples (in the topic's own order) before the fence stay down to `stale_lo`.
+    """
+    n = len(t)
+    if n == 0:
+        return None
+    if n == 1 or bool((t[1:] >= t[:-1]).all()):
+        if fence.lo <= t[0] and t[-1] <= fence.hi:
+            return None
+        order = None
+        s = t
+    else:
+        order = np.argsort(t, kind='stable')  # NaN sorts last
+        s = t[order]
+    finite = np.isfinite(s)
+    inside = finite & (s >= fence.lo) & (s <= fence.hi)
+    if inside.all():
+        return None
+    fs = s[finite]
+    dt = np.diff(fs)
+    period = float(np.median(dt)) if len(dt) else 0.0
+    gap = max(GAP_PERIODS * period, 1e-3 * (fence.end - fence.start), 1e-6)
+    keep = np.zeros(n, dtype=bool)
+    if len(fs):
+        run = np.concatenate([[0], np.cumsum(dt > gap)])
+        keep[np.flatnonzero(finite)] = (np.bincount(run, weights=inside[finite]) > 0)[run]
+    out = ~keep
+    if order is not None:
+        mask = np.empty(n, dtype=bool)
+        mask[order] = out
+        out = mask
+    early = t < fence.lo
+    lead = (int(np.argmin(early)) or n) if early[0] else 0  # argmin 0: all early
+    if lead:  # stale leading samples
+        out[:lead] = ~(t[:lead] >= fence.stale_lo)
+    return out if out.any() else None
+
+
+def late_start(start: float, end: float) -> bool:
+    """True when a log's samples begin far from its t = 0 (a damaged start stamp).
+
+    Far: all samples before t = 0, or the first later than the samples' own span (and 1 s)
+    after t = 0. (Samples somewhat before t = 0 are normal: PX4 logs stale messages.)
+    """
+    return end < 0 or start > max(end - start + FENCE_MARGIN_S, 1.0)
+
+
+def log_duration(starts: Iterable[float], ends: Iterable[float]) -> float:
+    """A log's duration [s]: to its last sample from t = 0, or from its first sample when
+    t = 0 lies far from the samples (see late_start)."""
+    starts, ends = list(starts), list(ends)
+    if not ends:
+        return 0.0
+    start, end = min(starts), max(ends)
+    return end - start if late_start(start, end) else end

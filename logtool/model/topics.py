@@ -8,11 +8,16 @@ materialised lazily and cached.
 from __future__ import annotations
 
 from collections.abc import Iterator, Mapping
+from typing import Final
 
 import numpy as np
 import pandas as pd
 
+from logtool.errors import ImportIssue
+from logtool.model.timebase import TimeFence, late_start, time_fence, time_outliers
+
 Columns = Mapping[str, np.ndarray]
+_LISTED: Final = 5  # topics named one by one in a time-outlier issue
 
 
 class Topics(Mapping[str, pd.DataFrame]):
@@ -81,3 +86,77 @@ class Topics(Mapping[str, pd.DataFrame]):
         raw = {k: v for k, v in self._raw.items() if k not in other}
         frames = {k: v for k, v in self._cache.items() if k not in other}
         return Topics(raw, {**frames, **other})
+
+    def without(self, drop: Mapping[str, np.ndarray]) -> Topics:
+        """Return a new Topics with the samples where `drop[key]` is True removed."""
+        raw = {k: v for k, v in self._raw.items() if k not in self._cache}
+        frames = dict(self._cache)
+        for key, mask in drop.items():
+            keep = ~mask
+            if key in frames:
+                frames[key] = frames[key][keep]
+            else:
+                t, columns = self._load(key)
+                raw[key] = (t[keep], {c: np.asarray(v)[keep] for c, v in columns.items()})
+        return Topics(raw, frames)
+
+
+def drop_time_outliers(topics: Topics, channels: Mapping[str, pd.DataFrame],
+                       messages: pd.DataFrame
+                       ) -> tuple[Topics, dict[str, pd.DataFrame], pd.DataFrame,
+                                  list[ImportIssue], dict[str, int]]:
+    """Exclude samples whose time lies far outside the log's bulk (damaged stamps).
+
+    The fence comes from the topics (logtool.model.timebase.time_fence); topics, canonical
+    channels and messages lose their outlying samples, and each loss is an ImportIssue
+    ('time_jump'). A log whose samples begin far from t = 0 gets an issue too (its duration
+    is then counted from the first sample).
+
+    Returns:
+        (topics, channels, messages, issues, samples excluded per topic); the inputs themselves
+        when nothing is found.
+    """
+    fence = time_fence(topics.times(k) for k in topics)
+    if fence is None:
+        return topics, dict(channels), messages, [], {}
+    drop = {}
+    for key in topics:
+        mask = time_outliers(topics.times(key), fence)
+        if mask is not None:
+            drop[key] = mask
+    issues = _outlier_issues(drop, topics, fence)
+    if drop:
+        topics = topics.without(drop)
+        cleaned = {}
+        for name, frame in channels.items():
+            mask = time_outliers(frame.index.to_numpy(), fence)
+            cleaned[name] = frame if mask is None else frame[~mask]
+        channels = cleaned
+        mask = time_outliers(messages.index.to_numpy(), fence)
+        messages = messages if mask is None else messages[~mask]
+    starts = [float(t[0]) for t in map(topics.times, topics) if len(t)]
+    ends = [float(t[-1]) for t in map(topics.times, topics) if len(t)]
+    if starts and late_start(min(starts), max(ends)):
+        issues.append(ImportIssue('time_jump', f'the samples begin at t = {min(starts):.6g} s, '
+                                  'far from the log\'s start stamp (damaged?); its duration is '
+                                  'counted from the first sample'))
+    return topics, dict(channels), messages, issues, {k: int(m.sum()) for k, m in drop.items()}
+
+
+def _outlier_issues(drop: Mapping[str, np.ndarray], topics: Topics,
+                    fence: TimeFence) -> list[ImportIssue]:
+    if not drop:
+        return []
+    counts = {k: int(m.sum()) for k, m in drop.items()}
+    worst = max(drop, key=lambda k: counts[k])
+    t = topics.times(worst)[drop[worst]]
+    finite = t[np.isfinite(t)]
+    example = f'{finite[np.argmax(np.abs(finite))]:.6g} s' if len(finite) else 'not finite'
+    why = (f'far outside the log\'s span {fence.start:.6g}..{fence.end:.6g} s '
+           f'(fence {fence.lo:.6g}..{fence.hi:.6g} s; e.g. t = {example}) were excluded')
+    if len(drop) <= _LISTED:
+        return [ImportIssue('time_jump', f'{n} samples with time stamps {why}', topic=k)
+                for k, n in counts.items()]
+    listed = ', '.join(f'{k} {n}' for k, n in list(counts.items())[:_LISTED])
+    return [ImportIssue('time_jump', f'{sum(counts.values())} samples in {len(drop)} topics '
+                        f'({listed}, ...) with time stamps {why}')]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
-from logtool.model import FlightLog, median_rate, resample
+from logtool.model import FlightLog, median_rate, resample, uniform_grid
 from reports.figures import COLORS, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 
@@ -21,7 +21,7 @@ def uniform(log: FlightLog, name: str) -> tuple[np.ndarray, np.ndarray, float] |
     if len(t) < 256:
         return None
     rate = median_rate(t)
-    grid = np.arange(t[0], t[-1], 1.0 / rate)
+    grid = uniform_grid(t[0], t[-1], rate)  # bounded: MAX_GRID_SAMPLES
     values = resample(frame, grid).to_numpy()
     values = np.where(np.isfinite(values), values, 0.0)
     return grid, values, rate
