@@ -1,8 +1,8 @@
 """ULog definitions: field types, format messages, and the flattened layout of a logged topic.
 
 The layout follows pyulog exactly (the reference): nested types are flattened as
-`outer.inner`, arrays as `name[i]`, trailing `_padding` fields are dropped from the record but
-count toward the largest accepted payload, `bool` and `char` decode as int8.
+`outer.inner`, arrays as `name[i]`, trailing `_padding` fields are dropped from the record (a
+data message longer than the record is corrupt), `bool` and `char` decode as int8.
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ class Layout:
         names: Flattened field names, in record order.
         types: ULog type name per field.
         dtype: Packed little-endian numpy dtype of one record (trailing padding dropped).
-        max_size: Largest accepted payload [bytes] (record plus trailing padding).
+        max_size: Largest accepted payload [bytes] (the record's size, as pyulog).
         timestamp_offset: Byte offset of the uint64 'timestamp' field, or -1 if there is none.
     """
 
@@ -106,9 +106,9 @@ def layout(name: str, formats: dict[str, list[Field]]) -> Layout:
                 flatten(f'{prefix}{field}.', type_fmt, (*stack, type_name))
 
     flatten('', name, ())
-    max_size = sum(TYPES[t][1] for _, t in fields)
     while fields and fields[-1][0].startswith('_padding'):
         fields.pop()
+    max_size = sum(TYPES[t][1] for _, t in fields)  # as pyulog: longer payloads are corrupt
     offset, ts_offset = 0, -1
     for field, type_fmt in fields:
         if field == 'timestamp':

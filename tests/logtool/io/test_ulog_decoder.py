@@ -1,0 +1,190 @@
+"""logtool's ULog decoder against pyulog (the reference), field by field; damage handling."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import struct
+import warnings
+
+import numpy as np
+import pytest
+from pyulog import ULog
+
+from logtool import LogImportWarning, LogReadError, open_log
+from logtool.io.ulog_decoder import UlogFile
+from tests.conftest import BUNDLED, fixture_log, fixture_logs
+
+ULOGS = fixture_logs('.ulg')
+
+
+def _pyulog(data: bytes) -> ULog:
+    with contextlib.redirect_stdout(io.StringIO()):
+        return ULog(io.BytesIO(data), disable_str_exceptions=True)
+
+
+def _assert_same(ours: UlogFile, ref: ULog) -> None:
+    """Every value pyulog exposes, compared exactly (arrays: dtype and values)."""
+    assert ours.start_timestamp == ref.start_timestamp
+    assert ours.last_timestamp == ref.last_timestamp
+    assert ours.info == ref.msg_info_dict
+    assert ours.info_multiple == ref.msg_info_multiple_dict
+    assert ours.initial_parameters == ref.initial_parameters
+    assert ours.default_parameters == {k: ref.get_default_parameters(k) for k in range(8)
+                                       if ref.get_default_parameters(k)}
+    assert ours.changed_parameters == ref.changed_parameters
+    assert ours.formats == {k: v.fields for k, v in ref.message_formats.items()}
+    assert [(m.log_level, m.timestamp, m.message) for m in ours.logged_messages] == [
+        (m.log_level, m.timestamp, m.message) for m in ref.logged_messages]
+    assert {k: [(m.log_level, m.tag, m.timestamp, m.message) for m in v]
+            for k, v in ours.logged_messages_tagged.items()} == {
+        k: [(m.log_level, m.tag, m.timestamp, m.message) for m in v]
+        for k, v in ref.logged_messages_tagged.items()}
+    assert [(d.timestamp, d.duration) for d in ours.dropouts] == [
+        (d.timestamp, d.duration) for d in ref.dropouts]
+    assert ours.file_corruption == bool(ref.file_corruption)
+    assert [(t.name, t.multi_id, t.msg_id) for t in ours.topics] == [
+        (d.name, d.multi_id, d.msg_id) for d in ref.data_list]
+    for topic, d in zip(ours.topics, ref.data_list, strict=True):
+        cols = ours.columns(topic)
+        assert list(cols) == list(d.data), d.name
+        assert list(topic.layout.types) == [f.type_str for f in d.field_data], d.name
+        for name, ref_values in d.data.items():
+            assert cols[name].dtype == ref_values.dtype, (d.name, name)
+            np.testing.assert_array_equal(cols[name], ref_values, err_msg=f'{d.name}.{name}')
+
+
+@pytest.mark.fixture_logs
+@pytest.mark.parametrize('name', ULOGS or ['(no shared logs)'])
+def test_equal_to_pyulog_on_every_shared_ulog(name: str) -> None:
+    data = fixture_log(name).read_bytes()
+    _assert_same(UlogFile(data), _pyulog(data))
+
+
+def test_equal_to_pyulog_on_bundled_sample() -> None:
+    data = (BUNDLED / 'sample.ulg').read_bytes()
+    _assert_same(UlogFile(data), _pyulog(data))
+
+
+@pytest.mark.parametrize('cut', [0.13, 0.5, 0.97])
+def test_truncated_equal_to_pyulog(cut: float) -> None:
+    data = (BUNDLED / 'sample.ulg').read_bytes()
+    data = data[:int(len(data) * cut)]
+    ours = UlogFile(data)
+    _assert_same(ours, _pyulog(data))
+    assert ours.stream_end < len(data)
+
+
+def _read(data: bytes, tmp_path, name: str = 'x.ulg'):
+    path = tmp_path / name
+    path.write_bytes(data)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        return open_log(path)
+
+
+def _data_offsets(data: bytes) -> list[int]:
+    ours = UlogFile(data)
+    return sorted(o - 5 for t in ours.topics for o in t.offsets)
+
+
+def test_size_zero_message_is_flagged_and_the_rest_kept(tmp_path) -> None:
+    data = bytearray((BUNDLED / 'sample.ulg').read_bytes())
+    clean = UlogFile(bytes(data))
+    total = sum(len(t.offsets) for t in clean.topics)
+    pos = _data_offsets(bytes(data))[total // 10]
+    data[pos:pos + 2] = b'\0\0'  # pyulog stops reading here and loses ~90 % silently
+    ours = UlogFile(bytes(data))
+    assert ours.file_corruption and ours.corruption
+    kept = sum(len(t.offsets) for t in ours.topics)
+    assert kept >= 0.99 * total - 1
+    log = _read(bytes(data), tmp_path)
+    assert any(i.kind == 'corrupt' for i in log.issues)
+
+
+def test_zero_padding_is_skipped_not_crawled(tmp_path) -> None:
+    data = (BUNDLED / 'sample.ulg').read_bytes()
+    padded = data + bytes(4 << 20)
+    ours = UlogFile(padded)
+    clean = UlogFile(data)
+    assert [len(t.offsets) for t in ours.topics] == [len(t.offsets) for t in clean.topics]
+    log = _read(padded, tmp_path)
+    assert log.issues  # the zeros are reported
+
+
+def test_header_timestamp_beyond_int64(tmp_path) -> None:
+    data = bytearray((BUNDLED / 'sample.ulg').read_bytes())
+    data[8:16] = struct.pack('<Q', (1 << 64) - 1)
+    log = _read(bytes(data), tmp_path)
+    assert log.summary()['topics']
+
+
+# -- hand-built logs -------------------------------------------------------------------------
+
+def _msg(typ: bytes, payload: bytes) -> bytes:
+    return struct.pack('<HB', len(payload), typ[0]) + payload
+
+
+def _ulog(formats: list[str], topic: str, records: list[bytes]) -> bytes:
+    out = b'ULog\x01\x12\x35\x01' + struct.pack('<Q', 1000)
+    out += _msg(b'B', bytes(16) + bytes(24))
+    for fmt in formats:
+        out += _msg(b'F', fmt.encode())
+    out += _msg(b'A', struct.pack('<BH', 0, 7) + topic.encode())
+    for rec in records:
+        out += _msg(b'D', struct.pack('<H', 7) + rec)
+    return out
+
+
+def test_format_without_timestamp_is_skipped_with_an_issue(tmp_path) -> None:
+    good = _ulog(['clock:uint64_t timestamp;float x;', 'plain:float y;'], 'clock',
+                 [struct.pack('<Qf', 2000 + i, float(i)) for i in range(5)])
+    extra = _msg(b'A', struct.pack('<BH', 0, 8) + b'plain') + b''.join(
+        _msg(b'D', struct.pack('<Hf', 8, float(i))) for i in range(3))
+    data = good + extra
+    ours = UlogFile(data)
+    assert {t.name: len(t.offsets) for t in ours.topics} == {'clock': 5, 'plain': 3}
+    log = _read(data, tmp_path)
+    assert 'clock' in log.topics and 'plain' not in log.topics
+    assert any(i.kind == 'skipped_topic' and i.topic == 'plain' for i in log.issues)
+
+
+def test_self_nesting_format_is_corrupt_not_recursion(tmp_path) -> None:
+    data = _ulog(['loop:uint64_t timestamp;loop inner;'], 'loop', [bytes(16)] * 3)
+    ours = UlogFile(data)
+    assert ours.file_corruption and not ours.topics
+    with pytest.raises(LogReadError):
+        _read(data, tmp_path)
+
+
+def test_nested_arrays_and_padding_match_pyulog() -> None:
+    data = _ulog(['inner:float a;uint8_t[2] b;uint8_t[1] _padding0;',
+                  'outer:uint64_t timestamp;inner[2] s;bool ok;char[3] c;uint8_t[3] _padding0;'],
+                 'outer', [struct.pack('<Q', 2000 + i) + struct.pack('<fBBxfBBx', i, 1, 2, -i, 3, 4)
+                           + b'\x01abc' + (b'\0\0\0' if i % 2 else b'') for i in range(4)])
+    ours = UlogFile(data)
+    _assert_same(ours, _pyulog(data))
+    assert 's[1].b[1]' in ours.columns(ours.topics[0])
+    assert ours.file_corruption  # records longer than the format are corrupt (as pyulog)
+
+
+@pytest.mark.fixture_logs
+def test_px4_events_become_messages_as_pyulog_decodes_them() -> None:
+    from pyulog.px4_events import PX4Events
+
+    path = fixture_log('pyulog_sample_px4_events.ulg')
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(path)
+    events = log.messages[log.messages['source'] == 'event']
+    ref_log = _pyulog(path.read_bytes())
+    px4 = PX4Events()
+    px4.set_default_json_definitions_cb(lambda _has_default: None)  # never download
+    ref = px4.get_logged_events(ref_log)
+    assert len(events) == len(ref) > 0
+    assert events['text'].tolist() == [r[2] for r in ref]
+    assert events['severity'].tolist() == [r[1].lower() for r in ref]
+    np.testing.assert_allclose(events.index.to_numpy(),
+                               [(int(r[0]) - ref_log.start_timestamp) * 1e-6 for r in ref],
+                               atol=1e-9)
+    assert (log.messages['source'] == 'logged_message').any()
