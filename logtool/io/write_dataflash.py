@@ -1,9 +1,10 @@
 """Write log streams as an ArduPilot DataFlash .bin file (ArduCopter 4.x message formats).
 
 Messages are `A3 95 <type> <body>`; FMT records (type 128) define IMU, RATE, ATT, RCOU, ESC,
-BAT, CTUN, XKF1, MODE, PARM, MSG with ArduPilot's names, format codes and FMTU unit/multiplier
-strings (copied from a 4.2 SITL log). Format codes c/C/e/E carry value x 100 as integers, as
-ArduPilot writes them; pymavlink divides them back. Input streams: logtool/sim/streams.py (SI).
+BAT, CTUN, XKF1, MODE, PARM, MSG, VIBE with ArduPilot's names, format codes and FMTU
+unit/multiplier strings (copied from a 4.2 SITL log). Format codes c/C/e/E carry value x 100
+as integers, as ArduPilot writes them; pymavlink divides them back. Input streams:
+logtool/sim/streams.py (SI).
 Quad-X output order: ArduCopter's (1 front-right CCW, 2 rear-left CCW, 3 front-left CW,
 4 rear-right CW), the same as PX4's.
 """
@@ -77,6 +78,7 @@ SPECS: Final = {s.name: s for s in (
     DfSpec(1, 'CTUN', 'Qffffffefffhh',
            'TimeUS,ThI,ABst,ThO,ThH,DAlt,Alt,BAlt,DSAlt,SAlt,TAlt,DCRt,CRt',
            's----mmmmmmnn', 'F----00B000BB'),
+    DfSpec(104, 'VIBE', 'QBfffI', 'TimeUS,IMU,VibeX,VibeY,VibeZ,Clip', 's#ooo-', 'F-000-'),
     DfSpec(76, 'XKF1', 'QBccCfffffffccce',
            'TimeUS,C,Roll,Pitch,Yaw,VN,VE,VD,dPD,PN,PE,PD,GX,GY,GZ,OH',
            's#ddhnnnnmmmkkkm', 'F-BBB0000000BBBB'),
@@ -158,6 +160,10 @@ def df_messages(streams: Streams, *, n_motors: int, parameters: Mapping[str, flo
         add('IMU', s['t'], {'I': 0, 'GyrX': s['gyro_x'], 'GyrY': s['gyro_y'], 'GyrZ': s['gyro_z'],
                             'AccX': s['accel_x'], 'AccY': s['accel_y'], 'AccZ': s['accel_z'],
                             'T': 25.0, 'GH': 1, 'AH': 1, 'GHz': round(rate), 'AHz': round(rate)})
+    if 'vibration' in streams:  # ArduPilot VIBE: levels [m/s^2], cumulative clip count
+        s = streams['vibration']
+        add('VIBE', s['t'], {'IMU': 0, 'VibeX': s['vibe_x'], 'VibeY': s['vibe_y'],
+                             'VibeZ': s['vibe_z'], 'Clip': np.round(s['clip'])})
     if 'rates_setpoint' in streams and 'angular_velocity' in streams:
         s, g = streams['rates_setpoint'], streams['angular_velocity']
         tq = streams.get('torque_setpoint', {'t': s['t'], 'x': 0 * s['t'], 'y': 0 * s['t'],

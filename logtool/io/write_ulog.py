@@ -11,7 +11,7 @@ carries one esc_report per motor instead of 8, with the fields a bidirectional-D
 from __future__ import annotations
 
 import struct
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
@@ -170,6 +170,8 @@ def px4_topics(streams: Streams, *, n_motors: int, pwm_min: float = 1000.0,
              'gyro_integral_dt': np.full(len(s['t']), round(1e6 * np.median(np.diff(s['t'])))),
              'accelerometer_integral_dt': np.full(len(s['t']),
                                                   round(1e6 * np.median(np.diff(s['t']))))})
+    if 'vibration' in streams:
+        _vibration_topics(streams, add)
     stamped = [('uint64_t', 'timestamp_sample', 0)]
     for name, stream in (('vehicle_angular_velocity', 'angular_velocity'),
                          ('vehicle_angular_velocity_groundtruth', 'truth_rates')):
@@ -278,6 +280,33 @@ def px4_topics(streams: Streams, *, n_motors: int, pwm_min: float = 1000.0,
             {'nav_state': s['nav_state'], 'arming_state': np.full(n, 2),
              'vehicle_type': np.ones(n)})
     return out
+
+
+def _vibration_topics(streams: Streams, add: Callable[..., None]) -> None:
+    """PX4 vehicle_imu_status (cumulative accel_clipping, vibration metrics) and sensor_accel
+    (clip_counter: clipped samples since the previous message) from the 'vibration' stream."""
+    s = streams['vibration']
+    n = len(s['t'])
+    clip = np.column_stack([s['clip_x'], s['clip_y'], s['clip_z']])
+    per_msg = np.minimum(np.diff(clip, axis=0, prepend=0.0), 255)
+    ones = np.ones(n)
+    add('vehicle_imu_status', 'vibration',
+        [('uint32_t', 'accel_device_id', 0), ('uint32_t', 'gyro_device_id', 0),
+         ('uint32_t', 'accel_clipping', 3), ('float', 'accel_vibration_metric', 0),
+         ('float', 'gyro_vibration_metric', 0)],
+        {'accel_device_id': ones, 'gyro_device_id': ones, 'accel_clipping': clip,
+         'accel_vibration_metric': np.linalg.norm(np.column_stack(
+             [s['vibe_x'], s['vibe_y'], s['vibe_z']]), axis=1),
+         'gyro_vibration_metric': s['gyro_vibe']})
+    imu = streams.get('imu')
+    acc = (np.column_stack([np.interp(s['t'], imu['t'], imu[f'accel_{a}']) for a in 'xyz'])
+           if imu is not None else np.zeros((n, 3)))
+    add('sensor_accel', 'vibration',
+        [('uint64_t', 'timestamp_sample', 0), ('uint32_t', 'device_id', 0),
+         ('float', 'x', 0), ('float', 'y', 0), ('float', 'z', 0),
+         ('uint8_t', 'clip_counter', 3)],
+        {'timestamp_sample': _us(s['t']), 'device_id': ones, 'x': acc[:, 0], 'y': acc[:, 1],
+         'z': acc[:, 2], 'clip_counter': per_msg})
 
 
 def _periodic(mode: Mapping[str, np.ndarray], streams: Streams,

@@ -5,12 +5,13 @@ Without vibration and without a raw rate (realism.imu_sample_rate_hz None) the I
 at the log rate straight from the physics grid (sensors.imu), the identification model.
 Otherwise the raw IMU runs at imu_sample_rate_hz (default: the physics rate), truth linearly
 interpolated; each rotor adds sinusoids at blades x its angle (blade pass) with amplitude
-growing as (w / w_hover)^2 and a random phase per axis; white noise has the configured std per
-raw sample; accelerometer samples clip at +-accel_range_g. The logged sample is the latest raw
-one (aliasing) or the mean since the previous (realism.imu_average).
+growing as (w / w_hover)^2 and a random, slowly wandering phase per axis; white noise has the
+configured std per raw sample; accelerometer samples clip at +-accel_range_g. The logged sample
+is the latest raw one (aliasing) or the mean since the previous (realism.imu_average).
 
 Vibration metrics (stream 'vibration' at 10 Hz, as ArduPilot logs VIBE): ArduPilot's
-VibeX/Y/Z = sqrt(LPF_2Hz((a - LPF_5Hz(a))^2)) per axis [m/s^2] on the raw (or logged) samples;
+VibeX/Y/Z = sqrt(LPF_2Hz((a - LPF_5Hz(a))^2)) per axis [m/s^2] on the raw (or logged) samples
+(the same of the gyro, as a norm: gyro_vibe [rad/s]);
 clip = cumulative count of samples with any axis at full scale (VIBE.Clip); clip_x..z =
 cumulative per axis (PX4 vehicle_imu_status.accel_clipping).
 """
@@ -31,6 +32,7 @@ if TYPE_CHECKING:
 VIBE_RATE_HZ: Final = 10.0
 ACCEL_AXIS_WEIGHT: Final = (0.6, 0.6, 1.0)
 GYRO_AXIS_WEIGHT: Final = (1.0, 1.0, 0.5)
+PHASE_WALK: Final = 2.5  # rad / sqrt(s)
 
 
 def _lowpass(x: Float2D, fc: float, fs: float) -> Float2D:
@@ -41,15 +43,24 @@ def _lowpass(x: Float2D, fc: float, fs: float) -> Float2D:
     return y
 
 
-def vibration_metrics(t: Float1D, acc: Float2D, clipped: np.ndarray,
+def _vibe(x: Float2D, rate_hz: float) -> Float2D:
+    """ArduPilot's vibration level sqrt(LPF_2Hz((x - LPF_5Hz(x))^2)) per axis."""
+    return np.sqrt(_lowpass((x - _lowpass(x, 5.0, rate_hz)) ** 2, 2.0, rate_hz))
+
+
+def vibration_metrics(t: Float1D, acc: Float2D, gyro: Float2D, clipped: np.ndarray,
                       rate_hz: float) -> dict[str, Float1D]:
-    """Return the 10 Hz vibration stream of accelerometer samples acc [m/s^2] at rate_hz."""
-    floor = _lowpass(acc, 5.0, rate_hz)
-    vibe = np.sqrt(_lowpass((acc - floor) ** 2, 2.0, rate_hz))
+    """Return the 10 Hz vibration stream of IMU samples acc [m/s^2], gyro [rad/s] at rate_hz.
+
+    Columns: vibe_x..z [m/s^2], gyro_vibe [rad/s] (norm of the per-axis gyro levels), clip,
+    clip_x..z (cumulative clipped-sample counts).
+    """
+    vibe = _vibe(acc, rate_hz)
     idx = sensors.sample_indices(len(t), rate_hz, VIBE_RATE_HZ)
     per_axis = np.cumsum(clipped, axis=0)[idx]
     total = np.cumsum(np.any(clipped, axis=1))[idx]
-    out = {'t': t[idx], 'clip': total.astype(np.float64)}
+    out = {'t': t[idx], 'clip': total.astype(np.float64),
+           'gyro_vibe': np.linalg.norm(_vibe(gyro, rate_hz)[idx], axis=1)}
     for i, ax in enumerate('xyz'):
         out[f'vibe_{ax}'] = vibe[idx, i]
         out[f'clip_{ax}'] = per_axis[:, i].astype(np.float64)
@@ -57,16 +68,24 @@ def vibration_metrics(t: Float1D, acc: Float2D, clipped: np.ndarray,
 
 
 def _blade_pass(t_raw: Float1D, t: Float1D, rotor_speed: Float2D, w_hover: float, blades: int,
-                amplitude: float, weights: tuple[float, float, float],
-                phase: Float2D) -> Float2D:
-    """Sum over rotors of amplitude w_a (w_i / w_h)^2 / sqrt(n) sin(blades theta_i + phase)."""
+                amplitude: float, weights: tuple[float, float, float], phase: Float2D,
+                rng: np.random.Generator) -> Float2D:
+    """Sum over rotors of amplitude w_a (w_i / w_h)^2 / sqrt(n) sin(blades theta_i + phase).
+
+    Each rotor's phase also random-walks (PHASE_WALK rad/sqrt(s)): the rotors' tones decorrelate
+    within about 0.2 s even at equal speeds, so the mean square is sum_i a_i^2 / 2 (RMS
+    amplitude / sqrt 2) whatever the initial phases, with a ~0.5 Hz wide line.
+    """
     n = rotor_speed.shape[1]
     dt = np.diff(t)
     theta = np.vstack([np.zeros((1, n)),
                        np.cumsum(0.5 * (rotor_speed[1:] + rotor_speed[:-1]) * dt[:, None], axis=0)])
+    theta *= blades
+    theta[1:] += np.cumsum(rng.normal(0.0, 1.0, (len(dt), n)) * PHASE_WALK
+                           * np.sqrt(dt)[:, None], axis=0)
     out = np.zeros((len(t_raw), 3))
     for i in range(n):
-        th = np.interp(t_raw, t, theta[:, i]) * blades
+        th = np.interp(t_raw, t, theta[:, i])
         level = (np.interp(t_raw, t, rotor_speed[:, i]) / w_hover) ** 2 * amplitude / np.sqrt(n)
         for a in range(3):
             out[:, a] += weights[a] * level * np.sin(th + phase[i, a])
@@ -88,7 +107,8 @@ def imu_streams(t: Float1D, xs: Float2D, fs: Float2D, w_hover: float, config: Si
         clipped = np.abs(acc) >= limit
         for i, a in enumerate('xyz'):
             stream[f'accel_{a}'] = np.clip(acc[:, i], -limit, limit)
-        vib = vibration_metrics(stream['t'], np.clip(acc, -limit, limit), clipped,
+        gyro = np.column_stack([stream[f'gyro_{a}'] for a in 'xyz'])
+        vib = vibration_metrics(stream['t'], np.clip(acc, -limit, limit), gyro, clipped,
                                 cfg.imu_rate_hz)
         info = {'raw_rate_hz': None, 'log_rate_hz': cfg.imu_rate_hz, 'decimation': 'none'}
         return stream, bias, vib, info
@@ -101,13 +121,14 @@ def imu_streams(t: Float1D, xs: Float2D, fs: Float2D, w_hover: float, config: Si
     omega += bias[0] + rng.normal(0.0, cfg.gyro_noise, omega.shape)
     acc += bias[1] + rng.normal(0.0, cfg.accel_noise, acc.shape)
     speeds = xs[:, N_BODY:]
-    phases = np.random.default_rng([config.seed, 2]).uniform(0, 2 * np.pi, (2, speeds.shape[1], 3))
+    vib_rng = np.random.default_rng([config.seed, 2])  # own stream: noise draws unchanged
+    phases = vib_rng.uniform(0, 2 * np.pi, (2, speeds.shape[1], 3))
     if faults.vibration_g > 0:
         acc += _blade_pass(t_raw, t, speeds, w_hover, realism.blades,
-                           faults.vibration_g * GRAVITY, ACCEL_AXIS_WEIGHT, phases[0])
+                           faults.vibration_g * GRAVITY, ACCEL_AXIS_WEIGHT, phases[0], vib_rng)
     if faults.vibration_gyro > 0:
         omega += _blade_pass(t_raw, t, speeds, w_hover, realism.blades, faults.vibration_gyro,
-                             GYRO_AXIS_WEIGHT, phases[1])
+                             GYRO_AXIS_WEIGHT, phases[1], vib_rng)
     clipped = np.abs(acc) >= limit
     acc = np.clip(acc, -limit, limit)
     idx = sensors.sample_indices(len(t_raw), raw_hz, min(cfg.imu_rate_hz, raw_hz))
@@ -125,7 +146,7 @@ def imu_streams(t: Float1D, xs: Float2D, fs: Float2D, w_hover: float, config: Si
     for i, ax in enumerate('xyz'):
         stream[f'gyro_{ax}'] = gyro_log[:, i]
         stream[f'accel_{ax}'] = acc_log[:, i]
-    vib = vibration_metrics(t_raw, acc, clipped, raw_hz)
+    vib = vibration_metrics(t_raw, acc, omega, clipped, raw_hz)
     info = {'raw_rate_hz': raw_hz, 'log_rate_hz': min(cfg.imu_rate_hz, raw_hz),
             'decimation': 'mean' if realism.imu_average else 'latest sample (aliasing)',
             'blade_pass_hz_hover': realism.blades * w_hover / (2 * np.pi),
