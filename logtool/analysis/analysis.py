@@ -1,0 +1,257 @@
+"""FlightAnalysis: everything logtool concludes about one flight, computed once, as data.
+
+The report renders it, `report --json` writes it, and compare/fleet aggregate it. Detectors run
+in a fixed order; a flight that never flew gets no tuning finding at all, and the findings that
+depend on normal flight (saturation, vibration, power, tracking) use the in-air data before the
+first critical event (crash, motor failure, thrust loss, loss of control).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from logtool.airframe import Airframe, load_airframe
+from logtool.analysis import damage, flight, motors, power, rotor, tuning, vibration
+from logtool.analysis.context import Flight, Phases, flight_phases
+from logtool.analysis.findings import Finding, ordered
+from logtool.analysis.runs import (
+    ReplayRuns,
+    model_airframe,
+    owner_airframe,
+    run_identification,
+    run_replays,
+)
+from logtool.model import FlightLog
+
+Progress = Callable[[str], None]
+LEAD_S = 0.5   # a failure may show this long after the first attitude sign [s]
+ERROR_SEVERITIES = ('emergency', 'alert', 'critical', 'error')
+
+
+@dataclass(frozen=True)
+class FlightAnalysis:
+    """One flight's analysis.
+
+    Attributes:
+        source: What the log is (format, path, autopilot, vehicle, sitl, duration_s).
+        phases: Armed / in-air / hover intervals.
+        messages: The autopilot's messages (t, severity, source, text).
+        tracking: Rate-loop step estimates per axis (in the air, gated).
+        noise: Vibration levels and clip counts.
+        actuators: Per-motor in-air statistics against the real output range, hover trim.
+        frame: The airframe identification started from (owner's file or log geometry).
+        frame_why: Why there is no such airframe.
+        identification: IdentificationResult, the reason it failed (str), or None (not run).
+        model: The airframe with identified values filled in.
+        model_sources: Parameter name -> where its value came from.
+        replay: Replay results, or None when not run.
+        findings: Ranked findings.
+    """
+
+    source: Mapping[str, Any]
+    phases: Phases | None
+    messages: pd.DataFrame
+    tracking: Mapping[str, Any] = field(default_factory=dict)
+    noise: Mapping[str, Any] = field(default_factory=dict)
+    actuators: Mapping[str, Any] = field(default_factory=dict)
+    frame: Airframe | None = None
+    frame_why: str | None = None
+    identification: Any = None
+    model: Airframe | None = None
+    model_sources: Mapping[str, str] = field(default_factory=dict)
+    replay: ReplayRuns | None = None
+    findings: tuple[Finding, ...] = ()
+
+    @property
+    def flew(self) -> bool:
+        """True unless a no_flight finding says otherwise."""
+        return not any(f.code == 'no_flight' for f in self.findings)
+
+    def codes(self) -> set[str]:
+        """The finding codes present."""
+        return {f.code for f in self.findings}
+
+    def with_findings(self, extra: Iterable[Finding]) -> FlightAnalysis:
+        """A copy with more findings (same gating: none above info on a log that never flew)."""
+        extra = list(extra)
+        if not self.flew:
+            extra = [f.with_severity('info') for f in extra]
+        return dataclasses.replace(self, findings=ordered([*self.findings, *extra]))
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready data (NaN becomes null)."""
+        ph = self.phases
+        phases = None if ph is None else {
+            'armed': [list(s) for s in ph.armed], 'in_air': [list(s) for s in ph.in_air],
+            'takeoffs': list(ph.takeoffs), 'landings': list(ph.landings),
+            'hover': [list(s) for s in ph.hover], 'armed_s': ph.armed_s,
+            'in_air_s': ph.in_air_s, 'source': ph.source}
+        ident = self.identification
+        msgs = self.messages
+        return clean({
+            'source': dict(self.source), 'phases': phases,
+            'messages': [{'t': float(t), 'severity': s, 'source': src, 'text': txt}
+                         for t, s, src, txt in zip(msgs.index, msgs['severity'], msgs['source'],
+                                                   msgs['text'], strict=True)]
+            if len(msgs) else [],
+            'tracking': dict(self.tracking), 'noise': dict(self.noise),
+            'actuators': dict(self.actuators),
+            'identification': None if ident is None else (
+                {'error': ident} if isinstance(ident, str) else ident.to_json()),
+            'replay': None if self.replay is None else self.replay.to_dict(),
+            'findings': [f.to_dict() for f in self.findings]})
+
+
+def clean(value: Any) -> Any:
+    """Recursively make numpy scalars plain and non-finite floats None."""
+    if isinstance(value, Mapping):
+        return {str(k): clean(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [clean(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return clean(value.tolist())
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, int | np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+def analyse(log: FlightLog, *, airframe: Airframe | Path | str | None = None,
+            mass: float | None = None, progress: Progress | None = None,
+            identify: bool = True, replay: bool = True) -> FlightAnalysis:
+    """Analyse one flight: phases, detectors, identification and replays.
+
+    Args:
+        log: The flight.
+        airframe: The owner's airframe (object or TOML path): at least mass and rotors.
+        mass: Vehicle mass [kg] when no airframe is given (geometry from the log).
+        progress: Called with each stage's name before it runs.
+        identify: Run airframe identification (the most expensive stage).
+        replay: Run the controller replays.
+    """
+    def step(name: str) -> None:
+        if progress:
+            progress(name)
+
+    if isinstance(airframe, str | Path):
+        airframe = load_airframe(airframe)
+    step('Flight phases')
+    phases = flight_phases(log)
+    frame, why = owner_airframe(log, airframe, mass)
+    result = None
+    if identify and frame is not None:
+        step('Identification')
+        result = run_identification(log, frame)
+    model, sources = model_airframe(frame, result)
+    step('Findings')
+    fl = Flight(log, phases, airframe=model)
+    found, data = detect(fl)
+    runs = None
+    if replay:
+        step('Replay')
+        runs = run_replays(log, model)
+    if result is not None and not isinstance(result, str):
+        found += [Finding('identification', 'should_change' if f.blocks_rpm else 'info',
+                          f'Fix the telemetry before identifying: {f.code}' if f.blocks_rpm
+                          else f'Note for identification: {f.code}', f.detail,
+                          confidence=0.8, section='identification')
+                  for f in result.findings]
+    src = log.source
+    source = {'format': src.format, 'path': src.path, 'autopilot': src.autopilot,
+              'vehicle': src.vehicle, 'sitl': src.sitl, 'duration_s': log.duration}
+    analysis = FlightAnalysis(source, phases, log.messages, tracking=data['tracking'],
+                              noise=data['noise'], actuators=data['actuators'], frame=frame,
+                              frame_why=why, identification=result, model=model,
+                              model_sources=sources, replay=runs)
+    return dataclasses.replace(analysis, findings=()).with_findings(gate(found))
+
+
+def detect(fl: Flight) -> tuple[list[Finding], dict[str, Any]]:
+    """Run every detector on one flight; the findings and the numbers behind them."""
+    data: dict[str, Any] = {'tracking': {}, 'noise': {}, 'actuators': {}}
+    found = damage.log_damaged(fl)
+    stop = flight.no_flight(fl)
+    if stop:
+        return stop + found, data
+    lost = flight.first_loss(fl)
+    # a failure leads a loss of control; a motor driven to its floor after the vehicle was
+    # already out of control is the controller's answer, not the cause
+    fail = [f for f in motors.motor_failure(fl)
+            if lost is None or f.t is None or f.t[0] <= lost + LEAD_S]
+    fail += [f for f in motors.thrust_loss(fl, exclude=fail)
+             if lost is None or f.t is None or f.t[0] <= lost + LEAD_S]
+    causes = [(f.t[0], f'{f.code.replace("_", " ")}: {f.evidence}') for f in fail if f.t]
+    critical = fail + flight.crash(fl, causes=causes)
+    until = min((f.t[0] for f in critical if f.t), default=None)
+    found += critical
+    found += rotor.weak_rotor(fl) if until is None else []
+    found += motors.saturation(fl, until=until)
+    found += vibration.vibration(fl, until=until)
+    found += power.power(fl, until=until)
+    found += _messages(fl, critical)
+    tracked, est = tuning.tracking(fl, until=until)
+    found += tracked
+    data['tracking'] = {'rate': est, 'until_s': until}
+    data['noise'] = {'vibration': vibration.vibration_levels(fl, until=until)}
+    data['actuators'] = _actuators(fl, until)
+    return found, data
+
+
+def gate(found: list[Finding]) -> list[Finding]:
+    """No finding above info on a log that never flew (its no_flight finding says why)."""
+    if any(f.code == 'no_flight' for f in found):
+        return [f if f.code == 'no_flight' else f.with_severity('info') for f in found]
+    return found
+
+
+def _messages(fl: Flight, critical: list[Finding]) -> list[Finding]:
+    """The autopilot's error-or-worse messages in the air that no other finding explains."""
+    msgs = fl.log.messages
+    if msgs is None or not len(msgs):
+        return []
+    bad = msgs[msgs['severity'].isin(ERROR_SEVERITIES)]
+    if not len(bad):
+        return []
+    said = ' '.join(f.evidence for f in critical)
+    explained = bool(critical)   # the crash detector already read the crash/loss messages
+    rows = [(float(t), str(txt)) for t, txt in zip(bad.index, bad['text'], strict=True)
+            if str(txt) not in said and not (explained and flight.is_failure_text(str(txt)))]
+    if not rows:
+        return []
+    text = '; '.join(f'{t:.1f} s "{txt}"' for t, txt in rows[:4])
+    more = f' and {len(rows) - 4} more' if len(rows) > 4 else ''
+    return [Finding('autopilot_message', 'worth_a_look', 'The autopilot reported errors: read '
+                    'them in the flight summary', text + more, (rows[0][0], rows[-1][0]),
+                    confidence=1.0, section='summary')]
+
+
+def _actuators(fl: Flight, until: float | None) -> dict[str, Any]:
+    if not fl.has_motors:
+        return {}
+    air = fl.motor_in_air & (fl.motor_t < until if until is not None else True)
+    u = fl.unit[air] if air.any() else fl.unit[:0]
+    got = rotor.hover_trim(fl)
+    out: dict[str, Any] = {
+        'limits': {'floor': fl.limits.floor.tolist(), 'ceiling': fl.limits.ceiling.tolist(),
+                   'source': fl.limits.source},
+        'live': fl.live.tolist(), 'in_air_samples': int(air.sum()),
+        'at_ceiling': np.mean(u >= motors.AT_CEILING + 0.02, axis=0).tolist() if len(u) else [],
+        'at_floor': np.mean(u <= 0.01, axis=0).tolist() if len(u) else []}
+    if got is not None:
+        mean, coef, seconds, _ = got
+        out['hover'] = {'seconds': seconds, 'mean_command': mean.tolist(),
+                        'collective': float(coef[0]),
+                        'trim': dict(zip(('roll', 'pitch', 'yaw'), (coef[1:] / coef[0]).tolist(),
+                                         strict=True))}
+    return out

@@ -1,0 +1,125 @@
+"""Power: voltage sag under load, cell voltage at landing, brown-out signs, current spikes.
+
+Physics and limits (LiPo): a cell rests at 3.7-4.2 V; under load 3.5 V is the usual land-now
+level (ArduPilot BATT_LOW_VOLT 10.5 V on 3S) and below 3.3 V the pack is being damaged; a sag of
+more than 0.5 V per cell from rest to the in-air minimum means a tired pack (high internal
+resistance) or one too small for the load; below 3.0 V per cell in the air, or a board supply
+below 4.5 V (ArduPilot POWR.Vcc, PX4 system_power.voltage5v_v), the electronics can brown out.
+Cells: PX4 BAT1_N_CELLS/BAT_N_CELLS, else the resting voltage / 3.95 V rounded.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from logtool.analysis.context import Flight
+from logtool.analysis.findings import Finding, span
+
+LAND_WORTH, LAND_SHOULD = 3.5, 3.3     # V per cell under load at landing
+SAG_WORTH, SAG_SHOULD = 0.5, 0.8       # V per cell, rest to in-air minimum
+BROWNOUT_CELL = 3.0                    # V per cell in the air
+VCC_MIN = 4.5                          # V board supply
+SMOOTH_S = 1.0                         # in-air minimum over 1 s medians
+
+
+def cell_count(fl: Flight, v_rest: float) -> tuple[int, str]:
+    """Series cells from the parameters, else from the resting voltage."""
+    for key in ('BAT1_N_CELLS', 'BAT_N_CELLS'):
+        n = fl.log.parameters.get(key)
+        if isinstance(n, int | float) and n >= 1:
+            return int(n), key
+    return max(1, round(v_rest / 3.95)), f'{v_rest:.2f} V at rest / 3.95 V'
+
+
+def _rolling_median(t: np.ndarray, v: np.ndarray, window_s: float) -> np.ndarray:
+    rate = (len(t) - 1) / max(t[-1] - t[0], 1e-9)
+    k = max(1, round(window_s * rate))
+    if len(v) < k:
+        return v
+    from scipy.ndimage import median_filter
+
+    return median_filter(v, size=k, mode='nearest')
+
+
+def power(fl: Flight, *, until: float | None = None) -> list[Finding]:
+    """Power findings over the flight (in-air samples before `until` [s])."""
+    log, ph = fl.log, fl.phases
+    if not log.has('battery') or not ph.in_air:
+        return []
+    bat = log.channel('battery')
+    t = bat.index.to_numpy()
+    v = bat['voltage'].to_numpy(dtype=float)
+    ok = np.isfinite(v) & (v > 0.5)
+    air = ph.in_air_mask(t) & ok
+    if until is not None:
+        air &= t < until
+    if air.sum() < 5:
+        return []
+    before = ok & (t < ph.in_air[0][0]) & (t >= ph.in_air[0][0] - 30.0)
+    v_rest = float(np.median(v[before])) if before.sum() >= 3 else float(np.max(v[air]))
+    n, cells_from = cell_count(fl, v_rest)
+    vs = _rolling_median(t[air], v[air], SMOOTH_S)
+    findings = []
+    k = int(np.argmin(vs))
+    sag = (v_rest - vs[k]) / n
+    cur = bat['current'].to_numpy(dtype=float)
+    load = f', {cur[air][k]:.1f} A' if np.isfinite(cur[air][k]) else ''
+    if sag >= SAG_WORTH:
+        findings.append(Finding(
+            'power', 'should_change' if sag >= SAG_SHOULD else 'worth_a_look',
+            'The battery sags under load: replace a tired pack or fit a larger one',
+            f'{v_rest:.2f} V at rest to {vs[k]:.2f} V in the air at {t[air][k]:.1f} s{load}: '
+            f'{sag:.2f} V per cell ({n} cells, {cells_from})', span(t[air][k], t[air][k]),
+            confidence=0.8, section='summary'))
+    landings = [b for _, b in ph.in_air if until is None or b <= until]
+    if landings:
+        b = landings[-1]
+        sel = ok & (t >= b - 3.0) & (t <= b) & ph.in_air_mask(t)
+        if sel.sum() >= 2:
+            cell = float(np.median(v[sel])) / n
+            if cell < LAND_WORTH:
+                findings.append(Finding(
+                    'power', 'should_change' if cell < LAND_SHOULD else 'worth_a_look',
+                    'Land earlier: the cells were nearly empty at landing',
+                    f'{cell:.2f} V per cell under load in the last 3 s before {b:.1f} s ({n} '
+                    f'cells, {cells_from}; land-now level {LAND_WORTH} V)', span(b - 3.0, b),
+                    confidence=0.8, section='summary'))
+    low = air & (v / n < BROWNOUT_CELL)
+    if low.sum() >= 2:
+        findings.append(Finding(
+            'power', 'should_change', 'Brown-out risk: the pack voltage fell below 3.0 V per '
+            'cell in the air', f'{low.sum()} samples below {BROWNOUT_CELL * n:.1f} V from '
+            f'{t[low][0]:.1f} s (minimum {np.min(v[low]):.2f} V)', span(t[low][0], t[low][-1]),
+            confidence=0.75, section='summary'))
+    findings += _board_supply(fl, until)
+    if np.isfinite(cur[air]).sum() >= 10:
+        c = cur[air]
+        base = float(np.nanpercentile(c, 99))
+        med = float(np.nanmedian(c))
+        spikes = np.flatnonzero(c > max(2.0 * base, med + 10.0))
+        if len(spikes):
+            findings.append(Finding(
+                'power', 'worth_a_look', 'Current spikes in the air: check the ESCs and wiring',
+                f'{len(spikes)} samples above {max(2 * base, med + 10):.0f} A (peak '
+                f'{np.nanmax(c):.0f} A, in-air median {med:.1f} A) from {t[air][spikes[0]]:.1f} s',
+                span(t[air][spikes[0]], t[air][spikes[-1]]), confidence=0.6, section='summary'))
+    return findings
+
+
+def _board_supply(fl: Flight, until: float | None) -> list[Finding]:
+    for key, col in (('POWR', 'Vcc'), ('system_power', 'voltage5v_v')):
+        frame = fl.log.topics.get(key)
+        if frame is None or col not in frame:
+            continue
+        t = frame.index.to_numpy()
+        v = frame[col].to_numpy(dtype=float)
+        air = fl.phases.in_air_mask(t) & np.isfinite(v) & (v > 0.5)
+        if until is not None:
+            air &= t < until
+        low = air & (v < VCC_MIN)
+        if low.any():
+            return [Finding('power', 'should_change', 'Brown-out signs: the flight controller '
+                            'supply dropped in the air', f'{key}.{col} down to '
+                            f'{np.min(v[low]):.2f} V (< {VCC_MIN} V) at {t[low][0]:.1f} s',
+                            span(t[low][0], t[low][-1]), confidence=0.8, section='summary')]
+    return []
