@@ -80,7 +80,9 @@ def open_log(path: Path | str, *, mapping: Path | str | None = None) -> FlightLo
     """
     path = Path(path)
     reader = sniff_format(path)
-    log = reader().read(path, mapping=Path(mapping) if mapping is not None else None)
+    from logtool.io.registry import read_with_fallback  # a reader that recognises nothing
+
+    log = read_with_fallback(path, reader, mapping=Path(mapping) if mapping is not None else None)
     warn_issues(path, log.issues)
     return log
 

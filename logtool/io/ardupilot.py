@@ -168,9 +168,11 @@ class DfFormat:
 
     def time_field(self) -> tuple[str, float] | None:
         """Return (column, seconds per unit) of the log clock in this message, if it has one."""
-        if 'TimeUS' in self.columns:
+        fields = dict(self.fields())  # a repeated column name is its last field
+        if 'TimeUS' in fields and self.format[fields['TimeUS']] in INTEGER_CODES | FLOAT_CODES:
             return 'TimeUS', 1e-6
-        if self.columns and self.columns[0] == 'TimeMS':
+        if (self.columns and self.columns[0] == 'TimeMS' and 'TimeMS' in fields
+                and self.format[fields['TimeMS']] in INTEGER_CODES | FLOAT_CODES):
             return 'TimeMS', 1e-3
         return None
 

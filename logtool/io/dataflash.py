@@ -22,17 +22,21 @@ from logtool.errors import CorruptLogError, ImportIssue
 from logtool.io.ardupilot import (
     FMT_TYPE,
     FORMAT_DTYPES,
+    MODES,
     MULTIPLIERS,
     STRING_CODES,
     DfFormat,
     apply_multiplier,
     dataflash_channels,
     decode_df_strings,
+    family_from_text,
     null_term,
     quiet_nans,
 )
+from logtool.io.ardupilot_events import dataflash_messages
+from logtool.io.filemap import map_file
 from logtool.io.protocol import LogFormat
-from logtool.model import FlightLog, empty_messages, make_messages
+from logtool.model import FlightLog
 
 MAGIC: Final = b'\xa3\x95'
 _FMT_DTYPE: Final = np.dtype([('Type', 'u1'), ('Length', 'u1'), ('Name', 'S4'),
@@ -64,28 +68,33 @@ class DataflashReader:
         """Decode a .bin file; damage after a valid start becomes ImportIssues.
 
         Raises:
-            CorruptLogError: no DataFlash message could be decoded.
+            CorruptLogError: no DataFlash message could be decoded, or none carries the log
+                clock (TimeUS/TimeMS): the file is not an ArduPilot log (a PX4 sdlog2 file
+                shares the header bytes; logtool.io.px4log reads those).
         """
-        buf = np.frombuffer(path.read_bytes(), dtype=np.uint8)
+        buf = map_file(path)  # memory-mapped: no copy of the file in process memory
         pos, types, issues = scan(buf, path)
         decoded = decode_types(buf, pos, types)
+        del buf
         return assemble(path, self.format, decoded, len(pos), issues, mapping=mapping)
 
 
 def scan(buf: np.ndarray, path: Path) -> tuple[np.ndarray, np.ndarray, list[ImportIssue]]:
     """Find message starts and types; report skipped bytes and a cut-off tail as issues.
 
+    The index (9 bytes per message) grows with the messages found, so a file padded with
+    zeros or garbage costs no index memory.
+
     Raises:
         CorruptLogError: no message starts where a DataFlash log must (garbage from byte 0).
     """
-    out_pos = np.empty(len(buf) // 3 + 1, dtype=np.int64)
-    out_type = np.empty(len(buf) // 3 + 1, dtype=np.uint8)
-    m, end, status, skipped, regions, first_skip = _scan_kernel()(
-        buf, _char_sizes(), out_pos, out_type)
-    if m == 0 or not np.any(out_type[:m] == FMT_TYPE):
+    cap = min(len(buf) // 3 + 1, len(buf) // 32 + 1024)  # grown in the kernel if too small
+    pos, types, m, end, status, skipped, regions, first_skip = _scan_kernel()(
+        buf, _char_sizes(), cap)
+    if m == 0 or not np.any(types[:m] == FMT_TYPE):
         raise CorruptLogError(path, 'no DataFlash message (A3 95 header with a known FMT type) '
                               'found', offset=0)
-    pos = out_pos[:m].copy()
+    pos, types = pos[:m].copy(), types[:m].copy()
     issues = []  # t: index of the message before the damage, made a time by assemble()
     if skipped:
         before = int(np.searchsorted(pos, first_skip)) - 1
@@ -95,7 +104,7 @@ def scan(buf: np.ndarray, path: Path) -> tuple[np.ndarray, np.ndarray, list[Impo
     if status or end < len(buf):
         issues.append(ImportIssue('truncated', f'the log ends inside a message at byte {end}; '
                                   f'{len(buf) - end} bytes left undecoded', t=float(m - 1)))
-    return pos, out_type[:m].copy(), issues
+    return pos, types, issues
 
 
 @cache
@@ -104,9 +113,10 @@ def _scan_kernel():
     from numba import njit
 
     @njit(cache=True, nogil=True)
-    def walk(buf: np.ndarray, sizes: np.ndarray, out_pos: np.ndarray,
-             out_type: np.ndarray) -> tuple[int, int, int, int, int, int]:
+    def walk(buf: np.ndarray, sizes: np.ndarray, cap: int):
         n = buf.shape[0]
+        out_pos = np.empty(max(cap, 16), dtype=np.int64)
+        out_type = np.empty(max(cap, 16), dtype=np.uint8)
         length = np.zeros(256, dtype=np.int64)
         good = np.zeros(256, dtype=np.bool_)
         length[0x80] = 89
@@ -147,6 +157,14 @@ def _scan_kernel():
                     if ftype != 0x80:
                         length[ftype] = flen if flen >= 3 else 0
                         good[ftype] = body_size == flen - 3
+                if m == out_pos.shape[0]:  # grow the index by half: sized by the messages found
+                    grown = m + m // 2 + 16
+                    new_pos = np.empty(grown, dtype=np.int64)
+                    new_pos[:m] = out_pos
+                    out_pos = new_pos
+                    new_type = np.empty(grown, dtype=np.uint8)
+                    new_type[:m] = out_type
+                    out_type = new_type
                 out_pos[m] = pos
                 out_type[m] = t
                 m += 1
@@ -160,7 +178,7 @@ def _scan_kernel():
                         first_skip = pos
                 skipped += 1
                 pos += 1
-        return m, pos, status, skipped, regions, first_skip
+        return out_pos, out_type, m, pos, status, skipped, regions, first_skip
 
     return walk
 
@@ -270,37 +288,73 @@ def assemble(path: Path, fmt: LogFormat, decoded: list[DecodedType], n_messages:
     Topics: one per message type and instance ('XKF1', 'XKF1.1', ...), indexed by t [s] from the
     first log timestamp; messages without a clock field take the time of the message before.
     Parameters: the first value logged for each PARM name (later changes are in
-    metadata['parameter_changes'] as (t, name, value)). An issue's `t` comes in as the index of
-    the last good message before the damage and leaves as that message's time [s].
+    metadata['parameter_changes'] as (t, name, value)). Messages: MSG, ERR and EV records
+    (logtool.io.ardupilot_events); the decoded EV and ERR rows are also in metadata['events']
+    and metadata['errors']. An issue's `t` comes in as the index of the last good message
+    before the damage and leaves as that message's time [s].
+
+    Raises:
+        CorruptLogError: no message carries the log clock (nothing here is an ArduPilot log).
     """
-    stamp, scale = _clock(decoded, n_messages)
-    issues = [replace(i, t=None if i.t is None else float(stamp[int(i.t)] * scale))
-              for i in issues]
+    clock = _clock(decoded, n_messages)
+    if clock is None:
+        raise CorruptLogError(path, 'no DataFlash message carries the log clock (TimeUS or '
+                              'TimeMS); not an ArduPilot log')
+    t_msg = clock[0] * clock[1]
+    issues = issue_times(issues, t_msg)
+    topics, instances = build_topics(decoded, t_msg)
+    params, changes, defaults = parameters(topics.get('PARM'))
+    msg = topics.get('MSG')
+    lines = list(msg['Message']) if msg is not None and 'Message' in msg else []
+    channels, source = dataflash_channels(topics, params, lines, fmt=fmt.value, path=path,
+                                          mapping=mapping)
+    source = replace(source, start_time=_start_time(topics.get('GPS')))
+    messages, events, errors = dataflash_messages(topics, MODES.get(
+        family_from_text(([source.software] if source.software else []) + lines[:200]) or '',
+        {}))
+    return FlightLog(source=source, topics=topics, parameters=params, channels=channels,
+                     messages=messages, issues=tuple(issues),
+                     metadata={'parameter_changes': changes, 'parameter_defaults': defaults,
+                               'formats': formats(decoded), 'instance_fields': instances,
+                               'events': events, 'errors': errors})
+
+
+def formats(decoded: list[DecodedType]) -> dict[str, tuple[str, tuple[str, ...]]]:
+    """Return message name -> (format characters, column names) of the decoded FMT records."""
+    return {d.fmt.name: (d.fmt.format, d.fmt.columns) for d in decoded}
+
+
+def issue_times(issues: list[ImportIssue], t_msg: np.ndarray) -> list[ImportIssue]:
+    """Turn issue times given as message indices into the time [s] of those messages."""
+    return [replace(i, t=None if i.t is None or not len(t_msg) else float(t_msg[int(i.t)]))
+            for i in issues]
+
+
+def build_topics(decoded: list[DecodedType], t_msg: np.ndarray,
+                 ) -> tuple[dict[str, pd.DataFrame], dict[str, str]]:
+    """Return (topics by 'NAME' / 'NAME.N', name -> instance column) with t [s] per message.
+
+    Args:
+        decoded: The decoded message types.
+        t_msg: Time [s] of every message in stream order, shape (n_messages,).
+    """
     instances = _instance_fields(decoded)
     parts: dict[str, list[tuple[np.ndarray, pd.DataFrame]]] = {}
     for d in decoded:
-        t = stamp[d.index] * scale
+        t = t_msg[d.index]
         for key, rows in _instances(d, instances.get(d.fmt.name)):
             cols = d.columns if rows is None else {k: v[rows] for k, v in d.columns.items()}
             frame = pd.DataFrame(cols, index=pd.Index(t if rows is None else t[rows], name='t'),
                                  copy=False)
             parts.setdefault(key, []).append((d.index if rows is None else d.index[rows], frame))
-    topics = {key: _join(p) for key, p in parts.items()}
-    params, changes, defaults = _parameters(topics.get('PARM'))
-    messages = _messages(topics.get('MSG'))
-    channels, source = dataflash_channels(topics, params, list(messages['text']),
-                                          fmt=fmt.value, path=path, mapping=mapping)
-    source = replace(source, start_time=_start_time(topics.get('GPS')))
-    return FlightLog(source=source, topics=topics, parameters=params, channels=channels,
-                     messages=messages, issues=tuple(issues),
-                     metadata={'parameter_changes': changes, 'parameter_defaults': defaults,
-                               'formats': {d.fmt.name: (d.fmt.format, d.fmt.columns)
-                                           for d in decoded},
-                               'instance_fields': instances})
+    return {key: _join(p) for key, p in parts.items()}, instances
 
 
-def _clock(decoded: list[DecodedType], n: int) -> tuple[np.ndarray, float]:
-    """Return each message's log time in native units from log start, and seconds per unit."""
+def _clock(decoded: list[DecodedType], n: int) -> tuple[np.ndarray, float] | None:
+    """Return each message's log time in native units from log start, and seconds per unit.
+
+    None when no message carries a usable clock value.
+    """
     fields = {d.fmt.name: d.fmt.time_field() for d in decoded}
     scale = 1e-6 if any(f and f[1] == 1e-6 for f in fields.values()) else 1e-3
     stamp = np.full(n, -1, dtype=np.int64)
@@ -308,11 +362,12 @@ def _clock(decoded: list[DecodedType], n: int) -> tuple[np.ndarray, float]:
         f = fields[d.fmt.name]
         if f and f[1] == scale and f[0] in d.columns:
             raw = d.columns[f[0]]
-            ok = (raw >= 0) & (raw < 2**62)  # a damaged or unparsable stamp is not a time
+            with np.errstate(invalid='ignore'):
+                ok = (raw >= 0) & (raw < 2**62)  # a damaged or unparsable stamp is not a time
             stamp[d.index[ok]] = raw[ok].astype(np.int64)
     valid = np.flatnonzero(stamp >= 0)
     if not len(valid):
-        return np.zeros(n, dtype=np.float64), scale
+        return None
     t0 = stamp[valid[0]]
     last = np.maximum.accumulate(np.where(stamp >= 0, np.arange(n), -1))
     filled = np.where(last >= 0, stamp[np.maximum(last, 0)], t0)
@@ -365,7 +420,7 @@ def _join(parts: list[tuple[np.ndarray, pd.DataFrame]]) -> pd.DataFrame:
     return pd.concat([frame for _, frame in parts]).iloc[order]
 
 
-def _parameters(parm: pd.DataFrame | None,
+def parameters(parm: pd.DataFrame | None,
                 ) -> tuple[dict[str, float], list[tuple[float, str, float]], dict[str, float]]:
     """Return (first value per PARM name, later changes as (t, name, value), defaults)."""
     if parm is None or 'Name' not in parm or 'Value' not in parm:
@@ -385,13 +440,6 @@ def _parameters(parm: pd.DataFrame | None,
         dflt = parm['Default'].to_numpy(dtype=np.float64)
         defaults = {names[i]: float(dflt[i]) for i in np.sort(first)}
     return params, changes, defaults
-
-
-def _messages(msg: pd.DataFrame | None) -> pd.DataFrame:
-    """Return the MSG text lines (index t [s]); DataFlash MSG records no severity ('info')."""
-    if msg is None or 'Message' not in msg:
-        return empty_messages()
-    return make_messages(msg.index.to_numpy(), 'info', 'MSG', msg['Message'].to_numpy(dtype=object))
 
 
 def _start_time(gps: pd.DataFrame | None) -> datetime | None:

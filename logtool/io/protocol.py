@@ -13,6 +13,7 @@ class LogFormat(StrEnum):
     """Formats logtool reads."""
 
     ULOG = 'ulog'
+    PX4LOG = 'px4log'
     DATAFLASH = 'dataflash'
     DATAFLASH_TEXT = 'dataflash_text'
     TLOG = 'tlog'

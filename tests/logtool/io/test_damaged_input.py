@@ -15,6 +15,7 @@ from tests.conftest import FIXTURE_LOGS, fixture_log
 # One small representative per format keeps this fast; the per-format suites go deeper.
 SAMPLES = ['px4tools_19_56_46.ulg', 'pyulog_sample_appended_multiple.ulg',
            'rrc_sitl_quadx_motorfail_m1.bin', 'danigitman_uavsysid_mav.tlog',
+           'px4plot_sample.px4log',
            'ethz_mavsysid_jay_2017-04-10-10-09-32.bag',
            'rotors_waypoint_example_ros2_mcap/rotors_waypoint_example_ros2_mcap.mcap',
            'ddd_quadrotor_model_sitl_iris.csv']

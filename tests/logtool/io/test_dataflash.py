@@ -15,13 +15,16 @@ from pymavlink import DFReader
 from logtool.errors import CorruptLogError, LogReadError, UnsupportedFormatError
 from logtool.io import open_log, sniff_format
 from logtool.io.ardupilot import COPTER_MODES, esc_rotor_speed
-from logtool.io.dataflash import DataflashReader, scan
+from logtool.io.ardupilot_events import EVENT_IDS, EVENTS, decode_errors, decode_events
+from logtool.io.dataflash import DataflashReader, decode_types, scan
 from logtool.io.dataflash_text import DataflashTextReader
-from logtool.model import FlightLog
+from logtool.model import SEVERITIES, FlightLog
 from tests.conftest import fixture_bytes, fixture_log, fixture_logs, read_damaged
 
 BINS = fixture_logs('.bin')
 FIXTURE_CHECK = HealthCheck.function_scoped_fixture  # tmp_path is only overwritten
+# what damage may report: lost bytes, a cut tail, damaged time stamps excluded by the model
+DAMAGE_KINDS = frozenset({'corrupt', 'truncated', 'time_jump'})
 TEXT_SOURCE = 'rrc_sitl_quadx_motorfail_m1.bin'
 MANIFEST_SOFTWARE = {
     'rrc_hw_quad_goodprop_hover1.BIN': ('ArduCopter V4.1.3 (2fb939a1)', 'CUAVv5Nano', False),
@@ -133,7 +136,8 @@ def test_parameters_are_first_values_and_changes_give_pymavlinks_last(
 @pytest.mark.fixture_logs
 def test_messages_and_time_base(binlog: tuple[Path, FlightLog, Reference]) -> None:
     _, log, ref = binlog
-    assert list(log.messages['text']) == [m.Message for m in ref.messages['MSG']]
+    msgs = log.messages
+    assert list(msgs[msgs['source'] == 'MSG']['text']) == [m.Message for m in ref.messages['MSG']]
     t0 = ref.first_time_us
     for key, frame in log.topics.items():
         assert frame.index.is_monotonic_increasing, key
@@ -141,6 +145,52 @@ def test_messages_and_time_base(binlog: tuple[Path, FlightLog, Reference]) -> No
             np.testing.assert_array_equal(
                 frame.index.to_numpy(),
                 (frame['TimeUS'].to_numpy().astype(np.int64) - t0).astype(float) * 1e-6)
+
+
+@pytest.mark.fixture_logs
+def test_msg_err_ev_counts_and_words_equal_pymavlink(
+        binlog: tuple[Path, FlightLog, Reference]) -> None:
+    _, log, ref = binlog
+    counts = log.messages['source'].value_counts().to_dict()
+    assert counts == {k: len(ref.messages[k]) for k in ('MSG', 'ERR', 'EV') if ref.messages[k]}
+    events = log.metadata['events']
+    assert list(events['id']) == [m.Id for m in ref.messages['EV']]
+    assert list(events['name']) == [EVENTS.get(m.Id, f'EVENT_{m.Id}') for m in ref.messages['EV']]
+    assert 'EVENT_' not in ''.join(events['name'])  # every id of the shared logs is known
+    np.testing.assert_array_equal(events.index.to_numpy(), log.topics['EV'].index.to_numpy())
+    errors = log.metadata['errors']
+    assert list(zip(errors['subsystem'], errors['code'], strict=True)) == [
+        (m.Subsys, m.ECode) for m in ref.messages['ERR']]
+    ev = log.messages[log.messages['source'] == 'EV']
+    assert list(ev['text']) == list(events['name'])
+    assert set(log.messages['severity']) <= set(SEVERITIES)
+
+
+@pytest.mark.fixture_logs
+def test_motor_failure_log_says_thrust_loss_and_core_change() -> None:
+    log = DataflashReader().read(fixture_log('rrc_sitl_quadx_motorfail_m1.bin'))
+    err = log.messages[log.messages['source'] == 'ERR']
+    assert list(err['text']) == ['THRUST_LOSS_CHECK: FAILSAFE_OCCURRED',
+                                 'EKF_PRIMARY: PRIMARY_CORE_1']
+    assert list(err['severity']) == ['critical', 'warning']
+    assert {'AUTO_ARMED', 'NOT_LANDED'} <= set(log.metadata['events']['name'])
+
+
+def test_error_and_event_tables() -> None:
+    err = pd.DataFrame({'Subsys': [5, 5, 12, 10, 16, 99], 'ECode': [1, 0, 1, 6, 2, 3]},
+                       index=pd.Index([0.0, 1.0, 2.0, 3.0, 4.0, 5.0], name='t'))
+    out = decode_errors(err, COPTER_MODES)
+    assert list(out['text']) == ['FAILSAFE_RADIO: FAILSAFE_OCCURRED',
+                                 'FAILSAFE_RADIO: FAILSAFE_RESOLVED', 'CRASH_CHECK: CRASH',
+                                 'FLIGHT_MODE: MODE_CHANGE_FAILED(RTL)',
+                                 'EKFCHECK: BAD_VARIANCE', 'SUBSYSTEM_99: CODE_3']
+    assert list(out['severity']) == ['error', 'notice', 'critical', 'warning', 'error', 'error']
+    assert (EVENT_IDS['ARMED'], EVENT_IDS['DISARMED'], EVENT_IDS['AUTO_ARMED'],
+            EVENT_IDS['LAND_COMPLETE_MAYBE'], EVENT_IDS['LAND_COMPLETE'],
+            EVENT_IDS['NOT_LANDED']) == (10, 11, 15, 17, 18, 28)
+    ev = pd.DataFrame({'Id': np.array([10, 200], dtype=np.uint8)},
+                      index=pd.Index([0.5, 0.7], name='t'))
+    assert list(decode_events(ev)['name']) == ['ARMED', 'EVENT_200']
 
 
 @pytest.mark.fixture_logs
@@ -222,7 +272,7 @@ def test_cut_or_corrupted_bin_gives_partial_log_or_one_error(name: str, data: st
         raw[at:at + len(junk)] = junk
     result = read_damaged(bytes(raw[:cut]), tmp_path / 'damaged.bin')
     if isinstance(result, FlightLog):
-        assert all(i.kind in {'corrupt', 'truncated'} for i in result.issues)
+        assert all(i.kind in DAMAGE_KINDS for i in result.issues)
     else:
         assert 'damaged.bin' in str(result)
 
@@ -233,12 +283,16 @@ def test_cut_or_corrupted_bin_gives_partial_log_or_one_error(name: str, data: st
 def test_a_cut_inside_a_message_is_reported_as_truncated(fraction: float, tmp_path: Path) -> None:
     raw = _DAMAGE_SOURCES.get(TEXT_SOURCE) or fixture_log(TEXT_SOURCE).read_bytes()
     cut = int(fraction * len(raw))
-    starts = set(scan(np.frombuffer(raw, np.uint8), Path(TEXT_SOURCE))[0].tolist())
+    buf = np.frombuffer(raw, np.uint8)
+    pos, types, _ = scan(buf, Path(TEXT_SOURCE))
+    starts = set(pos.tolist())
+    first = min(int(d.index[0]) for d in decode_types(buf, pos, types) if d.fmt.time_field())
     result = read_damaged(raw[:cut], tmp_path / 'damaged.bin')
     if isinstance(result, FlightLog):
         assert result.truncated == (cut not in starts), cut
-    else:
-        assert cut < 4096  # only a cut before the first complete messages leaves nothing
+    else:  # only a cut before the first message with the log clock leaves nothing
+        assert cut < pos[first + 1], cut
+        assert cut == 0 or 'DataFlash' in str(result) or 'not a flight log' in str(result)
 
 
 @pytest.mark.fixture_logs
@@ -349,7 +403,7 @@ def test_cut_or_corrupted_text_log_gives_partial_log_or_one_error(
     except LogReadError as err:
         assert 'damaged.log' in str(err)
     else:
-        assert all(i.kind in {'corrupt', 'truncated'} for i in log.issues)
+        assert all(i.kind in DAMAGE_KINDS for i in log.issues)
 
 
 def test_text_log_damage(tmp_path: Path) -> None:

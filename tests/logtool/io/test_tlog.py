@@ -21,6 +21,8 @@ from tests.conftest import fixture_bytes, fixture_log, fixture_logs, read_damage
 TLOGS = fixture_logs('.tlog')
 SMALL = 'danigitman_uavsysid_mav.tlog'
 FIXTURE_CHECK = HealthCheck.function_scoped_fixture  # tmp_path is only overwritten
+# what damage may report: lost bytes, a cut tail, damaged time stamps excluded by the model
+DAMAGE_KINDS = frozenset({'corrupt', 'truncated', 'time_jump'})
 
 
 def pymavlink_messages(path: Path) -> dict[str, list[object]]:
@@ -197,7 +199,7 @@ def test_cut_or_corrupted_tlog_gives_partial_log_or_one_error(name: str, data: s
         raw[at:at + len(junk)] = junk
     result = read_damaged(bytes(raw[:cut]), tmp_path / 'damaged.tlog')
     if isinstance(result, FlightLog):
-        assert all(i.kind in {'corrupt', 'truncated'} for i in result.issues)
+        assert all(i.kind in DAMAGE_KINDS for i in result.issues)
     else:
         assert 'damaged.tlog' in str(result)
 
