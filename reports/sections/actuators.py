@@ -5,19 +5,14 @@ from __future__ import annotations
 import numpy as np
 
 from identification.geometry import rotors_from_log
-from logtool.model import FlightLog, resample
+from logtool.model import FlightLog, output_limits, resample, saturated
+from reports.airborne import in_air, scope, shade
 from reports.figures import COLORS, decimate, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 from reports.stats import nan_mean, nan_median
 
-SAT_HIGH, SAT_LOW = 0.98, 0.02
-IN_AIR_MIN = 0.15      # mean command above this counts as flying (no landed flag needed)
+SAT_TOL = 0.01         # a command within this of the autopilot's limit is at it
 HOVER_VZ = 0.3         # m/s: |vertical speed| below this is hover
-
-
-def flying_mask(motor: np.ndarray) -> np.ndarray:
-    """Samples where the mean motor command says the vehicle is flying."""
-    return nan_mean(motor, axis=1) > IN_AIR_MIN
 
 
 def build(log: FlightLog) -> tuple[Section, list[Finding]]:
@@ -28,19 +23,24 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
     motor_frame = log.channel('motor')
     motor = motor_frame.to_numpy()
     t = motor_frame.index.to_numpy()
-    fly = flying_mask(motor)
+    where = scope(log)
+    fly = in_air(log, t)
     findings: list[Finding] = []
     paragraphs: list[str] = []
     data: dict[str, object] = {'motors': motor.shape[1], 'flying_s': 0.0}
-    if fly.sum() < 5:
-        return Section('actuators', 'Actuators', missing='motor commands never exceed '
-                       f'{IN_AIR_MIN:.2f}: the vehicle did not fly in this log',
-                       figures=(_plot(t, motor),)), []
+    if not where.usable or fly.sum() < 5:
+        return Section('actuators', 'Actuators', missing=where.note if not where.usable else
+                       'fewer than 5 motor samples in the air', figures=(_plot(log, t, motor),)), []
     dt = np.diff(t, append=t[-1])
-    flying_s = float(dt[fly].sum())
+    flying_s = float(dt[fly].sum()) if where.whole_log else log.phases.in_air_s
     m = motor[fly]
-    sat_high = (m >= SAT_HIGH).mean(axis=0)
-    sat_low = (m <= SAT_LOW).mean(axis=0)
+    limits = output_limits(log)
+    sat = saturated(motor_frame, limits, tol=SAT_TOL)
+    sat_high = sat['ceiling'].to_numpy()[fly].mean(axis=0)
+    sat_low = sat['floor'].to_numpy()[fly].mean(axis=0)
+    data['limits'] = {'floor': limits.floor.tolist(), 'ceiling': limits.ceiling.tolist(),
+                      'idle': limits.idle.tolist(), 'thr_mdl_fac': limits.thr_mdl_fac,
+                      'source': limits.source}
     mean = nan_mean(m, axis=0)
     rows = tuple((c, f'{mu:.3f}', f'{100 * hi:.1f} %', f'{100 * lo:.1f} %')
                  for c, mu, hi, lo in zip(motor_frame.columns, mean, sat_high, sat_low,
@@ -50,8 +50,8 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
     hover = _hover_throttle(log, t, motor, fly)
     if hover is not None:
         data['hover_throttle'] = hover
-        paragraphs.append(f'Hover throttle (mean command while |v_z| < {HOVER_VZ} m/s): '
-                          f'{hover:.3f}.')
+        paragraphs.append(f'Hover throttle (mean command in steady hover, else while '
+                          f'|v_z| < {HOVER_VZ} m/s, in the air): {hover:.3f}.')
         if hover > 0.7:
             findings.append(Finding(3, 'Reduce take-off weight or fit more thrust: hover '
                                     'throttle leaves too little control margin',
@@ -59,7 +59,7 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
     active = np.isfinite(mean)
     if not active.any():
         return Section('actuators', 'Actuators', missing='no motor command is finite while '
-                       'flying', figures=(_plot(t, motor),)), []
+                       'flying', figures=(_plot(log, t, motor),)), []
     spread = float((mean[active].max() - mean[active].min()) / mean[active].mean())
     hardest = int(np.nanargmax(mean))
     data['imbalance'] = float(spread)
@@ -86,20 +86,28 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
         findings.append(Finding(2, title, evidence, 'actuators'))
     worst = float(sat_high.max())
     if worst > 0.02:
+        k = int(np.argmax(sat_high))
         findings.append(Finding(3 if worst > 0.1 else 2, 'Lower the gains or the manoeuvre '
-                                'aggressiveness: motors saturate', f'motor '
-                                f'{int(np.argmax(sat_high)) + 1} at full command '
-                                f'{100 * worst:.1f} % of flight time', 'actuators'))
-    paragraphs.insert(0, f'{motor.shape[1]} motors, {flying_s:.1f} s in flight '
-                      f'(mean command > {IN_AIR_MIN}). Saturation counts commands >= '
-                      f'{SAT_HIGH} or <= {SAT_LOW} while flying.')
+                                'aggressiveness: motors saturate', f'motor {k + 1} at its '
+                                f'ceiling ({limits.ceiling[k]:.2f}) {100 * worst:.1f} % of the '
+                                'time in the air', 'actuators'))
+    ceiling = ', '.join(sorted({f'{c:.3g}' for c in limits.ceiling}))
+    floor = ', '.join(sorted({f'{c:.3g}' for c in limits.floor}))
+    paragraphs.insert(0, f'{motor.shape[1]} motors, {flying_s:.1f} s in the air. Saturation '
+                      f'counts commands within {SAT_TOL} of the autopilot\'s own output range '
+                      f'(ceiling {ceiling}, floor {floor}: {limits.source}) while in the air.')
+    paragraphs.insert(0, where.note)
     return Section('actuators', 'Actuators', tuple(paragraphs),
-                   (Table(('motor', 'mean command', 'at max', 'at min'), rows),),
-                   (_plot(t, motor),), data=data), findings
+                   (Table(('motor', 'mean command', 'at ceiling', 'at floor'), rows),),
+                   (_plot(log, t, motor),), data=data), findings
 
 
 def _hover_throttle(log: FlightLog, t: np.ndarray, motor: np.ndarray,
                     fly: np.ndarray) -> float | None:
+    """Median mean command in steady hover (phases.hover), else while |v_z| < HOVER_VZ."""
+    steady = fly & log.phases.hover_mask(t)
+    if steady.sum() >= 5:
+        return float(nan_median(nan_mean(motor[steady], axis=1)))
     if not log.has('velocity'):
         return float(nan_median(nan_mean(motor[fly], axis=1)))
     vz = resample(log.channel('velocity')[['z']], t)['z'].to_numpy()
@@ -162,12 +170,13 @@ def _imbalance_meaning(spread: float) -> str:
             'or propeller is weaker, or a motor is tilted (yaw trim).')
 
 
-def _plot(t: np.ndarray, motor: np.ndarray) -> Figure:
+def _plot(log: FlightLog, t: np.ndarray, motor: np.ndarray) -> Figure:
     with figure() as (fig, ax):
+        shade(ax[0][0], log)
         for i in range(motor.shape[1]):
             tt, y = decimate(t, motor[:, i])
             ax[0][0].plot(tt, y, color=COLORS[i % len(COLORS)], label=f'm{i + 1}')
         ax[0][0].set_ylabel('command [0-1]')
         ax[0][0].set_xlabel('time [s]')
         ax[0][0].legend(loc='upper right', ncol=min(motor.shape[1], 8))
-        return Figure(to_svg(fig), 'Normalised motor commands.')
+        return Figure(to_svg(fig), 'Normalised motor commands (in the air: shaded).')

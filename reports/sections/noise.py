@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
-from logtool.model import FlightLog, median_rate, resample, uniform_grid
+from logtool.model import FlightLog, median_rate, resample
+from reports.airborne import in_air, scope, segments
 from reports.figures import COLORS, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 
@@ -21,17 +22,36 @@ def uniform(log: FlightLog, name: str) -> tuple[np.ndarray, np.ndarray, float] |
     if len(t) < 256:
         return None
     rate = median_rate(t)
-    grid = uniform_grid(t[0], t[-1], rate)  # bounded: MAX_GRID_SAMPLES
+    grid = np.arange(t[0], t[-1], 1.0 / rate)
     values = resample(frame, grid).to_numpy()
     values = np.where(np.isfinite(values), values, 0.0)
     return grid, values, rate
 
 
-def spectrum(values: np.ndarray, rate: float) -> tuple[np.ndarray, np.ndarray]:
+def spectrum(values: np.ndarray, rate: float,
+             nper: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Welch PSD per column: (f [Hz], psd (m, k) [unit^2/Hz]), 1 s segments at most."""
-    nper = int(min(len(values), max(256, 2 ** int(np.log2(rate)))))
+    nper = nper or int(min(len(values), max(256, 2 ** int(np.log2(rate)))))
     f, psd = signal.welch(values, fs=rate, nperseg=nper, axis=0, detrend='linear')
     return f, psd
+
+
+def spectrum_in_air(values: np.ndarray, rate: float,
+                    air: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """Welch PSD over the in-air stretches only, averaged weighted by their length.
+
+    Stretches shorter than one Welch segment are left out (ground idle and take-off transients
+    are not flight noise); None when no stretch is long enough.
+    """
+    longest = max((s.stop - s.start for s in segments(air, 1)), default=0)
+    nper = int(min(longest, max(256, 2 ** int(np.log2(rate)))))
+    parts = segments(air, nper) if nper >= 64 else []
+    if not parts:
+        return None
+    weights = np.array([p.stop - p.start for p in parts], dtype=np.float64)
+    psds = [spectrum(values[p], rate, nper) for p in parts]
+    psd = sum(w * q for w, (_, q) in zip(weights, psds, strict=True)) / weights.sum()
+    return psds[0][0], psd
 
 
 def dominant_peaks(f: np.ndarray, psd: np.ndarray, *, f_min: float = 10.0,
@@ -65,7 +85,10 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
     if not log.has('gyro'):
         return Section('noise', 'Noise and vibration', missing='no gyro channel'), []
     findings: list[Finding] = []
-    tables, figures, data, paragraphs = [], [], {}, []
+    where = scope(log)
+    if not where.usable:
+        return Section('noise', 'Noise and vibration', missing=where.note), findings
+    tables, figures, data, paragraphs = [], [], {}, [where.note]
     gyro = max((n for n in ('gyro_raw', 'gyro') if log.has(n)),
                key=lambda n: np.nan_to_num(median_rate(log.channel(n).index.to_numpy())))
     for name, unit in ((gyro, 'rad/s'), ('accel', 'm/s^2')):
@@ -80,11 +103,17 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
         if rate < MIN_RATE_HZ:
             paragraphs.append(f'{name} logged at {rate:.0f} Hz: the spectrum ends at '
                               f'{rate / 2:.0f} Hz, below typical motor noise; log it faster.')
-        f, psd = spectrum(values, rate)
+        air = in_air(log, t)
+        found = spectrum_in_air(values, rate, air)
+        if found is None:
+            paragraphs.append(f'{name}: no in-air stretch long enough for a spectrum.')
+            continue
+        f, psd = found
         peaks = dominant_peaks(f, psd)
         advice = recommend_filters(peaks, rate) if name == gyro else {}
         data[name] = {'rate_hz': rate, 'peaks': peaks, **advice,
-                      'rms': [float(v) for v in values.std(axis=0)]}
+                      'rms': [float(v) for v in values[air].std(axis=0)],
+                      'in_air_s': float(air.sum() / rate)}
         rows = tuple((name, f'{p["f_hz"]:.1f}', f'{p["width_hz"]:.1f}', f'{p["prominence_db"]:.1f}')
                      for p in peaks)
         if rows:

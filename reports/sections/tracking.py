@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 
 from logtool.model import FlightLog, align, median_rate
+from reports.airborne import in_air, scope, shade
 from reports.figures import COLORS, decimate, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 from reports.stats import nan_median
@@ -46,13 +47,18 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
     """Build the tracking section from whichever loops the log has setpoints for."""
     rows, figures, data, missing, findings = [], [], {}, [], []
     step_rows = []
+    where = scope(log)
+    if not where.usable:
+        return Section('tracking', 'Tracking', missing=where.note), findings
     for loop, (sp_name, y_name, cols, axes, scale, unit, min_step, hold, wrap) in LOOPS.items():
         if not (log.has(sp_name) and log.has(y_name)):
             missing.append(f'{loop} ({sp_name if not log.has(sp_name) else y_name} absent)')
             continue
-        grid = loop_grid(log, sp_name, y_name)
-        if len(grid) < 10:
-            missing.append(f'{loop} (setpoint and response do not overlap in time)')
+        full = loop_grid(log, sp_name, y_name)
+        grid = full.copy()
+        grid.loc[~in_air(log, grid.index.to_numpy())] = np.nan  # ground time is not tracking
+        if len(grid) < 10 or grid.notna().all(axis=1).sum() < 10:
+            missing.append(f'{loop} (setpoint and response do not overlap in the air)')
             continue
         t = grid.index.to_numpy()
         rate = median_rate(t)
@@ -92,8 +98,9 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
                 findings.append(Finding(2, f'Reduce {axis} rate P or raise D: the rate loop '
                                         'overshoots', f'{axis} rate overshoot '
                                         f'{100 * overshoot:.0f} % (target < 20 %)', 'tracking'))
-        figures.append(_plot(loop, grid, cols, axes, scale, unit, wrap))
-    paragraphs = ['Errors are setpoint minus response over the time both are logged. Step '
+        figures.append(_plot(log, loop, full, cols, axes, scale, unit, wrap))
+    paragraphs = [where.note,
+                  'Errors are setpoint minus response over the in-air time both are logged. Step '
                   'metrics come from detected setpoint steps (10-90 % rise, 5 % settling band); '
                   'where the log has no clean steps the rate and attitude step responses are '
                   'estimated by Wiener deconvolution of the response against the setpoint over '
@@ -124,7 +131,7 @@ def _summarise(est: object) -> dict[str, float]:
             'steady_state': final, 'spread': float(np.mean(est.spread))}
 
 
-def _plot(loop: str, grid: pd.DataFrame, cols, axes, scale: float, unit: str,
+def _plot(log: FlightLog, loop: str, grid: pd.DataFrame, cols, axes, scale: float, unit: str,
           wrap: bool) -> Figure:
     with figure(len(cols)) as (fig, ax):
         for i, (col, axis) in enumerate(zip(cols, axes, strict=True)):
@@ -133,9 +140,11 @@ def _plot(loop: str, grid: pd.DataFrame, cols, axes, scale: float, unit: str,
                 sp, y = unwrap(sp), unwrap(y)
             t, sp, y = decimate(grid.index.to_numpy(), sp * scale, y * scale)
             a = ax[i][0]
+            shade(a, log)
             a.plot(t, sp, color=COLORS[1], label='setpoint')
             a.plot(t, y, color=COLORS[0], label='response', alpha=0.8)
             a.set_ylabel(f'{axis} [{unit}]')
         ax[0][0].legend(loc='upper right', ncol=2)
         ax[-1][0].set_xlabel('time [s]')
-        return Figure(to_svg(fig), f'{loop.capitalize()} loop: setpoint and response.')
+        return Figure(to_svg(fig), f'{loop.capitalize()} loop: setpoint and response '
+                      '(in the air: shaded; only that time is analysed).')
