@@ -1,10 +1,12 @@
-"""Flight summary: what the log is, the flight-mode timeline and data quality."""
+"""Flight summary: what the log is, when it flew, the flight-mode timeline, the autopilot's
+messages and data quality."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from logtool.model import FlightLog, median_rate
+from logtool.model import FlightLog, median_rate, severity_rank
+from reports.airborne import scope, shade
 from reports.figures import COLORS, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 
@@ -13,6 +15,8 @@ KEY_CHANNELS = ('gyro', 'gyro_raw', 'accel', 'attitude', 'rate_setpoint', 'torqu
                 'motor',
                 'rotor_speed', 'velocity', 'position')
 GAP_FACTOR = 5.0  # a sample gap longer than 5 median periods counts as a dropout
+WARNING_RANK = severity_rank('warning')
+MAX_MESSAGES = 60  # rows of the messages table (warnings and above always come first)
 
 
 def channel_quality(log: FlightLog, name: str) -> dict[str, float]:
@@ -36,6 +40,7 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
         ('hardware / SITL', 'SITL' if src.sitl else (src.hardware or 'hardware')
          if src.sitl is False else 'unknown'),
         ('software', src.software or 'unknown'), ('duration', f'{log.duration:.1f} s'),
+        *_flight_facts(log),
         ('topics', str(len(log.topics))), ('parameters', str(len(log.parameters))),
         ('truncated', 'yes' if log.truncated else 'no'),
     ]
@@ -48,7 +53,8 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
         q = channel_quality(log, name)
         quality[name] = q
         rows.append((name, f'{q["rate_hz"]:.1f}', str(q['gaps']), f'{q["max_gap_s"]:.3f}'))
-    paragraphs = []
+    where = scope(log)
+    paragraphs = [] if where.usable and not where.whole_log else [where.note]
     dropouts = [i for i in log.issues if i.kind == 'dropout']
     damage = [i for i in log.issues if i.kind in {'truncated', 'corrupt', 'decode'}]
     if damage:
@@ -65,30 +71,83 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
             1, 'Log the gyro faster (high-rate logging profile) for noise and step analysis',
             f'gyro logged at {gyro_rate:.0f} Hz: spectra end at {gyro_rate / 2:.0f} Hz', 'summary'))
     figures = []
-    if log.has('mode'):
-        figures.append(Figure(_mode_timeline(log), 'Flight-mode timeline.'))
-        modes = log.channel('mode')
-        paragraphs.append('Modes: ' + ', '.join(
-            f'{m} ({t:.1f} s)' for t, m in zip(modes.index, modes['mode'], strict=True)))
+    spans = mode_spans(log)
+    if spans or log.phases.armed:
+        figures.append(Figure(_mode_timeline(log, spans), 'Flight-mode timeline; armed time '
+                              'shaded orange, in-air time green.'))
+    if spans:
+        paragraphs.append('Modes: ' + ', '.join(f'{m} {a:.1f}-{b:.1f} s' for m, a, b in spans))
+    tables = [Table(('item', 'value'), tuple(facts))]
+    messages = message_rows(log)
+    if messages:
+        shown = len(messages[:MAX_MESSAGES])
+        tables.append(Table(('t [s]', 'severity', 'source', 'message'), tuple(messages[:shown]),
+                            f"The autopilot's messages, warnings and above first ({shown} of "
+                            f'{len(log.messages)}).'))
+    tables.append(Table(('channel', 'rate [Hz]', 'gaps', 'longest gap [s]'), tuple(rows),
+                        'Data quality of the channels the analysis uses.'))
+    ph = log.phases
+    flight = {**ph.summary(), 'armed': [list(s) for s in ph.armed], 'takeoffs': list(ph.takeoffs),
+              'landings': list(ph.landings), 'hover_s': round(sum(b - a for a, b in ph.hover), 3),
+              'source': ph.source, 'known': ph.known,
+              'gaps': [list(g) for g in ph.gaps]}
+    severities = log.messages['severity'].value_counts().to_dict() if len(log.messages) else {}
     return Section(
         key='summary', title='Flight summary', paragraphs=tuple(paragraphs),
-        tables=(Table(('item', 'value'), tuple(facts)),
-                Table(('channel', 'rate [Hz]', 'gaps', 'longest gap [s]'), tuple(rows),
-                      'Data quality of the channels the analysis uses.')),
-        figures=tuple(figures),
-        data={'facts': dict(facts), 'channels': quality,
+        tables=tuple(tables), figures=tuple(figures),
+        data={'facts': dict(facts), 'channels': quality, 'flight': flight,
+              'modes': [{'mode': m, 't0': a, 't1': b} for m, a, b in spans],
+              'messages': {'count': len(log.messages),
+                           'by_severity': {str(k): int(v) for k, v in severities.items()}},
               'issues': [str(i) for i in log.issues]}), findings
 
 
-def _mode_timeline(log: FlightLog) -> str:
+def _flight_facts(log: FlightLog) -> list[tuple[str, str]]:
+    ph = log.phases
+    if not ph.known:
+        return [('in the air', 'not determinable')]
+    return [('armed', f'{ph.armed_s:.1f} s'), ('in the air', f'{ph.in_air_s:.1f} s'),
+            ('take-offs / landings', f'{len(ph.takeoffs)} / {len(ph.landings)}')]
+
+
+def mode_spans(log: FlightLog) -> list[tuple[str, float, float]]:
+    """Flight modes as (name, start [s], end [s]), repeated entries collapsed into one span."""
+    if not log.has('mode'):
+        return []
     modes = log.channel('mode')
+    names = [str(m) for m in modes['mode']]
     starts = modes.index.to_numpy()
-    ends = np.r_[starts[1:], max(log.duration, starts[-1])]
-    names = list(dict.fromkeys(modes['mode']))
+    end = max(log.duration, float(starts[-1]))
+    spans: list[tuple[str, float, float]] = []
+    for i, (name, t0) in enumerate(zip(names, starts, strict=True)):
+        t1 = float(starts[i + 1]) if i + 1 < len(starts) else end
+        if spans and spans[-1][0] == name:
+            spans[-1] = (name, spans[-1][1], t1)
+        else:
+            spans.append((name, float(t0), t1))
+    return spans
+
+
+def message_rows(log: FlightLog) -> list[tuple[str, str, str, str]]:
+    """The log's messages as table rows: warnings and above first, each group in time order."""
+    msgs = log.messages
+    if not len(msgs):
+        return []
+    rank = np.array([severity_rank(str(s)) for s in msgs['severity']])
+    order = np.lexsort((msgs.index.to_numpy(), rank > WARNING_RANK))
+    return [(f'{msgs.index[i]:.2f}', str(msgs['severity'].iloc[i]), str(msgs['source'].iloc[i]),
+             str(msgs['text'].iloc[i])) for i in order]
+
+
+def _mode_timeline(log: FlightLog, spans: list[tuple[str, float, float]]) -> str:
+    names = list(dict.fromkeys(m for m, _, _ in spans))
     with figure(height=1.6) as (fig, axes):
         ax = axes[0][0]
-        for s, e, m in zip(starts, ends, modes['mode'], strict=True):
-            ax.barh(0, e - s, left=s, color=COLORS[names.index(m) % len(COLORS)], label=m)
+        shade(ax, log, armed=True)
+        for m, s, e in spans:
+            ax.barh(0, e - s, left=s, height=0.5, color=COLORS[names.index(m) % len(COLORS)],
+                    label=m)
+        ax.set_xlim(0.0, max(log.duration, 1e-3))
         handles, labels = ax.get_legend_handles_labels()
         unique = dict(zip(labels, handles, strict=True))
         ax.legend(unique.values(), unique.keys(), loc='center left', bbox_to_anchor=(1.01, 0.5))
