@@ -1,0 +1,226 @@
+"""The autopilot's own rate controller closed around the identified rate-loop plant.
+
+Plant per axis (body FRD): dw/dt = b * lag_tau(u)(t - delay) + bias, w being the rate the
+controller sees (so the gyro filters are inside the identified delay and lag). Controllers: PX4
+(`logtool.control.px4_rate.px4_rate_run`, MC_*RATE_* and IMU_DGYRO_CUTOFF) and ArduPilot
+(`logtool.control.ardupilot_rate.acpid_run`, ATC_RAT_*), stepped one tick at a time at the
+loop rate. The torque command is clamped to [-1, 1] (the normalised range of both autopilots).
+Where `hold` is True (on the ground) the plant follows the logged rates and the integrators do not
+run, so every in-air window starts from the logged state.
+
+The attitude loop is closed to first order: the logged rate setpoint was formed from the logged
+attitude, so a simulated flight whose attitude has drifted by a = integral(w_sim - w_log) dt
+would have asked for sp - K_att a (K_att = MC_ROLL_P/MC_PITCH_P/MC_YAW_P, ATC_ANG_*_P; small
+angles). Without it the sim's rates drift at low frequency where the rate loop alone has little
+gain.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from numba import njit
+
+from logtool._typing import Float1D, Float2D
+from logtool.control.ardupilot_rate import ArdupilotRateParams, acpid_run
+from logtool.control.indi import biquad, biquad_init, butter2
+from logtool.control.px4_rate import Px4RateParams, param_float, px4_rate_run
+
+KIND_PX4, KIND_ARDUPILOT = 0, 1
+
+
+@dataclass(frozen=True, slots=True)
+class PlantParams:
+    """Per-axis plant (roll, pitch, yaw): b [rad/s^2 per unit], delay [s], tau [s], bias."""
+
+    b: Float1D
+    delay: Float1D
+    tau: Float1D
+    bias: Float1D
+
+
+@dataclass(frozen=True, slots=True)
+class LoopController:
+    """An autopilot rate controller in the packed form the closed-loop kernel takes.
+
+    kind: KIND_PX4 or KIND_ARDUPILOT; gains (4, 3); extra (3, 3): PX4 row 0 integrator limits,
+    ArduPilot rows FLTT, FLTE, FLTD [Hz]; imax (3,) (ArduPilot IMAX); scalars as named.
+    """
+
+    kind: int
+    gains: Float2D
+    extra: Float2D
+    imax: Float1D
+    i_factor: bool
+    dgyro_hz: float
+    filter_rate_first: bool
+    yaw_tq_hz: float
+    name: str
+    att_gain: Float1D = field(default_factory=lambda: np.zeros(3))
+
+    @classmethod
+    def from_parameters(cls, params: Mapping[str, float | int | str],
+                        autopilot: str) -> LoopController:
+        """PX4 or ArduPilot controller from parameters (overrides already merged).
+
+        Raises:
+            ValueError: The parameters hold no rate gains of that autopilot.
+        """
+        if autopilot == 'ardupilot':
+            a = ArdupilotRateParams.from_parameters(params)
+            att = np.array([param_float(params, f'ATC_ANG_{ax}_P', 4.5)
+                            for ax in ('RLL', 'PIT', 'YAW')])
+            return cls(KIND_ARDUPILOT, a.gains, a.filters, a.imax, False, 0.0, False, 0.0,
+                       'ardupilot', att)
+        p = Px4RateParams.from_parameters(params)
+        extra = np.zeros((3, 3))
+        extra[0] = p.int_limit
+        att = np.array([param_float(params, f'MC_{ax}_P', d)
+                        for ax, d in (('ROLL', 6.5), ('PITCH', 6.5), ('YAW', 2.8))])
+        return cls(KIND_PX4, p.gains, extra, np.zeros(3), p.generation != 'legacy',
+                   p.dgyro_cutoff_hz, p.generation != 'v1.12+', p.yaw_torque_cutoff_hz, 'px4',
+                   att)
+
+
+@njit(cache=True)
+def _fly(kind: int, sp: np.ndarray, w_log: np.ndarray, u_log: np.ndarray, hold: np.ndarray,
+         dt: float, b: np.ndarray, delay: np.ndarray, tau: np.ndarray, bias: np.ndarray,
+         gains: np.ndarray, extra: np.ndarray, imax: np.ndarray, i_factor: bool,
+         dcoef: np.ndarray, filter_rate_first: bool, yaw_tq_hz: float,
+         w_noise: np.ndarray, dist: np.ndarray, att_gain: np.ndarray) -> np.ndarray:
+    """Fly n ticks; returns (n, 6): simulated rate (3) and torque command (3)."""
+    n = sp.shape[0]
+    out = np.empty((n, 6))
+    nbuf = int(np.max(delay) / dt) + 3
+    buf = np.zeros((nbuf, 3))
+    lag = np.zeros(3)
+    w = w_log[0].copy()
+    integ = np.zeros(3)
+    ap_state = np.zeros((4, 3))
+    ds = np.zeros((3, 2))
+    prev = w.copy()
+    yaw_f = u_log[0, 2]
+    use_d = dcoef.shape[0] == 5
+    w1 = np.empty((1, 3))
+    sp1 = np.empty((1, 3))
+    wd1 = np.zeros((1, 3))
+    dts1 = np.array([dt])
+    frz1 = np.zeros(1, np.bool_)
+    zero13 = np.zeros((1, 3))
+    alpha_yaw = dt / (dt + 1.0 / (2.0 * np.pi * yaw_tq_hz)) if yaw_tq_hz > 0 else 1.0
+    started = False
+    ang = np.zeros(3)
+    for k in range(n):
+        if hold[k]:
+            for j in range(3):
+                w[j] = w_log[k, j]
+                lag[j] = u_log[k, j]
+                for i in range(nbuf):
+                    buf[i, j] = u_log[k, j]
+            integ[:] = 0.0
+            ap_state[:] = 0.0
+            ang[:] = 0.0
+            started = False
+            yaw_f = u_log[k, 2]
+        for j in range(3):
+            w1[0, j] = w[j] + w_noise[k, j]
+            sp1[0, j] = sp[k, j] - att_gain[j] * ang[j]
+        # rate derivative as the firmware forms it (difference then filter, or the reverse)
+        for j in range(3):
+            x = w1[0, j]
+            if not started and use_d:
+                biquad_init(x if filter_rate_first else 0.0, dcoef, ds[j])
+            if filter_rate_first:
+                xf = biquad(x, dcoef, ds[j]) if use_d else x
+                wd1[0, j] = (xf - prev[j]) / dt if started else 0.0
+                prev[j] = xf
+            else:
+                d = (x - prev[j]) / dt if started else 0.0
+                prev[j] = x
+                wd1[0, j] = biquad(d, dcoef, ds[j]) if use_d else d
+        frz1[0] = hold[k]
+        if kind == 0:
+            o = px4_rate_run(w1, sp1, wd1, dts1, frz1, zero13, False, gains, extra[0],
+                             i_factor, 0.0, integ)
+            u = o[0, :3].copy()
+            yaw_f = yaw_f + alpha_yaw * (u[2] - yaw_f)
+            u[2] = yaw_f
+        else:
+            o = acpid_run(sp1, w1, dts1, gains, extra, imax, zero13, False, frz1, ap_state,
+                          started)
+            u = o[0, :3].copy()
+        started = True
+        for j in range(3):
+            u[j] = min(max(u[j], -1.0), 1.0)
+        # delay line at the loop rate (fractional delay by linear interpolation)
+        for i in range(nbuf - 1, 0, -1):
+            for j in range(3):
+                buf[i, j] = buf[i - 1, j]
+        for j in range(3):
+            buf[0, j] = u[j] if not hold[k] else u_log[k, j]
+        for j in range(3):
+            pos = delay[j] / dt
+            i0 = int(pos)
+            fr = pos - i0
+            ud = (1.0 - fr) * buf[i0, j] + fr * buf[i0 + 1, j]
+            a = 1.0 - np.exp(-dt / tau[j]) if tau[j] > 1e-6 else 1.0
+            lag[j] += a * (ud - lag[j])
+            out[k, j] = w[j]
+            out[k, 3 + j] = u[j]
+            if not hold[k]:
+                ang[j] += dt * (w[j] - w_log[k, j])
+                w[j] += dt * (b[j] * lag[j] + bias[j] + dist[k, j])
+    return out
+
+
+def loop_rate_hz(params: Mapping[str, float | int | str], autopilot: str, log_rate: float) -> float:
+    """Rate the closed loop runs at [Hz]: the autopilot's loop rate, within [2 x log rate, 1000]."""
+    key = 'SCHED_LOOP_RATE' if autopilot == 'ardupilot' else 'IMU_GYRO_RATEMAX'
+    default = 400.0 if autopilot == 'ardupilot' else 500.0
+    try:
+        rate = float(params.get(key, default))
+    except (TypeError, ValueError):
+        rate = default
+    if not np.isfinite(rate) or rate <= 0:
+        rate = default
+    return float(min(max(rate, 2.0 * log_rate, 100.0), 1000.0))
+
+
+def fly(controller: LoopController, plant: PlantParams, t: Float1D, setpoint: Float2D,
+        w_log: Float2D, u_log: Float2D, hold: np.ndarray, rate_hz: float,
+        noise: Float2D | None = None,
+        disturbance: Float2D | None = None) -> tuple[Float1D, Float2D, Float2D]:
+    """Fly the closed loop at rate_hz over [t0, t_end] with the setpoint held between samples.
+
+    Args:
+        t: Log sample times [s]; setpoint, w_log, u_log (n, 3) on them; hold (n,) bool.
+        noise: Rate noise added to what the controller sees (m, 3) on the loop grid, or None.
+        disturbance: Angular acceleration [rad/s^2] added to the plant (n, 3), row k held over
+            [t_k, t_k+1), or None.
+
+    Returns:
+        (t_loop, simulated rates (m, 3) [rad/s], torque command (m, 3)).
+    """
+    dt = 1.0 / rate_hz
+    tl = np.arange(t[0], t[-1], dt)
+    idx = np.clip(np.searchsorted(t, tl, side='right') - 1, 0, len(t) - 1)
+    sp = np.ascontiguousarray(setpoint[idx], np.float64)
+    wl = np.ascontiguousarray(np.column_stack([np.interp(tl, t, w_log[:, j]) for j in range(3)]))
+    ul = np.ascontiguousarray(np.column_stack([np.interp(tl, t, u_log[:, j]) for j in range(3)]))
+    hl = np.ascontiguousarray(np.asarray(hold, bool)[idx])
+    fc = controller.dgyro_hz
+    dcoef = butter2(fc, rate_hz) if 0 < fc < 0.5 * rate_hz else np.empty(0)
+    wn = np.zeros((len(tl), 3)) if noise is None else np.ascontiguousarray(noise, np.float64)
+    dist = (np.zeros((len(tl), 3)) if disturbance is None
+            else np.ascontiguousarray(disturbance[idx], np.float64))
+    out = _fly(controller.kind, sp, wl, ul, hl, dt, np.asarray(plant.b, np.float64),
+               np.clip(np.asarray(plant.delay, np.float64), 0.0, 0.5),
+               np.asarray(plant.tau, np.float64), np.asarray(plant.bias, np.float64),
+               np.ascontiguousarray(controller.gains, np.float64),
+               np.ascontiguousarray(controller.extra, np.float64),
+               np.asarray(controller.imax, np.float64), controller.i_factor, dcoef,
+               controller.filter_rate_first, controller.yaw_tq_hz, wn, dist,
+               np.asarray(controller.att_gain, np.float64))
+    return tl, out[:, :3], out[:, 3:]
