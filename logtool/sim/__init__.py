@@ -2,7 +2,9 @@
 
 Closed-loop 6-DOF quad-X with the reference PID and sensor models (flight.py); the 001 tilt-rotor
 plant (tiltrotor.py) flown closed loop with 001's allocation (tiltrotor_flight.py); the open-loop
-plant of the 003 ducted fan (ducted_fan.py).
+plant of the 003 ducted fan (ducted_fan.py). Faults (faults.py) and realism (realism.py) are
+switched in SimConfig, or from an airframe file's [simulation] table (settings.py);
+random_frames.py draws airframes for tests.
 
 World NED, body FRD, quaternions w-x-y-z, SI units, time [s] from the start of the flight.
 """
@@ -13,6 +15,7 @@ from logtool.sim.faults import FaultError, Faults, MotorFailure, RotorLoss, pars
 from logtool.sim.flight import FlightResult, SimConfig, default_gains, simulate
 from logtool.sim.manoeuvres import MANOEUVRES, ManoeuvreError, Reference, make_reference
 from logtool.sim.output import OutputFormatError, save_flight
+from logtool.sim.random_frames import random_airframe, random_realism, random_wind
 from logtool.sim.realism import Realism, RealismError
 from logtool.sim.sensors import SensorConfig
 from logtool.sim.tiltrotor import Nozzles, simulate_tiltrotor
@@ -40,6 +43,9 @@ __all__ = [
     'hover_fan_speed',
     'make_reference',
     'parse_fault',
+    'random_airframe',
+    'random_realism',
+    'random_wind',
     'save_flight',
     'simulate',
     'simulate_ducted_fan',
