@@ -6,6 +6,7 @@ until a DataFrame is asked for. pyulog remains the reference the decoder is test
 
 from __future__ import annotations
 
+import mmap
 from collections.abc import Callable
 from pathlib import Path
 from typing import ClassVar, Final
@@ -53,9 +54,11 @@ class UlogReader:
     def read(self, path: Path, *, mapping: Path | None = None) -> FlightLog:
         """Decode a ULog file; a truncated or corrupt tail becomes an ImportIssue."""
         del mapping
-        data = path.read_bytes()
-        if len(data) < _HEADER_SIZE:
-            raise CorruptLogError(path, f'{len(data)} bytes is shorter than the 16-byte header')
+        size = path.stat().st_size
+        if size < _HEADER_SIZE:
+            raise CorruptLogError(path, f'{size} bytes is shorter than the 16-byte header')
+        with path.open('rb') as fh:  # mapped, not read: only the records decoded are copied
+            data = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
         try:
             ulog = UlogFile(data)
         except (ValueError, UnknownIncompatibleFlagError) as err:
@@ -63,7 +66,7 @@ class UlogReader:
         if not ulog.topics:
             raise CorruptLogError(path, 'no data messages could be decoded')
         t0 = int(ulog.start_timestamp)
-        issues = _damage(ulog, len(data), t0)
+        issues = _damage(ulog, size, t0)
         raw: dict[str, object] = {}
         for topic in ulog.topics:
             if topic.layout.timestamp_offset < 0:

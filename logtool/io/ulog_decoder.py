@@ -18,7 +18,6 @@ or too short for its type, a format without a timestamp), this decoder records t
 from __future__ import annotations
 
 import contextlib
-import re
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,7 +31,6 @@ MAGIC: Final = b'ULog\x01\x12\x35'
 SYNC: Final = b'\x2f\x73\x13\x20\x25\x0c\xbb\x12'
 HEADER_SIZE: Final = 16
 MAX_PLAUSIBLE: Final = 10000  # pyulog: an unknown message larger than this is corruption
-_NONZERO: Final = re.compile(rb'[^\x00]')
 _U16: Final = struct.Struct('<H')
 _U64: Final = struct.Struct('<Q')
 _HBH: Final = struct.Struct('<HBH')  # message size, type, data message id
@@ -82,6 +80,7 @@ class UlogFile:
         Raises:
             ValueError: not a ULog file (short or wrong magic).
         """
+        self._obj = data  # bytes or mmap: their find() needs no copy
         self._buf = memoryview(data).cast('B')
         if len(self._buf) < HEADER_SIZE or bytes(self._buf[:7]) != MAGIC:
             msg = 'not a ULog file (header too short or wrong magic)'
@@ -362,16 +361,16 @@ class UlogFile:
         """Continue after damage at `pos`: the next sync sequence, else the next nonzero header."""
         buf = self._buf
         if self._has_sync:
-            found = bytes(buf[pos:]).find(SYNC) if len(buf) - pos < (64 << 20) else \
-                _find_large(buf, pos)
+            found = _find(self._obj, buf, SYNC, pos)
             if found >= 0:
-                return pos + found + len(SYNC)
+                return found + len(SYNC)
             self._has_sync = False
         # pyulog then tries every byte; all-zero headers are all corrupt: skip zero runs at once
         if pos + 3 <= len(buf) and not (buf[pos] or buf[pos + 1] or buf[pos + 2]):
-            m = _NONZERO.search(buf, pos)
-            nxt = len(buf) - 2 if m is None else m.start() - 2
-            return max(pos, min(nxt, read_until - 2))
+            nxt = max(pos, min(_next_nonzero(buf, pos) - 2, read_until - 2))
+            if nxt - pos > 64:
+                self._corrupt(pos, f'{nxt - pos} zero bytes skipped')
+            return nxt
         return pos
 
 
@@ -379,13 +378,28 @@ class UnknownIncompatibleFlagError(Exception):
     """The log sets an incompatible flag this decoder does not know."""
 
 
-def _find_large(buf: memoryview, pos: int) -> int:
-    """Find SYNC from `pos` in chunks (no copy of the whole rest); -1 if absent."""
+def _find(obj: object, buf: memoryview, needle: bytes, pos: int) -> int:
+    """Offset of the first `needle` at or after `pos` (no copy of bytes or mmap), or -1."""
+    find = getattr(obj, 'find', None)
+    if find is not None:
+        return find(needle, pos)
     chunk = 16 << 20
     start = pos
     while start < len(buf):
-        found = bytes(buf[start:start + chunk + len(SYNC) - 1]).find(SYNC)
+        found = bytes(buf[start:start + chunk + len(needle) - 1]).find(needle)
         if found >= 0:
-            return start + found - pos
+            return start + found
         start += chunk
     return -1
+
+
+def _next_nonzero(buf: memoryview, pos: int) -> int:
+    """Offset of the first nonzero byte at or after `pos` (the length if none), chunk by chunk."""
+    arr = np.frombuffer(buf, dtype=np.uint8)
+    chunk = 8 << 20
+    while pos < len(arr):
+        part = arr[pos:pos + chunk]
+        if part.any():
+            return pos + int(np.argmax(part != 0))
+        pos += chunk
+    return len(arr)
