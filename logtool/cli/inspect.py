@@ -45,6 +45,7 @@ def info(log: LogPath, mapping: MappingOption = None, as_json: JsonFlag = False)
                   f'{"SITL" if src.sitl else "hardware" if src.sitl is False else "?"}')
     console.print(f'duration {summary["duration_s"]:.2f} s, {summary["parameters"]} parameters, '
                   f'{"TRUNCATED, " if summary["truncated"] else ""}{len(flight.issues)} issues')
+    console.print(_flight_line(flight, summary))
     table = Table('topic', 'count', 'rate [Hz]')
     for name, stats in summary['topics'].items():
         rate = stats['rate_hz']
@@ -57,6 +58,17 @@ def info(log: LogPath, mapping: MappingOption = None, as_json: JsonFlag = False)
     console.print(channels)
     for issue in flight.issues:
         console.print(f'[yellow]issue:[/] {escape(str(issue))}')
+
+
+def _flight_line(flight: FlightLog, summary: dict) -> str:
+    """One line: armed and in-air time with the in-air intervals, and the message count."""
+    phases, air = flight.phases, summary['flight']
+    spans = ', '.join(f'{a:.1f}-{b:.1f} s' for a, b in air['in_air'][:6])
+    more = f' and {len(air["in_air"]) - 6} more' if len(air['in_air']) > 6 else ''
+    where = (f'in the air {air["in_air_s"]:.1f} s ({spans}{more})' if air['in_air'] else
+             'in the air: not determinable' if not phases.known else 'never in the air')
+    return (f'flight: armed {air["armed_s"]:.1f} s, {where}; {summary["messages"]} messages'
+            f' [dim]({escape(phases.source)})[/]')
 
 
 def export(
