@@ -191,7 +191,9 @@ def loop_rate_hz(params: Mapping[str, float | int | str], autopilot: str, log_ra
 def fly(controller: LoopController, plant: PlantParams, t: Float1D, setpoint: Float2D,
         w_log: Float2D, u_log: Float2D, hold: np.ndarray, rate_hz: float,
         noise: Float2D | None = None,
-        disturbance: Float2D | None = None) -> tuple[Float1D, Float2D, Float2D]:
+        disturbance: Float2D | None = None,
+        setpoint_source: tuple[Float1D, Float2D] | None = None,
+        ) -> tuple[Float1D, Float2D, Float2D]:
     """Fly the closed loop at rate_hz over [t0, t_end] with the setpoint held between samples.
 
     Args:
@@ -199,6 +201,8 @@ def fly(controller: LoopController, plant: PlantParams, t: Float1D, setpoint: Fl
         noise: Rate noise added to what the controller sees (m, 3) on the loop grid, or None.
         disturbance: Angular acceleration [rad/s^2] added to the plant (n, 3), row k held over
             [t_k, t_k+1), or None.
+        setpoint_source: (times, values) of the setpoint at its own rate, held; replaces
+            `setpoint` where given.
 
     Returns:
         (t_loop, simulated rates (m, 3) [rad/s], torque command (m, 3)).
@@ -206,7 +210,12 @@ def fly(controller: LoopController, plant: PlantParams, t: Float1D, setpoint: Fl
     dt = 1.0 / rate_hz
     tl = np.arange(t[0], t[-1], dt)
     idx = np.clip(np.searchsorted(t, tl, side='right') - 1, 0, len(t) - 1)
-    sp = np.ascontiguousarray(setpoint[idx], np.float64)
+    if setpoint_source is None:
+        sp = np.ascontiguousarray(setpoint[idx], np.float64)
+    else:
+        ts, vs = setpoint_source
+        i_sp = np.clip(np.searchsorted(ts, tl, side='right') - 1, 0, len(ts) - 1)
+        sp = np.ascontiguousarray(np.asarray(vs, np.float64)[i_sp][:, :3])
     wl = np.ascontiguousarray(np.column_stack([np.interp(tl, t, w_log[:, j]) for j in range(3)]))
     ul = np.ascontiguousarray(np.column_stack([np.interp(tl, t, u_log[:, j]) for j in range(3)]))
     hl = np.ascontiguousarray(np.asarray(hold, bool)[idx])

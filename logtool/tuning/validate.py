@@ -1,0 +1,124 @@
+"""Closed-loop validation: the autopilot's rate controller on the identified plant reproduces the
+logged rates (R^2 per axis over the in-air samples).
+
+The loop (logtool.tuning.closed_loop) is driven by the logged rate setpoint, with the attitude
+loop closed to first order, and by the slow disturbance reconstructed from the log: the part of
+dw/dt - b lag(u)(t - delay) - bias below DISTURBANCE_HZ (wind, trim drift; the fit itself uses
+only what lies above that frequency, so the loop dynamics there come from the model alone).
+R^2 is reported with and without that disturbance.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from scipy import signal
+
+from logtool.model import FlightLog, resample
+from logtool.replay.metrics import none_if_nan, r2
+from logtool.tuning.closed_loop import LoopController, PlantParams, fly, loop_rate_hz
+from logtool.tuning.data import RateData, rate_data
+from logtool.tuning.fit import HIGHPASS_HZ, _Regressor
+from logtool.tuning.plant import AXES, RateModel
+
+DISTURBANCE_HZ = HIGHPASS_HZ
+R2_TARGET = 0.8          # the validation a model must pass to be tuned on (roll and pitch)
+
+
+def fitted_plant(model: RateModel) -> PlantParams:
+    """Plant from every axis's fit (identified or not; b <= 0 or absent -> 0)."""
+    def val(name: str, j: int, default: float) -> float:
+        v = getattr(model.axes[AXES[j]], name)
+        return float(v) if v is not None and np.isfinite(v) else default
+    b = np.array([max(val('b', j, 0.0), 0.0) for j in range(3)])
+    return PlantParams(b, np.array([val('delay_s', j, 0.02) for j in range(3)]),
+                       np.array([val('tau_s', j, 0.0) for j in range(3)]),
+                       np.array([val('bias', j, 0.0) if b[j] > 0 else 0.0 for j in range(3)]))
+
+
+def disturbance(data: RateData, plant: PlantParams, cutoff_hz: float = DISTURBANCE_HZ,
+                ) -> np.ndarray:
+    """Unexplained angular acceleration [rad/s^2] below cutoff_hz, row k over [t_k, t_k+1)."""
+    out = np.zeros((len(data.t), 3))
+    air = data.in_air[1:] & data.in_air[:-1]
+    dt = np.diff(data.t)
+    fc = min(cutoff_hz, 0.4 * data.rate_hz)
+    sos = signal.butter(2, fc, 'low', fs=data.rate_hz, output='sos')
+    for j in range(3):
+        if plant.b[j] <= 0:
+            continue
+        x = _Regressor(data.t, data.command[:, j]).x(float(plant.tau[j]),
+                                                       np.array([float(plant.delay[j])]))[:, 0]
+        e = np.diff(data.gyro[:, j]) / np.where(dt > 0, dt, 1.0) - plant.b[j] * x - plant.bias[j]
+        e = np.where(air, e, 0.0)
+        out[:-1, j] = np.where(air, signal.sosfiltfilt(sos, e), 0.0)
+    return out
+
+
+def simulate_log(log: FlightLog, model: RateModel, overrides: Mapping[str, float] | None = None,
+                 *, with_disturbance: bool = True, plant: PlantParams | None = None,
+                 ) -> dict[str, Any]:
+    """Fly the autopilot's controller (log parameters + overrides) on the model along the log.
+
+    Returns:
+        't' (loop grid [s]), 'rate' and 'command' (m, 3) simulated, 'controller', 'rate_hz'.
+
+    Raises:
+        ValueError: The log's parameters hold no rate gains of its autopilot, or no setpoint.
+    """
+    data = model.data if model.data is not None else rate_data(log)
+    if not log.has('rate_setpoint'):
+        msg = 'the log has no rate setpoint to drive the closed loop'
+        raise ValueError(msg)
+    params = {**log.parameters, **(overrides or {})}
+    ctrl = LoopController.from_parameters(params, model.autopilot)
+    plant = plant or fitted_plant(model)
+    hz = loop_rate_hz(params, model.autopilot, data.rate_hz)
+    sp_frame = log.channel('rate_setpoint')[['x', 'y', 'z']]
+    t_sp = sp_frame.index.to_numpy(np.float64)
+    dist = disturbance(data, plant) if with_disturbance else None
+    tl, w, u = fly(ctrl, plant, data.t, np.nan_to_num(resample(sp_frame, data.t,
+                                                                   method='previous').to_numpy()),
+                   data.gyro, data.command, ~data.in_air, hz, disturbance=dist,
+                   setpoint_source=(t_sp, np.nan_to_num(sp_frame.to_numpy())))
+    return {'t': tl, 'rate': w, 'command': u, 'controller': ctrl.name, 'rate_hz': hz}
+
+
+def validate_closed_loop(log: FlightLog, model: RateModel,
+                         overrides: Mapping[str, float] | None = None) -> dict[str, Any]:
+    """R^2 of the simulated against the logged rates per axis (in air), JSON-ready.
+
+    Keys: 'controller', 'rate_hz', 'disturbance_hz', 'target_r2', 'axes' {AXIS: {'r2',
+    'r2_setpoint_only', 'rms_error', 'identified'}}, 'passed' (roll and pitch >= target),
+    'notes'; or 'error' with the reason when the loop cannot be flown.
+    """
+    data = model.data if model.data is not None else rate_data(log)
+    try:
+        full = simulate_log(log, model, overrides)
+        bare = simulate_log(log, model, overrides, with_disturbance=False)
+    except ValueError as err:
+        return {'error': str(err), 'axes': {}, 'passed': False}
+    m = data.in_air
+    axes = {}
+    for j, ax in enumerate(AXES):
+        sim = np.interp(data.t, full['t'], full['rate'][:, j])
+        sim0 = np.interp(data.t, bare['t'], bare['rate'][:, j])
+        axes[ax] = {'r2': none_if_nan(r2(data.gyro[m, j], sim[m])),
+                    'r2_setpoint_only': none_if_nan(r2(data.gyro[m, j], sim0[m])),
+                    'rms_error': none_if_nan(float(np.sqrt(np.mean((sim[m] - data.gyro[m, j])
+                                                                   ** 2))) if m.any() else
+                                             float('nan')),
+                    'identified': model.axes[ax].identifiable}
+    passed = all((axes[a]['r2'] or -np.inf) >= R2_TARGET for a in ('roll', 'pitch'))
+    notes = [f'{full["controller"]} rate controller with the log\'s parameters at '
+             f'{full["rate_hz"]:.0f} Hz on the identified plant, driven by the logged rate '
+             'setpoint (attitude loop closed to first order)',
+             f'r2 adds the disturbance reconstructed below {DISTURBANCE_HZ:g} Hz; '
+             'r2_setpoint_only flies without it']
+    if not m.any():
+        notes.append('no in-air samples: nothing to compare')
+    return {'controller': full['controller'], 'rate_hz': full['rate_hz'],
+            'disturbance_hz': DISTURBANCE_HZ, 'target_r2': R2_TARGET, 'axes': axes,
+            'passed': passed, 'notes': notes}
