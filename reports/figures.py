@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import io
 import re
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
+from contextvars import ContextVar
 
 import matplotlib as mpl
 
@@ -34,6 +35,41 @@ STYLE = {
 }
 COLORS = ('#1f77b4', '#d62728', '#2ca02c', '#ff7f0e', '#9467bd', '#8c564b', '#e377c2', '#7f7f7f')
 MAX_POINTS = 4000  # per line: keeps a 10-minute log's report small
+MARKER_COLORS = {'critical': '#b00020', 'should_change': '#e07b00', 'worth_a_look': '#607d8b'}
+# (t0 [s], t1 [s], label, severity) of the findings, drawn on every plot with a time axis
+_MARKERS: ContextVar[tuple[tuple[float, float, str, str], ...]] = ContextVar('markers',
+                                                                               default=())
+
+
+@contextmanager
+def time_markers(marks: Sequence[tuple[float, float, str, str]]) -> Iterator[None]:
+    """Inside this block every figure with a time axis marks these spans (the findings)."""
+    token = _MARKERS.set(tuple(marks))
+    try:
+        yield
+    finally:
+        _MARKERS.reset(token)
+
+
+def _mark(fig: object) -> None:
+    """Shade each marked span on the axes of a time-axis figure, labelled on the top axes."""
+    marks = _MARKERS.get()
+    axes = list(fig.axes)
+    if not marks or not any(a.get_xlabel().startswith('time') for a in axes):
+        return
+    for k, ax in enumerate(axes):
+        lo, hi = ax.get_xlim()
+        for t0, t1, label, severity in marks:
+            if t1 < lo or t0 > hi:
+                continue
+            color = MARKER_COLORS.get(severity, '#607d8b')
+            if t1 - t0 > 0.02 * (hi - lo):
+                ax.axvspan(t0, t1, color=color, alpha=0.12, lw=0)
+            ax.axvline(t0, color=color, lw=0.9, ls='--')
+            if k == 0:
+                ax.annotate(label, (t0, 1.0), xycoords=('data', 'axes fraction'), color=color,
+                            fontsize=7, ha='left', va='bottom', annotation_clip=False)
+        ax.set_xlim(lo, hi)
 
 
 @contextmanager
@@ -52,6 +88,7 @@ def figure(nrows: int = 1, ncols: int = 1, *, height: float | None = None,
 def to_svg(fig: object) -> str:
     """Render a figure as an inline <svg> element (no XML prolog, no external references)."""
     buf = io.StringIO()
+    _mark(fig)
     with mpl.rc_context(STYLE):
         fig.tight_layout()
         fig.savefig(buf, format='svg', metadata={'Date': None})

@@ -22,10 +22,15 @@ figure{margin:12px 0}
 figcaption{font-size:12px;color:#5b6270}
 figure svg{max-width:100%;height:auto}
 .missing{color:#8a5a00;background:#fff6e0;padding:6px 10px;border-radius:4px}
-.sev3{color:#b00020;font-weight:600}.sev2{color:#b35c00}.sev1{color:#37474f}
+.sev-critical{color:#fff;background:#b00020;font-weight:600}
+.sev-should_change{color:#fff;background:#c45f00}.sev-worth_a_look{color:#fff;background:#607d8b}
+.sev-info{color:#37474f;background:#e3e6ea}
+.sev{padding:1px 6px;border-radius:3px;font-size:12px;white-space:nowrap}
+ol.findings li{margin:6px 0}.fmeta{color:#5b6270;font-size:12px}
 nav a{margin-right:12px}
 """
-SEVERITY = {3: 'fix before flying', 2: 'should change', 1: 'worth a look'}
+SEVERITY = {'critical': 'critical', 'should_change': 'should change',
+            'worth_a_look': 'worth a look', 'info': 'info'}
 
 
 def render_html(report: TuningReport) -> str:
@@ -56,10 +61,25 @@ def _section(section: Section, report: TuningReport) -> str:
     parts += [f'<figure>{f.svg}<figcaption>{html.escape(f.caption)}</figcaption></figure>'
               for f in section.figures]
     if section.key == 'findings' and report.findings:
-        items = ''.join(
-            f'<li><span class="sev{f.severity}">[{SEVERITY[f.severity]}]</span> '
-            f'{html.escape(f.title)}. <em>Evidence:</em> {html.escape(f.evidence)} '
-            f'(<a href="#{f.section}">{f.section}</a>)</li>' for f in report.findings)
-        parts.append(f'<ol>{items}</ol>')
+        parts.append(f'<ol class="findings">{"".join(_finding(f) for f in report.findings)}</ol>')
     parts.append('</section>')
     return ''.join(parts)
+
+
+def _finding(f: object) -> str:
+    """One finding: severity badge, title, evidence, when/which motor/axis, link to its section."""
+    meta = []
+    if f.t is not None:
+        meta.append(f't = {f.t[0]:.2f} s' if f.t[1] - f.t[0] < 0.01 else
+                    f't = {f.t[0]:.2f}-{f.t[1]:.2f} s')
+    if f.motor is not None:
+        meta.append(f'motor {f.motor}')
+    if f.axis is not None:
+        meta.append(f.axis)
+    meta.append(f'confidence {f.confidence:.2f}')
+    meta.append(f'<code>{html.escape(f.code)}</code>')
+    link = f' <a href="#{f.section}">see {html.escape(f.section)}</a>' \
+        if f.section != 'findings' else ''
+    return (f'<li><span class="sev sev-{f.severity}">{SEVERITY[f.severity]}</span> '
+            f'<strong>{html.escape(f.title)}</strong>.{link}<br>{html.escape(f.evidence)}'
+            f'<br><span class="fmeta">{" · ".join(meta)}</span></li>')

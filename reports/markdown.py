@@ -20,7 +20,9 @@ def render_markdown(report: TuningReport) -> str:
             lines += ['| ' + ' | '.join(row) + ' |' for row in table.rows]
             lines.append('')
         if section.key == 'findings':
-            lines += [f'{i}. **[{SEVERITY[f.severity]}]** {f.title}. Evidence: {f.evidence}.'
+            lines += [f'{i}. **[{SEVERITY[f.severity]}]** `{f.code}` {f.title}. Evidence: '
+                      f'{f.evidence}' + (f' (t = {f.t[0]:.2f}-{f.t[1]:.2f} s)' if f.t else '')
+                      + (f' (motor {f.motor})' if f.motor else '') + '.'
                       for i, f in enumerate(report.findings, 1)]
             lines.append('')
     return '\n'.join(lines)

@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from logtool.analysis import Finding as AnalysisFinding
+    from logtool.analysis import FlightAnalysis
 
 
 @dataclass(frozen=True, slots=True)
@@ -25,19 +29,22 @@ class Figure:
 
 @dataclass(frozen=True, slots=True)
 class Finding:
-    """One thing to change before the next flight, with its evidence.
+    """A section's own finding (the report converts it to a logtool.analysis.Finding).
 
     Attributes:
         severity: 3 = fix before flying, 2 = should change, 1 = worth a look.
         title: What to do, imperative.
         evidence: The measured quantity that says so, with numbers and units.
         section: Key of the section holding the evidence.
+        code: Machine-readable code (logtool.analysis.findings.CODES); None: the report
+            derives it from the section and title.
     """
 
     severity: int
     title: str
     evidence: str
     section: str
+    code: str | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -60,15 +67,19 @@ class TuningReport:
     title: str
     log_path: str
     sections: tuple[Section, ...]
-    findings: tuple[Finding, ...]
+    findings: tuple[AnalysisFinding, ...]
+    analysis: FlightAnalysis | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """Return the report's numbers and text (no figures) as JSON-ready data."""
+        """Return the report's numbers and text (no figures) as JSON-ready data: the sections,
+        the ranked findings in their stable form, and the flight analysis behind them."""
+        analysis = self.analysis.to_dict() if self.analysis is not None else {}
+        analysis.pop('findings', None)
         return {
             'title': self.title,
             'log': self.log_path,
             'sections': {s.key: {'title': s.title, 'missing': s.missing, 'data': s.data,
                                  'paragraphs': list(s.paragraphs)} for s in self.sections},
-            'findings': [{'severity': f.severity, 'title': f.title, 'evidence': f.evidence,
-                          'section': f.section} for f in self.findings],
+            'findings': [f.to_dict() for f in self.findings],
+            'analysis': analysis,
         }

@@ -129,7 +129,8 @@ def clean(value: Any) -> Any:
 
 def analyse(log: FlightLog, *, airframe: Airframe | Path | str | None = None,
             mass: float | None = None, progress: Progress | None = None,
-            identify: bool = True, replay: bool = True) -> FlightAnalysis:
+            identify: bool = True, replay: bool = True,
+            phases: Phases | None = None) -> FlightAnalysis:
     """Analyse one flight: phases, detectors, identification and replays.
 
     Args:
@@ -139,6 +140,8 @@ def analyse(log: FlightLog, *, airframe: Airframe | Path | str | None = None,
         progress: Called with each stage's name before it runs.
         identify: Run airframe identification (the most expensive stage).
         replay: Run the controller replays.
+        phases: Flight phases to use instead of the log's own (FlightLog.phases), e.g. the
+            truth of a simulated flight.
     """
     def step(name: str) -> None:
         if progress:
@@ -147,7 +150,7 @@ def analyse(log: FlightLog, *, airframe: Airframe | Path | str | None = None,
     if isinstance(airframe, str | Path):
         airframe = load_airframe(airframe)
     step('Flight phases')
-    phases = flight_phases(log)
+    phases = phases if phases is not None else flight_phases(log)
     frame, why = owner_airframe(log, airframe, mass)
     result = None
     if identify and frame is not None:

@@ -32,9 +32,10 @@ IMPACT_G = 3.0
 G = 9.80665
 CRASH_WINDOW_S = 10.0
 MIN_AIR_S = 1.0          # less than this in the air is not a flight
-BENCH_TILT = np.radians(3.0)
 BENCH_CLIMB_M = 0.3     # a take-off climbs more than this [m]
 BENCH_TILT_P95 = np.radians(10.0)
+BENCH_RATE_SP = np.radians(10.0)   # commanded roll/pitch rate RMS that must show in the gyro
+BENCH_FOLLOW = 0.3
 REST_TILT = np.radians(35.0)   # at rest tilted beyond this: lying on the ground
 REST_RATE = 0.1                # rad/s: "at rest"
 REST_S = 1.0
@@ -65,38 +66,51 @@ def no_flight(fl: Flight) -> list[Finding]:
 
 
 def _bench_run(fl: Flight) -> Finding | None:
-    """In-air time by the phases, but the vehicle never climbed (or, without a position
-    estimate, never tilted): a bench or ground run, with the motors running."""
+    """In-air time by the phases, but the vehicle never climbed 0.3 m, and either the detector's
+    take-off led nowhere or the body did not follow the commanded rates: a bench or ground run.
+    A hover that starts in the air holds its height too, but its gyro follows the setpoint."""
+    ph = fl.phases
+    if not fl.log.has('position'):
+        return None
+    pos = fl.log.channel('position')
+    z = pos['z'].to_numpy()[ph.in_air_mask(pos.index.to_numpy())]
+    z = z[np.isfinite(z)]
+    if len(z) < 5 or np.ptp(z) >= BENCH_CLIMB_M:
+        return None
+    climb = float(np.ptp(z))
+    follows, commanded = _rates_followed(fl)
     air = fl.attitude_in_air
-    if air.sum() < 10:
+    tilt = fl.tilt[air][np.isfinite(fl.tilt[air])]
+    hop = bool(ph.takeoffs) and len(tilt) >= 10 and np.percentile(tilt, 95) < BENCH_TILT_P95
+    if not (follows is False or hop):
         return None
-    tilt = fl.tilt[air]
-    tilt = tilt[np.isfinite(tilt)]
-    if len(tilt) < 10:
-        return None
-    climb = None
-    if fl.log.has('position'):
-        pos = fl.log.channel('position')
-        z = pos['z'].to_numpy()[fl.phases.in_air_mask(pos.index.to_numpy())]
-        z = z[np.isfinite(z)]
-        if len(z) >= 5:
-            climb = float(np.ptp(z))
-    if climb is not None:
-        if climb >= BENCH_CLIMB_M or np.percentile(tilt, 95) >= BENCH_TILT_P95:
-            return None
-        moved = f'altitude varied only {climb:.2f} m (< {BENCH_CLIMB_M} m)'
-    elif np.ptp(tilt) < BENCH_TILT:
-        moved = f'tilt varied only {deg(np.ptp(tilt)):.1f} deg and no position is logged'
-    else:
-        return None
-    commanded = ''
-    if fl.log.has('rate_setpoint'):
-        sp = fl.log.channel('rate_setpoint').to_numpy()
-        commanded = f'; rate setpoints up to {deg(np.nanmax(np.abs(sp))):.0f} deg/s'
+    why = (f'the gyro followed only {commanded}' if follows is False else
+           f'after the detected take-off at {ph.takeoffs[0]:.1f} s')
     return Finding('no_flight', 'info', 'Bench or ground run: the motors ran but the vehicle did '
-                   'not fly', f'{fl.phases.in_air_s:.1f} s "in the air" by {fl.phases.source}, '
-                   f'but {moved}{commanded}', confidence=0.8, section='summary',
-                   plot='attitude')
+                   'not fly', f'{ph.in_air_s:.1f} s "in the air" by {ph.source}, but the altitude '
+                   f'varied only {climb:.2f} m (< {BENCH_CLIMB_M} m) {why}', confidence=0.8,
+                   section='summary', plot='attitude')
+
+
+def _rates_followed(fl: Flight) -> tuple[bool | None, str]:
+    """Whether the body rates followed commanded rates in the air (None: nothing commanded)."""
+    if not (fl.log.has('rate_setpoint') and fl.log.has('gyro')):
+        return None, ''
+    sp = fl.log.channel('rate_setpoint')
+    t = sp.index.to_numpy()
+    air = fl.phases.in_air_mask(t)
+    if air.sum() < 10:
+        return None, ''
+    s = sp[['x', 'y']].to_numpy()[air]
+    g = resample(fl.log.channel('gyro')[['x', 'y']], t[air]).to_numpy()
+    ok = np.all(np.isfinite(s), axis=1) & np.all(np.isfinite(g), axis=1)
+    rms_sp = float(np.sqrt(np.mean(s[ok] ** 2))) if ok.any() else 0.0
+    if rms_sp < BENCH_RATE_SP:
+        return None, ''
+    rms_g = float(np.sqrt(np.mean(g[ok] ** 2)))
+    text = (f'{deg(rms_g):.0f} deg/s RMS of {deg(rms_sp):.0f} deg/s RMS commanded roll/pitch '
+            'rates')
+    return rms_g >= BENCH_FOLLOW * rms_sp, text
 
 
 def is_failure_text(text: str) -> bool:

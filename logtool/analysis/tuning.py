@@ -48,6 +48,8 @@ def plausible(est: dict[str, float]) -> str | None:
     if 'setpoint_std_deg_s' in est:
         return (f'the rate setpoint barely moves in the air (std '
                 f'{est["setpoint_std_deg_s"]:.1f} deg/s < {np.degrees(MIN_SETPOINT_STD):.0f})')
+    if est.get('method') == 'none':
+        return 'no setpoint step and too few excited windows for a deconvolution'
     if not n >= need:
         return f'{int(np.nan_to_num(n))} {est.get("method", "steps")} (< {need})'
     if not (np.isfinite(rise) and rise > 0):

@@ -3,16 +3,11 @@ identified and why (manual 000 tables 3-6 layout)."""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import numpy as np
 
-from identification.airframe_id import IdentificationResult, identify_airframe
+from identification.airframe_id import IdentificationResult
 from identification.estimate import PARAMETERS, ParameterEstimate
-from identification.geometry import airframe_from_log
-from identification.outputs import identified_airframe
 from logtool.airframe import Airframe
-from logtool.errors import LogtoolError
 from logtool.model import FlightLog, resample
 from reports.figures import COLORS, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
@@ -30,36 +25,15 @@ def _cell(est: ParameterEstimate | None) -> str:
     return f'{est.value:.4g} ± {est.stderr:.2g} ({100 * rel:.1f} %)'
 
 
-def owner_airframe(log: FlightLog, airframe: Airframe | None,
-                   mass: float | None) -> tuple[Airframe | None, str | None]:
-    """The airframe identification starts from: the file given, or geometry from the log."""
-    if airframe is not None:
-        return airframe, None
-    try:
-        return airframe_from_log(log.parameters, mass=mass), None
-    except LogtoolError as err:
-        return None, str(err)
-
-
-def run(log: FlightLog, frame: Airframe) -> IdentificationResult | str:
-    """Identify with both methods; return the result or the one-line reason it could not run."""
-    try:
-        return identify_airframe(log, frame, method='both')
-    except LogtoolError as err:
-        return str(err)
-
-
 def build(log: FlightLog, frame: Airframe | None, result: IdentificationResult | str | None,
           why: str | None) -> tuple[Section, list[Finding]]:
-    """Build the section from an identification result (or the reason there is none)."""
+    """Build the section from the analysis' identification result (or the reason there is
+    none); logtool.analysis.runs runs it (owner_airframe, run_identification, model_airframe)."""
     if frame is None or result is None:
         return Section('identification', TITLE, missing=why or 'no airframe'), []
     if isinstance(result, str):
         return Section('identification', TITLE, missing=result), []
-    findings = [Finding(2, f'Fix the telemetry before identifying: {f.code}', f.detail,
-                        'identification') for f in result.findings if f.blocks_rpm]
-    findings += [Finding(1, f'Note for identification: {f.code}', f.detail, 'identification')
-                 for f in result.findings if not f.blocks_rpm]
+    findings: list[Finding] = []   # the analysis turns result.findings into findings
     ekf = result.ekf or {}
     rows, unknown = [], []
     for name, info in PARAMETERS.items():
@@ -87,17 +61,6 @@ def build(log: FlightLog, frame: Airframe | None, result: IdentificationResult |
     data = result.to_json()
     return Section('identification', TITLE, tuple(paragraphs), tuple(tables), tuple(figures),
                    data=data), findings
-
-
-def model_airframe(frame: Airframe | None, result: IdentificationResult | str | None,
-                   ) -> tuple[Airframe | None, Mapping[str, str]]:
-    """The airframe with identified values filled in, and where each value came from."""
-    if frame is None:
-        return None, {}
-    if result is None or isinstance(result, str):
-        return frame, {}
-    sources = {name: est.method for name, est in result.parameters.items() if est.identifiable}
-    return identified_airframe(frame, result.parameters, result.derived), sources
 
 
 def _estimate(result: IdentificationResult, name: str) -> float | None:

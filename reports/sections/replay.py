@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from logtool.airframe import Airframe
+from logtool.analysis.runs import ReplayRuns
 from logtool.errors import LogtoolError
 from logtool.model import FlightLog
 from logtool.replay import ReplayResult, run_closed_loop, run_open_loop
@@ -33,10 +34,12 @@ def open_loop_fidelity(log: FlightLog) -> tuple[ReplayResult | None, str | None]
         return None, str(err)
 
 
-def build(log: FlightLog, airframe: Airframe | None) -> tuple[Section, list[Finding]]:
-    """Build the replay section."""
+def build(log: FlightLog, airframe: Airframe | None,
+          runs: ReplayRuns | None = None) -> tuple[Section, list[Finding]]:
+    """Build the replay section from the analysis' replay runs (or run them when None)."""
     paragraphs, tables, figures, data, findings = [], [], [], {}, []
-    result, why = open_loop_fidelity(log)
+    result, why = (runs.open_loop, runs.open_why) if runs is not None else \
+        open_loop_fidelity(log)
     if result is not None:
         metrics = result.metrics()
         data['open_loop'] = {'controller': result.controller, 'axes': metrics,
@@ -57,7 +60,11 @@ def build(log: FlightLog, airframe: Airframe | None) -> tuple[Section, list[Find
                               'filter state, low logging rate or a firmware difference).')
     else:
         paragraphs.append(f'Open-loop replay not possible: {why}.')
-    closed = _closed_loop(log, airframe, paragraphs)
+    if runs is not None:
+        paragraphs += list(runs.notes)
+        closed = dict(runs.closed)
+    else:
+        closed = _closed_loop(log, airframe, paragraphs)
     if closed:
         data['closed_loop'] = {k: r.metrics() for k, r in closed.items()}
         rows = []
