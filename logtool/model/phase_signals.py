@@ -94,6 +94,9 @@ def in_air_signal(log: FlightLog, end: float) -> Signal | None:
     if found is not None:
         return found
     found = _events(log, 'EV', 'Id', end, {EV_NOT_LANDED: True, EV_LAND_COMPLETE: False})
+    if found is None and log.source.format == 'tabular':  # a table exported with PX4's flag
+        keys = [k for k in log.topics if 'landed' in log.topics.columns(k)]
+        found = _fields(log, tuple((k, 'landed', _zero) for k in keys[:1]), end)
     if found is None and _copter_events(log):
         # ArduCopter starts landed and logs EV NOT_LANDED at take-off: none means no take-off
         return (), f'EV (no id {EV_NOT_LANDED} NOT_LANDED: ArduCopter saw no take-off)'

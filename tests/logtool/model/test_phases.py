@@ -13,7 +13,7 @@ from logtool import LogImportWarning, open_log
 from logtool.model import FlightLog, SourceInfo, make_channel
 from logtool.model import intervals as iv
 from logtool.model.phases import FlightPhases
-from tests.conftest import fixture_log
+from tests.conftest import REPO, fixture_log
 
 EDGE_TOL_S = 2.0  # each in-air edge within 2 s of the autopilot's own signal
 
@@ -27,6 +27,7 @@ AUTOPILOT_IN_AIR = {
     'frrs_motor_failure_label_trap.ulg': [(4.4, 42.85)],
     'fsyrh_log_61_2024-2-6.ulg': [(2.39, 76.89)],
     'px4plot_sample.px4log': [(0.0, 72.33)],                # LAND.Landed 0 in both records
+    'pyulog_sample_log_small.ulg': [(2.36, 3.51)],
     'pyulog_sample_px4_events.ulg': [(16.74, 28.13)],
     'roboto_test.ulg': [(1.83, 3.53), (5.08, 6.06)],
     'rrc_hw_quad_goodprop_hover1.BIN': [(12.10, 81.65)],     # EV 28 at 12.10, EV 18 at 81.65
@@ -93,6 +94,27 @@ def test_takeoff_landing_and_hover_on_the_hover_log() -> None:
     assert phases.landings == pytest.approx((81.65,), abs=0.05)
     assert phases.hover and iv.total(iv.subtract(phases.hover, phases.in_air)) == 0.0
     assert all(b - a >= 2.0 for a, b in phases.hover)
+
+
+def test_tabular_landed_column() -> None:
+    # data-driven-dynamics export: PX4's landed flag resampled, 0 throughout (all in the air)
+    phases = _open('ddd_quadrotor_model_sitl_iris.csv').phases
+    assert phases.in_air_s == pytest.approx(55.6, abs=0.1)
+    assert '.landed' in phases.source
+
+
+def test_crazyflie_two_flights_from_physics() -> None:
+    # mission: take off to 0.5 m, land, take off, land; the log's own height leaves the ground
+    # at 3.5 s and 17.3 s and is back at 11.9 s; the log ends in the air near its end
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(fixture_log('crazypad_E9_normal_log00.csv'),
+                       mapping=REPO / 'fixtures' / 'mappings' / 'crazyflie_usd.toml')
+    phases = log.phases
+    assert len(phases.in_air) == 2
+    (a0, b0), (a1, b1) = phases.in_air
+    for got, want in ((a0, 3.5), (b0, 11.9), (a1, 17.3), (b1, 25.7)):
+        assert abs(got - want) <= EDGE_TOL_S
 
 
 def test_tabular_without_signals_is_not_determinable() -> None:
