@@ -34,12 +34,18 @@ def _load_gains(path: Path | None) -> dict[str, Any]:
 
 def _closed_loop(flight: FlightLog, controller: str, gains: dict[str, Any],
                  airframe: Path | None) -> ReplayResult:
-    """Gains TOML: stack gains at top level, [disturbances] = logtool.sim Disturbances fields,
-    optional ctrl_rate_hz, max_duration [s], seed."""
+    """Without --airframe: the stack on the rate-loop plant identified from the log. With a
+    quad-X airframe: the 6-DOF simulator; gains TOML: stack gains at top level,
+    [disturbances] = logtool.sim Disturbances fields, optional ctrl_rate_hz, max_duration [s],
+    seed. A tilt-rotor or ducted-fan airframe runs its documented closed loop instead."""
+    from logtool.replay.whatif import what_if_result
+
     if airframe is None:
-        msg = 'closed-loop replay needs --airframe A.toml'
-        raise LogtoolError(msg)
+        return what_if_result(flight, controller, max_duration=gains.get('max_duration'))
     frame = load_airframe(airframe)
+    special = _special_airframe(frame, controller, gains)
+    if special is not None:
+        return special
     g = dict(gains)
     table = g.pop('disturbances', {})
     try:
@@ -54,17 +60,43 @@ def _closed_loop(flight: FlightLog, controller: str, gains: dict[str, Any],
                            seed=int(g.pop('seed', 0)), disturbances=dist)
 
 
+def _special_airframe(frame: Any, controller: str, gains: dict[str, Any]) -> ReplayResult | None:
+    """001 tilt-rotor (yaw disturbance test) and 003 ducted fan (INDI gust test), else None."""
+    if 'tiltrotor' in frame.extra:
+        from logtool.replay.airframe_loops import tiltrotor_result
+
+        return tiltrotor_result(frame, controller, gains)
+    if 'ducted_fan' in frame.extra:
+        from logtool.replay.airframe_loops import ducted_fan_result
+
+        return ducted_fan_result(frame, controller, gains)
+    return None
+
+
+def fmt(v: float | None) -> str:
+    """A metric for the table ('-' when not determinable)."""
+    return '-' if v is None else f'{v:.4g}'
+
+
 def _print(result: ReplayResult) -> None:
     console = Console()
     console.print(f'[bold]{result.controller}[/] replay ({result.mode} loop), '
                   f'{len(result.t)} samples, {result.t[-1] - result.t[0]:.1f} s')
     table = Table('axis', 'rms error', 'max error', 'fidelity R^2', 'fidelity NRMSE')
     for axis, m in result.metrics().items():
-        def fmt(v: float | None) -> str:
-            return '-' if v is None else f'{v:.4g}'
         table.add_row(axis, fmt(m['rms_error']), fmt(m['max_error']), fmt(m['fidelity_r2']),
                       fmt(m['fidelity_nrmse']))
     console.print(table)
+    if result.as_flown is not None:
+        flown = Table('axis', 'as flown: rms error', 'max error', 'effort', 'saturated [s]')
+        for axis, m in result.as_flown.items():
+            flown.add_row(axis, *(fmt(m.get(k)) for k in ('rms_error', 'max_error',
+                                                            'effort_rms', 'saturation_s')))
+        console.print(flown)
+    units = result.extra.get('units')
+    if units:
+        console.print(f'[dim]units:[/] errors {units["rms_error"]}, effort '
+                      f'{units["effort_rms"]}')
     for note in result.notes:
         console.print(f'[dim]note:[/] {note}')
 

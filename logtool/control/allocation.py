@@ -16,6 +16,7 @@ multiple beta nu_i is allocated with alpha = 0 and status 1.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -237,20 +238,44 @@ def tiltrotor_effectiveness(k_f1: float, k_f2: float, k_m1: float, k_m2: float, 
                      [-k_m1, l3 * k_f2, k_m2, -l3 * k_f2, -k_m2, k_m1]])
 
 
-def tiltrotor_allocate(a: Float2D, wrench: Float2D) -> Float2D:
+def tiltrotor_pinv(a: Float2D) -> Float2D:
+    """Eq. (27) of 001: the minimum-norm right inverse A+ = A^T (A A^T)^-1 (6, 4) of A (4, 6)."""
+    a = np.asarray(a, dtype=np.float64)
+    return a.T @ np.linalg.inv(a @ a.T)
+
+
+@njit(cache=True, nogil=True)
+def tiltrotor_speeds(nv: np.ndarray, n_max: float, speeds: np.ndarray,
+                     tilts: np.ndarray) -> None:
+    """Eq. (28) of 001: N = [n1^2, s2 n2^2, c2 n2^2, s3 n3^2, c3 n3^2, n4^2] (6,) -> rotor
+    speeds n1..n4 [rad/s] (n1^2, n4^2 clipped at 0, all at n_max) into speeds (4,) and the
+    tilts alpha2, alpha3 [rad] into tilts (2,)."""
+    speeds[0] = min(math.sqrt(max(nv[0], 0.0)), n_max)
+    speeds[1] = min(math.sqrt(math.hypot(nv[1], nv[2])), n_max)
+    speeds[2] = min(math.sqrt(math.hypot(nv[3], nv[4])), n_max)
+    speeds[3] = min(math.sqrt(max(nv[5], 0.0)), n_max)
+    tilts[0] = math.atan2(nv[1], nv[2])
+    tilts[1] = math.atan2(nv[3], nv[4])
+
+
+@njit(cache=True)
+def _speeds_many(nvec: np.ndarray, n_max: float) -> np.ndarray:
+    out = np.empty((nvec.shape[0], 6))
+    for k in range(nvec.shape[0]):
+        tiltrotor_speeds(nvec[k], n_max, out[k, :4], out[k, 4:])
+    return out
+
+
+def tiltrotor_allocate(a: Float2D, wrench: Float2D, n_max: float = np.inf) -> Float2D:
     """Eqs. (27)-(28) of 001: minimum-norm N = A+ [f_z, M], then speeds and tilts.
 
     Args:
         a: Effectiveness (4, 6) from `tiltrotor_effectiveness`.
         wrench: Rows [f_z N, M_x, M_y, M_z N m], shape (n, 4).
+        n_max: Largest rotor speed [rad/s].
 
     Returns:
         (n, 6): n1, n2, n3, n4 [rad/s] (n1^2, n4^2 clipped at 0) and alpha2, alpha3 [rad].
     """
-    nvec = np.atleast_2d(wrench) @ (a.T @ np.linalg.inv(a @ a.T)).T
-    n1 = np.sqrt(np.maximum(nvec[:, 0], 0.0))
-    n4 = np.sqrt(np.maximum(nvec[:, 5], 0.0))
-    n2 = np.sqrt(np.hypot(nvec[:, 1], nvec[:, 2]))
-    n3 = np.sqrt(np.hypot(nvec[:, 3], nvec[:, 4]))
-    return np.column_stack([n1, n2, n3, n4, np.arctan2(nvec[:, 1], nvec[:, 2]),
-                            np.arctan2(nvec[:, 3], nvec[:, 4])])
+    nvec = np.atleast_2d(np.asarray(wrench, dtype=np.float64)) @ tiltrotor_pinv(a).T
+    return _speeds_many(np.ascontiguousarray(nvec), float(n_max))

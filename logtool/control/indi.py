@@ -186,6 +186,39 @@ def indi_rate_run(omega: np.ndarray, omega_d: np.ndarray, fan: np.ndarray, fan_d
     return out
 
 
+@njit(cache=True)
+def indi_multirotor_run(omega: np.ndarray, omega_d: np.ndarray, u_applied: np.ndarray,
+                        g: np.ndarray, k_w: np.ndarray, filt: np.ndarray, dt: float,
+                        u_min: float, u_max: float) -> np.ndarray:
+    """Rate INDI of a multirotor over whole signals (003's law, identified effectiveness g).
+
+    u = indi_base(omega_dot_s, u_s, g) + K_w (omega_d - omega) / g per axis, clipped; omega_dot
+    is the first difference of omega, u_s the applied input, both through the same biquad filt.
+
+    Returns:
+        (n, 9): u (3) [unit of u_applied], the increment base u_s - omega_dot_s / g (3), and
+        omega_dot_s (3) [rad/s^2].
+    """
+    n = omega.shape[0]
+    out = np.zeros((n, 9))
+    sw = np.zeros((3, 2))
+    su = np.zeros((3, 2))
+    for j in range(3):
+        biquad_init(0.0, filt, sw[j])
+        biquad_init(u_applied[0, j], filt, su[j])
+    for k in range(n):
+        for j in range(3):
+            raw = (omega[k, j] - omega[k - 1, j]) / dt if k > 0 else 0.0
+            ws = biquad(raw, filt, sw[j])
+            us = biquad(u_applied[k, j], filt, su[j])
+            base = indi_base(ws, us, g[j])
+            u = base + k_w[j] * (omega_d[k, j] - omega[k, j]) / g[j]
+            out[k, j] = min(max(u, u_min), u_max)
+            out[k, 3 + j] = base
+            out[k, 6 + j] = ws
+    return out
+
+
 STATE_SIZE = 34
 INDI_COLUMNS = ('delta1', 'delta2', 'delta3', 'delta4', 'alpha', 'status',
                 'nu_i_roll', 'nu_i_pitch', 'nu_i_yaw', 'nu_f_roll', 'nu_f_pitch', 'nu_f_yaw',

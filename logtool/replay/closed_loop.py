@@ -6,6 +6,8 @@ vertical-velocity loop (002 PID, holding v_z = 0), so only the attitude stack di
 Physics: logtool.sim.rigid_body RK4 at 1 kHz, mixer logtool.control.mixer (000 eq. 3-36..3-38);
 disturbances logtool.sim.disturbances (wind, gusts, force/torque steps, torque noise).
 
+Every control law is a logtool.control step (attitude_step/rate_step, mcc3_step/mcc2_step,
+ladrc_step, the CFO/LESO updates); this module only composes them with the mixer and physics.
 Stacks: 'pid' (002 attitude P + rate PID, the simulator's default gains), 'mcc' (000: 3rd-order
 MCC on roll/pitch, 2nd-order on yaw rate from a yaw P loop), 'ladrc' / 'mc-ladrc' (001, on the
 three angles; MC-LADRC is told the disturbance torque step as its known w0). The input gain b of
@@ -22,9 +24,9 @@ import numpy as np
 from numba import njit
 
 from logtool.airframe import Airframe
-from logtool.control.cfo import cfo2_output, cfo2_update, cfo3_output, cfo3_update
-from logtool.control.hod import hod_output, hod_update
-from logtool.control.ladrc import leso_update, td_update
+from logtool.control.cfo import cfo2_update, cfo3_update
+from logtool.control.ladrc import ladrc_step, leso_update
+from logtool.control.mcc import mcc2_step, mcc3_step
 from logtool.control.mixer import mix_quad_x, tau_sigma_gains
 from logtool.control.pid import (
     G_VKI_Z,
@@ -120,26 +122,20 @@ def _fly(kind: int, x0: np.ndarray, dt: float, div: int, eul_sp: np.ndarray, prm
         elif kind == 1:
             for a in range(2):
                 c = cp[a]
-                hg = c[3:6]
-                hod_output(zh[a], eul_sp[j, a], hg, hbuf)
-                f_hat[a] = cfo3_output(zc[a], euler[a], om[a], c[6], c[7])
-                tau[a] = (c[1] * (eul_sp[j, a] - euler[a]) + c[2] * (hbuf[1] - om[a])
-                          + hbuf[2] - f_hat[a]) / c[0]
-                hod_update(zh[a], eul_sp[j, a], hg, dtc)
+                tau[a], f_hat[a] = mcc3_step(zh[a], zc[a], eul_sp[j, a], euler[a], om[a],
+                                             c[3:6], c[6], c[7], c[0], c[1], c[2], -np.inf,
+                                             np.inf, dtc, hbuf)
             c = cp[2]
             r_ref = c[12] * (psi_ref - psi_u)
-            hod_output(zh[2, :2], r_ref, c[3:5], hbuf[:2])
-            f_hat[2] = cfo2_output(zc[2, :2], om[2], c[6])
-            tau[2] = (c[1] * (r_ref - om[2]) + hbuf[1] - f_hat[2]) / c[0]
-            hod_update(zh[2, :2], r_ref, c[3:5], dtc)
+            tau[2], f_hat[2] = mcc2_step(zh[2, :2], zc[2, :2], r_ref, om[2], c[3:5], c[6], c[0],
+                                         c[1], -np.inf, np.inf, dtc, hbuf[:2])
         else:
             for a in range(3):
                 c = cp[a]
                 ref = eul_sp[j, a] if a < 2 else psi_ref
                 w0 = tau_known[k, a] if kind == 3 else 0.0
-                td_update(vt[a], ref, c[9], c[10], dtc)
-                tau[a] = (c[1] * (vt[a, 0] - zo[a, 0]) + c[2] * (vt[a, 1] - zo[a, 1])
-                          - zo[a, 2] / c[0] - w0)
+                tau[a] = ladrc_step(vt[a], zo[a], ref, w0, c[9], c[10], c[0], c[1], c[2],
+                                    -np.inf, np.inf, dtc)
                 f_hat[a] = zo[a, 2]
         sat = mix_quad_x(force, tau, mix_g, mix_m, sigma, sig)
         # torque actually commanded after desaturation, for the observers (000 1.12 step 6)

@@ -53,8 +53,8 @@ class UnexplainedTorque:
 
     @property
     def dt(self) -> float:
-        """Sample period [s]."""
-        return float(self.t[1] - self.t[0])
+        """Median sample period [s]."""
+        return float(np.median(np.diff(self.t)))
 
     def trim(self) -> dict[str, dict[str, float | None]]:
         """In-air mean per axis: rad/s^2, equivalent command [-] and N m (None if J unknown)."""
@@ -94,7 +94,7 @@ class UnexplainedTorque:
 
 def applied_command(t: Float1D, u: Float2D, plant: RatePlant) -> Float2D:
     """The command the airframe produced (logged u through the identified delay and lag)."""
-    return lag_delay(u, float(t[1] - t[0]), plant.delay, plant.tau)
+    return lag_delay(u, float(np.median(np.diff(t))), plant.delay, plant.tau)
 
 
 def unexplained_torque(t: Float1D, gyro: Float2D, u: Float2D, plant: RatePlant, *,
@@ -102,12 +102,12 @@ def unexplained_torque(t: Float1D, gyro: Float2D, u: Float2D, plant: RatePlant, 
                        bandwidth_hz: float = OBSERVER_HZ) -> UnexplainedTorque:
     """Run CFO and LESO open loop on logged rates gyro [rad/s] and commands u (n, 3).
 
-    t must be uniform (ReplayInputs.uniform). The CFO is placed by Table 1's rule (s + a_c)^2
-    and the LESO by (s + omega_o)^3 at the same bandwidth 2 pi bandwidth_hz [rad/s]; the
-    bandwidth is capped at a fifth of the sample rate (forward Euler, 000 section 1.12).
+    t should be uniform (ReplayInputs.uniform); otherwise its median period is used. The CFO is
+    placed by Table 1's rule (s + a_c)^2 and the LESO by (s + omega_o)^3 at the same bandwidth
+    2 pi bandwidth_hz [rad/s], capped at a fifth of the sample rate (forward Euler, 000 1.12).
     """
     t = np.asarray(t, dtype=np.float64)
-    dt = float(t[1] - t[0])
+    dt = float(np.median(np.diff(t)))
     w = min(2.0 * np.pi * bandwidth_hz, 0.2 * 2.0 * np.pi / (2.0 * dt))
     ua = applied_command(t, u, plant)
     angle = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (gyro[1:] + gyro[:-1]) * dt,

@@ -34,6 +34,10 @@ class ReplayResult:
         controller: Stack name ('px4', 'mcc', ...). mode: 'open' or 'closed'.
         notes: What was missing or approximated, in sentences.
         active: Samples the metrics use (e.g. armed), shape (n,); None = all.
+        tracking: The stack's own tracking per axis when it was flown on a model (what-if
+            flight, logtool.replay.whatif): replaces rms_error / max_error of `metrics`.
+        as_flown: The logged tracking per axis (rms_error, max_error, effort_rms, saturation_s).
+        extra: More JSON blocks ('units', 'plant', 'own', ...).
     """
 
     t: Float1D
@@ -44,6 +48,9 @@ class ReplayResult:
     mode: str = 'open'
     notes: tuple[str, ...] = field(default=())
     active: np.ndarray | None = None
+    tracking: Mapping[str, Mapping[str, float | None]] | None = None
+    as_flown: Mapping[str, Mapping[str, float | None]] | None = None
+    extra: Mapping[str, Any] = field(default_factory=dict)
 
     def to_frame(self) -> pd.DataFrame:
         """Outputs, states, tracking errors and logged outputs as columns indexed by 't' [s]."""
@@ -65,11 +72,22 @@ class ReplayResult:
             if ax.logged is not None:
                 fid_r2 = none_if_nan(r2(ax.logged[m], self.outputs[ax.output][m]))
                 fid_n = none_if_nan(nrmse(ax.logged[m], self.outputs[ax.output][m]))
-            out[axis] = {'rms_error': none_if_nan(rms(ax.error[m])),
-                         'max_error': none_if_nan(max_abs(ax.error[m])),
+            own = None if self.tracking is None else self.tracking.get(axis)
+            if own is not None:
+                rms_e, max_e = own.get('rms_error'), own.get('max_error')
+            else:
+                rms_e = none_if_nan(rms(ax.error[m]))
+                max_e = none_if_nan(max_abs(ax.error[m]))
+            out[axis] = {'rms_error': rms_e, 'max_error': max_e,
                          'fidelity_r2': fid_r2, 'fidelity_nrmse': fid_n}
         return out
 
     def summary(self) -> dict[str, Any]:
-        """The stable `logtool replay --json` dictionary."""
-        return {'controller': self.controller, 'mode': self.mode, 'axes': self.metrics()}
+        """The stable `logtool replay --json` dictionary (plus 'as_flown', 'units', ...)."""
+        out: dict[str, Any] = {'controller': self.controller, 'mode': self.mode,
+                               'axes': self.metrics()}
+        if self.as_flown is not None:
+            out['as_flown'] = {k: dict(v) for k, v in self.as_flown.items()}
+        out.update(self.extra)
+        out['notes'] = list(self.notes)
+        return out

@@ -12,7 +12,8 @@ plant by the design documents' rules (`tune`), with omega_b the rate-loop bandwi
 * 'pid' (002 rate PID, no rule in 002): k_p = omega_b / b, k_i = k_p omega_b / 5,
   k_d = 0.3 k_p tau (the rule of logtool.sim.flight.default_gains);
 * 'mcc' (000, 2nd-order channel on each rate, eq. 3-22, Table 1): k_p = c = omega_b / 2,
-  CFO (s + a_c)^2 with a_c = omega_b / 4, HOD (s + a_h)^2 with a_h = 3 omega_b. The observer
+  CFO (s + a_c)^2 with a_c = omega_b / 4, HOD (s + a_h)^2 with a_h = omega_b (faster passes
+  only the setpoint's steps and noise). The observer
   closes its own loop through the delay and lag, so it gets a quarter of the bandwidth (with
   a_c = omega_b the loop diverges on the sample's plant);
 * 'ladrc' (001 on theta = int omega, reference int of the rate setpoint): Gao's rule
@@ -144,10 +145,10 @@ def tune(stack: str, plant: RatePlant, dt: float) -> _Tuned:
                f'omega_b = {fmt} rad/s'
     elif stack == 'mcc':
         for j in range(3):
-            a_h, a_c = 3.0 * wb[j], wb[j] / 4.0
+            a_h, a_c = wb[j], wb[j] / 4.0
             cp[j, :5] = (wb[j] / 2.0, 2 * a_h, a_h * a_h, 2 * a_c, a_c / 2)
         rule = ('000 Table 1, 2nd-order MCC per rate: c = omega_b / 2, a_c = omega_b / 4, '
-                f'a_h = 3 omega_b; omega_b = {fmt} rad/s')
+                f'a_h = omega_b; omega_b = {fmt} rad/s')
     elif stack in ('ladrc', 'mc-ladrc'):
         for j in range(3):
             wc = wb[j] / 4.0
@@ -327,3 +328,54 @@ def _lowpass(x: Float2D, fc: float, fs: float) -> Float2D:
 
 def _is_quad(log: FlightLog) -> bool:
     return bool(log.has('motor') and len(log.channel('motor').columns) == 4)
+
+
+def _units(error_unit: str = 'rad/s') -> dict[str, str]:
+    return {**UNITS, 'rms_error': error_unit, 'max_error': error_unit}
+
+
+def own_flight(log: FlightLog, controller: str, *, max_duration: float | None = None,
+               plant: RatePlant | None = None) -> tuple[WhatIf, Flight]:
+    """What-if flight of one stack ('px4' / 'ardupilot' only on that autopilot's log).
+
+    Raises:
+        LogtoolError: The stack cannot fly on this log (see `what_if`), or the log's own
+            autopilot is not `controller`.
+    """
+    stack = 'autopilot' if controller in ('px4', 'ardupilot') else controller
+    w = what_if(log, [stack], plant=plant, max_duration=max_duration)
+    if controller not in w.flights:
+        msg = next((n for n in w.notes if 'not flown' in n), f'{controller} not flown')
+        raise LogtoolError(msg)
+    return w, w.flights[controller]
+
+
+def blocks(w: WhatIf, f: Flight) -> dict[str, Any]:
+    """JSON blocks of a what-if flight: units, own (effort, saturation, rate R^2), plant."""
+    own = {a: {k: v for k, v in m.items() if k not in ('rms_error', 'max_error')}
+           for a, m in f.metrics.items()}
+    return {'units': _units(), 'own': own, 'plant': w.plant.as_table(), 'gains_rule': f.rule,
+            'unexplained_torque': w.disturbance.trim()}
+
+
+def what_if_result(log: FlightLog, controller: str, *, max_duration: float | None = None,
+                   plant: RatePlant | None = None) -> Any:
+    """`replay --mode closed` without an airframe: `controller` on the identified plant.
+
+    Fidelity per axis compares the flown rates with the logged ones (the model's validation
+    for the autopilot's own controller); rms/max_error are the stack's own [rad/s].
+    """
+    from logtool.replay.result import AxisReplay, ReplayResult
+
+    w, f = own_flight(log, controller, max_duration=max_duration, plant=plant)
+    xyz = ('x', 'y', 'z')
+    outputs = {f'u_{a}': f.u_app[:, j] for j, a in enumerate(AXES)}
+    outputs |= {f'omega_{a}': f.omega[:, j] for j, a in enumerate(xyz)}
+    states = {f'unexplained_accel_{a}': w.disturbance.accel[:, j] for j, a in enumerate(AXES)}
+    axes = {a: AxisReplay(w.setpoint[:, j] - f.omega[:, j], f'omega_{xyz[j]}', w.gyro[:, j])
+            for j, a in enumerate(AXES)}
+    notes = (*w.notes, f'closed loop on the rate-loop plant identified from the log; '
+             f'gains: {f.rule}')
+    return ReplayResult(w.t, outputs, states, axes, controller, mode='closed', notes=notes,
+                        active=w.active, tracking=f.metrics, as_flown=w.as_flown,
+                        extra=blocks(w, f))

@@ -8,9 +8,11 @@ variance 25 N^2 m^2 from t = 0 (digest 2.10, "presumably a torque disturbance wi
 The quadrotor simulator (logtool.sim) cannot carry this experiment: a quad-X's reaction torque
 (c_M w^2 differences) is two orders of magnitude below 12.56 N m.
 
-Controllers on the yaw angle. 001 tunes none of them numerically; their bandwidths are set so
-that the undisturbed 20 deg yaw step settles (2 %) in the times of 001's Fig. 6: 1.6 s for LADRC
-and MC-LADRC, 3.7 s for PID (`paper_bandwidth`); the LESO runs at omega_o = 5 omega_c.
+The LADRC laws are logtool.control.ladrc's (ladrc_step, leso_update); the PID baseline is 001's
+own, which no other module holds. Controllers on the yaw angle. 001 tunes none of them
+numerically; their bandwidths are set so that the undisturbed 20 deg yaw step settles (2 %) in
+the times of 001's Fig. 6: 1.6 s for LADRC and MC-LADRC, 3.7 s for PID (`paper_bandwidth`);
+the LESO runs at omega_o = 5 omega_c.
 * 'pid': parallel PID, J (k_p e + k_i int e + k_d e'), poles (s + omega_c)^3;
 * 'ladrc': TD + LESO (omega_o) + LSEF (Gao: k_p = omega_c^2 / b, k_d = 2 omega_c / b), eq. (37);
 * 'mc-ladrc': the same with the known nozzle torque w0 in the LESO and the law, eqs. (41)/(42).
@@ -24,7 +26,7 @@ import numpy as np
 from numba import njit
 
 from logtool._typing import Float1D
-from logtool.control.ladrc import leso_update, td_update
+from logtool.control.ladrc import ladrc_step, leso_update
 
 CONTROLLERS = ('pid', 'ladrc', 'mc-ladrc')
 FIG6_SETTLING_S = {'pid': 3.7, 'ladrc': 1.6, 'mc-ladrc': 1.6}   # 001 Fig. 6, digest 2.10
@@ -53,11 +55,9 @@ def _yaw_loop(kind: int, dt: float, n: int, j_z: float, tau_act: float, u_max: f
         if kind == 0:
             e = ref[k] - psi
             integ += e * dt
-            u = j_z * (pk * e + pi * integ - pd * rate)
+            u = min(max(j_z * (pk * e + pi * integ - pd * rate), -u_max), u_max)
         else:
-            td_update(v, ref[k], r_td, h_td, dt)
-            u = kp * (v[0] - z[0]) + kd * (v[1] - z[1]) - z[2] / b - w0
-        u = min(max(u, -u_max), u_max)
+            u = ladrc_step(v, z, ref[k], w0, r_td, h_td, b, kp, kd, -u_max, u_max, dt)
         if kind != 0:
             leso_update(z, psi, u, w0, beta, b, dt)  # observer sees the commanded u (001 2.9)
         out[k, 0] = psi

@@ -11,7 +11,6 @@ a vertical offset L_1 != 0 from the CG, or pitch (about the beam) has no control
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +18,7 @@ from numba import njit
 
 from logtool._typing import Float1D, Float2D
 from logtool.airframe import Airframe, AirframeError
+from logtool.control.allocation import tiltrotor_effectiveness, tiltrotor_pinv, tiltrotor_speeds
 from logtool.control.pid import (
     N_OUT,
     O_FORCE,
@@ -63,11 +63,7 @@ def allocation_pinv(frame: Airframe) -> Float2D:
     l3 = 0.5 * (abs(r[1].y) + abs(r[2].y))
     l1 = -0.5 * (r[1].z + r[2].z)   # height of rotors 2, 3 above the CG (FRD z is down)
     kf, km = float(frame.c_T), float(frame.c_M)  # type: ignore[arg-type]
-    a = np.array([[kf, 0.0, kf, 0.0, kf, kf],
-                  [0.0, l1 * kf, 0.0, l1 * kf, 0.0, 0.0],
-                  [l4 * kf, -km, l3 * kf, km, -l3 * kf, -l4 * kf],
-                  [-km, l3 * kf, km, -l3 * kf, -km, km]])
-    return a.T @ np.linalg.inv(a @ a.T)
+    return tiltrotor_pinv(tiltrotor_effectiveness(kf, kf, km, km, l1, l3, l4))
 
 
 def tiltrotor_gains(frame: Airframe) -> CascadeGains:
@@ -94,13 +90,7 @@ def _allocate(out: np.ndarray, a_pinv: np.ndarray, cmd: np.ndarray, alpha_cmd: n
     wrench[1] = out[O_TORQUE + 1]    # M_x 001 (about the beam) = pitch FRD
     wrench[2] = out[O_TORQUE]        # M_y 001 (about Y_b forward) = roll FRD
     wrench[3] = -out[O_TORQUE + 2]   # M_z 001 (Z_b up) = -yaw FRD
-    nv = a_pinv @ wrench
-    cmd[0] = min(math.sqrt(max(nv[0], 0.0)), n_max)
-    cmd[1] = min(math.sqrt(math.hypot(nv[1], nv[2])), n_max)
-    cmd[2] = min(math.sqrt(math.hypot(nv[3], nv[4])), n_max)
-    cmd[3] = min(math.sqrt(max(nv[5], 0.0)), n_max)
-    alpha_cmd[0] = math.atan2(nv[1], nv[2])
-    alpha_cmd[1] = math.atan2(nv[3], nv[4])
+    tiltrotor_speeds(a_pinv @ wrench, n_max, cmd, alpha_cmd)
 
 
 @njit(cache=True, nogil=True)

@@ -86,8 +86,12 @@ def test_other_stacks_run_and_give_observer_estimates(quad: object, stack: str) 
         assert {'f_hat_roll', 'f_hat_pitch', 'f_hat_yaw'} <= set(frame.columns)
     if stack == 'mcc':
         assert 'yr_dot_hat_roll' in frame.columns and 'vr_dot_hat_yaw' in frame.columns
-    if stack == 'indi':
-        assert frame['alpha'].between(0, 1).all()
+    if stack == 'indi':   # the multirotor law with the identified b, not the vane law
+        assert {'u_roll', 'base_roll', 'wdot_s_yaw'} <= set(frame.columns)
+        assert 'identified b' in ' '.join(res.notes)
+        vanes = run_open_loop(quad, 'indi', {'fan_speed': 800.0}).to_frame()
+        assert vanes['alpha'].between(0, 1).all()
+    assert any('as_flown' in n for n in res.notes)
 
 
 @pytest.mark.fixture_logs
@@ -167,6 +171,24 @@ def test_cli_replay_json_and_parquet(tmp_path: Path) -> None:
     for m in data['axes'].values():
         assert set(m) == {'rms_error', 'max_error', 'fidelity_r2', 'fidelity_nrmse'}
     assert pd.read_parquet(out).index.name == 't'
+    # the replayed controller's own tracking [rad/s] and the logged one
+    assert data['units']['rms_error'] == 'rad/s'
+    assert set(data['as_flown']) == {'roll', 'pitch', 'yaw'}
+    for axis, m in data['as_flown'].items():
+        assert m['rms_error'] != data['axes'][axis]['rms_error']
+
+
+@pytest.mark.fixture_logs
+def test_cli_px4_closed_loop_on_the_identified_plant() -> None:
+    """The autopilot's own controller on the model identified from the log reproduces the
+    logged rates (R^2 >= 0.8 on roll and pitch; modern PX4 hardware log)."""
+    path = fixture_log('auterion_quadrotor_local.ulg')
+    r = runner.invoke(app, ['replay', str(path), '-c', 'px4', '--mode', 'closed', '--json'])
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.stdout)
+    assert data['mode'] == 'closed' and 'as_flown' in data and 'plant' in data
+    for axis in ('roll', 'pitch'):
+        assert data['axes'][axis]['fidelity_r2'] >= 0.8, data['axes']
 
 
 @pytest.mark.fixture_logs
@@ -178,8 +200,8 @@ def test_cli_replay_errors(tmp_path: Path) -> None:
     assert r.exit_code == 1 and 'gains TOML' in r.output
     r = runner.invoke(app, ['replay', str(path), '-c', 'bogus'])
     assert r.exit_code == 2
-    r = runner.invoke(app, ['replay', str(path), '-c', 'px4', '--mode', 'closed'])
-    assert r.exit_code == 1 and '--airframe' in r.output
+    r = runner.invoke(app, ['replay', str(path), '-c', 'ardupilot', '--mode', 'closed'])
+    assert r.exit_code == 1 and 'not flown' in r.output    # a PX4 log has no ATC_RAT_* gains
     gains = tmp_path / 'ok.toml'
     gains.write_text('airframe = "FX200"\n')
     r = runner.invoke(app, ['replay', str(path), '-c', 'mcc', '--gains', str(gains), '--json'])
