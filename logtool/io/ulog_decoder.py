@@ -17,7 +17,6 @@ or too short for its type, a format without a timestamp), this decoder records t
 
 from __future__ import annotations
 
-import contextlib
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,7 +32,6 @@ HEADER_SIZE: Final = 16
 MAX_PLAUSIBLE: Final = 10000  # pyulog: an unknown message larger than this is corruption
 _U16: Final = struct.Struct('<H')
 _U64: Final = struct.Struct('<Q')
-_HBH: Final = struct.Struct('<HBH')  # message size, type, data message id
 _DEFINITION_TYPES: Final = frozenset(b'IMFPQB')
 _DATA_SECTION_START: Final = frozenset(b'ALC')
 _KNOWN: Final = frozenset(b'ALCOSIMPQ')  # handled in the data section (R, F, B are not)
@@ -63,7 +61,8 @@ class TopicIndex:
     multi_id: int
     msg_id: int
     layout: Layout
-    offsets: list[int] = field(default_factory=list)  # record starts (payload + 2)
+    start: int = 0  # index of its first data message in the walk (its subscription)
+    offsets: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # record starts
 
     @property
     def key(self) -> str:
@@ -106,9 +105,10 @@ class UlogFile:
         self.corruption: list[tuple[int, str]] = []  # (offset, what), beyond pyulog's flag
         self.stream_end = HEADER_SIZE  # where the walk stopped (the file's length if complete)
         self._subs: dict[int, TopicIndex] = {}
-        self._fast: dict[int, tuple[int, int, object]] = {}  # msg_id -> (min, max size, append)
+        self._valid: set[int] = set()  # 5-byte headers (size, 'D', msg_id) of valid data msgs
+        self._positions: list[int] = []  # header offset of every valid data message, walk order
         self._retired: list[TopicIndex] = []
-        self._events: list[tuple[int, str, object]] = []  # (offset, key or 'dropout', value)
+        self._events: list[tuple[int, str, object]] = []  # (data msgs so far, key, value)
         self._missing_ids: set[int] = set()
         self._has_sync = True
         self._cache: dict[str, dict[str, np.ndarray]] = {}
@@ -120,9 +120,9 @@ class UlogFile:
                     self._corrupt(offset, 'appended-data offset beyond the end of the file')
                 pos = offset
         self.stream_end = min(self._read_data(pos, read_until=1 << 62), len(self._buf))
-        self._stamp_events()
+        self._assign()
         self.topics: list[TopicIndex] = sorted(
-            (s for s in self._subs.values() if s.offsets and s.layout.dtype.itemsize),
+            (s for s in self._subs.values() if len(s.offsets) and s.layout.dtype.itemsize),
             key=lambda s: (s.name, s.multi_id))
 
     @classmethod
@@ -135,9 +135,13 @@ class UlogFile:
     def records(self, topic: TopicIndex) -> np.ndarray:
         """Return the topic's records as a structured array (one row per message)."""
         size = topic.layout.dtype.itemsize
-        buf = self._buf
-        raw = b''.join([buf[o:o + size] for o in topic.offsets])
-        return np.frombuffer(raw, dtype=topic.layout.dtype)
+        arr = np.frombuffer(self._buf, dtype=np.uint8)
+        out = np.empty((len(topic.offsets), size), dtype=np.uint8)
+        step = max(1, (1 << 20) // size)  # bounds the index array to ~8 MB
+        cols = np.arange(size)
+        for i in range(0, len(out), step):
+            out[i:i + step] = arr[topic.offsets[i:i + step, None] + cols]
+        return out.view(topic.layout.dtype).ravel()
 
     def columns(self, topic: TopicIndex) -> dict[str, np.ndarray]:
         """Return field name -> values (views of one structured array; cached per topic)."""
@@ -154,37 +158,48 @@ class UlogFile:
             return None
         return self.columns(topic)['timestamp']
 
-    def _stamps(self, topic: TopicIndex) -> np.ndarray:
-        """The uint64 timestamps [us] of a topic's records, gathered without decoding the rest."""
-        offsets = np.asarray(topic.offsets, dtype=np.int64) + topic.layout.timestamp_offset
-        arr = np.frombuffer(self._buf, dtype=np.uint8)
-        return arr[offsets[:, None] + np.arange(8)].view('<u8').ravel()
-
     # -- walk ----------------------------------------------------------------------------------
 
-    def _stamp_events(self) -> None:
-        """Set last_timestamp, and the stamps of dropouts and changed parameters, as pyulog.
+    def _assign(self) -> None:
+        """Split the walk's data messages into topics; stamp last_timestamp, dropouts, params.
 
-        pyulog stamps them with the largest data timestamp read so far (the header's at first).
+        A msg_id subscribed again replaces its topic (pyulog drops the older data), but the
+        older messages' timestamps still count toward the running last timestamp that pyulog
+        stamps dropouts and parameter changes with (the header's stamp at first).
         """
-        per_topic = []
-        for topic in (*self._subs.values(), *self._retired):
-            if topic.offsets and topic.layout.timestamp_offset >= 0:
-                stamps = self._stamps(topic)
-                per_topic.append((np.asarray(topic.offsets), np.maximum.accumulate(stamps)))
-                self.last_timestamp = max(self.last_timestamp, int(stamps.max()))
-        for pos, key, value in self._events:
-            stamp = self.start_timestamp
-            for offsets, running in per_topic:
-                i = int(np.searchsorted(offsets, pos)) - 1
-                if i >= 0:
-                    stamp = max(stamp, int(running[i]))
+        pos = np.asarray(self._positions, dtype=np.int64)
+        self._positions = []
+        arr = np.frombuffer(self._buf, dtype=np.uint8)
+        ids = arr[pos + 3].astype(np.int64) | arr[pos + 4].astype(np.int64) << 8
+        ts_off = np.full(len(pos), -1, dtype=np.int64)
+        by_id: dict[int, list[TopicIndex]] = {}
+        for topic in (*self._retired, *self._subs.values()):
+            by_id.setdefault(topic.msg_id, []).append(topic)
+        order = np.argsort(ids, kind='stable')
+        sorted_ids = ids[order]
+        for msg_id in sorted(by_id):
+            lo, hi = np.searchsorted(sorted_ids, [msg_id, msg_id + 1], side='left').tolist()
+            members = order[lo:hi]
+            topics = sorted(by_id[msg_id], key=lambda t: t.start)
+            which = np.searchsorted([t.start for t in topics], members, side='right') - 1
+            for j, topic in enumerate(topics):
+                mine = members[which == j]
+                topic.offsets = pos[mine] + 5
+                ts_off[mine] = topic.layout.timestamp_offset
+        stamped = np.flatnonzero(ts_off >= 0)
+        running = np.zeros(len(pos), dtype=np.uint64)
+        if len(stamped):
+            at = pos[stamped] + 5 + ts_off[stamped]
+            running[stamped] = arr[at[:, None] + np.arange(8)].view('<u8').ravel()
+            running = np.maximum.accumulate(running)
+            self.last_timestamp = max(self.last_timestamp, int(running[-1]))
+        for count, key, value in self._events:
+            stamp = max(self.start_timestamp, int(running[count - 1]) if count else 0)
             if key == 'dropout':
                 self.dropouts.append(Dropout(stamp, int(value)))
             else:
                 self.changed_parameters.append((stamp, key, value))
         self._events.clear()
-
 
     def _corrupt(self, offset: int, what: str) -> None:
         self.file_corruption = True
@@ -218,8 +233,7 @@ class UlogFile:
             name, fields = parse_format(payload)
             self.formats[name] = fields
         elif typ == ord('B'):
-            if pos != HEADER_SIZE:
-                self._corrupt(pos, 'FLAG_BITS message is not the first message')
+            # (pyulog only prints a warning when it is not the first message)
             self.compat_flags = list(payload[0:8])
             self.incompat_flags = list(payload[8:16])
             if len(self.compat_flags) < 8 or len(self.incompat_flags) < 8:
@@ -252,7 +266,7 @@ class UlogFile:
         elif typ == ord('P'):
             _, key, value = parse_info(payload)
             if in_data:
-                self._events.append((stamp, key, value))  # stamp: the offset, for now
+                self._events.append((stamp, key, value))  # stamp: data messages so far
             else:
                 self.initial_parameters[key] = value
         elif typ == ord('Q'):
@@ -265,41 +279,54 @@ class UlogFile:
     def _read_data(self, pos: int, *, read_until: int) -> int:
         """Walk the data section from `pos` to the end or `read_until`; return where it stopped.
 
-        The hot path handles a valid data message in a few operations: its record offset is
-        appended to its topic; the running 'last timestamp' pyulog keeps is computed after the
-        walk from the records (`_stamp_events`).
+        The hot path recognises a valid data message by its whole 5-byte header (size, 'D',
+        msg_id) in one set lookup and only appends its offset; everything else goes to
+        `_step`. Topics and timestamps are sorted out after the walk, vectorised (`_assign`).
         """
         buf, n = self._buf, len(self._buf)
         stop = min(n, read_until)
-        hbh = _HBH.unpack_from
-        fast = self._fast
-        while pos + 5 <= n:
-            size, typ, msg_id = hbh(buf, pos)
-            end = pos + 3 + size
-            if end > stop:
-                break
-            if typ == 68:  # 'D'
-                entry = fast.get(msg_id)
-                if entry is not None and entry[0] <= size <= entry[1]:
-                    entry[2](pos + 5)
-                    pos = end
-                    continue
-                if size >= 2:
-                    self._bad_data(pos, size, self._subs.get(msg_id))
-                    pos = end
-                    continue
-            try:
-                pos = self._other(pos, size, typ, end, read_until)
-            except (IndexError, ValueError, KeyError, OverflowError, struct.error, FormatError):
-                self._corrupt(pos, f'undecodable {chr(typ)!r} message')
+        q = _U64.unpack_from
+        valid = self._valid
+        append = self._positions.append
+        while pos + 8 <= n:
+            key = q(buf, pos)[0] & 0xFF_FFFF_FFFF
+            if key in valid:
+                end = pos + 3 + (key & 0xFFFF)
+                if end > stop:
+                    break
+                append(pos)
                 pos = end
-        if pos + 3 <= n < pos + 5:  # a last message of 0..1 payload bytes
-            size, typ = buf[pos] | buf[pos + 1] << 8, buf[pos + 2]
-            end = pos + 3 + size
-            if end <= stop and typ != 68:
-                with contextlib.suppress(IndexError, ValueError, KeyError, struct.error):
-                    pos = self._other(pos, size, typ, end, read_until)
+                continue
+            nxt = self._step(pos, stop, read_until)
+            if nxt < 0:
+                return pos
+            pos = nxt
+        while pos + 3 <= n:  # the last few bytes
+            nxt = self._step(pos, stop, read_until)
+            if nxt < 0:
+                break
+            pos = nxt
         return pos
+
+    def _step(self, pos: int, stop: int, read_until: int) -> int:
+        """Handle the message at `pos` the slow way; return the next offset, or -1 to stop."""
+        buf = self._buf
+        size, typ = buf[pos] | buf[pos + 1] << 8, buf[pos + 2]
+        end = pos + 3 + size
+        if end > stop:
+            return -1
+        if typ == 68 and size >= 2:  # 'D'
+            msg_id = buf[pos + 3] | buf[pos + 4] << 8
+            if (size | 68 << 16 | msg_id << 24) in self._valid:
+                self._positions.append(pos)
+            else:
+                self._bad_data(pos, size, self._subs.get(msg_id))
+            return end
+        try:
+            return self._other(pos, size, typ, end, read_until)
+        except (IndexError, ValueError, KeyError, OverflowError, struct.error, FormatError):
+            self._corrupt(pos, f'undecodable {chr(typ)!r} message')
+            return end
 
     def _bad_data(self, pos: int, size: int, sub: TopicIndex | None) -> None:
         msg_id = self._buf[pos + 3] | self._buf[pos + 4] << 8
@@ -333,13 +360,14 @@ class UlogFile:
         if typ == ord('A'):
             multi_id, msg_id = payload[0], _U16.unpack_from(payload, 1)[0]
             name = text(payload[3:])
-            topic = TopicIndex(name, multi_id, msg_id, layout(name, self.formats))
+            topic = TopicIndex(name, multi_id, msg_id, layout(name, self.formats),
+                               start=len(self._positions))
             old = self._subs.get(msg_id)
             if old is not None:
                 self._retired.append(old)  # pyulog drops its data but its stamps still count
+                self._valid.discard(_header_key(old))
             self._subs[msg_id] = topic
-            item = topic.layout.dtype.itemsize
-            self._fast[msg_id] = (item + 2, topic.layout.max_size + 2, topic.offsets.append)
+            self._valid.add(_header_key(topic))
         elif typ == ord('L'):
             level, stamp = payload[0], _U64.unpack_from(payload, 1)[0]
             self.logged_messages.append(LoggedMessage(level, stamp, text(payload[9:])))
@@ -350,11 +378,11 @@ class UlogFile:
                 LoggedMessage(level, stamp, text(payload[11:]), tag))
         elif typ == ord('O'):
             (duration,) = struct.unpack('<H', payload)
-            self._events.append((pos, 'dropout', duration))
+            self._events.append((len(self._positions), 'dropout', duration))
         elif typ == ord('S'):
             self.sync_count += 1
         else:  # I, M, P, Q
-            self._info(typ, payload, pos, in_data=True)
+            self._info(typ, payload, len(self._positions), in_data=True)
         return end
 
     def _resync(self, pos: int, read_until: int) -> int:
@@ -372,6 +400,11 @@ class UlogFile:
                 self._corrupt(pos, f'{nxt - pos} zero bytes skipped')
             return nxt
         return pos
+
+
+def _header_key(topic: TopicIndex) -> int:
+    """The 5 header bytes of a valid data message of `topic`, as a little-endian integer."""
+    return (topic.layout.dtype.itemsize + 2) | 68 << 16 | topic.msg_id << 24
 
 
 class UnknownIncompatibleFlagError(Exception):

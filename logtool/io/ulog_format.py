@@ -22,6 +22,7 @@ TYPES: Final[dict[str, tuple[str, int, type]]] = {
     'float': ('f', 4, np.float32), 'double': ('d', 8, np.float64),
     'bool': ('?', 1, np.int8), 'char': ('c', 1, np.int8),
 }
+_STRUCTS: Final = {name: struct.Struct('<' + code) for name, (code, _, _) in TYPES.items()}
 MAX_ARRAY: Final = 0xFFFF  # larger array sizes are corrupt (as pyulog)
 MAX_FIELDS: Final = 1 << 16  # a flattened topic with more fields is corrupt (nesting bombs)
 
@@ -137,6 +138,6 @@ def parse_info(payload: bytes) -> tuple[str, str, object]:
     if type_str.startswith('char['):
         return type_str, key, text(raw)
     if type_str in TYPES:
-        (value,) = struct.unpack('<' + TYPES[type_str][0], raw)
+        (value,) = _STRUCTS[type_str].unpack(raw)
         return type_str, key, value
     return type_str, key, bytes(raw)
