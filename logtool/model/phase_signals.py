@@ -145,8 +145,13 @@ def _event_stream(log: FlightLog, topic: str, name: str,
     """(t, state) of the events of `topic` that set a state; ARM.ArmState is its own state."""
     if topic not in log.topics or name not in log.topics.columns(topic):
         return np.empty(0), np.empty(0, dtype=bool)
-    t = log.topics.times(topic)
-    v = np.nan_to_num(np.asarray(log.topics.column(topic, name), dtype=np.float64), nan=-1.0)
+    t = np.asarray(log.topics.times(topic), dtype=np.float64)
+    try:
+        v = np.nan_to_num(np.asarray(log.topics.column(topic, name), dtype=np.float64), nan=-1.0)
+    except (TypeError, ValueError):  # a damaged column that is not numbers holds no events
+        return np.empty(0), np.empty(0, dtype=bool)
+    ok = np.isfinite(t)
+    t, v = t[ok], v[ok]
     if not states:
         return t, v != 0
     keep = np.isin(v, list(states))
@@ -177,14 +182,17 @@ def _heartbeat_armed(log: FlightLog, end: float) -> Signal | None:
         cols = log.topics.columns(key)
         if 'base_mode' not in cols:
             continue
-        t = log.topics.times(key)
-        keep = np.ones(len(t), dtype=bool)
-        for col, bad in (('type', MAV_TYPE_GCS), ('autopilot', MAV_AUTOPILOT_INVALID)):
-            if col in cols:
-                keep &= np.asarray(log.topics.column(key, col)).astype(np.float64) != bad
+        t = np.asarray(log.topics.times(key), dtype=np.float64)
+        keep = np.isfinite(t)
+        try:
+            for col, bad in (('type', MAV_TYPE_GCS), ('autopilot', MAV_AUTOPILOT_INVALID)):
+                if col in cols:
+                    keep &= np.asarray(log.topics.column(key, col)).astype(np.float64) != bad
+            mode = np.nan_to_num(np.asarray(log.topics.column(key, 'base_mode'), np.float64))
+        except (TypeError, ValueError):
+            continue
         if not keep.any():
             continue
-        mode = np.nan_to_num(np.asarray(log.topics.column(key, 'base_mode'), np.float64))
         armed = (mode[keep].astype(np.int64) & MAV_MODE_FLAG_SAFETY_ARMED) != 0
         tk = t[keep]
         return runs(np.r_[min(0.0, float(tk[0])), tk[1:]], armed, end), f'{key}.base_mode'
