@@ -8,7 +8,7 @@ converted to seconds from the same start (NaN where the stamp is unset, i.e. 0).
 from __future__ import annotations
 
 import re
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -19,7 +19,14 @@ import pandas as pd
 
 from logtool.errors import CorruptLogError, ImportIssue
 from logtool.io.ros_channels import ros_channels
-from logtool.io.ros_msgs import Typesdict, complete_types, decode, missing_types
+from logtool.io.ros_msgs import (
+    LayoutError,
+    Typesdict,
+    complete_types,
+    decode,
+    missing_types,
+    parse_definition,
+)
 from logtool.model import FlightLog, SourceInfo, Topics, make_messages, merge_messages, to_seconds
 
 _SIM: Final = re.compile(r'gazebo|ground_truth|rotors', re.IGNORECASE)
@@ -145,3 +152,23 @@ def _rosout(topics: Topics, msgtypes: dict[str, str]) -> pd.DataFrame:
         parts.append(make_messages(topics.times(key), level, 'rosout',
                                    np.asarray(topics.column(key, 'msg'), dtype=object)))
     return merge_messages(*parts)
+
+
+def parse_definitions(defs: Iterable[tuple[str, str, str]]) -> Typesdict:
+    """Parse the definitions a bag carries: (msgtype, text, 'msg' or 'idl') per connection.
+
+    A definition that does not parse is left out (its topic is skipped with an issue unless
+    logtool ships the type).
+    """
+    types: Typesdict = {}
+    seen = set()
+    for msgtype, text, encoding in defs:
+        if msgtype in seen or not text:
+            continue
+        seen.add(msgtype)
+        try:
+            for name, value in parse_definition(text, msgtype, encoding).items():
+                types.setdefault(name, value)
+        except LayoutError:
+            continue
+    return types
