@@ -79,8 +79,10 @@ def _ardupilot(log: FlightLog, n: int) -> OutputLimits:
     p = log.parameters
     quadplane = log.source.vehicle == 'vtol' and any(k.startswith('Q_M_') for k in p)
     prefix = 'Q_M_' if quadplane else 'MOT_'
-    spin = {k: (_num(p, f'{prefix}SPIN_{k.upper()}') or default)
-            for k, default in (('arm', AP_SPIN_ARM), ('min', AP_SPIN_MIN), ('max', AP_SPIN_MAX))}
+    given = {k: _num(p, f'{prefix}SPIN_{k.upper()}') for k in ('arm', 'min', 'max')}
+    defaults = {'arm': AP_SPIN_ARM, 'min': AP_SPIN_MIN, 'max': AP_SPIN_MAX}
+    spin = {k: v if v is not None and 0.0 <= v <= 1.0 else defaults[k] for k, v in given.items()}
+    unset = [k.upper() for k, v in given.items() if v is None]
     lo, hi = _num(p, f'{prefix}PWM_MIN') or 0.0, _num(p, f'{prefix}PWM_MAX') or 0.0
     where = f'{prefix}PWM_MIN/MAX'
     if not 0 < lo < hi:  # ArduPilot then uses the throttle channel's range
@@ -96,7 +98,8 @@ def _ardupilot(log: FlightLog, n: int) -> OutputLimits:
         return np.full(n, (lo + (hi - lo) * x - io_lo) / (io_hi - io_lo))
 
     source = (f'{prefix}SPIN_ARM/MIN/MAX {spin["arm"]:g}/{spin["min"]:g}/{spin["max"]:g} '
-              f'over {where} {lo:g}-{hi:g} us')
+              f'over {where} {lo:g}-{hi:g} us'
+              + (f' ({", ".join(unset)} not in the log: ArduPilot default)' if unset else ''))
     return OutputLimits(floor=level(spin['min']), ceiling=level(spin['max']),
                         idle=level(spin['arm']), thr_mdl_fac=None, source=source)
 
