@@ -2,6 +2,8 @@
 
 Run: python bench/bench_replay.py. Targets (issue): >= 1e6 steps/s for HOD/CFO/MCC, LESO/LADRC
 and PID; >= 2e5 for INDI with priority allocation. Compilation is excluded (warm-up first).
+The 'closed loop' rows are whole what-if flights (one tick = controller on 3 axes, observer
+update, quad-X mixer, 4 plant sub-steps), logtool.replay.whatif.fly.
 """
 
 from __future__ import annotations
@@ -19,7 +21,10 @@ from logtool.control.ladrc import Ladrc, Leso
 from logtool.control.mcc import Mcc3, table6_channel
 from logtool.control.pid import CascadeGains, RateGains, VelocityGains
 from logtool.control.px4_rate import Px4RateController, Px4RateParams
-from logtool.replay.engine import _pid_rate_loop
+from logtool.replay.inputs import ReplayInputs
+from logtool.replay.model_stacks import pid_rate_loop
+from logtool.replay.plant import RatePlant
+from logtool.replay.whatif import fly
 
 FS = 1000.0
 N = int(600 * FS)
@@ -65,12 +70,33 @@ def _stacks(s: dict[str, np.ndarray]) -> dict[str, Callable[[], object]]:
         'MCC 2nd order (HOD2+CFO2+law)': lambda: mcc2.run(s['ref'], s['yd'], DT),
         'LESO': lambda: leso.run(s['y'], s['u'], DT),
         'LADRC (TD+LESO+LSEF)': lambda: ladrc.run(s['ref'], s['y'], DT),
-        'PID rate, 3 axes (002)': lambda: _pid_rate_loop(pid_g, w, wsp, DT),
+        'PID rate, 3 axes (002)': lambda: pid_rate_loop(pid_g, w, wsp, DT),
         'PX4 rate, 3 axes': lambda: px4.run(w, wsp, s['t']),
         'ArduPilot AC_PID, 3 axes': lambda: ap.run(w, wsp, s['t']),
         'INDI + priority LP, 3 axes': lambda: indi.run(w, wsp, s['fan'], s['fan'], DT),
         'INDI + pseudo-inverse, 3 axes': lambda: indi_pinv.run(w, wsp, s['fan'], s['fan'], DT),
+        **_closed_loops(s),
     }
+
+
+def _closed_loops(s: dict[str, np.ndarray]) -> dict[str, Callable[[], object]]:
+    """What-if flights (logtool.replay.whatif): stack + observer + quad-X mixer + plant."""
+    n = len(s['t'])
+    plant = RatePlant(np.array([250.0, 230.0, 20.0]), np.full(3, 0.012), np.full(3, 0.04))
+    inputs = ReplayInputs(s['t'], {'rate_setpoint': 0.3 * np.sign(s['w']), 'gyro': s['w'],
+                                   'thrust_setpoint': np.tile([0.0, 0.0, -0.6], (n, 1))},
+                          {}, {}, 'px4')
+    dist = 0.5 * s['w']
+    known = np.zeros((n, 3))
+    px4 = Px4RateParams.from_parameters(
+        {'MC_ROLLRATE_P': 0.15, 'MC_ROLLRATE_I': 0.2, 'MC_ROLLRATE_D': 0.003,
+         'MC_ROLLRATE_K': 1.0, 'IMU_DGYRO_CUTOFF': 30.0})
+    out: dict[str, Callable[[], object]] = {}
+    for stack in ('px4', 'pid', 'mcc', 'ladrc', 'mc-ladrc', 'indi'):
+        label = 'INDI + quad-X allocation' if stack == 'indi' else stack
+        out[f'closed loop {label}, 3 axes'] = (
+            lambda st=stack: fly(st, inputs, plant, dist, known, px4 if st == 'px4' else None))
+    return out
 
 
 def main() -> None:
