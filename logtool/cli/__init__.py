@@ -27,6 +27,7 @@ COMMANDS: Final[dict[str, str]] = {
     'export': 'logtool.cli.inspect:export',
     'report': 'logtool.cli.report:report',
     'simulate': 'logtool.cli.simulate:simulate',
+    'tune': 'logtool.cli.tune:tune',
 }
 
 

@@ -9,7 +9,8 @@ Design rules (choices, stated as such):
   (D/P = tau) on roll and pitch where the lag is resolved, else keeps the flown D/P;
 - angle loop: P_angle = crossover / ATT_RATIO (outer loop 4x slower than the rate loop);
 - no parameter moves by more than MAX_FACTOR (x or /) in one flight, or outside its documented
-  range (logtool.tuning.ranges); no change where the model is not identified, not validated
+  range (logtool.tuning.ranges), or by less than DEADBAND (5 %); a zero gain stays zero; no
+  change where the model is not identified, not validated
   in closed loop, the delay is not resolved, or the axis saturated (no increase then);
 - gyro low-pass: at most PHASE_BUDGET_DEG of phase at the crossover; a notch only for a gyro
   noise peak that no active filter (dynamic notch, static notch, low-pass) attends to;
@@ -35,6 +36,7 @@ from logtool.tuning.validate import R2_TARGET, fitted_plant
 PM_TARGET_DEG = 45.0
 GM_TARGET_DB = 6.0
 MAX_FACTOR = 2.0
+DEADBAND = 0.05           # a change smaller than 5 % is not worth a flight: kept as flown
 ATT_RATIO = 4.0
 SATURATION_MAX = 0.05     # in-air fraction at a motor limit above which no gain is raised
 PX4_AXES = {'roll': ('MC_ROLLRATE_', 'MC_ROLL_P'), 'pitch': ('MC_PITCHRATE_', 'MC_PITCH_P'),
@@ -195,8 +197,13 @@ def recommend(params: Mapping[str, Any], model: RateModel, *,
                                  f'{float(design[i]) / k:.3g}', axis))
                 continue
             value = _limit(name, cur, float(design[i]) / k)
+            if abs(value / cur - 1.0) < DEADBAND:
+                out.append(_keep(params, name, f'no change: the design ({value:.4g}) is within '
+                                 f'{100 * DEADBAND:.0f} % of the flown value; {why}', axis))
+                value = cur
+            else:
+                out.append(Proposal(name, cur, value, why, axis))
             new_gains[i, j] = value * k
-            out.append(Proposal(name, cur, value, why, axis))
         out.extend(_keep(params, pre + extra, 'no change: the model holds nothing that sets it '
                          '(kept as flown)', axis)
                    for extra in (['K', 'FF'] if ap == 'px4' else ['FF', 'FLTD', 'FLTT'])
@@ -214,9 +221,12 @@ def recommend(params: Mapping[str, Any], model: RateModel, *,
             if design is None or wc is None:
                 out.append(_keep(params, ang, f'no change: {why}', axis))
             else:
-                out.append(Proposal(ang, cur, _limit(ang, cur, wc / ATT_RATIO),
-                                    f'angle P = rate crossover {wc:.1f} rad/s / {ATT_RATIO:g}',
-                                    axis))
+                value = _limit(ang, cur, wc / ATT_RATIO)
+                rule = f'angle P = rate crossover {wc:.1f} rad/s / {ATT_RATIO:g}'
+                out.append(Proposal(ang, cur, value, rule, axis) if cur <= 0 or
+                           abs(value / cur - 1.0) >= DEADBAND else
+                           _keep(params, ang, f'no change: {rule} = {value:.3g} is within '
+                                 f'{100 * DEADBAND:.0f} % of the flown value', axis))
     if sat and model.data is not None:
         notes.append(f'motors at a limit on {100 * model.data.saturated.mean():.0f} % of the '
                      'in-air samples: no gain is raised')
