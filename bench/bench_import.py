@@ -7,7 +7,10 @@ rosbags (bags: read + deserialise every message), mcap + mcap-ros2-support (MCAP
 pandas.read_csv (CSV). Times are the best of --repeat runs after one warm-up ('cold' is that
 first logtool run, which includes loading numba's cache); peak memory [MiB] is measured in a
 separate run with tracemalloc (--memory).
-Targets (issue 2): ratio <= 1.5 for ULog and bags, <= 0.2 for DataFlash and tlog.
+logtool's time includes decoding every topic's numpy columns (topics decode lazily; pandas
+frames are not built, as the references build none).
+Targets: ratio <= 0.5 for ULog (issue 16; logtool's own decoder), <= 1.5 for bags, <= 0.2 for
+DataFlash and tlog (issue 2).
 """
 
 from __future__ import annotations
@@ -133,7 +136,10 @@ def main() -> None:
         def ours(path: Path = path) -> None:
             with warnings.catch_warnings():
                 warnings.simplefilter('ignore', LogImportWarning)
-                open_log(path)
+                log = open_log(path)
+            for key in log.topics:  # materialise every topic's columns, as the references do
+                log.topics.times(key)
+                log.topics.columns(key)
 
         try:
             cold, t_ours = timed(ours, args.repeat)

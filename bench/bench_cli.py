@@ -1,0 +1,150 @@
+"""Whole-process CLI benchmark: what a user waits for, against the peers' own scripts, same run.
+
+Usage: python bench/bench_cli.py [--repeat N] [--ulog FILE] [--dataflash FILE] [--json OUT]
+       [--no-cold] [--no-padded]
+
+Each case runs both commands of a pair alternately, --repeat times (default 7), and reports the
+median wall time of each, the median of the per-pair ratios, and the peak RSS [MB] of each
+process (os.wait4):
+- `logtool --help` vs `python -c pass` (the interpreter alone);
+- `logtool info --json` on a ULog vs pyulog's `ulog_info` on the same file;
+- `logtool info --json` on a DataFlash log vs pymavlink's `mavlogdump.py -q` (every message).
+The cold start is `logtool info --json` on the ULog with no bytecode cached and an empty numba
+cache (a fresh PYTHONPYCACHEPREFIX and NUMBA_CACHE_DIR, as right after an install), then the
+same command warm. The padded case is `logtool info --json` on the ULog followed by 1 GB of
+zeros (issue 15: imports in under 5 s). Targets (issue 16): `--help` < 0.5 s; ULog
+`info --json` <= 1.0x ulog_info on a 4 MB ULog; peak RSS of `info` < 100 MB on the largest
+shared ULog.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = REPO.parent / 'shared' / 'fixtures' / 'logs'
+BIN = Path(sys.executable).parent
+
+
+def run(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float]:
+    """Run a command to completion (output discarded); return (wall [s], peak RSS [MB])."""
+    start = time.perf_counter()
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env=env, cwd=REPO)
+    _, status, usage = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - start
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode not in (0, 2):  # 2: a damaged log reported cleanly still counts
+        msg = f'{cmd} exited {proc.returncode}'
+        raise RuntimeError(msg)
+    return wall, usage.ru_maxrss / 1024
+
+
+def paired(ours: list[str], ref: list[str], repeat: int) -> dict[str, float]:
+    """Alternate the two commands `repeat` times; medians of times, ratios and peak RSS."""
+    run(ours)
+    run(ref)  # warm the page cache and bytecode of both
+    t_ours, t_ref, ratios, rss_ours, rss_ref = [], [], [], [], []
+    for i in range(repeat):
+        first, second = (ours, ref) if i % 2 == 0 else (ref, ours)
+        a, a_rss = run(first)
+        b, b_rss = run(second)
+        (o, o_rss), (r, r_rss) = ((a, a_rss), (b, b_rss)) if first is ours else (
+            (b, b_rss), (a, a_rss))
+        t_ours.append(o)
+        t_ref.append(r)
+        ratios.append(o / r)
+        rss_ours.append(o_rss)
+        rss_ref.append(r_rss)
+    return {'logtool_s': statistics.median(t_ours), 'reference_s': statistics.median(t_ref),
+            'ratio': statistics.median(ratios), 'logtool_rss_mb': statistics.median(rss_ours),
+            'reference_rss_mb': statistics.median(rss_ref)}
+
+
+def cold_start(cmd: list[str]) -> dict[str, float]:
+    """First run with no bytecode and no numba cache, then the same command warm."""
+    tmp = Path(tempfile.mkdtemp(prefix='logtool-cold-'))
+    try:
+        env = {**os.environ, 'PYTHONPYCACHEPREFIX': str(tmp / 'pyc'),
+               'NUMBA_CACHE_DIR': str(tmp / 'numba')}
+        cold, cold_rss = run(cmd, env)
+        warm, _ = run(cmd, env)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return {'cold_s': cold, 'cold_rss_mb': cold_rss, 'then_warm_s': warm}
+
+
+def padded(logtool: list[str], ulog: Path) -> dict[str, float]:
+    """`info --json` on the ULog followed by 1 GB of zeros (written to a temporary file)."""
+    with tempfile.TemporaryDirectory(prefix='logtool-pad-') as tmp:
+        path = Path(tmp) / 'padded.ulg'
+        with path.open('wb') as fh:
+            fh.write(ulog.read_bytes())
+            zeros = bytes(64 << 20)
+            for _ in range(16):
+                fh.write(zeros)
+        wall, rss = run([*logtool, 'info', '--json', str(path)])
+    return {'logtool_s': wall, 'logtool_rss_mb': rss}
+
+
+def main() -> None:
+    """Run the cases and print one row each."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--repeat', type=int, default=7)
+    parser.add_argument('--ulog', type=Path, default=SHARED / 'pyulog_sample.ulg')
+    parser.add_argument('--dataflash', type=Path,
+                        default=SHARED / 'danigitman_uavsysid_00000001.BIN')
+    parser.add_argument('--json', type=Path, help='write the rows as JSON here')
+    parser.add_argument('--no-cold', action='store_true', help='skip the cold-start run')
+    parser.add_argument('--no-padded', action='store_true', help='skip the 1 GB padded ULog')
+    args = parser.parse_args()
+    logtool = [str(BIN / 'logtool')]
+    cases = {
+        'help': ([*logtool, '--help'], [sys.executable, '-c', 'pass']),
+        'info_ulog': ([*logtool, 'info', '--json', str(args.ulog)],
+                      [str(BIN / 'ulog_info'), str(args.ulog)]),
+        'info_dataflash': ([*logtool, 'info', '--json', str(args.dataflash)],
+                           [sys.executable, str(BIN / 'mavlogdump.py'), '-q',
+                            str(args.dataflash)]),
+    }
+    rows: dict[str, dict[str, float]] = {}
+    print(f'{"case":16s} {"logtool s":>9s} {"ref s":>7s} {"ratio":>6s} {"lt MB":>6s} '
+          f'{"ref MB":>6s}   reference')
+    for name, (ours, ref) in cases.items():
+        path = Path(ours[-1])
+        if name != 'help' and not path.exists():
+            print(f'{name:16s} skipped: {path} not found')
+            continue
+        row = paired(ours, ref, args.repeat)
+        rows[name] = row
+        print(f'{name:16s} {row["logtool_s"]:9.3f} {row["reference_s"]:7.3f} {row["ratio"]:6.2f} '
+              f'{row["logtool_rss_mb"]:6.0f} {row["reference_rss_mb"]:6.0f}   '
+              f'{" ".join(Path(c).name for c in ref[:3])}', flush=True)
+    if not args.no_cold and args.ulog.exists():
+        cold = cold_start([*logtool, 'info', '--json', str(args.ulog)])
+        rows['cold_info_ulog'] = cold
+        print(f'cold start: logtool info --json {args.ulog.name}: {cold["cold_s"]:.2f} s '
+              f'({cold["cold_rss_mb"]:.0f} MB) with no bytecode or numba cache, then '
+              f'{cold["then_warm_s"]:.2f} s warm')
+    if not args.no_padded and args.ulog.exists():
+        rows['info_ulog_padded_1gb'] = padded(logtool, args.ulog)
+        print(f'padded: logtool info --json on {args.ulog.name} + 1 GB of zeros: '
+              f'{rows["info_ulog_padded_1gb"]["logtool_s"]:.2f} s '
+              f'({rows["info_ulog_padded_1gb"]["logtool_rss_mb"]:.0f} MB peak RSS, '
+              'file pages mapped)')
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(rows, indent=2))
+
+
+if __name__ == '__main__':
+    main()
