@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy import signal
 
-from logtool.model import FlightLog, median_rate, resample
+from logtool.model import FlightLog, median_rate, resample, uniform_grid
+from logtool.tuning.filters import gyro_filters, notch_needed
 from reports.airborne import in_air, scope, segments
 from reports.figures import COLORS, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
@@ -22,7 +23,7 @@ def uniform(log: FlightLog, name: str) -> tuple[np.ndarray, np.ndarray, float] |
     if len(t) < 256:
         return None
     rate = median_rate(t)
-    grid = np.arange(t[0], t[-1], 1.0 / rate)
+    grid = uniform_grid(t[0], t[-1], rate)  # bounded: MAX_GRID_SAMPLES
     values = resample(frame, grid).to_numpy()
     values = np.where(np.isfinite(values), values, 0.0)
     return grid, values, rate
@@ -89,6 +90,8 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
     if not where.usable:
         return Section('noise', 'Noise and vibration', missing=where.note), findings
     tables, figures, data, paragraphs = [], [], {}, [where.note]
+    active = gyro_filters(log.parameters, str(log.source.autopilot or '').lower())
+    _filter_settings(log, active, paragraphs, tables, data)
     gyro = max((n for n in ('gyro_raw', 'gyro') if log.has(n)),
                key=lambda n: np.nan_to_num(median_rate(log.channel(n).index.to_numpy())))
     for name, unit in ((gyro, 'rad/s'), ('accel', 'm/s^2')):
@@ -119,7 +122,11 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
         if rows:
             tables.append(Table(('signal', 'peak [Hz]', 'width [Hz]', 'prominence [dB]'), rows))
         figures.append(_psd_figure(name, unit, f, psd))
-        if name == gyro and advice.get('notch_hz'):
+        unattended = notch_needed(peaks, active) if name == gyro else None
+        if name == gyro and advice.get('notch_hz') and unattended is None:
+            paragraphs.append('Gyro noise peaks are attended by the filters already active '
+                              '(see the filter table): no further notch is advised.')
+        if name == gyro and advice.get('notch_hz') and unattended is not None:
             paragraphs.append(
                 f'Gyro filter recommendation: low-pass at {advice["lowpass_hz"]:.0f} Hz (70 % of '
                 f'the lowest noise peak, {min(p["f_hz"] for p in peaks):.0f} Hz, not below the '
@@ -131,6 +138,9 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
                                     f'its surroundings at {peaks[0]["f_hz"]:.0f} Hz', 'noise'))
         if name == gyro and log.has('motor') and rate >= MIN_RATE_HZ:
             figures.append(_spectrogram(log, t, values, rate))
+        if name == gyro == 'gyro_raw' and (both := _before_after(log, f, psd)) is not None:
+            figures.append(both[0])
+            data['filter_attenuation_db'] = both[1]
     if 'accel' in data:
         vib = float(np.linalg.norm(data['accel']['rms'][:2]))
         if vib > 3.0:
@@ -164,3 +174,82 @@ def _spectrogram(log: FlightLog, t: np.ndarray, values: np.ndarray, rate: float)
         ax[1][0].set_ylabel('mean motor [0-1]')
         ax[1][0].set_xlabel('time [s]')
         return Figure(to_svg(fig), 'Gyro spectrogram (sum of axes, dB) against throttle.')
+
+
+def gyro_peaks(log: FlightLog) -> list[dict[str, float]]:
+    """In-air noise peaks of the fastest gyro (before the controller's filters where logged)."""
+    names = [n for n in ('gyro_raw', 'gyro') if log.has(n)]
+    if not names:
+        return []
+    name = max(names, key=lambda n: np.nan_to_num(median_rate(log.channel(n).index.to_numpy())))
+    u = uniform(log, name)
+    if u is None or u[2] < MIN_RATE_HZ:
+        return []
+    found = spectrum_in_air(u[1], u[2], in_air(log, u[0]))
+    return [] if found is None else dominant_peaks(*found)
+
+
+def _filter_settings(log: FlightLog, active: list, paragraphs: list[str], tables: list[Table],
+                     data: dict) -> None:
+    """The autopilot's gyro filters as flown, and their phase lag at the rate-loop crossover."""
+    autopilot = str(log.source.autopilot or '').lower()
+    if autopilot not in ('px4', 'ardupilot'):
+        return
+    if not active:
+        paragraphs.append('Active gyro filters: none (every gyro filter parameter is off or '
+                          'absent in the log).')
+        data['active_filters'] = []
+        return
+    from logtool.tuning.plan import tuning_plan
+
+    plan = tuning_plan(log, gyro_peaks(log))
+    wc = None
+    if plan.recommendation is not None:
+        cands = [d['proposed'] or d['current'] for d in plan.recommendation.predicted.values()]
+        wcs = [c.crossover_rad_s for c in cands if c is not None and c.crossover_rad_s]
+        wc = max(wcs) if wcs else None
+    rows = []
+    for f in active:
+        lag = f'{f.phase_deg(wc):.1f}' if wc and f.applies_to == 'rates' else '-'
+        rows.append((f.text, ', '.join(f'{k} = {v:g}' if isinstance(v, int | float) else
+                                      f'{k} = {v}' for k, v in f.parameters.items()), lag))
+    paragraphs.append('Active gyro filters (from the log\'s parameters): '
+                      + '; '.join(f.text for f in active) + '.'
+                      + (f' Phase lag at the rate-loop crossover {wc:.0f} rad/s '
+                         f'({wc / (2 * np.pi):.1f} Hz) in the table.' if wc else
+                         ' No validated crossover: phase lag not stated.'))
+    tables.append(Table(('filter', 'parameters', 'phase lag at crossover [deg]'), tuple(rows),
+                        'Gyro filters as flown.'))
+    data['active_filters'] = [{'text': f.text, 'kind': f.kind, 'freq_hz': f.freq_hz,
+                               'bandwidth_hz': f.bandwidth_hz, 'parameters': f.parameters,
+                               'phase_at_crossover_deg': f.phase_deg(wc) if wc else None}
+                              for f in active]
+    data['crossover_rad_s'] = wc
+
+
+def _before_after(log: FlightLog, f_raw: np.ndarray,
+                  psd_raw: np.ndarray) -> tuple[Figure, list[dict[str, float]]] | None:
+    """Gyro spectrum before (gyro_raw) and after (gyro) the autopilot's filters, both in air."""
+    if not log.has('gyro'):
+        return None
+    u = uniform(log, 'gyro')
+    if u is None or u[2] < MIN_RATE_HZ:
+        return None
+    found = spectrum_in_air(u[1], u[2], in_air(log, u[0]))
+    if found is None:
+        return None
+    f, psd = found
+    raw_on = np.interp(f, f_raw, psd_raw.sum(axis=1))
+    ratio = 10 * np.log10((psd.sum(axis=1) + 1e-20) / (raw_on + 1e-20))
+    marks = [{'f_hz': float(x), 'attenuation_db': float(-np.interp(x, f, ratio))}
+             for x in (10.0, 20.0, 0.4 * u[2]) if x < f[-1]]
+    with figure() as (fig, ax):
+        a = ax[0][0]
+        a.semilogy(f_raw, psd_raw.sum(axis=1), color=COLORS[0], label='before (gyro_raw)')
+        a.semilogy(f, psd.sum(axis=1), color=COLORS[1], label='after (gyro, as the controller '
+                   'sees it)')
+        a.set_xlabel('frequency [Hz]')
+        a.set_ylabel('PSD, sum of axes [(rad/s)²/Hz]')
+        a.legend(loc='upper right')
+        return Figure(to_svg(fig), 'Gyro spectrum before and after the autopilot\'s filters '
+                      '(in air).'), marks
