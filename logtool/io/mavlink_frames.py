@@ -17,6 +17,8 @@ import numpy as np
 
 MAX_ID: Final = 1 << 16  # ids the 'all' dialect defines are < 60054
 OK, BAD, UNKNOWN = 0, 1, 2
+CRC_FAILED: Final = -2  # Frames.msgid of a BAD frame whose checksum failed
+_UNIX_MIN_US, _UNIX_MAX_US = 946_684_800_000_000, 4_102_444_800_000_000  # 2000 .. 2100
 
 @dataclass(frozen=True, slots=True)
 class Dialect:
@@ -53,6 +55,38 @@ def frame_len(head: bytes, at: int) -> int:
     if head[at] == 0xFE:
         return head[at + 1] + 8
     return head[at + 1] + 12 + (13 if head[at + 2] & 1 else 0)
+
+
+def first_record(head: bytes) -> int | None:
+    """Return the offset of the first [time][frame] record that three records confirm."""
+    if _records_line_up(head, 0, plausible=False):
+        return 0
+    arr = np.frombuffer(head, dtype=np.uint8)
+    for at in np.flatnonzero((arr[8:] == 0xFE) | (arr[8:] == 0xFD)).tolist():
+        if at and _records_line_up(head, at, plausible=True):
+            return at
+    return None
+
+
+def _records_line_up(head: bytes, start: int, *, plausible: bool) -> bool:
+    """True if three records from `start` line up (or the file ends after a whole one)."""
+    if start + 16 > len(head):
+        return False
+    at, first = start, int.from_bytes(head[start:start + 8], 'big')
+    if plausible and not _UNIX_MIN_US < first < _UNIX_MAX_US:
+        return False
+    for _ in range(3):
+        if at + 11 > len(head):
+            return at > start  # a whole record, then the end of a (maybe cut) file
+        if head[at + 8] not in (0xFE, 0xFD):
+            return False
+        if head[at + 8] == 0xFD and head[at + 10] & 0xFE:
+            return False  # MAVLink 2 incompat_flags other than 'signed'
+        if abs(int.from_bytes(head[at:at + 8], 'big') - first) > 86_400_000_000:
+            return False  # receive times more than a day apart [us]
+        at += 8 + frame_len(head, at + 8)
+    return True
+
 
 
 @dataclass(frozen=True, slots=True)
@@ -242,7 +276,7 @@ def _replay_kernel():
                         arena[ao:ao + mlen] = buf[fs + hl:fs + hl + mlen]
                         ao += mlen
                     else:
-                        msgid = -1
+                        msgid = -2  # CRC_FAILED
                     break
                 if k == 0:
                     break

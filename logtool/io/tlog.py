@@ -40,9 +40,20 @@ from logtool.io.ardupilot import (
     version_line,
     wrap_yaw,
 )
+from logtool.io.filemap import map_file
 from logtool.io.mapping import build_channels
-from logtool.io.mavlink_frames import BAD, OK, UNKNOWN, Frames, dialect, frame_len, scan
+from logtool.io.mavlink_frames import (
+    BAD,
+    CRC_FAILED,
+    OK,
+    UNKNOWN,
+    Frames,
+    dialect,
+    first_record,
+    scan,
+)
 from logtool.io.protocol import LogFormat
+from logtool.io.tlog_clock import frame_times
 from logtool.model import (
     FlightLog,
     SourceInfo,
@@ -50,10 +61,11 @@ from logtool.model import (
     make_channel,
     make_messages,
     syslog_severity,
-    to_seconds,
 )
 
 _AUTOPILOT_INVALID: Final = 8
+SNIFF_BYTES: Final = 1 << 20  # where the first record is looked for in any file [bytes]
+SNIFF_TLOG_BYTES: Final = 1 << 26  # ... and in a file named .tlog
 _BYTES_MIN: Final = 32  # uint8 arrays this long are kept as one bytes column, not N columns
 _NUMPY_TYPES: Final = {'float': '<f4', 'double': '<f8', 'uint8_t': 'u1', 'int8_t': 'i1',
                        'uint16_t': '<u2', 'int16_t': '<i2', 'uint32_t': '<u4', 'int32_t': '<i4',
@@ -67,53 +79,62 @@ class TlogReader:
 
     @staticmethod
     def sniff(path: Path, head: bytes) -> bool:
-        """Recognise [8-byte time][0xFE or 0xFD frame] records: the first three must line up."""
-        if len(head) < 16 or head[8] not in (0xFE, 0xFD):
+        """Recognise [8-byte time][0xFE or 0xFD frame] records: three must line up.
+
+        They may start anywhere in the first SNIFF_BYTES (a ground station's leading bytes):
+        pymavlink reads from the first frame it finds, and so does the reader. Past byte 0 the
+        receive times must also be plausible UNIX times.
+        """
+        if len(head) < 16:
             return False
         if path.is_file():
+            limit = SNIFF_TLOG_BYTES if path.suffix.lower() == '.tlog' else SNIFF_BYTES
             with path.open('rb') as fh:
-                head = fh.read(3 * (8 + 280))  # three records of the longest frame
-        at, first = 0, int.from_bytes(head[:8], 'big')
-        for _ in range(3):
-            if at + 11 > len(head):
-                return at > 0  # a whole record, then the end of a (maybe cut) file
-            if head[at + 8] not in (0xFE, 0xFD):
-                return False
-            if head[at + 8] == 0xFD and head[at + 10] & 0xFE:
-                return False  # MAVLink 2 incompat_flags other than 'signed'
-            if abs(int.from_bytes(head[at:at + 8], 'big') - first) > 86_400_000_000:
-                return False  # receive times more than a day apart [us]
-            at += 8 + frame_len(head, at + 8)
-        return True
+                head = fh.read(limit)
+        return first_record(head) is not None
 
     def read(self, path: Path, *, mapping: Path | None = None) -> FlightLog:
         """Decode a .tlog; bad-CRC frames are dropped (as pymavlink drops them) and reported.
 
+        Time: the autopilot's time_boot_ms / time_usec where a message has it, other messages
+        placed on that clock by receive time (logtool/io/tlog_clock.py); t = 0 is the first
+        message.
+
         Raises:
             CorruptLogError: no MAVLink message could be decoded.
         """
-        data = np.frombuffer(path.read_bytes(), dtype=np.uint8)
+        data = map_file(path)
         frames = scan(data)
         if not np.any(frames.kind == OK):
             raise CorruptLogError(path, 'no MAVLink frame with a valid checksum found', offset=0)
-        topics, counts = decode(frames)
-        good = frames.stamp[frames.kind != BAD]
-        end = float(good[-1].astype(np.float64) - good[0].astype(np.float64)) * 1e-6
+        topics, counts, t, reboots = decode(frames)
+        ok = np.flatnonzero(frames.kind == OK)
+        end = float(np.max(t[ok]))
         issues = [replace(i, t=end) if i.kind == 'truncated' else i
                   for i in _issues(frames, len(data))]
-        return _flight_log(path, topics, counts, issues, int(good[0]), mapping)
+        lead = first_record(data[:SNIFF_TLOG_BYTES].tobytes())
+        if lead:
+            issues.insert(0, ImportIssue('corrupt', f'the first MAVLink record starts at byte '
+                                         f'{lead}; the {lead} bytes before it are not MAVLink '
+                                         'and were skipped', t=0.0))
+        if reboots:
+            issues.append(ImportIssue('time_jump', f'the vehicle clock (time_boot_ms) went back '
+                                      f'{reboots} time(s) (reboot or wrap); the log time '
+                                      'continues by receive time there'))
+        first = ok[np.argmin(t[ok])]
+        t0_us = float(frames.stamp[first]) - t[first] * 1e6
+        return _flight_log(path, topics, counts, issues, t0_us, mapping)
 
 
-def decode(frames: Frames) -> tuple[dict[str, pd.DataFrame], dict[str, int]]:
+def decode(frames: Frames) -> tuple[dict[str, pd.DataFrame], dict[str, int], np.ndarray, int]:
     """Decode each (dialect, message id) with one structured read; split by sender.
 
     Returns:
-        Topics keyed 'NAME' / 'NAME.N' indexed by t [s] from the first message, and the number
-        of messages per pymavlink type name (UNKNOWN_<id> and BAD_DATA included).
+        Topics keyed 'NAME' / 'NAME.N' indexed by t [s] from the first message (each sorted
+        by its time), the number of messages per pymavlink type name (UNKNOWN_<id> and
+        BAD_DATA included), every frame's t [s] (NaN for frames that are not messages), and
+        the number of vehicle-clock reboots/wraps.
     """
-    # float64 holds receive times [us since 1970] exactly; damaged ones may exceed int64
-    stamp = frames.stamp.astype(np.float64)
-    t = to_seconds(stamp, scale=1e-6, t0=float(stamp[frames.kind != BAD][0]))
     key = frames.msgid.astype(np.int64) * 2 + frames.v2
     key[frames.kind != OK] = -1
     order = np.argsort(key, kind='stable')
@@ -133,13 +154,18 @@ def decode(frames: Frames) -> tuple[dict[str, pd.DataFrame], dict[str, int]]:
         counts[f'UNKNOWN_{int(msgid)}'] = int(n)
     sender = frames.system.astype(np.int64) * 256 + frames.component
     autopilot = _autopilot_source(groups.get('HEARTBEAT'), sender)
+    t, reboots = frame_times(frames, groups, sender, autopilot)
     topics: dict[str, pd.DataFrame] = {}
     for name, g in groups.items():
         for key_name, (idx, cols) in _by_sender(name, g, sender, autopilot):
             cols['srcSystem'] = frames.system[idx]
             cols['srcComponent'] = frames.component[idx]
-            topics[key_name] = pd.DataFrame(cols, index=pd.Index(t[idx], name='t'), copy=False)
-    return topics, counts
+            ti = t[idx]
+            frame = pd.DataFrame(cols, index=pd.Index(ti, name='t'), copy=False)
+            if np.any(ti[1:] < ti[:-1]):  # the vehicle sampled them in another order
+                frame = frame.iloc[np.argsort(ti, kind='stable')]
+            topics[key_name] = frame
+    return topics, counts, t, reboots
 
 
 def _payload_columns(frames: Frames, idx: np.ndarray, cls: type) -> dict[str, np.ndarray]:
@@ -248,11 +274,17 @@ def _by_sender(name: str, groups: list[tuple[np.ndarray, dict[str, np.ndarray]]]
 def _issues(frames: Frames, size: int) -> list[ImportIssue]:
     """Report dropped (bad CRC / bad prefix) bytes and a cut-off last record."""
     issues = []
-    bad = frames.kind == BAD
+    crc = (frames.kind == BAD) & (frames.msgid == CRC_FAILED)
+    if np.any(crc):
+        issues.append(ImportIssue('corrupt', f'{int(np.count_nonzero(crc))} MAVLink frames '
+                                  f'({int(frames.length[crc].sum())} bytes) failed their checksum '
+                                  '(CRC) and were dropped, as pymavlink drops them'))
+    bad = (frames.kind == BAD) & ~crc
     if np.any(bad):
         issues.append(ImportIssue('corrupt', f'{int(np.count_nonzero(bad))} pieces of bad data '
-                                  f'({int(frames.length[bad].sum())} bytes: bad checksum or no '
-                                  'MAVLink start byte) were dropped, as pymavlink drops them'))
+                                  f'({int(frames.length[bad].sum())} bytes: no MAVLink start '
+                                  'byte or a malformed header) were skipped, as pymavlink skips '
+                                  'them'))
     if frames.leftover:
         issues.append(ImportIssue('truncated', f'the log ends inside a record; the last '
                                   f'{frames.leftover} of {size} bytes formed no message'))
@@ -268,7 +300,7 @@ _PX4_INT_TYPES: Final = {1: (0xFF, False), 2: (0xFF, True), 3: (0xFFFF, False),
 
 
 def _flight_log(path: Path, topics: dict[str, pd.DataFrame], counts: dict[str, int],
-                issues: list[ImportIssue], t0_us: int, mapping: Path | None) -> FlightLog:
+                issues: list[ImportIssue], t0_us: float, mapping: Path | None) -> FlightLog:
     """Parameters (last PARAM_VALUE per id), messages, mode, channels and source of a tlog."""
     hb = topics.get('HEARTBEAT')
     autopilot = int(hb['autopilot'].iloc[0]) if hb is not None and len(hb) else None
