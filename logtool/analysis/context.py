@@ -213,15 +213,22 @@ class Flight:
         return self.phases.in_air_mask(self.attitude_t)
 
 
-def sustained(t: np.ndarray, cond: np.ndarray, min_s: float) -> list[tuple[float, float]]:
-    """Spans (t0, t1) [s] where `cond` holds on consecutive samples for at least `min_s`."""
+def sustained(t: np.ndarray, cond: np.ndarray, min_s: float,
+              bridge_s: float = 0.0) -> list[tuple[float, float]]:
+    """Spans (t0, t1) [s] where `cond` holds for at least `min_s`, counting interruptions
+    shorter than `bridge_s` as held (a tumbling vehicle passes a limit and back)."""
     cond = np.asarray(cond, dtype=bool)
     if not cond.any():
         return []
     edges = np.diff(np.r_[0, cond.astype(np.int8), 0])
     starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
-    return [(float(t[a]), float(t[b])) for a, b in zip(starts, stops, strict=True)
-            if t[b] - t[a] >= min_s]
+    spans: list[list[float]] = []
+    for a, b in zip(starts, stops, strict=True):
+        if spans and t[a] - spans[-1][1] <= bridge_s:
+            spans[-1][1] = float(t[b])
+        else:
+            spans.append([float(t[a]), float(t[b])])
+    return [(a, b) for a, b in spans if b - a >= min_s]
 
 
 def deg(rad: float) -> float:

@@ -28,6 +28,7 @@ ERROR_HOLD_S = 1.0
 TILT_LIMIT = np.radians(60.0)
 TILT_HOLD_S = 0.3
 TILT_COMMANDED = np.radians(45.0)
+BRIDGE_S = 0.2           # a tumbling vehicle dips back under a limit this briefly [s]
 IMPACT_G = 3.0
 G = 9.80665
 CRASH_WINDOW_S = 10.0
@@ -147,13 +148,13 @@ def _attitude_signs(fl: Flight) -> list[tuple[float, str, str, str | None]]:
     if err is not None:
         for k, axis in enumerate(('roll', 'pitch')):
             e = np.abs(err[:, k])
-            for a, b in sustained(t, air & (e > ERROR_LIMIT), ERROR_HOLD_S):
+            for a, b in sustained(t, air & (e > ERROR_LIMIT), ERROR_HOLD_S, BRIDGE_S):
                 sel = (t >= a) & (t <= b)
                 out.append((a, 'loss', f'{axis} error beyond {deg(ERROR_LIMIT):.0f} deg from '
                             f'{a:.2f} s (peak {deg(np.nanmax(e[sel])):.0f} deg)', axis))
                 break
     tilt_ok = np.ones(len(t), bool) if fl.tilt_sp is None else fl.tilt_sp < TILT_COMMANDED
-    for a, b in sustained(t, air & (fl.tilt > TILT_LIMIT) & tilt_ok, TILT_HOLD_S):
+    for a, b in sustained(t, air & (fl.tilt > TILT_LIMIT) & tilt_ok, TILT_HOLD_S, BRIDGE_S):
         sel = (t >= a) & (t <= b)
         out.append((a, 'loss', f'tilt past {deg(TILT_LIMIT):.0f} deg at {a:.2f} s (peak '
                     f'{deg(np.nanmax(fl.tilt[sel])):.0f} deg)', None))
@@ -220,9 +221,18 @@ def _spikes(fl: Flight, t0: float, t1: float) -> list[tuple[float, str, str]]:
 
 
 def first_loss(fl: Flight) -> float | None:
-    """Time [s] of the first attitude sign of a loss of control, or None."""
+    """Time [s] the attitude first passed a loss-of-control limit (error or tilt, even briefly)
+    when a loss of control is confirmed later, or None."""
     att = _attitude_events(fl)
-    return min((e[0] for e in att), default=None)
+    if not att:
+        return None
+    t, air = fl.attitude_t, fl.attitude_in_air
+    past = air & (fl.tilt > TILT_LIMIT)
+    if fl.attitude_error is not None:
+        past |= air & np.any(np.abs(fl.attitude_error) > ERROR_LIMIT, axis=1)
+    confirmed = min(e[0] for e in att)
+    past &= t >= confirmed - 5.0   # the excursions that led into it, not an earlier flip
+    return min(float(t[np.argmax(past)]) if past.any() else np.inf, confirmed)
 
 
 def _falling(fl: Flight, t_end: float) -> bool:

@@ -23,6 +23,7 @@ AT_CEILING = 0.97      # ... within 3 % of the range below the ceiling
 MIN_FAIL_S = 0.5       # a failure pattern must hold this long [s]
 WORKED_S = 1.0         # the motor must have worked in the air this long before [s]
 OTHERS_HIGH = 0.75     # the highest of the other motors rises to 75 % of the range
+OTHERS_RISE = 0.08     # ... or at least this much above its level before
 FROZEN_OTHERS_MOVE = 0.05   # the others move over 5 % of the command range meanwhile
 ERROR_GROWS = np.radians(10.0)   # attitude error toward the weak side [rad]
 SAT_WORTH, SAT_SHOULD = 0.02, 0.10   # fraction of in-air time at the ceiling
@@ -61,82 +62,133 @@ def _onset_back(x: np.ndarray, i0: int, rising: bool, lookback: int) -> int:
 
 
 def motor_failure(fl: Flight) -> list[Finding]:
-    """One motor at its floor (or removed) while the others rise, or one motor pinned at its
-    ceiling with the opposite one at its floor while the vehicle sags toward it."""
+    """Per motor, the earliest of: its output cut to the floor (or removed) while the others
+    rise; its output frozen while the others move; its command pinned at the ceiling while the
+    vehicle sags toward it and goes out of control (or its rotor speed collapses)."""
     if not fl.has_motors or fl.motor.shape[1] < 3 or not fl.motor_in_air.any():
         return []
-    u, t, air = fl.unit, fl.motor_t, fl.motor_in_air
     live = np.flatnonzero(fl.live)
     if len(live) < 3:
         return []
     worked = _cumulative_air(fl)
-    findings: list[Finding] = []
-    side = drop_side(fl, t)
+    side = drop_side(fl, fl.motor_t)
+    findings = []
     for i in live:
         others = [j for j in live if j != i]
-        ui = u[:, i]
-        removed = ~np.isfinite(ui) | (ui < -0.05)
-        at_floor = removed | (ui <= AT_FLOOR)
-        oth = u[:, others]
-        with np.errstate(invalid='ignore'):
-            high = np.nanmax(np.where(np.isfinite(oth), oth, -np.inf), axis=1) >= OTHERS_HIGH
-        # 1. output cut: i at its floor, the others rising; the onset in the air, i worked before
-        found = _first_span(t, at_floor & high, worked, air)
-        frozen = _frozen(fl.motor[:, i], fl.motor[:, others], ui)
-        stuck = _first_span(t, frozen, worked, air, min_s=max(MIN_FAIL_S, 5.0 / _rate(t)))
-        if stuck is not None:
-            k0, k1 = np.searchsorted(t, stuck[0]), np.searchsorted(t, stuck[1]) + 1
-            if np.nanmax(np.ptp(fl.motor[k0:k1][:, others], axis=0)) < FROZEN_OTHERS_MOVE:
-                stuck = None   # a calm hover: nothing moved, a repeated value means nothing
-        if stuck is not None and (found is None or stuck[0] < found[0]):
-            a, b = stuck
-            k = int(np.searchsorted(t, a))
-            findings.append(Finding(
-                'motor_failure', 'critical', f'Motor {i + 1} failed: its output stopped '
-                'following the controller', f'motor {i + 1} output frozen at '
-                f'{fl.motor[k, i]:.3f} from {t[max(k - 1, 0)]:.2f} s to {b:.2f} s (output '
-                'function removed or overridden) while the other motors kept moving',
-                span(t[max(k - 1, 0)], b), motor=int(i + 1), confidence=0.85,
-                section='actuators', plot='motor'))
-            continue
-        if found is not None:
-            a, b = found
-            k = int(np.searchsorted(t, a))
-            start = t[_onset_back(ui, k, rising=False, lookback=50)]
-            what = 'output removed' if removed[k:np.searchsorted(t, b) + 1].any() else \
-                'command at its floor'
-            peak = float(np.nanmax(oth[k:np.searchsorted(t, b) + 1]))
-            findings.append(Finding(
-                'motor_failure', 'critical', f'Motor {i + 1} failed: its output went to the '
-                'floor while the others rose', f'motor {i + 1} {what} from {start:.2f} s '
-                f'(held {b - a:.1f} s in the air from {a:.2f} s) while the other motors rose to '
-                f'{100 * peak:.0f} % of their range ({fl.limits.source})', span(start, b),
-                motor=int(i + 1), confidence=0.9, section='actuators', plot='motor'))
-            continue
-        # 2. motor or propeller dead: i pinned at its ceiling, its opposite at its floor
-        if fl.rotors is None:
-            continue
-        opposite = _opposite(fl.rotors, i, others)
-        cand = air & (ui >= AT_CEILING) & (u[:, opposite] <= AT_FLOOR)
-        if side is not None:
-            toward = side @ _unit_dir(fl.rotors, i)
-            cand &= toward >= ERROR_GROWS
-        found = _first_span(t, cand, worked, air,
-                            min_s=MIN_FAIL_S if side is not None else 1.0)
-        if found is not None:
-            a, b = found
-            k = int(np.searchsorted(t, a))
-            start = t[_onset_back(ui, k, rising=True, lookback=50)]
-            sag = '' if side is None else (
-                f'; the vehicle sagged {deg(np.nanmax(toward[k:np.searchsorted(t, b) + 1])):.0f}'
-                f' deg toward it')
-            findings.append(Finding(
-                'motor_failure', 'critical', f'Motor {i + 1} failed: commanded to its ceiling '
-                'without holding its corner', f'motor {i + 1} at its ceiling from {a:.2f} s '
-                f'(rising from {start:.2f} s) while the opposite motor {opposite + 1} sat at its '
-                f'floor{sag}', span(start, b), motor=int(i + 1),
-                confidence=0.8 if side is not None else 0.6, section='actuators', plot='motor'))
+        got = [f for f in (_cut(fl, i, others, worked, side), _stuck(fl, i, others, worked),
+                           _dead(fl, i, others, worked, side)) if f is not None]
+        if got:
+            findings.append(min(got, key=lambda f: f.t[0]))
     return findings
+
+
+def _cut(fl: Flight, i: int, others: list[int], worked: np.ndarray,
+         side: np.ndarray | None) -> Finding | None:
+    """Output at its floor or removed (NaN / below the armed range) while the others rise."""
+    t, u = fl.motor_t, fl.unit
+    ui = u[:, i]
+    removed = ~np.isfinite(ui) | (ui < -0.05)
+    for a, b in sustained(t, removed | (ui <= AT_FLOOR), MIN_FAIL_S, 0.05):
+        k = int(np.searchsorted(t, a))
+        if not (fl.motor_in_air[k] and worked[k] >= WORKED_S):
+            continue
+        pre = (t >= a - 1.0) & (t < a)
+        post = (t >= a) & (t <= a + 1.0)
+        oth = u[:, others]
+        if not (pre.any() and post.any()):
+            continue
+        before = float(np.nanmean(oth[pre]))
+        peak = float(np.nanmax(oth[post]))
+        if peak < max(before + OTHERS_RISE, OTHERS_HIGH * 0.8):
+            continue
+        if np.any(np.mean(oth[post] <= AT_FLOOR, axis=0) >= 0.5):
+            continue   # a pair at the floor: the controller's answer to an attitude error
+        if side is not None:
+            toward = side[post] @ _unit_dir(fl.rotors, i) if fl.rotors is not None else None
+            if toward is not None and not np.nanmax(toward, initial=-np.inf) >= ERROR_GROWS:
+                continue   # a cut motor's corner drops; this one did not
+        start = t[_onset_back(ui, k, rising=False, lookback=50)]
+        kb = int(np.searchsorted(t, b))
+        what = 'output removed' if removed[k:kb + 1].any() else 'command at its floor'
+        return Finding(
+            'motor_failure', 'critical', f'Motor {i + 1} failed: its output went to the floor '
+            'while the others rose', f'motor {i + 1} {what} from {start:.2f} s (held '
+            f'{b - a:.1f} s) while the other motors rose from {100 * before:.0f} % to '
+            f'{100 * peak:.0f} % of their range ({fl.limits.source})', span(start, b),
+            motor=int(i + 1), confidence=0.9, section='actuators', plot='motor')
+    return None
+
+
+def _stuck(fl: Flight, i: int, others: list[int], worked: np.ndarray) -> Finding | None:
+    """Output frozen at one value while the others move over 5 % of their range."""
+    t = fl.motor_t
+    frozen = _frozen(fl.motor[:, i], fl.motor[:, others], fl.unit[:, i])
+    for a, b in sustained(t, frozen, max(MIN_FAIL_S, 5.0 / _rate(t))):
+        k0, k1 = int(np.searchsorted(t, a)), int(np.searchsorted(t, b)) + 1
+        if not (fl.motor_in_air[k0] and worked[k0] >= WORKED_S):
+            continue
+        if np.nanmax(np.ptp(fl.motor[k0:k1][:, others], axis=0)) < FROZEN_OTHERS_MOVE:
+            continue   # a calm hover: nothing moved, a repeated value means nothing
+        start = t[max(k0 - 1, 0)]
+        return Finding(
+            'motor_failure', 'critical', f'Motor {i + 1} failed: its output stopped following '
+            'the controller', f'motor {i + 1} output frozen at {fl.motor[k0, i]:.3f} from '
+            f'{start:.2f} s to {b:.2f} s (output function removed or overridden) while the '
+            'other motors kept moving', span(start, b), motor=int(i + 1), confidence=0.85,
+            section='actuators', plot='motor')
+    return None
+
+
+def _dead(fl: Flight, i: int, others: list[int], worked: np.ndarray,
+          side: np.ndarray | None) -> Finding | None:
+    """Command pinned at the ceiling alone while the vehicle sags toward the motor, then loses
+    control (a quadrotor cannot hold attitude on the others) or the rotor speed collapses."""
+    if fl.rotors is None:
+        return None
+    from logtool.analysis.flight import first_loss
+
+    t, u = fl.motor_t, fl.unit
+    ui = u[:, i]
+    lost = first_loss(fl)
+    for a, b in sustained(t, fl.motor_in_air & (ui >= AT_CEILING), MIN_FAIL_S, 0.05):
+        k0, k1 = int(np.searchsorted(t, a)), int(np.searchsorted(t, b)) + 1
+        if worked[k0] < WORKED_S or np.any(np.mean(u[k0:k1][:, others] >= AT_CEILING,
+                                                   axis=0) >= 0.5):
+            continue   # several motors at the ceiling: thrust_loss's case
+        k = _onset_back(ui, k0, rising=True, lookback=50)
+        start = float(t[k])
+        early = (t >= start) & (t <= a + 0.1)
+        toward = None if side is None else float(np.nanmax(side[early] @ _unit_dir(fl.rotors, i)))
+        if toward is not None and toward < ERROR_GROWS:
+            continue
+        slow = _rotor_collapsed(fl, i, others, a, b)
+        if not (slow or (lost is not None and start - 0.5 <= lost <= start + 2.0)):
+            continue
+        how = 'its rotor speed collapsed' if slow else \
+            f'the vehicle went out of control at {lost:.2f} s'
+        sag = '' if toward is None else f'; the vehicle sagged {deg(toward):.0f} deg toward it'
+        return Finding(
+            'motor_failure', 'critical', f'Motor {i + 1} failed: commanded to its ceiling '
+            'without holding its corner', f'motor {i + 1} at its ceiling from {a:.2f} s '
+            f'(rising from {start:.2f} s), no other motor there{sag}; {how}', span(start, b),
+            motor=int(i + 1), confidence=0.9 if slow else 0.75, section='actuators',
+            plot='motor')
+    return None
+
+
+def _rotor_collapsed(fl: Flight, i: int, others: list[int], a: float, b: float) -> bool:
+    """True if the measured rotor speed of motor i is below 30 % of the others' in [a, b]."""
+    if not fl.log.has('rotor_speed'):
+        return False
+    rpm = fl.log.channel('rotor_speed')
+    if rpm.shape[1] != fl.motor.shape[1]:
+        return False
+    tr = rpm.index.to_numpy()
+    sel = (tr >= a) & (tr <= b)
+    if sel.sum() < 2:
+        return False
+    w = np.abs(rpm.to_numpy()[sel])
+    return bool(np.nanmedian(w[:, i]) < 0.3 * np.nanmedian(w[:, others]))
 
 
 def _rate(t: np.ndarray) -> float:
@@ -149,22 +201,6 @@ def _frozen(mi: np.ndarray, others: np.ndarray, ui: np.ndarray) -> np.ndarray:
     same = np.r_[False, mi[1:] == mi[:-1]]
     moving = np.r_[False, np.any(np.abs(np.diff(others, axis=0)) > 0, axis=1)]
     return same & moving & (ui > AT_FLOOR) & (ui < AT_CEILING)
-
-
-def _opposite(rotors, i: int, others: list[int]) -> int:
-    """The motor whose arm points most nearly away from motor i."""
-    d = _unit_dir(rotors, i)
-    return min(others, key=lambda j: float(_unit_dir(rotors, j) @ d))
-
-
-def _first_span(t: np.ndarray, cand: np.ndarray, worked: np.ndarray, air: np.ndarray, *,
-                min_s: float = MIN_FAIL_S) -> tuple[float, float] | None:
-    """The first sustained span of `cand` that starts in the air after the motor worked."""
-    for a, b in sustained(t, cand, min_s):
-        k = int(np.searchsorted(t, a))
-        if air[k] and worked[k] >= WORKED_S:
-            return a, b
-    return None
 
 
 def thrust_loss(fl: Flight, *, exclude: list[Finding] | None = None) -> list[Finding]:

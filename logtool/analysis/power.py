@@ -14,12 +14,14 @@ import numpy as np
 
 from logtool.analysis.context import Flight
 from logtool.analysis.findings import Finding, span
+from logtool.model import resample
 
 LAND_WORTH, LAND_SHOULD = 3.5, 3.3     # V per cell under load at landing
 SAG_WORTH, SAG_SHOULD = 0.5, 0.8       # V per cell, rest to in-air minimum
 BROWNOUT_CELL = 3.0                    # V per cell in the air
 VCC_MIN = 4.5                          # V board supply
 SMOOTH_S = 1.0                         # in-air minimum over 1 s medians
+ELASTIC_MIN_DV = 0.02                  # ln V range for the command-voltage fit
 
 
 def cell_count(fl: Flight, v_rest: float) -> tuple[int, str]:
@@ -92,6 +94,7 @@ def power(fl: Flight, *, until: float | None = None) -> list[Finding]:
             f'{t[low][0]:.1f} s (minimum {np.min(v[low]):.2f} V)', span(t[low][0], t[low][-1]),
             confidence=0.75, section='summary'))
     findings += _board_supply(fl, until)
+    findings += _uncompensated(fl, t, v, ok, until)
     if np.isfinite(cur[air]).sum() >= 10:
         c = cur[air]
         base = float(np.nanpercentile(c, 99))
@@ -104,6 +107,41 @@ def power(fl: Flight, *, until: float | None = None) -> list[Finding]:
                 f'{np.nanmax(c):.0f} A, in-air median {med:.1f} A) from {t[air][spikes[0]]:.1f} s',
                 span(t[air][spikes[0]], t[air][spikes[-1]]), confidence=0.6, section='summary'))
     return findings
+
+
+def _uncompensated(fl: Flight, t: np.ndarray, v: np.ndarray, ok: np.ndarray,
+                   until: float | None) -> list[Finding]:
+    """Hover command against pack voltage: d ln(command) / d ln(V) near -1 means the thrust per
+    command falls with the voltage (no battery compensation); near 0 the ESCs or the mixer
+    compensate. Needs 10 s of hover over which the voltage changes by 2 % or more."""
+    if not fl.has_motors:
+        return []
+    hover = fl.phases.hover_mask(t) & ok
+    if until is not None:
+        hover &= t < until
+    if hover.sum() < 10:
+        return []
+    th = t[hover]
+    cmd = np.nanmean(resample(fl.log.channel('motor'), th).to_numpy(), axis=1)
+    keep = np.isfinite(cmd) & (cmd > 0.05)
+    lv, lc = np.log(v[hover][keep]), np.log(cmd[keep])
+    if len(lv) < 10 or np.ptp(lv) < ELASTIC_MIN_DV or (th[keep][-1] - th[keep][0]) < 10.0:
+        return []
+    A = np.column_stack([np.ones(len(lv)), lv - lv.mean()])
+    coef, _res, *_ = np.linalg.lstsq(A, lc, rcond=None)
+    dof = max(len(lv) - 2, 1)
+    sigma = float(np.sqrt(np.sum((lc - A @ coef) ** 2) / dof))
+    stderr = sigma / float(np.sqrt(np.sum((lv - lv.mean()) ** 2)))
+    e = float(coef[1])
+    if not (e < -0.5 and e + 2 * stderr < -0.25):
+        return []
+    return [Finding(
+        'power', 'worth_a_look', 'The motors lose thrust as the pack voltage falls: enable '
+        'battery voltage compensation (ArduPilot MOT_BAT_VOLT_MAX/MIN, PX4 thrust compensation)',
+        f'in steady hover the mean command rose as the voltage fell from {np.exp(lv.max()):.2f} '
+        f'to {np.exp(lv.min()):.2f} V: d ln(command) / d ln(V) = {e:.2f} ± {stderr:.2f} (-1: '
+        'uncompensated, 0: compensated)', span(th[keep][0], th[keep][-1]),
+        confidence=float(np.clip(-e, 0.3, 0.9)), section='actuators', plot='motor')]
 
 
 def _board_supply(fl: Flight, until: float | None) -> list[Finding]:
