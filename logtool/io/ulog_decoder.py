@@ -17,6 +17,8 @@ or too short for its type, a format without a timestamp), this decoder records t
 
 from __future__ import annotations
 
+import contextlib
+import mmap
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -395,7 +397,7 @@ class UlogFile:
             self._has_sync = False
         # pyulog then tries every byte; all-zero headers are all corrupt: skip zero runs at once
         if pos + 3 <= len(buf) and not (buf[pos] or buf[pos + 1] or buf[pos + 2]):
-            nxt = max(pos, min(_next_nonzero(buf, pos) - 2, read_until - 2))
+            nxt = max(pos, min(_next_nonzero(self._obj, buf, pos) - 2, read_until - 2))
             if nxt - pos > 64:
                 self._corrupt(pos, f'{nxt - pos} zero bytes skipped')
             return nxt
@@ -411,28 +413,46 @@ class UnknownIncompatibleFlagError(Exception):
     """The log sets an incompatible flag this decoder does not know."""
 
 
+_CHUNK: Final = 8 << 20  # bytes scanned at a time when searching far ahead
+
+
 def _find(obj: object, buf: memoryview, needle: bytes, pos: int) -> int:
-    """Offset of the first `needle` at or after `pos` (no copy of bytes or mmap), or -1."""
-    find = getattr(obj, 'find', None)
-    if find is not None:
-        return find(needle, pos)
-    chunk = 16 << 20
+    """Offset of the first `needle` at or after `pos`, or -1.
+
+    Scans chunk by chunk; chunks without the needle's first byte (zero padding) are skipped by
+    numpy and, for a mapped file, released from memory after the scan.
+    """
+    arr = np.frombuffer(buf, dtype=np.uint8)
     start = pos
-    while start < len(buf):
-        found = bytes(buf[start:start + chunk + len(needle) - 1]).find(needle)
-        if found >= 0:
-            return start + found
-        start += chunk
+    while start < len(arr):
+        part = arr[start:start + _CHUNK + len(needle) - 1]
+        if (part == needle[0]).any():
+            found = part.tobytes().find(needle)
+            if found >= 0:
+                return start + found
+        _release(obj, start, _CHUNK)
+        start += _CHUNK
     return -1
 
 
-def _next_nonzero(buf: memoryview, pos: int) -> int:
+def _next_nonzero(obj: object, buf: memoryview, pos: int) -> int:
     """Offset of the first nonzero byte at or after `pos` (the length if none), chunk by chunk."""
     arr = np.frombuffer(buf, dtype=np.uint8)
-    chunk = 8 << 20
     while pos < len(arr):
-        part = arr[pos:pos + chunk]
+        part = arr[pos:pos + _CHUNK]
         if part.any():
             return pos + int(np.argmax(part != 0))
-        pos += chunk
+        _release(obj, pos, _CHUNK)
+        pos += _CHUNK
     return len(arr)
+
+
+def _release(obj: object, start: int, length: int) -> None:
+    """Drop the scanned pages of a mapped file from this process (they stay in the page cache)."""
+    if isinstance(obj, mmap.mmap) and hasattr(mmap, 'MADV_DONTNEED'):
+        page = mmap.PAGESIZE
+        lo = -(-start // page) * page
+        hi = (start + length) // page * page
+        if hi > lo:
+            with contextlib.suppress(OSError, ValueError):
+                obj.madvise(mmap.MADV_DONTNEED, lo, min(hi, len(obj)) - lo)
