@@ -35,7 +35,12 @@ class MissingChannelError(LogtoolError, KeyError):
         return str(self.args[0]) if self.args else 'missing channel'
 
 
-class MappingError(LogtoolError):
+class ConfigError(LogtoolError):
+    """Bad configuration: an airframe, mapping or gains file, or an option value, outside what
+    it allows (the CLI maps it to exit code 2, bad usage)."""
+
+
+class MappingError(ConfigError):
     """A CSV/Parquet mapping file is malformed or does not match the data."""
 
 

@@ -33,7 +33,11 @@ def test_info_json_on_every_shared_log(name: str) -> None:
         assert isinstance(key, str) and isinstance(stats['count'], int)
         assert stats['rate_hz'] is None or isinstance(stats['rate_hz'], float)
     ref = _manifest().get(name, {}).get('characterization', {})
-    if 'duration_s' in ref:
+    if 'duration_s' in ref and any('far outside' in i for i in out['issues']):
+        # stray far-off stamps are excluded with an issue (pyulog_sample_log_small: one mission
+        # message at 1174 s in 6.5 s of data): the duration follows the bulk
+        assert out['duration_s'] <= ref['duration_s'] + 0.6
+    elif 'duration_s' in ref:
         assert out['duration_s'] == pytest.approx(ref['duration_s'], abs=0.6)
 
 

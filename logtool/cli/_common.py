@@ -11,7 +11,7 @@ import typer
 from rich.console import Console
 from rich.markup import escape
 
-from logtool.errors import LogReadError, LogtoolError
+from logtool.errors import ConfigError, LogReadError, LogtoolError
 
 err_console = Console(stderr=True, highlight=False, soft_wrap=True)
 
@@ -28,7 +28,7 @@ def cli_errors() -> Iterator[None]:
     """Turn logtool errors into one red line: exit 2 for unreadable logs, 1 for the rest."""
     try:
         yield
-    except LogReadError as err:
+    except (LogReadError, ConfigError) as err:  # not a log / bad usage: exit 2
         err_console.print(f'[red]error:[/] {escape(str(err))}')
         raise typer.Exit(code=2) from None
     except LogtoolError as err:

@@ -22,6 +22,7 @@ value = raw * scale + offset, then `normalize`. Fields named in a source must al
 
 from __future__ import annotations
 
+import string
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -97,22 +98,51 @@ def parse_mapping(data: Mapping[str, Any], *, origin: str) -> Mapping_:
             raise MappingError(msg)
         if isinstance(sources, dict):
             sources = [sources]
+        if not isinstance(sources, list):
+            msg = f'{origin}: [{channel}] must be a table or [[{channel}]] tables, got {sources!r}'
+            raise MappingError(msg)
         out[channel] = [_parse_source(channel, s, origin=origin) for s in sources]
     return out
+
+
+def _number(value: Any, where: str) -> float:
+    """A finite TOML number (not a bool), else one MappingError naming the key."""
+    if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value):
+        msg = f'{where}: expected a finite number, got {value!r}'
+        raise MappingError(msg)
+    return float(value)
+
+
+def _pattern(value: Any, where: str) -> None:
+    """A numbered-column pattern must be text using only {i} (from 0) and/or {n} (from 1)."""
+    text = value if isinstance(value, str) else value.get('field') if isinstance(value, dict) \
+        else None
+    if not isinstance(text, str):
+        return  # _rule names the wrong type
+    try:
+        fields = [(f, spec, conv) for _, f, spec, conv in string.Formatter().parse(text)
+                  if f is not None]
+    except ValueError as err:
+        msg = f'{where}: {text!r} is not a pattern ({err}); use {{i}} (from 0) or {{n}} (from 1)'
+        raise MappingError(msg) from None
+    if not fields or any(f not in {'i', 'n'} or spec or conv for f, spec, conv in fields):
+        msg = (f'{where}: {text!r} must number its columns with {{i}} (from 0) or {{n}} '
+               '(from 1) and nothing else')
+        raise MappingError(msg)
 
 
 def _rule(value: Any, *, where: str, scale: float = 1.0, offset: float = 0.0) -> ColumnRule:
     if isinstance(value, str):
         return ColumnRule(value, scale, offset)
     if isinstance(value, dict) and set(value) == {'value'}:
-        return ColumnRule('', value=float(value['value']))
+        return ColumnRule('', value=_number(value['value'], f'{where}.value'))
     if isinstance(value, dict) and isinstance(value.get('field'), str):
         extra = set(value) - {'field', 'scale', 'offset'}
         if extra:
-            msg = f'{where}: unknown keys {sorted(extra)}'
+            msg = f'{where}: unknown keys {sorted(extra)}; allowed: field, scale, offset'
             raise MappingError(msg)
-        return ColumnRule(value['field'], float(value.get('scale', scale)),
-                          float(value.get('offset', offset)))
+        return ColumnRule(value['field'], _number(value.get('scale', scale), f'{where}.scale'),
+                          _number(value.get('offset', offset), f'{where}.offset'))
     msg = (f'{where}: expected a field name, {{ field = ..., scale = ... }} or {{ value = ... }}, '
            f'got {value!r}')
     raise MappingError(msg)
@@ -124,7 +154,17 @@ def _parse_source(channel: str, src: Any, *, origin: str) -> ChannelSource:
         msg = f'{where} needs topic = "..."'
         raise MappingError(msg)
     spec = CHANNELS[channel]
-    scale, offset = float(src.get('scale', 1.0)), float(src.get('offset', 0.0))
+    scale = _number(src.get('scale', 1.0), f'{where}.scale')
+    offset = _number(src.get('offset', 0.0), f'{where}.offset')
+    for key in ('time', 'normalize', 'prefer'):
+        if src.get(key) is not None and not isinstance(src[key], str):
+            msg = f'{where}.{key}: expected text, got {src[key]!r}'
+            raise MappingError(msg)
+    count = src.get('count')
+    if count is not None and (isinstance(count, bool) or not isinstance(count, int)
+                              or not 1 <= count <= 64):
+        msg = f'{where}.count: expected a whole number 1..64, got {count!r}'
+        raise MappingError(msg)
     columns = {k: _rule(v, where=f'{where}.{k}', scale=scale, offset=offset)
                for k, v in src.items() if k not in _SOURCE_KEYS}
     if spec.columns:
@@ -137,6 +177,7 @@ def _parse_source(channel: str, src: Any, *, origin: str) -> ChannelSource:
             raise MappingError(msg)
     pattern = None
     if 'pattern' in src:
+        _pattern(src['pattern'], f'{where}.pattern')
         pattern = _rule(src['pattern'], where=f'{where}.pattern', scale=scale, offset=offset)
     elif not spec.columns:
         bad = [k for k in columns if k not in numbered(spec.prefix, len(columns))]

@@ -71,15 +71,17 @@ class TabularReader:
         t, time_col = _time_axis(table, config.get('time'), path, mapping_path, issues)
         frame = table.drop(columns=[time_col] if time_col else [])
         frame.index = pd.Index(t, name='t')
+        bad = ~np.isfinite(t)
+        if bad.any():
+            issues.append(ImportIssue('corrupt', f'{int(bad.sum())} rows whose {time_col!r} cell '
+                                      'is not a number were dropped'))
+            frame = frame[~bad]
         if not frame.index.is_monotonic_increasing:
             issues.append(ImportIssue('time_jump', 'time is not monotonic; rows sorted by time'))
             frame = frame.sort_index(kind='stable')
         topic = path.stem
         topics = {topic: frame}
-        meta = config.get('meta', {})
-        if not isinstance(meta, dict) or set(meta) - _META_KEYS:
-            msg = f'{mapping_path}: [meta] takes only {sorted(_META_KEYS)}'
-            raise MappingError(msg)
+        meta = _check_meta(config.get('meta', {}), mapping_path)
         channel_tables = {k: v for k, v in config.items() if k not in {'time', 'meta'}}
         for sources in channel_tables.values():
             for src in sources if isinstance(sources, list) else [sources]:
@@ -128,15 +130,19 @@ def _time_axis(table: pd.DataFrame, time_cfg: Any, path: Path, mapping_path: Pat
                issues: list[ImportIssue]) -> tuple[np.ndarray, str | None]:
     """Return time [s from the first row] and the time column's name."""
     if time_cfg is not None:
-        if not isinstance(time_cfg, dict) or 'column' not in time_cfg:
+        if not isinstance(time_cfg, dict) or not isinstance(time_cfg.get('column'), str):
             msg = f'{mapping_path}: [time] needs column = "..." and unit = "s|ms|us|ns"'
             raise MappingError(msg)
         col, unit = time_cfg['column'], time_cfg.get('unit', 's')
+        if set(time_cfg) - {'column', 'unit'}:
+            msg = (f'{mapping_path}: [time] takes column and unit, got '
+                   f'{sorted(set(time_cfg) - {"column", "unit"})}')
+            raise MappingError(msg)
+        if not isinstance(unit, str) or unit not in TIME_UNITS:
+            msg = f'{mapping_path}: [time] unit must be one of {sorted(TIME_UNITS)}, got {unit!r}'
+            raise MappingError(msg)
         if col not in table.columns:
             msg = f'{mapping_path}: time column {col!r} is not in {path.name}'
-            raise MappingError(msg)
-        if unit not in TIME_UNITS:
-            msg = f'{mapping_path}: [time] unit must be one of {sorted(TIME_UNITS)}, got {unit!r}'
             raise MappingError(msg)
         scale = TIME_UNITS[unit]
     else:
@@ -145,13 +151,42 @@ def _time_axis(table: pd.DataFrame, time_cfg: Any, path: Path, mapping_path: Pat
             issues.append(ImportIssue('no_time', 'no time column and no mapping file: t is the '
                                       'row number, not seconds'))
             return np.arange(len(table), dtype=np.float64), None
-        scale = _guess_scale(str(col), table[col].to_numpy(np.float64))
+        numbers = pd.to_numeric(table[col], errors='coerce').to_numpy(np.float64)
+        scale = _guess_scale(str(col), numbers[np.isfinite(numbers)])
         issues.append(ImportIssue('time_unit', f'no mapping file: time from column {col!r} '
                                   f'taken as {_unit_name(scale)}'))
     raw = pd.to_numeric(table[col], errors='coerce').to_numpy(np.float64)
     if not np.isfinite(raw).any():
         raise CorruptLogError(path, f'time column {col!r} holds no numbers')
     return (raw - np.nanmin(raw)) * scale, str(col)
+
+
+def _check_meta(meta: Any, mapping_path: Path | None) -> dict[str, Any]:
+    """Validate [meta]: one MappingError naming the file, key and what it allows."""
+    if not isinstance(meta, dict) or set(meta) - _META_KEYS:
+        msg = f'{mapping_path}: [meta] takes only {sorted(_META_KEYS)}'
+        raise MappingError(msg)
+    for key in ('autopilot', 'vehicle'):
+        if key in meta and not isinstance(meta[key], str):
+            msg = f'{mapping_path}: [meta] {key} must be text, got {meta[key]!r}'
+            raise MappingError(msg)
+    if 'sitl' in meta and not isinstance(meta['sitl'], bool):
+        msg = f'{mapping_path}: [meta] sitl must be true or false, got {meta["sitl"]!r}'
+        raise MappingError(msg)
+    n = meta.get('n_motors')
+    if n is not None and (isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 16):
+        msg = f'{mapping_path}: [meta] n_motors must be a whole number 1..16, got {n!r}'
+        raise MappingError(msg)
+    for key in ('pwm_min', 'pwm_max'):
+        v = meta.get(key)
+        if v is not None and (isinstance(v, bool) or not isinstance(v, int | float)
+                              or not 0.0 <= v <= 5000.0):
+            msg = f'{mapping_path}: [meta] {key} must be a number 0..5000 [us], got {v!r}'
+            raise MappingError(msg)
+    if not meta.get('pwm_min', 1000) < meta.get('pwm_max', 2000):
+        msg = f'{mapping_path}: [meta] pwm_min must be below pwm_max'
+        raise MappingError(msg)
+    return meta
 
 
 def _guess_scale(name: str, values: np.ndarray) -> float:

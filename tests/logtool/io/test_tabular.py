@@ -100,7 +100,7 @@ def test_mapping_typo_names_the_column(tmp_path) -> None:
     with pytest.raises(MappingError, match="'gy'"):
         open_log(path)
     result = CliRunner().invoke(app, ['info', str(path)])
-    assert result.exit_code == 1 and 'gy' in result.output and 'Traceback' not in result.output
+    assert result.exit_code == 2 and 'gy' in result.output and 'Traceback' not in result.output
 
 
 def test_unknown_channel_in_mapping(tmp_path) -> None:
