@@ -258,8 +258,10 @@ def fly(stack: str, inputs: ReplayInputs, plant: RatePlant, dist: Float2D, known
 
 def what_if(log: FlightLog, stacks: Sequence[str] | None = None, *,
             plant: RatePlant | None = None, ctrl_rate_hz: float = 250.0,
-            max_duration: float | None = None) -> WhatIf:
+            max_duration: float | None = None, inertia: Float1D | None = None) -> WhatIf:
     """Fly the autopilot's own controller and every model stack on the log's identified plant.
+
+    inertia (J_x, J_y, J_z) [kg m^2], when known, puts the unexplained torque in N m.
 
     Raises:
         ReplayInputError: The log lacks rate_setpoint, gyro or torque_setpoint.
@@ -278,7 +280,8 @@ def what_if(log: FlightLog, stacks: Sequence[str] | None = None, *,
         act_native, _ = in_air(log, native.t[keep])
         try:
             plant = identify_rate_plant(native.t[keep], native['gyro'][keep],
-                                        native['torque_setpoint'][keep], active=act_native)
+                                        native['torque_setpoint'][keep], active=act_native,
+                                        inertia=inertia)
         except ValueError as err:
             raise LogtoolError(f'rate loop not identifiable: {err}') from None
     if not np.all(np.isfinite(plant.b)) or np.any(np.asarray(plant.b) <= 0):
@@ -379,3 +382,11 @@ def what_if_result(log: FlightLog, controller: str, *, max_duration: float | Non
     return ReplayResult(w.t, outputs, states, axes, controller, mode='closed', notes=notes,
                         active=w.active, tracking=f.metrics, as_flown=w.as_flown,
                         extra=blocks(w, f))
+
+
+def whatif_data(w: WhatIf) -> dict[str, Any]:
+    """JSON-ready what-if block: rows (as flown first), rules, plant, trim, spikes, units."""
+    return {'rows': dict(w.rows()), 'rules': {k: f.rule for k, f in w.flights.items()},
+            'plant': w.plant.as_table(), 'unexplained_torque': w.disturbance.trim(),
+            'spikes': [{'t': t, 'axis': a, 'z': z} for t, a, z in w.disturbance.spikes()],
+            'units': _units(), 'notes': list(w.notes)}

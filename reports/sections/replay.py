@@ -1,5 +1,7 @@
-"""Replay section: the autopilot's own rate controller replayed open loop (fidelity), and a
-closed-loop comparison of the model-based stacks on the airframe, along this flight's setpoints."""
+"""Replay section: the autopilot's own rate controller replayed open loop (fidelity); the torque
+the logged command does not explain (observers on what was applied); what-if flights of every
+stack on the rate-loop plant identified from this log, with that disturbance injected, next to
+the flight as flown; and the 6-DOF closed loop on the airframe model when there is one."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ from logtool.airframe import Airframe
 from logtool.analysis.runs import ReplayRuns
 from logtool.errors import LogtoolError
 from logtool.model import FlightLog
-from logtool.replay import ReplayResult, run_closed_loop, run_open_loop
+from logtool.replay import ReplayResult, WhatIf, run_closed_loop, run_open_loop
 from reports.figures import COLORS, decimate, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 
@@ -60,11 +62,23 @@ def build(log: FlightLog, airframe: Airframe | None,
                               'filter state, low logging rate or a firmware difference).')
     else:
         paragraphs.append(f'Open-loop replay not possible: {why}.')
+    w = getattr(runs, 'what_if', None) if runs is not None else None
+    if w is None:
+        w = _what_if(log, airframe, paragraphs)
+    if w is not None:
+        from reports.sections.replay_whatif import what_if_parts
+
+        w_tables, w_figures, w_paragraphs, w_data = what_if_parts(w)
+        tables += w_tables
+        figures += w_figures
+        paragraphs += w_paragraphs
+        data.update(w_data)
     if runs is not None:
         paragraphs += list(runs.notes)
         closed = dict(runs.closed)
     else:
         closed = _closed_loop(log, airframe, paragraphs)
+    closed = _distinct(closed, paragraphs)
     if closed:
         data['closed_loop'] = {k: r.metrics() for k, r in closed.items()}
         rows = []
@@ -74,16 +88,41 @@ def build(log: FlightLog, airframe: Airframe | None,
                                  f'{np.degrees(m[a]["max_error"]):.2f}'
                                  for a in ('roll', 'pitch', 'yaw'))))
         tables.append(Table(('stack', 'roll RMS / peak [deg]', 'pitch', 'yaw'), tuple(rows),
-                            'Closed loop on the airframe model, following the flight\'s '
+                            'Closed loop on the 6-DOF airframe model, following the flight\'s '
                             f'attitude setpoints (first {CLOSED_LOOP_MAX_S:.0f} s).'))
         figures.append(_closed_plot(closed))
         best = min(closed, key=lambda k: closed[k].metrics()['roll']['rms_error'] or np.inf)
         data['closed_loop_best'] = best
-    if result is None and not closed:
+    if result is None and not closed and w is None:
         return Section('replay', 'Replay', tuple(paragraphs),
                        missing='neither an open-loop nor a closed-loop replay could run'), []
     return Section('replay', 'Replay', tuple(paragraphs), tuple(tables), tuple(figures),
                    data=data), findings
+
+
+def _what_if(log: FlightLog, airframe: Airframe | None,
+             paragraphs: list[str]) -> WhatIf | None:
+    from logtool.replay import what_if
+
+    inertia = None
+    if airframe is not None and not airframe.missing(('J_xx', 'J_yy', 'J_zz')):
+        inertia = np.array([airframe.J_xx, airframe.J_yy, airframe.J_zz], dtype=np.float64)
+    try:
+        return what_if(log, max_duration=CLOSED_LOOP_MAX_S * 5, inertia=inertia)
+    except LogtoolError as err:
+        paragraphs.append(f'What-if flights not run: {err}.')
+        return None
+
+
+def _distinct(closed: dict[str, ReplayResult], paragraphs: list[str]) -> dict[str, ReplayResult]:
+    """Drop MC-LADRC where it is LADRC exactly (no known disturbance in that simulation)."""
+    a, b = closed.get('ladrc'), closed.get('mc-ladrc')
+    if a is not None and b is not None and np.array_equal(a.axes['roll'].error,
+                                                          b.axes['roll'].error):
+        paragraphs.append('6-DOF closed loop: MC-LADRC equals LADRC there (the simulation '
+                          'injects no known disturbance for its w0), so only LADRC is listed.')
+        return {k: v for k, v in closed.items() if k != 'mc-ladrc'}
+    return closed
 
 
 def _closed_loop(log: FlightLog, airframe: Airframe | None,
