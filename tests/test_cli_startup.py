@@ -59,6 +59,21 @@ def test_version() -> None:
     assert not _heavy(loaded)
 
 
+def test_export_imports_nothing_heavy(tmp_path) -> None:
+    log = BUNDLED / 'sample.ulg'
+    if not log.exists():
+        pytest.skip('bundled sample.ulg missing')
+    loaded, out = _loaded('export', '-o', str(tmp_path / 'x.parquet'), str(log))
+    assert (tmp_path / 'x.parquet').exists(), out
+    assert not _heavy(loaded), _heavy(loaded)
+
+
+def test_python_m_logtool_cli() -> None:
+    proc = subprocess.run([sys.executable, '-m', 'logtool.cli', '--version'], capture_output=True,
+                          text=True, cwd=REPO, timeout=300, check=False)
+    assert proc.returncode == 0 and proc.stdout.startswith('logtool ')
+
+
 def test_info_imports_nothing_heavy() -> None:
     log = BUNDLED / 'sample.ulg'
     if not log.exists():

@@ -32,6 +32,7 @@ from logtool.model import (
 )
 
 _HEADER_SIZE: Final = 16
+_DEFAULT_KINDS: Final = {0: 'system', 1: 'current_setup'}  # ULog default-parameter bits
 _LEVELS: Final = {48 + i: name for i, name in enumerate(SEVERITIES)}  # ASCII '0'..'7'
 # PX4 vehicle_status.nav_state values (uORB vehicle_status.msg).
 NAV_STATES: Final = {
@@ -105,7 +106,9 @@ class UlogReader:
                                   event_messages(*event, ulog.info_multiple, issues))
         return FlightLog(source=source, topics=topics, parameters=params, channels=channels,
                          messages=messages, issues=tuple(issues),
-                         metadata={'info': dict(info), 'parameter_changes': [
+                         metadata={'info': dict(info), 'default_parameters': {
+                             _DEFAULT_KINDS.get(k, str(k)): v
+                             for k, v in ulog.default_parameters.items()}, 'parameter_changes': [
                              (float(int(ts) - t0) * 1e-6, k, v)
                              for ts, k, v in ulog.changed_parameters]})
 
