@@ -136,11 +136,8 @@ class Flight:
         armed = self.phases.armed_mask(self.motor_t) if self.phases.armed else \
             np.ones(len(self.motor_t), bool)
         m = self.motor[armed] if armed.any() else self.motor
-        with np.errstate(invalid='ignore'):
-            finite = np.isfinite(m)
-            top = np.nanmax(np.where(finite, m, np.nan), axis=0) if finite.any() else \
-                np.full(m.shape[1], np.nan)
-        return np.nan_to_num(top, nan=0.0) > np.maximum(self.limits.floor, 0.0) + 0.02
+        top = np.max(np.where(np.isfinite(m), m, -np.inf), axis=0, initial=-np.inf)
+        return top > np.maximum(self.limits.floor, 0.0) + 0.02
 
     @cached_property
     def unit(self) -> np.ndarray:

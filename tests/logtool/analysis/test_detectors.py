@@ -1,0 +1,301 @@
+"""Each detector on hand-made flights: it fires on the pattern its rule describes (so the test
+fails when the rule is removed) and stays quiet on the same flight without the pattern."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from logtool.analysis import damage, flight, motors, power, rotor, tuning, vibration
+from logtool.analysis.analysis import detect, gate
+from logtool.analysis.findings import Finding
+from logtool.errors import ImportIssue
+from tests.logtool.analysis.synthetic import Synthetic
+
+
+def codes(findings: list[Finding]) -> set[str]:
+    return {f.code for f in findings}
+
+
+# --- no_flight -------------------------------------------------------------------------------
+
+def test_never_armed_is_no_flight() -> None:
+    s = Synthetic()
+    fl = s.flight()
+    fl.phases = type(fl.phases)(source='test')
+    found = flight.no_flight(fl)
+    assert codes(found) == {'no_flight'} and 'never armed' in found[0].title
+
+
+def test_armed_on_the_ground_is_no_flight() -> None:
+    s = Synthetic()
+    fl = s.flight()
+    fl.phases = type(fl.phases)(armed=((0.0, 30.0),), source='test')
+    assert 'never left the ground' in flight.no_flight(fl)[0].title
+
+
+def test_bench_run_rates_commanded_no_motion() -> None:
+    s = Synthetic()
+    s.z[:] = 0.0
+    s.rate_sp[:, 0] = np.radians(40.0) * np.sin(2 * np.pi * 0.5 * s.t)
+    s.gyro[:] = 0.0
+    assert codes(flight.no_flight(s.flight())) == {'no_flight'}
+
+
+def test_a_hover_is_not_a_bench_run() -> None:
+    s = Synthetic()
+    s.z[:] = -5.0                      # starts and stays in the air: no climb either
+    s.rate_sp[:, 0] = np.radians(40.0) * np.sin(2 * np.pi * 0.5 * s.t)
+    s.gyro[:, 0] = s.rate_sp[:, 0]     # ... but the body follows the rates
+    fl = s.flight()
+    fl.phases = type(fl.phases)(armed=((0.0, 40.0),), in_air=((0.0, 40.0),), source='test')
+    assert flight.no_flight(fl) == []
+
+
+def test_no_flight_leaves_nothing_above_info() -> None:
+    found = gate([Finding('no_flight', 'info', 'x', 'y'),
+                  Finding('vibration', 'should_change', 'x', 'y')])
+    assert {f.severity for f in found} == {'info'}
+
+
+# --- crash / loss_of_control -----------------------------------------------------------------
+
+def test_tilt_past_60_deg_then_impact_is_a_crash() -> None:
+    s = Synthetic()
+    k = s.at(20.0, 20.8)
+    s.euler[k, 0] = np.linspace(0, np.radians(120), k.sum())
+    s.accel[s.at(21.0, 21.02)] = [0.0, 0.0, -60.0]     # 6 g
+    s.landing = 21.0
+    found = flight.crash(s.flight())
+    assert codes(found) == {'crash'}
+    assert found[0].t[0] == pytest.approx(20.0 + 0.8 * 60 / 120, abs=0.05)   # tilt passes 60
+    assert found[0].evidence.startswith('first tilt past 60 deg')
+
+
+def test_recovered_attitude_error_is_loss_of_control() -> None:
+    s = Synthetic()
+    s.euler[s.at(20.0, 22.0), 1] = np.radians(40.0)     # 40 deg pitch error for 2 s
+    found = flight.crash(s.flight())
+    assert codes(found) == {'loss_of_control'} and found[0].axis == 'pitch'
+
+
+def test_commanded_tilt_is_no_loss_of_control() -> None:
+    s = Synthetic()
+    k = s.at(20.0, 21.0)
+    s.euler[k, 0] = s.euler_sp[k, 0] = np.radians(70.0)  # a commanded flip-like lean
+    assert flight.crash(s.flight()) == []
+
+
+def test_autopilot_crash_message_is_a_crash() -> None:
+    s = Synthetic(messages=[(30.0, 'critical', 'Crash: Disarming')])
+    assert codes(flight.crash(s.flight())) == {'crash'}
+
+
+# --- motor_failure ---------------------------------------------------------------------------
+
+def _cut_motor(s: Synthetic, motor: int, t0: float) -> None:
+    k = s.at(t0)
+    s.motor[k, motor - 1] = 0.0
+    others = [j for j in range(4) if j != motor - 1]
+    s.motor[np.ix_(k, others)] = 0.85
+    # motor 2 is rear-left: its corner drops (pitch up, roll left) below the level setpoint
+    s.euler[k, 0] = -np.radians(20.0) * np.clip((s.t[k] - t0) / 0.5, 0, 1)
+    s.euler[k, 1] = np.radians(20.0) * np.clip((s.t[k] - t0) / 0.5, 0, 1)
+
+
+def test_cut_motor_is_a_motor_failure_with_its_number() -> None:
+    s = Synthetic()
+    _cut_motor(s, 2, 20.0)
+    found = motors.motor_failure(s.flight())
+    assert [(f.code, f.motor) for f in found] == [('motor_failure', 2)]
+    assert found[0].t[0] == pytest.approx(20.0, abs=0.05)
+
+
+def test_all_motors_down_at_landing_is_no_motor_failure() -> None:
+    s = Synthetic()
+    s.motor[s.at(30.0)] = 0.0
+    assert motors.motor_failure(s.flight()) == []
+
+
+def test_unused_all_zero_output_is_not_live() -> None:
+    s = Synthetic()
+    s.motor[:, 3] = 0.0                 # an unused output instance: never moved
+    fl = s.flight()
+    assert fl.live.tolist() == [True, True, True, False]
+    assert motors.motor_failure(fl) == []
+
+
+def test_frozen_output_is_a_motor_failure() -> None:
+    s = Synthetic()
+    k = s.at(20.0)
+    s.motor[k, 0] = 0.5                 # exactly constant: no longer driven
+    s.motor[k, 1:] += 0.1 * np.sin(2 * np.pi * s.t[k])[:, None]
+    assert [(f.motor, 'frozen' in f.evidence) for f in motors.motor_failure(s.flight())] == \
+        [(1, True)]
+
+
+def test_dead_motor_pinned_at_ceiling_with_rotor_stopped() -> None:
+    s = Synthetic()
+    s.rpm = np.full((len(s.t), 4), 600.0)
+    k = s.at(20.0)
+    s.motor[k, 2] = 1.0                 # motor 3 (front-left) commanded to full
+    s.rpm[k, 2] = 0.0
+    s.euler[k, 0] = -np.radians(25.0)   # left side down
+    s.euler[k, 1] = -np.radians(25.0)   # nose down
+    found = motors.motor_failure(s.flight())
+    assert [(f.motor, 'rotor speed collapsed' in f.evidence) for f in found] == [(3, True)]
+
+
+# --- thrust_loss -----------------------------------------------------------------------------
+
+def test_front_motors_at_ceiling_while_pitch_falls_is_thrust_loss() -> None:
+    s = Synthetic()
+    k = s.at(20.0, 22.0)
+    s.motor[k, 0] = s.motor[k, 2] = 1.0                 # motors 1 and 3: the front pair
+    s.euler[k, 1] = -np.radians(np.linspace(15, 45, k.sum()))   # nose falls
+    found = motors.thrust_loss(s.flight())
+    assert len(found) == 1 and 'motors 1, 3' in found[0].evidence and found[0].axis == 'pitch'
+
+
+def test_front_motors_at_ceiling_nose_up_is_no_thrust_loss() -> None:
+    s = Synthetic()
+    k = s.at(20.0, 22.0)
+    s.motor[k, 0] = s.motor[k, 2] = 1.0
+    s.euler[k, 1] = np.radians(np.linspace(15, 45, k.sum()))    # the front rises instead
+    assert motors.thrust_loss(s.flight()) == []
+
+
+# --- weak_rotor / cg_offset / yaw_trim -------------------------------------------------------
+
+@pytest.mark.parametrize('motor', [1, 2, 3, 4])
+def test_one_rotor_needing_more_command_is_weak(motor: int) -> None:
+    s = Synthetic()
+    s.motor[s.air, motor - 1] *= 1.0 / np.sqrt(0.9)     # 10 % less thrust per command^2
+    found = rotor.weak_rotor(s.flight())
+    assert [(f.code, f.motor) for f in found] == [('weak_rotor', motor)]
+    assert f'about {10:.0f} %' in found[0].title
+
+
+def test_cg_offset_is_not_a_weak_rotor() -> None:
+    s = Synthetic()
+    s.motor[s.air, 0] *= 1.10            # front pair (1 front-right, 3 front-left) harder
+    s.motor[s.air, 2] *= 1.10
+    assert codes(rotor.weak_rotor(s.flight())) == {'cg_offset'}
+
+
+def test_yaw_trim_is_not_a_weak_rotor() -> None:
+    s = Synthetic()
+    s.motor[s.air, 0] *= 1.10            # the CCW pair (1, 2) harder
+    s.motor[s.air, 1] *= 1.10
+    assert codes(rotor.weak_rotor(s.flight())) == {'yaw_trim'}
+
+
+def test_balanced_hover_has_no_trim_finding() -> None:
+    assert rotor.weak_rotor(Synthetic().flight()) == []
+
+
+# --- saturation ------------------------------------------------------------------------------
+
+def test_saturation_counts_only_in_the_air() -> None:
+    s = Synthetic()
+    s.motor[s.at(10.0, 15.0), 1] = 1.0           # 5 s of 36 s in the air at the ceiling
+    found = motors.saturation(s.flight())
+    assert [(f.code, f.motor, f.severity) for f in found] == [('saturation', 2, 'should_change')]
+    s = Synthetic()
+    s.motor[s.at(0.0, 1.5), 1] = 1.0             # on the ground only
+    assert motors.saturation(s.flight()) == []
+
+
+# --- vibration -------------------------------------------------------------------------------
+
+def _vibe(s: Synthetic, level: float, clips: np.ndarray) -> None:
+    t = s.t[::10]
+    s.topics['VIBE'] = pd.DataFrame({'VibeX': level, 'VibeY': level, 'VibeZ': level,
+                                     'Clip0': clips[::10]}, index=pd.Index(t, name='t'))
+
+
+def test_vibe_level_and_clipping() -> None:
+    s = Synthetic()
+    _vibe(s, 45.0, np.zeros(len(s.t)))
+    assert [f.severity for f in vibration.vibration(s.flight())] == ['worth_a_look']
+    s = Synthetic()
+    _vibe(s, 10.0, np.cumsum(s.air) // 20)      # clip counter grows in the air
+    found = vibration.vibration(s.flight())
+    assert codes(found) == {'vibration'} and 'clip' in found[0].title
+    s = Synthetic()
+    _vibe(s, 10.0, np.zeros(len(s.t)))
+    assert vibration.vibration(s.flight()) == []
+
+
+def test_slow_accelerometer_cannot_tell() -> None:
+    s = Synthetic()                              # 100 Hz accel, no VIBE: not resolved
+    assert codes(vibration.vibration(s.flight())) == {'vibration_unknown'}
+
+
+# --- power -----------------------------------------------------------------------------------
+
+def test_power_sag_low_landing_cell_and_brownout() -> None:
+    s = Synthetic()
+    s.voltage[s.air] = np.linspace(15.6, 13.2, s.air.sum())   # 4S: 3.3 V/cell at landing
+    found = power.power(s.flight())
+    titles = ' '.join(f.title for f in found)
+    assert 'sags under load' in titles and 'Land earlier' in titles
+    s = Synthetic()
+    s.voltage[s.at(20.0, 21.0)] = 11.0                         # 2.75 V/cell in the air
+    assert any('Brown-out' in f.title for f in power.power(s.flight()))
+    assert power.power(Synthetic().flight()) == []
+
+
+def test_uncompensated_voltage_drop_shows_in_the_hover_command() -> None:
+    s = Synthetic()
+    s.voltage[s.air] = np.linspace(16.0, 14.4, s.air.sum())
+    s.motor[s.air] *= (16.0 / s.voltage[s.air])[:, None]       # command ~ 1 / V
+    found = power.power(s.flight())
+    assert any('voltage compensation' in f.title for f in found)
+
+
+# --- log_damaged -----------------------------------------------------------------------------
+
+def test_damage_inside_the_log_but_not_a_partial_last_record() -> None:
+    s = Synthetic(issues=(ImportIssue('truncated', 'the log ends inside a message; 12 bytes'),))
+    assert damage.log_damaged(s.flight()) == []
+    s = Synthetic(issues=(ImportIssue('corrupt', 'lost sync at byte 1000', t=12.0),))
+    assert codes(damage.log_damaged(s.flight())) == {'log_damaged'}
+
+
+# --- tracking gates --------------------------------------------------------------------------
+
+@pytest.mark.parametrize(('est', 'ok'), [
+    ({'method': 'steps', 'count': 6, 'rise_time_s': 0.05, 'overshoot': 0.4, 'spread': 0.05}, True),
+    ({'method': 'steps', 'count': 2, 'rise_time_s': 0.05, 'overshoot': 0.4, 'spread': 0.05}, False),
+    ({'method': 'steps', 'count': 6, 'rise_time_s': 0.0, 'overshoot': 0.4, 'spread': 0.05}, False),
+    ({'method': 'deconvolution', 'count': 9, 'rise_time_s': 0.05, 'overshoot': 3.78,
+      'spread': 0.5}, False),
+    ({'method': 'deconvolution', 'count': 9, 'rise_time_s': 0.05, 'overshoot': 0.4,
+      'spread': 0.6}, False),
+])
+def test_plausibility_gates(est: dict, ok: bool) -> None:
+    assert (tuning.plausible(est) is None) == ok
+
+
+def test_overshooting_rate_loop_from_steps() -> None:
+    s = Synthetic()
+    step = np.radians(60.0) * np.sign(np.sin(2 * np.pi * 0.5 * s.t)) * s.air
+    s.rate_sp[:, 0] = step
+    # second-order response, 35 % overshoot (zeta 0.32), wn 40 rad/s
+    from scipy import signal
+
+    sys = signal.lti([40.0**2], [1, 2 * 0.32 * 40.0, 40.0**2])
+    _, y, _ = signal.lsim(sys, step, s.t)
+    s.gyro[:, 0] = y
+    found, est = tuning.tracking(s.flight())
+    assert est['roll']['method'] == 'steps' and est['roll']['overshoot'] == pytest.approx(
+        0.35, abs=0.05)
+    assert [(f.code, f.axis) for f in found] == [('tracking_overshoot', 'roll')]
+
+
+def test_detect_runs_every_detector_on_a_clean_flight() -> None:
+    found, data = detect(Synthetic().flight())
+    assert not [f for f in found if f.severity in {'critical', 'should_change'}]
+    assert set(data) == {'tracking', 'noise', 'actuators'}

@@ -1,0 +1,125 @@
+"""Every shared real log with the finding codes it must get and the codes it must not get.
+
+The labels come from what each log's data shows (attitude, commands, the autopilot's own
+messages and land detector), checked by hand; notes say why where it matters. A new shared log
+without a row here fails `test_every_shared_log_has_a_row`.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import pytest
+
+from logtool import LogImportWarning, open_log
+from logtool.analysis import analyse
+from tests.conftest import FIXTURE_LOGS, fixture_log
+
+FAULTS = {'crash', 'loss_of_control', 'motor_failure', 'thrust_loss'}
+TUNING = {'tracking_overshoot', 'tracking_slow', 'saturation', 'weak_rotor', 'cg_offset',
+          'yaw_trim', 'gyro_filter'}
+NEVER_FLEW = 'never_flew'   # no_flight, and nothing else above info
+
+# name -> (codes that must appear, codes that must not appear); NEVER_FLEW as the first item
+LABELS: dict[str, tuple[set[str] | str, set[str]]] = {
+    # deliberately corrupt, on the ground: the corruption is noted, nothing else matters
+    'auterion_corrupt_actuator_armed_wrong_size.ulg': (NEVER_FLEW, set()),
+    'auterion_esc_status_log.ulg': (set(), FAULTS),
+    'auterion_quadrotor_local.ulg': (set(), FAULTS),
+    # front motors 1, 3 at ArduPilot's ceiling while the nose falls; then it rolls past 99 deg
+    'beastayyg_ap344_pixhawk_log_0036_mechanical_failure.bin': ({'thrust_loss', 'crash'},
+                                                               {'motor_failure'}),
+    'crazypad_E9_cutM3_3mm_log00.csv': (set(), FAULTS | TUNING),   # no mapping: no channels
+    'crazypad_E9_normal_log00.csv': (set(), FAULTS | TUNING),
+    'danigitman_uavsysid_00000001.BIN': (NEVER_FLEW, set()),   # armed, ArduCopter saw no take-off
+    'danigitman_uavsysid_mav.tlog': (NEVER_FLEW, set()),
+    'ddd_quadrotor_model_sitl_iris.csv': (set(), FAULTS | TUNING),
+    'ethz_mavsysid_jay_2017-04-10-10-09-32.bag': (set(), FAULTS),
+    # an unused all-zero actuator_outputs instance; the live one flies a normal landing
+    'frrs_motor_failure_label_trap.ulg': (set(), FAULTS),
+    'fsyrh_log_61_2024-2-6.ulg': (set(), FAULTS),
+    'imrclab_cf21_thrust_stand_stock_prop.csv': (set(), FAULTS | TUNING),
+    # pitches to 80 deg, 5.6 g impact, then lies still at 52 deg tilt to the end
+    'px4plot_sample.px4log': ({'crash'}, {'motor_failure'}),
+    'px4tools_19_56_46.ulg': (NEVER_FLEW, set()),
+    'pyulog_sample.ulg': (NEVER_FLEW, set()),          # arming_state never leaves INIT
+    'pyulog_sample_appended_multiple.ulg': (NEVER_FLEW, set()),
+    'pyulog_sample_log_small.ulg': (set(), FAULTS),
+    'pyulog_sample_logging_tagged_and_default_params.ulg': (NEVER_FLEW, set()),
+    'pyulog_sample_px4_events.ulg': (set(), FAULTS),
+    'roboto_test.ulg': (NEVER_FLEW, set()),            # "take-off" detected, climbed 0.15 m
+    'rotors_waypoint_example.bag': (set(), FAULTS),
+    'rotors_waypoint_example_ros2_mcap': (set(), FAULTS),
+    'rotors_waypoint_example_ros2_sqlite3': (set(), FAULTS),
+    # a hover with no fault; the file ends inside its last record (power-off): no damage
+    'rrc_hw_quad_goodprop_hover1.BIN': (set(), FAULTS | {'log_damaged'}),
+    # motor 1's output frozen at SERVO1_TRIM (function removed), "Potential Thrust Loss (1)"
+    'rrc_sitl_quadx_motorfail_m1.bin': ({'motor_failure', 'crash'}, {'log_damaged'}),
+    # Its upstream README calls this the flip log, but vehicle_attitude and
+    # vehicle_attitude_groundtruth both stay below 2 deg of tilt through a normal take-off, RTL
+    # and landing: the data shows no flip, so no crash is claimed. What must hold either way:
+    # no tuning finding from a deconvolution whose spread exceeds its value.
+    'stifael_14_19_29.ulg': (set(), FAULTS | TUNING),
+    'toopazo_firefly_octocoax_log_78_2019-5-30.ulg': (set(), FAULTS),
+    'uavlogviewer_vtol.tlog': (set(), FAULTS),         # quadplane: lift motors stop in cruise
+}
+
+
+def _names() -> list[str]:
+    if not FIXTURE_LOGS.is_dir():
+        return sorted(LABELS)
+    return sorted(p.name for p in FIXTURE_LOGS.iterdir()
+                  if not p.name.endswith(('.md', '.json')))
+
+
+def test_every_shared_log_has_a_row() -> None:
+    if not FIXTURE_LOGS.is_dir():
+        pytest.skip('shared fixture logs absent')
+    assert sorted(set(_names()) - set(LABELS)) == []
+
+
+@pytest.mark.fixture_logs
+@pytest.mark.parametrize('name', sorted(LABELS))
+def test_labelled_log(name: str) -> None:
+    path = fixture_log(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(path)
+    a = analyse(log, identify=False, replay=False)
+    got = a.codes()
+    expected, forbidden = LABELS[name]
+    if expected == NEVER_FLEW:
+        assert 'no_flight' in got
+        assert {f.code for f in a.findings if f.severity != 'info'} == set()
+    else:
+        assert expected <= got, a.findings
+    assert not (forbidden & got), [f for f in a.findings if f.code in forbidden]
+
+
+@pytest.mark.fixture_logs
+def test_sitl_motor_failure_names_motor_1_and_what_came_first() -> None:
+    log = open_log(fixture_log('rrc_sitl_quadx_motorfail_m1.bin'))
+    a = analyse(log, identify=False, replay=False)
+    failure = [f for f in a.findings if f.code == 'motor_failure']
+    assert [f.motor for f in failure] == [1]
+    assert failure[0].t[0] == pytest.approx(17.1, abs=0.2)    # TimeUS 70.87 s
+    crash = next(f for f in a.findings if f.code == 'crash')
+    assert crash.evidence.startswith('first motor failure') and crash.severity == 'critical'
+
+
+@pytest.mark.fixture_logs
+def test_mechanical_failure_names_the_front_motors() -> None:
+    log = open_log(fixture_log('beastayyg_ap344_pixhawk_log_0036_mechanical_failure.bin'))
+    a = analyse(log, identify=False, replay=False)
+    loss = next(f for f in a.findings if f.code == 'thrust_loss')
+    assert 'motors 1, 3' in loss.evidence and loss.axis == 'pitch'
+    assert loss.t[0] == pytest.approx(144.7, abs=0.5)
+
+
+@pytest.mark.fixture_logs
+def test_label_trap_reads_the_live_output_instance() -> None:
+    log = open_log(fixture_log('frrs_motor_failure_label_trap.ulg'))
+    a = analyse(log, identify=False, replay=False)
+    live = a.actuators['live']
+    assert len(live) >= 4 and all(live)   # not the all-zero instance
+    assert a.phases.landings, 'a normal landing'
