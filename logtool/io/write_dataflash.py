@@ -1,7 +1,7 @@
 """Write log streams as an ArduPilot DataFlash .bin file (ArduCopter 4.x message formats).
 
 Messages are `A3 95 <type> <body>`; FMT records (type 128) define IMU, RATE, ATT, RCOU, ESC,
-BAT, CTUN, XKF1, MODE, PARM, MSG, VIBE with ArduPilot's names, format codes and FMTU
+BAT, CTUN, XKF1, MODE, PARM, MSG, VIBE, EV with ArduPilot's names, format codes and FMTU
 unit/multiplier strings (copied from a 4.2 SITL log). Format codes c/C/e/E carry value x 100
 as integers, as ArduPilot writes them; pymavlink divides them back. Input streams:
 logtool/sim/streams.py (SI).
@@ -30,6 +30,7 @@ _SCALE: Final = {'c': 100.0, 'C': 100.0, 'e': 100.0, 'E': 100.0, 'L': 1e7}
 DEG: Final = 180.0 / math.pi
 RPM_PER_RAD_S: Final = 60.0 / (2.0 * math.pi)
 # ArduCopter mode numbers for the PX4 nav_states the simulator uses
+EV_ARMED, EV_DISARMED, EV_LAND_COMPLETE, EV_NOT_LANDED = 10, 11, 18, 28  # AP_Logger LogEvent
 NAV_TO_COPTER_MODE: Final = {2: 16, 3: 3, 1: 2, 0: 0, 10: 1, 14: 4}  # POSHOLD, AUTO, ALT_HOLD ...
 Streams = Mapping[str, Mapping[str, np.ndarray]]
 
@@ -78,6 +79,7 @@ SPECS: Final = {s.name: s for s in (
     DfSpec(1, 'CTUN', 'Qffffffefffhh',
            'TimeUS,ThI,ABst,ThO,ThH,DAlt,Alt,BAlt,DSAlt,SAlt,TAlt,DCRt,CRt',
            's----mmmmmmnn', 'F----00B000BB'),
+    DfSpec(105, 'EV', 'QB', 'TimeUS,Id', 's-', 'F-'),
     DfSpec(104, 'VIBE', 'QBfffI', 'TimeUS,IMU,VibeX,VibeY,VibeZ,Clip', 's#ooo-', 'F-000-'),
     DfSpec(76, 'XKF1', 'QBccCfffffffccce',
            'TimeUS,C,Roll,Pitch,Yaw,VN,VE,VD,dPD,PN,PE,PD,GX,GY,GZ,OH',
@@ -160,6 +162,16 @@ def df_messages(streams: Streams, *, n_motors: int, parameters: Mapping[str, flo
         add('IMU', s['t'], {'I': 0, 'GyrX': s['gyro_x'], 'GyrY': s['gyro_y'], 'GyrZ': s['gyro_z'],
                             'AccX': s['accel_x'], 'AccY': s['accel_y'], 'AccZ': s['accel_z'],
                             'T': 25.0, 'GH': 1, 'AH': 1, 'GHz': round(rate), 'AHz': round(rate)})
+    if 'landed' in streams:  # ArduCopter events: armed at the start, land detector changes
+        s = streams['landed']
+        flying = np.asarray(s['landed']) == 0
+        ids = np.where(flying, EV_NOT_LANDED, EV_LAND_COMPLETE)
+        keep = np.r_[True, flying[1:] != flying[:-1]]
+        armed = streams.get('armed', {'t': np.zeros(1), 'armed': np.ones(1)})
+        arm_ids = np.where(np.asarray(armed['armed']) > 0, EV_ARMED, EV_DISARMED)
+        t_ev = np.r_[armed['t'], s['t'][keep]]
+        order = np.argsort(t_ev, kind='stable')
+        add('EV', t_ev[order], {'Id': np.r_[arm_ids, ids[keep]][order]})
     if 'vibration' in streams:  # ArduPilot VIBE: levels [m/s^2], cumulative clip count
         s = streams['vibration']
         add('VIBE', s['t'], {'IMU': 0, 'VibeX': s['vibe_x'], 'VibeY': s['vibe_y'],

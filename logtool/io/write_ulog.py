@@ -271,13 +271,27 @@ def px4_topics(streams: Streams, *, n_motors: int, pwm_min: float = 1000.0,
              'current_a': s['current'], 'current_filtered_a': s['current'],
              'discharged_mah': s['discharged_mah'], 'remaining': s['remaining'],
              'connected': np.ones(len(s['t']))})
+    if 'landed' in streams:  # PX4 land detector, republished every second like vehicle_status
+        s = streams['landed']
+        per = {c: _periodic({'t': s['t'], 'nav_state': s[c]}, streams)
+               for c in ('landed', 'ground_contact')}
+        streams = {**streams, 'landed': {'t': per['landed']['t'],
+                                         **{c: per[c]['nav_state'] for c in per}}}
+        s = streams['landed']
+        zero = np.zeros(len(s['t']))
+        add('vehicle_land_detected', 'landed',
+            [('bool', 'freefall', 0), ('bool', 'ground_contact', 0), ('bool', 'maybe_landed', 0),
+             ('bool', 'landed', 0)],
+            {'freefall': zero, 'ground_contact': s['ground_contact'], 'maybe_landed': s['landed'],
+             'landed': s['landed']})
     if 'mode' in streams:
-        streams = {**streams, 'mode': _periodic(streams['mode'], streams)}
+        extra = streams['armed']['t'] if 'armed' in streams else ()
+        streams = {**streams, 'mode': _periodic(streams['mode'], streams, extra=extra)}
         s = streams['mode']
         n = len(s['t'])
         add('vehicle_status', 'mode', [('uint8_t', 'nav_state', 0), ('uint8_t', 'arming_state', 0),
                                        ('uint8_t', 'vehicle_type', 0)],
-            {'nav_state': s['nav_state'], 'arming_state': np.full(n, 2),
+            {'nav_state': s['nav_state'], 'arming_state': _arming_state(s['t'], streams),
              'vehicle_type': np.ones(n)})
     return out
 
@@ -309,11 +323,22 @@ def _vibration_topics(streams: Streams, add: Callable[..., None]) -> None:
          'z': acc[:, 2], 'clip_counter': per_msg})
 
 
+def _arming_state(t: np.ndarray, streams: Streams) -> np.ndarray:
+    """PX4 arming_state at t: 2 (ARMED) throughout, or from the 'armed' stream (1 = STANDBY)."""
+    if 'armed' not in streams:
+        return np.full(len(t), 2)
+    a = streams['armed']
+    idx = np.clip(np.searchsorted(a['t'], t, side='right') - 1, 0, len(a['t']) - 1)
+    return np.where(np.asarray(a['armed'])[idx] > 0, 2, 1)
+
+
 def _periodic(mode: Mapping[str, np.ndarray], streams: Streams,
-              period: float = 1.0) -> dict[str, np.ndarray]:
-    """Repeat the mode changes every `period` s to the end of the log, as PX4 publishes it."""
+              period: float = 1.0, extra: np.ndarray | tuple = ()) -> dict[str, np.ndarray]:
+    """Repeat the mode changes every `period` s to the end of the log, as PX4 publishes it
+    (also at the `extra` times [s], e.g. an arming change)."""
     t_end = max(float(s['t'][-1]) for s in streams.values() if len(s['t']))
     t = np.union1d(np.asarray(mode['t']), np.arange(0.0, t_end + 1e-9, period))
+    t = np.union1d(t, np.asarray(extra, dtype=np.float64))
     idx = np.clip(np.searchsorted(mode['t'], t, side='right') - 1, 0, len(mode['t']) - 1)
     return {'t': t, 'nav_state': np.asarray(mode['nav_state'])[idx]}
 

@@ -252,15 +252,19 @@ def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None =
     meas = np.empty((n_ticks, 13))
     speed_cmd = np.empty((n_steps + 1, plant.n_rotors))
     battery = np.empty((n_steps + 1, 3))
+    crash = np.full(1, -1, dtype=np.int64)
     closed_loop(x0, dt, div, n_ticks, prm, r_pos, plant.r_axis, plant.r_spin,
                 plant.C_r, plant.w_b, packed, cstate, reference.ref, noise['gyro'],
                 noise['att'], noise['pos'], noise['vel'], mix.as_array(), mix_m, wind, f_ext,
                 tau_ext, motor, opts, bat, xs, fs, ctrl, sigma, sig, sat, meas, speed_cmd,
-                battery)
+                battery, crash)
+    t_crash = float(t_ctrl[crash[0]]) if crash[0] >= 0 else None
     gain_end = motor[:, :2] * (1.0 - np.where(t[-1] >= motor[:, M_T_LOSS],
                                               motor[:, M_LOSS], 0.0))[:, None]
     streams, imu_bias, imu_info = log_streams(t, xs, fs, t_ctrl, reference, ctrl, sigma, sig,
                                               meas, battery, frame, config, rng)
+    streams['armed'] = {'t': np.array([0.0] if t_crash is None else [0.0, t_crash]),
+                        'armed': np.array([1.0] if t_crash is None else [1.0, 0.0])}
     truth = {
         'airframe': frame.to_dict(),
         'seed': config.seed,
@@ -278,6 +282,7 @@ def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None =
         'realism': realism.to_dict(),
         'imu': imu_info,
         'mass_true_kg': frame.mass + faults.added_mass,
+        'crash_disarm_s': t_crash,
         'rotors': [{'motor': i + 1, 'c_T': float(frame.c_T * motor[i, M_CT]),  # type: ignore[operator]
                     'c_T_end': float(frame.c_T * gain_end[i, 0]),  # type: ignore[operator]
                     'c_M_end': float(frame.c_M * gain_end[i, 1]),  # type: ignore[operator]

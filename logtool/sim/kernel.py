@@ -5,7 +5,9 @@ gives the autopilot's outputs u in [0, 1], failed outputs are forced to their fl
 motors' steady speeds follow the thrust curve (realism.Realism.thr_mdl_fac) and the pack voltage
 (battery sag). Per physics step: the commanded speeds pass a transport delay, RK4 integrates
 the rigid body with per-rotor thrust / drag-torque factors, and the battery discharges by the
-shaft power sum c_M g_i w_i^3 / efficiency.
+shaft power sum c_M g_i w_i^3 / efficiency. A vehicle lying on the ground (prm[P_GROUND])
+tilted past 60 deg has crashed: as ArduPilot's crash check and PX4's failure detector do, the
+autopilot disarms (outputs 0, motors stop) from that tick on.
 
 Motor table `motor` (n, 6), one row per rotor: [c_T factor, c_M factor, loss fraction,
 loss start t (inf: none), failure t (inf: none), failure floor (-1: output left free)].
@@ -24,7 +26,14 @@ from numba import njit
 
 from logtool.control.mixer import mix_quad_x
 from logtool.control.pid import N_OUT, cascade_step
-from logtool.sim.rigid_body import N_BODY, P_CM, derivative_g, rk4_step_g, specific_force
+from logtool.sim.rigid_body import (
+    N_BODY,
+    P_CM,
+    P_GROUND,
+    derivative_g,
+    rk4_step_g,
+    specific_force,
+)
 
 M_CT: Final = 0
 M_CM: Final = 1
@@ -33,6 +42,7 @@ M_T_LOSS: Final = 3
 M_T_FAIL: Final = 4
 M_FLOOR: Final = 5
 N_MOTOR_COLS: Final = 6
+CRASH_COS_TILT: Final = 0.5  # cos 60 deg: on the ground and tilted beyond it is a crash
 B_V_FULL, B_V_EMPTY, B_CAP, B_R, B_EFF, B_IAV, B_VREF = range(7)
 
 
@@ -69,14 +79,15 @@ def closed_loop(x0: np.ndarray, dt: float, div: int, n_ticks: int, prm: np.ndarr
                 tau_ext: np.ndarray, motor: np.ndarray, opts: np.ndarray, bat: np.ndarray,
                 xs: np.ndarray, fs: np.ndarray, ctrl: np.ndarray, sigmas: np.ndarray,
                 sig: np.ndarray, sat: np.ndarray, meas: np.ndarray, w_cmd: np.ndarray,
-                battery: np.ndarray) -> None:
+                battery: np.ndarray, crash: np.ndarray) -> None:
     """Fly n_ticks controller ticks; write the outputs in place.
 
     Outputs: xs (n_steps + 1, 13 + n) states, fs (n_steps + 1, 3) specific force FRD,
     ctrl (n_ticks, N_OUT), sigmas / sig (n_ticks, n) outputs and Sigma, sat (n_ticks,),
     meas (n_ticks, 13) what the controller saw, w_cmd (n_steps + 1, n) commanded steady
     speeds [rad/s] before the delay, battery (n_steps + 1, 3) voltage [V], current [A],
-    charge used [mAh].
+    charge used [mAh], crash (1,) the tick at which the vehicle lay on the ground tilted past
+    CRASH_TILT (the autopilot's crash check disarms: every output 0, motors stop), -1 if none.
     """
     nx = x0.shape[0]
     n = r_spin.shape[0]
@@ -127,7 +138,14 @@ def closed_loop(x0: np.ndarray, dt: float, div: int, n_ticks: int, prm: np.ndarr
         sat[j] = mix_quad_x(out[9], out[10:13], mix_g, mix_m, sigmas[j], sig[j])
         ctrl[j] = out
         scale = volt / bat[B_VREF] if sag and not compensated else 1.0
+        if crash[0] < 0 and x[2] > prm[P_GROUND] - 0.05 \
+                and 1.0 - 2.0 * (x[7] * x[7] + x[8] * x[8]) < CRASH_COS_TILT:
+            crash[0] = j
         for i in range(n):
+            if crash[0] >= 0:
+                sigmas[j, i] = 0.0
+                w_ss[i] = 0.0
+                continue
             failed = t_j >= motor[i, M_T_FAIL]
             if failed and motor[i, M_FLOOR] >= 0.0:
                 sigmas[j, i] = motor[i, M_FLOOR]

@@ -17,6 +17,8 @@ format's native topics, fields and units:
 * vibration: vibe_x..z [m/s^2] (ArduPilot VIBE), clip (any axis), clip_x..z: cumulative
   clipped accelerometer samples, at 10 Hz (see imu.py)
 * mode: nav_state (PX4 numbering), one row per change
+* landed: landed, ground_contact (0/1), one row per change (the land detector, from truth)
+* armed: armed (0/1), one row per change (added by flight.simulate: disarm at a crash)
 * truth: x, y, z, vx, vy, vz, qw, qx, qy, qz, p, q, r, w1..wN [rad/s], fx, fy, fz [m/s^2]
 """
 
@@ -56,6 +58,20 @@ def _cols(t: Float1D, names: str | list[str], values: Float2D) -> dict[str, Floa
     for i, name in enumerate(names):
         out[name] = np.ascontiguousarray(values[:, i])
     return out
+
+
+def landed_stream(t: Float1D, xs: Float2D, ground_z: float, *, hold_s: float = 1.0,
+                  ) -> dict[str, Float1D]:
+    """The land detector: landed once on the ground (within 5 cm of ground_z [m NED]) and at
+    rest (speed < 0.3 m/s) for hold_s [s]; one row per change (t, landed 0/1, ground_contact)."""
+    contact = xs[:, 2] > ground_z - 0.05
+    rest = contact & (np.linalg.norm(xs[:, 3:6], axis=1) < 0.3)
+    n = max(1, round(hold_s / float(t[1] - t[0])))
+    run = np.convolve(rest.astype(np.int64), np.ones(n, dtype=np.int64))[:len(t)]
+    landed = run >= n
+    change = np.r_[True, (landed[1:] != landed[:-1]) | (contact[1:] != contact[:-1])]
+    return {'t': t[change], 'landed': landed[change].astype(np.float64),
+            'ground_contact': contact[change].astype(np.float64)}
 
 
 def log_streams(t: Float1D, xs: Float2D, fs: Float2D, t_ctrl: Float1D, reference: Reference,
@@ -113,6 +129,7 @@ def log_streams(t: Float1D, xs: Float2D, fs: Float2D, t_ctrl: Float1D, reference
     nav = reference.nav_state
     change = np.r_[True, nav[1:] != nav[:-1]]
     streams['mode'] = {'t': t_ctrl[change], 'nav_state': nav[change].astype(np.float64)}
+    streams['landed'] = landed_stream(t, xs, 0.0 if config.realism.ground else np.inf)
     div = round(config.physics_rate_hz / config.ctrl_rate_hz)
     k = fast * div
     truth_cols = ['x', 'y', 'z', 'vx', 'vy', 'vz', 'qw', 'qx', 'qy', 'qz', 'p', 'q', 'r',

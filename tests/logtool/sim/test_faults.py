@@ -253,3 +253,23 @@ def test_cli_faults_from_options_and_from_the_airframe_file(tmp_path):
                                   str(tmp_path / 'h.ulg'), *args])
         assert res.exit_code == 2, (args, res.output)
         assert 'Traceback' not in res.output
+
+
+@pytest.mark.parametrize('suffix', ['.ulg', '.bin'])
+def test_logs_carry_land_detector_arming_and_vibration(tmp_path, suffix):
+    from logtool.io import open_log
+    quiet = _hover(FX450, duration=8.0)
+    log = open_log(save_flight(quiet, tmp_path / f'q{suffix}')[0])
+    assert log.phases.in_air == ((0.0, pytest.approx(8.0, abs=0.01)),)   # airborne throughout
+    crash = _hover(FX450, Faults(motor_failure=(MotorFailure(1, 4.0),), vibration_g=10.0,
+                                 accel_range_g=8.0), duration=10.0, realism=Realism(ground=True))
+    t_crash = crash.truth['crash_disarm_s']
+    assert t_crash is not None and 4.0 < t_crash < 7.0
+    assert np.all(crash.sigma[crash.reference.t >= t_crash] == 0.0)        # disarmed
+    log = open_log(save_flight(crash, tmp_path / f'c{suffix}')[0])
+    assert log.phases.armed[0][1] == pytest.approx(t_crash, abs=0.01)
+    assert log.phases.in_air[0][1] == pytest.approx(t_crash, abs=1.1)      # PX4: 1 Hz status
+    assert len(log.phases.landings) == 1
+    topic, field = ('VIBE', 'Clip') if suffix == '.bin' else ('vehicle_imu_status',
+                                                               'accel_clipping[2]')
+    assert np.asarray(log.topics.column(topic, field))[-1] > 0
