@@ -112,6 +112,7 @@ class UlogFile:
         self._retired: list[TopicIndex] = []
         self._events: list[tuple[int, str, object]] = []  # (data msgs so far, key, value)
         self._missing_ids: set[int] = set()
+        self._layouts: dict[str, Layout] = {}
         self._has_sync = True
         self._cache: dict[str, dict[str, np.ndarray]] = {}
         pos = self._read_definitions(HEADER_SIZE)
@@ -183,9 +184,13 @@ class UlogFile:
             lo, hi = np.searchsorted(sorted_ids, [msg_id, msg_id + 1], side='left').tolist()
             members = order[lo:hi]
             topics = sorted(by_id[msg_id], key=lambda t: t.start)
-            which = np.searchsorted([t.start for t in topics], members, side='right') - 1
-            for j, topic in enumerate(topics):
-                mine = members[which == j]
+            if len(topics) == 1:  # the usual case: one subscription per msg_id
+                parts = [members]
+            else:
+                which = np.searchsorted(np.array([t.start for t in topics]), members,
+                                        side='right') - 1
+                parts = [members[which == j] for j in range(len(topics))]
+            for topic, mine in zip(topics, parts, strict=True):
                 topic.offsets = pos[mine] + 5
                 ts_off[mine] = topic.layout.timestamp_offset
         stamped = np.flatnonzero(ts_off >= 0)
@@ -362,8 +367,10 @@ class UlogFile:
         if typ == ord('A'):
             multi_id, msg_id = payload[0], _U16.unpack_from(payload, 1)[0]
             name = text(payload[3:])
-            topic = TopicIndex(name, multi_id, msg_id, layout(name, self.formats),
-                               start=len(self._positions))
+            lay = self._layouts.get(name)
+            if lay is None:  # instances of one topic share their layout
+                lay = self._layouts[name] = layout(name, self.formats)
+            topic = TopicIndex(name, multi_id, msg_id, lay, start=len(self._positions))
             old = self._subs.get(msg_id)
             if old is not None:
                 self._retired.append(old)  # pyulog drops its data but its stamps still count
