@@ -13,7 +13,7 @@ from logtool import LogImportWarning, open_log
 from logtool.model import FlightLog, SourceInfo, make_channel
 from logtool.model import intervals as iv
 from logtool.model.phases import FlightPhases
-from tests.conftest import REPO, fixture_log
+from tests.conftest import fixture_log
 
 EDGE_TOL_S = 2.0  # each in-air edge within 2 s of the autopilot's own signal
 
@@ -103,13 +103,31 @@ def test_tabular_landed_column() -> None:
     assert '.landed' in phases.source
 
 
-def test_crazyflie_two_flights_from_physics() -> None:
+CRAZYFLIE_MAPPING = '''
+[time]
+column = "timestamp"
+unit = "ms"
+[meta]
+vehicle = "quadrotor"
+n_motors = 4
+[[motor]]
+pattern = "motor.m{n}"
+scale = 1.52590218966964e-05
+[[position]]
+x = "stateEstimate.x"
+y = { field = "stateEstimate.y", scale = -1.0 }
+z = { field = "stateEstimate.z", scale = -1.0 }
+'''
+
+
+def test_crazyflie_two_flights_from_physics(tmp_path) -> None:
     # mission: take off to 0.5 m, land, take off, land; the log's own height leaves the ground
     # at 3.5 s and 17.3 s and is back at 11.9 s; the log ends in the air near its end
+    mapping = tmp_path / 'cf.toml'
+    mapping.write_text(CRAZYFLIE_MAPPING)
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', LogImportWarning)
-        log = open_log(fixture_log('crazypad_E9_normal_log00.csv'),
-                       mapping=REPO / 'fixtures' / 'mappings' / 'crazyflie_usd.toml')
+        log = open_log(fixture_log('crazypad_E9_normal_log00.csv'), mapping=mapping)
     phases = log.phases
     assert len(phases.in_air) == 2
     (a0, b0), (a1, b1) = phases.in_air
