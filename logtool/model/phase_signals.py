@@ -9,6 +9,7 @@ and ROS mavros (`.../mavros/state` armed, `.../mavros/extended_state` landed_sta
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Final
 
@@ -23,6 +24,7 @@ Signal = tuple[Intervals, str]
 _Test = Callable[[np.ndarray], np.ndarray]
 
 ARMING_STATE_ARMED: Final = 2  # PX4 vehicle_status / sdlog2 STAT arming_state (v1.6 .. v1.17)
+ARMING_STATE_ARMED_ERROR: Final = 3  # armed with an error, before v1.8 (then STANDBY_ERROR)
 MAV_MODE_FLAG_SAFETY_ARMED: Final = 128
 MAV_TYPE_GCS: Final = 6
 MAV_AUTOPILOT_INVALID: Final = 8
@@ -45,6 +47,18 @@ def _zero(v: np.ndarray) -> np.ndarray:
 
 def _armed_state(v: np.ndarray) -> np.ndarray:
     return v.astype(np.float64) == ARMING_STATE_ARMED
+
+
+def _armed_state_legacy(v: np.ndarray) -> np.ndarray:
+    return np.isin(v.astype(np.float64), (ARMING_STATE_ARMED, ARMING_STATE_ARMED_ERROR))
+
+
+def _legacy_px4(log: FlightLog) -> bool:
+    """PX4 before v1.8 (and every sdlog2 .px4log), whose arming_state 3 was ARMED_ERROR."""
+    if log.source.format == 'px4log':
+        return True
+    m = re.match(r'v?(\d+)\.(\d+)', log.source.software or '')
+    return m is not None and (int(m.group(1)), int(m.group(2))) < (1, 8)
 
 
 def _landed_state_in_air(v: np.ndarray) -> np.ndarray:
@@ -70,7 +84,11 @@ IN_AIR_FIELDS: Final[tuple[tuple[str, str, _Test], ...]] = (
 
 def armed_signal(log: FlightLog, end: float) -> Signal | None:
     """Armed intervals from the autopilot's own signal, or None when the log has none."""
-    found = _fields(log, ARMED_FIELDS, end)
+    table = ARMED_FIELDS
+    if _legacy_px4(log):
+        table = tuple((topic, name, _armed_state_legacy if test is _armed_state else test)
+                      for topic, name, test in ARMED_FIELDS)
+    found = _fields(log, table, end)
     if found is not None:
         return found
     ta, sa = _event_stream(log, 'ARM', 'ArmState', {})

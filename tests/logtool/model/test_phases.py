@@ -150,8 +150,9 @@ def _frame(t: np.ndarray, **cols: np.ndarray) -> pd.DataFrame:
 
 def _log(topics: dict[str, pd.DataFrame], *, autopilot: str = 'px4', vehicle: str = 'quadrotor',
          channels: dict[str, pd.DataFrame] | None = None,
-         parameters: dict[str, float] | None = None) -> FlightLog:
-    source = SourceInfo(format='ulog', path='synthetic', autopilot=autopilot, vehicle=vehicle)
+         parameters: dict[str, float] | None = None, software: str | None = None) -> FlightLog:
+    source = SourceInfo(format='ulog', path='synthetic', autopilot=autopilot, vehicle=vehicle,
+                        software=software)
     return FlightLog(source=source, topics=topics, channels=channels or {},
                      parameters=parameters or {})
 
@@ -186,6 +187,16 @@ def test_logging_gap_is_never_in_air() -> None:
     assert phases.in_air_mask(np.array([10.0, 210.0])).all()
     assert phases.takeoffs == pytest.approx((5.0,), abs=0.02)   # gap edges are no take-offs
     assert phases.landings == pytest.approx((215.0,), abs=0.02)
+
+
+@pytest.mark.parametrize(('software', 'armed_s'), [('v1.7.3', 10.0), ('v1.9.0', 0.0)])
+def test_px4_arming_state_three_by_version(software: str, armed_s: float) -> None:
+    # arming_state 3 was ARMED_ERROR before v1.8 and STANDBY_ERROR from v1.8
+    t = np.arange(0.0, 30.0, 0.1)
+    state = np.where((t >= 10) & (t < 20), 3, 1)
+    log = _log({'vehicle_status': _frame(t, arming_state=state)}, channels={'gyro': _gyro(t)},
+               software=software)
+    assert log.phases.armed_s == pytest.approx(armed_s, abs=0.01)
 
 
 def test_ardupilot_events() -> None:
