@@ -53,7 +53,7 @@ def simulate(
     output: Annotated[Path, typer.Option('-o', '--output',
                                          help='Output log: .ulg, .bin or .csv (+ mapping).')],
     manoeuvre: Annotated[str, typer.Option(
-        '--manoeuvre', help='hover, vertical_steps, attitude_doublets, '
+        '--manoeuvre', help='hover, takeoff_hover_land, vertical_steps, attitude_doublets, '
         'rate_doublets, chirps, yaw_steps, velocity_steps, u_track, identification.',
     )] = 'identification',
     duration: Annotated[float, typer.Option('--duration', help='Flight time [s].')] = 60.0,
@@ -125,6 +125,10 @@ def simulate(
 ) -> None:
     """Simulate a flight of AIRFRAME and write OUTPUT plus truth.json beside it."""
     with cli_errors():
+        from logtool.validate import check_options, check_output, staged_outputs
+
+        check_options(locals())  # numeric options in range (logtool/validate.py), exit 2
+        check_output(output)
         from logtool.airframe import airframe_from_dict, load_airframe
         from logtool.sim.disturbances import Disturbances
         from logtool.sim.flight import SimConfig
@@ -171,6 +175,8 @@ def simulate(
                 raise
             raise typer.BadParameter(str(err)) from None
         result = run_flight(frame, config)
-        log, truth = save_flight(result, output, groundtruth=groundtruth)
+        with staged_outputs(output) as staged:  # no partial log without its truth.json
+            log, truth = save_flight(result, staged, groundtruth=groundtruth)
+        log, truth = output.parent / log.name, output.parent / truth.name
     err_console.print(f'wrote {log} and {truth} ({duration:g} s, mixer saturated '
                       f'{100 * result.saturation_fraction:.1f} % of ticks)')

@@ -16,7 +16,7 @@ from the repository root with:
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 
@@ -50,9 +50,11 @@ from logtool.sim.kernel import (
 )
 from logtool.sim.manoeuvres import Reference, make_reference
 from logtool.sim.realism import Realism
-from logtool.sim.rigid_body import P_CM, P_GROUND, P_MASS
+from logtool.sim.rigid_body import N_BODY, P_CM, P_GROUND, P_MASS
 from logtool.sim.rotors import hover_speed, hover_state, hover_throttle, quad_x_plant
 from logtool.sim.streams import log_streams
+
+IDLE_COMMAND: Final = 0.05  # armed idle on the ground [0, 1]
 
 
 @dataclass(frozen=True, slots=True)
@@ -232,10 +234,13 @@ def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None =
     # start the altitude integrator at the hover throttle: f = Sigma_1 / th2s
     u0 = sigma_h / (mix.th2s * frame.mass) - gains.velocity.g
     cstate[S_VI + 2] = u0 / packed[G_VKI_Z] if packed[G_VKI_Z] > 0 else 0.0
-    x0 = hover_state(frame, plant, altitude=config.altitude)
+    on_ground = reference.on_ground
+    x0 = hover_state(frame, plant, altitude=0.0 if on_ground else config.altitude)
+    if on_ground:   # at rest on the ground, rotors at the armed idle (0.05 command)
+        x0[N_BODY:] = plant.C_r * IDLE_COMMAND + plant.w_b
     prm = plant.prm.copy()
     prm[P_MASS] += faults.added_mass
-    if realism.ground:
+    if realism.ground or on_ground:
         prm[P_GROUND] = 0.0
     r_pos = plant.r_pos - np.asarray(faults.cg_offset, dtype=np.float64)
     motor = _motor_table(plant.n_rotors, faults, realism, config.seed)

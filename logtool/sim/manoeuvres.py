@@ -21,6 +21,7 @@ from logtool.errors import LogtoolError
 
 NAV_POSCTL: Final = 2
 NAV_AUTO_MISSION: Final = 3
+GROUND_SETPOINT: Final = 3.0  # m below the ground: a landed vehicle's thrust falls to idle
 
 
 class ManoeuvreError(LogtoolError, ValueError):
@@ -29,11 +30,16 @@ class ManoeuvreError(LogtoolError, ValueError):
 
 @dataclass(frozen=True, slots=True)
 class Reference:
-    """Controller reference per tick: t [s], ref (n, N_REF) in pid.R_* layout, nav_state (n,)."""
+    """Controller reference per tick: t [s], ref (n, N_REF) in pid.R_* layout, nav_state (n,).
+
+    on_ground: the flight starts at rest on the ground (z = 0 NED, the simulator adds the
+    ground plane) instead of hovering at the altitude.
+    """
 
     t: Float1D
     ref: Float2D
     nav_state: np.ndarray
+    on_ground: bool = False
 
 
 def _empty(t: Float1D, altitude: float) -> Float2D:
@@ -172,6 +178,42 @@ def u_track(t: Float1D, *, altitude: float = 3.0, length: float = 30.0, width: f
     return Reference(t, ref, np.full(len(t), NAV_AUTO_MISSION, dtype=np.uint8))
 
 
+def _smooth_step(t: Float1D, t0: float, duration: float) -> tuple[Float1D, Float1D, Float1D]:
+    """0 -> 1 cosine step on [t0, t0 + duration): value, rate [1/s], second derivative."""
+    tau = np.clip((t - t0) / duration, 0.0, 1.0)
+    inside = (t >= t0) & (t < t0 + duration)
+    w = np.pi / duration
+    return (0.5 - 0.5 * np.cos(np.pi * tau), np.where(inside, 0.5 * w * np.sin(np.pi * tau), 0.0),
+            np.where(inside, 0.5 * w * w * np.cos(np.pi * tau), 0.0))
+
+
+def takeoff_hover_land(t: Float1D, *, altitude: float = 5.0, idle: float = 3.0,
+                       climb_rate: float = 1.0, descent_rate: float = 0.7) -> Reference:
+    """Start at rest on the ground, idle `idle` s, climb to `altitude`, hover, land, idle.
+
+    The landing ends `idle` s before the end; on the ground the setpoint is GROUND_SETPOINT
+    below the surface so the thrust falls toward its minimum, as a landed autopilot's does.
+    """
+    ref = _empty(t, 0.0)
+    span = t[-1] - t[0] - 2 * idle
+    if span < 4.0:
+        msg = f'takeoff_hover_land needs at least {2 * idle + 4:g} s'
+        raise ManoeuvreError(msg)
+    # a short flight climbs and descends faster: both take at most 80 % of the air time
+    fit = min(1.0, 0.8 * span / (1.5 * altitude / climb_rate + 1.5 * altitude / descent_rate))
+    t_climb = 1.5 * altitude / climb_rate * fit
+    t_desc = 1.5 * altitude / descent_rate * fit
+    t_up, t_down = t[0] + idle, t[-1] - idle - t_desc
+    up, v_up, a_up = _smooth_step(t, t_up, t_climb)
+    down, v_down, a_down = _smooth_step(t, t_down, t_desc)
+    ref[:, R_POS + 2] = -altitude * (up - down)
+    ref[:, R_VFF + 2] = -altitude * (v_up - v_down)
+    ref[:, R_AFF + 2] = -altitude * (a_up - a_down)
+    ground = (t < t_up) | (t >= t_down + t_desc)
+    ref[ground, R_POS + 2] = GROUND_SETPOINT
+    return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8), on_ground=True)
+
+
 # (name, nominal duration [s]) of the identification sequence; 60 s in all
 _ID_SEQUENCE: Final = (('hover', 3.0), ('vertical_steps', 6.0), ('velocity_x', 13.0),
                        ('attitude_doublets', 6.0), ('chirps', 15.0), ('yaw_steps', 4.0),
@@ -220,6 +262,7 @@ MANOEUVRES: Final[dict[str, Callable[..., Reference]]] = {
     'velocity_steps': velocity_steps,
     'u_track': u_track,
     'identification': identification,
+    'takeoff_hover_land': takeoff_hover_land,
 }
 
 

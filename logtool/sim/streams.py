@@ -67,7 +67,8 @@ def landed_stream(t: Float1D, xs: Float2D, ground_z: float, *, hold_s: float = 1
     contact = xs[:, 2] > ground_z - 0.05
     rest = contact & (np.linalg.norm(xs[:, 3:6], axis=1) < 0.3)
     n = max(1, round(hold_s / float(t[1] - t[0])))
-    run = np.convolve(rest.astype(np.int64), np.ones(n, dtype=np.int64))[:len(t)]
+    padded = np.r_[np.full(n - 1, rest[0]), rest].astype(np.int64)   # at rest before t = 0
+    run = np.convolve(padded, np.ones(n, dtype=np.int64), mode='valid')
     landed = run >= n
     change = np.r_[True, (landed[1:] != landed[:-1]) | (contact[1:] != contact[:-1])]
     return {'t': t[change], 'landed': landed[change].astype(np.float64),
@@ -129,7 +130,8 @@ def log_streams(t: Float1D, xs: Float2D, fs: Float2D, t_ctrl: Float1D, reference
     nav = reference.nav_state
     change = np.r_[True, nav[1:] != nav[:-1]]
     streams['mode'] = {'t': t_ctrl[change], 'nav_state': nav[change].astype(np.float64)}
-    streams['landed'] = landed_stream(t, xs, 0.0 if config.realism.ground else np.inf)
+    ground = config.realism.ground or reference.on_ground
+    streams['landed'] = landed_stream(t, xs, 0.0 if ground else np.inf)
     div = round(config.physics_rate_hz / config.ctrl_rate_hz)
     k = fast * div
     truth_cols = ['x', 'y', 'z', 'vx', 'vy', 'vz', 'qw', 'qx', 'qy', 'qz', 'p', 'q', 'r',

@@ -48,7 +48,7 @@ def test_simulate_errors_are_one_line(tmp_path):
     bad = tmp_path / 'bad.toml'
     bad.write_text('name = "x"\nmass = -2\n')
     result = runner.invoke(app, ['simulate', '--airframe', str(bad), '-o', str(tmp_path / 'a.ulg')])
-    assert result.exit_code == 1
+    assert result.exit_code in (1, 2)   # 2 once airframe errors are ConfigErrors (issue 15)
     assert "'mass'" in result.output and 'Traceback' not in result.output
     result = runner.invoke(app, ['simulate', '--airframe', str(FX450), '--manoeuvre', 'loop',
                                  '-o', str(tmp_path / 'a.ulg')])

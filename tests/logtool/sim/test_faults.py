@@ -273,3 +273,27 @@ def test_logs_carry_land_detector_arming_and_vibration(tmp_path, suffix):
     topic, field = ('VIBE', 'Clip') if suffix == '.bin' else ('vehicle_imu_status',
                                                                'accel_clipping[2]')
     assert np.asarray(log.topics.column(topic, field))[-1] > 0
+
+
+@pytest.mark.parametrize('suffix', ['.ulg', '.bin'])
+def test_takeoff_hover_land_has_one_takeoff_one_landing_and_idles_on_the_ground(tmp_path,
+                                                                               suffix):
+    from logtool.io import open_log
+    result = simulate(FX450, SimConfig(manoeuvre='takeoff_hover_land', duration=40.0, seed=4))
+    t = result.reference.t
+    assert result.state[0, 2] == 0.0 and result.state[:, 2].min() < -4.9
+    assert result.sigma[(t > 2.0) & (t < 3.0)].max() < 0.1           # idle before take-off
+    assert result.sigma[t > 39.5].max() < 0.1                         # and after landing
+    log = open_log(save_flight(result, tmp_path / f'f{suffix}')[0])
+    ph = log.phases
+    assert len(ph.takeoffs) == 1 and 3.0 < ph.takeoffs[0] < 8.0
+    assert len(ph.landings) == 1 and 34.0 < ph.landings[0] < 39.0
+    assert ph.hover and max(b - a for a, b in ph.hover) > 10.0
+
+
+def test_cli_help_lists_every_manoeuvre():
+    from logtool.sim.manoeuvres import MANOEUVRES
+    res = runner.invoke(app, ['simulate', '--help'], terminal_width=200)
+    text = ' '.join(res.output.split())
+    for name in MANOEUVRES:
+        assert name in text, name

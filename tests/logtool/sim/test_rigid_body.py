@@ -7,12 +7,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from logtool.airframe import airframe_from_dict, load_airframe
+from logtool.airframe import Airframe, Rotor, airframe_from_dict, load_airframe
 from logtool.sim.rigid_body import GRAVITY, N_BODY, derivative, integrate
 from logtool.sim.rotors import hover_speed, hover_state, plant_from_airframe
 
 AIRFRAMES = Path(__file__).resolve().parents[3] / 'fixtures' / 'airframes'
 FX450 = load_airframe(AIRFRAMES / 'fx450.toml')
+
+
+def _kernel_body(data):
+    """A purpose-built body for kernel physics (one rotor): the Airframe without the file checks."""
+    rotors = tuple(Rotor(r['x'], r['y'], r.get('z', 0.0), r['direction']) for r in data['rotor'])
+    return Airframe(name=data['name'], mass=data['mass'], rotors=rotors, **data['inertia'],
+                    **data['propulsion'])
 
 
 def _inputs(n, w_ss):
@@ -80,7 +87,7 @@ def test_pure_yaw_command_produces_no_roll_or_pitch():
 
 
 def _spinning_body():
-    frame = airframe_from_dict({
+    frame = _kernel_body({
         'name': 'tumbler', 'mass': 1.0,
         'inertia': {'J_xx': 0.01, 'J_yy': 0.02, 'J_zz': 0.025},
         'propulsion': {'c_T': 1e-6, 'c_M': 1e-8, 'C_r': 1000.0, 'w_b': 0.0, 'T_m': 0.05},
@@ -132,7 +139,7 @@ def test_rk4_converges_at_fourth_order():
 
 
 def test_gyroscopic_torque_matches_000_eq_1_18():
-    frame = airframe_from_dict({
+    frame = _kernel_body({
         'name': 'one', 'mass': 1.0, 'inertia': {'J_xx': 0.01, 'J_yy': 0.01, 'J_zz': 0.02},
         'propulsion': {'c_T': 0.0 + 1e-9, 'c_M': 1e-12, 'C_r': 1000.0, 'w_b': 0.0, 'T_m': 0.05,
                        'J_r': 1e-4},
