@@ -17,6 +17,7 @@ import numpy as np
 
 from logtool.analysis.context import Flight, deg, sustained
 from logtool.analysis.findings import Finding, span
+from logtool.model import resample
 
 AT_FLOOR = 0.04        # command within 4 % of the range above the floor
 AT_CEILING = 0.97      # ... within 3 % of the range below the ceiling
@@ -24,6 +25,7 @@ MIN_FAIL_S = 0.5       # a failure pattern must hold this long [s]
 WORKED_S = 1.0         # the motor must have worked in the air this long before [s]
 OTHERS_HIGH = 0.75     # the highest of the other motors rises to 75 % of the range
 OTHERS_RISE = 0.08     # ... or at least this much above its level before
+STOPPED_RATIO = 0.3    # rotor speed below 30 % of the others' median
 FROZEN_OTHERS_MOVE = 0.05   # the others move over 5 % of the command range meanwhile
 ERROR_GROWS = np.radians(10.0)   # attitude error toward the weak side [rad]
 SAT_WORTH, SAT_SHOULD = 0.02, 0.10   # fraction of in-air time at the ceiling
@@ -76,7 +78,8 @@ def motor_failure(fl: Flight) -> list[Finding]:
     for i in live:
         others = [j for j in live if j != i]
         got = [f for f in (_cut(fl, i, others, worked, side), _stuck(fl, i, others, worked),
-                           _dead(fl, i, others, worked, side)) if f is not None]
+                           _dead(fl, i, others, worked, side), _stopped(fl, i, others, worked))
+               if f is not None]
         if got:
             findings.append(min(got, key=lambda f: f.t[0]))
     return findings
@@ -173,6 +176,42 @@ def _dead(fl: Flight, i: int, others: list[int], worked: np.ndarray,
             f'(rising from {start:.2f} s), no other motor there{sag}; {how}', span(start, b),
             motor=int(i + 1), confidence=0.9 if slow else 0.75, section='actuators',
             plot='motor')
+    return None
+
+
+def _stopped(fl: Flight, i: int, others: list[int], worked: np.ndarray) -> Finding | None:
+    """Measured rotor speed (ESC telemetry) below 30 % of the others' while its command stays
+    at or above its level before: the motor, ESC or propeller stopped, whatever the command."""
+    if not fl.log.has('rotor_speed'):
+        return None
+    rpm = fl.log.channel('rotor_speed')
+    if rpm.shape[1] != fl.motor.shape[1]:
+        return None
+    tr = rpm.index.to_numpy()
+    w = np.abs(rpm.to_numpy(dtype=float))
+    ref = np.nanmedian(w[:, others], axis=1)
+    cmd = resample(fl.log.channel('motor'), tr, method='previous').to_numpy()[:, i]
+    air = fl.phases.in_air_mask(tr)
+    low = air & (ref > 0) & (w[:, i] < STOPPED_RATIO * ref)
+    min_s = max(0.3, 2.0 / _rate(tr))
+    done = np.interp(tr, fl.motor_t, worked)
+    for a, b in sustained(tr, low, min_s):
+        k = int(np.searchsorted(tr, a))
+        before = (fl.motor_t >= a - 1.0) & (fl.motor_t < a - 0.1)
+        if done[k] < WORKED_S or not before.any():
+            continue
+        level = float(np.nanmedian(fl.motor[before, i]))
+        if not np.nanmedian(cmd[(tr >= a) & (tr <= b)]) >= level - 0.02:
+            continue   # commanded down: the controller's choice, not a dead motor
+        falling = np.flatnonzero((tr < a) & (w[:, i] >= 0.9 * ref))
+        start = float(tr[falling[-1]]) if len(falling) else a
+        return Finding(
+            'motor_failure', 'critical', f'Motor {i + 1} failed: its rotor stopped while '
+            'commanded', f'motor {i + 1} rotor speed fell from {start:.2f} s to '
+            f'{100 * np.nanmedian(w[low, i] / ref[low]):.0f} % of the others\' (ESC telemetry) '
+            f'while its command stayed at {np.nanmedian(cmd[(tr >= a) & (tr <= b)]):.2f} '
+            f'(before: {level:.2f})', span(start, b), motor=int(i + 1), confidence=0.95,
+            section='actuators', plot='motor')
     return None
 
 

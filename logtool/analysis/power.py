@@ -122,7 +122,9 @@ def _uncompensated(fl: Flight, t: np.ndarray, v: np.ndarray, ok: np.ndarray,
     if hover.sum() < 10:
         return []
     th = t[hover]
-    cmd = np.nanmean(resample(fl.log.channel('motor'), th).to_numpy(), axis=1)
+    m = resample(fl.log.channel('motor'), th).to_numpy()
+    fin = np.all(np.isfinite(m), axis=1)
+    cmd = np.where(fin, np.mean(np.where(fin[:, None], m, 0.0), axis=1), np.nan)
     keep = np.isfinite(cmd) & (cmd > 0.05)
     lv, lc = np.log(v[hover][keep]), np.log(cmd[keep])
     if len(lv) < 10 or np.ptp(lv) < ELASTIC_MIN_DV or (th[keep][-1] - th[keep][0]) < 10.0:

@@ -124,9 +124,11 @@ def vibration(fl: Flight, *, until: float | None = None) -> list[Finding]:
         if own is None and clips is None:
             acc_rate = median_rate(fl.log.channel('accel').index.to_numpy()) \
                 if fl.log.has('accel') else float('nan')
-            why = (f'the accelerometer is logged at {acc_rate:.0f} Hz (< {MIN_RATE_HZ:.0f} Hz: '
+            why = ('no accelerometer is logged' if not np.isfinite(acc_rate) else
+                   f'the accelerometer is logged at {acc_rate:.0f} Hz (< {MIN_RATE_HZ:.0f} Hz: '
                    'motor vibration at the blade-pass frequency is not resolved)'
-                   if np.isfinite(acc_rate) else 'no accelerometer is logged')
+                   if acc_rate < MIN_RATE_HZ else 'under a second of normal flight is logged '
+                   'before the first critical event')
             return [Finding('vibration_unknown', 'info', 'The log cannot tell the vibration '
                             'level: log the IMU faster or enable the autopilot vibration '
                             'metrics', f'{why}, and there is no on-board vibration metric or '

@@ -1,0 +1,151 @@
+"""Detectors against simulated ground truth: each injected fault (logtool.sim.faults) on 5 seeds
+with random airframes is found with the right motor, and the same flights without the fault
+raise none of these findings.
+
+The simulator writes no land detector, so the flights' phases are their truth (in the air from
+start to end, hover segments from the model's own hover test). A faulty flight whose simulated
+mixer saturated on more than 20 % of its ticks was not controllable: its truth is a crash, and at
+least 4 of the 5 seeds must be controllable and show the fault itself.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from logtool import LogImportWarning, open_log
+from logtool.airframe import Airframe, load_airframe
+from logtool.analysis import FlightAnalysis, analyse
+from logtool.model.phase_physics import hover_segments
+from logtool.model.phases import FlightPhases
+from logtool.sim import SimConfig, save_flight, simulate
+from logtool.sim.faults import Faults, MotorFailure, RotorLoss
+from logtool.sim.realism import Realism
+from logtool.sim.sensors import SensorConfig
+from tests.conftest import REPO
+
+AIRFRAMES = ('fx200', 'fx310', 'fx350', 'fx450', 'sunqi002')
+SEEDS = (1, 2, 3, 4, 5)
+FAULT_CODES = {'weak_rotor', 'motor_failure', 'thrust_loss', 'crash', 'loss_of_control',
+               'cg_offset', 'yaw_trim', 'vibration', 'power', 'saturation'}
+DEFICIT_TOL = 0.03   # weak_rotor's thrust-deficit estimate, absolute (10 % -> 7..13 %)
+UNCONTROLLABLE = 0.2  # a flight whose mixer saturated this share of ticks lost control: crash
+MIN_FOUND = 4        # of 5 seeds: the fault itself, with the right motor/axis
+
+
+def _airframe(rng: np.random.Generator) -> Airframe:
+    frame = load_airframe(REPO / 'fixtures' / 'airframes' / f'{rng.choice(AIRFRAMES)}.toml')
+    return dataclasses.replace(frame, mass=frame.mass * float(rng.uniform(0.9, 1.1)))
+
+
+def _fly(tmp, frame: Airframe, seed: int, faults: Faults, *, duration: float = 30.0,
+         capacity_mah: float = 5000.0) -> tuple[FlightAnalysis, float]:
+    """The analysis of one simulated flight and the share of ticks its mixer saturated."""
+    config = SimConfig(manoeuvre='hover', duration=duration, seed=seed, faults=faults,
+                       realism=Realism(ground=True),
+                       sensors=SensorConfig(capacity_mah=capacity_mah))
+    result = simulate(frame, config)
+    path, _ = save_flight(result, tmp / f'{seed}_{id(faults)}.ulg', groundtruth=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(path)
+    air = ((0.0, log.duration),)
+    phases = FlightPhases(armed=air, in_air=air, hover=hover_segments(log, air), source='truth')
+    return (analyse(log, airframe=frame, identify=False, replay=False, phases=phases),
+            result.saturation_fraction)
+
+
+def _rotor_loss(rng, frame) -> tuple[Faults, dict]:
+    m = int(rng.integers(1, frame.n_rotors + 1))
+    return Faults(rotor_loss=(RotorLoss(m, 0.10),)), {'code': 'weak_rotor', 'motor': m}
+
+
+def _failure(mode: str) -> Callable:
+    def make(rng, frame) -> tuple[Faults, dict]:
+        m = int(rng.integers(1, frame.n_rotors + 1))
+        return Faults(motor_failure=(MotorFailure(m, 15.0, mode=mode),)), \
+            {'code': 'motor_failure', 'motor': m, 't': 15.0}
+    return make
+
+
+def _cg(rng, frame) -> tuple[Faults, dict]:
+    axis = int(rng.integers(0, 2))
+    offset = [0.0, 0.0, 0.0]
+    offset[axis] = float(rng.choice([-1, 1]) * rng.uniform(0.010, 0.015)) * \
+        frame.arm_length / 0.225
+    return Faults(cg_offset=tuple(offset)), {'code': 'cg_offset',
+                                             'axis': ('pitch', 'roll')[axis]}
+
+
+def _vibration(rng, frame) -> tuple[Faults, dict]:
+    return Faults(vibration_g=float(rng.uniform(3.0, 5.0)), accel_range_g=4.0), \
+        {'code': 'vibration'}
+
+
+def _sag(rng, frame) -> tuple[Faults, dict]:
+    return Faults(battery_sag=True), {'code': 'power'}
+
+
+CASES: dict[str, Callable] = {'rotor_loss_10pc': _rotor_loss, 'motor_failure_output':
+                              _failure('output'), 'motor_failure_motor': _failure('motor'),
+                              'cg_offset': _cg, 'vibration': _vibration, 'battery_sag': _sag}
+LONG = {'battery_sag'}   # 60 s on a small pack so the voltage falls by more than 2 %
+
+
+@pytest.fixture(scope='module')
+def study(tmp_path_factory) -> dict[str, list[tuple[dict, FlightAnalysis, FlightAnalysis]]]:
+    tmp = tmp_path_factory.mktemp('faults')
+    out: dict[str, list] = {}
+    for name, make in CASES.items():
+        for seed in SEEDS:
+            rng = np.random.default_rng(1000 * seed + len(name))
+            frame = _airframe(rng)
+            faults, truth = make(rng, frame)
+            kw = {'duration': 60.0, 'capacity_mah': 700.0} if name in LONG else {}
+            faulty, saturated = _fly(tmp, frame, seed, faults, **kw)
+            clean, _ = _fly(tmp, frame, seed, Faults(), **kw)
+            if 'motor_failure' not in name and saturated > UNCONTROLLABLE:
+                truth = {'code': 'crash'}   # the simulated vehicle could not hold this fault
+            out.setdefault(name, []).append((truth, faulty, clean))
+    return out
+
+
+def _hits(truth: dict, a: FlightAnalysis) -> list:
+    return [f for f in a.findings if f.code == truth['code'] and f.severity != 'info'
+            and all(getattr(f, k) == v for k, v in truth.items() if k in {'motor', 'axis'})]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('name', sorted(CASES))
+def test_fault_found_with_the_right_motor(study, name: str) -> None:
+    found = 0
+    for truth, faulty, _ in study[name]:
+        hits = _hits(truth, faulty)
+        assert hits, (truth, faulty.findings)   # the fault, or the crash it caused
+        if 't' in truth:
+            assert hits[0].t[0] == pytest.approx(truth['t'], abs=0.3)
+        found += truth['code'] != 'crash'
+    assert found >= MIN_FOUND
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize('name', sorted(CASES))
+def test_no_finding_on_the_same_flight_without_the_fault(study, name: str) -> None:
+    for _, _, clean in study[name]:
+        alarms = [f for f in clean.findings if f.code in FAULT_CODES and f.severity != 'info']
+        assert alarms == []
+
+
+@pytest.mark.slow
+def test_weak_rotor_estimates_a_10_percent_deficit(study) -> None:
+    for truth, faulty, _ in study['rotor_loss_10pc']:
+        if truth['code'] != 'weak_rotor':
+            continue
+        f = _hits(truth, faulty)[0]
+        assert f.title.startswith(f'Rotor {truth["motor"]} is weak')
+        deficit = float(f.title.split('about ')[1].split(' %')[0]) / 100
+        assert deficit == pytest.approx(0.10, abs=DEFICIT_TOL)
