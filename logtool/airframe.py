@@ -29,6 +29,7 @@ Only name, mass and the rotors are required; missing values are None.
 
 from __future__ import annotations
 
+import itertools
 import math
 import tomllib
 from collections.abc import Mapping
@@ -36,7 +37,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
 
-from logtool.errors import LogtoolError
+from logtool.errors import ConfigError
 
 DIRECTIONS: Final = ('ccw', 'cw')
 INERTIA_KEYS: Final = ('J_xx', 'J_yy', 'J_zz')
@@ -55,7 +56,7 @@ _RANGES: Final[dict[str, tuple[float, float]]] = {
 }
 
 
-class AirframeError(LogtoolError, ValueError):
+class AirframeError(ConfigError, ValueError):
     """An airframe file is missing a key, has a wrong type or a value out of range."""
 
 
@@ -175,8 +176,10 @@ def airframe_from_dict(data: Mapping[str, Any]) -> Airframe:
                 values[key] = _number(table, key, f'{section}.{key}')
     values['rotors'] = _rotors(data.get('rotor'))
     values['extra'] = {k: v for k, v in data.items() if k not in _TOP_KEYS}
+    _check_plain(values['extra'], '')
     frame = Airframe(**values)
     _check_inertia(frame)
+    _check_geometry(frame)
     return frame
 
 
@@ -267,4 +270,61 @@ def _check_inertia(frame: Airframe) -> None:
     if 2 * (a + b) < c or 2 * (a + c) < b or 2 * (b + c) < a:
         msg = (f"'inertia' J_xx, J_yy, J_zz = {j} break the triangle inequality of a rigid "
                'body by more than a factor 2')
+        raise AirframeError(msg)
+
+
+MIN_ARM_M: Final = 0.005  # a rotor closer to the CG than this [m] gives no roll/pitch authority
+_OWN_ACTUATION: Final = ('ducted_fan', 'tiltrotor')  # sections whose vehicles fly otherwise
+
+
+def _check_plain(value: Any, where: str) -> None:
+    """Extra sections hold numbers, text, booleans, arrays and tables only (no TOML dates:
+    they are not JSON and not physics), and no NaN or infinity."""
+    if isinstance(value, Mapping):
+        for key, item in value.items():
+            _check_plain(item, f'{where}.{key}' if where else str(key))
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            _check_plain(item, f'{where}[{i}]')
+    elif isinstance(value, float) and not math.isfinite(value):
+        msg = f"'{where}' must be finite, got {value!r}"
+        raise AirframeError(msg)
+    elif not isinstance(value, str | int | float | bool):
+        msg = (f"'{where}' = {value!r} is a {type(value).__name__}; airframe files take "
+               'numbers, text, booleans, arrays and tables only')
+        raise AirframeError(msg)
+
+
+def _check_geometry(frame: Airframe) -> None:
+    """A multirotor that can fly: >= 3 rotors off the CG, surrounding it, spinning both ways.
+
+    Vehicles with their own attitude actuation (a [ducted_fan] or [tiltrotor] section) and
+    tilted rotors are exempt from the layout rules.
+    """
+    if any(k in frame.extra for k in _OWN_ACTUATION):
+        return
+    n = frame.n_rotors
+    if n < 3:
+        msg = (f'{n} rotor{"s" if n > 1 else ""}: a multirotor needs at least 3 (one or two fly '
+               'only with a [ducted_fan] or [tiltrotor] section)')
+        raise AirframeError(msg)
+    arms = [math.hypot(r.x, r.y) for r in frame.rotors]
+    near = [i for i, a in enumerate(arms) if a < MIN_ARM_M]
+    if near:
+        msg = (f"'rotor[{near[0]}]' x, y = ({frame.rotors[near[0]].x:g}, "
+               f'{frame.rotors[near[0]].y:g}) m: every rotor must be at least {MIN_ARM_M:g} m '
+               'from the CG horizontally (arm length 0 gives no roll or pitch authority)')
+        raise AirframeError(msg)
+    if any(r.tilt for r in frame.rotors):
+        return
+    if len({r.direction for r in frame.rotors}) < 2:
+        msg = (f"'rotor[*].direction': all {n} rotors spin {frame.rotors[0].direction}; yaw "
+               'needs rotors spinning both ways (ccw and cw)')
+        raise AirframeError(msg)
+    angles = sorted(math.atan2(r.y, r.x) for r in frame.rotors)
+    gaps = [b - a for a, b in itertools.pairwise(angles)]
+    gaps.append(angles[0] + 2 * math.pi - angles[-1])
+    if max(gaps) > math.pi + 1e-9:
+        msg = ("'rotor[*].x, y': the rotors do not surround the CG (they all lie in one "
+               'half-plane through it), so no positive thrusts balance roll and pitch')
         raise AirframeError(msg)

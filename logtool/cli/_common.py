@@ -37,3 +37,6 @@ def cli_errors() -> Iterator[None]:
     except (PermissionError, IsADirectoryError) as err:
         err_console.print(f'[red]error:[/] {escape(str(err))}')
         raise typer.Exit(code=2) from None
+    except OSError as err:  # the system refused (disk full, I/O error): one line, exit 1
+        err_console.print(f'[red]error:[/] {escape(str(err))}')
+        raise typer.Exit(code=1) from None

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
@@ -15,6 +14,8 @@ from logtool.airframe import load_airframe
 from logtool.cli._common import JsonFlag, LogPath, cli_errors
 from logtool.errors import LogtoolError
 from logtool.io import open_log
+from logtool.jsonutil import dumps
+from logtool.validate import check_options
 
 
 def _print(result: IdentificationResult) -> None:
@@ -50,6 +51,7 @@ def identify(
         raise typer.BadParameter(f'{method!r}; choose from {", ".join(METHODS)}',
                                  param_hint='--method')
     with cli_errors():
+        check_options({'mass': mass, 'arm_length': arm_length})
         flight = open_log(log)
         if airframe is not None:
             frame = load_airframe(airframe)
@@ -64,7 +66,7 @@ def identify(
                 msg = f'{out}: cannot write: {err}'
                 raise LogtoolError(msg) from None
         if as_json:
-            typer.echo(json.dumps(result.to_json(), indent=2, allow_nan=False))
+            typer.echo(dumps(result.to_json(), indent=2))  # null, never NaN
         else:
             _print(result)
         if result.n_identified == 0 and result.throttle_map is None:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import warnings
 from pathlib import Path
 from typing import Annotated
@@ -13,10 +12,12 @@ from rich.markup import escape
 from rich.table import Table
 
 from logtool.cli._common import JsonFlag, LogPath, MappingOption, cli_errors, err_console
-from logtool.errors import LogImportWarning, LogtoolError
+from logtool.errors import ConfigError, LogImportWarning
 from logtool.export import write_export
 from logtool.io import open_log
+from logtool.jsonutil import dumps
 from logtool.model import CHANNELS, FlightLog
+from logtool.validate import check_output
 
 
 def load(log: Path, mapping: Path | None) -> FlightLog:
@@ -36,7 +37,7 @@ def info(log: LogPath, mapping: MappingOption = None, as_json: JsonFlag = False)
         flight = load(log, mapping)
         summary = flight.summary()
     if as_json:
-        typer.echo(json.dumps(summary, indent=2))
+        typer.echo(dumps(summary, indent=2))  # null, never NaN
         return
     console = Console()
     src = flight.source
@@ -84,7 +85,9 @@ def export(
         flight = load(log, mapping)
         if out.suffix.lower() not in {'.parquet', '.csv'}:
             msg = f'{out}: output must end in .parquet or .csv'
-            raise LogtoolError(msg)
+            raise ConfigError(msg)
+        csv = out.suffix.lower() == '.csv'  # CSV: a folder of files named after OUT
+        check_output(out.with_suffix('') if csv else out, folder=csv, need_parent=False)
         written = write_export(flight, out, include_topics=topics)
     for path in written:
         typer.echo(str(path))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import tomllib
 from pathlib import Path
 from typing import Annotated, Any
@@ -15,9 +14,11 @@ from logtool.airframe import load_airframe
 from logtool.cli._common import JsonFlag, LogPath, cli_errors
 from logtool.errors import LogtoolError
 from logtool.io import open_log
+from logtool.jsonutil import dumps
 from logtool.model import FlightLog
 from logtool.replay import STACKS, ReplayResult, run_closed_loop, run_open_loop
 from logtool.sim.disturbances import Disturbances
+from logtool.validate import check_gains
 
 CONTROLLERS = ('pid', 'mcc', 'ladrc', 'mc-ladrc', 'indi', 'px4', 'ardupilot')
 
@@ -26,10 +27,12 @@ def _load_gains(path: Path | None) -> dict[str, Any]:
     if path is None:
         return {}
     try:
-        return tomllib.loads(path.read_text())
+        data = tomllib.loads(path.read_text())
     except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
         msg = f'{path}: cannot read gains TOML: {err}'
         raise LogtoolError(msg) from None
+    check_gains(data, path)  # a non-numeric gain must not fall back silently to a default
+    return data
 
 
 def _closed_loop(flight: FlightLog, controller: str, gains: dict[str, Any],
@@ -133,6 +136,6 @@ def replay(
                 raise LogtoolError(msg)
             result.to_frame().to_parquet(out)
     if as_json:
-        typer.echo(json.dumps(result.summary(), indent=2))
+        typer.echo(dumps(result.summary(), indent=2))  # null, never NaN
     else:
         _print(result)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Annotated
 
@@ -11,6 +10,8 @@ from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 
 from logtool.cli._common import LogPath, MappingOption, cli_errors, err_console
 from logtool.cli.inspect import load
+from logtool.jsonutil import dumps
+from logtool.validate import check_options, check_output
 from reports import build_report, render_html, render_markdown
 
 
@@ -32,17 +33,20 @@ def report(
     with cli_errors(), Progress(SpinnerColumn(), TextColumn('{task.description}'),
                                 TimeElapsedColumn(), console=err_console,
                                 disable=quiet, transient=True) as bar:
+        check_options({'mass': mass})
         task = bar.add_task('Importing', total=None)
         flight = load(log, mapping)
         result = build_report(flight, airframe=airframe, mass=mass,
                               progress=lambda stage: bar.update(task, description=stage))
         bar.update(task, description='Rendering')
         out.parent.mkdir(parents=True, exist_ok=True)
+        for path in (out, out.with_suffix('.json'), out.with_suffix('.md')):
+            check_output(path)
         out.write_text(render_html(result), encoding='utf-8')
         written = [out]
         if as_json:
             written.append(out.with_suffix('.json'))
-            written[-1].write_text(json.dumps(result.to_dict(), indent=2, default=_num))
+            written[-1].write_text(dumps(result.to_dict(), indent=2))  # null, never NaN
         if as_md:
             written.append(out.with_suffix('.md'))
             written[-1].write_text(render_markdown(result), encoding='utf-8')
@@ -50,7 +54,3 @@ def report(
         for path in written:
             typer.echo(str(path))
 
-
-def _num(value: object) -> object:
-    """JSON fallback for numpy scalars."""
-    return float(value) if hasattr(value, '__float__') else str(value)
