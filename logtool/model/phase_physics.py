@@ -30,6 +30,7 @@ HOVER_SPEED_MAX: Final = 0.5    # speed [m/s], 1 s mean
 HOVER_THRUST_STD_MAX: Final = 0.03  # thrust standard deviation [1] over 1 s
 HOVER_MIN_S: Final = 2.0        # shortest steady-hover segment [s]
 WINGED: Final = frozenset({'vtol', 'fixed_wing'})
+AIRBORNE_THRUST: Final = 0.2    # steady thrust [1] at or above this is hover, below: ground idle
 
 
 def _grid(t0: float, t1: float) -> np.ndarray | None:
@@ -100,14 +101,7 @@ def in_air_from_physics(log: FlightLog, end: float,
     if log.source.vehicle in WINGED:  # lift motors stop in forward flight: height decides
         thrust = None
     if thrust is not None:
-        lo, hi = np.nanpercentile(thrust[0], [5, 90])
-        if hi - lo >= THRUST_SPAN_MIN:
-            high = np.nan_to_num(thrust[0], nan=lo) > lo + 0.5 * (hi - lo)
-            spans = iv.drop_short(iv.bridge(iv.runs(grid, high, end), 0.5), MIN_FLIGHT_S)
-            what = f'physics: {thrust[1]} above half its range'
-            if height is not None:
-                spans = tuple(s for s in spans if _height_range(grid, height, s) >= CLIMB_MIN_M)
-                what += f', height change >= {CLIMB_MIN_M} m'
+        spans, what = _thrust_spans(grid, thrust, height, end)
     if spans is None and height is not None:
         ground = np.nanpercentile(height, 2)
         aloft = np.nan_to_num(height, nan=ground) > ground + CLIMB_MIN_M
@@ -117,6 +111,32 @@ def in_air_from_physics(log: FlightLog, end: float,
         return None
     if guard is not None:
         spans = iv.intersect(spans, guard)
+    return spans, what
+
+
+def _thrust_spans(grid: np.ndarray, thrust: tuple[np.ndarray, str], height: np.ndarray | None,
+                  end: float) -> tuple[Intervals, str]:
+    """In-air spans from collective thrust, each confirmed by a height change where the log
+    has one (a span already in the air at the log's start needs none).
+
+    Thrust that varies switches at half its range; thrust that hardly varies is hover all
+    through at AIRBORNE_THRUST or more, ground idle below it.
+    """
+    values, name = thrust
+    lo, hi = np.nanpercentile(values, [5, 90])
+    if hi - lo >= THRUST_SPAN_MIN:
+        level, what = lo + 0.5 * (hi - lo), f'physics: {name} above half its range'
+    elif hi >= AIRBORNE_THRUST:
+        level, what = 0.5 * hi, f'physics: {name} steady at a hover level ({hi:.2f})'
+    else:
+        return (), f'physics: {name} steady at ground level ({hi:.2f})'
+    high = np.nan_to_num(values, nan=lo) > level
+    spans = iv.drop_short(iv.bridge(iv.runs(grid, high, end), 0.5), MIN_FLIGHT_S)
+    if height is not None:
+        first = grid[np.isfinite(values)][0]
+        spans = tuple(s for s in spans if s[0] <= first + 0.5
+                      or _height_range(grid, height, s) >= CLIMB_MIN_M)
+        what += f', height change >= {CLIMB_MIN_M} m'
     return spans, what
 
 

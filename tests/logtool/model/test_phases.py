@@ -250,6 +250,21 @@ def test_physics_fallback_synthetic() -> None:
     assert ground.phases.in_air == ()
 
 
+@pytest.mark.parametrize(('thrust', 'in_air_s'), [(0.68, 59.95), (0.05, 0.0)])
+def test_steady_thrust_all_log(thrust: float, in_air_s: float) -> None:
+    # a log that starts and stays in hover (no take-off in it) vs one idling on the ground
+    t = np.arange(0.0, 60.0, 0.05)
+    zeros = np.zeros(len(t))
+    wobble = thrust + 0.005 * np.sin(t)
+    channels = {'thrust_setpoint': make_channel('thrust_setpoint', t,
+                                                {'x': zeros, 'y': zeros, 'z': -wobble}),
+                'position': make_channel('position', t, {'x': zeros, 'y': zeros,
+                                                         'z': zeros - 5.0}),
+                'gyro': _gyro(t)}
+    log = _log({'x': _frame(t, a=zeros)}, autopilot=None, channels=channels)
+    assert log.phases.in_air_s == pytest.approx(in_air_s, abs=0.1)
+
+
 def test_phases_are_cached_and_json_safe() -> None:
     t = np.arange(0.0, 20.0, 0.1)
     log = _log({'vehicle_land_detected': _frame(t, landed=t < 5)}, channels={'gyro': _gyro(t)})
