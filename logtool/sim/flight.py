@@ -1,8 +1,10 @@
 """Run a simulated closed-loop quad-X flight: truth + sensor streams with known parameters.
 
 The loop (physics RK4 at `physics_rate_hz`, cascaded PID + quad-X mixer every
-physics_rate/ctrl_rate steps) is one numba kernel. Sensors, ESC telemetry and battery are
-sampled from the truth afterwards (sensors.py); the controller sees truth plus pre-drawn noise.
+physics_rate/ctrl_rate steps, motors, battery) is one numba kernel (kernel.py). IMU, ESC
+telemetry and the land detector are sampled from the truth afterwards (imu.py, sensors.py,
+streams.py); the controller sees truth plus pre-drawn noise. Faults (faults.py) and realism
+(realism.py) are switched in SimConfig; the controller is tuned for the nominal airframe.
 
 Regenerate the bundled sample (fixtures/sample.ulg, under 2 MB, + fixtures/sample.truth.json)
 from the repository root with:
