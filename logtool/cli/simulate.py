@@ -42,6 +42,19 @@ def _gust(text: str) -> dict[str, Any]:
     return {'gust': _vector(m[1], '--gust'), 'gust_start': start, 'gust_duration': duration}
 
 
+def _torque(text: str) -> dict[str, Any]:
+    vec, _, at = text.partition('@')
+    try:
+        start = float(at) if at else 0.0
+    except ValueError:
+        start = -1.0
+    if not start >= 0:
+        msg = f'--torque takes X,Y,Z[@T] (N m body FRD, from T s), got {text!r}'
+        raise typer.BadParameter(msg)
+    return {'step_torque': _vector(vec, '--torque', 'x,y,z in N m, body FRD'),
+            'step_time': start}
+
+
 def _override(obj: Any, **values: Any) -> Any:
     given = {k: v for k, v in values.items() if v is not None}
     return dataclasses.replace(obj, **given) if given else obj
@@ -77,6 +90,9 @@ def simulate(
         '--gust', help='1-cos gust peak N,E,D@START:DURATION [m/s, s].')] = None,
     turbulence: Annotated[float, typer.Option(
         '--turbulence', help='Turbulence std [m/s].')] = 0.0,
+    torque: Annotated[str | None, typer.Option(
+        '--torque', help='Constant disturbance torque X,Y,Z[@T] [N m, body FRD] from T s '
+        '(a yaw trim, a twisted motor mount).')] = None,
     turbulence_tau: Annotated[float, typer.Option(
         '--turbulence-tau', help='Turbulence correlation time [s].')] = 1.0,
     fault: Annotated[list[str] | None, typer.Option(
@@ -166,7 +182,8 @@ def simulate(
                 disturbances=Disturbances(wind=_vector(wind, '--wind'),
                                           turbulence_std=turbulence,
                                           turbulence_tau=turbulence_tau,
-                                          **(_gust(gust) if gust else {})),
+                                          **(_gust(gust) if gust else {}),
+                                          **(_torque(torque) if torque else {})),
                 faults=faults, realism=realism)
             faults.check_motors(frame.n_rotors)
         except ValueError as err:

@@ -34,8 +34,9 @@ FX450 = load_airframe(REPO / 'fixtures' / 'airframes' / 'fx450.toml')
 TRIM_TOL = 0.003   # command [0, 1]: steady hover trims from the static balance
 
 
-def trim_commands(frame, *, cg=(0.0, 0.0), c_t=None, c_m=None, mass=None):
-    """Hover commands from the static balance of thrust, roll, pitch and yaw about the true CG."""
+def trim_commands(frame, *, cg=(0.0, 0.0), c_t=None, c_m=None, mass=None, tau_z=0.0):
+    """Hover commands from the static balance of thrust, roll, pitch and yaw about the true CG
+    (reaction torques s_i c_M w_i^2, +z FRD for CCW, cancel the external yaw torque tau_z)."""
     n = frame.n_rotors
     c_t = np.full(n, frame.c_T) if c_t is None else np.asarray(c_t)
     c_m = np.full(n, frame.c_M) if c_m is None else np.asarray(c_m)
@@ -43,7 +44,7 @@ def trim_commands(frame, *, cg=(0.0, 0.0), c_t=None, c_m=None, mass=None):
     y = np.array([r.y for r in frame.rotors]) - cg[1]
     s = np.array([r.spin for r in frame.rotors])
     a = np.vstack([c_t, c_t * y, c_t * x, s * c_m])
-    w2 = np.linalg.solve(a, [(mass or frame.mass) * GRAVITY, 0.0, 0.0, 0.0])
+    w2 = np.linalg.solve(a, [(mass or frame.mass) * GRAVITY, 0.0, 0.0, -tau_z])
     return (np.sqrt(w2) - frame.w_b) / frame.C_r
 
 
@@ -109,6 +110,16 @@ def test_cg_offset_gives_the_static_trim(frame):
     result = _hover(frame, Faults(cg_offset=cg))
     np.testing.assert_allclose(_mean_after(result, 10.0), trim_commands(frame, cg=cg[:2]),
                                atol=TRIM_TOL)
+
+
+def test_yaw_torque_trim_is_not_a_weak_rotor():
+    from logtool.sim import Disturbances
+    dist = Disturbances(step_torque=(0.0, 0.0, 0.03), step_time=0.0)
+    result = _hover(FX450, disturbances=dist)
+    expected = trim_commands(FX450, tau_z=0.03)
+    np.testing.assert_allclose(_mean_after(result, 10.0), expected, atol=TRIM_TOL)
+    dev = expected - expected.mean()
+    assert dev[0] == pytest.approx(dev[1]) and dev[2] == pytest.approx(dev[3])  # pairs move
 
 
 def test_added_mass_is_carried_by_all_rotors():
@@ -229,13 +240,16 @@ def test_cli_faults_from_options_and_from_the_airframe_file(tmp_path):
                               '--manoeuvre', 'hover', '--duration', '3', '-o', str(out),
                               '--fault', 'rotor_loss:m3:10%', '--fault', 'motor_failure:m1@2',
                               '--cg-offset', '0.01,0,0', '--added-mass', '0.2',
-                              '--vibration', '1.5', '--battery-sag', '--ground'])
+                              '--vibration', '1.5', '--battery-sag', '--ground',
+                              '--torque', '0,0,0.02@1'])
     assert res.exit_code == 0, res.output
     truth = json.loads((tmp_path / 'truth.json').read_text())
     f = truth['faults']
     assert f['rotor_loss'][0]['motor'] == 3 and f['motor_failure'][0]['t_s'] == 2.0
     assert f['cg_offset_m_frd'] == [0.01, 0.0, 0.0] and f['added_mass_kg'] == 0.2
     assert f['vibration_g'] == 1.5 and f['battery_sag'] and truth['realism']['ground']
+    assert truth['disturbances']['step_torque'] == [0.0, 0.0, 0.02]
+    assert truth['disturbances']['step_time'] == 1.0
     frame = (REPO / 'fixtures' / 'airframes' / 'fx450.toml').read_text()
     af = tmp_path / 'faulty.toml'
     af.write_text(frame + '\n[simulation]\nfaults = ["rotor_loss:m2:8%@1"]\nct_spread = 0.02\n')
@@ -248,7 +262,8 @@ def test_cli_faults_from_options_and_from_the_airframe_file(tmp_path):
     assert truth['realism']['ct_spread'] == 0.02 and truth['realism']['thr_mdl_fac'] == 0.8
     for args in (['--fault', 'rotor_loss:m7:5%'], ['--fault', 'nonsense'],
                  ['--cg-offset', '1,2'], ['--thr-mdl-fac', '3'], ['--gust', '1,0,0'],
-                 ['--added-mass', '-1'], ['--blades', '0']):
+                 ['--added-mass', '-1'], ['--blades', '0'], ['--torque', '0,0,1@x'],
+                 ['--torque', '0,1']):
         res = runner.invoke(app, ['simulate', '--airframe', str(af), '-o',
                                   str(tmp_path / 'h.ulg'), *args])
         assert res.exit_code == 2, (args, res.output)
