@@ -24,6 +24,7 @@ from logtool.model.phase_physics import hover_segments
 from logtool.model.phases import FlightPhases
 from logtool.sim import SimConfig, save_flight, simulate
 from logtool.sim.faults import Faults, MotorFailure, RotorLoss
+from logtool.sim.random_frames import random_airframe
 from logtool.sim.realism import Realism
 from logtool.sim.sensors import SensorConfig
 from tests.conftest import REPO
@@ -38,6 +39,9 @@ MIN_FOUND = 4        # of 5 seeds: the fault itself, with the right motor/axis
 
 
 def _airframe(rng: np.random.Generator) -> Airframe:
+    """A fixture airframe with its mass varied +-10 %, or a random quad X (every other draw)."""
+    if rng.uniform() < 0.5:
+        return random_airframe(int(rng.integers(1_000_000)))
     frame = load_airframe(REPO / 'fixtures' / 'airframes' / f'{rng.choice(AIRFRAMES)}.toml')
     return dataclasses.replace(frame, mass=frame.mass * float(rng.uniform(0.9, 1.1)))
 
@@ -93,7 +97,7 @@ def _sag(rng, frame) -> tuple[Faults, dict]:
 CASES: dict[str, Callable] = {'rotor_loss_10pc': _rotor_loss, 'motor_failure_output':
                               _failure('output'), 'motor_failure_motor': _failure('motor'),
                               'cg_offset': _cg, 'vibration': _vibration, 'battery_sag': _sag}
-LONG = {'battery_sag'}   # 60 s on a small pack so the voltage falls by more than 2 %
+LONG = {'battery_sag'}   # 60 s on a small pack: the voltage falls 5 %, the cells stay > 3.8 V
 
 
 @pytest.fixture(scope='module')
@@ -105,7 +109,7 @@ def study(tmp_path_factory) -> dict[str, list[tuple[dict, FlightAnalysis, Flight
             rng = np.random.default_rng(1000 * seed + len(name))
             frame = _airframe(rng)
             faults, truth = make(rng, frame)
-            kw = {'duration': 60.0, 'capacity_mah': 700.0} if name in LONG else {}
+            kw = {'duration': 60.0, 'capacity_mah': 1200.0} if name in LONG else {}
             faulty, saturated = _fly(tmp, frame, seed, faults, **kw)
             clean, _ = _fly(tmp, frame, seed, Faults(), **kw)
             if 'motor_failure' not in name and saturated > UNCONTROLLABLE:
