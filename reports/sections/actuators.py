@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from identification.geometry import rotors_from_log
 from logtool.model import FlightLog, output_limits, resample, saturated
 from reports.airborne import in_air, scope, shade
 from reports.figures import COLORS, decimate, figure, to_svg
@@ -127,21 +126,14 @@ def trim_components(log: FlightLog, mean: np.ndarray) -> dict[str, float] | None
     pitch the front ones (CG forward), positive yaw the CCW ones (yaw torque needed: tilted
     motors, frame twist, or weaker CW propellers). None when the layout is unknown.
     """
-    rotors, _ = rotors_from_log(log.parameters, arm_length=1.0)
-    if rotors is None or len(rotors) != len(mean) or len(mean) < 4:
+    from logtool.analysis.context import rotor_layout
+    from logtool.analysis.rotor import split_trim
+
+    coef = split_trim(rotor_layout(log, None, len(mean)), np.asarray(mean, dtype=float))
+    if coef is None:
         return None
-    x = np.array([rt.x for rt in rotors])
-    y = np.array([rt.y for rt in rotors])
-    if not (np.abs(x).max() > 0 and np.abs(y).max() > 0):
-        return None
-    A = np.column_stack([np.ones(len(rotors)), -y / np.abs(y).max(), x / np.abs(x).max(),
-                         [rt.spin for rt in rotors]])
-    ok = np.isfinite(mean)
-    if ok.sum() < 4 or np.linalg.matrix_rank(A[ok]) < 4:
-        return None
-    (c, roll, pitch, yaw), *_ = np.linalg.lstsq(A[ok], mean[ok], rcond=None)
-    return {'collective': float(c), 'roll': float(roll / c), 'pitch': float(pitch / c),
-            'yaw': float(yaw / c)}
+    c, roll, pitch, yaw = (float(v) for v in coef)
+    return {'collective': c, 'roll': roll / c, 'pitch': pitch / c, 'yaw': yaw / c}
 
 
 def _trim_meaning(trim: dict[str, float]) -> str:
