@@ -9,12 +9,12 @@ process (os.wait4):
 - `logtool --help` vs `python -c pass` (the interpreter alone);
 - `logtool info --json` on a ULog vs pyulog's `ulog_info` on the same file;
 - `logtool info --json` on a DataFlash log vs pymavlink's `mavlogdump.py -q` (every message).
-The cold start is `logtool info --json` on the ULog with no bytecode cached and an empty numba
-cache (a fresh PYTHONPYCACHEPREFIX and NUMBA_CACHE_DIR, as right after an install), then the
-same command warm. The padded case is `logtool info --json` on the ULog followed by 1 GB of
-zeros (issue 15: imports in under 5 s). Targets (issue 16): `--help` < 0.5 s; ULog
-`info --json` <= 1.0x ulog_info on a 4 MB ULog; peak RSS of `info` < 100 MB on the largest
-shared ULog.
+The cold start is `logtool info --json` on the ULog and on the DataFlash log with no bytecode
+cached and an empty numba cache (a fresh PYTHONPYCACHEPREFIX and NUMBA_CACHE_DIR, as right
+after an install), then the same command warm. The padded case is `logtool info --json` on
+the ULog followed by 1 GB of zeros (issue 15: imports in under 5 s).
+Targets (issue 16): `--help` < 0.5 s; ULog `info --json` <= 1.0x ulog_info on a 4 MB ULog;
+peak RSS of `info` < 100 MB on the largest shared ULog.
 """
 
 from __future__ import annotations
@@ -129,12 +129,14 @@ def main() -> None:
         print(f'{name:16s} {row["logtool_s"]:9.3f} {row["reference_s"]:7.3f} {row["ratio"]:6.2f} '
               f'{row["logtool_rss_mb"]:6.0f} {row["reference_rss_mb"]:6.0f}   '
               f'{" ".join(Path(c).name for c in ref[:3])}', flush=True)
-    if not args.no_cold and args.ulog.exists():
-        cold = cold_start([*logtool, 'info', '--json', str(args.ulog)])
-        rows['cold_info_ulog'] = cold
-        print(f'cold start: logtool info --json {args.ulog.name}: {cold["cold_s"]:.2f} s '
+    for name, log in (('ulog', args.ulog), ('dataflash', args.dataflash)):
+        if args.no_cold or not log.exists():
+            continue
+        cold = cold_start([*logtool, 'info', '--json', str(log)])
+        rows[f'cold_info_{name}'] = cold
+        print(f'cold start: logtool info --json {log.name}: {cold["cold_s"]:.2f} s '
               f'({cold["cold_rss_mb"]:.0f} MB) with no bytecode or numba cache, then '
-              f'{cold["then_warm_s"]:.2f} s warm')
+              f'{cold["then_warm_s"]:.2f} s warm', flush=True)
     if not args.no_padded and args.ulog.exists():
         rows['info_ulog_padded_1gb'] = padded(logtool, args.ulog)
         print(f'padded: logtool info --json on {args.ulog.name} + 1 GB of zeros: '
