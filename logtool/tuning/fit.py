@@ -7,10 +7,11 @@ of each gyro interval [t_k, t_k+1] is its mean over the interval, so the regress
 (tau, delay) with linear least squares for (b, bias) finds the start; nonlinear least squares
 refines all four, with Newey-West (HAC) standard errors because the residuals are correlated.
 
-Both sides are high-passed (zero-phase 2nd-order Butterworth at HIGHPASS_HZ, the same linear
-filter on each side, so the model is unchanged): below it the command mostly answers slow
-disturbances (wind, trim drift, battery sag) that the model does not hold, and an unweighted fit
-there drives b towards zero. The bias is then the mean of dw/dt - b x over the flight.
+Both sides are band-passed (zero-phase 2nd-order Butterworth, HIGHPASS_HZ to LOWPASS_HZ, the
+same linear filter on each side, so the model is unchanged): below the band the command mostly
+answers slow disturbances (wind, trim drift, battery sag) that the model does not hold, and an
+unweighted fit there drives b towards zero; above it the differentiated gyro is mostly noise.
+The bias is then the mean of dw/dt - b x over the flight.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ DELAYS_S = np.arange(0.0, 0.1501, 0.0025)
 TAUS_S = np.concatenate([[0.0], np.geomspace(0.004, 0.25, 24)])
 MIN_TAU_S = 2.0 / FINE_HZ      # below this the lag is not separable from the delay
 HIGHPASS_HZ = 2.0              # design choice: disturbances taken to lie below this
+LOWPASS_HZ = 20.0              # design choice: the rate-loop band ends here (or at 0.4 fs)
 EDGE_S = 0.5                   # samples this close to an unused interval are left out
 
 
@@ -93,8 +95,13 @@ def newey_west(jac: np.ndarray, resid: np.ndarray, lags: int) -> np.ndarray:
 
 
 def _highpass(x: np.ndarray, rate_hz: float) -> np.ndarray:
-    fc = min(HIGHPASS_HZ, 0.4 * rate_hz)
-    sos = signal.butter(2, fc, 'highpass', fs=rate_hz, output='sos')
+    """The fit band: HIGHPASS_HZ .. min(LOWPASS_HZ, 0.4 fs), zero phase, along axis 0."""
+    lo = min(HIGHPASS_HZ, 0.2 * rate_hz)
+    hi = min(LOWPASS_HZ, 0.4 * rate_hz)
+    if hi >= 0.4 * rate_hz - 1e-9:
+        sos = signal.butter(2, lo, 'highpass', fs=rate_hz, output='sos')
+    else:
+        sos = signal.butter(2, [lo, hi], 'bandpass', fs=rate_hz, output='sos')
     return signal.sosfiltfilt(sos, x, axis=0)
 
 

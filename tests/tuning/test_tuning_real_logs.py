@@ -1,0 +1,119 @@
+"""Rate-loop model, closed-loop validation and `logtool tune` on the shared real logs."""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from logtool.cli import app
+from logtool.errors import LogImportWarning
+from logtool.io import open_log
+from logtool.tuning.filters import gyro_filters
+from logtool.tuning.params_file import parse_parm, parse_qgc
+from logtool.tuning.plan import TuningPlan, tuning_plan
+from logtool.tuning.ranges import RANGES
+from tests.conftest import fixture_log, fixture_logs
+
+MODERN_PX4 = ('auterion_quadrotor_local.ulg', 'fsyrh_log_61_2024-2-6.ulg')
+
+
+def _open(name: str):
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        return open_log(fixture_log(name))
+
+
+@pytest.mark.parametrize('name', MODERN_PX4)
+def test_modern_px4_rate_model_identified(name: str) -> None:
+    log = _open(name)
+    plan = tuning_plan(log)
+    assert plan.model is not None
+    for axis in ('roll', 'pitch'):
+        a = plan.model.axes[axis]
+        assert a.identifiable, a.reason
+        assert 30.0 < a.b < 2000.0 and a.b_se < 0.3 * a.b           # rad/s^2 per unit
+        assert 0.0 <= a.delay_s < 0.06 and a.delay_se is not None   # s
+        assert 'vehicle_torque_setpoint' in a.source and 'flight phases' in a.source
+        r2 = plan.validation['axes'][axis]['r2']
+        assert r2 is not None and np.isfinite(r2)                   # reported either way
+    json.dumps(plan.to_dict(), allow_nan=True)
+
+
+def test_closed_loop_validation_auterion() -> None:
+    """Autopilot's controller on the identified plant: R^2 >= 0.8 on roll and pitch."""
+    plan = tuning_plan(_open('auterion_quadrotor_local.ulg'))
+    axes = plan.validation['axes']
+    assert axes['roll']['r2'] >= 0.8 and axes['pitch']['r2'] >= 0.8
+    assert axes['pitch']['r2_setpoint_only'] >= 0.7    # without the slow disturbance too
+    assert plan.validation['passed']
+
+
+@pytest.mark.xfail(reason='fsyrh octocopter: 60 % of the roll-rate variance lies above 2 Hz and '
+                   'is incoherent with the setpoint; the model reproduces R^2 0.28/0.49 only',
+                   strict=False)
+def test_closed_loop_validation_fsyrh() -> None:
+    plan = tuning_plan(_open('fsyrh_log_61_2024-2-6.ulg'))
+    axes = plan.validation['axes']
+    assert axes['roll']['r2'] >= 0.8 and axes['pitch']['r2'] >= 0.8
+
+
+def _check_file(log, names: dict[str, float]) -> None:
+    assert names
+    for name, value in names.items():
+        assert name in log.parameters, name                       # the log's own list
+        lo, hi, _, _ = RANGES[name]
+        assert (lo is None or value >= lo) and (hi is None or value <= hi), (name, value)
+        cur = float(log.parameters[name])
+        if cur > 0 and name not in ('INS_HNTCH_ENABLE',):
+            assert cur / 2.0 - 1e-9 <= value <= cur * 2.0 + 1e-9      # factor 2 per flight
+
+
+def test_tune_px4_params_file_loads(tmp_path) -> None:
+    path = fixture_log('auterion_quadrotor_local.ulg')
+    out = tmp_path / 'next.params'
+    res = CliRunner().invoke(app, ['tune', str(path), '-o', str(out)])
+    assert res.exit_code == 0, res.output
+    _check_file(_open('auterion_quadrotor_local.ulg'), parse_qgc(out.read_text()))
+    res = CliRunner().invoke(app, ['tune', str(path), '--json'])
+    assert res.exit_code == 0
+    data = json.loads(res.output)
+    assert data['model']['axes']['roll']['identifiable'] is True
+    assert {'proposals', 'predicted', 'rules'} <= set(data['recommendation'])
+
+
+def test_tune_ardupilot_parm_file_loads(tmp_path) -> None:
+    name = 'beastayyg_ap344_pixhawk_log_0036_mechanical_failure.bin'
+    path = fixture_log(name)
+    out = tmp_path / 'next.parm'
+    res = CliRunner().invoke(app, ['tune', str(path), '-o', str(out)])
+    assert res.exit_code == 0, res.output
+    _check_file(_open(name), parse_parm(out.read_text()))
+    wrong = CliRunner().invoke(app, ['tune', str(path), '-o', str(tmp_path / 'x.params')])
+    assert wrong.exit_code == 1 and 'ardupilot' in wrong.output
+    bad = CliRunner().invoke(app, ['tune', str(path), '-o', str(tmp_path / 'x.txt')])
+    assert bad.exit_code == 2
+
+
+@pytest.mark.parametrize('name', fixture_logs('.ulg', '.bin', '.px4log', '.tlog'))
+def test_noise_section_states_active_filters(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every shared log whose parameters enable gyro filters gets them stated."""
+    from reports.sections import noise
+
+    log = _open(name)
+    active = gyro_filters(log.parameters, str(log.source.autopilot or '').lower())
+    if not active:
+        pytest.skip('no gyro filter parameters in this log')
+    monkeypatch.setattr('logtool.tuning.plan.tuning_plan',
+                        lambda log, peaks=None: TuningPlan(None, None, None, 'skipped'))
+    section, _ = noise.build(log)
+    if section.missing:
+        pytest.skip(section.missing)
+    text = ' '.join(section.paragraphs)
+    assert 'Active gyro filters' in text
+    for f in active:
+        assert f.text in text
+    assert section.data['active_filters']
