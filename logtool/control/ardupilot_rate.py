@@ -11,7 +11,16 @@ Source knowledge (ArduPilot libraries/AC_PID/AC_PID.cpp, ``AC_PID::update_all``,
 Copter 3.4-3.6 (one ATC_RAT_*_FILT parameter) filters the input error with FILT and
 differentiates it, which is the same recursion with FLTT = 0 (off), FLTE = FLTD = FILT; that is the
 fallback when FLTE/FLTD are absent. The 'limit' flag (motors.limit.roll_pitch/yaw) is not logged at
-rate; the replay treats it as never set. SMAX slew limiting (4.1+) is not modelled.
+rate; the replay treats it as never set. SMAX slew limiting (4.2+) is not modelled (an SMAX of 0,
+the default, disables it); the output is held to the motors' +-1 range.
+
+Logged below the loop rate (RATE at ~10 Hz for a 400 Hz loop, no PIDR/PIDP/PIDY): the D term
+(derivative at the loop rate through the FLTD filter) reacts to gyro content the log aliases.
+`run_decimated` models it by the filtered differentiator's high-frequency asymptote: the error
+content above `split_hz` of the log (aliased vibration) gets KP + KD 2 pi FLTD as a proportional
+gain, the content below gets the AC_PID recursion (I and D on the low-passed error: the integral
+of vibration at the loop rate is ~0). This holds for FLTE = 0 (4.x default); with an error
+filter (FLTE, or 3.x FILT) the aliased content is filtered out of P and D alike.
 """
 
 from __future__ import annotations
@@ -168,5 +177,36 @@ class ArdupilotRateController:
                         self.params.filters, self.params.imax, li, use,
                         np.zeros(len(t), np.bool_) if reset is None
                         else np.asarray(reset, np.bool_), np.zeros((4, 3)), False)
-        return {'output': out[:, :3], 'p': out[:, 3:6], 'i': out[:, 6:9], 'd': out[:, 9:12],
-                'ff': out[:, 12:15]}
+        return {'output': np.clip(out[:, :3], -1.0, 1.0), 'p': out[:, 3:6], 'i': out[:, 6:9],
+                'd': out[:, 9:12], 'ff': out[:, 12:15]}
+
+    def run_decimated(self, rate: Float2D, target: Float2D, t: Float1D, *,
+                      reset: np.ndarray | None = None,
+                      split_hz: float = 0.5) -> dict[str, Float2D]:
+        """Replay from samples logged far below the loop rate (see the module docstring).
+
+        Args:
+            split_hz: Below it the logged error is resolved by the log; above it, it is taken
+                as aliased vibration [Hz].
+
+        Returns:
+            As `run`, plus 'hf' (n, 3): the high-frequency part of the D term.
+        """
+        from scipy.signal import butter, lfilter, lfilter_zi
+
+        t = np.asarray(t, dtype=np.float64)
+        fs = 1.0 / float(np.median(np.diff(t)))
+        err = np.asarray(target, np.float64) - np.asarray(rate, np.float64)
+        bb, aa = butter(1, min(split_hz / (0.5 * fs), 0.9))
+        zi = lfilter_zi(bb, aa)[:, None] * err[0][None, :]
+        low = lfilter(bb, aa, err, axis=0, zi=zi)[0]
+        base = self.run(np.asarray(target, np.float64) - low, target, t, reset=reset)
+        g, f = self.params.gains, self.params.filters
+        hi = err - low
+        hf = hi * (g[0] + g[2] * 2.0 * np.pi * f[2])
+        out = dict(base)
+        out['output'] = np.clip(base['output'] + hf, -1.0, 1.0)
+        out['p'] = base['p'] + g[0] * hi
+        out['d'] = base['d'] + g[2] * 2.0 * np.pi * f[2] * hi
+        out['hf'] = hf
+        return out

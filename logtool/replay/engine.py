@@ -24,6 +24,7 @@ from logtool.model.flightlog import FlightLog
 from logtool.replay.inputs import ReplayInputError, ReplayInputs, topic_on
 from logtool.replay.model_stacks import replay_indi, replay_ladrc, replay_mcc, replay_pid
 from logtool.replay.result import AxisReplay, ReplayResult
+from logtool.replay.whatif import in_air
 
 RPY: Final = ('roll', 'pitch', 'yaw')
 XYZ: Final = ('x', 'y', 'z')
@@ -154,17 +155,57 @@ def replay_ardupilot(log: FlightLog, gains: Gains | None = None) -> ReplayResult
         # no canonical channel holds the controller's own measured rate.
         rate = np.radians(ahrs)
         notes.append('measured rate taken from RATE.R/P/Y (AHRS rate, deg/s -> rad/s)')
-    # Copter zeroes the rate I terms on the ground (spool-down); throttle out < 0.05 marks it
-    reset = (np.abs(inputs['thrust_setpoint'][:, 2]) < 0.05 if inputs.has('thrust_setpoint')
-             else None)
-    out = ArdupilotRateController(params).run(rate, target, t, logged_integrator=integ,
-                                              reset=reset)
+    # Copter zeroes the rate I terms on the ground (spool-down): the in-air phases mark it,
+    # else a throttle output below 0.05
+    active, source = in_air(log, t)
+    notes.append(f'metrics over {source}')
+    if source.startswith('in-air phases'):
+        reset = ~active
+    else:
+        reset = (np.abs(inputs['thrust_setpoint'][:, 2]) < 0.05
+                 if inputs.has('thrust_setpoint') else np.zeros(len(t), bool))
+    ctl = ArdupilotRateController(params)
+    rate_hz = 1.0 / inputs.dt
+    # 4.x defaults (FLTE 0: the error unfiltered, D through FLTD) logged below twice FLTD
+    decimated = (integ is None and not all(p is not None for p in own)
+                 and not np.any(params.filters[1, :2] > 0)
+                 and rate_hz < 2.0 * float(np.max(params.filters[2, :2])))
+    if decimated:
+        out = ctl.run_decimated(rate, target, t, reset=reset)
+        notes.append(f'logged at {rate_hz:.1f} Hz, below twice FLTD: D term above 0.5 Hz of '
+                     'the log taken as aliased vibration (KD 2 pi FLTD gain), I and D on the '
+                     'resolved error (ArdupilotRateController.run_decimated)')
+    else:
+        out = ctl.run(rate, target, t, logged_integrator=integ, reset=reset)
     logged = inputs['torque_setpoint'] if inputs.has('torque_setpoint') else None
     outputs = {f'torque_{a}': out['output'][:, j] for j, a in enumerate(XYZ)}
     states = {f'{term}_{a}': out[term][:, j] for term in ('p', 'i', 'd', 'ff')
               for j, a in enumerate(XYZ)}
+    extra = {}
+    if integ is None and logged is not None and active.sum() > 30:
+        bound = _integrator_bound(logged, out['output'] - out['i'], active, rate_hz)
+        extra['fidelity_with_oracle_integrator'] = bound
+        notes.append('the integrator is not logged (no PIDR/PIDP/PIDY): with the slow (< 0.5 Hz) '
+                     'integrator the logged output implies, R^2 would be '
+                     + ', '.join(f'{a} {v:.2f}' for a, v in bound.items())
+                     + '; the replayed one drifts from it (a gyro bias between RATE.R and the '
+                     "loop's measurement integrates into it), the unlogged state that bounds "
+                     'the fidelity')
     return ReplayResult(t, outputs, states, _rate_axes(inputs, 'torque', logged, target - rate),
-                        'ardupilot', notes=tuple(notes))
+                        'ardupilot', notes=tuple(notes), active=active, extra=extra)
+
+
+def _integrator_bound(logged: np.ndarray, no_i: np.ndarray, active: np.ndarray,
+                      rate_hz: float) -> dict[str, float]:
+    """R^2 per axis if the integrator were the logged output's own < 0.5 Hz residual."""
+    from scipy.signal import butter, filtfilt
+
+    from logtool.replay.metrics import r2
+
+    bb, aa = butter(2, min(0.5 / (0.5 * rate_hz), 0.9))
+    slow = filtfilt(bb, aa, np.where(active[:, None], logged - no_i, 0.0), axis=0)
+    return {a: round(r2(logged[active, j], no_i[active, j] + slow[active, j]), 3)
+            for j, a in enumerate(RPY)}
 
 
 STACKS: Final[dict[str, Callable[[FlightLog, Gains | None], ReplayResult]]] = {
@@ -214,7 +255,8 @@ def with_own_tracking(result: ReplayResult, log: FlightLog, controller: str) -> 
         none = {a: {'rms_error': None, 'max_error': None} for a in result.axes}
         return replace(result, tracking=none,
                        notes=(*result.notes, f'own tracking not determinable: {err}'))
-    return replace(result, tracking=f.metrics, as_flown=w.as_flown, extra=blocks(w, f),
+    return replace(result, tracking=f.metrics, as_flown=w.as_flown,
+                   extra={**result.extra, **blocks(w, f)},
                    notes=(*result.notes, 'rms_error/max_error: this stack flown closed loop on '
                           'the rate-loop plant identified from the log [rad/s]; as_flown: the '
                           'logged tracking [rad/s]'))

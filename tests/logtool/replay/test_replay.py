@@ -155,6 +155,20 @@ def test_ardupilot_34_replay_from_rate_message() -> None:
         assert m['fidelity_r2'] >= 0.9, (axis, m)
 
 
+@pytest.mark.fixture_logs
+def test_ardupilot_hardware_hover_without_pid_messages() -> None:
+    """Copter 4.1 hardware hover, RATE at 9.8 Hz for a 400 Hz loop, no PIDR/PIDP: the
+    decimated-D model lifts roll/pitch R^2 from 0.45/0.61; 0.8 needs the unlogged integrator
+    (with the slow integrator the logged output implies, R^2 >= 0.8 on both)."""
+    res = run_open_loop(_dataflash('rrc_hw_quad_goodprop_hover1.BIN'), 'ardupilot')
+    m = res.metrics()
+    assert any('aliased vibration' in n for n in res.notes)
+    assert any('in-air phases' in n for n in res.notes)
+    assert m['roll']['fidelity_r2'] >= 0.6 and m['pitch']['fidelity_r2'] >= 0.75, m
+    bound = res.extra['fidelity_with_oracle_integrator']
+    assert bound['roll'] >= 0.8 and bound['pitch'] >= 0.8, bound
+
+
 runner = CliRunner()
 
 
