@@ -74,9 +74,9 @@ class DataflashReader:
         """
         buf = map_file(path)  # memory-mapped: no copy of the file in process memory
         pos, types, issues = scan(buf, path)
-        decoded = decode_types(buf, pos, types)
-        del buf
-        return assemble(path, self.format, decoded, len(pos), issues, mapping=mapping)
+        decoded, n = decode_types(buf, pos, types), len(pos)
+        del buf, pos, types
+        return assemble(path, self.format, decoded, n, issues, mapping=mapping)
 
 
 def scan(buf: np.ndarray, path: Path) -> tuple[np.ndarray, np.ndarray, list[ImportIssue]]:
@@ -88,13 +88,10 @@ def scan(buf: np.ndarray, path: Path) -> tuple[np.ndarray, np.ndarray, list[Impo
     Raises:
         CorruptLogError: no message starts where a DataFlash log must (garbage from byte 0).
     """
-    cap = min(len(buf) // 3 + 1, len(buf) // 32 + 1024)  # grown in the kernel if too small
-    pos, types, m, end, status, skipped, regions, first_skip = _scan_kernel()(
-        buf, _char_sizes(), cap)
+    pos, types, m, end, status, skipped, regions, first_skip = _walk(buf)
     if m == 0 or not np.any(types[:m] == FMT_TYPE):
         raise CorruptLogError(path, 'no DataFlash message (A3 95 header with a known FMT type) '
                               'found', offset=0)
-    pos, types = pos[:m].copy(), types[:m].copy()
     issues = []  # t: index of the message before the damage, made a time by assemble()
     if skipped:
         before = int(np.searchsorted(pos, first_skip)) - 1
@@ -107,26 +104,58 @@ def scan(buf: np.ndarray, path: Path) -> tuple[np.ndarray, np.ndarray, list[Impo
     return pos, types, issues
 
 
+_INDEX_START: Final = 1 << 16  # messages; the index then grows by half each time it fills
+
+
+def _walk(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, int, int, int, int, int]:
+    """Run the header walk, growing the index (numpy buffers) while messages keep coming.
+
+    Returns (positions, types, count, end, status, skipped bytes, skipped regions, first skip).
+    """
+    length = np.zeros(256, dtype=np.int64)
+    good = np.zeros(256, dtype=np.bool_)
+    length[FMT_TYPE], good[FMT_TYPE] = 89, True
+    state = np.array([0, 0, 0, 0, -1, 0, 0, 0], dtype=np.int64)  # see the kernel
+    pos = np.empty(min(_INDEX_START, len(buf) // 3 + 1), dtype=np.int64)
+    types = np.empty(len(pos), dtype=np.uint8)
+    kernel, sizes = _scan_kernel(), _char_sizes()
+    while True:
+        kernel(buf, sizes, length, good, pos, types, state)
+        if not state[7]:
+            break
+        grown = len(pos) + len(pos) // 2 + 16
+        pos = np.concatenate([pos, np.empty(grown - len(pos), dtype=np.int64)])
+        types = np.concatenate([types, np.empty(grown - len(types), dtype=np.uint8)])
+    m = int(state[1])
+    return (pos[:m].copy(), types[:m].copy(), m, int(state[0]), int(state[6]), int(state[2]),
+            int(state[3]), int(state[4]))
+
+
 @cache
 def _scan_kernel():
-    """Compile (once, cached on disk) the sequential header walk of pymavlink's DFReader."""
+    """Compile (once, cached on disk) the sequential header walk of pymavlink's DFReader.
+
+    Resumable: `state` holds [byte position, messages found, bytes skipped, regions skipped,
+    first skipped byte, inside a skipped region, status (1/2: cut inside a message), index
+    full]; `length`/`good` are the FMT table. When the index is full the walk stops before the
+    message it cannot record, and continues from there once called with a larger index.
+    """
     from numba import njit
 
     @njit(cache=True, nogil=True)
-    def walk(buf: np.ndarray, sizes: np.ndarray, cap: int):
+    def walk(buf: np.ndarray, sizes: np.ndarray, length: np.ndarray, good: np.ndarray,
+             out_pos: np.ndarray, out_type: np.ndarray, state: np.ndarray) -> None:
         n = buf.shape[0]
-        out_pos = np.empty(max(cap, 16), dtype=np.int64)
-        out_type = np.empty(max(cap, 16), dtype=np.uint8)
-        length = np.zeros(256, dtype=np.int64)
-        good = np.zeros(256, dtype=np.bool_)
-        length[0x80] = 89
-        good[0x80] = True
-        m = pos = skipped = regions = status = 0
-        first_skip = -1
-        in_gap = False
+        cap = out_pos.shape[0]
+        pos, m, skipped, regions, first_skip = state[0], state[1], state[2], state[3], state[4]
+        in_gap = state[5] != 0
+        status = full = 0
         while n - pos >= 3:
             t = buf[pos + 2]
             if buf[pos] == 0xA3 and buf[pos + 1] == 0x95 and length[t] > 0:
+                if m == cap:
+                    full = 1
+                    break
                 size = length[t]
                 if n - pos < size:
                     status = 1  # cut inside the last message
@@ -157,14 +186,6 @@ def _scan_kernel():
                     if ftype != 0x80:
                         length[ftype] = flen if flen >= 3 else 0
                         good[ftype] = body_size == flen - 3
-                if m == out_pos.shape[0]:  # grow the index by half: sized by the messages found
-                    grown = m + m // 2 + 16
-                    new_pos = np.empty(grown, dtype=np.int64)
-                    new_pos[:m] = out_pos
-                    out_pos = new_pos
-                    new_type = np.empty(grown, dtype=np.uint8)
-                    new_type[:m] = out_type
-                    out_type = new_type
                 out_pos[m] = pos
                 out_type[m] = t
                 m += 1
@@ -176,9 +197,13 @@ def _scan_kernel():
                     in_gap = True
                     if first_skip < 0:
                         first_skip = pos
-                skipped += 1
+                start = pos
                 pos += 1
-        return out_pos, out_type, m, pos, status, skipped, regions, first_skip
+                while pos < n - 2 and buf[pos] != 0xA3:  # fast over zero padding and garbage
+                    pos += 1
+                skipped += pos - start
+        state[0], state[1], state[2], state[3], state[4] = pos, m, skipped, regions, first_skip
+        state[5], state[6], state[7] = 1 if in_gap else 0, status, full
 
     return walk
 
@@ -260,9 +285,9 @@ def _decode_bodies(buf: np.ndarray, starts: np.ndarray, fmt: DfFormat) -> dict[s
                 columns[name] = decode_df_strings(values)
         elif code == 'a':
             for j in range(values.shape[1]):
-                columns[f'{name}[{j}]'] = values[:, j]
-        else:
-            columns[name] = quiet_nans(values)
+                columns[f'{name}[{j}]'] = np.ascontiguousarray(values[:, j])
+        else:  # own contiguous copies: the packed bodies are freed when this type is done
+            columns[name] = np.ascontiguousarray(quiet_nans(values))
     return columns
 
 
@@ -296,13 +321,14 @@ def assemble(path: Path, fmt: LogFormat, decoded: list[DecodedType], n_messages:
     Raises:
         CorruptLogError: no message carries the log clock (nothing here is an ArduPilot log).
     """
-    clock = _clock(decoded, n_messages)
-    if clock is None:
+    t_msg = _clock(decoded, n_messages)
+    if t_msg is None:
         raise CorruptLogError(path, 'no DataFlash message carries the log clock (TimeUS or '
                               'TimeMS); not an ArduPilot log')
-    t_msg = clock[0] * clock[1]
     issues = issue_times(issues, t_msg)
+    fmts = formats(decoded)
     topics, instances = build_topics(decoded, t_msg)
+    del t_msg
     params, changes, defaults = parameters(topics.get('PARM'))
     msg = topics.get('MSG')
     lines = list(msg['Message']) if msg is not None and 'Message' in msg else []
@@ -315,7 +341,7 @@ def assemble(path: Path, fmt: LogFormat, decoded: list[DecodedType], n_messages:
     return FlightLog(source=source, topics=topics, parameters=params, channels=channels,
                      messages=messages, issues=tuple(issues),
                      metadata={'parameter_changes': changes, 'parameter_defaults': defaults,
-                               'formats': formats(decoded), 'instance_fields': instances,
+                               'formats': fmts, 'instance_fields': instances,
                                'events': events, 'errors': errors})
 
 
@@ -334,27 +360,37 @@ def build_topics(decoded: list[DecodedType], t_msg: np.ndarray,
                  ) -> tuple[dict[str, pd.DataFrame], dict[str, str]]:
     """Return (topics by 'NAME' / 'NAME.N', name -> instance column) with t [s] per message.
 
+    The decoded data moves into the topics: `decoded` is emptied (call `formats` first), so
+    instances split off a type do not keep a second copy of it alive.
+
     Args:
         decoded: The decoded message types.
         t_msg: Time [s] of every message in stream order, shape (n_messages,).
     """
     instances = _instance_fields(decoded)
     parts: dict[str, list[tuple[np.ndarray, pd.DataFrame]]] = {}
-    for d in decoded:
+    decoded.reverse()
+    while decoded:
+        d = decoded.pop()
         t = t_msg[d.index]
-        for key, rows in _instances(d, instances.get(d.fmt.name)):
-            cols = d.columns if rows is None else {k: v[rows] for k, v in d.columns.items()}
-            frame = pd.DataFrame(cols, index=pd.Index(t if rows is None else t[rows], name='t'),
+        split = _instances(d, instances.get(d.fmt.name))
+        cols: list[dict[str, np.ndarray]] = [{} for _ in split]
+        for name in list(d.columns):  # column by column: one column is copied at a time
+            values = d.columns.pop(name)
+            for part, (_, rows) in zip(cols, split, strict=True):
+                part[name] = values if rows is None else values[rows]
+            del values
+        for part, (key, rows) in zip(cols, split, strict=True):
+            frame = pd.DataFrame(part, index=pd.Index(t if rows is None else t[rows], name='t'),
                                  copy=False)
             parts.setdefault(key, []).append((d.index if rows is None else d.index[rows], frame))
+        del d, t, cols
     return {key: _join(p) for key, p in parts.items()}, instances
 
 
-def _clock(decoded: list[DecodedType], n: int) -> tuple[np.ndarray, float] | None:
-    """Return each message's log time in native units from log start, and seconds per unit.
-
-    None when no message carries a usable clock value.
-    """
+def _clock(decoded: list[DecodedType], n: int) -> np.ndarray | None:
+    """Return each message's log time [s] from the first stamp; messages without a clock field
+    take the time of the message before. None when no message carries a usable clock value."""
     fields = {d.fmt.name: d.fmt.time_field() for d in decoded}
     scale = 1e-6 if any(f and f[1] == 1e-6 for f in fields.values()) else 1e-3
     stamp = np.full(n, -1, dtype=np.int64)
@@ -365,13 +401,39 @@ def _clock(decoded: list[DecodedType], n: int) -> tuple[np.ndarray, float] | Non
             with np.errstate(invalid='ignore'):
                 ok = (raw >= 0) & (raw < 2**62)  # a damaged or unparsable stamp is not a time
             stamp[d.index[ok]] = raw[ok].astype(np.int64)
+    return fill_seconds(stamp, scale)
+
+
+def fill_seconds(stamp: np.ndarray, scale: float, *, monotone: bool = False,
+                 ) -> np.ndarray | None:
+    """Turn per-message stamps (int64, -1 = none) into seconds from the first one, in place.
+
+    A message without a stamp takes the one before it (the first stamp before any);
+    `monotone` also holds the clock where it steps back. Returns a float64 view of `stamp`'s
+    memory (no second array of the message count), or None if there is no stamp.
+    """
     valid = np.flatnonzero(stamp >= 0)
     if not len(valid):
         return None
-    t0 = stamp[valid[0]]
-    last = np.maximum.accumulate(np.where(stamp >= 0, np.arange(n), -1))
-    filled = np.where(last >= 0, stamp[np.maximum(last, 0)], t0)
-    return (filled - t0).astype(np.float64), scale
+    out = stamp.view(np.float64)
+    _fill_kernel()(stamp, out, int(stamp[valid[0]]), scale, monotone)
+    return out
+
+
+@cache
+def _fill_kernel():
+    from numba import njit
+
+    @njit(cache=True, nogil=True)
+    def fill(stamp: np.ndarray, out: np.ndarray, t0: int, scale: float, monotone: bool) -> None:
+        last = t0
+        for i in range(stamp.shape[0]):
+            s = stamp[i]  # read before out[i], which shares its 8 bytes, is written
+            if s >= 0 and not (monotone and s < last):
+                last = s
+            out[i] = (last - t0) * scale
+
+    return fill
 
 
 def _instance_fields(decoded: list[DecodedType]) -> dict[str, str]:

@@ -25,6 +25,7 @@ from logtool.io.dataflash import (
     DecodedType,
     build_topics,
     decode_types,
+    fill_seconds,
     formats,
     issue_times,
     parameters,
@@ -92,11 +93,13 @@ class Px4logReader:
         """
         buf = map_file(path)
         pos, types, issues = scan(buf, path)
-        decoded = decode_types(buf, pos, types)
-        del buf
-        t_msg, clock_issues = _clock(path, decoded, len(pos))
+        decoded, n = decode_types(buf, pos, types), len(pos)
+        del buf, pos, types
+        t_msg, clock_issues = _clock(path, decoded, n)
         issues = issue_times(issues, t_msg) + clock_issues
+        fmts = formats(decoded)
         topics, instances = build_topics(decoded, t_msg)
+        del t_msg
         params, changes, _ = parameters(topics.get('PARM'))
         vehicle, n_motors = vehicle_from_mav_type(params.get('MAV_TYPE'))
         with np.errstate(over='ignore', invalid='ignore', divide='ignore'):  # damaged values
@@ -120,7 +123,7 @@ class Px4logReader:
                             software=f'PX4 {git}' if git else None, hardware=arch)
         return FlightLog(source=source, topics=topics, parameters=params, channels=channels,
                          messages=empty_messages(), issues=tuple(issues),
-                         metadata={'parameter_changes': changes, 'formats': formats(decoded),
+                         metadata={'parameter_changes': changes, 'formats': fmts,
                                    'instance_fields': instances})
 
 
@@ -155,10 +158,7 @@ def _clock(path: Path, decoded: list[DecodedType], n: int,
                               'time', offset=0)
     stamp = np.full(n, -1, dtype=np.int64)
     stamp[index[ok]] = value[ok]
-    last = np.maximum.accumulate(np.where(stamp >= 0, np.arange(n), -1))
-    t0 = value[ok][0]
-    filled = np.where(last >= 0, stamp[np.maximum(last, 0)], t0)
-    t = (np.maximum.accumulate(filled) - t0).astype(np.float64) * 1e-6
+    t = fill_seconds(stamp, 1e-6, monotone=True)
     issues = []
     bad = int(np.count_nonzero(~ok))
     if bad:

@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import collections
+import struct
+import tracemalloc
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +15,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pymavlink import DFReader
 
-from logtool.errors import CorruptLogError, LogReadError, UnsupportedFormatError
+from logtool.errors import CorruptLogError, LogImportWarning, LogReadError, UnsupportedFormatError
+from logtool.io import dataflash as dataflash_module
 from logtool.io import open_log, sniff_format
 from logtool.io.ardupilot import COPTER_MODES, esc_rotor_speed
 from logtool.io.ardupilot_events import EVENT_IDS, EVENTS, decode_errors, decode_events
@@ -452,3 +456,92 @@ def test_user_mapping_overrides_a_channel(tmp_path: Path) -> None:
     np.testing.assert_array_equal(log.channel('gyro')['x'].to_numpy(),
                                   log.topics['IMU.1']['GyrX'].to_numpy(np.float64))
     assert log.has('accel')  # channels the user file does not name keep the packaged source
+
+
+# Memory ----------------------------------------------------------------------------------------
+# tracemalloc sees every numpy/pandas allocation (the index buffers are numpy arrays too); the
+# input is memory-mapped, so the file's pages are the OS file cache, not process memory.
+
+MEMORY_CONSTANT = 4 << 20  # bytes: allocations that do not grow with the file
+
+
+def info_peak_bytes(path: Path) -> int:
+    """Peak traced memory [bytes] of what `logtool info` does: open the log, summarise it."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        open_log(path).summary()  # warm: compiled kernels and caches stay out of the figure
+        tracemalloc.start()
+        try:
+            open_log(path).summary()
+            return tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+
+
+@pytest.mark.fixture_logs
+@pytest.mark.parametrize('name', BINS)
+def test_info_peak_memory_is_below_twice_the_file_plus_a_constant(name: str) -> None:
+    path = fixture_log(name)
+    size = path.stat().st_size
+    assert info_peak_bytes(path) < 2 * size + MEMORY_CONSTANT
+
+
+@pytest.mark.fixture_logs
+def test_info_memory_grows_less_than_twice_the_added_bytes(tmp_path: Path) -> None:
+    one = fixture_log('rrc_hw_quad_goodprop_hover1.BIN')
+    three = tmp_path / 'three.bin'  # the log three times over: three times the messages
+    three.write_bytes(one.read_bytes() * 3)
+    added = three.stat().st_size - one.stat().st_size
+    assert info_peak_bytes(three) - info_peak_bytes(one) < 2 * added
+
+
+@pytest.mark.fixture_logs
+def test_zero_padding_costs_no_memory(tmp_path: Path) -> None:
+    raw = fixture_log(TEXT_SOURCE).read_bytes()
+    pos = scan(np.frombuffer(raw, np.uint8), Path(TEXT_SOURCE))[0]
+    cut = int(pos[np.searchsorted(pos, 256 * 1024)])  # a 256 KB log, whole messages
+    plain, padded = tmp_path / 'plain.bin', tmp_path / 'padded.bin'
+    plain.write_bytes(raw[:cut])
+    with padded.open('wb') as fh:  # sparse: 64 MiB of zeros after it (1 GiB measured by hand)
+        fh.write(raw[:cut])
+        fh.truncate(64 << 20)
+    assert info_peak_bytes(padded) < 2 * cut + MEMORY_CONSTANT
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(padded)
+    assert counts_by_type(log) == counts_by_type(DataflashReader().read(plain))
+    zeros = next(i for i in log.issues if i.kind == 'corrupt')
+    assert zeros.detail.startswith(f'{(64 << 20) - cut - 2} bytes in 1 region')
+
+
+@pytest.mark.fixture_logs
+def test_a_small_growing_index_finds_the_same_messages(monkeypatch: pytest.MonkeyPatch) -> None:
+    buf = np.frombuffer(fixture_log(TEXT_SOURCE).read_bytes(), np.uint8)
+    whole = scan(buf, Path(TEXT_SOURCE))
+    monkeypatch.setattr(dataflash_module, '_INDEX_START', 7)
+    grown = scan(buf, Path(TEXT_SOURCE))
+    np.testing.assert_array_equal(grown[0], whole[0])
+    np.testing.assert_array_equal(grown[1], whole[1])
+    assert grown[2] == whole[2]
+
+
+def test_repeated_time_column_is_no_traceback(tmp_path: Path) -> None:
+    def fmt(ftype: int, name: str, form: str, cols: str, length: int) -> bytes:
+        return b'\xa3\x95\x80' + struct.pack('<BB4s16s64s', ftype, length, name.encode(),
+                                             form.encode(), cols.encode())
+
+    head = fmt(0x80, 'FMT', 'BBnNZ', 'Type,Length,Name,Format,Columns', 89)
+    text = head + fmt(5, 'ATT', 'QNf', 'TimeUS,TimeUS,Roll', 31) + b''.join(
+        b'\xa3\x95\x05' + struct.pack('<Q16sf', 1000 * i, b'abc', 1.0) for i in range(5))
+    path = tmp_path / 'dup.bin'
+    path.write_bytes(text)  # the last TimeUS is text: no clock, one clear error
+    with pytest.raises(CorruptLogError, match='log clock'):
+        open_log(path)
+    numbers = head + fmt(5, 'ATT', 'QQf', 'TimeUS,TimeUS,Roll', 23) + b''.join(
+        b'\xa3\x95\x05' + struct.pack('<QQf', 7, 1000 * i, 1.0) for i in range(5))
+    path.write_bytes(numbers)  # as pymavlink: the later column of a repeated name is the value
+    log = open_log(path)
+    np.testing.assert_array_equal(log.topics['ATT']['TimeUS'], [0, 1000, 2000, 3000, 4000])
+    np.testing.assert_allclose(log.topics['ATT'].index, [0, 1e-3, 2e-3, 3e-3, 4e-3])
+    ref = Reference(DFReader.DFReader_binary(str(path)))
+    assert [m.TimeUS for m in ref.messages['ATT']] == [0, 1000, 2000, 3000, 4000]
