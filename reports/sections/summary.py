@@ -54,7 +54,7 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
         quality[name] = q
         rows.append((name, f'{q["rate_hz"]:.1f}', str(q['gaps']), f'{q["max_gap_s"]:.3f}'))
     where = scope(log)
-    paragraphs = [] if where.usable and not where.whole_log else [where.note]
+    paragraphs = [_flight_sentence(log) if where.usable and not where.whole_log else where.note]
     dropouts = [i for i in log.issues if i.kind == 'dropout']
     damage = [i for i in log.issues if i.kind in {'truncated', 'corrupt', 'decode'}]
     if damage:
@@ -100,6 +100,15 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
               'messages': {'count': len(log.messages),
                            'by_severity': {str(k): int(v) for k, v in severities.items()}},
               'issues': [str(i) for i in log.issues]}), findings
+
+
+def _flight_sentence(log: FlightLog) -> str:
+    ph = log.phases
+    edges = [f'take-off at {t:.1f} s' for t in ph.takeoffs[:3]]
+    edges += [f'landing at {t:.1f} s' for t in ph.landings[:3]]
+    gaps = f'; {len(ph.gaps)} logging gap(s) excluded' if ph.gaps else ''
+    return (f'In the air {ph.in_air_s:.1f} s of the {log.duration:.1f} s log'
+            + (f' ({", ".join(edges)})' if edges else '') + f'{gaps}. Signals: {ph.source}.')
 
 
 def _flight_facts(log: FlightLog) -> list[tuple[str, str]]:
