@@ -229,6 +229,20 @@ def test_mavlink_heartbeat_and_extended_sys_state() -> None:
     assert log.phases.in_air == ((15.0, 35.0),)
 
 
+def test_ros_mavros_state_and_arduplane_stat() -> None:
+    t = np.arange(0.0, 40.0, 0.2)
+    state = _frame(t, armed=(t >= 5) & (t < 35))
+    ext = _frame(t, landed_state=np.where((t >= 8) & (t < 30), 2, 1))
+    ros = _log({'/uav/mavros/state': state, '/uav/mavros/extended_state': ext},
+               autopilot='ros', channels={'gyro': _gyro(t)})
+    assert ros.phases.armed == ((5.0, 35.0),) and ros.phases.in_air == ((8.0, 30.0),)
+    stat = _frame(t, Armed=(t >= 5) & (t < 35), isFlying=(t >= 10) & (t < 25))
+    plane = _log({'STAT': stat}, autopilot='ardupilot', vehicle='fixed_wing',
+                 channels={'gyro': _gyro(t)})
+    assert plane.phases.in_air == ((10.0, 25.0),)
+    assert plane.phases.source == 'armed: STAT.Armed; in air: STAT.isFlying'
+
+
 def test_physics_fallback_synthetic() -> None:
     t = np.arange(0.0, 60.0, 0.05)
     fly = (t > 10) & (t < 50)
