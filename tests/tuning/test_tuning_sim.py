@@ -1,0 +1,123 @@
+"""Simulated flights of random airframes: the rate-loop model against the simulator's truth, and
+proposed gains flown in the simulator from a badly tuned start."""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from logtool.control.mixer import tau_sigma_gains
+from logtool.control.pid import O_EULER_SP
+from logtool.errors import LogImportWarning
+from logtool.io import open_log
+from logtool.sim.flight import SimConfig, default_gains, simulate
+from logtool.sim.output import save_flight
+from logtool.sim.random_frames import random_airframe
+from logtool.sim.realism import Realism
+from logtool.sim.rotors import hover_speed
+from logtool.tuning.plant import rate_model
+from logtool.tuning.recommend import recommend
+from logtool.tuning.validate import validate_closed_loop
+
+AX = ('ROLL', 'PITCH', 'YAW')
+
+
+def true_b(frame) -> np.ndarray:
+    """Angular acceleration per unit Sigma_2..4 at hover [rad/s^2]: d tau / d sigma through the
+    quad-X mixer (sigma_i = Sigma_1 + M_ki Sigma_k), speed affine in throttle."""
+    g = 2.0 * frame.c_T * hover_speed(frame) * frame.C_r
+    return np.array([g * sum(abs(r.y) for r in frame.rotors) / frame.J_xx,
+                     g * sum(abs(r.x) for r in frame.rotors) / frame.J_yy,
+                     8.0 * frame.c_M * hover_speed(frame) * frame.C_r / frame.J_zz])
+
+
+def _open(path):
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        return open_log(path)
+
+
+@pytest.mark.parametrize(('seed', 'suffix'), [(1, '.ulg'), (2, '.bin'), (3, '.ulg'), (4, '.bin')])
+def test_b_and_delay_match_the_simulator(seed: int, suffix: str, tmp_path) -> None:
+    """b within 10 % and delay within 5 ms of truth on roll and pitch (and yaw if identified)."""
+    frame = random_airframe(seed, rotor_inertia=False)
+    delay = float(np.random.default_rng(seed).uniform(0.0, 0.01))
+    cfg = SimConfig(manoeuvre='identification', duration=40.0, seed=seed,
+                    realism=Realism(motor_delay_s=delay))
+    path, _ = save_flight(simulate(frame, cfg), tmp_path / f'flight{suffix}')
+    model = rate_model(_open(path))
+    # the controller's output is held over its tick: on average half a tick of dead time
+    d_true = delay + 0.5 / cfg.ctrl_rate_hz
+    for j, axis in enumerate(('roll', 'pitch', 'yaw')):
+        a = model.axes[axis]
+        if axis == 'yaw' and not a.identifiable:
+            continue
+        assert a.identifiable, (axis, a.reason)
+        assert a.b == pytest.approx(true_b(frame)[j], rel=0.10), axis
+        assert a.delay_s == pytest.approx(d_true, abs=0.005), axis
+        assert a.tau_s == pytest.approx(frame.T_m, rel=0.3), axis
+
+
+def _px4_params(gains, frame) -> dict[str, float]:
+    """The 002 cascade's rate/attitude gains in PX4's names (normalised torque = Sigma)."""
+    mix = tau_sigma_gains(frame.c_T, frame.c_M, frame.C_r, frame.arm_length)
+    s = (mix.tx2s, mix.ty2s, mix.tz2s)
+    p: dict[str, float] = {'IMU_GYRO_RATEMAX': 250, 'IMU_DGYRO_CUTOFF': gains.rate.d_cutoff_hz,
+                           'IMU_GYRO_CUTOFF': 0.0}
+    for j, a in enumerate(AX):
+        p |= {f'MC_{a}RATE_P': gains.rate.kp[j] * s[j], f'MC_{a}RATE_I': gains.rate.ki[j] * s[j],
+              f'MC_{a}RATE_D': gains.rate.kd[j] * s[j], f'MC_{a}RATE_K': 1.0,
+              f'MC_{a}RATE_FF': 0.0, f'MC_{a}_P': gains.attitude.k[j]}
+    for j, name in enumerate(('MC_RR_INT_LIM', 'MC_PR_INT_LIM', 'MC_YR_INT_LIM')):
+        p[name] = gains.rate.i_max[j] * s[j]
+    return p
+
+
+def _from_px4(gains, frame, p):
+    mix = tau_sigma_gains(frame.c_T, frame.c_M, frame.C_r, frame.arm_length)
+    s = (mix.tx2s, mix.ty2s, mix.tz2s)
+    rate = dataclasses.replace(
+        gains.rate, kp=tuple(p[f'MC_{a}RATE_P'] / s[j] for j, a in enumerate(AX)),
+        ki=tuple(p[f'MC_{a}RATE_I'] / s[j] for j, a in enumerate(AX)),
+        kd=tuple(p[f'MC_{a}RATE_D'] / s[j] for j, a in enumerate(AX)))
+    att = dataclasses.replace(gains.attitude, k=tuple(p[f'MC_{a}_P'] for a in AX))
+    return dataclasses.replace(gains, rate=rate, attitude=att)
+
+
+def _attitude_rms(res) -> np.ndarray:
+    q = res.measured[:, 6:10]
+    eul = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_euler('ZYX')[:, ::-1]
+    err = res.ctrl[:, O_EULER_SP:O_EULER_SP + 3] - eul
+    err[:, 2] = (err[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    return np.sqrt(np.mean(err**2, axis=0))
+
+
+@pytest.mark.parametrize('factor', [0.5, 2.0])
+def test_proposed_gains_improve_a_bad_start(factor: float, tmp_path) -> None:
+    """Half / double the good rate gains: the proposal flown again tracks the attitude setpoint
+    at least as well (RMS within 2 % or better on every axis) and stays stable."""
+    frame = random_airframe(5, rotor_inertia=False)
+    good = default_gains(frame)
+    r = good.rate
+    bad = dataclasses.replace(good, rate=dataclasses.replace(
+        r, kp=tuple(factor * np.array(r.kp)), ki=tuple(factor * np.array(r.ki)),
+        kd=tuple(factor * np.array(r.kd))))
+    cfg = SimConfig(manoeuvre='identification', duration=40.0, seed=5)
+    before = simulate(frame, cfg, gains=bad)
+    path, _ = save_flight(before, tmp_path / 'bad.ulg')
+    log = _open(path)
+    log = dataclasses.replace(log, parameters={**log.parameters, **_px4_params(bad, frame)})
+    model = rate_model(log)
+    validation = validate_closed_loop(log, model)
+    assert validation['passed'], validation['axes']
+    rec = recommend(log.parameters, model, validation=validation)
+    changed = {p.name: p.proposed for p in rec.proposals if p.changed}
+    assert any(name.endswith('RATE_P') for name in changed), rec.proposals
+    after = simulate(frame, cfg, gains=_from_px4(bad, frame, {**_px4_params(bad, frame),
+                                                              **changed}))
+    assert np.all(np.isfinite(after.state)) and np.max(np.abs(after.state[:, 10:13])) < 10.0
+    assert np.all(_attitude_rms(after) <= 1.02 * _attitude_rms(before))
