@@ -18,6 +18,7 @@ first whose topic and fields are present wins::
     prefer = "rate"                 # optional: among candidates saying so, the fastest wins
 
 value = raw * scale + offset, then `normalize`. Fields named in a source must all exist.
+A constant column is `{ value = 0.0 }`; `{ value = nan }` marks a column the log does not have.
 """
 
 from __future__ import annotations
@@ -135,7 +136,10 @@ def _rule(value: Any, *, where: str, scale: float = 1.0, offset: float = 0.0) ->
     if isinstance(value, str):
         return ColumnRule(value, scale, offset)
     if isinstance(value, dict) and set(value) == {'value'}:
-        return ColumnRule('', value=_number(value['value'], f'{where}.value'))
+        v = value['value']
+        if isinstance(v, float) and np.isnan(v):  # `value = nan`: a column the log lacks
+            return ColumnRule('', value=v)
+        return ColumnRule('', value=_number(v, f'{where}.value'))
     if isinstance(value, dict) and isinstance(value.get('field'), str):
         extra = set(value) - {'field', 'scale', 'offset'}
         if extra:
