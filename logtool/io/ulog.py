@@ -32,6 +32,9 @@ from logtool.model import (
 )
 
 _HEADER_SIZE: Final = 16
+# Files above this size are memory-mapped (a mapped file rewritten in place while its FlightLog
+# still decodes topics lazily would fault; smaller files are simply read).
+_MAP_ABOVE: Final = 256 << 20
 _DEFAULT_KINDS: Final = {0: 'system', 1: 'current_setup'}  # ULog default-parameter bits
 _LEVELS: Final = {48 + i: name for i, name in enumerate(SEVERITIES)}  # ASCII '0'..'7'
 # PX4 vehicle_status.nav_state values (uORB vehicle_status.msg).
@@ -58,8 +61,11 @@ class UlogReader:
         size = path.stat().st_size
         if size < _HEADER_SIZE:
             raise CorruptLogError(path, f'{size} bytes is shorter than the 16-byte header')
-        with path.open('rb') as fh:  # mapped, not read: only the records decoded are copied
-            data = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+        if size <= _MAP_ABOVE:
+            data: bytes | mmap.mmap = path.read_bytes()
+        else:  # mapped, not read: only the records decoded are copied, scanned pages released
+            with path.open('rb') as fh:
+                data = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
         try:
             ulog = UlogFile(data)
         except (ValueError, UnknownIncompatibleFlagError) as err:

@@ -397,14 +397,17 @@ class UlogFile:
     def _resync(self, pos: int, read_until: int) -> int:
         """Continue after damage at `pos`: the next sync sequence, else the next nonzero header."""
         buf = self._buf
+        first_nonzero = -1
         if self._has_sync:
-            found = _find(self._obj, buf, SYNC, pos)
+            found, first_nonzero = _scan(self._obj, buf, SYNC, pos)
             if found >= 0:
                 return found + len(SYNC)
             self._has_sync = False
         # pyulog then tries every byte; all-zero headers are all corrupt: skip zero runs at once
         if pos + 3 <= len(buf) and not (buf[pos] or buf[pos + 1] or buf[pos + 2]):
-            nxt = max(pos, min(_next_nonzero(self._obj, buf, pos) - 2, read_until - 2))
+            if first_nonzero < 0:
+                first_nonzero = _scan(self._obj, buf, None, pos)[1]
+            nxt = max(pos, min(first_nonzero - 2, read_until - 2))
             if nxt - pos > 64:
                 self._corrupt(pos, f'{nxt - pos} zero bytes skipped')
             return nxt
@@ -423,35 +426,29 @@ class UnknownIncompatibleFlagError(Exception):
 _CHUNK: Final = 8 << 20  # bytes scanned at a time when searching far ahead
 
 
-def _find(obj: object, buf: memoryview, needle: bytes, pos: int) -> int:
-    """Offset of the first `needle` at or after `pos`, or -1.
+def _scan(obj: object, buf: memoryview, needle: bytes | None, pos: int) -> tuple[int, int]:
+    """Return (offset of the first `needle` at or after `pos` or -1, first nonzero byte there).
 
-    Scans chunk by chunk; chunks without the needle's first byte (zero padding) are skipped by
-    numpy and, for a mapped file, released from memory after the scan.
+    One pass, chunk by chunk: zero chunks (padding) are skipped by numpy and, for a mapped
+    file, released from memory after the scan. Without a needle it stops at the first nonzero
+    byte. The first nonzero offset is the length where there is none.
     """
     arr = np.frombuffer(buf, dtype=np.uint8)
+    first_nonzero = -1
     start = pos
     while start < len(arr):
-        part = arr[start:start + _CHUNK + len(needle) - 1]
-        if (part == needle[0]).any():
+        part = arr[start:start + _CHUNK + (len(needle) - 1 if needle else 0)]
+        if part.any():
+            if first_nonzero < 0:
+                first_nonzero = start + int(np.argmax(part != 0))
+                if needle is None:
+                    return -1, first_nonzero
             found = part.tobytes().find(needle)
             if found >= 0:
-                return start + found
+                return start + found, first_nonzero
         _release(obj, start, _CHUNK)
         start += _CHUNK
-    return -1
-
-
-def _next_nonzero(obj: object, buf: memoryview, pos: int) -> int:
-    """Offset of the first nonzero byte at or after `pos` (the length if none), chunk by chunk."""
-    arr = np.frombuffer(buf, dtype=np.uint8)
-    while pos < len(arr):
-        part = arr[pos:pos + _CHUNK]
-        if part.any():
-            return pos + int(np.argmax(part != 0))
-        _release(obj, pos, _CHUNK)
-        pos += _CHUNK
-    return len(arr)
+    return -1, len(arr) if first_nonzero < 0 else first_nonzero
 
 
 def _release(obj: object, start: int, length: int) -> None:
