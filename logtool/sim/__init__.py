@@ -15,13 +15,20 @@ from logtool.sim.faults import FaultError, Faults, MotorFailure, RotorLoss, pars
 from logtool.sim.flight import FlightResult, SimConfig, default_gains, simulate
 from logtool.sim.manoeuvres import MANOEUVRES, ManoeuvreError, Reference, make_reference
 from logtool.sim.output import OutputFormatError, save_flight
-from logtool.sim.random_frames import random_airframe, random_realism, random_wind
+from logtool.sim.random_frames import (
+    FAULT_KINDS,
+    random_airframe,
+    random_fault,
+    random_realism,
+    random_wind,
+)
 from logtool.sim.realism import Realism, RealismError
 from logtool.sim.sensors import SensorConfig
 from logtool.sim.tiltrotor import Nozzles, simulate_tiltrotor
 from logtool.sim.tiltrotor_flight import TiltrotorFlight, fly_tiltrotor
 
 __all__ = [
+    'FAULT_KINDS',
     'MANOEUVRES',
     'Disturbances',
     'FaultError',
@@ -44,6 +51,7 @@ __all__ = [
     'make_reference',
     'parse_fault',
     'random_airframe',
+    'random_fault',
     'random_realism',
     'random_wind',
     'save_flight',

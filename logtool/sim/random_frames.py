@@ -3,19 +3,27 @@
 `random_airframe(seed)` draws a 0.8-3 kg quad X in the PX4 / ArduPilot motor order (m1 front
 right CCW, m2 rear left CCW, m3 front left CW, m4 rear right CW) with hover throttle 0.4-0.6 and
 thrust-to-weight about 2, so the reference PID flies it. `random_realism(seed)` and
-`random_wind(seed)` draw the realism the identification must survive.
+`random_wind(seed)` draw the realism the identification must survive; `random_fault(kind,
+seed, frame)` the SimConfig settings of one labelled fault.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any, Final
 
 import numpy as np
 
 from logtool.airframe import Airframe, Rotor
 from logtool.sim.disturbances import Disturbances
+from logtool.sim.faults import Faults, MotorFailure, RotorLoss
 from logtool.sim.realism import Realism
 from logtool.sim.rigid_body import GRAVITY
+from logtool.sim.rotors import hover_speed
+from logtool.sim.sensors import SensorConfig
+
+FAULT_KINDS: Final = ('rotor_loss', 'thrust_loss', 'motor_failure', 'cg_offset', 'added_mass',
+                      'vibration', 'clipping', 'battery_sag')
 
 
 def quad_x_rotors(arm: float) -> tuple[Rotor, ...]:
@@ -76,3 +84,49 @@ def random_wind(seed: int, *, mean: float = 4.0, turbulence: float = 0.5) -> Dis
                         gust_duration=float(rng.uniform(1.0, 4.0)),
                         turbulence_std=float(rng.uniform(0.3, 1.0) * turbulence),
                         turbulence_tau=float(rng.uniform(0.5, 2.0)))
+
+
+def random_fault(kind: str, seed: int, frame: Airframe, *,
+                 duration: float = 60.0) -> dict[str, Any]:
+    """Return SimConfig keyword arguments injecting one fault of `kind` (see FAULT_KINDS).
+
+    rotor_loss: 10-20 % on one rotor, the whole flight (a weak rotor in hover);
+    thrust_loss: from mid-flight one rotor loses so much that its hover speed would be
+    1.1-1.3 x its top speed (it sits at the ceiling, attitude lost: a mechanical failure);
+    motor_failure: one output to its floor from mid-flight, ground on (it crashes);
+    cg_offset: 1-3 cm horizontally; added_mass: 10-25 % of the mass; vibration: 3-8 g at
+    blade pass, no clipping; clipping: 20-30 g against a 16 g range; battery_sag: a small pack
+    (1500-2500 mAh, 40-80 mOhm) driving the motors. Motors are drawn 1..4 (1-based); the
+    injected values are in each flight's truth.json.
+    """
+    if kind not in FAULT_KINDS:
+        msg = f'unknown fault kind {kind!r}; known: {", ".join(FAULT_KINDS)}'
+        raise ValueError(msg)
+    rng = np.random.default_rng([seed, 10, FAULT_KINDS.index(kind)])
+    motor = int(rng.integers(1, 5))
+    t_mid = float(rng.uniform(0.4, 0.6) * duration)
+    out: dict[str, Any] = {}
+    if kind == 'rotor_loss':
+        out['faults'] = Faults(rotor_loss=(RotorLoss(motor, float(rng.uniform(0.1, 0.2))),))
+    elif kind == 'thrust_loss':
+        w_max = float(frame.C_r) + float(frame.w_b)  # type: ignore[arg-type]
+        loss = 1.0 - (hover_speed(frame) / (rng.uniform(1.1, 1.3) * w_max)) ** 2
+        out['faults'] = Faults(rotor_loss=(RotorLoss(motor, float(loss), t_mid),))
+        out['realism'] = Realism(ground=True)
+    elif kind == 'motor_failure':
+        out['faults'] = Faults(motor_failure=(MotorFailure(motor, t_mid),))
+        out['realism'] = Realism(ground=True)
+    elif kind == 'cg_offset':
+        r, a = rng.uniform(0.01, 0.03), rng.uniform(0, 2 * np.pi)
+        out['faults'] = Faults(cg_offset=(float(r * math.cos(a)), float(r * math.sin(a)), 0.0))
+    elif kind == 'added_mass':
+        out['faults'] = Faults(added_mass=float(rng.uniform(0.1, 0.25) * frame.mass))
+    elif kind == 'vibration':
+        out['faults'] = Faults(vibration_g=float(rng.uniform(3.0, 8.0)))
+    elif kind == 'clipping':
+        out['faults'] = Faults(vibration_g=float(rng.uniform(20.0, 30.0)), accel_range_g=16.0)
+    else:
+        out['faults'] = Faults(battery_sag=True)
+        out['sensors'] = SensorConfig(capacity_mah=float(rng.uniform(1500.0, 2500.0)),
+                                      r_internal=float(rng.uniform(0.04, 0.08)))
+    return out

@@ -312,3 +312,28 @@ def test_cli_help_lists_every_manoeuvre():
     text = ' '.join(res.output.split())
     for name in MANOEUVRES:
         assert name in text, name
+
+
+@pytest.mark.parametrize('kind', ['rotor_loss', 'thrust_loss', 'motor_failure', 'cg_offset',
+                                  'added_mass', 'vibration', 'clipping', 'battery_sag'])
+def test_random_faults_fly_and_are_recorded(kind):
+    from logtool.sim import FAULT_KINDS, random_fault
+    assert kind in FAULT_KINDS
+    frame = random_airframe(11)
+    kw = random_fault(kind, 11, frame, duration=20.0)
+    result = _hover(frame, duration=20.0, seed=11, faults=kw.pop('faults'), **kw)
+    assert np.all(np.isfinite(result.state)) and result.truth['faults']['any']
+    t = result.reference.t
+    if kind == 'thrust_loss':
+        loss = result.config.faults.rotor_loss[0]
+        after = (t > loss.t) & (t < loss.t + 1.0)
+        assert (result.sigma[after, loss.motor - 1] > 0.99).mean() > 0.3   # at its ceiling
+        assert result.truth['crash_disarm_s'] is not None
+    elif kind == 'motor_failure':
+        assert result.truth['crash_disarm_s'] is not None
+    elif kind == 'clipping':
+        assert result.streams['vibration']['clip'][-1] > 100
+    else:
+        assert result.truth['crash_disarm_s'] is None and result.saturation_fraction == 0.0
+    with pytest.raises(ValueError, match='unknown fault kind'):
+        random_fault('gremlins', 1, frame)
