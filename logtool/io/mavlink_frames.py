@@ -18,6 +18,7 @@ import numpy as np
 MAX_ID: Final = 1 << 16  # ids the 'all' dialect defines are < 60054
 OK, BAD, UNKNOWN = 0, 1, 2
 CRC_FAILED: Final = -2  # Frames.msgid of a BAD frame whose checksum failed
+_FRAMES_START, _ARENA_START = 1 << 16, 1 << 20  # first buffer sizes [frames, payload bytes]
 _UNIX_MIN_US, _UNIX_MAX_US = 946_684_800_000_000, 4_102_444_800_000_000  # 2000 .. 2100
 
 @dataclass(frozen=True, slots=True)
@@ -109,17 +110,19 @@ class Frames:
 def scan(data: np.ndarray) -> Frames:
     """Run the recv_msg() replay over the whole file."""
     v1, v2 = dialect(1), dialect(2)
-    size = len(data) // 8 + 1024
+    # Buffers sized by what is found: start small, replay again with twice the room when full
+    # (every byte could be one BAD_DATA; the payloads are at most the file).
+    size, room = min(len(data) // 8 + 1024, _FRAMES_START), min(len(data), _ARENA_START)
     while True:
         out = (np.empty(size, np.uint8), np.empty(size, np.int32), np.empty(size, np.bool_),
                np.empty(size, np.uint8), np.empty(size, np.uint8), np.empty(size, np.uint64),
                np.empty(size, np.int64), np.empty(size, np.int32))
-        arena = np.empty(len(data), dtype=np.uint8)
+        arena = np.empty(room, dtype=np.uint8)
         m, leftover, end = _replay_kernel()(data, v1.known, v1.crc_extra, v1.instanced,
                                             v2.known, v2.crc_extra, v2.instanced, *out, arena)
         if m >= 0:
             break
-        size = len(data) + 16  # more messages than len/8: every byte could be one BAD_DATA
+        size, room = min(2 * size, len(data) + 16), min(2 * room, len(data))
     kind, msgid, is_v2, system, comp, stamp, offset, length = (a[:m] for a in out)
     return Frames(kind, msgid, is_v2, system, comp, stamp, offset, length, arena, int(leftover),
                   int(end))
@@ -272,6 +275,8 @@ def _replay_kernel():
                     got = (np.int64(buf[fs + flen - sig - 2])
                            | (np.int64(buf[fs + flen - sig - 1]) << 8))
                     if got == crc:
+                        if ao + mlen > arena.shape[0]:
+                            return -1, 0, 0  # payload arena full: the caller gives more room
                         kind, plo, plen = 0, ao, mlen
                         arena[ao:ao + mlen] = buf[fs + hl:fs + hl + mlen]
                         ao += mlen

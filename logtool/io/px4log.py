@@ -82,7 +82,7 @@ class Px4logReader:
             return False
         if path.is_file():
             with path.open('rb') as fh:
-                head = fh.read(SNIFF_BYTES)
+                head = fh.read(min(SNIFF_BYTES, path.stat().st_size))
         return looks_like_sdlog2(head)
 
     def read(self, path: Path, *, mapping: Path | None = None) -> FlightLog:

@@ -89,8 +89,8 @@ class TlogReader:
             return False
         if path.is_file():
             limit = SNIFF_TLOG_BYTES if path.suffix.lower() == '.tlog' else SNIFF_BYTES
-            with path.open('rb') as fh:
-                head = fh.read(limit)
+            with path.open('rb') as fh:  # (read(n) allocates n bytes first: ask for what is there)
+                head = fh.read(min(limit, path.stat().st_size))
         return first_record(head) is not None
 
     def read(self, path: Path, *, mapping: Path | None = None) -> FlightLog:
