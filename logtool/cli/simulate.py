@@ -134,7 +134,8 @@ def simulate(
     blades: Annotated[int | None, typer.Option(
         '--blades', help='Blades per propeller (2).')] = None,
     ground: Annotated[bool | None, typer.Option(
-        '--ground/--no-ground', help='A ground plane at the start point minus the altitude.',
+        '--ground/--no-ground', help='A ground plane the altitude below the start (default); '
+        'without it a falling vehicle falls on.',
     )] = None,
     groundtruth: Annotated[bool, typer.Option(
         '--groundtruth/--no-groundtruth', help='Also log the true state.')] = True,

@@ -1,10 +1,10 @@
 """Physics and sensing realism of a simulated flight beyond the identification model.
 
-Each switch is off by default (the flight is then the estimator's own model: speed affine in the
-command, equal rotors, no motor delay, IMU sampled at the log rate). Rotor inertia J_r (reaction
-torque J_r dw/dt, spin-signed, and the rotor gyroscopic torque) comes from the airframe's
-[propulsion] J_r; wind and gusts from `Disturbances`; ESC telemetry delay / RPM quantisation
-and the log rates from `SensorConfig` / `SimConfig`.
+Each switch but the ground is off by default (the flight is then the estimator's own model:
+speed affine in the command, equal rotors, no motor delay, IMU sampled at the log rate).
+Rotor inertia J_r (reaction torque J_r dw/dt, spin-signed, and the rotor gyroscopic torque)
+comes from the airframe's [propulsion] J_r; wind and gusts from `Disturbances`; ESC telemetry
+delay / RPM quantisation and the log rates from `SensorConfig` / `SimConfig`.
 """
 
 from __future__ import annotations
@@ -38,8 +38,9 @@ class Realism:
         imu_average: The logged IMU sample is the mean of the raw samples since the last one
             (PX4's integrated sensor_combined); False picks the latest (aliasing in full).
         blades: Blades per propeller (blade-pass frequency = rotor speed x blades).
-        ground: A flat ground at the origin's height (z = 0 NED, `altitude` m below the start):
-            a falling vehicle hits it (impact spike in the accelerometer) and comes to rest.
+        ground: A flat ground at z = 0 NED (`altitude` m below the start): a falling vehicle
+            hits it (impact spike in the accelerometer), a crash disarms, it comes to rest.
+            On by default: a nominal flight never reaches it; False lets a vehicle fall on.
     """
 
     thr_mdl_fac: float = 1.0
@@ -48,7 +49,7 @@ class Realism:
     imu_sample_rate_hz: float | None = None
     imu_average: bool = False
     blades: int = 2
-    ground: bool = False
+    ground: bool = True
 
     def __post_init__(self) -> None:
         rate = self.imu_sample_rate_hz
