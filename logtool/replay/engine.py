@@ -109,9 +109,16 @@ def replay_px4(log: FlightLog, gains: Gains | None = None) -> ReplayResult:
     notes.append(f'PX4 generation {params.generation}')
     outputs = {f'torque_{a}': out['torque'][:, j] for j, a in enumerate(XYZ)}
     states = {f'{term}_{a}': out[term][:, j] for term in ('p', 'i', 'd') for j, a in enumerate(XYZ)}
-    active = armed_mask(log, t)
-    notes.append('metrics over the whole log (never armed, or arming not logged)' if active is None
-                 else f'metrics over the {int(active.sum())} armed samples')
+    active, source = in_air(log, t)
+    if not source.startswith('in-air phases'):
+        armed = armed_mask(log, t)
+        active, source = (active, source) if armed is None else (armed, 'armed samples')
+    notes.append(f'metrics over {source} ({int(active.sum())} samples)')
+    if params.generation == 'legacy' and 'sensor_gyro' not in log.topics:
+        notes.append('before v1.10 the rate loop ran on sensor_gyro at the loop rate (not '
+                     'logged here) with MC_TPA_* attenuation (not modelled); where the output '
+                     'is logged far below the loop rate its D term and the loop-rate rate '
+                     'setpoint are not determinable from the log')
     return ReplayResult(t, outputs, states, _rate_axes(inputs, 'torque', logged), 'px4',
                         notes=tuple(notes), active=active)
 
