@@ -37,6 +37,10 @@ def test_info_json_on_every_shared_log(name: str) -> None:
         # stray far-off stamps are excluded with an issue (pyulog_sample_log_small: one mission
         # message at 1174 s in 6.5 s of data): the duration follows the bulk
         assert out['duration_s'] <= ref['duration_s'] + 0.6
+    elif 'duration_s' in ref and name.endswith('.tlog'):
+        # the manifest's tlog duration is pymavlink's receive-time span; logtool's follows the
+        # vehicle's time_boot_ms, whose clock may run off wall time (SITL vtol: +0.5 %)
+        assert out['duration_s'] == pytest.approx(ref['duration_s'], rel=0.01, abs=0.6)
     elif 'duration_s' in ref:
         assert out['duration_s'] == pytest.approx(ref['duration_s'], abs=0.6)
 
