@@ -92,3 +92,29 @@ def test_model_stacks_track_a_square_wave(stack: str) -> None:
     late = inputs.t > 2.0
     err = np.sqrt(np.mean((sp[late] - omega[late]) ** 2, axis=0))
     assert np.all(err < 0.9 * np.sqrt(np.mean(sp[late] ** 2, axis=0))), err
+
+
+def test_observers_recover_a_torque_step_on_a_simulated_flight(tmp_path) -> None:
+    """6-DOF simulator (logtool.sim), FX450, torque step [N m] at 15 s, written as a ULog:
+    the open-loop CFO and LESO on the logged rates and torque setpoint give it back within
+    10 % per axis (steady, 20-29.5 s), and ~0 before; the what-if rows all differ."""
+    from logtool.airframe import load_airframe
+    from logtool.sim import Disturbances, SimConfig, save_flight, simulate
+
+    frame = load_airframe(REPO / 'fixtures' / 'airframes' / 'fx450.toml')
+    step = np.array([0.05, -0.04, 0.02])
+    cfg = SimConfig(manoeuvre='identification', duration=30.0, seed=1,
+                    disturbances=Disturbances(step_torque=tuple(step), step_time=15.0))
+    path = tmp_path / 'step.ulg'
+    save_flight(simulate(frame, cfg), path)
+    inertia = np.array([frame.J_xx, frame.J_yy, frame.J_zz])
+    w = what_if(open_log(path), inertia=inertia)
+    d = w.disturbance
+    after = (d.t > 20.0) & (d.t < 29.5)
+    before = (d.t > 5.0) & (d.t < 14.5)
+    for series in (d.torque, d.accel_leso * inertia):
+        got = series[after].mean(axis=0)
+        assert np.all(np.abs(got - step) <= 0.10 * np.abs(step)), (got, step)
+        assert np.all(np.abs(series[before].mean(axis=0)) <= 0.10 * np.abs(step))
+    rms = {k: tuple(m[a]['rms_error'] for a in ('roll', 'pitch', 'yaw')) for k, m in w.rows()}
+    assert len(set(rms.values())) == len(rms), rms
