@@ -66,7 +66,8 @@ def simulate(
     output: Annotated[Path, typer.Option('-o', '--output',
                                          help='Output log: .ulg, .bin or .csv (+ mapping).')],
     manoeuvre: Annotated[str, typer.Option(
-        '--manoeuvre', help='hover, takeoff_hover_land, vertical_steps, attitude_doublets, '
+        '--manoeuvre', help='hover, takeoff_hover_land, ground_idle, vertical_steps, '
+        'attitude_doublets, '
         'rate_doublets, chirps, yaw_steps, velocity_steps, u_track, identification.',
     )] = 'identification',
     duration: Annotated[float, typer.Option('--duration', help='Flight time [s].')] = 60.0,

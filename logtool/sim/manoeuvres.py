@@ -214,6 +214,13 @@ def takeoff_hover_land(t: Float1D, *, altitude: float = 5.0, idle: float = 3.0,
     return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8), on_ground=True)
 
 
+def ground_idle(t: Float1D, *, altitude: float = 5.0) -> Reference:
+    """Armed on the ground, motors at idle, never taking off (a ground run); altitude unused."""
+    ref = _empty(t, 0.0)
+    ref[:, R_POS + 2] = GROUND_SETPOINT
+    return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8), on_ground=True)
+
+
 # (name, nominal duration [s]) of the identification sequence; 60 s in all
 _ID_SEQUENCE: Final = (('hover', 3.0), ('vertical_steps', 6.0), ('velocity_x', 13.0),
                        ('attitude_doublets', 6.0), ('chirps', 15.0), ('yaw_steps', 4.0),
@@ -263,6 +270,7 @@ MANOEUVRES: Final[dict[str, Callable[..., Reference]]] = {
     'u_track': u_track,
     'identification': identification,
     'takeoff_hover_land': takeoff_hover_land,
+    'ground_idle': ground_idle,
 }
 
 

@@ -337,3 +337,13 @@ def test_random_faults_fly_and_are_recorded(kind):
         assert result.truth['crash_disarm_s'] is None and result.saturation_fraction == 0.0
     with pytest.raises(ValueError, match='unknown fault kind'):
         random_fault('gremlins', 1, frame)
+
+
+def test_ground_idle_never_flies(tmp_path):
+    from logtool.io import open_log
+    result = simulate(FX450, SimConfig(manoeuvre='ground_idle', duration=10.0, seed=2))
+    assert np.abs(result.state[:, 2]).max() < 0.05
+    assert result.sigma[result.reference.t > 3.0].max() < 0.1
+    for suffix in ('.ulg', '.bin'):
+        log = open_log(save_flight(result, tmp_path / f'g{suffix}')[0])
+        assert log.phases.armed and not log.phases.in_air
