@@ -233,11 +233,17 @@ def _block(rng: random.Random, n: int) -> tuple[int, int]:
     return rng.randrange(max(n - size, 1)), size
 
 
-def mutate(data: bytes, kind: str, rng: random.Random) -> tuple[str, bytes]:
-    """One seeded mutation of `data` (a file of format family `kind`): (name, mutated bytes)."""
+OPS = ('truncate', 'flip', 'zero', 'duplicate', 'shuffle', 'insert', 'huge')
+
+
+def mutate(data: bytes, kind: str, rng: random.Random, op: str | None = None
+           ) -> tuple[str, bytes]:
+    """One seeded mutation of `data` (a file of format family `kind`): (name, mutated bytes).
+
+    `op` forces one of OPS; by default the generator picks one.
+    """
     n = len(data)
-    ops = ['truncate', 'flip', 'zero', 'duplicate', 'shuffle', 'insert', 'huge']
-    op = rng.choice(ops)
+    op = op or rng.choice(OPS)
     out = bytearray(data)
     if op == 'truncate':
         return op, bytes(out[:int(n * rng.random())])
