@@ -65,6 +65,16 @@ class SensorConfig:
             if not getattr(self, name) > 0:
                 msg = f'SensorConfig.{name} must be > 0, got {getattr(self, name)}'
                 raise ValueError(msg)
+        for name in ('esc_delay_s', 'esc_rpm_quantum', 'r_internal', 'i_avionics', 'gyro_noise',
+                     'accel_noise', 'gyro_bias_std', 'accel_bias_std', 'pos_noise', 'vel_noise',
+                     'att_noise'):
+            if not getattr(self, name) >= 0:
+                msg = f'SensorConfig.{name} must be >= 0, got {getattr(self, name)}'
+                raise ValueError(msg)
+        if not 0 < self.v_empty < self.v_full or self.cells < 1 or self.efficiency > 1:
+            msg = (f'SensorConfig: cells {self.cells} >= 1, 0 < v_empty {self.v_empty} < v_full '
+                   f'{self.v_full} V and efficiency {self.efficiency} <= 1 are needed')
+            raise ValueError(msg)
 
     def to_dict(self) -> dict[str, float | int]:
         """Return the settings as a plain dictionary (for truth.json)."""

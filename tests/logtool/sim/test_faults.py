@@ -263,7 +263,7 @@ def test_cli_faults_from_options_and_from_the_airframe_file(tmp_path):
     for args in (['--fault', 'rotor_loss:m7:5%'], ['--fault', 'nonsense'],
                  ['--cg-offset', '1,2'], ['--thr-mdl-fac', '3'], ['--gust', '1,0,0'],
                  ['--added-mass', '-1'], ['--blades', '0'], ['--torque', '0,0,1@x'],
-                 ['--torque', '0,1']):
+                 ['--torque', '0,1'], ['--battery-r', '-0.1'], ['--esc-quantum', '-1']):
         res = runner.invoke(app, ['simulate', '--airframe', str(af), '-o',
                                   str(tmp_path / 'h.ulg'), *args])
         assert res.exit_code == 2, (args, res.output)
