@@ -9,9 +9,12 @@ u is the autopilot's normalised torque command (PX4 torque setpoint / ArduPilot 
 lag, delay [s] the pure delay, d [rad/s^2] everything the command does not explain (the
 observers' unexplained acceleration, logtool.replay.observers).
 
-`RatePlant.from_mapping` takes the per-axis numbers from any source (engineer G's rate-loop model
-of logtool.tuning once it exists); `identify_rate_plant` is the fallback fit from the log: least
-squares of the gyro derivative on the lagged, delayed command over a (delay, tau) grid.
+`RatePlant.from_mapping` takes the per-axis numbers from any source and
+`RatePlant.from_rate_model` those of logtool.tuning's rate model; `identify_rate_plant` is the
+default fit: least squares of the band-passed gyro derivative on the lagged, delayed command over
+a (delay, tau) grid. It is the default because it is fast (~0.3 s against 2.5-6 s) and, measured
+on the what-if flights, the PX4 controller on it reproduces the logged rates at least as well
+(pyulog_sample_px4_events: R^2 0.20/0.23 against an unstable loop on the tuning model).
 """
 
 from __future__ import annotations
@@ -67,6 +70,32 @@ class RatePlant:
         return cls(np.asarray(vals['b']), np.asarray(vals['delay']), np.asarray(vals['tau']),
                    float(m.get('u_limit', 1.0)), None,
                    None if inertia is None else np.asarray(inertia, dtype=np.float64), source)
+
+    @classmethod
+    def from_rate_model(cls, model: Any, fallback: RatePlant | None = None) -> RatePlant:
+        """Build from logtool.tuning's RateModel (`rate_model(log)`): its identifiable axes,
+        `fallback`'s for the others.
+
+        Raises:
+            ValueError: An axis is not identifiable there and there is no fallback.
+        """
+        vals = {k: np.zeros(3) for k in ('b', 'delay', 'tau')}
+        r2 = np.full(3, np.nan)
+        for j, a in enumerate(AXES):
+            ax = model.axes[a]
+            if ax.identifiable and ax.b is not None:
+                vals['b'][j], vals['delay'][j] = ax.b, ax.delay_s or 0.0
+                vals['tau'][j], r2[j] = ax.tau_s or 0.0, ax.r2 if ax.r2 is not None else np.nan
+            elif fallback is not None:
+                vals['b'][j], vals['delay'][j] = fallback.b[j], fallback.delay[j]
+                vals['tau'][j] = fallback.tau[j]
+            else:
+                msg = f'{a}: not identifiable ({ax.reason})'
+                raise ValueError(msg)
+        return cls(vals['b'], vals['delay'], vals['tau'], 1.0, r2,
+                   None if fallback is None else fallback.inertia,
+                   'logtool.tuning rate model' + ('' if fallback is None else
+                                                  f', else {fallback.source}'))
 
     @property
     def lag(self) -> Float1D:
