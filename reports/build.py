@@ -69,7 +69,7 @@ def build_report(log: FlightLog, *, airframe: Path | None = None, mass: float | 
             add(stage(log))
         add(identification.build(log, analysis.frame, analysis.identification,
                                  analysis.frame_why))
-        sections.append(controller.build(analysis.model, analysis.model_sources))
+        sections.append(controller.build(log, analysis.model, analysis.model_sources))
         add(replay.build(log, analysis.model, runs=analysis.replay))
     analysis = analysis.with_findings(from_sections(found))
     keys = {s.key for s in sections}

@@ -76,9 +76,7 @@ class Recommendation:
     proposals: tuple[Proposal, ...]
     predicted: dict[str, dict[str, LoopFigures | None]]
     notes: tuple[str, ...] = ()
-    rules: tuple[str, ...] = field(default_factory=lambda: tuple(
-        line.strip('- ').strip() for line in (__doc__ or '').split('Design rules')[1]
-        .split('\n')[1:] if line.startswith('- ')))
+    rules: tuple[str, ...] = field(default_factory=lambda: rules())
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -89,6 +87,25 @@ class Recommendation:
                 'design': {'phase_margin_deg': PM_TARGET_DEG, 'gain_margin_db': GM_TARGET_DB,
                            'max_factor': MAX_FACTOR, 'attitude_ratio': ATT_RATIO,
                            'gyro_phase_budget_deg': flt.PHASE_BUDGET_DEG}}
+
+
+def rules() -> tuple[str, ...]:
+    """The design rules in words, with their numbers."""
+    return (f'rate loop: the largest P with phase margin >= {PM_TARGET_DEG:g} deg and gain '
+            f'margin >= {GM_TARGET_DB:g} dB on the identified plant with the autopilot\'s own '
+            'filters; I keeps the flown I/P; D/P = the identified lag on roll and pitch where it '
+            'is resolved, else as flown',
+            f'angle loop: angle P = rate crossover / {ATT_RATIO:g}',
+            f'no parameter moves by more than x/÷{MAX_FACTOR:g} per flight or outside its '
+            f'documented range; changes under {100 * DEADBAND:.0f} % are not proposed; a zero '
+            'gain stays zero',
+            'no gain change on an axis whose model is not identified, whose delay is not '
+            f'resolved, or whose closed-loop validation R² is below {R2_TARGET:g}; no gain '
+            f'increase when motors sat at a limit over {100 * SATURATION_MAX:.0f} % of the flight',
+            f'gyro low-pass: at most {flt.PHASE_BUDGET_DEG:g} deg of phase at the crossover; a '
+            f'notch only for a gyro noise peak (>= {flt.NOTCH_MIN_DB:g} dB) that no active filter '
+            'attends to',
+            'hover command = g / (thrust per command) from the voltage-scaled collective')
 
 
 def _limit(name: str, current: float, value: float) -> float:

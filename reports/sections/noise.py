@@ -233,7 +233,7 @@ def _before_after(log: FlightLog, f_raw: np.ndarray,
     if not log.has('gyro'):
         return None
     u = uniform(log, 'gyro')
-    if u is None or u[2] < MIN_RATE_HZ:
+    if u is None or u[2] < 20.0:     # the filtered rates are often logged slower: to Nyquist
         return None
     found = spectrum_in_air(u[1], u[2], in_air(log, u[0]))
     if found is None:
