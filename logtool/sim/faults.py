@@ -108,6 +108,9 @@ class Faults:
     esc_compensated: bool = False
 
     def __post_init__(self) -> None:
+        # lists are accepted; store tuples so that equal settings compare and hash equal
+        for name in ('rotor_loss', 'motor_failure', 'cg_offset'):
+            object.__setattr__(self, name, tuple(getattr(self, name)))
         checks = ((len(self.cg_offset) == 3 and all(math.isfinite(v) and abs(v) < 1.0
                                                     for v in self.cg_offset),
                    f'cg_offset {self.cg_offset} must be three numbers below 1 m'),
