@@ -21,6 +21,8 @@ from logtool.errors import (
 )
 
 if TYPE_CHECKING:
+    from logtool.comparison import compare
+    from logtool.fleets import fleet
     from logtool.io import open_log
     from logtool.model import FlightLog, SourceInfo
 
@@ -34,10 +36,13 @@ __all__ = [
     'MissingChannelError',
     'SourceInfo',
     'UnsupportedFormatError',
+    'compare',
+    'fleet',
     'open_log',
 ]
 
-_LAZY = {'open_log': 'logtool.io', 'FlightLog': 'logtool.model', 'SourceInfo': 'logtool.model'}
+_LAZY = {'open_log': 'logtool.io', 'FlightLog': 'logtool.model', 'SourceInfo': 'logtool.model',
+         'compare': 'logtool.comparison', 'fleet': 'logtool.fleets'}
 
 
 def __getattr__(name: str) -> Any:

@@ -28,6 +28,7 @@ COMMANDS: Final[dict[str, str]] = {
     'report': 'logtool.cli.report:report',
     'simulate': 'logtool.cli.simulate:simulate',
     'tune': 'logtool.cli.tune:tune',
+    'compare': 'logtool.cli.compare:compare',
 }
 
 

@@ -1,0 +1,394 @@
+"""Compare two flights: what changed between BASELINE and OTHER, with its uncertainty.
+
+Both flights are analysed once (logtool.analysis.analyse); this module only sets the two
+FlightAnalysis side by side and measures differences. Steady-flight windows
+(logtool.comparison.windows) give the hover command and per-motor commands, battery-normalised to
+the baseline's reference voltage, with 95 % block-bootstrap intervals. A change whose interval holds
+zero, or smaller than its stated floor, is listed under "unchanged", never as a change.
+
+Motor model for command -> thrust: the airframe's motor map w = C_r s + w_b with thrust ~ w^2 when
+the airframe file gives it, else thrust ~ (normalised command)^2 (logtool.analysis.rotor.
+thrust_ratio). Thrust per command assumes both flights carried the same weight unless both
+airframes give a mass.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from logtool.analysis import FlightAnalysis
+from logtool.analysis.analysis import clean
+from logtool.analysis.context import Flight
+from logtool.analysis.rotor import thrust_ratio
+from logtool.comparison import balance
+from logtool.comparison.params import parameter_diff
+from logtool.comparison.windows import (
+    MIN_STEADY_S,
+    NotDeterminable,
+    Windows,
+    bootstrap_means,
+    hover_seconds,
+    interval,
+    windows,
+)
+from logtool.fleets.identity import vehicle_identity
+
+SEVERITY_ORDER = ('critical', 'should_change', 'worth_a_look', 'info')
+MIN_DEFICIT = 0.02     # smallest rotor thrust change named [fraction]
+MIN_TRIM = 0.015       # smallest roll/pitch or yaw share change named [fraction of collective]
+MIN_HOVER = 0.02       # smallest hover-command / thrust-per-command change named [fraction]
+VIBE_FACTOR = 1.5      # vibration level change named beyond x1.5 (no per-flight uncertainty)
+VIBE_FLOOR = 3.0       # ... and beyond this absolute change [m/s^2]
+
+
+@dataclass(frozen=True)
+class Change:
+    """One difference between the flights (the stable JSON form of a change)."""
+
+    code: str
+    severity: str
+    title: str
+    evidence: str
+    quantity: str
+    baseline: float | None
+    other: float | None
+    delta: float | None
+    delta_ci: tuple[float, float] | None = None
+    motor: int | None = None
+    score: float = 0.0   # ranking: |delta| / its uncertainty
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready: code, severity, title, evidence, motor, quantity, baseline, other, delta,
+        delta_ci."""
+        return clean({'code': self.code, 'severity': self.severity, 'title': self.title,
+                      'evidence': self.evidence, 'motor': self.motor, 'quantity': self.quantity,
+                      'baseline': self.baseline, 'other': self.other, 'delta': self.delta,
+                      'delta_ci': list(self.delta_ci) if self.delta_ci is not None else None})
+
+
+@dataclass
+class Comparison:
+    """What changed between two flights.
+
+    Attributes:
+        baseline, other: The two logs' paths.
+        changes: Ranked changes (most severe, then most certain first).
+        parameters_changed: NAME -> [old, new] (None where one log lacks it).
+        unchanged: Quantities measured within their uncertainty, or not determinable (why).
+        flights: Each flight's own numbers side by side ('baseline', 'other').
+    """
+
+    baseline: str
+    other: str
+    changes: list[Change] = field(default_factory=list)
+    parameters_changed: dict[str, list[Any]] = field(default_factory=dict)
+    unchanged: list[dict[str, Any]] = field(default_factory=list)
+    flights: dict[str, Any] = field(default_factory=dict)
+
+    def codes(self) -> set[str]:
+        """The change codes present."""
+        return {c.code for c in self.changes}
+
+    def to_dict(self) -> dict[str, Any]:
+        """The stable JSON form (plus 'unchanged' and 'flights')."""
+        return clean({'baseline': self.baseline, 'other': self.other,
+                      'changes': [c.to_dict() for c in self.changes],
+                      'parameters_changed': self.parameters_changed,
+                      'unchanged': self.unchanged, 'flights': self.flights})
+
+
+def _pct(x: float) -> float:
+    return 100.0 * float(x)
+
+
+def _ci_pct(ci: tuple[float, float]) -> tuple[float, float]:
+    return (_pct(ci[0]), _pct(ci[1]))
+
+
+def _excludes_zero(ci: tuple[float, float]) -> bool:
+    return bool(np.isfinite(ci[0]) and np.isfinite(ci[1]) and (ci[0] > 0 or ci[1] < 0))
+
+
+def _score(delta: float, ci: tuple[float, float]) -> float:
+    half = max((ci[1] - ci[0]) / 2, 1e-9)
+    return abs(delta) / half
+
+
+def summary(a: FlightAnalysis, fl: Flight, w: Windows | None, why: str | None) -> dict[str, Any]:
+    """One flight's own numbers for the side-by-side table."""
+    ident, where = vehicle_identity(fl.log)
+    out: dict[str, Any] = {
+        'path': a.source.get('path'), 'autopilot': a.source.get('autopilot'),
+        'hardware': getattr(fl.log.source, 'hardware', None), 'frame': frame_type(fl.log),
+        'identity': ident, 'identity_source': where, 'duration_s': a.source.get('duration_s'),
+        'in_air_s': a.phases.in_air_s if a.phases is not None else None,
+        'findings': sorted(a.codes()),
+        'vibration_m_s2': (a.noise.get('vibration') or {}).get('level_m_s2'),
+        'clips': (a.noise.get('vibration') or {}).get('clips'),
+        'steady': None if w is None else {'basis': w.basis, 'seconds': w.seconds,
+                                          'windows': w.count, 'normalised': w.normalised,
+                                          'voltage_v': w.voltage},
+        'steady_why': why}
+    if w is not None:
+        m = w.means.mean(axis=0)
+        out['mean_command'] = m.tolist()
+        out['motor_share'] = (m / m.mean() - 1.0).tolist()
+    return out
+
+
+def frame_type(log: Any) -> str | None:
+    """The autopilot's frame setting (ArduPilot FRAME_CLASS/FRAME_TYPE, PX4 SYS_AUTOSTART)."""
+    p = log.parameters or {}
+    if 'FRAME_CLASS' in p:
+        return f'FRAME_CLASS {p["FRAME_CLASS"]:g} FRAME_TYPE {p.get("FRAME_TYPE", 0):g}'
+    if 'SYS_AUTOSTART' in p:
+        return f'SYS_AUTOSTART {p["SYS_AUTOSTART"]:g}'
+    return None
+
+
+class _Measure:
+    """Bootstrap statistics of the two flights' windows over one rotor layout."""
+
+    def __init__(self, wa: Windows, wb: Windows, rotors, airframe) -> None:
+        self.g = balance.signatures(rotors)
+        self.ma, self.mb = wa.means.mean(axis=0), wb.means.mean(axis=0)
+        self.ba, self.bb = bootstrap_means(wa, seed=1), bootstrap_means(wb, seed=2)
+        self.ca, self.sa = balance.shares(self.g, self.ma)
+        self.cb, self.sb = balance.shares(self.g, self.mb)
+        self.cab, self.sab = balance.shares(self.g, self.ba)
+        self.cbb, self.sbb = balance.shares(self.g, self.bb)
+        self.airframe = airframe
+
+    @property
+    def change(self) -> np.ndarray:
+        return self.sb - self.sa
+
+    @property
+    def change_boot(self) -> np.ndarray:
+        return self.sbb - self.sab
+
+
+def _hover_changes(m: _Measure, same_weight: float | None) -> tuple[list[Change], list[dict]]:
+    changes, same = [], []
+    d = float(m.cb / m.ca - 1.0)
+    ci = interval(m.cbb / m.cab - 1.0)
+    ev = (f'collective hover command {m.ca:.3f} -> {m.cb:.3f} ({_pct(d):+.1f} %, 95 % CI '
+          f'{_pct(ci[0]):+.1f} .. {_pct(ci[1]):+.1f} %)')
+    item = Change('hover_command', 'worth_a_look', f'Hover command {"rose" if d > 0 else "fell"}'
+                  f' {abs(_pct(d)):.1f} %', ev, 'hover_command', float(m.ca), float(m.cb),
+                  float(m.cb - m.ca), interval(m.cbb - m.cab), score=_score(d, ci))
+    (changes if _excludes_zero(ci) and abs(d) >= MIN_HOVER else same).append(item)
+    ratio, model = thrust_ratio(m.ca, m.cb, m.airframe)
+    boot, _ = thrust_ratio(m.cab, m.cbb, m.airframe)
+    weight = same_weight if same_weight is not None else 1.0
+    d = float(weight * ratio - 1.0)
+    ci = interval(weight * boot - 1.0)
+    basis = 'the weights of the airframes' if same_weight is not None else 'the same weight'
+    item = Change('thrust_per_command', 'worth_a_look',
+                  f'Thrust per unit command {"rose" if d > 0 else "fell"} {abs(_pct(d)):.1f} %',
+                  f'{_pct(d):+.1f} % (95 % CI {_pct(ci[0]):+.1f} .. {_pct(ci[1]):+.1f} %) from '
+                  f'the hover command, assuming {basis} ({model}, thrust ~ speed^2)',
+                  'thrust_per_command_percent', 0.0, _pct(d), _pct(d), _ci_pct(ci),
+                  score=_score(d, ci))
+    (changes if _excludes_zero(ci) and abs(d) >= MIN_HOVER else same).append(item)
+    return changes, same
+
+
+def _share_text(m: _Measure) -> str:
+    sa, sb = m.ma / m.ma.mean() - 1, m.mb / m.mb.mean() - 1
+    return 'motor shares of the mean command ' + ', '.join(
+        f'm{k + 1} {_pct(a):+.1f} -> {_pct(b):+.1f} %' for k, (a, b) in enumerate(zip(sa, sb,
+                                                                                     strict=True)))
+
+
+def _rotor_changes(m: _Measure) -> tuple[list[Change], list[dict]]:
+    change, boot = m.change, m.change_boot
+    pat = balance.one_rotor(m.g, change)
+    i = pat.motor
+    dboot = balance.delta_for(m.g, boot, i)
+    u_w = float(m.mb[i])
+    deficit = 1.0 - thrust_ratio(u_w - pat.delta * m.cb, u_w, m.airframe)[0]
+    model = thrust_ratio(u_w - pat.delta * m.cb, u_w, m.airframe)[1]
+    ub = m.bb[:, i]
+    dfb = 1.0 - thrust_ratio(ub - dboot * m.cbb, ub, m.airframe)[0]
+    ci = interval(dfb)
+    shares = _share_text(m)
+    trims = (f'trim change over the layout roll {_pct(change[0]):+.1f}, pitch '
+             f'{_pct(change[1]):+.1f}, yaw {_pct(change[2]):+.1f} % of the collective')
+    changes: list[Change] = []
+    same: list[dict] = []
+    rotor = (pat.cosine >= balance.ROTOR_COSINE and pat.delta > 0 and deficit >= MIN_DEFICIT
+             and np.isfinite(pat.yaw_ratio) and pat.yaw_ratio >= balance.YAW_RATIO_MIN
+             and ci[0] > 0)
+    if rotor:
+        yaw_note = ''
+        if abs(pat.yaw_ratio - 1.0) > 0.5:
+            yaw_note = (f'; the yaw trim moved {pat.yaw_ratio:.1f}x the pure one-rotor pattern '
+                        "(that rotor's torque/thrust ratio changed too, as a cut or different "
+                        'propeller does)')
+        changes.append(Change(
+            'weak_rotor', 'should_change', f'Rotor {i + 1} lost about {_pct(deficit):.0f} % '
+            'thrust for its command since the baseline (check its propeller and motor)',
+            f'{shares}; {trims}: the roll/pitch change points at rotor {i + 1} (cosine '
+            f'{pat.cosine:.2f}), which needs {_pct(pat.delta):.1f} % of the collective more '
+            f'command: thrust -{_pct(deficit):.1f} % (95 % CI -{_pct(ci[1]):.1f} .. '
+            f'-{_pct(ci[0]):.1f} %, {model}){yaw_note}', 'rotor_thrust_change_percent', 0.0,
+            -_pct(deficit), -_pct(deficit), (-_pct(ci[1]), -_pct(ci[0])), motor=i + 1,
+            score=_score(deficit, ci)))
+        rest = pat.residual.copy()
+        rest_boot = boot - dboot[:, None] * m.g[i, 1:]
+        rest[2] = 0.0 if pat.yaw_ratio > 0 else rest[2]   # yaw coupling belongs to the rotor
+        rest_boot[:, 2] = 0.0 if pat.yaw_ratio > 0 else rest_boot[:, 2]
+    else:
+        same.append({'quantity': 'weak_rotor', 'why': (
+            f'no single rotor explains the change: {trims} (best rotor {i + 1}: cosine '
+            f'{pat.cosine:.2f}, yaw {pat.yaw_ratio:.1f}x its pattern, thrust '
+            f'{-_pct(deficit):+.1f} % with 95 % CI {-_pct(ci[1]):+.1f} .. {-_pct(ci[0]):+.1f} %)')})
+        rest, rest_boot = change, boot
+    rp = float(np.linalg.norm(rest[:2]))
+    if rp > 0:
+        proj = rest_boot[:, :2] @ (rest[:2] / rp)
+        ci_rp = interval(proj)
+        axis = 'roll' if abs(rest[0]) >= abs(rest[1]) else 'pitch'
+        item = Change('cg_shift', 'worth_a_look', 'The centre of gravity moved (or a load sits '
+                      f'off-centre): mostly {axis}', f'{shares}; {trims}; roll/pitch trim change '
+                      f'{_pct(rp):.1f} % of the collective (95 % CI {_pct(ci_rp[0]):.1f} .. '
+                      f'{_pct(ci_rp[1]):.1f} %) not explained by one rotor',
+                      'roll_pitch_trim_percent', None, None, _pct(rp), _ci_pct(ci_rp),
+                      score=_score(rp, ci_rp))
+        (changes if ci_rp[0] > 0 and rp >= MIN_TRIM else same).append(item)
+    y = float(rest[2])
+    ci_y = interval(rest_boot[:, 2])
+    if y != 0.0:
+        item = Change('yaw_trim', 'worth_a_look', 'The steady yaw torque changed: check motor '
+                      'alignment, frame twist, or a propeller of one spin direction',
+                      f'{shares}; yaw trim change {_pct(y):+.1f} % of the collective (95 % CI '
+                      f'{_pct(ci_y[0]):+.1f} .. {_pct(ci_y[1]):+.1f} %)', 'yaw_trim_percent',
+                      float(_pct(m.sa[2])), float(_pct(m.sb[2])), _pct(y), _ci_pct(ci_y),
+                      score=_score(y, ci_y))
+        (changes if _excludes_zero(ci_y) and abs(y) >= MIN_TRIM else same).append(item)
+    return changes, [s if isinstance(s, dict) else {'quantity': s.code, 'why': s.evidence}
+                     for s in same]
+
+
+def _vibration(a: FlightAnalysis, b: FlightAnalysis) -> tuple[list[Change], list[dict]]:
+    va, vb = (x.noise.get('vibration') or {} for x in (a, b))
+    la, lb = va.get('level_m_s2'), vb.get('level_m_s2')
+    if la is None or lb is None or not (math.isfinite(la) and math.isfinite(lb)):
+        return [], [{'quantity': 'vibration', 'why': 'not determinable: a flight has no '
+                     'vibration level'}]
+    ratio = lb / la if la > 0 else float('inf')
+    clip_a, clip_b = int(va.get('clips') or 0), int(vb.get('clips') or 0)
+    ev = (f'vibration {la:.1f} -> {lb:.1f} m/s^2 ({va.get("source")}), accelerometer clips '
+          f'{clip_a} -> {clip_b}; no per-flight uncertainty: named beyond x{VIBE_FACTOR:g} and '
+          f'{VIBE_FLOOR:g} m/s^2')
+    worse = max(ratio, 1 / ratio if ratio > 0 else float('inf'))
+    item = Change('vibration', 'worth_a_look', f'Vibration {"rose" if lb > la else "fell"} '
+                  f'x{worse:.1f}' if worse < 100 else 'Vibration changed', ev, 'vibration_m_s2',
+                  float(la), float(lb), float(lb - la), None, score=worse)
+    if (worse >= VIBE_FACTOR and abs(lb - la) >= VIBE_FLOOR) or (clip_b > 0) != (clip_a > 0):
+        return [item], []
+    return [], [{'quantity': 'vibration', 'why': ev}]
+
+
+def _tracking(a: FlightAnalysis, b: FlightAnalysis) -> tuple[list[Change], list[dict]]:
+    ra, rb = ((x.tracking.get('rate') or {}) for x in (a, b))
+    changes, same = [], []
+    for axis in ('roll', 'pitch', 'yaw'):
+        ea, eb = ra.get(axis) or {}, rb.get(axis) or {}
+        if not (ea.get('plausible') and eb.get('plausible')):
+            same.append({'quantity': f'tracking_{axis}', 'why': 'not determinable: no plausible '
+                         'step estimate in both flights'})
+            continue
+        oa, ob = float(ea['overshoot']), float(eb['overshoot'])
+        u = math.hypot(float(ea.get('spread', 0.0)), float(eb.get('spread', 0.0)))
+        d = ob - oa
+        ci = (d - 1.96 * u, d + 1.96 * u)
+        item = Change('tracking', 'worth_a_look', f'{axis.capitalize()} rate-loop overshoot '
+                      f'{"rose" if d > 0 else "fell"} {abs(_pct(d)):.0f} points',
+                      f'overshoot {_pct(oa):.0f} -> {_pct(ob):.0f} % (spreads '
+                      f'{_pct(ea.get("spread", 0)):.0f}, {_pct(eb.get("spread", 0)):.0f} %), rise '
+                      f'time {1000 * ea["rise_time_s"]:.0f} -> {1000 * eb["rise_time_s"]:.0f} ms',
+                      f'overshoot_{axis}', oa, ob, d, ci, score=_score(d, ci))
+        (changes if _excludes_zero(ci) else same).append(item)
+    return changes, [s if isinstance(s, dict) else {'quantity': s.quantity, 'why': s.evidence}
+                     for s in same]
+
+
+def different_vehicles(fa: dict[str, Any], fb: dict[str, Any], n_a: int, n_b: int,
+                       params: dict[str, list[Any]], shared: int) -> str | None:
+    """Why the two logs come from different vehicles, or None."""
+    if fa['identity'] and fb['identity'] and fa['identity'] != fb['identity']:
+        return f'identity {fa["identity"]} vs {fb["identity"]}'
+    for key in ('autopilot', 'hardware', 'frame'):
+        if fa.get(key) and fb.get(key) and fa[key] != fb[key]:
+            return f'{key} {fa[key]} vs {fb[key]}'
+    if n_a != n_b:
+        return f'{n_a} vs {n_b} motors'
+    changed = sum(1 for old, new in params.values() if old is not None and new is not None)
+    if shared >= 20 and changed >= max(20, 0.15 * shared):
+        return f'{changed} of {shared} shared parameters differ'
+    return None
+
+
+def compare_analyses(a: FlightAnalysis, b: FlightAnalysis, fl_a: Flight,
+                     fl_b: Flight) -> Comparison:
+    """Compare two analysed flights (fl_a/fl_b: their Flight views, built on their logs)."""
+    params, shared = parameter_diff(fl_a.log.parameters, fl_b.log.parameters)
+    out = Comparison(str(a.source.get('path')), str(b.source.get('path')),
+                     parameters_changed=params)
+    hover_only = min(hover_seconds(fl_a), hover_seconds(fl_b)) >= MIN_STEADY_S
+    wa = wb = None
+    why_a = why_b = None
+    try:
+        wa = windows(fl_a, hover_only=hover_only)
+    except NotDeterminable as err:
+        why_a = str(err)
+    try:
+        wb = windows(fl_b, hover_only=hover_only, v_ref=wa.v_ref if wa is not None else None)
+    except NotDeterminable as err:
+        why_b = str(err)
+    if wa is not None and wb is not None and (wa.v_ref is None) != (wb.v_ref is None):
+        wa = windows(fl_a, hover_only=hover_only, v_ref=None)  # pragma: no cover - rare
+    fa, fb = summary(a, fl_a, wa, why_a), summary(b, fl_b, wb, why_b)
+    out.flights = {'baseline': fa, 'other': fb}
+    n_a = fl_a.motor.shape[1] if fl_a.has_motors else 0
+    n_b = fl_b.motor.shape[1] if fl_b.has_motors else 0
+    differ = different_vehicles(fa, fb, n_a, n_b, params, shared)
+    if fa['identity'] != fb['identity'] and fa['identity'] and fb['identity']:
+        out.changes.append(Change(
+            'vehicle_identity', 'worth_a_look', 'The logs come from different vehicles',
+            f'{fa["identity"]} ({fa["identity_source"]}) vs {fb["identity"]} '
+            f'({fb["identity_source"]})', 'identity', None, None, None, score=1e6))
+    if differ:
+        out.changes.append(Change('different_vehicle', 'worth_a_look', 'Different vehicles: '
+                                  'rotor and hover differences are not a fault',
+                                  f'{differ}; {len(params)} parameters differ', 'vehicle', None,
+                                  None, None, score=1e5))
+        out.unchanged.append({'quantity': 'hover and rotors', 'why': f'not compared: {differ}'})
+    elif wa is None or wb is None:
+        out.unchanged.append({'quantity': 'hover and rotors', 'why': 'not determinable: '
+                              + '; '.join(f'{k} {w}' for k, w in (('baseline', why_a),
+                                                                  ('other', why_b)) if w)})
+    elif fl_a.rotors is None:
+        out.unchanged.append({'quantity': 'hover and rotors', 'why': 'not determinable: the rotor '
+                              'layout is unknown (give --airframe)'})
+    else:
+        weight = None
+        if fl_a.airframe is not None and fl_b.airframe is not None:
+            weight = float(fl_b.airframe.mass / fl_a.airframe.mass) \
+                if fl_a.airframe is not fl_b.airframe else None
+        m = _Measure(wa, wb, fl_a.rotors, fl_a.airframe)
+        for part in (_hover_changes(m, weight), _rotor_changes(m)):
+            out.changes += part[0]
+            out.unchanged += [s if isinstance(s, dict) else {'quantity': s.code, 'why': s.evidence}
+                              for s in part[1]]
+    for part in (_vibration(a, b), _tracking(a, b)):
+        out.changes += part[0]
+        out.unchanged += part[1]
+    out.changes.sort(key=lambda c: (SEVERITY_ORDER.index(c.severity), -c.score))
+    return out
