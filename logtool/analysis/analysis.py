@@ -33,6 +33,9 @@ from logtool.model import FlightLog
 
 Progress = Callable[[str], None]
 LEAD_S = 0.5   # a failure may show this long after the first attitude sign [s]
+# findings that advise tuning: never on a log that never flew
+TUNING_CODES = frozenset({'tracking_overshoot', 'tracking_slow', 'tracking_excitation',
+                          'gyro_filter', 'hover_command', 'saturation', 'replay'})
 ERROR_SEVERITIES = ('emergency', 'alert', 'critical', 'error')
 
 
@@ -80,10 +83,20 @@ class FlightAnalysis:
         return {f.code for f in self.findings}
 
     def with_findings(self, extra: Iterable[Finding]) -> FlightAnalysis:
-        """A copy with more findings (same gating: none above info on a log that never flew)."""
+        """A copy with more findings (e.g. the report sections'), gated like the detectors':
+        a log that never flew gets no tuning finding and nothing above info; on a flight that
+        crashed or lost control, whole-flight tuning findings are withheld (they include it)."""
         extra = list(extra)
+        tuning = [f for f in extra if f.code in TUNING_CODES]
+        extra = [f for f in extra if f.code not in TUNING_CODES]
         if not self.flew:
             extra = [f.with_severity('info') for f in extra]
+        elif tuning and self.codes() & {'crash', 'loss_of_control'}:
+            extra.append(Finding('tuning_withheld', 'info', 'Tuning advice withheld: the flight '
+                                 'lost control', 'withheld: ' + '; '.join(f.title for f in tuning),
+                                 confidence=1.0, section='findings'))
+        else:
+            extra += tuning
         return dataclasses.replace(self, findings=ordered([*self.findings, *extra]))
 
     def to_dict(self) -> dict[str, Any]:
@@ -212,9 +225,11 @@ def detect(fl: Flight) -> tuple[list[Finding], dict[str, Any]]:
 
 
 def gate(found: list[Finding]) -> list[Finding]:
-    """No finding above info on a log that never flew (its no_flight finding says why)."""
+    """On a log that never flew (its no_flight finding says why): no tuning finding, nothing
+    else above info."""
     if any(f.code == 'no_flight' for f in found):
-        return [f if f.code == 'no_flight' else f.with_severity('info') for f in found]
+        return [f if f.code == 'no_flight' else f.with_severity('info') for f in found
+                if f.code not in TUNING_CODES]
     return found
 
 

@@ -40,6 +40,7 @@ CODES: Final[dict[str, str]] = {
     'identification': 'a telemetry problem that limits airframe identification',
     'replay': 'a replay result worth a look',
     'autopilot_message': 'the autopilot reported an error or worse',
+    'tuning_withheld': "the report sections' tuning advice withheld: the flight lost control",
 }
 
 

@@ -59,6 +59,20 @@ def test_no_flight_leaves_nothing_above_info() -> None:
     assert {f.severity for f in found} == {'info'}
 
 
+def test_tuning_advice_withheld_after_a_crash_and_dropped_without_a_flight() -> None:
+    import pandas as pd
+
+    from logtool.analysis.analysis import FlightAnalysis
+
+    base = FlightAnalysis({}, None, pd.DataFrame(columns=['severity', 'source', 'text']))
+    notch = Finding('gyro_filter', 'worth_a_look', 'Set a notch', 'peak')
+    crashed = base.with_findings([Finding('crash', 'critical', 'x', 'y')])
+    assert crashed.with_findings([notch]).codes() == {'crash', 'tuning_withheld'}
+    grounded = base.with_findings([Finding('no_flight', 'info', 'x', 'y')])
+    assert grounded.with_findings([notch]).codes() == {'no_flight'}
+    assert base.with_findings([notch]).codes() == {'gyro_filter'}
+
+
 # --- crash / loss_of_control -----------------------------------------------------------------
 
 def test_tilt_past_60_deg_then_impact_is_a_crash() -> None:
@@ -144,7 +158,18 @@ def test_dead_motor_pinned_at_ceiling_with_rotor_stopped() -> None:
     s.euler[k, 0] = -np.radians(25.0)   # left side down
     s.euler[k, 1] = -np.radians(25.0)   # nose down
     found = motors.motor_failure(s.flight())
-    assert [(f.motor, 'rotor speed collapsed' in f.evidence) for f in found] == [(3, True)]
+    assert [(f.motor, 'rotor stopped' in f.title) for f in found] == [(3, True)]
+
+
+def test_dead_motor_without_telemetry_pinned_alone_then_out_of_control() -> None:
+    s = Synthetic()
+    k = s.at(20.0)
+    s.motor[k, 2] = 1.0                 # motor 3 (front-left) pinned at full, alone
+    ramp = np.clip((s.t[k] - 20.0) / 0.5, 0, 1)
+    s.euler[k, 0] = -np.radians(70.0) * ramp   # rolls left and noses down past 60 deg tilt
+    s.euler[k, 1] = -np.radians(40.0) * ramp
+    found = motors.motor_failure(s.flight())
+    assert [(f.motor, 'ceiling' in f.title) for f in found] == [(3, True)]
 
 
 # --- thrust_loss -----------------------------------------------------------------------------
