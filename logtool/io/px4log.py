@@ -155,7 +155,7 @@ def _clock(path: Path, decoded: list[DecodedType], n: int,
         ok[np.flatnonzero(ok)] = (prev <= v) & (v <= nxt)
     if not np.any(ok):
         raise CorruptLogError(path, 'no sdlog2 TIME record (StartTime) gives the messages a '
-                              'time', offset=0)
+                              'time')
     stamp = np.full(n, -1, dtype=np.int64)
     stamp[index[ok]] = value[ok]
     t = fill_seconds(stamp, 1e-6, monotone=True)
