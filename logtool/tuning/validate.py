@@ -86,12 +86,36 @@ def simulate_log(log: FlightLog, model: RateModel, overrides: Mapping[str, float
     return {'t': tl, 'rate': w, 'command': u, 'controller': ctrl.name, 'rate_hz': hz}
 
 
+def coherent_share(data: RateData, setpoint: np.ndarray, j: int) -> float | None:
+    """Share of the in-air rate variance coherent with the rate setpoint (Welch, 0..1).
+
+    An upper bound, to the spectral resolution, of the R^2 any model driven by the setpoint
+    alone can reach: the rest of the rate answers disturbances the setpoint does not carry.
+    """
+    m = data.in_air
+    if m.sum() < 256:
+        return None
+    t = data.t[m]
+    grid = np.arange(t[0], t[-1], 1.0 / data.rate_hz)
+    keep = np.interp(grid, data.t, m.astype(float)) > 0.5
+    w = np.interp(grid, data.t, data.gyro[:, j])[keep]
+    sp = np.interp(grid, data.t, setpoint[:, j])[keep]
+    nper = int(min(len(w) // 4, max(64, 2 ** int(np.log2(4 * data.rate_hz)))))
+    if nper < 32:
+        return None
+    _, coh = signal.coherence(sp, w, fs=data.rate_hz, nperseg=nper)
+    _, pw = signal.welch(w, fs=data.rate_hz, nperseg=nper)
+    total = float(np.sum(pw[1:]))
+    return float(np.sum(coh[1:] * pw[1:]) / total) if total > 0 else None
+
+
 def validate_closed_loop(log: FlightLog, model: RateModel,
                          overrides: Mapping[str, float] | None = None) -> dict[str, Any]:
     """R^2 of the simulated against the logged rates per axis (in air), JSON-ready.
 
     Keys: 'controller', 'rate_hz', 'disturbance_hz', 'target_r2', 'axes' {AXIS: {'r2',
-    'r2_setpoint_only', 'rms_error', 'identified'}}, 'passed' (roll and pitch >= target),
+    'r2_setpoint_only', 'rms_error', 'identified', 'setpoint_coherent_share'}}, 'passed' (roll
+    and pitch >= target),
     'notes'; or 'error' with the reason when the loop cannot be flown.
     """
     data = model.data if model.data is not None else rate_data(log)
@@ -101,6 +125,8 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
     except ValueError as err:
         return {'error': str(err), 'axes': {}, 'passed': False}
     m = data.in_air
+    sp_on = np.nan_to_num(resample(log.channel('rate_setpoint')[['x', 'y', 'z']], data.t,
+                                   method='previous').to_numpy())
     axes = {}
     for j, ax in enumerate(AXES):
         sim = np.interp(data.t, full['t'], full['rate'][:, j])
@@ -110,13 +136,16 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
                     'rms_error': none_if_nan(float(np.sqrt(np.mean((sim[m] - data.gyro[m, j])
                                                                    ** 2))) if m.any() else
                                              float('nan')),
-                    'identified': model.axes[ax].identifiable}
+                    'identified': model.axes[ax].identifiable,
+                    'setpoint_coherent_share': coherent_share(data, sp_on, j)}
     passed = all((axes[a]['r2'] or -np.inf) >= R2_TARGET for a in ('roll', 'pitch'))
     notes = [f'{full["controller"]} rate controller with the log\'s parameters at '
              f'{full["rate_hz"]:.0f} Hz on the identified plant, driven by the logged rate '
              'setpoint (attitude loop closed to first order)',
              f'r2 adds the disturbance reconstructed below {DISTURBANCE_HZ:g} Hz; '
-             'r2_setpoint_only flies without it']
+             'r2_setpoint_only flies without it; setpoint_coherent_share is the share of the '
+             'logged rate variance coherent with the setpoint (what a setpoint-driven model can '
+             'explain at most)']
     if not m.any():
         notes.append('no in-air samples: nothing to compare')
     return {'controller': full['controller'], 'rate_hz': full['rate_hz'],

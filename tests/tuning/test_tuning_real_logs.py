@@ -52,13 +52,22 @@ def test_closed_loop_validation_auterion() -> None:
     assert plan.validation['passed']
 
 
-@pytest.mark.xfail(reason='fsyrh octocopter: 60 % of the roll-rate variance lies above 2 Hz and '
-                   'is incoherent with the setpoint; the model reproduces R^2 0.28/0.49 only',
+@pytest.mark.xfail(reason='fsyrh octocopter: only 52 % (roll) / 66 % (pitch) of the rate '
+                   'variance is coherent with the setpoint, and the model flies R^2 0.28/0.49',
                    strict=False)
 def test_closed_loop_validation_fsyrh() -> None:
     plan = tuning_plan(_open('fsyrh_log_61_2024-2-6.ulg'))
     axes = plan.validation['axes']
     assert axes['roll']['r2'] >= 0.8 and axes['pitch']['r2'] >= 0.8
+
+
+def test_fsyrh_says_how_much_the_setpoint_explains() -> None:
+    plan = tuning_plan(_open('fsyrh_log_61_2024-2-6.ulg'))
+    for axis in ('roll', 'pitch'):
+        share = plan.validation['axes'][axis]['setpoint_coherent_share']
+        assert share is not None and 0.0 < share < 0.8
+    assert not plan.validation['passed']
+    assert all(not p.changed for p in plan.recommendation.proposals if 'RATE_' in p.name)
 
 
 def _check_file(log, names: dict[str, float]) -> None:
