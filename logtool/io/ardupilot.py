@@ -211,7 +211,8 @@ def board_name(lines: Iterable[str]) -> str | None:
     return None
 
 
-def _param_int(params: Mapping[str, float | int | str], name: str) -> int | None:
+def param_int(params: Mapping[str, float | int | str], name: str) -> int | None:
+    """Return an integer parameter, or None if absent, text, non-finite or out of range."""
     value = params.get(name)
     if isinstance(value, str) or value is None:
         return None
@@ -226,8 +227,8 @@ def frame_from(params: Mapping[str, float | int | str], lines: Iterable[str],
     Copter 3.4 and older have no FRAME_CLASS (their FRAME parameter is the frame *type*); the
     firmware's 'Frame: QUAD' line gives the class.
     """
-    quadplane = family == 'plane' and _param_int(params, 'Q_ENABLE') == 1
-    frame_class = _param_int(params, 'Q_FRAME_CLASS' if quadplane else 'FRAME_CLASS')
+    quadplane = family == 'plane' and param_int(params, 'Q_ENABLE') == 1
+    frame_class = param_int(params, 'Q_FRAME_CLASS' if quadplane else 'FRAME_CLASS')
     if not frame_class:
         for line in lines:
             m = _FRAME_RE.match(line)
@@ -260,7 +261,7 @@ def motor_outputs(params: Mapping[str, float | int | str], n_motors: int | None)
     """Return the 1-based output numbers of Motor1..MotorN from SERVOn_FUNCTION, else 1..N."""
     where: dict[int, int] = {}
     for out in range(1, 33):
-        fn = _param_int(params, f'SERVO{out}_FUNCTION')
+        fn = param_int(params, f'SERVO{out}_FUNCTION')
         if fn in MOTOR_FUNCTIONS and fn is not None:
             where.setdefault(MOTOR_FUNCTIONS.index(fn), out)
     if where:

@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from logtool.errors import CorruptLogError, ImportIssue
-from logtool.io.ardupilot import mapping_table, position_from_geodetic
+from logtool.io.ardupilot import mapping_table, param_int, position_from_geodetic
 from logtool.io.dataflash import (
     MAGIC,
     DecodedType,
@@ -101,7 +101,7 @@ class Px4logReader:
         topics, instances = build_topics(decoded, t_msg)
         del t_msg
         params, changes, _ = parameters(topics.get('PARM'))
-        vehicle, n_motors = vehicle_from_mav_type(params.get('MAV_TYPE'))
+        vehicle, n_motors = vehicle_from_mav_type(param_int(params, 'MAV_TYPE'))
         with np.errstate(over='ignore', invalid='ignore', divide='ignore'):  # damaged values
             channels = build_channels(topics, mapping_table('px4log', mapping),
                                       n_motors=n_motors, pwm=_pwm_range(params))

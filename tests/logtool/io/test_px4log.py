@@ -205,3 +205,18 @@ def test_damaged_time_records_are_skipped_and_reported(tmp_path: Path) -> None:
     for key, frame in damaged.topics.items():
         assert frame.index.is_monotonic_increasing, key
         assert len(frame) == len(log.topics[key]), key
+
+
+@pytest.mark.fixture_logs
+@pytest.mark.parametrize('value', [float('inf'), float('nan'), 1e30, -3.0])
+def test_damaged_frame_parameters_are_no_traceback(value: float, tmp_path: Path) -> None:
+    raw = bytearray(fixture_log(NAME).read_bytes())
+    for name in (b'MAV_TYPE', b'PWM_MIN', b'PWM_MAX'):
+        at = raw.index(b'\xa3\x95\x83' + name.ljust(16, b'\0'))  # PARM: Name[16], Value f
+        raw[at + 19:at + 23] = struct.pack('<f', value)
+    path = tmp_path / 'params.px4log'
+    path.write_bytes(bytes(raw))
+    log = open_log(path)
+    assert log.source.format == 'px4log' and log.duration == pytest.approx(72.33, abs=0.01)
+    if not np.isfinite(value) or value > 100:
+        assert log.source.vehicle is None and not log.has('motor')  # frame unknown: no motors
