@@ -41,7 +41,7 @@ def _closed_loop(flight: FlightLog, controller: str, gains: dict[str, Any],
     quad-X airframe: the 6-DOF simulator; gains TOML: stack gains at top level,
     [disturbances] = logtool.sim Disturbances fields, optional ctrl_rate_hz, max_duration [s],
     seed. A tilt-rotor or ducted-fan airframe runs its documented closed loop instead."""
-    from logtool.replay.whatif import what_if_result
+    from logtool.replay.whatif_results import what_if_result
 
     if airframe is None:
         return what_if_result(flight, controller, max_duration=gains.get('max_duration'))

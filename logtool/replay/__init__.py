@@ -7,7 +7,8 @@ from logtool.replay.metrics import nrmse, r2
 from logtool.replay.observers import UnexplainedTorque, unexplained_torque
 from logtool.replay.plant import RatePlant, identify_rate_plant
 from logtool.replay.result import AxisReplay, ReplayResult
-from logtool.replay.whatif import WhatIf, what_if, what_if_result
+from logtool.replay.whatif import WhatIf, what_if
+from logtool.replay.whatif_results import what_if_result
 from logtool.replay.yaw_experiment import YawDisturbanceResult, yaw_disturbance_test
 
 __all__ = [

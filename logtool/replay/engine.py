@@ -254,7 +254,7 @@ def with_own_tracking(result: ReplayResult, log: FlightLog, controller: str) -> 
     """
     from dataclasses import replace
 
-    from logtool.replay.whatif import blocks, own_flight
+    from logtool.replay.whatif_results import blocks, own_flight
 
     try:
         w, f = own_flight(log, controller)

@@ -28,7 +28,7 @@ from logtool.replay.inputs import ReplayInputs
 from logtool.replay.observers import applied_command, unexplained_torque
 from logtool.replay.plant import RatePlant, identify_rate_plant
 from logtool.replay.result import AxisReplay, ReplayResult
-from logtool.replay.whatif import KNOWN_HZ, _lowpass, bandwidth, in_air, tune
+from logtool.replay.whatif import KNOWN_HZ, _lowpass, bandwidth, in_air, tune, undetermined_axes
 
 RPY: Final = ('roll', 'pitch', 'yaw')
 Gains = Mapping[str, Any]
@@ -39,7 +39,8 @@ def _wrap(a: np.ndarray) -> np.ndarray:
 
 
 def log_plant(log: FlightLog, inputs: ReplayInputs) -> RatePlant | None:
-    """The rate-loop plant identified from the log on the inputs' time base, or None."""
+    """The rate-loop plant identified from the log on the inputs' time base, or None when an
+    axis is not determinable (logtool.replay.whatif.undetermined_axes)."""
     if not inputs.has('torque_setpoint'):
         return None
     active, _ = in_air(log, inputs.t)
@@ -48,7 +49,7 @@ def log_plant(log: FlightLog, inputs: ReplayInputs) -> RatePlant | None:
                                     active=active)
     except ValueError:
         return None
-    return plant if np.all(np.isfinite(plant.b)) and np.all(plant.b > 0) else None
+    return None if undetermined_axes(plant) else plant
 
 
 def _applied(inputs: ReplayInputs, plant: RatePlant) -> np.ndarray:
@@ -58,8 +59,9 @@ def _applied(inputs: ReplayInputs, plant: RatePlant) -> np.ndarray:
 def _need_plant(log: FlightLog, inputs: ReplayInputs, stack: str) -> RatePlant:
     plant = log_plant(log, inputs)
     if plant is None:
-        msg = (f'{stack}: the rate loop is not identifiable from this log (needs the torque '
-               'setpoint and in-air rates with b > 0); give the documents\' gains in --gains')
+        msg = (f'{stack}: the rate loop is not identifiable from this log on every axis (needs '
+               'the torque setpoint and in-air rates that determine b); give the documents\' '
+               'gains in --gains')
         raise LogtoolError(msg)
     return plant
 

@@ -32,7 +32,7 @@ plant by the design documents' rules (`tune`), with omega_b the rate-loop bandwi
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Final
 
 import numpy as np
@@ -65,6 +65,7 @@ KINDS: Final = {'px4': KIND_PX4, 'ardupilot': KIND_AP, 'pid': KIND_PID, 'mcc': K
                 'ladrc': KIND_LADRC, 'mc-ladrc': KIND_MCLADRC, 'indi': KIND_INDI}
 MODEL_STACKS: Final = ('pid', 'mcc', 'ladrc', 'mc-ladrc', 'indi')
 KNOWN_HZ: Final = 0.5
+R2_FLOOR: Final = 0.1    # band-passed fit R^2 below which an axis's b is not determinable
 PHYSICS_DIV: Final = 4
 UNITS: Final = {'rms_error': 'rad/s', 'max_error': 'rad/s', 'effort_rms': 'normalised torque',
                 'saturation_s': 's', 'fidelity_r2': '-', 'fidelity_nrmse': '-'}
@@ -101,6 +102,19 @@ class WhatIf:
     def rows(self) -> list[tuple[str, dict[str, dict[str, float | None]]]]:
         """("as flown", metrics) then one row per flight, in flying order."""
         return [('as flown', self.as_flown), *((k, f.metrics) for k, f in self.flights.items())]
+
+
+def undetermined_axes(plant: RatePlant) -> dict[str, str]:
+    """Axes whose b the log does not determine (b not > 0, or fit R^2 below R2_FLOOR)."""
+    out = {}
+    for j, a in enumerate(AXES):
+        b = float(plant.b[j])
+        fit = None if plant.r2 is None else float(plant.r2[j])
+        if not (np.isfinite(b) and b > 0):
+            out[a] = f'effectiveness b = {b:.3g}'
+        elif fit is not None and not fit >= R2_FLOOR:
+            out[a] = f'fit R^2 {fit:.3f} < {R2_FLOOR}'
+    return out
 
 
 def bandwidth(plant: RatePlant, dt: float) -> Float1D:
@@ -284,9 +298,19 @@ def what_if(log: FlightLog, stacks: Sequence[str] | None = None, *,
                                         inertia=inertia)
         except ValueError as err:
             raise LogtoolError(f'rate loop not identifiable: {err}') from None
-    if not np.all(np.isfinite(plant.b)) or np.any(np.asarray(plant.b) <= 0):
-        msg = f'rate loop not identifiable: effectiveness b = {plant.b} (needs > 0 per axis)'
+    bad = undetermined_axes(plant)
+    if len(bad) == 3:
+        msg = f'rate loop not identifiable on any axis: {"; ".join(bad.values())}'
         raise LogtoolError(msg)
+    if bad:
+        notes.append('not determinable on ' + '; '.join(f'{a} ({why})' for a, why in bad.items())
+                     + ': that axis is flown with a nominal b and its metrics are null')
+        b = np.array(plant.b, dtype=np.float64)
+        good = [j for j, a in enumerate(AXES) if a not in bad]
+        for j, a in enumerate(AXES):
+            if a in bad:
+                b[j] = float(np.mean(b[good]))
+        plant = replace(plant, b=b)
     notes.append(f'plant: {plant.source}')
     gyro, cmd = inputs['gyro'], inputs['torque_setpoint']
     dist = unexplained_torque(t, gyro, cmd, plant, active=active)
@@ -294,9 +318,10 @@ def what_if(log: FlightLog, stacks: Sequence[str] | None = None, *,
     sp = inputs['rate_setpoint']
     u_lim = plant.u_limit
     as_flown = _axis_metrics(sp - gyro, cmd, cmd, np.abs(cmd) >= 0.999 * u_lim, active, dt)
-    use_mix = _is_quad(log)
+    use_mix = _is_quad(log) and not bad
     if not use_mix:
-        notes.append('not a 4-motor layout: commands clipped per axis, no mixer priorities')
+        notes.append('commands clipped per axis, no mixer priorities (' +
+                     ('an axis is not determinable)' if bad else 'not a 4-motor layout)'))
     flights: dict[str, Flight] = {}
     ap_name, ap_params, ap_why = _autopilot(log, inputs)
     order = list(stacks) if stacks is not None else [*(['autopilot'] if ap_name else []),
@@ -315,8 +340,10 @@ def what_if(log: FlightLog, stacks: Sequence[str] | None = None, *,
         omega, u, u_app, rule = fly(name, inputs, plant, dist.accel, known, params,
                                     mixer=use_mix)
         sat = np.abs(u_app - u) > 1e-9
-        flights[name] = Flight(name, rule, omega, u, u_app,
-                               _axis_metrics(sp - omega, u, u_app, sat, active, dt, omega, gyro))
+        metrics = _axis_metrics(sp - omega, u, u_app, sat, active, dt, omega, gyro)
+        for a in bad:
+            metrics[a] = dict.fromkeys(metrics[a])
+        flights[name] = Flight(name, rule, omega, u, u_app, metrics)
     return WhatIf(t, sp, gyro, cmd, active, plant, dist, as_flown, flights, tuple(notes))
 
 
@@ -331,62 +358,3 @@ def _lowpass(x: Float2D, fc: float, fs: float) -> Float2D:
 
 def _is_quad(log: FlightLog) -> bool:
     return bool(log.has('motor') and len(log.channel('motor').columns) == 4)
-
-
-def _units(error_unit: str = 'rad/s') -> dict[str, str]:
-    return {**UNITS, 'rms_error': error_unit, 'max_error': error_unit}
-
-
-def own_flight(log: FlightLog, controller: str, *, max_duration: float | None = None,
-               plant: RatePlant | None = None) -> tuple[WhatIf, Flight]:
-    """What-if flight of one stack ('px4' / 'ardupilot' only on that autopilot's log).
-
-    Raises:
-        LogtoolError: The stack cannot fly on this log (see `what_if`), or the log's own
-            autopilot is not `controller`.
-    """
-    stack = 'autopilot' if controller in ('px4', 'ardupilot') else controller
-    w = what_if(log, [stack], plant=plant, max_duration=max_duration)
-    if controller not in w.flights:
-        msg = next((n for n in w.notes if 'not flown' in n), f'{controller} not flown')
-        raise LogtoolError(msg)
-    return w, w.flights[controller]
-
-
-def blocks(w: WhatIf, f: Flight) -> dict[str, Any]:
-    """JSON blocks of a what-if flight: units, own (effort, saturation, rate R^2), plant."""
-    own = {a: {k: v for k, v in m.items() if k not in ('rms_error', 'max_error')}
-           for a, m in f.metrics.items()}
-    return {'units': _units(), 'own': own, 'plant': w.plant.as_table(), 'gains_rule': f.rule,
-            'unexplained_torque': w.disturbance.trim()}
-
-
-def what_if_result(log: FlightLog, controller: str, *, max_duration: float | None = None,
-                   plant: RatePlant | None = None) -> Any:
-    """`replay --mode closed` without an airframe: `controller` on the identified plant.
-
-    Fidelity per axis compares the flown rates with the logged ones (the model's validation
-    for the autopilot's own controller); rms/max_error are the stack's own [rad/s].
-    """
-    from logtool.replay.result import AxisReplay, ReplayResult
-
-    w, f = own_flight(log, controller, max_duration=max_duration, plant=plant)
-    xyz = ('x', 'y', 'z')
-    outputs = {f'u_{a}': f.u_app[:, j] for j, a in enumerate(AXES)}
-    outputs |= {f'omega_{a}': f.omega[:, j] for j, a in enumerate(xyz)}
-    states = {f'unexplained_accel_{a}': w.disturbance.accel[:, j] for j, a in enumerate(AXES)}
-    axes = {a: AxisReplay(w.setpoint[:, j] - f.omega[:, j], f'omega_{xyz[j]}', w.gyro[:, j])
-            for j, a in enumerate(AXES)}
-    notes = (*w.notes, f'closed loop on the rate-loop plant identified from the log; '
-             f'gains: {f.rule}')
-    return ReplayResult(w.t, outputs, states, axes, controller, mode='closed', notes=notes,
-                        active=w.active, tracking=f.metrics, as_flown=w.as_flown,
-                        extra=blocks(w, f))
-
-
-def whatif_data(w: WhatIf) -> dict[str, Any]:
-    """JSON-ready what-if block: rows (as flown first), rules, plant, trim, spikes, units."""
-    return {'rows': dict(w.rows()), 'rules': {k: f.rule for k, f in w.flights.items()},
-            'plant': w.plant.as_table(), 'unexplained_torque': w.disturbance.trim(),
-            'spikes': [{'t': t, 'axis': a, 'z': z} for t, a, z in w.disturbance.spikes()],
-            'units': _units(), 'notes': list(w.notes)}

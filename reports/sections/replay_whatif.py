@@ -9,7 +9,7 @@ import numpy as np
 
 from logtool.replay import WhatIf
 from logtool.replay.plant import AXES
-from logtool.replay.whatif import whatif_data
+from logtool.replay.whatif_results import whatif_data
 from reports.figures import COLORS, decimate, figure, to_svg
 from reports.model import Figure, Table
 
