@@ -29,6 +29,7 @@ COMMANDS: Final[dict[str, str]] = {
     'simulate': 'logtool.cli.simulate:simulate',
     'tune': 'logtool.cli.tune:tune',
     'compare': 'logtool.cli.compare:compare',
+    'fleet': 'logtool.cli.fleet:fleet',
 }
 
 
