@@ -2,10 +2,11 @@
 
 Physics and limits (LiPo): a cell rests at 3.7-4.2 V; under load 3.5 V is the usual land-now
 level (ArduPilot BATT_LOW_VOLT 10.5 V on 3S) and below 3.3 V the pack is being damaged; a sag of
-more than 0.5 V per cell from rest to the in-air minimum means a tired pack (high internal
-resistance) or one too small for the load; below 3.0 V per cell in the air, or a board supply
-below 4.5 V (ArduPilot POWR.Vcc, PX4 system_power.voltage5v_v), the electronics can brown out.
-Cells: PX4 BAT1_N_CELLS/BAT_N_CELLS, else the resting voltage / 3.95 V rounded.
+more than 0.5 V per cell at the in-air peak current (pack resistance times current, the slow
+discharge removed) means a tired pack (high internal resistance) or one too small for the load;
+below 3.0 V per cell in the air, or a board supply below 4.5 V (ArduPilot POWR.Vcc, PX4
+system_power.voltage5v_v), the electronics can brown out. Cells: PX4 BAT1_N_CELLS/BAT_N_CELLS,
+else the resting voltage / 3.95 V rounded.
 """
 
 from __future__ import annotations
@@ -20,8 +21,8 @@ LAND_WORTH, LAND_SHOULD = 3.5, 3.3     # V per cell under load at landing
 SAG_WORTH, SAG_SHOULD = 0.5, 0.8       # V per cell, rest to in-air minimum
 BROWNOUT_CELL = 3.0                    # V per cell in the air
 VCC_MIN = 4.5                          # V board supply
-SMOOTH_S = 1.0                         # in-air minimum over 1 s medians
 ELASTIC_MIN_DV = 0.02                  # ln V range for the command-voltage fit
+ELASTIC_WINDOW_S = 5.0                 # hover averaged over windows this long [s]
 
 
 def cell_count(fl: Flight, v_rest: float) -> tuple[int, str]:
@@ -31,16 +32,6 @@ def cell_count(fl: Flight, v_rest: float) -> tuple[int, str]:
         if isinstance(n, int | float) and n >= 1:
             return int(n), key
     return max(1, round(v_rest / 3.95)), f'{v_rest:.2f} V at rest / 3.95 V'
-
-
-def _rolling_median(t: np.ndarray, v: np.ndarray, window_s: float) -> np.ndarray:
-    rate = (len(t) - 1) / max(t[-1] - t[0], 1e-9)
-    k = max(1, round(window_s * rate))
-    if len(v) < k:
-        return v
-    from scipy.ndimage import median_filter
-
-    return median_filter(v, size=k, mode='nearest')
 
 
 def power(fl: Flight, *, until: float | None = None) -> list[Finding]:
@@ -60,19 +51,17 @@ def power(fl: Flight, *, until: float | None = None) -> list[Finding]:
     before = ok & (t < ph.in_air[0][0]) & (t >= ph.in_air[0][0] - 30.0)
     v_rest = float(np.median(v[before])) if before.sum() >= 3 else float(np.max(v[air]))
     n, cells_from = cell_count(fl, v_rest)
-    vs = _rolling_median(t[air], v[air], SMOOTH_S)
-    findings = []
-    k = int(np.argmin(vs))
-    sag = (v_rest - vs[k]) / n
     cur = bat['current'].to_numpy(dtype=float)
-    load = f', {cur[air][k]:.1f} A' if np.isfinite(cur[air][k]) else ''
-    if sag >= SAG_WORTH:
+    findings = []
+    sag = _load_sag(t[air], v[air], cur[air])
+    if sag is not None and sag[0] / n >= SAG_WORTH:
+        drop, r_ohm, i_peak, how = sag
         findings.append(Finding(
-            'power', 'should_change' if sag >= SAG_SHOULD else 'worth_a_look',
+            'power', 'should_change' if drop / n >= SAG_SHOULD else 'worth_a_look',
             'The battery sags under load: replace a tired pack or fit a larger one',
-            f'{v_rest:.2f} V at rest to {vs[k]:.2f} V in the air at {t[air][k]:.1f} s{load}: '
-            f'{sag:.2f} V per cell ({n} cells, {cells_from})', span(t[air][k], t[air][k]),
-            confidence=0.8, section='summary'))
+            f'{drop / n:.2f} V per cell of sag at {i_peak:.0f} A ({how}: pack resistance '
+            f'{1000 * r_ohm:.0f} mOhm; {n} cells, {cells_from})',
+            span(t[air][0], t[air][-1]), confidence=0.75, section='summary'))
     landings = [b for _, b in ph.in_air if until is None or b <= until]
     if landings:
         b = landings[-1]
@@ -94,7 +83,9 @@ def power(fl: Flight, *, until: float | None = None) -> list[Finding]:
             f'{t[low][0]:.1f} s (minimum {np.min(v[low]):.2f} V)', span(t[low][0], t[low][-1]),
             confidence=0.75, section='summary'))
     findings += _board_supply(fl, until)
-    findings += _uncompensated(fl, t, v, ok, until)
+    r_ohm = sag[1] if sag is not None else 0.0
+    v_oc = v + r_ohm * np.where(np.isfinite(cur), cur, 0.0)   # the pack without its load sag
+    findings += _uncompensated(fl, t, v_oc, ok, until)
     if np.isfinite(cur[air]).sum() >= 10:
         c = cur[air]
         base = float(np.nanpercentile(c, 99))
@@ -111,9 +102,11 @@ def power(fl: Flight, *, until: float | None = None) -> list[Finding]:
 
 def _uncompensated(fl: Flight, t: np.ndarray, v: np.ndarray, ok: np.ndarray,
                    until: float | None) -> list[Finding]:
-    """Hover command against pack voltage: d ln(command) / d ln(V) near -1 means the thrust per
-    command falls with the voltage (no battery compensation); near 0 the ESCs or the mixer
-    compensate. Needs 10 s of hover over which the voltage changes by 2 % or more."""
+    """Hover command against the pack's open-circuit voltage (v: load sag added back, else a
+    high command would lower the voltage and fake the effect), over 5 s hover windows:
+    d ln(command) / d ln(V) near -1 means the thrust per command falls with the voltage (no
+    battery compensation), near 0 the ESCs or the mixer compensate. Needs 10 s of hover over
+    which the voltage changes by 2 % or more; a slope outside [-3, 0] is no voltage effect."""
     if not fl.has_motors:
         return []
     hover = fl.phases.hover_mask(t) & ok
@@ -126,8 +119,14 @@ def _uncompensated(fl: Flight, t: np.ndarray, v: np.ndarray, ok: np.ndarray,
     fin = np.all(np.isfinite(m), axis=1)
     cmd = np.where(fin, np.mean(np.where(fin[:, None], m, 0.0), axis=1), np.nan)
     keep = np.isfinite(cmd) & (cmd > 0.05)
-    lv, lc = np.log(v[hover][keep]), np.log(cmd[keep])
-    if len(lv) < 10 or np.ptp(lv) < ELASTIC_MIN_DV or (th[keep][-1] - th[keep][0]) < 10.0:
+    if keep.sum() < 10 or (th[keep][-1] - th[keep][0]) < 10.0:
+        return []
+    window = np.floor((th[keep] - th[keep][0]) / ELASTIC_WINDOW_S).astype(int)
+    count = np.bincount(window)
+    used = count > 0
+    lv = (np.bincount(window, np.log(v[hover][keep])) / np.maximum(count, 1))[used]
+    lc = (np.bincount(window, np.log(cmd[keep])) / np.maximum(count, 1))[used]
+    if len(lv) < 3 or np.ptp(lv) < ELASTIC_MIN_DV:
         return []
     A = np.column_stack([np.ones(len(lv)), lv - lv.mean()])
     coef, _res, *_ = np.linalg.lstsq(A, lc, rcond=None)
@@ -135,15 +134,31 @@ def _uncompensated(fl: Flight, t: np.ndarray, v: np.ndarray, ok: np.ndarray,
     sigma = float(np.sqrt(np.sum((lc - A @ coef) ** 2) / dof))
     stderr = sigma / float(np.sqrt(np.sum((lv - lv.mean()) ** 2)))
     e = float(coef[1])
-    if not (e < -0.5 and e + 2 * stderr < -0.25):
+    if not (-3.0 < e < -0.5 and e + 2 * stderr < -0.25):
         return []
     return [Finding(
         'power', 'worth_a_look', 'The motors lose thrust as the pack voltage falls: enable '
         'battery voltage compensation (ArduPilot MOT_BAT_VOLT_MAX/MIN, PX4 thrust compensation)',
-        f'in steady hover the mean command rose as the voltage fell from {np.exp(lv.max()):.2f} '
-        f'to {np.exp(lv.min()):.2f} V: d ln(command) / d ln(V) = {e:.2f} ± {stderr:.2f} (-1: '
+        f'in steady hover the mean command rose as the open-circuit voltage fell from '
+        f'{np.exp(lv.max()):.2f} to {np.exp(lv.min()):.2f} V: d ln(command) / d ln(V) = {e:.2f} ± {stderr:.2f} (-1: '
         'uncompensated, 0: compensated)', span(th[keep][0], th[keep][-1]),
         confidence=float(np.clip(-e, 0.3, 0.9)), section='actuators', plot='motor')]
+
+
+def _load_sag(t: np.ndarray, v: np.ndarray,
+              i: np.ndarray) -> tuple[float, float, float, str] | None:
+    """Voltage drop [V] under the in-air peak load (99th percentile current) from the pack
+    resistance: V = V_oc(t) - R I, with V_oc a quadratic in time (the slow discharge, which is
+    not sag). None when the current is not logged or does not vary by 1 A."""
+    ok = np.isfinite(v) & np.isfinite(i)
+    if ok.sum() < 20 or np.std(i[ok]) < 1.0:
+        return None
+    tau = (t[ok] - t[ok][0]) / max(t[ok][-1] - t[ok][0], 1e-9)
+    A = np.column_stack([np.ones(ok.sum()), tau, tau**2, -i[ok]])
+    coef, *_ = np.linalg.lstsq(A, v[ok], rcond=None)
+    r_ohm = float(max(coef[3], 0.0))
+    i_peak = float(np.percentile(i[ok], 99))
+    return r_ohm * i_peak, r_ohm, i_peak, 'in-air voltage against current, discharge removed'
 
 
 def _board_supply(fl: Flight, until: float | None) -> list[Finding]:

@@ -262,7 +262,9 @@ def test_slow_accelerometer_cannot_tell() -> None:
 
 def test_power_sag_low_landing_cell_and_brownout() -> None:
     s = Synthetic()
-    s.voltage[s.air] = np.linspace(15.6, 13.2, s.air.sum())   # 4S: 3.3 V/cell at landing
+    s.current[s.air] = 20.0 + 20.0 * np.sin(2 * np.pi * 0.2 * s.t[s.air]) ** 2
+    # discharge to 3.3 V/cell (4S) plus 60 mOhm of pack resistance: 2.4 V at 40 A
+    s.voltage[s.air] = np.linspace(15.6, 14.4, s.air.sum()) - 0.06 * s.current[s.air]
     found = power.power(s.flight())
     titles = ' '.join(f.title for f in found)
     assert 'sags under load' in titles and 'Land earlier' in titles
