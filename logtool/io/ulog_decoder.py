@@ -241,13 +241,11 @@ class UlogFile:
             self.formats[name] = fields
         elif typ == ord('B'):
             # (pyulog only prints a warning when it is not the first message)
-            self.compat_flags = list(payload[0:8])
-            self.incompat_flags = list(payload[8:16])
-            if len(self.compat_flags) < 8 or len(self.incompat_flags) < 8:
-                raise IndexError('short flag bits')
-            offsets = list(struct.unpack_from('<3Q', payload, 16))
+            offsets = list(struct.unpack_from('<3Q', payload, 16))  # short: corrupt, as pyulog
             while offsets and offsets[-1] == 0:
                 offsets.pop()
+            self.compat_flags = list(payload[0:8])
+            self.incompat_flags = list(payload[8:16])
             self.appended_offsets = offsets
             if self.incompat_flags[0] & ~1 or any(self.incompat_flags[1:]):
                 msg = 'unknown incompatible flag set: the log cannot be parsed'

@@ -188,3 +188,13 @@ def test_px4_events_become_messages_as_pyulog_decodes_them() -> None:
                                [(int(r[0]) - ref_log.start_timestamp) * 1e-6 for r in ref],
                                atol=1e-9)
     assert (log.messages['source'] == 'logged_message').any()
+
+
+def test_short_flag_bits_message_is_corrupt_as_pyulog() -> None:
+    data = (b'ULog\x01\x12\x35\x01' + struct.pack('<Q', 1000) + _msg(b'B', bytes(10))
+            + _msg(b'F', b'clock:uint64_t timestamp;float x;')
+            + _msg(b'A', struct.pack('<BH', 0, 7) + b'clock')
+            + b''.join(_msg(b'D', struct.pack('<HQf', 7, 2000 + i, 1.0)) for i in range(3)))
+    ours = UlogFile(data)
+    _assert_same(ours, _pyulog(data))
+    assert ours.file_corruption
