@@ -125,6 +125,8 @@ def simulate(
     )] = None,
     ct_spread: Annotated[float | None, typer.Option(
         '--ct-spread', help='Per-rotor c_T spread, std as a fraction (0.03 = 3 %).')] = None,
+    motor_down_ratio: Annotated[float | None, typer.Option(
+        '--motor-down-ratio', help='Spin-down / spin-up motor time constant (1).')] = None,
     motor_delay: Annotated[float | None, typer.Option(
         '--motor-delay', help='Output-to-motor transport delay [s].')] = None,
     imu_sample_rate: Annotated[float | None, typer.Option(
@@ -172,8 +174,9 @@ def simulate(
                 from logtool.sim.faults import with_faults
                 faults = with_faults(faults, fault)
             realism = _override(realism, thr_mdl_fac=thr_mdl_fac, ct_spread=ct_spread,
-                                motor_delay_s=motor_delay, imu_sample_rate_hz=imu_sample_rate,
-                                imu_average=imu_average, blades=blades, ground=ground)
+                                motor_delay_s=motor_delay, motor_down_ratio=motor_down_ratio,
+                                imu_sample_rate_hz=imu_sample_rate, imu_average=imu_average,
+                                blades=blades, ground=ground)
             sensors = _override(SensorConfig(imu_rate_hz=imu_rate, esc_rate_hz=esc_rate,
                                              esc_delay_s=esc_delay, esc_rpm_quantum=esc_quantum,
                                              est_rate_hz=est_rate, battery_rate_hz=battery_rate),

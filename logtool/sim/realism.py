@@ -29,6 +29,8 @@ class Realism:
             rotor speed w = w_b + C_r sqrt(f u^2 + (1 - f) u), so with w_b = 0 the thrust is
             c_T C_r^2 (f u^2 + (1 - f) u); f = 1 is the affine speed map of the identification.
         ct_spread: Std of a per-rotor c_T factor (1 + ct_spread N(0, 1)), drawn per flight.
+        motor_down_ratio: Spin-down time constant / spin-up T_m (ESCs without active braking
+            slow down more slowly; Gazebo's iris: 2); 1 is the symmetric first-order motor.
         motor_delay_s: Transport delay [s] between the autopilot's output and the motor (ESC
             frame, filtering), rounded to physics steps.
         imu_sample_rate_hz: Raw IMU rate [Hz] (kHz: vibration, clipping and noise happen there);
@@ -45,6 +47,7 @@ class Realism:
 
     thr_mdl_fac: float = 1.0
     ct_spread: float = 0.0
+    motor_down_ratio: float = 1.0
     motor_delay_s: float = 0.0
     imu_sample_rate_hz: float | None = None
     imu_average: bool = False
@@ -55,6 +58,8 @@ class Realism:
         rate = self.imu_sample_rate_hz
         checks = ((0.0 <= self.thr_mdl_fac <= 1.0, f'thr_mdl_fac {self.thr_mdl_fac} not in [0, 1]'),
                   (0.0 <= self.ct_spread <= 0.3, f'ct_spread {self.ct_spread} not in [0, 0.3]'),
+                  (0.2 <= self.motor_down_ratio <= 5.0,
+                   f'motor_down_ratio {self.motor_down_ratio} not in [0.2, 5]'),
                   (0.0 <= self.motor_delay_s <= 0.2,
                    f'motor delay {self.motor_delay_s} s not in [0, 0.2]'),
                   (rate is None or (math.isfinite(rate) and 10.0 <= rate <= 100_000.0),

@@ -7,6 +7,7 @@ Model (000 eqs. 1-14..1-19, 002 eqs. 2.6-2.10, 3.4-3.5; world NED, body FRD, q w
     q' = 0.5 q * [0, w]
     J w' = tau_rot + tau_drag + tau_ext - w x (J w) - w x h_r - sum_i J_r s_i w_i' a_i
     w_i' = (w_ss_i - w_i) / T_m                                   (000 eq. 3-27)
+           (T_m down = prm[P_TM_DOWN] while the rotor slows; T_m by default)
 
 with per rotor i (thrust axis a_i, body; spin s_i = +1 for CCW seen from above):
 T_i = c_T w_i^2 along a_i, reaction torque -s_i c_M w_i^2 a_i, rotor momentum
@@ -40,7 +41,8 @@ P_CDY: Final = 10
 P_CDZ: Final = 11
 P_CDM: Final = 12
 P_GROUND: Final = 13  # NED z [m] of a flat ground (inf: no ground)
-N_PARAMS: Final = 14
+P_TM_DOWN: Final = 14  # motor time constant when slowing down [s] (T_m: symmetric)
+N_PARAMS: Final = 15
 # ground contact per unit mass: spring [1/s^2], damping [1/s], horizontal and angular damping [1/s]
 GROUND_K: Final = 900.0
 GROUND_C: Final = 60.0
@@ -106,7 +108,7 @@ def derivative_g(x: np.ndarray, w_ss: np.ndarray, wind: np.ndarray, f_ext: np.nd
     hx = hy = hz = 0.0
     for i in range(n):
         wi = x[N_BODY + i]
-        wdot = (w_ss[i] - wi) / tm
+        wdot = (w_ss[i] - wi) / (tm if w_ss[i] >= wi else prm[P_TM_DOWN])
         dx[N_BODY + i] = wdot
         thrust = ct * r_gain[i, 0] * wi * wi
         ax, ay, az = r_axis[i, 0], r_axis[i, 1], r_axis[i, 2]

@@ -62,7 +62,7 @@ def plant_from_airframe(frame: Airframe, *, g: float = GRAVITY) -> Plant:
     prm = np.zeros(N_PARAMS)
     prm[:] = [frame.mass, g, frame.J_xx, frame.J_yy, frame.J_zz, frame.c_T, frame.c_M,
               frame.T_m, frame.J_r or 0.0, frame.C_d_x or 0.0, frame.C_d_y or 0.0,
-              frame.C_d_z or 0.0, frame.C_dm or 0.0, math.inf]
+              frame.C_d_z or 0.0, frame.C_dm or 0.0, math.inf, frame.T_m]
     r_pos = np.array([[r.x, r.y, r.z] for r in frame.rotors], dtype=np.float64)
     r_axis = np.array([[-math.sin(r.tilt), 0.0, -math.cos(r.tilt)] for r in frame.rotors])
     r_spin = np.array([float(r.spin) for r in frame.rotors])

@@ -12,6 +12,7 @@
     thr_mdl_fac = 0.7            # PX4 THR_MDL_FAC-style thrust curve
     ct_spread = 0.03             # per-rotor c_T spread (std)
     motor_delay_s = 0.005
+    motor_down_ratio = 2.0
     imu_sample_rate_hz = 1000.0
     imu_average = false
     blades = 2

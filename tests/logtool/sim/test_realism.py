@@ -96,6 +96,20 @@ def test_motor_delay_shifts_the_rotor_response():
     assert int(np.argmin(errors)) == 8
 
 
+def test_motors_spin_down_with_their_own_time_constant():
+    from logtool.sim import Faults, MotorFailure
+    res = _fly(FX450, duration=6.0, realism=Realism(motor_down_ratio=2.0),
+               faults=Faults(motor_failure=(MotorFailure(2, 5.0),)))
+    k0 = np.searchsorted(res.t, 5.0)
+    w = res.state[:, N_BODY + 1]
+    k1 = np.searchsorted(res.t, 5.0 + 2.0 * FX450.T_m)
+    assert w[k1] / w[k0] == pytest.approx(np.exp(-1.0), rel=0.02)
+    up = _fly(FX450, 'vertical_steps', 4.0, realism=Realism(motor_down_ratio=2.0))
+    plain = _fly(FX450, 'vertical_steps', 4.0)
+    rising = np.diff(plain.state[:, N_BODY]) > 0
+    assert not np.array_equal(up.state, plain.state) and rising.any()
+
+
 def test_default_realism_is_the_identification_model():
     a = _fly(FX450, 'chirps', 3.0)
     b = _fly(FX450, 'chirps', 3.0, realism=Realism(thr_mdl_fac=1.0, ct_spread=0.0))
