@@ -140,9 +140,10 @@ def _uncompensated(fl: Flight, t: np.ndarray, v: np.ndarray, ok: np.ndarray,
         'power', 'worth_a_look', 'The motors lose thrust as the pack voltage falls: enable '
         'battery voltage compensation (ArduPilot MOT_BAT_VOLT_MAX/MIN, PX4 thrust compensation)',
         f'in steady hover the mean command rose as the open-circuit voltage fell from '
-        f'{np.exp(lv.max()):.2f} to {np.exp(lv.min()):.2f} V: d ln(command) / d ln(V) = {e:.2f} ± {stderr:.2f} (-1: '
-        'uncompensated, 0: compensated)', span(th[keep][0], th[keep][-1]),
-        confidence=float(np.clip(-e, 0.3, 0.9)), section='actuators', plot='motor')]
+        f'{np.exp(lv.max()):.2f} to {np.exp(lv.min()):.2f} V: d ln(command) / d ln(V) = '
+        f'{e:.2f} ± {stderr:.2f} (-1: uncompensated, 0: compensated)',
+        span(th[keep][0], th[keep][-1]), confidence=float(np.clip(-e, 0.3, 0.9)),
+        section='actuators', plot='motor')]
 
 
 def _load_sag(t: np.ndarray, v: np.ndarray,
