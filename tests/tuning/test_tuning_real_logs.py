@@ -43,6 +43,15 @@ def test_modern_px4_rate_model_identified(name: str) -> None:
     json.dumps(plan.to_dict(), allow_nan=True)
 
 
+@pytest.mark.parametrize('name', MODERN_PX4)
+def test_hover_command_matches_px4s_own_estimate(name: str) -> None:
+    """The identified hover command against PX4's hover_thrust_estimate (5 %)."""
+    log = _open(name)
+    th = tuning_plan(log).model.thrust
+    own = float(np.nanmedian(log.topics['hover_thrust_estimate']['hover_thrust']))
+    assert th.identifiable and th.hover_command == pytest.approx(own, rel=0.05)
+
+
 def test_closed_loop_validation_auterion() -> None:
     """Autopilot's controller on the identified plant: R^2 >= 0.8 on roll and pitch."""
     plan = tuning_plan(_open('auterion_quadrotor_local.ulg'))
