@@ -8,6 +8,7 @@ from typing import Annotated, Any
 
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from logtool.airframe import load_airframe
@@ -101,7 +102,7 @@ def _print(result: ReplayResult) -> None:
         console.print(f'[dim]units:[/] errors {units["rms_error"]}, effort '
                       f'{units["effort_rms"]}')
     for note in result.notes:
-        console.print(f'[dim]note:[/] {note}')
+        console.print(f'[dim]note:[/] {escape(note)}')
 
 
 def replay(

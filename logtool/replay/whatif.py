@@ -330,6 +330,8 @@ def what_if(log: FlightLog, stacks: Sequence[str] | None = None, *,
         notes.append(f'autopilot controller not flown: {ap_why}')
     for stack in order:
         name = ap_name if stack == 'autopilot' else stack
+        if name is None:
+            continue            # no autopilot gains: said in the notes above
         if name in ('px4', 'ardupilot'):
             if ap_name != name:
                 notes.append(f'{name} not flown: {ap_why}')

@@ -28,6 +28,7 @@ def own_flight(log: FlightLog, controller: str, *, max_duration: float | None = 
     w = what_if(log, [stack], plant=plant, max_duration=max_duration)
     if controller not in w.flights:
         msg = next((n for n in w.notes if 'not flown' in n), f'{controller} not flown')
+        msg = msg.replace('autopilot controller', controller)
         raise LogtoolError(msg)
     return w, w.flights[controller]
 

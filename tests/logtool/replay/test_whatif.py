@@ -118,3 +118,21 @@ def test_observers_recover_a_torque_step_on_a_simulated_flight(tmp_path) -> None
         assert np.all(np.abs(series[before].mean(axis=0)) <= 0.10 * np.abs(step))
     rms = {k: tuple(m[a]['rms_error'] for a in ('roll', 'pitch', 'yaw')) for k, m in w.rows()}
     assert len(set(rms.values())) == len(rms), rms
+
+
+def test_cli_closed_loop_on_the_identified_plant_of_the_sample() -> None:
+    from typer.testing import CliRunner
+
+    from logtool.cli import app
+
+    runner = CliRunner()
+    sample = str(REPO / 'fixtures' / 'sample.ulg')
+    r = runner.invoke(app, ['replay', sample, '-c', 'px4', '--mode', 'closed'])
+    assert r.exit_code == 1 and 'not flown' in r.output     # the sample logs no MC_* gains
+    r = runner.invoke(app, ['replay', sample, '-c', 'indi', '--mode', 'closed', '--json'])
+    assert r.exit_code == 0, r.output
+    import json
+
+    data = json.loads(r.stdout)
+    assert data['units']['rms_error'] == 'rad/s' and set(data['as_flown']) == set(data['axes'])
+    assert all(m['fidelity_r2'] is not None for m in data['axes'].values())
