@@ -250,7 +250,9 @@ def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None =
     opts = np.array([realism.thr_mdl_fac, round(realism.motor_delay_s * config.physics_rate_hz),
                      float(faults.battery_sag), float(faults.esc_compensated)])
     bat = _battery_array(config.sensors)
-    bat[B_VREF] = pack_state(x0, float(prm[P_CM]), motor[:, :2].copy(), 0.0, bat)[0]
+    # C_r and w_b hold at the full pack's voltage under the nominal hover load
+    bat[B_VREF] = pack_state(hover_state(frame, plant), float(prm[P_CM]), motor[:, :2].copy(),
+                             0.0, bat)[0]
     xs = np.empty((n_steps + 1, plant.n_state))
     fs = np.empty((n_steps + 1, 3))
     ctrl = np.empty((n_ticks, N_OUT))
