@@ -81,6 +81,8 @@ class UlogReader:
                                           'field, so its samples have no time', topic=topic.key))
                 continue
             raw[topic.key] = _loader(ulog, topic, t0)
+        if not raw:
+            raise CorruptLogError(path, 'no topic has a uint64 timestamp field')
         topics = Topics(raw)
         params: dict[str, float | int | str] = dict(ulog.initial_parameters)
         vehicle, n_rotors = vehicle_from_mav_type(params.get('MAV_TYPE'))
