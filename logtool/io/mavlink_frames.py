@@ -123,9 +123,13 @@ def scan(data: np.ndarray) -> Frames:
         if m >= 0:
             break
         size, room = min(2 * size, len(data) + 16), min(2 * room, len(data))
-    kind, msgid, is_v2, system, comp, stamp, offset, length = (a[:m] for a in out)
-    return Frames(kind, msgid, is_v2, system, comp, stamp, offset, length, arena, int(leftover),
-                  int(end))
+    # trimmed copies: the doubled buffers are freed
+    kind, msgid, is_v2, system, comp, stamp, offset, length = (a[:m].copy() for a in out)
+    del out
+    ok = kind == OK
+    used = int(np.max(offset[ok] + length[ok])) if np.any(ok) else 0
+    return Frames(kind, msgid, is_v2, system, comp, stamp, offset, length, arena[:used].copy(),
+                  int(leftover), int(end))
 
 
 @cache
