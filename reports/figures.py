@@ -85,10 +85,39 @@ def figure(nrows: int = 1, ncols: int = 1, *, height: float | None = None,
             plt.close(fig)
 
 
+_SUPERSCRIPT = str.maketrans('-0123456789', '\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076'
+                             '\u2077\u2078\u2079')
+
+
+def _decade(value: float, _pos: object = None) -> str:
+    """'10⁻³' for a power of ten in plain Unicode text, '' between decades."""
+    import math
+
+    if value <= 0:
+        return ''
+    exp = math.log10(value)
+    if abs(exp - round(exp)) > 1e-9:
+        return ''
+    return '10' + str(round(exp)).translate(_SUPERSCRIPT)
+
+
+def _plain_log_labels(fig: object) -> None:
+    """Log-axis labels as Unicode text instead of mathtext (same look; mathtext parsing was
+    most of a spectrum figure's rendering time)."""
+    from matplotlib.ticker import FuncFormatter, NullFormatter
+
+    for ax in fig.axes:
+        for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
+            if scale == 'log':
+                axis.set_major_formatter(FuncFormatter(_decade))
+                axis.set_minor_formatter(NullFormatter())
+
+
 def to_svg(fig: object) -> str:
     """Render a figure as an inline <svg> element (no XML prolog, no external references)."""
     buf = io.StringIO()
     _mark(fig)
+    _plain_log_labels(fig)
     with mpl.rc_context(STYLE):
         fig.tight_layout()
         fig.savefig(buf, format='svg', metadata={'Date': None})
