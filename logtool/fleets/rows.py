@@ -67,6 +67,22 @@ def analyse_row(path: str, sha: str, *, mapping: str | None = None,
     return row
 
 
+def pack_reference(log: Any) -> float | None:
+    """The pack's full voltage [V]: the cell count from the parameters, else estimated from the
+    highest logged voltage (cells = ceil(V_max / 4.25 V)) x 4.2 V, so one vehicle's flights share
+    one reference (a log's own median voltage would hide a tired pack); None without a voltage."""
+    from logtool.model.battery import CELL_FULL_V, MIN_VALID_V, reference_voltage
+
+    if not log.has('battery'):
+        return None
+    ref = reference_voltage(log)
+    if ref is None or not ref[1].startswith('median'):
+        return None if ref is None else ref[0]
+    v = log.channel('battery')['voltage'].to_numpy(np.float64)
+    v = v[np.isfinite(v) & (v > MIN_VALID_V)]
+    return float(math.ceil(v.max() / 4.25) * CELL_FULL_V) if len(v) else None
+
+
 def _analyse(path: str, mapping: str | None, airframe: str | None,
              identify: bool) -> dict[str, Any]:
     from logtool.analysis import analyse
@@ -111,7 +127,7 @@ def _analyse(path: str, mapping: str | None, airframe: str | None,
         return out
     out['n_motors'] = int(fl.motor.shape[1])
     try:
-        w = windows(fl, hover_only=hover_seconds(fl) >= MIN_STEADY_S)
+        w = windows(fl, hover_only=hover_seconds(fl) >= MIN_STEADY_S, v_ref=pack_reference(log))
     except NotDeterminable as err:
         out['steady_basis'] = f'not determinable: {err}'
         return out

@@ -17,7 +17,7 @@ import pandas as pd
 
 from logtool.errors import ConfigError
 from logtool.fleets.identity import load_names, name_for
-from logtool.fleets.rows import ROW_VERSION, analyse_row, empty_row, file_hash
+from logtool.fleets.rows import COLUMNS, ROW_VERSION, analyse_row, empty_row, file_hash
 
 Progress = Callable[[int, int, str], None]
 
@@ -85,7 +85,8 @@ def fleet(paths: Iterable[Path | str], out: Path | str | None = None, *,
         client: An existing dask.distributed Client to use (tests, notebooks).
 
     Returns:
-        The table; attrs['drift'] (per vehicle and quantity) and attrs['findings'] (drift).
+        The table; attrs['drift'] (per vehicle and quantity), attrs['findings'] (drift) and
+        attrs['analysed'] (how many logs this run analysed; the others came from the cache).
     """
     files = expand(paths)
     table_names = dict(names) if isinstance(names, Mapping) else load_names(names)
@@ -125,8 +126,10 @@ def fleet(paths: Iterable[Path | str], out: Path | str | None = None, *,
         own = name_for(row['file'], table_names)
         if own is not None:
             row['vehicle'], row['vehicle_source'] = own, 'vehicle-name file'
-    table = pd.DataFrame([rows[i] for i in sorted(rows)], columns=list(rows[0]) if rows else None)
-    return finish(table, out)
+    table = pd.DataFrame([rows[i] for i in sorted(rows)], columns=list(COLUMNS))
+    table = finish(table, out)
+    table.attrs['analysed'] = len(todo)   # logs analysed in this run (the rest came from cache)
+    return table
 
 
 def _run(todo: list[tuple[int, str, str]], scheduler: str | None, workers: int | None,
