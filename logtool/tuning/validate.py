@@ -114,8 +114,9 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
     """R^2 of the simulated against the logged rates per axis (in air), JSON-ready.
 
     Keys: 'controller', 'rate_hz', 'disturbance_hz', 'target_r2', 'axes' {AXIS: {'r2',
-    'r2_setpoint_only', 'rms_error', 'identified', 'setpoint_coherent_share'}}, 'passed' (roll
-    and pitch >= target),
+    'r2_setpoint_only', 'rms_error', 'identified', 'diverged' (the simulated loop ran away:
+    the model or the replayed controller is wrong there), 'setpoint_coherent_share'}}, 'passed'
+    (roll and pitch >= target),
     'notes'; or 'error' with the reason when the loop cannot be flown.
     """
     data = model.data if model.data is not None else rate_data(log)
@@ -137,6 +138,8 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
                                                                    ** 2))) if m.any() else
                                              float('nan')),
                     'identified': model.axes[ax].identifiable,
+                    'diverged': bool(m.any() and np.max(np.abs(sim[m])) > 10.0 * np.max(
+                        np.abs(data.gyro[m, j])) + 1.0),
                     'setpoint_coherent_share': coherent_share(data, sp_on, j)}
     passed = all((axes[a]['r2'] or -np.inf) >= R2_TARGET for a in ('roll', 'pitch'))
     notes = [f'{full["controller"]} rate controller with the log\'s parameters at '
