@@ -39,8 +39,11 @@ def _docstring(target: str) -> str:
     spec = importlib.util.find_spec(module)
     if spec is None or spec.origin is None:
         return ''
-    with open(spec.origin, encoding='utf-8') as fh:
-        tree = ast.parse(fh.read())
+    try:
+        with open(spec.origin, encoding='utf-8') as fh:
+            tree = ast.parse(fh.read())
+    except (OSError, SyntaxError, ValueError):
+        return ''  # the caller imports the command instead
     for node in tree.body:
         if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef) and node.name == func:
             return ast.get_docstring(node) or ''
@@ -72,10 +75,12 @@ class LazyGroup(TyperGroup):
         limit = formatter.width - 6 - max(len(n) for n in names)
         rows = []
         for name in names:
-            if name in COMMANDS and name not in self.commands:
-                cmd = TyperCommand(name=name, help=_docstring(COMMANDS[name]))
-            else:
-                cmd = self.commands[name]
+            doc = _docstring(COMMANDS[name]) if name in COMMANDS and name not in self.commands \
+                else ''
+            # no docstring found statically (decorated or assigned command): import it instead
+            cmd = TyperCommand(name=name, help=doc) if doc else self.get_command(ctx, name)
+            if cmd is None:
+                continue
             if not cmd.hidden:
                 rows.append((name, cmd.get_short_help_str(limit)))
         with formatter.section('Commands'):
