@@ -4,8 +4,8 @@ Usage: python bench/bench_cli.py [--repeat N] [--ulog FILE] [--dataflash FILE] [
        [--no-cold] [--no-padded]
 
 Each case runs both commands of a pair alternately, --repeat times (default 7), and reports the
-median wall time of each, the median of the per-pair ratios, and the peak RSS [MB] of each
-process (os.wait4):
+median wall and CPU (user + system) time of each, the medians of the per-pair ratios, and the
+peak RSS [MB] of each process (os.wait4; CPU time is the steadier figure on a busy machine):
 - `logtool --help` vs `python -c pass` (the interpreter alone);
 - `logtool info --json` on a ULog vs pyulog's `ulog_info` on the same file;
 - `logtool info --json` on a DataFlash log vs pymavlink's `mavlogdump.py -q` (every message).
@@ -35,8 +35,8 @@ SHARED = REPO.parent / 'shared' / 'fixtures' / 'logs'
 BIN = Path(sys.executable).parent
 
 
-def run(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float]:
-    """Run a command to completion (output discarded); return (wall [s], peak RSS [MB])."""
+def run(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float, float]:
+    """Run a command to completion (output discarded); (wall [s], peak RSS [MB], CPU [s])."""
     start = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             env=env, cwd=REPO)
@@ -46,28 +46,29 @@ def run(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float
     if proc.returncode not in (0, 2):  # 2: a damaged log reported cleanly still counts
         msg = f'{cmd} exited {proc.returncode}'
         raise RuntimeError(msg)
-    return wall, usage.ru_maxrss / 1024
+    return wall, usage.ru_maxrss / 1024, usage.ru_utime + usage.ru_stime
 
 
 def paired(ours: list[str], ref: list[str], repeat: int) -> dict[str, float]:
     """Alternate the two commands `repeat` times; medians of times, ratios and peak RSS."""
     run(ours)
     run(ref)  # warm the page cache and bytecode of both
-    t_ours, t_ref, ratios, rss_ours, rss_ref = [], [], [], [], []
+    ours_runs, ref_runs = [], []
     for i in range(repeat):
-        first, second = (ours, ref) if i % 2 == 0 else (ref, ours)
-        a, a_rss = run(first)
-        b, b_rss = run(second)
-        (o, o_rss), (r, r_rss) = ((a, a_rss), (b, b_rss)) if first is ours else (
-            (b, b_rss), (a, a_rss))
-        t_ours.append(o)
-        t_ref.append(r)
-        ratios.append(o / r)
-        rss_ours.append(o_rss)
-        rss_ref.append(r_rss)
-    return {'logtool_s': statistics.median(t_ours), 'reference_s': statistics.median(t_ref),
-            'ratio': statistics.median(ratios), 'logtool_rss_mb': statistics.median(rss_ours),
-            'reference_rss_mb': statistics.median(rss_ref)}
+        if i % 2 == 0:
+            ours_runs.append(run(ours))
+            ref_runs.append(run(ref))
+        else:
+            ref_runs.append(run(ref))
+            ours_runs.append(run(ours))
+    med = statistics.median
+    return {'logtool_s': med(o[0] for o in ours_runs), 'reference_s': med(r[0] for r in ref_runs),
+            'ratio': med(o[0] / r[0] for o, r in zip(ours_runs, ref_runs, strict=True)),
+            'logtool_cpu_s': med(o[2] for o in ours_runs),
+            'reference_cpu_s': med(r[2] for r in ref_runs),
+            'cpu_ratio': med(o[2] / r[2] for o, r in zip(ours_runs, ref_runs, strict=True)),
+            'logtool_rss_mb': med(o[1] for o in ours_runs),
+            'reference_rss_mb': med(r[1] for r in ref_runs)}
 
 
 def cold_start(cmd: list[str]) -> dict[str, float]:
@@ -76,11 +77,12 @@ def cold_start(cmd: list[str]) -> dict[str, float]:
     try:
         env = {**os.environ, 'PYTHONPYCACHEPREFIX': str(tmp / 'pyc'),
                'NUMBA_CACHE_DIR': str(tmp / 'numba')}
-        cold, cold_rss = run(cmd, env)
-        warm, _ = run(cmd, env)
+        cold, cold_rss, cold_cpu = run(cmd, env)
+        warm, _, warm_cpu = run(cmd, env)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
-    return {'cold_s': cold, 'cold_rss_mb': cold_rss, 'then_warm_s': warm}
+    return {'cold_s': cold, 'cold_cpu_s': cold_cpu, 'cold_rss_mb': cold_rss,
+            'then_warm_s': warm, 'then_warm_cpu_s': warm_cpu}
 
 
 def padded(logtool: list[str], ulog: Path) -> dict[str, float]:
@@ -92,8 +94,8 @@ def padded(logtool: list[str], ulog: Path) -> dict[str, float]:
             zeros = bytes(64 << 20)
             for _ in range(16):
                 fh.write(zeros)
-        wall, rss = run([*logtool, 'info', '--json', str(path)])
-    return {'logtool_s': wall, 'logtool_rss_mb': rss}
+        wall, rss, cpu = run([*logtool, 'info', '--json', str(path)])
+    return {'logtool_s': wall, 'logtool_cpu_s': cpu, 'logtool_rss_mb': rss}
 
 
 def main() -> None:
@@ -117,8 +119,8 @@ def main() -> None:
                             str(args.dataflash)]),
     }
     rows: dict[str, dict[str, float]] = {}
-    print(f'{"case":16s} {"logtool s":>9s} {"ref s":>7s} {"ratio":>6s} {"lt MB":>6s} '
-          f'{"ref MB":>6s}   reference')
+    print(f'{"case":16s} {"logtool s":>9s} {"ref s":>7s} {"ratio":>6s} {"lt cpu":>7s} '
+          f'{"ref cpu":>7s} {"ratio":>6s} {"lt MB":>6s} {"ref MB":>6s}   reference')
     for name, (ours, ref) in cases.items():
         path = Path(ours[-1])
         if name != 'help' and not path.exists():
@@ -127,6 +129,7 @@ def main() -> None:
         row = paired(ours, ref, args.repeat)
         rows[name] = row
         print(f'{name:16s} {row["logtool_s"]:9.3f} {row["reference_s"]:7.3f} {row["ratio"]:6.2f} '
+              f'{row["logtool_cpu_s"]:7.3f} {row["reference_cpu_s"]:7.3f} {row["cpu_ratio"]:6.2f} '
               f'{row["logtool_rss_mb"]:6.0f} {row["reference_rss_mb"]:6.0f}   '
               f'{" ".join(Path(c).name for c in ref[:3])}', flush=True)
     for name, log in (('ulog', args.ulog), ('dataflash', args.dataflash)):
@@ -135,12 +138,14 @@ def main() -> None:
         cold = cold_start([*logtool, 'info', '--json', str(log)])
         rows[f'cold_info_{name}'] = cold
         print(f'cold start: logtool info --json {log.name}: {cold["cold_s"]:.2f} s '
-              f'({cold["cold_rss_mb"]:.0f} MB) with no bytecode or numba cache, then '
-              f'{cold["then_warm_s"]:.2f} s warm', flush=True)
+              f'({cold["cold_cpu_s"]:.2f} s CPU, {cold["cold_rss_mb"]:.0f} MB) with no bytecode '
+              f'or numba cache, then {cold["then_warm_s"]:.2f} s ({cold["then_warm_cpu_s"]:.2f} s '
+              'CPU) warm', flush=True)
     if not args.no_padded and args.ulog.exists():
         rows['info_ulog_padded_1gb'] = padded(logtool, args.ulog)
         print(f'padded: logtool info --json on {args.ulog.name} + 1 GB of zeros: '
               f'{rows["info_ulog_padded_1gb"]["logtool_s"]:.2f} s '
+              f'({rows["info_ulog_padded_1gb"]["logtool_cpu_s"]:.2f} s CPU) '
               f'({rows["info_ulog_padded_1gb"]["logtool_rss_mb"]:.0f} MB peak RSS, '
               'file pages mapped)')
     if args.json:
