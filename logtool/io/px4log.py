@@ -29,8 +29,8 @@ from logtool.io.dataflash import (
     formats,
     issue_times,
     parameters,
-    scan,
 )
+from logtool.io.dataflash_scan import scan
 from logtool.io.filemap import map_file
 from logtool.io.mapping import build_channels
 from logtool.io.protocol import LogFormat

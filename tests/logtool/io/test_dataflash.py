@@ -16,11 +16,11 @@ from hypothesis import strategies as st
 from pymavlink import DFReader
 
 from logtool.errors import CorruptLogError, LogImportWarning, LogReadError, UnsupportedFormatError
-from logtool.io import dataflash as dataflash_module
-from logtool.io import open_log, sniff_format
+from logtool.io import dataflash_scan, open_log, sniff_format
 from logtool.io.ardupilot import COPTER_MODES, esc_rotor_speed
 from logtool.io.ardupilot_events import EVENT_IDS, EVENTS, decode_errors, decode_events
-from logtool.io.dataflash import DataflashReader, decode_types, scan
+from logtool.io.dataflash import DataflashReader, decode_types
+from logtool.io.dataflash_scan import scan
 from logtool.io.dataflash_text import DataflashTextReader
 from logtool.model import SEVERITIES, FlightLog
 from tests.conftest import fixture_bytes, fixture_log, fixture_logs, read_damaged
@@ -518,7 +518,7 @@ def test_zero_padding_costs_no_memory(tmp_path: Path) -> None:
 def test_a_small_growing_index_finds_the_same_messages(monkeypatch: pytest.MonkeyPatch) -> None:
     buf = np.frombuffer(fixture_log(TEXT_SOURCE).read_bytes(), np.uint8)
     whole = scan(buf, Path(TEXT_SOURCE))
-    monkeypatch.setattr(dataflash_module, '_INDEX_START', 7)
+    monkeypatch.setattr(dataflash_scan, '_INDEX_START', 7)
     grown = scan(buf, Path(TEXT_SOURCE))
     np.testing.assert_array_equal(grown[0], whole[0])
     np.testing.assert_array_equal(grown[1], whole[1])

@@ -14,7 +14,8 @@ from pymavlink import DFReader
 
 from logtool.errors import CorruptLogError
 from logtool.io import open_log, sniff_format
-from logtool.io.dataflash import DataflashReader, scan
+from logtool.io.dataflash import DataflashReader
+from logtool.io.dataflash_scan import scan
 from logtool.io.px4log import Px4logReader, looks_like_sdlog2
 from logtool.io.registry import read_with_fallback
 from logtool.model import FlightLog
