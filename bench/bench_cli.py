@@ -9,9 +9,10 @@ peak RSS [MB] of each process (os.wait4; CPU time is the steadier figure on a bu
 - `logtool --help` vs `python -c pass` (the interpreter alone);
 - `logtool info --json` on a ULog vs pyulog's `ulog_info` on the same file;
 - `logtool info --json` on a DataFlash log vs pymavlink's `mavlogdump.py -q` (every message).
-The cold start is `logtool info --json` on the ULog and on the DataFlash log with no bytecode
-cached and an empty numba cache (a fresh PYTHONPYCACHEPREFIX and NUMBA_CACHE_DIR, as right
-after an install), then the same command warm. The padded case is `logtool info --json` on
+Warm runs write bytecode once into a private PYTHONPYCACHEPREFIX and reuse it. The cold start
+is `logtool info --json` on the ULog and on the DataFlash log with no bytecode at all
+(PYTHONDONTWRITEBYTECODE, an empty prefix) and an empty NUMBA_CACHE_DIR, as right after an
+install, then the same command warm. The padded case is `logtool info --json` on
 the ULog followed by 1 GB of zeros (issue 15: imports in under 5 s).
 Targets (issue 16): `--help` < 0.5 s; ULog `info --json` <= 1.0x ulog_info on a 4 MB ULog;
 peak RSS of `info` < 100 MB on the largest shared ULog.
@@ -35,11 +36,18 @@ SHARED = REPO.parent / 'shared' / 'fixtures' / 'logs'
 BIN = Path(sys.executable).parent
 
 
+# Warm runs: bytecode written once into a private cache and reused (this environment may set
+# PYTHONDONTWRITEBYTECODE, which would make every run compile pandas & co. from source).
+_TMP = Path(tempfile.mkdtemp(prefix='logtool-bench-cli-'))
+WARM_ENV = {**{k: v for k, v in os.environ.items() if k != 'PYTHONDONTWRITEBYTECODE'},
+            'PYTHONPYCACHEPREFIX': str(_TMP / 'pyc')}
+
+
 def run(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float, float]:
     """Run a command to completion (output discarded); (wall [s], peak RSS [MB], CPU [s])."""
     start = time.perf_counter()
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            env=env, cwd=REPO)
+                            env=WARM_ENV if env is None else env, cwd=REPO)
     _, status, usage = os.wait4(proc.pid, 0)
     wall = time.perf_counter() - start
     proc.returncode = os.waitstatus_to_exitcode(status)
@@ -72,13 +80,13 @@ def paired(ours: list[str], ref: list[str], repeat: int) -> dict[str, float]:
 
 
 def cold_start(cmd: list[str]) -> dict[str, float]:
-    """First run with no bytecode and no numba cache, then the same command warm."""
+    """A run with no bytecode and an empty numba cache, then the same command warm."""
     tmp = Path(tempfile.mkdtemp(prefix='logtool-cold-'))
     try:
-        env = {**os.environ, 'PYTHONPYCACHEPREFIX': str(tmp / 'pyc'),
-               'NUMBA_CACHE_DIR': str(tmp / 'numba')}
+        env = {**os.environ, 'PYTHONDONTWRITEBYTECODE': '1',
+               'PYTHONPYCACHEPREFIX': str(tmp / 'pyc'), 'NUMBA_CACHE_DIR': str(tmp / 'numba')}
         cold, cold_rss, cold_cpu = run(cmd, env)
-        warm, _, warm_cpu = run(cmd, env)
+        warm, _, warm_cpu = run(cmd)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return {'cold_s': cold, 'cold_cpu_s': cold_cpu, 'cold_rss_mb': cold_rss,
@@ -148,6 +156,7 @@ def main() -> None:
               f'({rows["info_ulog_padded_1gb"]["logtool_cpu_s"]:.2f} s CPU) '
               f'({rows["info_ulog_padded_1gb"]["logtool_rss_mb"]:.0f} MB peak RSS, '
               'file pages mapped)')
+    shutil.rmtree(_TMP, ignore_errors=True)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(rows, indent=2))
