@@ -68,7 +68,8 @@ def landed_stream(t: Float1D, xs: Float2D, ground_z: float, *, hold_s: float = 1
     rest = contact & (np.linalg.norm(xs[:, 3:6], axis=1) < 0.3)
     n = max(1, round(hold_s / float(t[1] - t[0])))
     padded = np.r_[np.full(n - 1, rest[0]), rest].astype(np.int64)   # at rest before t = 0
-    run = np.convolve(padded, np.ones(n, dtype=np.int64), mode='valid')
+    csum = np.r_[0, np.cumsum(padded)]
+    run = csum[n:] - csum[:-n]          # samples at rest in the trailing hold window
     landed = run >= n
     change = np.r_[True, (landed[1:] != landed[:-1]) | (contact[1:] != contact[:-1])]
     return {'t': t[change], 'landed': landed[change].astype(np.float64),
