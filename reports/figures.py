@@ -52,23 +52,34 @@ def time_markers(marks: Sequence[tuple[float, float, str, str]]) -> Iterator[Non
 
 
 def _mark(fig: object) -> None:
-    """Shade each marked span on the axes of a time-axis figure, labelled on the top axes."""
+    """Shade each marked span on the axes of a time-axis figure; label the top axes once per
+    group of markers that start close together (labels joined, staggered when near)."""
     marks = _MARKERS.get()
     axes = list(fig.axes)
     if not marks or not any(a.get_xlabel().startswith('time') for a in axes):
         return
     for k, ax in enumerate(axes):
         lo, hi = ax.get_xlim()
-        for t0, t1, label, severity in marks:
+        near = 0.03 * (hi - lo)
+        groups: list[list[object]] = []   # [t0, label, severity]
+        for t0, t1, label, severity in sorted(marks):
             if t1 < lo or t0 > hi:
                 continue
             color = MARKER_COLORS.get(severity, '#607d8b')
             if t1 - t0 > 0.02 * (hi - lo):
                 ax.axvspan(t0, t1, color=color, alpha=0.12, lw=0)
             ax.axvline(t0, color=color, lw=0.9, ls='--')
-            if k == 0:
-                ax.annotate(label, (t0, 1.0), xycoords=('data', 'axes fraction'), color=color,
-                            fontsize=7, ha='left', va='bottom', annotation_clip=False)
+            if groups and t0 - groups[-1][0] < near:
+                groups[-1][1] += f', {label}'
+            else:
+                groups.append([t0, label, severity])
+        if k == 0:
+            for j, (t0, label, severity) in enumerate(groups):
+                stagger = 9 * (j % 2) if j and t0 - groups[j - 1][0] < 4 * near else 0
+                ax.annotate(label, (t0, 1.0), xycoords=('data', 'axes fraction'),
+                            xytext=(2, stagger), textcoords='offset points',
+                            color=MARKER_COLORS.get(severity, '#607d8b'), fontsize=7,
+                            ha='left', va='bottom', annotation_clip=False)
         ax.set_xlim(lo, hi)
 
 
