@@ -24,6 +24,7 @@ from logtool.tuning.recommend import recommend
 from logtool.tuning.validate import validate_closed_loop
 
 AX = ('ROLL', 'PITCH', 'YAW')
+AP = ('RLL', 'PIT', 'YAW')
 
 
 def true_b(frame) -> np.ndarray:
@@ -77,6 +78,32 @@ def _px4_params(gains, frame) -> dict[str, float]:
     return p
 
 
+def _ardupilot_params(gains, frame) -> dict[str, float]:
+    """The same gains in ArduPilot's names (AC_PID: D on the error, FLTD its filter)."""
+    mix = tau_sigma_gains(frame.c_T, frame.c_M, frame.C_r, frame.arm_length)
+    s = (mix.tx2s, mix.ty2s, mix.tz2s)
+    p: dict[str, float] = {'SCHED_LOOP_RATE': 250.0, 'INS_GYRO_FILTER': 0.0}
+    for j, a in enumerate(AP):
+        p |= {f'ATC_RAT_{a}_P': gains.rate.kp[j] * s[j], f'ATC_RAT_{a}_I': gains.rate.ki[j] * s[j],
+              f'ATC_RAT_{a}_D': gains.rate.kd[j] * s[j], f'ATC_RAT_{a}_FF': 0.0,
+              f'ATC_RAT_{a}_FLTD': gains.rate.d_cutoff_hz, f'ATC_RAT_{a}_FLTE': 0.0,
+              f'ATC_RAT_{a}_FLTT': 0.0, f'ATC_RAT_{a}_IMAX': gains.rate.i_max[j] * s[j],
+              f'ATC_ANG_{a}_P': gains.attitude.k[j]}
+    return p
+
+
+def _to_px4(p: dict[str, float]) -> dict[str, float]:
+    """ArduPilot names back to the PX4 names `_from_px4` reads."""
+    out = dict(p)
+    for a, b in zip(AP, AX, strict=True):
+        for term in ('P', 'I', 'D'):
+            if f'ATC_RAT_{a}_{term}' in p:
+                out[f'MC_{b}RATE_{term}'] = p[f'ATC_RAT_{a}_{term}']
+        if f'ATC_ANG_{a}_P' in p:
+            out[f'MC_{b}_P'] = p[f'ATC_ANG_{a}_P']
+    return out
+
+
 def _from_px4(gains, frame, p):
     mix = tau_sigma_gains(frame.c_T, frame.c_M, frame.C_r, frame.arm_length)
     s = (mix.tx2s, mix.ty2s, mix.tz2s)
@@ -96,8 +123,9 @@ def _attitude_rms(res) -> np.ndarray:
     return np.sqrt(np.mean(err**2, axis=0))
 
 
-@pytest.mark.parametrize('factor', [0.5, 2.0])
-def test_proposed_gains_improve_a_bad_start(factor: float, tmp_path) -> None:
+@pytest.mark.parametrize(('factor', 'suffix'), [(0.5, '.ulg'), (2.0, '.ulg'), (0.5, '.bin'),
+                                                 (2.0, '.bin')])
+def test_proposed_gains_improve_a_bad_start(factor: float, suffix: str, tmp_path) -> None:
     """Half / double the good rate gains: the proposal flown again tracks the attitude setpoint
     at least as well (RMS within 2 % or better on every axis) and stays stable."""
     frame = random_airframe(5, rotor_inertia=False)
@@ -108,16 +136,19 @@ def test_proposed_gains_improve_a_bad_start(factor: float, tmp_path) -> None:
         kd=tuple(factor * np.array(r.kd))))
     cfg = SimConfig(manoeuvre='identification', duration=40.0, seed=5)
     before = simulate(frame, cfg, gains=bad)
-    path, _ = save_flight(before, tmp_path / 'bad.ulg')
+    path, _ = save_flight(before, tmp_path / f'bad{suffix}')
     log = _open(path)
-    log = dataclasses.replace(log, parameters={**log.parameters, **_px4_params(bad, frame)})
+    named = _px4_params(bad, frame) if suffix == '.ulg' else _ardupilot_params(bad, frame)
+    log = dataclasses.replace(log, parameters={**log.parameters, **named})
     model = rate_model(log)
     validation = validate_closed_loop(log, model)
     assert validation['passed'], validation['axes']
     rec = recommend(log.parameters, model, validation=validation)
     changed = {p.name: p.proposed for p in rec.proposals if p.changed}
-    assert any(name.endswith('RATE_P') for name in changed), rec.proposals
-    after = simulate(frame, cfg, gains=_from_px4(bad, frame, {**_px4_params(bad, frame),
-                                                              **changed}))
+    rate_p = {'MC_ROLLRATE_P', 'MC_PITCHRATE_P', 'ATC_RAT_RLL_P', 'ATC_RAT_PIT_P'}
+    if factor < 1.0:   # a timid start: the proposal must raise the rate P
+        assert any(changed.get(k, 0.0) > log.parameters[k] for k in rate_p), rec.proposals
+    after = simulate(frame, cfg, gains=_from_px4(bad, frame, _to_px4({**_px4_params(bad, frame),
+                                                                       **named, **changed})))
     assert np.all(np.isfinite(after.state)) and np.max(np.abs(after.state[:, 10:13])) < 10.0
     assert np.all(_attitude_rms(after) <= 1.02 * _attitude_rms(before))
