@@ -132,19 +132,38 @@ def fleet(paths: Iterable[Path | str], out: Path | str | None = None, *,
     return table
 
 
+MALLOC_TRIM = str(256 * 2**20)   # [bytes]
+
+
+def local_cluster(workers: int) -> Any:
+    """A LocalCluster of `workers` single-thread worker processes, no dashboard.
+
+    Dask's nanny starts workers with MALLOC_TRIM_THRESHOLD_=65536, which returns every freed
+    numpy/pandas buffer to the system and maps it in again: the per-flight analysis (many
+    medium arrays) ran 2.5x slower in a worker than in a plain loop on this machine. The threshold
+    is raised to 256 MiB for the workers started here; the workers' statistical profiler (a
+    stack sample every 10 ms, for the dashboard) is off.
+    """
+    import dask
+    from dask.distributed import LocalCluster
+
+    key = 'distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_'
+    with dask.config.set({key: MALLOC_TRIM, 'distributed.worker.profile.enabled': False}):
+        return LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                            dashboard_address=None)
+
+
 def _run(todo: list[tuple[int, str, str]], scheduler: str | None, workers: int | None,
          client: Any, mapping: Path | str | None, airframe: Path | str | None,
          identify: bool) -> Iterable[tuple[int, dict[str, Any]]]:
-    from dask.distributed import Client, LocalCluster, as_completed
+    from dask.distributed import Client, as_completed
 
     own = None
     if client is None:
         if scheduler:
             client = own = Client(scheduler)
         else:
-            cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-            client = own = Client(cluster)
+            client = own = Client(local_cluster(workers or 2))
     try:
         futures = {client.submit(analyse_row, path, sha, key=f'logtool-row-{sha}-{i}',
                                  mapping=str(mapping) if mapping else None,

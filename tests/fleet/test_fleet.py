@@ -24,10 +24,11 @@ NOT_LOGS = {'README.md', 'manifest.json'}   # the shared folder's non-log files
 
 @pytest.fixture(scope='module')
 def client():
-    from dask.distributed import Client, LocalCluster
+    from dask.distributed import Client
 
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
+    from logtool.fleets.run import local_cluster
+
+    cluster = local_cluster(2)
     with Client(cluster) as c:
         yield c
     cluster.close()
