@@ -59,8 +59,10 @@ class IdentificationResult:
         """Return the stable JSON document {parameters, derived, segments, ...}."""
         params: dict[str, Any] = {}
         for name in PARAMETERS:
+            if name not in self.parameters:
+                continue
             entry = self.parameters[name].to_dict()
-            if self.ekf is not None:
+            if self.ekf is not None and name in self.ekf:
                 entry['ekf'] = self.ekf[name].to_dict()
             params[name] = entry
         out: dict[str, Any] = {'parameters': params, 'derived': self.derived,
@@ -102,8 +104,8 @@ def least_squares_estimates(sig: FlightSignals, m: Masks, frame: Airframe,
     use = base  # measured rotor speeds stay valid when a command saturates
     c_T, hover_check = fit_thrust(sig, use, frame.mass, axis_z)
     out['c_T'] = c_T
-    out.update(fit_yaw(sig, use, spin, frame.J_zz, frame.c_M))
-    out.update(fit_roll_pitch(sig, use, pos, c_T))
+    out.update(fit_yaw(sig, use, spin, frame.J_zz, frame.c_M, frame.extra))
+    out.update(fit_roll_pitch(sig, use, pos, spin, c_T))
     out.update(fit_drag(sig, m.in_air & (m.rpm | (sig.omega is None)), frame.mass, c_T, axis_z))
     tmap = None
     if sig.omega is None:

@@ -28,6 +28,9 @@ PARAMETERS: Final[dict[str, ParameterInfo]] = {
     'C_r': ParameterInfo('rad/s', 'motor gain: steady speed slope per unit throttle (eq. 3-27)'),
     'w_b': ParameterInfo('rad/s', 'motor bias: steady speed at zero throttle (eq. 3-27)'),
     'T_m': ParameterInfo('s', 'motor first-order time constant (eq. 3-27)'),
+    'J_r_over_J_zz': ParameterInfo('1', 'rotor inertia over yaw inertia (reaction torque '
+                                   'J_r sum s_i dw_i/dt)'),
+    'J_r': ParameterInfo('kg m^2', 'rotor (propeller and motor bell) moment of inertia'),
     'J_xx': ParameterInfo('kg m^2', 'roll moment of inertia'),
     'J_yy': ParameterInfo('kg m^2', 'pitch moment of inertia'),
     'J_zz': ParameterInfo('kg m^2', 'yaw moment of inertia'),

@@ -1,10 +1,12 @@
 """Weighted linear least squares with honest standard errors.
 
 Solves min ||W^(1/2) (y - A theta)|| with a column-scaled lstsq (never inv(A^T A)); the
-covariance comes from the SVD of the same scaled matrix. Standard
-errors come from the residual covariance, inflated for serially correlated residuals: filtered,
-oversampled flight data are not independent samples, so the effective sample count
-n_eff = n / (1 + 2 sum_k rho_k) (residual autocorrelation rho_k, summed to its first zero) is used.
+covariance comes from the SVD of the same scaled matrix. Filtered, oversampled flight data are
+not independent samples, so the covariance is heteroscedasticity-and-autocorrelation consistent
+(HAC): the sandwich (A^T A)^-1 S (A^T A)^-1 with S the long-run covariance of the scores a_t e_t
+by batch means over contiguous blocks (Bartlett-type; block length 4 x the residual correlation
+length, at least 20 blocks). It is never smaller than the classic covariance with the effective
+sample count n_eff = n / (1 + 2 sum_k rho_k) (residual autocorrelation summed to its first zero).
 """
 
 from __future__ import annotations
@@ -51,12 +53,12 @@ class LsResult:
         return float(self.theta[i]), float(self.stderr[i])
 
 
-def effective_samples(residual: np.ndarray, *, max_lag: int = 2000) -> float:
-    """Return n / (1 + 2 sum rho_k), the residual autocorrelation summed up to its first zero."""
+def correlation_length(residual: np.ndarray, *, max_lag: int = 2000) -> tuple[float, int]:
+    """Return (tau = 1 + 2 sum rho_k, first lag where rho <= 0) of the residual autocorrelation."""
     r = np.asarray(residual, dtype=np.float64) - np.mean(residual)
     n = len(r)
     if n < 8 or not np.any(r):
-        return float(n)
+        return 1.0, 1
     m = int(2 ** np.ceil(np.log2(2 * n)))
     spec = np.fft.rfft(r, m)
     acf = np.fft.irfft(spec * np.conj(spec), m)[: min(n, max_lag)]
@@ -64,7 +66,22 @@ def effective_samples(residual: np.ndarray, *, max_lag: int = 2000) -> float:
     below = np.nonzero(rho <= 0.0)[0]
     k_end = int(below[0]) if len(below) else len(rho)
     tau = 1.0 + 2.0 * float(np.sum(rho[1:k_end]))
-    return float(n / max(tau, 1.0))
+    return max(tau, 1.0), max(k_end, 1)
+
+
+def effective_samples(residual: np.ndarray, *, max_lag: int = 2000) -> float:
+    """Return n / (1 + 2 sum rho_k), the residual autocorrelation summed up to its first zero."""
+    return float(len(residual) / correlation_length(residual, max_lag=max_lag)[0])
+
+
+def hac_scores_cov(scores: np.ndarray, block: int) -> np.ndarray:
+    """Return the long-run covariance sum_t sum_s E[u_t u_s^T] of scores (n, p) by batch means."""
+    n, p = scores.shape
+    block = int(min(max(block, 1), max(n // 20, 1)))
+    nb = n // block
+    sums = scores[: nb * block].reshape(nb, block, p).sum(axis=1)
+    sums -= sums.mean(axis=0)
+    return sums.T @ sums * (n / (nb * block)) * nb / max(nb - p, 1)
 
 
 def fit(A: np.ndarray, y: np.ndarray, names: Sequence[str], *,
@@ -102,7 +119,8 @@ def fit(A: np.ndarray, y: np.ndarray, names: Sequence[str], *,
     theta = theta_s / scale
     resid_w = yw - Aw @ theta
     resid = y - A @ theta
-    n_eff = effective_samples(resid_w)
+    tau, k_end = correlation_length(resid_w)
+    n_eff = float(n / tau)
     dof = max(n_eff - p, 1.0)
     sigma2 = float(resid_w @ resid_w) / n * n_eff / dof  # per-sample variance, small-n corrected
     # cov = sigma2 (A^T A)^-1 (n / n_eff), from the SVD of the column-scaled matrix
@@ -110,6 +128,13 @@ def fit(A: np.ndarray, y: np.ndarray, names: Sequence[str], *,
         cov = np.full((p, p), np.inf)
     else:
         cov_s = (vt.T / sv**2) @ vt * sigma2 * (n / n_eff)
+        bread = (vt.T / sv**2) @ vt
+        meat = hac_scores_cov(As * resid_w[:, None], 4 * k_end)
+        cov_hac = bread @ meat @ bread
+        # never below the n_eff covariance: batch means underestimate with few blocks
+        d_hac = np.maximum(np.diag(cov_hac), 1e-300)
+        up = np.sqrt(np.maximum(np.diag(cov_s) / d_hac, 1.0))
+        cov_s = cov_hac * np.outer(up, up)
         cov = cov_s / np.outer(scale, scale)
     ybar = np.average(y, weights=None if weights is None else sw**2)
     ss_tot = float(np.sum(sw**2 * (y - ybar) ** 2))

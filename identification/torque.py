@@ -1,20 +1,26 @@
-"""Rotational parameters: c_M/J_zz (and c_M or J_zz given the other), J_xx and J_yy.
+"""Rotational parameters: c_M/J_zz, J_r/J_zz (and c_M, J_zz, J_r given the file), J_xx, J_yy.
 
-Euler's equations in body FRD with rotor thrusts T_i = c_T w_i^2 along -z at (x_i, y_i):
-    J_xx p' = -c_T sum y_i w_i^2 - (J_zz - J_yy) q r
-    J_yy q' =  c_T sum x_i w_i^2 - (J_xx - J_zz) r p
-    J_zz r' =  c_M sum s_i w_i^2 - (J_yy - J_xx) p q - damping      (s_i = +1 CCW)
-Each axis is a regression of the angular acceleration (zero-phase low-pass, then differentiated)
-on the modelled torque (same low-pass), the gyroscopic cross term and a constant. The filter lag
-is accounted for by construction: the filter is zero-phase (no lag) and both sides pass the
-same filter, and the fast gyro side also passes the RPM stream's sample-and-interpolate
-operator (`FlightSignals.match_rpm`), so neither side is attenuated more than the other.
-Yaw determines only c_M/J_zz; roll and pitch give 1/J with the identified c_T.
+Euler's equations in body FRD with rotor thrusts T_i = c_T w_i^2 along -z at (x_i, y_i), spin
+s_i = +1 CCW seen from above, rotor inertia J_r (rotor momentum h_z = -J_r sum s_i w_i):
+    J_xx p' = -c_T sum y_i w_i^2 - (J_zz - J_yy) q r + J_r q sum s_i w_i
+    J_yy q' =  c_T sum x_i w_i^2 - (J_xx - J_zz) r p - J_r p sum s_i w_i
+    J_zz r' =  c_M sum s_i w_i^2 + J_r sum s_i w_i' - (J_yy - J_xx) p q
+The J_r terms are the rotor gyroscopic torque (roll, pitch) and the reaction torque of
+accelerating rotors (yaw), which dominates yaw on real multirotors. Each axis is a regression of
+the angular acceleration (zero-phase low-pass, then differentiated) on the modelled torque (same
+low-pass), the rotor term, the inertia cross term and a constant. Both sides pass the same
+zero-phase filter and the fast gyro side the RPM stream's sample-and-interpolate operator
+(`FlightSignals.match_rpm`), so neither side is attenuated more than the other.
+Yaw determines c_M/J_zz and J_r/J_zz; roll and pitch give 1/J with the identified c_T.
+The verdict comes from the estimate itself: identifiable when its own (HAC) relative standard
+error is at most MAX_REL_SE and its column is not collinear with the others (variance inflation
+at most MAX_VIF); the angular-acceleration RMS is reported as the excitation, never a gate.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -29,71 +35,134 @@ from identification.segments import labels_for
 from identification.signals import FlightSignals, derivative, lowpass
 from identification.thrust import analysis_cutoff
 
-MIN_ACCEL_RMS = 0.5   # rad/s^2 of angular acceleration needed on an axis
-MIN_R2 = 0.5
-MAX_REL_SE = 0.15
+MAX_REL_SE = 0.05     # relative standard error above which an estimate is not determined
+MAX_REL_SE_JR = 0.4   # J_r is a small term: 40 % still informs
+MAX_VIF = 1e3         # variance inflation of the effectiveness column (collinearity)
 MIN_SAMPLES_S = 3.0
+# one-sigma relative uncertainty of an owner's inertia when the file gives none ([uncertainty])
+DEFAULT_FILE_REL_SE = 0.05
 
 
-def _axis_fit(sig: FlightSignals, use: np.ndarray, axis: int, torque: np.ndarray,
-              cross: np.ndarray, label: str) -> tuple[least_squares.LsResult | None, str | None,
-                                                      float]:
-    """Regress angular acceleration of `axis` on [torque, cross, 1]; return (fit, why_not, rms)."""
+def file_stderr(extra: Mapping[str, object] | None, name: str, value: float) -> tuple[float, str]:
+    """Return (stderr, where from) of an airframe-file value: its [uncertainty] entry or 5 %."""
+    unc = (extra or {}).get('uncertainty', {})
+    se = unc.get(name) if isinstance(unc, Mapping) else None
+    if isinstance(se, int | float) and math.isfinite(se) and se >= 0:
+        return float(se), 'the airframe file [uncertainty]'
+    return DEFAULT_FILE_REL_SE * abs(value), \
+        f'an assumed {DEFAULT_FILE_REL_SE:.0%} (no [uncertainty])'
+
+
+def _vif(A: np.ndarray, j: int) -> float:
+    """Return the variance inflation factor of column j of A (1 = orthogonal to the rest)."""
+    As = A / np.maximum(np.linalg.norm(A, axis=0), 1e-300)
+    try:
+        return float(np.linalg.inv(As.T @ As)[j, j])
+    except np.linalg.LinAlgError:
+        return math.inf
+
+
+def _axis_fit(sig: FlightSignals, use: np.ndarray, axis: int, regressors: dict[str, np.ndarray],
+              label: str) -> tuple[least_squares.LsResult | None, str | None, float]:
+    """Regress angular acceleration of `axis` on regressors (first: 'k') and 1.
+
+    Returns (fit, why_not, excitation RMS [rad/s^2]); each regressor is low-passed here.
+    """
     fc = analysis_cutoff(sig, 'rotor_speed', 'gyro')
     acc = sig.match_rpm(derivative(np.nan_to_num(sig.gyro[:, axis]), sig.fs, fc))
-    tq = lowpass(torque, sig.fs, fc)
-    cr = lowpass(sig.match_rpm(cross), sig.fs, fc)
     if use.sum() < MIN_SAMPLES_S * sig.fs:
         return None, f'only {use.sum() / sig.fs:.1f} s of usable in-air data with RPM', 0.0
     rms = float(np.std(acc[use]))
-    if rms < MIN_ACCEL_RMS:
-        return None, (f'{label} axis not excited: angular-acceleration RMS {rms:.2f} rad/s^2 '
-                      f'(need >= {MIN_ACCEL_RMS} rad/s^2; fly doublets or chirps)'), rms
-    A = np.c_[tq[use], cr[use], np.ones(use.sum())]
-    res = least_squares.fit(A, acc[use], ('k', 'cross', 'bias'))
+    cols = [lowpass(x, sig.fs, fc)[use] for x in regressors.values()]
+    A = np.column_stack([*cols, np.ones(use.sum())])
+    res = least_squares.fit(A, acc[use], (*regressors, 'bias'))
     k, ke = res['k']
-    if res.quality.r2 < MIN_R2 or k <= 0 or ke > MAX_REL_SE * abs(k):
-        return None, (f'{label} regression does not determine the effectiveness: '
-                      f'R^2 {res.quality.r2:.2f}, {k:.3g} +- {ke:.2g}, condition '
-                      f'{res.quality.condition:.1f}'), rms
+    vif = _vif(A, 0)
+    rel = ke / abs(k) if k else math.inf
+    if k <= 0 or rel > MAX_REL_SE or vif > MAX_VIF:
+        return None, (f'{label} axis not excited enough to determine the effectiveness: '
+                      f'{k:.3g} +- {ke:.2g} (relative standard error {rel:.1%}, need <= '
+                      f'{MAX_REL_SE:.0%}), variance inflation {vif:.3g}, R^2 '
+                      f'{res.quality.r2:.2f}, angular-acceleration RMS {rms:.2f} rad/s^2; '
+                      'fly doublets or chirps on this axis'), rms
     return res, None, rms
 
 
+def _combined(name: str, value: float, rel_id: float, file_name: str, file_value: float,
+              file_se: float, file_src: str, **kw: object) -> ParameterEstimate:
+    """Return an identified ratio times (or over) an airframe-file value, uncertainties combined."""
+    rel = math.hypot(rel_id, file_se / abs(file_value))
+    est = estimated(name, value, rel * abs(value), **kw)  # type: ignore[arg-type]
+    est.extra.update(provenance='combined',
+                     provenance_detail={'identified_rel_stderr': rel_id, 'from_file': file_name,
+                                        'file_value': file_value, 'file_stderr': file_se,
+                                        'file_stderr_source': file_src})
+    return est
+
+
 def fit_yaw(sig: FlightSignals, use: np.ndarray, spin: np.ndarray, J_zz: float | None,
-            c_M: float | None) -> dict[str, ParameterEstimate]:
-    """Fit c_M/J_zz; give c_M (J_zz) only when the airframe file supplies J_zz (c_M)."""
+            c_M: float | None, extra: Mapping[str, object] | None = None
+            ) -> dict[str, ParameterEstimate]:
+    """Fit c_M/J_zz and J_r/J_zz; give c_M, J_zz, J_r only combined with the airframe file."""
+    names = ('c_M_over_J_zz', 'c_M', 'J_zz', 'J_r_over_J_zz', 'J_r')
     if sig.omega is None:
         why = 'the log has no usable rotor-speed (RPM) telemetry'
-        return {k: not_identifiable(k, why) for k in ('c_M_over_J_zz', 'c_M', 'J_zz')}
-    w2 = np.nan_to_num(sig.omega2)
+        return {k: not_identifiable(k, why) for k in names}
     g = np.nan_to_num(sig.gyro)
-    res, why, rms = _axis_fit(sig, use, 2, w2 @ spin, g[:, 0] * g[:, 1], 'yaw')
+    regs = {'k': np.nan_to_num(sig.omega2) @ spin,   # low-passed in _axis_fit, so d/dt first
+            'j_r': np.gradient(np.nan_to_num(sig.omega) @ spin, 1.0 / sig.fs),
+            'cross': sig.match_rpm(g[:, 0] * g[:, 1])}
+    res, why, rms = _axis_fit(sig, use, 2, regs, 'yaw')
     if res is None:
         out = {'c_M_over_J_zz': not_identifiable('c_M_over_J_zz', why, excitation=rms)}
-        out['c_M'] = not_identifiable('c_M', f'c_M/J_zz not identified: {why}')
-        out['J_zz'] = not_identifiable('J_zz', f'c_M/J_zz not identified: {why}')
+        for n in names[1:]:
+            out[n] = not_identifiable(n, f'c_M/J_zz not identified: {why}')
         return out
     k, ke = res['k']
+    jr, jre = res['j_r']
     segs = labels_for(use, sig, 'yaw')
-    ratio = estimated('c_M_over_J_zz', k, ke, fit=res.quality, segments=segs,
-                      condition=res.quality.condition, excitation=rms)
+    kw = {'fit': res.quality, 'segments': segs}
+    ratio = estimated('c_M_over_J_zz', k, ke, condition=res.quality.condition, excitation=rms,
+                      **kw)
+    ratio.extra['provenance'] = 'identified'
     out = {'c_M_over_J_zz': ratio}
+    rel_jr = jre / abs(jr) if jr else math.inf
+    if jr > 0 and rel_jr <= MAX_REL_SE_JR:
+        out['J_r_over_J_zz'] = estimated('J_r_over_J_zz', jr, jre,
+                                         note='yaw reaction torque of accelerating rotors',
+                                         **kw)
+        out['J_r_over_J_zz'].extra['provenance'] = 'identified'
+    else:
+        out['J_r_over_J_zz'] = not_identifiable(
+            'J_r_over_J_zz', f'rotor-acceleration term not determined: {jr:.3g} +- {jre:.2g} '
+            '(fly yaw doublets: rotor speeds must change fast)', fit=res.quality)
+    jr_ok = out['J_r_over_J_zz'].identifiable
     if J_zz is not None:
-        out['c_M'] = estimated('c_M', k * J_zz, ke * J_zz, fit=res.quality, segments=segs,
-                               note='c_M = (c_M/J_zz) x J_zz with J_zz from the airframe file')
+        se, src = file_stderr(extra, 'J_zz', J_zz)
+        out['c_M'] = _combined('c_M', k * J_zz, ke / k, 'J_zz', J_zz, se, src,
+                               note=f'combined: c_M = (c_M/J_zz identified) x J_zz from the '
+                                    f'airframe file (J_zz stderr from {src})', **kw)
+        out['J_r'] = (_combined('J_r', jr * J_zz, rel_jr, 'J_zz', J_zz, se, src,
+                                note='combined: J_r = (J_r/J_zz identified) x J_zz from the '
+                                     'airframe file', **kw)
+                      if jr_ok else not_identifiable('J_r', 'J_r/J_zz not identified'))
     else:
         out['c_M'] = not_identifiable('c_M', 'yaw dynamics determine only c_M/J_zz; give J_zz '
                                       'in the airframe file to get c_M')
+        out['J_r'] = not_identifiable('J_r', 'yaw dynamics determine only J_r/J_zz; give J_zz '
+                                      'in the airframe file to get J_r')
     if c_M is not None:
-        out['J_zz'] = estimated('J_zz', c_M / k, c_M * ke / k**2, fit=res.quality, segments=segs,
-                                note='J_zz = c_M / (c_M/J_zz) with c_M from the airframe file')
+        se, src = file_stderr(extra, 'c_M', c_M)
+        out['J_zz'] = _combined('J_zz', c_M / k, ke / k, 'c_M', c_M, se, src,
+                                note=f'combined: J_zz = c_M from the airframe file / (c_M/J_zz '
+                                     f'identified) (c_M stderr from {src})', **kw)
     else:
         out['J_zz'] = not_identifiable('J_zz', 'yaw dynamics determine only c_M/J_zz; give c_M '
                                        'in the airframe file to get J_zz')
     return out
 
 
-def fit_roll_pitch(sig: FlightSignals, use: np.ndarray, pos: np.ndarray,
+def fit_roll_pitch(sig: FlightSignals, use: np.ndarray, pos: np.ndarray, spin: np.ndarray,
                    c_T: ParameterEstimate) -> dict[str, ParameterEstimate]:
     """Fit J_xx, J_yy with the rotor geometry `pos` (N, 3) [m, FRD] and the identified c_T."""
     names = ('J_xx', 'J_yy')
@@ -105,11 +174,15 @@ def fit_roll_pitch(sig: FlightSignals, use: np.ndarray, pos: np.ndarray,
                 for k in names}
     w2 = np.nan_to_num(sig.omega2) * float(c_T.value)  # type: ignore[arg-type]
     g = np.nan_to_num(sig.gyro)
+    spin_w = np.nan_to_num(sig.omega) @ spin
     torques = (-(w2 @ pos[:, 1]), w2 @ pos[:, 0])
     crosses = (g[:, 1] * g[:, 2], g[:, 2] * g[:, 0])
+    gyros = (sig.match_rpm(g[:, 1]) * spin_w, -sig.match_rpm(g[:, 0]) * spin_w)
     out = {}
     for axis, (name, label) in enumerate(zip(names, ('roll', 'pitch'), strict=True)):
-        res, why, rms = _axis_fit(sig, use, axis, torques[axis], crosses[axis], label)
+        regs = {'k': torques[axis], 'cross': sig.match_rpm(crosses[axis]),
+                'gyroscopic': gyros[axis]}
+        res, why, rms = _axis_fit(sig, use, axis, regs, label)
         if res is None:
             out[name] = not_identifiable(name, why, excitation=rms)
             continue
@@ -118,6 +191,7 @@ def fit_roll_pitch(sig: FlightSignals, use: np.ndarray, pos: np.ndarray,
         out[name] = estimated(name, 1.0 / b, rel / b, fit=res.quality,
                               segments=labels_for(use, sig, label),
                               condition=res.quality.condition, excitation=rms,
-                              note=f'{label} dynamics with the identified c_T; '
-                                   f'b = 1/{name} = {b:.4g} 1/(kg m^2)')
+                              note=f'{label} dynamics with the identified c_T and the rotor '
+                                   f'gyroscopic term; b = 1/{name} = {b:.4g} 1/(kg m^2)')
+        out[name].extra['provenance'] = 'identified'
     return out
