@@ -19,7 +19,7 @@ from logtool.airframe import Airframe, dump_airframe
 from logtool.control.mixer import tau_sigma_gains
 
 G = 9.80665
-AIRFRAME_KEYS = ('c_T', 'c_M', 'C_r', 'w_b', 'T_m', 'J_xx', 'J_yy', 'J_zz', 'C_d_x', 'C_d_y',
+AIRFRAME_KEYS = ('c_T', 'c_M', 'C_r', 'w_b', 'T_m', 'J_r', 'J_xx', 'J_yy', 'J_zz', 'C_d_x', 'C_d_y',
                  'C_d_z')
 
 
@@ -27,12 +27,20 @@ def _pick(name: str, params: Mapping[str, ParameterEstimate], frame: Airframe,
           sources: dict[str, str]) -> float | None:
     est = params.get(name)
     if est is not None and est.identifiable:
-        sources[name] = est.method
+        sources[name] = est.method + (' (combined with the airframe file)'
+                                      if provenance(est) == 'combined' else '')
         return float(est.value)  # type: ignore[arg-type]
     value = getattr(frame, name, None)
     if value is not None:
         sources[name] = 'airframe file'
     return value
+
+
+def provenance(est: ParameterEstimate | None) -> str | None:
+    """Return 'identified', 'combined' (identified ratio x airframe-file value) or None."""
+    if est is None or not est.identifiable:
+        return None
+    return str(est.extra.get('provenance', 'identified'))
 
 
 def derived_constants(params: Mapping[str, ParameterEstimate], frame: Airframe,
@@ -72,6 +80,7 @@ def identified_airframe(frame: Airframe, params: Mapping[str, ParameterEstimate]
         prov[f'{name}_identifiable'] = est.identifiable
         prov[f'{name}_method'] = est.method
         if est.identifiable:
+            prov[f'{name}_provenance'] = provenance(est)
             prov[f'{name}_value'] = float(est.value)  # type: ignore[arg-type]
             prov[f'{name}_stderr'] = float(est.stderr)  # type: ignore[arg-type]
         if est.reason:
@@ -92,6 +101,17 @@ def airframe_toml(frame: Airframe, params: Mapping[str, ParameterEstimate],
     return dump_airframe(identified_airframe(frame, params, derived))
 
 
+def _source(*ests: ParameterEstimate | None) -> str:
+    """Return the Source cell: identified / combined with the airframe file / not identified."""
+    labels = []
+    for est in ests:
+        pv = provenance(est)
+        labels.append('–' if est is None else 'not identified' if pv is None else
+                      f'{est.method}: combined (× airframe file)' if pv == 'combined' else
+                      f'{est.method}: identified')
+    return ' / '.join(labels)
+
+
 def _cell(est: ParameterEstimate | None) -> str:
     if est is None:
         return '–'
@@ -107,14 +127,18 @@ def markdown_table(frame: Airframe, params: Mapping[str, ParameterEstimate],
     rows = [
         ('Mass $m$', f'{frame.mass:.4g}', 'kg', 'airframe file'),
         ('Inertia $[I_x\\ I_y\\ I_z]^T$',
-         ' / '.join(_cell(p(k)) for k in ('J_xx', 'J_yy', 'J_zz')), 'kg·m²', ''),
+         ' / '.join(_cell(p(k)) for k in ('J_xx', 'J_yy', 'J_zz')), 'kg·m²',
+         _source(p('J_xx'), p('J_yy'), p('J_zz'))),
         ('Body radius $l_r$', f'{frame.arm_length:.4g}', 'm', 'rotor geometry'),
-        ('Thrust coefficient $c_T$', _cell(p('c_T')), PARAMETERS['c_T'].unit, ''),
-        ('Torque coefficient $c_M$', _cell(p('c_M')), PARAMETERS['c_M'].unit, ''),
-        ('$c_M/J_{zz}$', _cell(p('c_M_over_J_zz')), PARAMETERS['c_M_over_J_zz'].unit, ''),
-        ('Motor gain $c_R$', _cell(p('C_r')), 'rad/s per unit throttle', ''),
-        ('Motor bias $\\varpi_b$', _cell(p('w_b')), 'rad/s', ''),
-        ('Motor time constant $T_m$', _cell(p('T_m')), 's', ''),
+        ('Thrust coefficient $c_T$', _cell(p('c_T')), PARAMETERS['c_T'].unit, _source(p('c_T'))),
+        ('Torque coefficient $c_M$', _cell(p('c_M')), PARAMETERS['c_M'].unit, _source(p('c_M'))),
+        ('$c_M/J_{zz}$', _cell(p('c_M_over_J_zz')), PARAMETERS['c_M_over_J_zz'].unit,
+         _source(p('c_M_over_J_zz'))),
+        ('Rotor inertia $J_r$ / $J_r/J_{zz}$', f"{_cell(p('J_r'))} / {_cell(p('J_r_over_J_zz'))}",
+         'kg·m² / –', _source(p('J_r'), p('J_r_over_J_zz'))),
+        ('Motor gain $c_R$', _cell(p('C_r')), 'rad/s per unit throttle', _source(p('C_r'))),
+        ('Motor bias $\\varpi_b$', _cell(p('w_b')), 'rad/s', _source(p('w_b'))),
+        ('Motor time constant $T_m$', _cell(p('T_m')), 's', _source(p('T_m'))),
         ('Drag coefficient $C_d$', ' / '.join(_cell(p(k)) for k in ('C_d_x', 'C_d_y', 'C_d_z')),
          'N/(m/s)²', ''),
     ]

@@ -68,3 +68,20 @@ def test_hac_covers_correlated_residuals() -> None:
         k, ke = res['k']
         hits += abs(k - 2.0) <= 1.96 * ke
     assert 0.85 <= hits / trials <= 0.995
+
+
+def test_provenance_in_toml_and_markdown(jr_result) -> None:
+    import tomllib
+
+    from identification.outputs import airframe_toml, markdown_table
+    from logtool.airframe import airframe_from_dict
+    frame, res = jr_result
+    owner = Airframe(frame.name, frame.mass, frame.rotors, J_zz=frame.J_zz)
+    text = airframe_toml(owner, res.parameters, res.derived)
+    back = airframe_from_dict(tomllib.loads(text))
+    prov = back.extra['identification']
+    assert prov['c_M_provenance'] == 'combined'
+    assert prov['c_M_over_J_zz_provenance'] == 'identified'
+    assert back.J_r == pytest.approx(res.parameters['J_r'].value)
+    md = markdown_table(owner, res.parameters, res.derived)
+    assert 'combined (× airframe file)' in md and 'ls: identified' in md
