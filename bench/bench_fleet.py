@@ -19,6 +19,9 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 
+INSIDE: dict[str, float] = {}   # summed in-task analysis seconds per run
+
+
 def _logs(folder: Path, n: int, shared: bool) -> list[Path]:
     from logtool.sim.random_frames import random_airframe
     from tests.compare.simflights import fly
@@ -37,13 +40,12 @@ def _warm() -> None:
 
 
 def plain_loop(paths: list[Path]) -> float:
-    """Seconds for analyse_row over every log in this process."""
+    """Seconds for analyse_row over every log in this process (rows in INSIDE['loop'])."""
     from logtool.fleets.rows import analyse_row, file_hash
 
     analyse_row(str(paths[0]), 'warm')
     t0 = time.perf_counter()
-    for p in paths:
-        analyse_row(str(p), file_hash(p))
+    INSIDE['loop'] = sum(analyse_row(str(p), file_hash(p))['analysis_s'] for p in paths)
     return time.perf_counter() - t0
 
 
@@ -66,6 +68,7 @@ def on_dask(paths: list[Path], workers: int) -> float:
         dt = time.perf_counter() - t0
     cluster.close()
     assert table['error'].isna().all(), table['error'].dropna().tolist()
+    INSIDE[f'dask {workers}'] = float(table['analysis_s'].sum())
     return dt
 
 
@@ -84,6 +87,12 @@ def main() -> None:
     print(f'2 workers / 1 worker: {one / two:.2f}x (target >= 1.6x on 2 cores)')
     print(f'Dask overhead, 1 worker vs plain loop: {100 * (one - loop) / loop:+.1f} % '
           f'({(one - loop) / len(paths) * 1000:+.0f} ms per log)')
+    print('analysis inside the tasks [ms per log]: ' + ', '.join(
+        f'{k} {1000 * v / len(paths):.0f}' for k, v in INSIDE.items()))
+    import os
+
+    print(f'load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores (other work on the '
+          'machine slows the workers and the loop alike)')
 
 
 if __name__ == '__main__':
