@@ -5,6 +5,7 @@
 """
 
 from logtool.comparison.api import compare, compare_logs
-from logtool.comparison.core import Change, Comparison
+from logtool.comparison.change import Change
+from logtool.comparison.core import Comparison
 
 __all__ = ['Change', 'Comparison', 'compare', 'compare_logs']

@@ -14,7 +14,6 @@ airframes give a mass.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,6 +24,8 @@ from logtool.analysis.analysis import clean
 from logtool.analysis.context import Flight
 from logtool.analysis.rotor import thrust_ratio
 from logtool.comparison import balance
+from logtool.comparison.change import Change, ci_pct, excludes_zero, pct, ranking
+from logtool.comparison.flight_measures import identified, tracking, vibration
 from logtool.comparison.params import parameter_diff
 from logtool.comparison.windows import (
     MIN_STEADY_S,
@@ -41,33 +42,6 @@ SEVERITY_ORDER = ('critical', 'should_change', 'worth_a_look', 'info')
 MIN_DEFICIT = 0.02     # smallest rotor thrust change named [fraction]
 MIN_TRIM = 0.015       # smallest roll/pitch or yaw share change named [fraction of collective]
 MIN_HOVER = 0.02       # smallest hover-command / thrust-per-command change named [fraction]
-VIBE_FACTOR = 1.5      # vibration level change named beyond x1.5 (no per-flight uncertainty)
-VIBE_FLOOR = 3.0       # ... and beyond this absolute change [m/s^2]
-
-
-@dataclass(frozen=True)
-class Change:
-    """One difference between the flights (the stable JSON form of a change)."""
-
-    code: str
-    severity: str
-    title: str
-    evidence: str
-    quantity: str
-    baseline: float | None
-    other: float | None
-    delta: float | None
-    delta_ci: tuple[float, float] | None = None
-    motor: int | None = None
-    score: float = 0.0   # ranking: |delta| / its uncertainty
-
-    def to_dict(self) -> dict[str, Any]:
-        """JSON-ready: code, severity, title, evidence, motor, quantity, baseline, other, delta,
-        delta_ci."""
-        return clean({'code': self.code, 'severity': self.severity, 'title': self.title,
-                      'evidence': self.evidence, 'motor': self.motor, 'quantity': self.quantity,
-                      'baseline': self.baseline, 'other': self.other, 'delta': self.delta,
-                      'delta_ci': list(self.delta_ci) if self.delta_ci is not None else None})
 
 
 @dataclass
@@ -99,23 +73,6 @@ class Comparison:
                       'changes': [c.to_dict() for c in self.changes],
                       'parameters_changed': self.parameters_changed,
                       'unchanged': self.unchanged, 'flights': self.flights})
-
-
-def _pct(x: float) -> float:
-    return 100.0 * float(x)
-
-
-def _ci_pct(ci: tuple[float, float]) -> tuple[float, float]:
-    return (_pct(ci[0]), _pct(ci[1]))
-
-
-def _excludes_zero(ci: tuple[float, float]) -> bool:
-    return bool(np.isfinite(ci[0]) and np.isfinite(ci[1]) and (ci[0] > 0 or ci[1] < 0))
-
-
-def _score(delta: float, ci: tuple[float, float]) -> float:
-    half = max((ci[1] - ci[0]) / 2, 1e-9)
-    return abs(delta) / half
 
 
 def summary(a: FlightAnalysis, fl: Flight, w: Windows | None, why: str | None) -> dict[str, Any]:
@@ -176,12 +133,12 @@ def _hover_changes(m: _Measure, same_weight: float | None) -> tuple[list[Change]
     changes, same = [], []
     d = float(m.cb / m.ca - 1.0)
     ci = interval(m.cbb / m.cab - 1.0)
-    ev = (f'collective hover command {m.ca:.3f} -> {m.cb:.3f} ({_pct(d):+.1f} %, 95 % CI '
-          f'{_pct(ci[0]):+.1f} .. {_pct(ci[1]):+.1f} %)')
+    ev = (f'collective hover command {m.ca:.3f} -> {m.cb:.3f} ({pct(d):+.1f} %, 95 % CI '
+          f'{pct(ci[0]):+.1f} .. {pct(ci[1]):+.1f} %)')
     item = Change('hover_command', 'worth_a_look', f'Hover command {"rose" if d > 0 else "fell"}'
-                  f' {abs(_pct(d)):.1f} %', ev, 'hover_command', float(m.ca), float(m.cb),
-                  float(m.cb - m.ca), interval(m.cbb - m.cab), score=_score(d, ci))
-    (changes if _excludes_zero(ci) and abs(d) >= MIN_HOVER else same).append(item)
+                  f' {abs(pct(d)):.1f} %', ev, 'hover_command', float(m.ca), float(m.cb),
+                  float(m.cb - m.ca), interval(m.cbb - m.cab), score=ranking(d, ci))
+    (changes if excludes_zero(ci) and abs(d) >= MIN_HOVER else same).append(item)
     ratio, model = thrust_ratio(m.ca, m.cb, m.airframe)
     boot, _ = thrust_ratio(m.cab, m.cbb, m.airframe)
     weight = same_weight if same_weight is not None else 1.0
@@ -189,19 +146,19 @@ def _hover_changes(m: _Measure, same_weight: float | None) -> tuple[list[Change]
     ci = interval(weight * boot - 1.0)
     basis = 'the weights of the airframes' if same_weight is not None else 'the same weight'
     item = Change('thrust_per_command', 'worth_a_look',
-                  f'Thrust per unit command {"rose" if d > 0 else "fell"} {abs(_pct(d)):.1f} %',
-                  f'{_pct(d):+.1f} % (95 % CI {_pct(ci[0]):+.1f} .. {_pct(ci[1]):+.1f} %) from '
+                  f'Thrust per unit command {"rose" if d > 0 else "fell"} {abs(pct(d)):.1f} %',
+                  f'{pct(d):+.1f} % (95 % CI {pct(ci[0]):+.1f} .. {pct(ci[1]):+.1f} %) from '
                   f'the hover command, assuming {basis} ({model}, thrust ~ speed^2)',
-                  'thrust_per_command_percent', 0.0, _pct(d), _pct(d), _ci_pct(ci),
-                  score=_score(d, ci))
-    (changes if _excludes_zero(ci) and abs(d) >= MIN_HOVER else same).append(item)
+                  'thrust_per_command_percent', 0.0, pct(d), pct(d), ci_pct(ci),
+                  score=ranking(d, ci))
+    (changes if excludes_zero(ci) and abs(d) >= MIN_HOVER else same).append(item)
     return changes, same
 
 
 def _share_text(m: _Measure) -> str:
     sa, sb = m.ma / m.ma.mean() - 1, m.mb / m.mb.mean() - 1
     return 'motor shares of the mean command ' + ', '.join(
-        f'm{k + 1} {_pct(a):+.1f} -> {_pct(b):+.1f} %' for k, (a, b) in enumerate(zip(sa, sb,
+        f'm{k + 1} {pct(a):+.1f} -> {pct(b):+.1f} %' for k, (a, b) in enumerate(zip(sa, sb,
                                                                                      strict=True)))
 
 
@@ -217,8 +174,8 @@ def _rotor_changes(m: _Measure) -> tuple[list[Change], list[dict]]:
     dfb = 1.0 - thrust_ratio(ub - dboot * m.cbb, ub, m.airframe)[0]
     ci = interval(dfb)
     shares = _share_text(m)
-    trims = (f'trim change over the layout roll {_pct(change[0]):+.1f}, pitch '
-             f'{_pct(change[1]):+.1f}, yaw {_pct(change[2]):+.1f} % of the collective')
+    trims = (f'trim change over the layout roll {pct(change[0]):+.1f}, pitch '
+             f'{pct(change[1]):+.1f}, yaw {pct(change[2]):+.1f} % of the collective')
     changes: list[Change] = []
     same: list[dict] = []
     rotor = (pat.cosine >= balance.ROTOR_COSINE and pat.delta > 0 and deficit >= MIN_DEFICIT
@@ -231,14 +188,14 @@ def _rotor_changes(m: _Measure) -> tuple[list[Change], list[dict]]:
                         "(that rotor's torque/thrust ratio changed too, as a cut or different "
                         'propeller does)')
         changes.append(Change(
-            'weak_rotor', 'should_change', f'Rotor {i + 1} lost about {_pct(deficit):.0f} % '
+            'weak_rotor', 'should_change', f'Rotor {i + 1} lost about {pct(deficit):.0f} % '
             'thrust for its command since the baseline (check its propeller and motor)',
             f'{shares}; {trims}: the roll/pitch change points at rotor {i + 1} (cosine '
-            f'{pat.cosine:.2f}), which needs {_pct(pat.delta):.1f} % of the collective more '
-            f'command: thrust -{_pct(deficit):.1f} % (95 % CI -{_pct(ci[1]):.1f} .. '
-            f'-{_pct(ci[0]):.1f} %, {model}){yaw_note}', 'rotor_thrust_change_percent', 0.0,
-            -_pct(deficit), -_pct(deficit), (-_pct(ci[1]), -_pct(ci[0])), motor=i + 1,
-            score=_score(deficit, ci)))
+            f'{pat.cosine:.2f}), which needs {pct(pat.delta):.1f} % of the collective more '
+            f'command: thrust -{pct(deficit):.1f} % (95 % CI -{pct(ci[1]):.1f} .. '
+            f'-{pct(ci[0]):.1f} %, {model}){yaw_note}', 'rotor_thrust_change_percent', 0.0,
+            -pct(deficit), -pct(deficit), (-pct(ci[1]), -pct(ci[0])), motor=i + 1,
+            score=ranking(deficit, ci)))
         rest = pat.residual.copy()
         rest_boot = boot - dboot[:, None] * m.g[i, 1:]
         rest[2] = 0.0 if pat.yaw_ratio > 0 else rest[2]   # yaw coupling belongs to the rotor
@@ -247,7 +204,7 @@ def _rotor_changes(m: _Measure) -> tuple[list[Change], list[dict]]:
         same.append({'quantity': 'weak_rotor', 'why': (
             f'no single rotor explains the change: {trims} (best rotor {i + 1}: cosine '
             f'{pat.cosine:.2f}, yaw {pat.yaw_ratio:.1f}x its pattern, thrust '
-            f'{-_pct(deficit):+.1f} % with 95 % CI {-_pct(ci[1]):+.1f} .. {-_pct(ci[0]):+.1f} %)')})
+            f'{-pct(deficit):+.1f} % with 95 % CI {-pct(ci[1]):+.1f} .. {-pct(ci[0]):+.1f} %)')})
         rest, rest_boot = change, boot
     rp = float(np.linalg.norm(rest[:2]))
     if rp > 0:
@@ -256,66 +213,22 @@ def _rotor_changes(m: _Measure) -> tuple[list[Change], list[dict]]:
         axis = 'roll' if abs(rest[0]) >= abs(rest[1]) else 'pitch'
         item = Change('cg_shift', 'worth_a_look', 'The centre of gravity moved (or a load sits '
                       f'off-centre): mostly {axis}', f'{shares}; {trims}; roll/pitch trim change '
-                      f'{_pct(rp):.1f} % of the collective (95 % CI {_pct(ci_rp[0]):.1f} .. '
-                      f'{_pct(ci_rp[1]):.1f} %) not explained by one rotor',
-                      'roll_pitch_trim_percent', None, None, _pct(rp), _ci_pct(ci_rp),
-                      score=_score(rp, ci_rp))
+                      f'{pct(rp):.1f} % of the collective (95 % CI {pct(ci_rp[0]):.1f} .. '
+                      f'{pct(ci_rp[1]):.1f} %) not explained by one rotor',
+                      'roll_pitch_trim_percent', None, None, pct(rp), ci_pct(ci_rp),
+                      score=ranking(rp, ci_rp))
         (changes if ci_rp[0] > 0 and rp >= MIN_TRIM else same).append(item)
     y = float(rest[2])
     ci_y = interval(rest_boot[:, 2])
     if y != 0.0:
         item = Change('yaw_trim', 'worth_a_look', 'The steady yaw torque changed: check motor '
                       'alignment, frame twist, or a propeller of one spin direction',
-                      f'{shares}; yaw trim change {_pct(y):+.1f} % of the collective (95 % CI '
-                      f'{_pct(ci_y[0]):+.1f} .. {_pct(ci_y[1]):+.1f} %)', 'yaw_trim_percent',
-                      float(_pct(m.sa[2])), float(_pct(m.sb[2])), _pct(y), _ci_pct(ci_y),
-                      score=_score(y, ci_y))
-        (changes if _excludes_zero(ci_y) and abs(y) >= MIN_TRIM else same).append(item)
+                      f'{shares}; yaw trim change {pct(y):+.1f} % of the collective (95 % CI '
+                      f'{pct(ci_y[0]):+.1f} .. {pct(ci_y[1]):+.1f} %)', 'yaw_trim_percent',
+                      float(pct(m.sa[2])), float(pct(m.sb[2])), pct(y), ci_pct(ci_y),
+                      score=ranking(y, ci_y))
+        (changes if excludes_zero(ci_y) and abs(y) >= MIN_TRIM else same).append(item)
     return changes, [s if isinstance(s, dict) else {'quantity': s.code, 'why': s.evidence}
-                     for s in same]
-
-
-def _vibration(a: FlightAnalysis, b: FlightAnalysis) -> tuple[list[Change], list[dict]]:
-    va, vb = (x.noise.get('vibration') or {} for x in (a, b))
-    la, lb = va.get('level_m_s2'), vb.get('level_m_s2')
-    if la is None or lb is None or not (math.isfinite(la) and math.isfinite(lb)):
-        return [], [{'quantity': 'vibration', 'why': 'not determinable: a flight has no '
-                     'vibration level'}]
-    ratio = lb / la if la > 0 else float('inf')
-    clip_a, clip_b = int(va.get('clips') or 0), int(vb.get('clips') or 0)
-    ev = (f'vibration {la:.1f} -> {lb:.1f} m/s^2 ({va.get("source")}), accelerometer clips '
-          f'{clip_a} -> {clip_b}; no per-flight uncertainty: named beyond x{VIBE_FACTOR:g} and '
-          f'{VIBE_FLOOR:g} m/s^2')
-    worse = max(ratio, 1 / ratio if ratio > 0 else float('inf'))
-    item = Change('vibration', 'worth_a_look', f'Vibration {"rose" if lb > la else "fell"} '
-                  f'x{worse:.1f}' if worse < 100 else 'Vibration changed', ev, 'vibration_m_s2',
-                  float(la), float(lb), float(lb - la), None, score=worse)
-    if (worse >= VIBE_FACTOR and abs(lb - la) >= VIBE_FLOOR) or (clip_b > 0) != (clip_a > 0):
-        return [item], []
-    return [], [{'quantity': 'vibration', 'why': ev}]
-
-
-def _tracking(a: FlightAnalysis, b: FlightAnalysis) -> tuple[list[Change], list[dict]]:
-    ra, rb = ((x.tracking.get('rate') or {}) for x in (a, b))
-    changes, same = [], []
-    for axis in ('roll', 'pitch', 'yaw'):
-        ea, eb = ra.get(axis) or {}, rb.get(axis) or {}
-        if not (ea.get('plausible') and eb.get('plausible')):
-            same.append({'quantity': f'tracking_{axis}', 'why': 'not determinable: no plausible '
-                         'step estimate in both flights'})
-            continue
-        oa, ob = float(ea['overshoot']), float(eb['overshoot'])
-        u = math.hypot(float(ea.get('spread', 0.0)), float(eb.get('spread', 0.0)))
-        d = ob - oa
-        ci = (d - 1.96 * u, d + 1.96 * u)
-        item = Change('tracking', 'worth_a_look', f'{axis.capitalize()} rate-loop overshoot '
-                      f'{"rose" if d > 0 else "fell"} {abs(_pct(d)):.0f} points',
-                      f'overshoot {_pct(oa):.0f} -> {_pct(ob):.0f} % (spreads '
-                      f'{_pct(ea.get("spread", 0)):.0f}, {_pct(eb.get("spread", 0)):.0f} %), rise '
-                      f'time {1000 * ea["rise_time_s"]:.0f} -> {1000 * eb["rise_time_s"]:.0f} ms',
-                      f'overshoot_{axis}', oa, ob, d, ci, score=_score(d, ci))
-        (changes if _excludes_zero(ci) else same).append(item)
-    return changes, [s if isinstance(s, dict) else {'quantity': s.quantity, 'why': s.evidence}
                      for s in same]
 
 
@@ -387,7 +300,7 @@ def compare_analyses(a: FlightAnalysis, b: FlightAnalysis, fl_a: Flight,
             out.changes += part[0]
             out.unchanged += [s if isinstance(s, dict) else {'quantity': s.code, 'why': s.evidence}
                               for s in part[1]]
-    for part in (_vibration(a, b), _tracking(a, b)):
+    for part in (vibration(a, b), tracking(a, b), identified(a, b)):
         out.changes += part[0]
         out.unchanged += part[1]
     out.changes.sort(key=lambda c: (SEVERITY_ORDER.index(c.severity), -c.score))

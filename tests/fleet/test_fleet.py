@@ -92,3 +92,26 @@ def test_vehicle_drift_floor_and_identity_names(tmp_path) -> None:
     table = load_names(names)
     assert name_for('logs/v7/a.ulg', table) == 'vehicle-7'
     assert name_for('/data/x.bin', table) == 'vehicle-3' and name_for('y.bin', table) is None
+
+
+def test_fleet_cli_rows_errors_and_page(tmp_path) -> None:
+    from typer.testing import CliRunner
+
+    from logtool.cli import app
+    from logtool.sim.random_frames import random_airframe
+    from tests.compare.simflights import fly
+
+    logs = tmp_path / 'logs'
+    logs.mkdir()
+    fly(logs / 'a.ulg', random_airframe(3), seed=1, duration=8.0)
+    (logs / 'a.truth.json').unlink()
+    (logs / 'notes.txt').write_text('not a log')
+    out = tmp_path / 'out'
+    res = CliRunner().invoke(app, ['fleet', str(logs), '-o', str(out), '--workers', '1', '-q'])
+    assert res.exit_code == 0, res.output
+    table = pd.read_parquet(out / 'fleet.parquet')
+    assert len(table) == 2 and table['error'].notna().sum() == 1
+    assert table.loc[table['error'].isna(), 'hover_command'].between(0.2, 0.8).all()
+    assert (out / 'fleet.html').exists()
+    res = CliRunner().invoke(app, ['fleet', str(tmp_path / 'nothing*'), '-o', str(out)])
+    assert res.exit_code == 2 and 'Traceback' not in res.output
