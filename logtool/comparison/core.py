@@ -266,7 +266,8 @@ def compare_analyses(a: FlightAnalysis, b: FlightAnalysis, fl_a: Flight,
     except NotDeterminable as err:
         why_b = str(err)
     if wa is not None and wb is not None and (wa.v_ref is None) != (wb.v_ref is None):
-        wa = windows(fl_a, hover_only=hover_only, v_ref=None)  # pragma: no cover - rare
+        wa = windows(fl_a, hover_only=hover_only, normalise=False)   # compare like with like
+        wb = windows(fl_b, hover_only=hover_only, normalise=False)
     fa, fb = summary(a, fl_a, wa, why_a), summary(b, fl_b, wb, why_b)
     out.flights = {'baseline': fa, 'other': fb}
     n_a = fl_a.motor.shape[1] if fl_a.has_motors else 0

@@ -58,8 +58,11 @@ class NotDeterminable(LogtoolError):
     """The flight has no steady windows to measure from (the message says why)."""
 
 
-def commands(fl: Flight, v_ref: float | None) -> tuple[np.ndarray, str, float | None]:
+def commands(fl: Flight, v_ref: float | None,
+             normalise: bool = True) -> tuple[np.ndarray, str, float | None]:
     """Motor commands (rows on fl.motor_t), battery-normalised when a voltage is logged."""
+    if not normalise:
+        return fl.motor, 'raw commands (the other flight logs no battery voltage)', None
     if not fl.log.has('battery'):
         return fl.motor, 'raw commands (no battery voltage logged)', None
     from logtool.model.battery import normalised_command
@@ -93,15 +96,16 @@ def hover_seconds(fl: Flight) -> float:
     return float(sum(b - a for a, b in fl.phases.hover))
 
 
-def windows(fl: Flight, *, hover_only: bool, v_ref: float | None = None) -> Windows:
-    """Cut the steady flight into WINDOW_S windows of mean commands.
+def windows(fl: Flight, *, hover_only: bool, v_ref: float | None = None,
+            normalise: bool = True) -> Windows:
+    """Cut the steady flight into WINDOW_S windows of mean commands (normalise=False: raw).
 
     Raises:
         NotDeterminable: no motor commands, or fewer than MIN_WINDOWS windows.
     """
     if not fl.has_motors:
         raise NotDeterminable('no lift-motor commands logged')
-    u, how, ref = commands(fl, v_ref)
+    u, how, ref = commands(fl, v_ref, normalise)
     mask, basis = steady_mask(fl, hover_only)
     t = fl.motor_t
     mask &= np.all(np.isfinite(u), axis=1)
