@@ -136,6 +136,8 @@ def identify_airframe(log: FlightLog, airframe: Airframe, *, method: str = 'ls',
     if method not in METHODS:
         msg = f'method must be one of {METHODS}, got {method!r}'
         raise IdentificationError(msg)
+    if not log.has('gyro') and all(log.has(c) for c in ('attitude', 'velocity', 'rotor_speed')):
+        return _odometry_result(log, airframe, method)
     sig = build_signals(log, airframe.n_rotors)
     m = masks(sig)
     if not m.in_air.any():
@@ -172,6 +174,18 @@ def identify_airframe(log: FlightLog, airframe: Airframe, *, method: str = 'ls',
     alignment = {'rpm_behind_imu_s': sig.rpm_delay, 'rpm_behind_command_s': cmd_delay}
     return IdentificationResult(airframe, primary, ekf if method == 'both' else None, derived,
                                 segment_list(sig, m), findings, tmap, alignment, method)
+
+
+def _odometry_result(log: FlightLog, airframe: Airframe, method: str) -> IdentificationResult:
+    """No IMU channel: c_T and c_M/J_zz from odometry (`identification.odometry`), the rest not."""
+    from identification.odometry import identify_odometry
+    got = identify_odometry(log, airframe)
+    why = ('the log has no IMU (gyro/accelerometer) channel; from odometry only c_T, '
+           'c_M/J_zz and J_r/J_zz are identified')
+    params = {k: got.get(k) or not_identifiable(k, why) for k in PARAMETERS}
+    derived = derived_constants(params, airframe)
+    return IdentificationResult(airframe, params, None, derived, [], [], None,
+                                {}, method)
 
 
 def _without_rpm(sig: FlightSignals) -> FlightSignals:

@@ -45,3 +45,16 @@ def test_rotors_bag_against_published_constants() -> None:
     # the waypoint flight barely yaws (yaw-acceleration RMS ~0.2 rad/s^2, rel. stderr ~11 %)
     yaw = out['c_M_over_J_zz']
     assert not yaw.identifiable and 'not excited' in yaw.reason
+
+
+def test_identify_on_bag_uses_odometry() -> None:
+    import json
+
+    from identification import identify_airframe
+    log = open_log(fixture_log('rotors_waypoint_example.bag'))
+    res = identify_airframe(log, rotors_asymmetric_quadrotor())
+    doc = json.loads(json.dumps(res.to_json(), allow_nan=False))
+    assert doc['parameters']['c_T']['identifiable']
+    assert abs(doc['parameters']['c_T']['value'] / C_T_ROTORS - 1) < 0.05
+    assert not doc['parameters']['J_xx']['identifiable']
+    assert 'no IMU' in doc['parameters']['J_xx']['reason']
