@@ -17,7 +17,6 @@ import pandas as pd
 
 from logtool.io.mapping import (
     Mapping_,
-    PwmRange,
     build_channels,
     builtin_mapping,
     load_mapping_file,
@@ -25,6 +24,7 @@ from logtool.io.mapping import (
 )
 from logtool.io.vehicle import ARDUPILOT_FRAME_CLASSES, vehicle_from_mav_type
 from logtool.model import SourceInfo, make_channel, resample
+from logtool.model.pwm import PwmRange, ardupilot_pwm_range
 
 # DataFlash format character -> (numpy dtype, sub-array length); pymavlink FORMAT_TO_STRUCT.
 FORMAT_DTYPES: Final[dict[str, tuple[str, int]]] = {
@@ -270,16 +270,6 @@ def motor_outputs(params: Mapping[str, float | int | str], n_motors: int | None)
     return list(range(1, (n_motors or 0) + 1))
 
 
-def pwm_range(params: Mapping[str, float | int | str], *, quadplane: bool = False) -> PwmRange:
-    """Return the motor PWM range [us]: MOT_PWM_MIN/MAX, else RC3_MIN/MAX, else 1000-2000."""
-    prefix = 'Q_M_' if quadplane else 'MOT_'
-    for lo_name, hi_name in ((f'{prefix}PWM_MIN', f'{prefix}PWM_MAX'), ('RC3_MIN', 'RC3_MAX')):
-        lo, hi = params.get(lo_name), params.get(hi_name)
-        if isinstance(lo, int | float) and isinstance(hi, int | float) and 0 < lo < hi < 1e5:
-            return PwmRange(np.array([float(lo)]), np.array([float(hi)]))
-    return PwmRange(np.array([1000.0]), np.array([2000.0]))
-
-
 def mode_names(values: np.ndarray, family: str | None) -> np.ndarray:
     """Return mode names for mode numbers (object array); unknown numbers become 'MODE_<n>'."""
     table = MODES.get(family or 'copter', COPTER_MODES)
@@ -330,7 +320,7 @@ def dataflash_channels(topics: Mapping[str, pd.DataFrame], params: Mapping[str, 
     head = ([fws] if isinstance(fws, str) and fws.strip() else []) + lines[:200]
     family = family_from_text(head)
     vehicle, n_motors = frame_from(params, head, family)
-    pwm = pwm_range(params, quadplane=vehicle == 'vtol')
+    pwm = ardupilot_pwm_range(params, quadplane=vehicle == 'vtol')
     with np.errstate(over='ignore', invalid='ignore', divide='ignore'):  # damaged values: inf/NaN
         channels = build_channels(topics, mapping_table('dataflash', mapping), n_motors=n_motors,
                                   pwm=pwm)

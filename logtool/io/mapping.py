@@ -38,6 +38,7 @@ import pandas as pd
 from logtool.errors import MappingError
 from logtool.model.channels import CHANNELS, make_channel, numbered
 from logtool.model.frames import euler_to_quat, quat_normalize, quat_to_euler
+from logtool.model.pwm import PwmRange
 from logtool.model.timebase import sample_rate
 from logtool.model.topics import Topics
 
@@ -65,24 +66,6 @@ class ChannelSource:
     time: str | None = None
     count: int | None = None
     prefer_rate: bool = False
-
-
-@dataclass(frozen=True, slots=True)
-class PwmRange:
-    """Per-output PWM range [us] used to normalise PWM to [0, 1]."""
-
-    low: np.ndarray
-    high: np.ndarray
-
-    def normalize(self, pwm: np.ndarray, i: int) -> np.ndarray:
-        """Map PWM [us] of output i to [0, 1]; values outside are clipped, 0 PWM is NaN."""
-        lo, hi = self.low[min(i, len(self.low) - 1)], self.high[min(i, len(self.high) - 1)]
-        if not hi > lo:
-            lo, hi = 1000.0, 2000.0  # a range of zero width is unset, not a real range
-        with np.errstate(invalid='ignore'):
-            out = np.clip((pwm - lo) / (hi - lo), 0.0, 1.0)
-        out[pwm <= 0] = np.nan  # 0 PWM means 'output disabled', not 'zero throttle'
-        return out
 
 
 Mapping_ = dict[str, list[ChannelSource]]

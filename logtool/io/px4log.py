@@ -34,9 +34,10 @@ from logtool.io.dataflash_scan import scan
 from logtool.io.filemap import map_file
 from logtool.io.mapping import build_channels
 from logtool.io.protocol import LogFormat
-from logtool.io.ulog import NAV_STATES, _pwm_range
+from logtool.io.ulog import NAV_STATES
 from logtool.io.vehicle import vehicle_from_mav_type
 from logtool.model import FlightLog, SourceInfo, empty_messages, make_channel
+from logtool.model.pwm import px4_pwm_range
 
 SNIFF_BYTES: Final = 1 << 16  # the FMT records come first: 65 of them fill about 6 kB
 _FMT_RE: Final = re.compile(rb'\xa3\x95\x80(.)(.)(.{4})(.{16})(.{64})', re.DOTALL)
@@ -104,7 +105,7 @@ class Px4logReader:
         vehicle, n_motors = vehicle_from_mav_type(param_int(params, 'MAV_TYPE'))
         with np.errstate(over='ignore', invalid='ignore', divide='ignore'):  # damaged values
             channels = build_channels(topics, mapping_table('px4log', mapping),
-                                      n_motors=n_motors, pwm=_pwm_range(params))
+                                      n_motors=n_motors, pwm=px4_pwm_range(params))
             if n_motors is None:  # OUT0 also drives servos: motors only for a known frame
                 channels.pop('motor', None)
             if 'position' not in channels and 'GPOS' in topics:

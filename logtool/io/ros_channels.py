@@ -32,9 +32,10 @@ from typing import Final
 import numpy as np
 import pandas as pd
 
-from logtool.io.mapping import PwmRange, build_channels, builtin_mapping, complete_channels
+from logtool.io.mapping import build_channels, builtin_mapping, complete_channels
 from logtool.model import Topics, make_channel
 from logtool.model.frames import enu_to_ned, flu_to_frd, quat_to_dcm, ros_quat_to_ned_frd
+from logtool.model.pwm import PwmRange
 
 RPM_TO_RAD_S: Final = 2.0 * np.pi / 60.0
 _COMMAND: Final = re.compile(

@@ -33,9 +33,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from logtool.errors import CorruptLogError, ImportIssue, MappingError
-from logtool.io.mapping import PwmRange, build_channels, load_mapping_file, parse_mapping
+from logtool.io.mapping import build_channels, load_mapping_file, parse_mapping
 from logtool.io.protocol import LogFormat
 from logtool.model import FlightLog, SourceInfo
+from logtool.model.pwm import PwmRange
 
 PARQUET_MAGIC: Final = b'PAR1'
 SUFFIXES: Final = {'.csv', '.parquet', '.pq'}

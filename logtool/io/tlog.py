@@ -33,7 +33,6 @@ from logtool.io.ardupilot import (
     frame_from,
     is_sitl,
     mapping_table,
-    pwm_range,
     quiet_nans,
     set_motors,
     vehicle_of,
@@ -62,6 +61,7 @@ from logtool.model import (
     make_messages,
     syslog_severity,
 )
+from logtool.model.pwm import ardupilot_pwm_range
 
 _AUTOPILOT_INVALID: Final = 8
 SNIFF_BYTES: Final = 1 << 20  # where the first record is looked for in any file [bytes]
@@ -311,7 +311,7 @@ def _flight_log(path: Path, topics: dict[str, pd.DataFrame], counts: dict[str, i
     family = family_from_mav_type(mav_type) if autopilot == 3 else None
     vehicle, n_motors = frame_from(params, lines, family) if family else (None, None)
     vehicle = vehicle or vehicle_of(mav_type)
-    pwm = pwm_range(params, quadplane=vehicle == 'vtol')
+    pwm = ardupilot_pwm_range(params, quadplane=vehicle == 'vtol')
     with np.errstate(over='ignore', invalid='ignore', divide='ignore'):  # damaged values: inf/NaN
         channels = build_channels(topics, mapping_table('tlog', mapping), n_motors=n_motors,
                                   pwm=pwm)

@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from logtool.errors import CorruptLogError, ImportIssue
-from logtool.io.mapping import PwmRange, build_channels, builtin_mapping
+from logtool.io.mapping import build_channels, builtin_mapping
 from logtool.io.protocol import LogFormat
 from logtool.io.ulog_decoder import MAGIC, TopicIndex, UlogFile, UnknownIncompatibleFlagError
 from logtool.io.ulog_events import event_messages
@@ -30,6 +30,7 @@ from logtool.model import (
     merge_messages,
     to_seconds,
 )
+from logtool.model.pwm import px4_pwm_range
 
 _HEADER_SIZE: Final = 16
 # Files above this size are memory-mapped (a mapped file rewritten in place while its FlightLog
@@ -88,7 +89,7 @@ class UlogReader:
         vehicle, n_rotors = vehicle_from_mav_type(params.get('MAV_TYPE'))
         n_rotors = int(params['CA_ROTOR_COUNT']) if params.get('CA_ROTOR_COUNT') else n_rotors
         channels = build_channels(topics, builtin_mapping('ulog'), n_motors=n_rotors,
-                                  pwm=_pwm_range(params))
+                                  pwm=px4_pwm_range(params))
         if 'motor' not in channels:
             motor = _motor_from_outputs(topics, params, n_rotors)
             if motor is not None:
@@ -163,23 +164,6 @@ def _damage(ulog: UlogFile, size: int, t0: int) -> list[ImportIssue]:
     return issues
 
 
-def _pwm_range(params: dict[str, float | int | str]) -> PwmRange:
-    """PWM range [us] per output: PWM_MAIN_MIN<n>/MAX<n>, else the global PWM_MIN/PWM_MAX.
-
-    A per-output value of -1 (PX4 v1.9-v1.12's default) means 'use the global PWM_MIN/PWM_MAX';
-    without those, 1000/2000 us (PX4's defaults).
-    """
-    def value(name: str, fallback: float) -> float:
-        v = params.get(name)
-        return float(v) if isinstance(v, int | float) and np.isfinite(v) and v > 0 else fallback
-
-    default_lo = value('PWM_MAIN_MIN', value('PWM_MIN', 1000.0))
-    default_hi = value('PWM_MAIN_MAX', value('PWM_MAX', 2000.0))
-    lo = [value(f'PWM_MAIN_MIN{i}', default_lo) for i in range(1, 17)]
-    hi = [value(f'PWM_MAIN_MAX{i}', default_hi) for i in range(1, 17)]
-    return PwmRange(np.array(lo), np.array(hi))
-
-
 UAVCAN_MAX: Final = 8191.0  # UAVCAN ESC raw command range 0..8191
 
 
@@ -207,7 +191,7 @@ def _motor_from_outputs(topics: Topics, params: dict[str, float | int | str],
     if np.nanmax(values) > 2500.0:
         norm = np.clip(values / UAVCAN_MAX, 0.0, 1.0)
     else:
-        pwm = _pwm_range(params)
+        pwm = px4_pwm_range(params)
         norm = np.column_stack([pwm.normalize(values[:, i], i) for i in range(n)])
     return make_channel('motor', t, {f'm{i + 1}': norm[:, i] for i in range(n)})
 

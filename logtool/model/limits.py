@@ -24,6 +24,8 @@ from typing import TYPE_CHECKING, Final
 import numpy as np
 import pandas as pd
 
+from logtool.model.pwm import ardupilot_pwm_range, px4_pwm_range
+
 if TYPE_CHECKING:
     from logtool.model.flightlog import FlightLog
 
@@ -74,8 +76,6 @@ def _n_motors(log: FlightLog) -> int:
 
 
 def _ardupilot(log: FlightLog, n: int) -> OutputLimits:
-    from logtool.io.ardupilot import pwm_range
-
     p = log.parameters
     quadplane = log.source.vehicle == 'vtol' and any(k.startswith('Q_M_') for k in p)
     prefix = 'Q_M_' if quadplane else 'MOT_'
@@ -91,7 +91,7 @@ def _ardupilot(log: FlightLog, n: int) -> OutputLimits:
         where = f'RC{thr}_MIN/MAX'
         if not 0 < lo < hi:
             lo, hi, where = 1000.0, 2000.0, 'PWM 1000-2000 (no range parameters)'
-    io = pwm_range(p, quadplane=quadplane)  # the range the reader normalised the channel with
+    io = ardupilot_pwm_range(p, quadplane=quadplane)  # the reader's normalisation range
     io_lo, io_hi = float(io.low[0]), float(io.high[0])
 
     def level(x: float) -> np.ndarray:
@@ -111,9 +111,7 @@ def _px4(log: FlightLog, n: int) -> OutputLimits:
         return OutputLimits(floor=np.zeros(n), ceiling=np.ones(n), idle=np.zeros(n),
                             thr_mdl_fac=fac,
                             source='actuator_motors thrust demand [0, 1], before THR_MDL_FAC')
-    from logtool.io.ulog import _pwm_range
-
-    pwm = _pwm_range(dict(p))
+    pwm = px4_pwm_range(p)
     dis = []
     for i in range(n):
         value = _num(p, f'PWM_MAIN_DIS{i + 1}')

@@ -9,7 +9,6 @@ import pandas as pd
 import pytest
 
 from logtool import LogImportWarning, open_log
-from logtool.io.ulog import _pwm_range
 from logtool.model import (
     FlightLog,
     SourceInfo,
@@ -18,6 +17,7 @@ from logtool.model import (
     output_limits,
     saturated,
 )
+from logtool.model.pwm import px4_pwm_range
 from tests.conftest import fixture_log
 
 
@@ -62,7 +62,7 @@ def test_ardupilot_throttle_channel_range_when_mot_pwm_unset() -> None:
 def test_px4_pwm_minus_one_means_global() -> None:
     params = {'PWM_MIN': 1075, 'PWM_MAX': 1950, 'PWM_MAIN_MIN1': -1, 'PWM_MAIN_MAX1': -1,
               'PWM_MAIN_MIN2': 1100, 'PWM_MAIN_MAX2': -1}
-    pwm = _pwm_range(params)
+    pwm = px4_pwm_range(params)
     assert pwm.low[0] == 1075 and pwm.high[0] == 1950
     assert pwm.low[1] == 1100 and pwm.high[1] == 1950
     assert pwm.low[5] == 1075
