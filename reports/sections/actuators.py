@@ -16,13 +16,14 @@ HOVER_VZ = 0.3         # m/s: |vertical speed| below this is hover
 
 def build(log: FlightLog) -> tuple[Section, list[Finding]]:
     """Build the actuators section from the canonical 'motor' channel."""
-    if not log.has('motor'):
-        return Section('actuators', 'Actuators', missing='no motor commands logged '
+    where = scope(log)
+    if not log.has('motor'):  # a log with no flight says that first (its outputs may be idle)
+        return Section('actuators', 'Actuators', missing=where.note if not where.usable else
+                       'no motor commands logged '
                        '(actuator_motors/actuator_outputs, RCOUT, SERVO_OUTPUT_RAW)'), []
     motor_frame = log.channel('motor')
     motor = motor_frame.to_numpy()
     t = motor_frame.index.to_numpy()
-    where = scope(log)
     fly = in_air(log, t)
     findings: list[Finding] = []
     paragraphs: list[str] = []

@@ -12,6 +12,7 @@ from logtool.analysis.runs import ReplayRuns
 from logtool.errors import LogtoolError
 from logtool.model import FlightLog
 from logtool.replay import ReplayResult, WhatIf, run_closed_loop, run_open_loop
+from reports.airborne import scope
 from reports.figures import COLORS, decimate, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 
@@ -38,7 +39,14 @@ def open_loop_fidelity(log: FlightLog) -> tuple[ReplayResult | None, str | None]
 
 def build(log: FlightLog, airframe: Airframe | None,
           runs: ReplayRuns | None = None) -> tuple[Section, list[Finding]]:
-    """Build the replay section from the analysis' replay runs (or run them when None)."""
+    """Build the replay section from the analysis' replay runs (or run them when None).
+
+    A log that holds no flight (never armed, never left the ground) has no tracking to replay:
+    the section says so instead of reporting ground-time numbers as flight metrics.
+    """
+    where = scope(log)
+    if not where.usable:
+        return Section('replay', 'Replay', missing=where.note), []
     paragraphs, tables, figures, data, findings = [], [], [], {}, []
     result, why = (runs.open_loop, runs.open_why) if runs is not None else \
         open_loop_fidelity(log)

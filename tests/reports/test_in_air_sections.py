@@ -89,3 +89,18 @@ def test_actuator_saturation_at_mot_spin_max() -> None:
     high = section.data['saturated_high']
     assert high[0] == pytest.approx(10.0 / 28.0, abs=0.02) and high[1] == 0.0
     assert any('saturate' in f.title for f in findings)
+
+
+def test_no_flight_replay_and_actuators_say_so_not_ground_numbers() -> None:
+    """pyulog_sample.ulg never armed (vehicle_status.arming_state 0 throughout, outputs at the
+    900 us disarmed PWM): the replay section must not report ground-time tracking or what-if
+    numbers, and the actuators section says the log holds no flight (not 'no motor commands':
+    actuator_outputs is logged)."""
+    from reports.sections import replay
+
+    log = _open('pyulog_sample.ulg')
+    section, findings = replay.build(log, None)
+    assert findings == [] and section.data == {}
+    assert section.missing is not None and 'never armed' in section.missing
+    act, _ = actuators.build(log)
+    assert act.missing is not None and 'never armed' in act.missing
