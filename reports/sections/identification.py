@@ -38,7 +38,10 @@ def build(log: FlightLog, frame: Airframe | None, result: IdentificationResult |
     rows, unknown = [], []
     for name, info in PARAMETERS.items():
         ls = result.parameters.get(name)
-        rows.append((name, _cell(ls), _cell(ekf.get(name)), info.unit,
+        combined = ls is not None and ls.identifiable and \
+            ls.extra.get('provenance') == 'combined'
+        rows.append((name, _cell(ls) + (' (combined with the airframe file)' if combined else ''),
+                     _cell(ekf.get(name)), info.unit,
                      ', '.join(ls.segments[:3]) if ls is not None else ''))
         if ls is not None and not ls.identifiable:
             unknown.append(f'{name}: {ls.reason}')
