@@ -104,8 +104,7 @@ class FlightLog:
     def duration(self) -> float:
         """Time [s] from log start to the last sample of any topic (from the first sample
         where the start stamp is far from the samples: see timebase.log_duration)."""
-        times = [t for t in map(self.topics.times, self.topics) if len(t)]
-        return log_duration((float(t[0]) for t in times), (float(t[-1]) for t in times))
+        return log_duration([t for t in map(self.topics.times, self.topics) if len(t)])
 
     @property
     def phases(self) -> FlightPhases:

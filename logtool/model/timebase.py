@@ -17,7 +17,8 @@ from logtool.errors import LogtoolError
 
 MAX_GRID_SAMPLES: Final = 20_000_000  # one uniform grid at most: 160 MB of float64, 5.5 h at 1 kHz
 BULK_QUANTILES: Final = (0.005, 0.995)  # the log's bulk: where 99 % of its samples lie
-FENCE_MARGIN_S: Final = 0.5  # slack [s] of the outlier fence beyond one bulk length each side
+FENCE_MARGIN_S: Final = 0.5  # slack [s] of the outlier fence beyond FENCE_SPANS of the bulk
+FENCE_SPANS: Final = 0.5  # the fence lies this many bulk lengths beyond the bulk, each side
 GAP_PERIODS: Final = 20.0  # a gap of more median periods than this splits a topic's samples
 STALE_MAX_S: Final = 3 * 3600.0  # a topic's leading samples may be this much older than the bulk
 _INT64: Final = (-(2**63), 2**63 - 1)
@@ -154,8 +155,9 @@ class TimeFence:
 
     Attributes:
         start, end: The bulk: weighted quantiles BULK_QUANTILES of every topic's samples.
-        lo, hi: The fence: one bulk length (plus FENCE_MARGIN_S) beyond the bulk each side. A
-            topic's run of samples lying wholly outside it is a time outlier.
+        lo, hi: The fence: FENCE_SPANS bulk lengths (plus FENCE_MARGIN_S) beyond the bulk each
+            side. A topic's run of samples lying wholly outside it is a time outlier (so a
+            damaged stamp that is kept stretches a log by at most 1.5x).
         stale_lo: How far back a topic's leading samples may lie: ten bulk lengths or
             STALE_MAX_S before the bulk, whichever is longer (PX4's logger writes the last
             message of each topic, stamped when it was published, before the log start).
@@ -198,7 +200,7 @@ def time_fence(times: Iterable[np.ndarray], *, points: int = 200) -> TimeFence |
     cum = np.cumsum(w[order])
     idx = np.searchsorted(cum, np.asarray(BULK_QUANTILES) * cum[-1])
     start, end = (float(v) for v in p[order][np.minimum(idx, len(p) - 1)])
-    width = end - start + FENCE_MARGIN_S
+    width = FENCE_SPANS * (end - start) + FENCE_MARGIN_S
     return TimeFence(start, end, start - width, end + width,
                      start - max(10 * width, STALE_MAX_S))
 
@@ -249,17 +251,25 @@ def time_outliers(t: np.ndarray, fence: TimeFence) -> np.ndarray | None:
 def late_start(start: float, end: float) -> bool:
     """True when a log's samples begin far from its t = 0 (a damaged start stamp).
 
-    Far: all samples before t = 0, or the first later than the samples' own span (and 1 s)
-    after t = 0. (Samples somewhat before t = 0 are normal: PX4 logs stale messages.)
+    Args:
+        start: Where the bulk of the samples begins [s] (TimeFence.start).
+        end: The last sample [s].
+
+    Far: all samples before t = 0, or the bulk beginning more than FENCE_SPANS of its own span
+    (and 1 s) after t = 0. (Samples before t = 0 are normal: PX4 logs stale messages.)
     """
-    return end < 0 or start > max(end - start + FENCE_MARGIN_S, 1.0)
+    return end < 0 or start > max(FENCE_SPANS * (end - start) + FENCE_MARGIN_S, 1.0)
 
 
-def log_duration(starts: Iterable[float], ends: Iterable[float]) -> float:
-    """A log's duration [s]: to its last sample from t = 0, or from its first sample when
-    t = 0 lies far from the samples (see late_start)."""
-    starts, ends = list(starts), list(ends)
-    if not ends:
+def log_duration(times: list[np.ndarray]) -> float:
+    """A log's duration [s] from its topics' (non-empty, outlier-free) sample times: to the
+    last sample from t = 0, or from the first sample inside the fence when t = 0 lies far from
+    the bulk (see late_start: a damaged start stamp, or one damaged early sample)."""
+    if not times:
         return 0.0
-    start, end = min(starts), max(ends)
-    return end - start if late_start(start, end) else end
+    end = max(float(t[-1]) for t in times)
+    fence = time_fence(times)
+    if fence is None or not late_start(fence.start, end):
+        return end
+    start = min(float(t[t >= fence.lo].min(initial=end)) for t in times)
+    return end - start

@@ -134,12 +134,12 @@ def drop_time_outliers(topics: Topics, channels: Mapping[str, pd.DataFrame],
         channels = cleaned
         mask = time_outliers(messages.index.to_numpy(), fence)
         messages = messages if mask is None else messages[~mask]
-    starts = [float(t[0]) for t in map(topics.times, topics) if len(t)]
     ends = [float(t[-1]) for t in map(topics.times, topics) if len(t)]
-    if starts and late_start(min(starts), max(ends)):
-        issues.append(ImportIssue('time_jump', f'the samples begin at t = {min(starts):.6g} s, '
-                                  'far from the log\'s start stamp (damaged?); its duration is '
-                                  'counted from the first sample'))
+    if ends and late_start(fence.start, max(ends)):
+        issues.append(ImportIssue('time_jump', f'the bulk of the samples begins at t = '
+                                  f'{fence.start:.6g} s, far from the log\'s start (a damaged '
+                                  'start stamp or early sample?); its duration is counted from '
+                                  'the first sample inside the fence'))
     return topics, dict(channels), messages, issues, {k: int(m.sum()) for k, m in drop.items()}
 
 
