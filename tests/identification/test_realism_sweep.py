@@ -1,0 +1,54 @@
+"""Slow sweep (run by hand): 8 random airframes per format (ULog, DataFlash) with rotor inertia,
+thrust curve, c_T spread, motor delay, 1 kHz IMU and wind with gusts (logtool.sim.random_*).
+
+Measured (commit of this file; |error| median / p90 / max, 95 % interval coverage):
+c_M/J_zz identified 16/16, 0.70 / 4.51 / 7.99 %, within 3 % in 13/16, coverage 38 %;
+J_r/J_zz 0.22 / 0.56 / 0.72 %, coverage 62 %; J_xx 0.25 / 0.69 / 0.92 %; J_yy 0.21 / 0.54 / 1.18 %.
+The c_M/J_zz outliers come with the thrust curve (thr_mdl_fac): it biases the RPM-delay estimate
+(8.8 ms for a true 10 ms), to which the yaw fit is sensitive (seed 103, thrust curve alone:
+-2.4 % with the true delay instead of -10.9 %).
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from identification import identify_airframe
+from logtool import open_log
+from logtool.airframe import Airframe
+from logtool.sim import SensorConfig, SimConfig, save_flight, simulate
+from logtool.sim.random_frames import random_airframe, random_realism, random_wind
+
+CASES = [('.ulg', s) for s in range(101, 109)] + [('.bin', s) for s in range(201, 209)]
+
+
+def yaw_errors(suffix: str, seed: int) -> dict[str, float | None]:
+    """Fly one random airframe with realism and wind; return relative errors per parameter."""
+    fr = random_airframe(seed)
+    cfg = SimConfig(manoeuvre='identification', duration=60.0, seed=seed,
+                    sensors=SensorConfig(esc_rate_hz=100.0), realism=random_realism(seed),
+                    disturbances=random_wind(seed))
+    with tempfile.TemporaryDirectory() as d:
+        path, _ = save_flight(simulate(fr, cfg), Path(d) / f'f{suffix}', groundtruth=False)
+        res = identify_airframe(open_log(path), Airframe(fr.name, fr.mass, fr.rotors,
+                                                         J_zz=fr.J_zz))
+    truth = {'c_M_over_J_zz': fr.c_M / fr.J_zz, 'J_r_over_J_zz': fr.J_r / fr.J_zz,
+             'J_xx': fr.J_xx, 'J_yy': fr.J_yy}
+    p = res.parameters
+    return {k: (p[k].value / v - 1 if p[k].identifiable else None) for k, v in truth.items()}
+
+
+@pytest.mark.slow
+def test_realism_sweep() -> None:
+    rows = [yaw_errors(suffix, seed) for suffix, seed in CASES]
+    for name, within, share, worst in (('c_M_over_J_zz', 0.03, 0.75, 0.10),
+                                       ('J_r_over_J_zz', 0.02, 0.9, 0.05),
+                                       ('J_xx', 0.05, 0.9, 0.05), ('J_yy', 0.05, 0.9, 0.05)):
+        errs = [r[name] for r in rows]
+        assert all(e is not None for e in errs), f'{name} not identified in every case'
+        a = np.abs(np.array(errs))
+        assert np.mean(a <= within) >= share and a.max() <= worst, f'{name}: {np.round(a, 4)}'
