@@ -78,17 +78,18 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
                 entry |= {'rise_time_s': float(nan_median([s.rise_time for s in steps])),
                           'overshoot': float(nan_median([s.overshoot for s in steps])),
                           'settling_time_s': float(nan_median([s.settling_time for s in steps]))}
-                step_rows.append((loop, axis, str(len(steps)), f'{entry["rise_time_s"]:.3f}',
-                                  f'{100 * entry["overshoot"]:.0f} %',
-                                  f'{entry["settling_time_s"]:.2f}', 'detected steps'))
+                step_rows.append((loop, axis, str(len(steps)), _cell(entry['rise_time_s'], '.3f'),
+                                  _cell(100 * entry['overshoot'], '.0f', ' %'),
+                                  _cell(entry['settling_time_s'], '.2f'), 'detected steps'))
             elif loop in {'rate', 'attitude'} and rate >= 50:
                 est = deconvolved_step(sp, y, rate)
                 if est is not None:
                     entry['deconvolved'] = _summarise(est)
                     d = entry['deconvolved']
                     step_rows.append((loop, axis, f'{est.windows} windows',
-                                      f'{d["rise_time_s"]:.3f}', f'{100 * d["overshoot"]:.0f} %',
-                                      f'{d["settling_time_s"]:.2f}',
+                                      _cell(d['rise_time_s'], '.3f'),
+                                      _cell(100 * d['overshoot'], '.0f', ' %'),
+                                      _cell(d['settling_time_s'], '.2f'),
                                       f'deconvolution, spread ±{d["spread"]:.2f}'))
             data[loop][axis] = entry
             rows.append((loop, axis, f'{entry["rms_error"]:.3g} {unit}',
@@ -116,6 +117,11 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
                              'settling [s]', 'method'), tuple(step_rows)))
     return Section('tracking', 'Tracking', tuple(paragraphs), tuple(tables), tuple(figures),
                    data=data), findings
+
+
+def _cell(value: float, spec: str, unit: str = '') -> str:
+    """Table cell of a step metric: '-' where the steps do not determine it (NaN)."""
+    return format(value, spec) + unit if np.isfinite(value) else '-'
 
 
 def _summarise(est: object) -> dict[str, float]:

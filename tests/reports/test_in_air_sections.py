@@ -104,3 +104,12 @@ def test_no_flight_replay_and_actuators_say_so_not_ground_numbers() -> None:
     assert section.missing is not None and 'never armed' in section.missing
     act, _ = actuators.build(log)
     assert act.missing is not None and 'never armed' in act.missing
+
+
+def test_step_table_shows_a_dash_not_nan() -> None:
+    """auterion_esc_status_log.ulg: yaw attitude steps are detected but their rise and settling
+    times are not determinable (NaN medians); the step table printed 'nan' before."""
+    log = _open('auterion_esc_status_log.ulg')
+    section, _ = tracking.build(log)
+    cells = [c for table in section.tables for row in table.rows for c in row]
+    assert cells and not any('nan' in str(c).lower() for c in cells)
