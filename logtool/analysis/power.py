@@ -62,7 +62,9 @@ def power(fl: Flight, *, until: float | None = None) -> list[Finding]:
             f'{drop / n:.2f} V per cell of sag at {i_peak:.0f} A ({how}: pack resistance '
             f'{1000 * r_ohm:.0f} mOhm; {n} cells, {cells_from})',
             span(t[air][0], t[air][-1]), confidence=0.75, section='summary'))
-    landings = [b for _, b in ph.in_air if until is None or b <= until]
+    # only an in-air end the phases call a landing (a log that ends in the air has none)
+    landings = [b for _, b in ph.in_air if (until is None or b <= until)
+                and any(abs(b - land) <= 0.5 for land in ph.landings)]
     if landings:
         b = landings[-1]
         sel = ok & (t >= b - 3.0) & (t <= b) & ph.in_air_mask(t)

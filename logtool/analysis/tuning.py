@@ -57,7 +57,8 @@ def plausible(est: dict[str, float]) -> str | None:
     if not (np.isfinite(over) and over < 1.0):
         return f'overshoot {100 * over:.0f} % (>= 100 %: not a step response)'
     if not (np.isfinite(spread) and spread < max(over, 0.05)):
-        return f'spread {spread:.2f} not below the value {over:.2f}'
+        return (f'step-response estimate too uncertain: spread {spread:.2f} exceeds the '
+                f'value {max(over, 0.05):.2f}')
     steady = est.get('steady_state', 1.0)
     if not 0.5 <= steady <= 1.5:
         return f'steady state {steady:.2f} of the setpoint (a loop tracks near 1)'

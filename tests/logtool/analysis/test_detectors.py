@@ -3,12 +3,15 @@ fails when the rule is removed) and stays quiet on the same flight without the p
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pandas as pd
 import pytest
 
 from logtool.analysis import damage, flight, motors, power, rotor, tuning, vibration
 from logtool.analysis.analysis import detect, gate
+from logtool.analysis.context import Flight
 from logtool.analysis.findings import Finding
 from logtool.errors import ImportIssue
 from tests.logtool.analysis.synthetic import Synthetic
@@ -326,3 +329,17 @@ def test_detect_runs_every_detector_on_a_clean_flight() -> None:
     found, data = detect(Synthetic().flight())
     assert not [f for f in found if f.severity in {'critical', 'should_change'}]
     assert set(data) == {'tracking', 'noise', 'actuators'}
+
+
+def test_no_land_earlier_when_the_log_ends_in_the_air() -> None:
+    s = Synthetic(landing=39.9)                 # in the air until the log's end: no landing
+    s.voltage[s.air] = np.linspace(15.6, 13.2, s.air.sum())  # 3.3 V/cell at the end
+    fl = Flight(s.log(), replace(s.phases(), landings=()))
+    assert not any('Land earlier' in f.title for f in power.power(fl))
+    assert any('Land earlier' in f.title for f in power.power(s.flight()))
+
+
+def test_spread_gate_wording() -> None:
+    why = tuning.plausible({'method': 'deconvolution', 'count': 9, 'rise_time_s': 0.05,
+                            'overshoot': 0.07, 'spread': 0.23})
+    assert why == 'step-response estimate too uncertain: spread 0.23 exceeds the value 0.07'
