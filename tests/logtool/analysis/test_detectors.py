@@ -343,3 +343,27 @@ def test_spread_gate_wording() -> None:
     why = tuning.plausible({'method': 'deconvolution', 'count': 9, 'rise_time_s': 0.05,
                             'overshoot': 0.07, 'spread': 0.23})
     assert why == 'step-response estimate too uncertain: spread 0.23 exceeds the value 0.07'
+
+
+def test_few_time_jumps_are_info_and_tlog_gaps_are_radio_dropouts() -> None:
+    s = Synthetic(issues=(ImportIssue('time_jump', "1 samples with time stamps far outside the "
+                                      "log's span were excluded", t=3.0),))
+    found = damage.log_damaged(s.flight())
+    assert [f.severity for f in found] == ['info'] and 'SD card' not in found[0].title
+    s = Synthetic(issues=(ImportIssue('time_jump', '500 samples with time stamps far outside',
+                                      t=3.0),))
+    assert [f.severity for f in damage.log_damaged(s.flight())] == ['worth_a_look']
+    s = Synthetic()
+    log = s.log()
+    keep = (log.channels['motor'].index < 10.0) | (log.channels['motor'].index > 14.0)
+    channels = {k: v[keep] for k, v in log.channels.items()}
+    src = replace(log.source, format='tlog')
+    from logtool.model import FlightLog
+
+    tlog = FlightLog(src, topics=log.topics, parameters=log.parameters, channels=channels,
+                     messages=log.messages, issues=())
+    phases = replace(s.phases(), gaps=((10.0, 14.0),))
+    found = damage.log_damaged(Flight(tlog, phases))
+    assert len(found) == 1 and found[0].severity == 'info'
+    assert 'telemetry link' in found[0].title and 'SD card' not in found[0].title
+    assert 'SD card' in damage.log_damaged(Flight(log, phases))[0].title

@@ -123,3 +123,19 @@ def test_label_trap_reads_the_live_output_instance() -> None:
     live = a.actuators['live']
     assert len(live) >= 4 and all(live)   # not the all-zero instance
     assert a.phases.landings, 'a normal landing'
+
+
+@pytest.mark.fixture_logs
+@pytest.mark.parametrize(('name', 'title'), [
+    ('uavlogviewer_vtol.tlog', 'telemetry link'),           # radio gaps, not SD-card damage
+    ('pyulog_sample_px4_events.ulg', 'bad time stamps'),    # a few stray stamps left out
+    ('pyulog_sample_log_small.ulg', 'bad time stamps'),
+])
+def test_log_damaged_is_info_for_radio_gaps_and_stray_time_stamps(name: str, title: str) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(fixture_log(name))
+    damaged = [f for f in analyse(log, identify=False, replay=False).findings
+               if f.code == 'log_damaged']
+    assert any(title in f.title for f in damaged), damaged
+    assert all(f.severity == 'info' and 'SD card' not in f.title for f in damaged), damaged
