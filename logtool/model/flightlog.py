@@ -107,6 +107,14 @@ class FlightLog:
         return log_duration([t for t in map(self.topics.times, self.topics) if len(t)])
 
     @property
+    def final_parameters(self) -> dict[str, ParamValue]:
+        """Each parameter's last value in the log (what the vehicle holds at the end, e.g.
+        ArduPilot's learned MOT_THST_HOVER saved at disarm): `parameters` (the first value
+        logged) updated in time order by metadata['parameter_changes'] (t [s], name, value)."""
+        changes = sorted(self.metadata.get('parameter_changes', ()), key=lambda c: c[0])
+        return {**self.parameters, **{name: value for _, name, value in changes}}
+
+    @property
     def phases(self) -> FlightPhases:
         """Armed, in-air and steady-hover intervals [s] (logtool.model.phases), computed once."""
         if self._phases is None:

@@ -94,11 +94,23 @@ def newey_west(jac: np.ndarray, resid: np.ndarray, lags: int) -> np.ndarray:
     return inv @ s @ inv
 
 
-def _highpass(x: np.ndarray, rate_hz: float) -> np.ndarray:
-    """The fit band: HIGHPASS_HZ .. min(LOWPASS_HZ, 0.4 fs), zero phase, along axis 0."""
+def fit_band(rate_hz: float) -> tuple[float, float, bool]:
+    """The band [Hz] the fit uses at gyro rate `rate_hz`: (low, high, low_pass_applied).
+
+    Low = min(HIGHPASS_HZ, 0.2 fs); the low-pass at LOWPASS_HZ applies only below 0.4 fs,
+    otherwise the band runs to the Nyquist frequency fs / 2.
+    """
     lo = min(HIGHPASS_HZ, 0.2 * rate_hz)
     hi = min(LOWPASS_HZ, 0.4 * rate_hz)
     if hi >= 0.4 * rate_hz - 1e-9:
+        return lo, 0.5 * rate_hz, False
+    return lo, hi, True
+
+
+def _highpass(x: np.ndarray, rate_hz: float) -> np.ndarray:
+    """The fit band (see fit_band), zero phase, along axis 0."""
+    lo, hi, low_pass = fit_band(rate_hz)
+    if not low_pass:
         sos = signal.butter(2, lo, 'highpass', fs=rate_hz, output='sos')
     else:
         sos = signal.butter(2, [lo, hi], 'bandpass', fs=rate_hz, output='sos')

@@ -50,7 +50,7 @@ def tuning_plan(log: FlightLog, peaks: Sequence[Mapping[str, float]] | None = No
         plan = TuningPlan(None, None, None, str(err))
     else:
         validation = validate_closed_loop(log, model)
-        rec = recommend(log.parameters, model, validation=validation, peaks=peaks or ())
+        rec = recommend(log.final_parameters, model, validation=validation, peaks=peaks or ())
         plan = TuningPlan(model, validation, rec)
     _CACHE.append((log, plan))
     del _CACHE[:-4]

@@ -18,7 +18,7 @@ import numpy as np
 from logtool.model import FlightLog
 from logtool.tuning.closed_loop import PlantParams
 from logtool.tuning.data import RateData, rate_data
-from logtool.tuning.fit import HIGHPASS_HZ, LOWPASS_HZ, fit_axis, newey_west
+from logtool.tuning.fit import fit_axis, fit_band, newey_west
 
 AXES = ('roll', 'pitch', 'yaw')
 R2_FLOOR = 0.2          # equation-error R^2 (high-passed) below which an axis is not identified
@@ -119,7 +119,7 @@ class RateModel:
                 'axes': {k: v.to_dict() for k, v in self.axes.items()},
                 'thrust': self.thrust.to_dict(), 'notes': list(self.notes),
                 'rules': {'r2_floor': R2_FLOOR, 'relative_se_max': RELATIVE_SE_MAX,
-                          'fit_band_hz': [HIGHPASS_HZ, LOWPASS_HZ], 'min_air_s': MIN_AIR_S}}
+                          'fit_band_hz': list(fit_band(self.rate_hz)[:2]), 'min_air_s': MIN_AIR_S}}
 
 
 def _not(axis: str, source: str, reason: str, n: int = 0, **known: Any) -> AxisModel:
@@ -153,8 +153,9 @@ def fit_axes(data: RateData) -> dict[str, AxisModel]:
         reason = None
         resolved = data.rate_hz >= MIN_RATE_HZ
         if not np.isfinite(f.r2) or f.r2 < R2_FLOOR:
+            lo, hi, _ = fit_band(data.rate_hz)
             reason = (f'fit R² {f.r2:.2f} below the floor {R2_FLOOR:g} (fit band '
-                      f'{HIGHPASS_HZ:g}-{LOWPASS_HZ:g} Hz): too little excitation or the command '
+                      f'{lo:.2g}-{hi:.2g} Hz): too little excitation or the command '
                       'does not explain the rates')
         elif f.b <= 0:
             reason = (f'b = {f.b:.3g} has the wrong sign: the command and the rate disagree '

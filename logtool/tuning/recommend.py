@@ -175,7 +175,8 @@ def recommend(params: Mapping[str, Any], model: RateModel, *,
     """Proposals for the autopilot of `model` from the log's parameters and its rate model.
 
     Args:
-        params: The log's parameter list (every proposed name is taken from it).
+        params: The log's parameter list (every proposed name is taken from it): the last
+            value of each (`FlightLog.final_parameters`), what the vehicle holds now.
         validation: `validate_closed_loop` output; axes below R2_TARGET get no gain change.
         peaks: Gyro noise peaks (f_hz, width_hz, prominence_db), strongest first.
     """

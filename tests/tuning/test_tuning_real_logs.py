@@ -116,6 +116,24 @@ def test_tune_ardupilot_parm_file_loads(tmp_path) -> None:
     assert bad.exit_code == 2
 
 
+
+def test_tune_current_value_is_the_last_in_the_log() -> None:
+    """ArduPilot learns MOT_THST_HOVER in flight and saves it at disarm (a later PARM record,
+    0.346305 at t = 84.5 s): "current" is that last value, not the first (0.426499)."""
+    log = _open('rrc_hw_quad_goodprop_hover1.BIN')
+    assert log.parameters['MOT_THST_HOVER'] == pytest.approx(0.426499, abs=1e-6)  # first value
+    assert log.final_parameters['MOT_THST_HOVER'] == pytest.approx(0.346305, abs=1e-6)
+    rec = tuning_plan(log).recommendation
+    assert rec is not None
+    hover = {p.name: p for p in rec.proposals}['MOT_THST_HOVER']
+    assert hover.current == pytest.approx(0.346305, abs=1e-6)
+    model = tuning_plan(log).model
+    assert model is not None and model.rate_hz < 12  # gyro logged at 10 Hz
+    reason = model.axes['roll'].reason or ''
+    assert 'fit band 2-4.9 Hz' in reason  # the band used: 2 Hz high-pass up to Nyquist
+    assert model.to_dict()['rules']['fit_band_hz'] == pytest.approx(
+        [min(2.0, 0.2 * model.rate_hz), 0.5 * model.rate_hz])
+
 @pytest.mark.parametrize('name', fixture_logs('.ulg', '.bin', '.px4log', '.tlog'))
 def test_noise_section_states_active_filters(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
     """Every shared log whose parameters enable gyro filters gets them stated."""
