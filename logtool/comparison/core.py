@@ -201,9 +201,11 @@ def _rotor_changes(m: _Measure) -> tuple[list[Change], list[dict]]:
         rest[2] = 0.0 if pat.yaw_ratio > 0 else rest[2]   # yaw coupling belongs to the rotor
         rest_boot[:, 2] = 0.0 if pat.yaw_ratio > 0 else rest_boot[:, 2]
     else:
+        yaw_part = (f'yaw {pat.yaw_ratio:.1f}x its pattern' if np.isfinite(pat.yaw_ratio) else
+                    'yaw ratio not determinable: no roll/pitch change to scale its pattern')
         same.append({'quantity': 'weak_rotor', 'why': (
             f'no single rotor explains the change: {trims} (best rotor {i + 1}: cosine '
-            f'{pat.cosine:.2f}, yaw {pat.yaw_ratio:.1f}x its pattern, thrust '
+            f'{pat.cosine:.2f}, {yaw_part}, thrust '
             f'{-pct(deficit):+.1f} % with 95 % CI {-pct(ci[1]):+.1f} .. {-pct(ci[0]):+.1f} %)')})
         rest, rest_boot = change, boot
     rp = float(np.linalg.norm(rest[:2]))

@@ -74,6 +74,8 @@ def test_shared_log_compared_with_itself_reports_no_change(name: str) -> None:
     path = fixture_log(name)
     result = compare_logs(path, path)
     assert result.changes == [] and result.parameters_changed == {}
+    texts = [str(v) for item in result.unchanged for v in item.values() if isinstance(v, str)]
+    assert texts and not any('nan' in t.lower().split() or 'nanx' in t for t in texts), texts
 
 
 def test_two_different_vehicles_differ_in_identity_and_parameters() -> None:
