@@ -210,6 +210,17 @@ class Flight:
         return self.phases.in_air_mask(self.attitude_t)
 
 
+def unmapped(log: FlightLog) -> str | None:
+    """Why a tabular log has no canonical channels (no mapping file), else None."""
+    if str(getattr(log.source, 'format', '')) != 'tabular' or log.channels:
+        return None
+    how = ('no mapping file' if not log.metadata.get('mapping') else
+           'the mapping file maps no column')
+    guessed = any(i.kind == 'time_unit' for i in log.issues)
+    return (f'the table\'s columns are not mapped to channels ({how}'
+            + ('; the time column was guessed' if guessed else '') + ')')
+
+
 def sustained(t: np.ndarray, cond: np.ndarray, min_s: float,
               bridge_s: float = 0.0) -> list[tuple[float, float]]:
     """Spans (t0, t1) [s] where `cond` holds for at least `min_s`, counting interruptions

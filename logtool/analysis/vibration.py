@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from logtool.analysis.context import Flight
+from logtool.analysis.context import Flight, unmapped
 from logtool.analysis.findings import Finding, span
 from logtool.model import median_rate
 
@@ -111,6 +111,11 @@ def _compute_level(fl: Flight, until: float | None) -> tuple[float, float] | Non
 
 def vibration(fl: Flight, *, until: float | None = None) -> list[Finding]:
     """Vibration level and clipping in the air (before `until` [s], e.g. a crash)."""
+    if why := unmapped(fl.log):
+        return [Finding('vibration_unknown', 'info', 'The log\'s columns are unmapped: give a '
+                        'mapping file with --mapping to analyse it', f'{why}, so no sensor is '
+                        'read (the sensors may well be in the table)', None, confidence=0.9,
+                        section='noise')]
     if not fl.phases.in_air:
         return []
     where = span(fl.phases.in_air[0][0], until or fl.phases.in_air[-1][1])

@@ -367,3 +367,15 @@ def test_few_time_jumps_are_info_and_tlog_gaps_are_radio_dropouts() -> None:
     assert len(found) == 1 and found[0].severity == 'info'
     assert 'telemetry link' in found[0].title and 'SD card' not in found[0].title
     assert 'SD card' in damage.log_damaged(Flight(log, phases))[0].title
+
+
+def test_unmapped_table_says_so_instead_of_missing_sensors() -> None:
+    from logtool.model import FlightLog, SourceInfo
+
+    s = Synthetic()
+    log = FlightLog(SourceInfo('tabular', 'x.csv'), topics=s.log().topics, channels={},
+                    issues=(ImportIssue('time_unit', "no mapping file: time from 't'"),))
+    found = vibration.vibration(Flight(log, s.phases()))
+    assert len(found) == 1 and '--mapping' in found[0].title
+    assert 'time column was guessed' in found[0].evidence
+    assert 'no accelerometer' not in found[0].evidence

@@ -139,3 +139,16 @@ def test_log_damaged_is_info_for_radio_gaps_and_stray_time_stamps(name: str, tit
                if f.code == 'log_damaged']
     assert any(title in f.title for f in damaged), damaged
     assert all(f.severity == 'info' and 'SD card' not in f.title for f in damaged), damaged
+
+
+@pytest.mark.fixture_logs
+@pytest.mark.parametrize('name', ['ddd_quadrotor_model_sitl_iris.csv',
+                                  'crazypad_E9_normal_log00.csv'])
+def test_unmapped_table_points_to_mapping_not_missing_sensors(name: str) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(fixture_log(name))              # no mapping file: no channels
+    found = analyse(log, identify=False, replay=False).findings
+    text = ' '.join(f'{f.title} {f.evidence}' for f in found)
+    assert '--mapping' in text and 'not mapped' in text, found
+    assert 'no accelerometer' not in text, found
