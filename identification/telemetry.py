@@ -19,6 +19,7 @@ from identification.signals import FlightSignals, finite_median
 from logtool.model.timebase import resample
 
 PX4_SITL_RPM_SCALE = 6000.0 * 2.0 * np.pi / 60.0  # rad/s per unit command (6000 rpm magic number)
+POLE_CHECK_RATE = 2.7  # IMU rate / rotor frequency needed: Nyquist 1.35x the rotor line
 MIN_DYNAMIC_RATE_HZ = 20.0  # below this, command or RPM logging cannot resolve T_m ~ 0.05 s
 
 
@@ -100,13 +101,14 @@ def pole_count(sig: FlightSignals, hover: np.ndarray) -> Finding | None:
     if not f_rotor > 0:
         return None
     imu_rate = max(sig.rates.get('gyro', 0.0), sig.rates.get('accel', 0.0))
-    # Nyquist with room for a pole-count error of up to ~35 % above the rotor line
-    if sig.fs < 2.7 * f_rotor or imu_rate < 2.7 * f_rotor:
+    fs = min(sig.fs, imu_rate)
+    if fs < POLE_CHECK_RATE * f_rotor:
         return Finding('pole_count_unchecked',
-                       f'rotor frequency {f_rotor:.0f} Hz is above the IMU Nyquist '
-                       f'({0.5 * min(sig.fs, imu_rate):.0f} Hz on the analysis grid): the RPM '
-                       'scale '
-                       '(motor pole count) cannot be checked against the vibration spectrum')
+                       f'the IMU rate {fs:.0f} Hz (on the analysis grid) is below '
+                       f'{POLE_CHECK_RATE:g}x the rotor frequency {f_rotor:.0f} Hz: its Nyquist '
+                       f'{0.5 * fs:.0f} Hz must reach {0.5 * POLE_CHECK_RATE:g}x the rotor line '
+                       'to see a pole-count error of up to ~35 %, so the RPM scale (motor pole '
+                       'count) cannot be checked against the vibration spectrum')
     x = np.nan_to_num(sig.accel[hover])
     x -= x.mean(axis=0)
     f, p = signal.welch(x, fs=sig.fs, axis=0, nperseg=min(len(x), int(4 * sig.fs)))

@@ -59,3 +59,14 @@ def test_real_motor_rpm_is_not_an_echo_and_rates_are_fine() -> None:
     sig = build_signals(log, 4)
     assert rpm_echo(sig, masks(sig).in_air) is None
     assert logging_rates(sig) == []
+
+
+def test_pole_count_unchecked_states_the_rate_test_it_applies() -> None:
+    """FX450 hovers near 109 Hz rotor frequency; a 250 Hz IMU is below 2.7x that (294 Hz) while
+    the rotor line is under the 125 Hz Nyquist: the text states the real test, not 'above'."""
+    log = synthetic_flight(FX450, duration=20.0, seed=1, hover_only=True)
+    sig = build_signals(log, 4)
+    finding = pole_count(sig, masks(sig).hover)
+    assert finding is not None and finding.code == 'pole_count_unchecked'
+    assert 'is below 2.7x the rotor frequency' in finding.detail, finding.detail
+    assert 'above the IMU Nyquist' not in finding.detail
