@@ -121,6 +121,18 @@ def in_air_signal(log: FlightLog, end: float) -> Signal | None:
     return found
 
 
+def in_air_samples(log: FlightLog) -> int | None:
+    """How many samples the land-detector field that `in_air_signal` reads holds (None when
+    the log has none of IN_AIR_FIELDS; its EV/tabular fallbacks are not counted)."""
+    for topic, name, _ in IN_AIR_FIELDS:
+        key = _topic_key(log, topic)
+        if key is not None and name in log.topics.columns(key):
+            t = np.asarray(log.topics.times(key), dtype=np.float64)
+            if np.isfinite(t).any():
+                return int(np.isfinite(t).sum())
+    return None
+
+
 def _copter_events(log: FlightLog) -> bool:
     """True for an ArduPilot multirotor log with an EV stream (its land detector's events)."""
     return (log.source.autopilot == 'ardupilot' and 'EV' in log.topics

@@ -16,13 +16,15 @@ import numpy as np
 from logtool.model import intervals as iv
 from logtool.model.intervals import Intervals
 from logtool.model.phase_physics import hover_segments, in_air_from_physics, motors_running
-from logtool.model.phase_signals import armed_signal, in_air_signal
+from logtool.model.phase_signals import armed_signal, in_air_samples, in_air_signal
 
 if TYPE_CHECKING:
     from logtool.model.flightlog import FlightLog
 
 GAP_S: Final = 1.0  # a logging gap longer than this [s] is never in-air time
 EDGE_S: Final = 0.5  # a take-off/landing within this [s] of the log's ends is not in the log
+SPARSE_LAND_SAMPLES: Final = 3  # a land detector logged fewer times cannot show a landing
+TUMBLE_S: Final = 2.0  # physics in-air spans this close [s] are one flight (a tumble, a bounce)
 
 
 @dataclass(frozen=True, slots=True)
@@ -125,9 +127,12 @@ def flight_phases(log: FlightLog) -> FlightPhases:
     sources = []
     if armed_sig is not None:
         sources.append(f'armed: {armed_sig[1]}')
-    if air_sig is None:
+    sparse = air_sig is not None and \
+        (in_air_samples(log) or SPARSE_LAND_SAMPLES) < SPARSE_LAND_SAMPLES
+    if air_sig is None or sparse:
         guard = armed_sig[0] if armed_sig is not None else motors_running(log, end)
-        air_sig = in_air_from_physics(log, end, guard)
+        air_sig = in_air_from_physics(log, end, guard) if air_sig is None else \
+            _with_physics(log, end, guard, air_sig)
     if air_sig is not None:
         sources.append(f'in air: {air_sig[1]}')
     if air_sig is None:
@@ -147,3 +152,16 @@ def flight_phases(log: FlightLog) -> FlightPhases:
     return FlightPhases(armed=iv.subtract(armed, gaps), in_air=in_air, takeoffs=takeoffs,
                         landings=landings, hover=hover_segments(log, in_air),
                         source='; '.join(sources), known=True, gaps=gaps)
+
+
+def _with_physics(log: FlightLog, end: float, guard: Intervals | None,
+                  air_sig: tuple[Intervals, str]) -> tuple[Intervals, str]:
+    """A land detector logged only once or twice, cut by physics: motors at idle and no height
+    change end the in-air time it would otherwise hold to the log's end (an sdlog2 LAND record
+    is written on change, so a crash that ends with motors off may never be logged)."""
+    phys = in_air_from_physics(log, end, guard)
+    if phys is None:
+        return air_sig
+    spans = iv.bridge(phys[0], TUMBLE_S)
+    return (iv.intersect(air_sig[0], spans),
+            f'{air_sig[1]} (logged under {SPARSE_LAND_SAMPLES} times) cut by {phys[1]}')

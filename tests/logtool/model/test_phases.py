@@ -26,7 +26,8 @@ AUTOPILOT_IN_AIR = {
     'beastayyg_ap344_pixhawk_log_0036_mechanical_failure.bin': [(3.48, 150.67)],
     'frrs_motor_failure_label_trap.ulg': [(4.4, 42.85)],
     'fsyrh_log_61_2024-2-6.ulg': [(2.39, 76.89)],
-    'px4plot_sample.px4log': [(0.0, 72.33)],                # LAND.Landed 0 in both records
+    # LAND.Landed 0 in its only 2 records (t = 0, 65.9 s): cut by physics at motors off (~66 s)
+    'px4plot_sample.px4log': [(0.0, 66.0)],
     'pyulog_sample_log_small.ulg': [(2.36, 3.51)],
     'pyulog_sample_px4_events.ulg': [(16.74, 28.13)],
     'roboto_test.ulg': [(1.83, 3.53), (5.08, 6.06)],
@@ -35,6 +36,8 @@ AUTOPILOT_IN_AIR = {
     'stifael_14_19_29.ulg': [(44.89, 53.57)],
     'toopazo_firefly_octocoax_log_78_2019-5-30.ulg': [(2.68, 93.59)],
 }
+# Land detector logged under SPARSE_LAND_SAMPLES times: its in-air time is cut by physics.
+SPARSE_LAND = ('px4plot_sample.px4log',)
 # Logs the autopilot says never armed (armed_s == 0) or armed but never took off.
 NEVER_ARMED = ('auterion_corrupt_actuator_armed_wrong_size.ulg', 'danigitman_uavsysid_mav.tlog',
                'px4tools_19_56_46.ulg', 'pyulog_sample.ulg',
@@ -62,7 +65,7 @@ def test_in_air_matches_the_autopilot(name: str) -> None:
     assert len(phases.in_air) == len(expected), phases
     for (a, b), (ea, eb) in zip(phases.in_air, expected, strict=True):
         assert abs(a - ea) <= EDGE_TOL_S and abs(b - eb) <= EDGE_TOL_S, (phases.in_air, expected)
-    assert 'physics' not in phases.source
+    assert ('physics' in phases.source) == (name in SPARSE_LAND)
     assert iv.total(iv.subtract(phases.in_air, phases.armed)) == pytest.approx(0.0, abs=1e-9)
 
 
@@ -297,3 +300,29 @@ def test_interval_algebra() -> None:
     assert iv.bridge(((0.0, 1.0), (1.2, 2.0)), 0.5) == ((0.0, 2.0),)
     assert iv.mask(a, np.array([0.0, 10.0, 15.0, 30.0])).tolist() == [True, True, False, True]
     assert iv.runs(np.array([0.0, 1.0, 2.0, 3.0]), np.array([0, 1, 1, 0]), 5.0) == ((1.0, 3.0),)
+
+
+@pytest.mark.fixture_logs
+def test_sparse_land_detector_is_cut_where_the_motors_stop() -> None:
+    """px4plot: LAND.Landed 0 in its 2 records, crash at 59.5-61 s, motors ~0 from ~66 s: the
+    in-air time ends there (not at the log's end, 72.3 s), a landing the log contains."""
+    phases = _open('px4plot_sample.px4log').phases
+    assert phases.in_air[-1][1] == pytest.approx(66.0, abs=EDGE_TOL_S)
+    assert phases.landings and phases.landings[-1] == pytest.approx(66.0, abs=EDGE_TOL_S)
+    assert len(phases.in_air) == 1          # the tumble (59.4-60.1 s) does not split the flight
+
+
+def test_land_detector_logged_once_does_not_hold_to_the_end() -> None:
+    t = np.arange(0.0, 60.0, 0.1)
+    air = (t > 5.0) & (t < 40.0)
+    cmd = np.where(air, 0.6, 0.0)
+    z = np.where(air, -3.0, 0.0)
+    log = FlightLog(SourceInfo('px4log', 'x.px4log', 'px4', 'quadrotor'), topics={
+        'LAND': pd.DataFrame({'Landed': [0]}, index=pd.Index([0.0], name='t')),
+        'STAT': pd.DataFrame({'ArmS': [2]}, index=pd.Index([0.0], name='t')),
+        'OUT0': pd.DataFrame({'Out0': cmd}, index=pd.Index(t, name='t'))},
+        channels={'motor': make_channel('motor', t, {f'm{i}': cmd for i in range(1, 5)}),
+                  'position': make_channel('position', t, {'x': 0 * t, 'y': 0 * t, 'z': z})})
+    phases = log.phases
+    assert len(phases.in_air) == 1 and phases.in_air[0][1] == pytest.approx(40.0, abs=0.5)
+    assert 'logged under' in phases.source
