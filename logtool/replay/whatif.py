@@ -3,9 +3,10 @@ tracking the logged rate setpoint, with the reconstructed disturbance injected.
 
 Plant: logtool.replay.plant (b, delay, tau per axis). Disturbance: the CFO's unexplained
 acceleration of logtool.replay.observers, injected as d(t) [rad/s^2]. Kernel:
-logtool.replay.whatif_kernel.fly_rate_loop (one loop for every stack). Gains per stack, from the
-plant by the design documents' rules (`tune`), with omega_b the rate-loop bandwidth that leaves
-45 deg phase margin on b/s e^(-s delay)/(1 + s tau) (atan(omega tau) + omega delay = pi/4):
+logtool.control.rate_loop.fly_rate_loop (the one rate-loop kernel, also the tuning
+validation's). Gains per stack, from the plant by the design documents' rules (`tune`), with
+omega_b the rate-loop bandwidth that leaves 45 deg phase margin on b/s e^(-s delay)/(1 + s tau)
+(atan(omega tau) + omega delay = pi/4):
 
 * autopilot ('px4' / 'ardupilot'): the log's own gains and filters (no tuning); on the model it
   validates the model (R^2 of the flown rates against the logged ones);
@@ -43,13 +44,7 @@ from logtool.control.indi import butter2
 from logtool.control.mixer import QUAD_X_MATRIX
 from logtool.control.pid import CascadeGains, RateGains, VelocityGains
 from logtool.control.px4_rate import Px4RateParams
-from logtool.errors import LogtoolError
-from logtool.model.flightlog import FlightLog
-from logtool.replay.inputs import ReplayInputs
-from logtool.replay.metrics import none_if_nan, r2
-from logtool.replay.observers import UnexplainedTorque, unexplained_torque
-from logtool.replay.plant import AXES, RatePlant, identify_rate_plant
-from logtool.replay.whatif_kernel import (
+from logtool.control.rate_loop import (
     KIND_AP,
     KIND_INDI,
     KIND_LADRC,
@@ -60,6 +55,12 @@ from logtool.replay.whatif_kernel import (
     N_CP,
     fly_rate_loop,
 )
+from logtool.errors import LogtoolError
+from logtool.model.flightlog import FlightLog
+from logtool.replay.inputs import ReplayInputs
+from logtool.replay.metrics import none_if_nan, r2
+from logtool.replay.observers import UnexplainedTorque, unexplained_torque
+from logtool.replay.plant import AXES, RatePlant, identify_rate_plant
 
 KINDS: Final = {'px4': KIND_PX4, 'ardupilot': KIND_AP, 'pid': KIND_PID, 'mcc': KIND_MCC,
                 'ladrc': KIND_LADRC, 'mc-ladrc': KIND_MCLADRC, 'indi': KIND_INDI}
@@ -243,12 +244,13 @@ def fly(stack: str, inputs: ReplayInputs, plant: RatePlant, dist: Float2D, known
               else np.full(len(t), 0.5))
     g4, lim4, fap, gap, imax = np.zeros((4, 3)), np.zeros(3), np.zeros((3, 3)), \
         np.zeros((4, 3)), np.zeros(3)
-    dfilt, yaw_fc, i_factor = np.empty(0), 0.0, True
+    dfilt, yaw_fc, i_factor, rate_first = np.empty(0), 0.0, True, False
     if stack == 'px4':
         g4, lim4 = params.gains, params.int_limit
         fc = params.dgyro_cutoff_hz
         dfilt = butter2(fc, fs) if 0 < fc < 0.5 * fs else np.empty(0)
         yaw_fc, i_factor = params.yaw_torque_cutoff_hz, params.generation != 'legacy'
+        rate_first = params.generation != 'v1.12+'
         tuned = _Tuned(np.zeros((3, N_CP)), np.zeros(1), 'log gains')
     elif stack == 'ardupilot':
         gap, fap, imax = params.gains, params.filters, params.imax
@@ -256,17 +258,19 @@ def fly(stack: str, inputs: ReplayInputs, plant: RatePlant, dist: Float2D, known
     else:
         tuned = tune(stack, plant, dt)
     sfilt = butter2(min(30.0, 0.4 * fs), fs)
-    dk = np.round(np.asarray(plant.delay) / dt).astype(np.int64)
+    dk = np.round(np.asarray(plant.delay, np.float64) / dt)    # whole ticks (H's fidelity)
     gpid = tuned.gpid if len(tuned.gpid) > 1 else np.zeros(64)
+    n = len(t)
+    z3 = np.zeros((n, 3))
     out = fly_rate_loop(KINDS[stack], dt, PHYSICS_DIV, sp, np.ascontiguousarray(ang),
                         np.ascontiguousarray(dist), np.ascontiguousarray(known), thrust,
                         np.array(inputs['gyro'][0]), np.asarray(plant.b, np.float64),
                         np.asarray(plant.tau, np.float64), dk, float(plant.u_limit), mixer,
                         QUAD_X_MATRIX, np.array([1.0, MIX_SCALE, MIX_SCALE, MIX_SCALE]),
                         np.ascontiguousarray(g4), np.asarray(lim4, np.float64), i_factor,
-                        float(yaw_fc), dfilt, np.ascontiguousarray(gap),
+                        float(yaw_fc), dfilt, rate_first, np.ascontiguousarray(gap),
                         np.ascontiguousarray(fap), np.asarray(imax, np.float64), gpid,
-                        tuned.cp, sfilt)
+                        tuned.cp, sfilt, np.zeros(n, np.bool_), z3, z3, z3, np.zeros(3))
     return out[:, 0:3], out[:, 3:6], out[:, 6:9], tuned.rule
 
 

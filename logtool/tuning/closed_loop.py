@@ -1,10 +1,12 @@
 """The autopilot's own rate controller closed around the identified rate-loop plant.
 
-Plant per axis (body FRD): dw/dt = b * lag_tau(u)(t - delay) + bias, w being the rate the
-controller sees (so the gyro filters are inside the identified delay and lag). Controllers: PX4
-(`logtool.control.px4_rate.px4_rate_run`, MC_*RATE_* and IMU_DGYRO_CUTOFF) and ArduPilot
-(`logtool.control.ardupilot_rate.acpid_run`, ATC_RAT_*), stepped one tick at a time at the
-loop rate. The torque command is clamped to [-1, 1] (the normalised range of both autopilots).
+The loop is logtool.control.rate_loop.fly_rate_loop (the one rate-loop kernel, shared with the
+what-if flights). Plant per axis (body FRD): dw/dt = b * lag_tau(u)(t - delay) + bias, w being
+the rate the controller sees (so the gyro filters are inside the identified delay and lag).
+Controllers: PX4 (`logtool.control.px4_rate.px4_rate_step`, MC_*RATE_* and IMU_DGYRO_CUTOFF)
+and ArduPilot (`logtool.control.ardupilot_rate.acpid_step`, ATC_RAT_*), stepped one tick at a
+time at the loop rate. The torque command is clamped to [-1, 1] (the normalised range of both
+autopilots).
 Where `hold` is True (on the ground) the plant follows the logged rates and the integrators do not
 run, so every in-air window starts from the logged state.
 
@@ -21,14 +23,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
 
 from logtool._typing import Float1D, Float2D
-from logtool.control.ardupilot_rate import ArdupilotRateParams, acpid_run
-from logtool.control.indi import biquad, biquad_init, butter2
-from logtool.control.px4_rate import Px4RateParams, param_float, px4_rate_run
+from logtool.control.ardupilot_rate import ArdupilotRateParams
+from logtool.control.indi import butter2
+from logtool.control.px4_rate import Px4RateParams, param_float
+from logtool.control.rate_loop import KIND_AP as KIND_ARDUPILOT
+from logtool.control.rate_loop import KIND_PX4, N_CP, fly_rate_loop
 
-KIND_PX4, KIND_ARDUPILOT = 0, 1
+__all__ = ['KIND_ARDUPILOT', 'KIND_PX4', 'LoopController', 'PlantParams', 'fly', 'loop_rate_hz']
 
 
 @dataclass(frozen=True, slots=True)
@@ -84,97 +87,6 @@ class LoopController:
                    att)
 
 
-@njit(cache=True)
-def _fly(kind: int, sp: np.ndarray, w_log: np.ndarray, u_log: np.ndarray, hold: np.ndarray,
-         dt: float, b: np.ndarray, delay: np.ndarray, tau: np.ndarray, bias: np.ndarray,
-         gains: np.ndarray, extra: np.ndarray, imax: np.ndarray, i_factor: bool,
-         dcoef: np.ndarray, filter_rate_first: bool, yaw_tq_hz: float,
-         w_noise: np.ndarray, dist: np.ndarray, att_gain: np.ndarray) -> np.ndarray:
-    """Fly n ticks; returns (n, 6): simulated rate (3) and torque command (3)."""
-    n = sp.shape[0]
-    out = np.empty((n, 6))
-    nbuf = int(np.max(delay) / dt) + 3
-    buf = np.zeros((nbuf, 3))
-    lag = np.zeros(3)
-    w = w_log[0].copy()
-    integ = np.zeros(3)
-    ap_state = np.zeros((4, 3))
-    ds = np.zeros((3, 2))
-    prev = w.copy()
-    yaw_f = u_log[0, 2]
-    use_d = dcoef.shape[0] == 5
-    w1 = np.empty((1, 3))
-    sp1 = np.empty((1, 3))
-    wd1 = np.zeros((1, 3))
-    dts1 = np.array([dt])
-    frz1 = np.zeros(1, np.bool_)
-    zero13 = np.zeros((1, 3))
-    alpha_yaw = dt / (dt + 1.0 / (2.0 * np.pi * yaw_tq_hz)) if yaw_tq_hz > 0 else 1.0
-    started = False
-    ang = np.zeros(3)
-    for k in range(n):
-        if hold[k]:
-            for j in range(3):
-                w[j] = w_log[k, j]
-                lag[j] = u_log[k, j]
-                for i in range(nbuf):
-                    buf[i, j] = u_log[k, j]
-            integ[:] = 0.0
-            ap_state[:] = 0.0
-            ang[:] = 0.0
-            started = False
-            yaw_f = u_log[k, 2]
-        for j in range(3):
-            w1[0, j] = w[j] + w_noise[k, j]
-            sp1[0, j] = sp[k, j] - att_gain[j] * ang[j]
-        # rate derivative as the firmware forms it (difference then filter, or the reverse)
-        for j in range(3):
-            x = w1[0, j]
-            if not started and use_d:
-                biquad_init(x if filter_rate_first else 0.0, dcoef, ds[j])
-            if filter_rate_first:
-                xf = biquad(x, dcoef, ds[j]) if use_d else x
-                wd1[0, j] = (xf - prev[j]) / dt if started else 0.0
-                prev[j] = xf
-            else:
-                d = (x - prev[j]) / dt if started else 0.0
-                prev[j] = x
-                wd1[0, j] = biquad(d, dcoef, ds[j]) if use_d else d
-        frz1[0] = hold[k]
-        if kind == 0:
-            o = px4_rate_run(w1, sp1, wd1, dts1, frz1, zero13, False, gains, extra[0],
-                             i_factor, 0.0, integ)
-            u = o[0, :3].copy()
-            yaw_f = yaw_f + alpha_yaw * (u[2] - yaw_f)
-            u[2] = yaw_f
-        else:
-            o = acpid_run(sp1, w1, dts1, gains, extra, imax, zero13, False, frz1, ap_state,
-                          started)
-            u = o[0, :3].copy()
-        started = True
-        for j in range(3):
-            u[j] = min(max(u[j], -1.0), 1.0)
-        # delay line at the loop rate (fractional delay by linear interpolation)
-        for i in range(nbuf - 1, 0, -1):
-            for j in range(3):
-                buf[i, j] = buf[i - 1, j]
-        for j in range(3):
-            buf[0, j] = u[j] if not hold[k] else u_log[k, j]
-        for j in range(3):
-            pos = delay[j] / dt
-            i0 = int(pos)
-            fr = pos - i0
-            ud = (1.0 - fr) * buf[i0, j] + fr * buf[i0 + 1, j]
-            a = 1.0 - np.exp(-dt / tau[j]) if tau[j] > 1e-6 else 1.0
-            lag[j] += a * (ud - lag[j])
-            out[k, j] = w[j]
-            out[k, 3 + j] = u[j]
-            if not hold[k]:
-                ang[j] += dt * (w[j] - w_log[k, j])
-                w[j] += dt * (b[j] * lag[j] + bias[j] + dist[k, j])
-    return out
-
-
 def loop_rate_hz(params: Mapping[str, float | int | str], autopilot: str, log_rate: float) -> float:
     """Rate the closed loop runs at [Hz]: the autopilot's loop rate, within [2 x log rate, 1000]."""
     key = 'SCHED_LOOP_RATE' if autopilot == 'ardupilot' else 'IMU_GYRO_RATEMAX'
@@ -224,12 +136,21 @@ def fly(controller: LoopController, plant: PlantParams, t: Float1D, setpoint: Fl
     wn = np.zeros((len(tl), 3)) if noise is None else np.ascontiguousarray(noise, np.float64)
     dist = (np.zeros((len(tl), 3)) if disturbance is None
             else np.ascontiguousarray(disturbance[idx], np.float64))
-    out = _fly(controller.kind, sp, wl, ul, hl, dt, np.asarray(plant.b, np.float64),
-               np.clip(np.asarray(plant.delay, np.float64), 0.0, 0.5),
-               np.asarray(plant.tau, np.float64), np.asarray(plant.bias, np.float64),
-               np.ascontiguousarray(controller.gains, np.float64),
-               np.ascontiguousarray(controller.extra, np.float64),
-               np.asarray(controller.imax, np.float64), controller.i_factor, dcoef,
-               controller.filter_rate_first, controller.yaw_tq_hz, wn, dist,
-               np.asarray(controller.att_gain, np.float64))
-    return tl, out[:, :3], out[:, 3:]
+    n = len(tl)
+    px4 = controller.kind == KIND_PX4
+    z43, z33, z3 = np.zeros((4, 3)), np.zeros((3, 3)), np.zeros(3)
+    gains = np.ascontiguousarray(controller.gains, np.float64)
+    extra = np.ascontiguousarray(controller.extra, np.float64)
+    delay = np.clip(np.asarray(plant.delay, np.float64), 0.0, 0.5)
+    out = fly_rate_loop(
+        controller.kind, dt, 1, sp, np.zeros((n, 3)),
+        np.ascontiguousarray(dist + np.asarray(plant.bias, np.float64)), np.zeros((n, 3)),
+        np.zeros(n), wl[0].copy(), np.asarray(plant.b, np.float64),
+        np.asarray(plant.tau, np.float64), delay / dt, 1.0, False, np.zeros((4, 4)),
+        np.zeros(4), gains if px4 else z43, extra[0].copy() if px4 else z3,
+        controller.i_factor, controller.yaw_tq_hz if px4 else 0.0, dcoef,
+        controller.filter_rate_first, z43 if px4 else gains, z33 if px4 else extra,
+        np.asarray(controller.imax, np.float64), np.zeros(64), np.zeros((3, N_CP)),
+        np.array([1.0, 0.0, 0.0, 1.0, 0.0]), hl, wl, ul, wn,
+        np.asarray(controller.att_gain, np.float64))
+    return tl, out[:, :3], out[:, 6:9]

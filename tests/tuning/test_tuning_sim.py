@@ -147,7 +147,8 @@ def test_proposed_gains_improve_a_bad_start(factor: float, suffix: str, tmp_path
     changed = {p.name: p.proposed for p in rec.proposals if p.changed}
     rate_p = {'MC_ROLLRATE_P', 'MC_PITCHRATE_P', 'ATC_RAT_RLL_P', 'ATC_RAT_PIT_P'}
     if factor < 1.0:   # a timid start: the proposal must raise the rate P
-        assert any(changed.get(k, 0.0) > log.parameters[k] for k in rate_p), rec.proposals
+        assert any(changed.get(k, 0.0) > log.parameters.get(k, np.inf) for k in rate_p), \
+            rec.proposals     # (a set: only the autopilot's own names are in the log)
     after = simulate(frame, cfg, gains=_from_px4(bad, frame, _to_px4({**_px4_params(bad, frame),
                                                                        **named, **changed})))
     assert np.all(np.isfinite(after.state)) and np.max(np.abs(after.state[:, 10:13])) < 10.0

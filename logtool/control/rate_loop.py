@@ -1,16 +1,27 @@
-"""The one closed-loop kernel of the what-if flights: controller, observer, allocation, plant.
+"""The one closed-loop rate-loop kernel: controller, observer, allocation, per-axis plant.
 
-Per control tick (dt), all three axes (roll, pitch, yaw; FRD):
+Used by the tuning validation (logtool.tuning.closed_loop.fly, the autopilot's own controller
+on the identified plant) and the what-if flights (logtool.replay.whatif.fly, every stack).
 
-1. measurement: rate omega and its body-axis integral theta from the plant;
-2. controller (one of KIND_*), each a kernel of logtool.control stepped once:
+Per control tick (dt), all three axes (roll, pitch, yaw; body FRD):
+
+1. measurement: rate omega (+ optional measurement noise) and its body-axis integral theta;
+   the rate derivative as the firmware forms it (difference then the D biquad, or the biquad
+   on the rate then the difference: PX4 before v1.12);
+2. attitude loop to first order: setpoint sp - att_gain * a, a = integral(omega - w_log) dt
+   (the logged setpoint came from the logged attitude; att_gain 0 turns it off);
+3. controller (one of KIND_*), each a kernel of logtool.control stepped once:
    px4_rate_step, acpid_step, rate_step (002), mcc2_step (000), ladrc_step (001),
    indi_base (003, with the identified effectiveness b instead of the vane model);
-3. allocation: per-axis clip to +-u_limit and, for a quad-X, mix_quad_x (PX4's priorities:
+4. allocation: per-axis clip to +-u_limit and, for a quad-X, mix_quad_x (PX4's priorities:
    roll/pitch first, then collective, yaw shed last) around the logged collective;
-4. observer update with the command really applied (cfo2_update, leso_update);
-5. plant (logtool.replay.plant): delay buffer, first-order actuator lag, omega' = b u_a + d,
-   integrated in `div` forward-Euler sub-steps.
+5. observer update with the command really applied (cfo2_update, leso_update);
+6. plant: delay line (fractional delay, linear interpolation), first-order actuator lag,
+   omega' = b u_a + d, integrated in `div` forward-Euler sub-steps.
+
+Where `hold` is True (on the ground) the plant follows the logged rate and command, the
+integrators do not run and the controller state is reset, so each in-air window starts from
+the logged state.
 """
 
 from __future__ import annotations
@@ -43,28 +54,34 @@ def fly_rate_loop(kind: int, dt: float, div: int, sp: np.ndarray, ang_sp: np.nda
                   dist: np.ndarray, known: np.ndarray, thrust: np.ndarray, omega0: np.ndarray,
                   b: np.ndarray, tau: np.ndarray, dk: np.ndarray, u_lim: float, use_mix: bool,
                   mix_m: np.ndarray, mix_g: np.ndarray, g4: np.ndarray, lim4: np.ndarray,
-                  i_factor: bool, yaw_fc: float, dfilt: np.ndarray, gap: np.ndarray,
-                  fap: np.ndarray, imax: np.ndarray, gpid: np.ndarray, cp: np.ndarray,
-                  sfilt: np.ndarray) -> np.ndarray:
+                  i_factor: bool, yaw_fc: float, dfilt: np.ndarray, filter_rate_first: bool,
+                  gap: np.ndarray, fap: np.ndarray, imax: np.ndarray, gpid: np.ndarray,
+                  cp: np.ndarray, sfilt: np.ndarray, hold: np.ndarray, w_log: np.ndarray,
+                  u_log: np.ndarray, w_noise: np.ndarray, att_gain: np.ndarray) -> np.ndarray:
     """Fly len(sp) ticks of `kind`; returns (n, N_OUT).
 
     Args:
         sp, ang_sp: Rate setpoint [rad/s] and its integral [rad], (n, 3).
         dist: Disturbance acceleration [rad/s^2] (n, 3); known: MC-LADRC's w0 [unit cmd].
         thrust: Collective [0, 1] for the mixer (n,). b, tau, dk: plant effectiveness
-            [rad/s^2/unit], lag [s], delay [ticks] (3,). dfilt: PX4 D-term biquad (5,) or
-            empty; sfilt: INDI synchronous biquad (5,).
+            [rad/s^2/unit], lag [s], delay [ticks, fractional] (3,). dfilt: D-term biquad (5,)
+            or empty; sfilt: INDI synchronous biquad (5,).
+        hold: (n,) bool, plant and controller follow w_log / u_log (n, 3) there.
+        w_noise: (n, 3) [rad/s] added to what the controller sees. att_gain: (3,) [1/s].
     """
     n = sp.shape[0]
     out = np.zeros((n, N_OUT))
     w = omega0.copy()
-    w_prev = omega0.copy()
+    prev = omega0.copy()
     th = np.zeros(3)
+    ang = np.zeros(3)
     ua = np.zeros(3)                 # actuator state
-    nbuf = int(dk.max()) + 1
+    nbuf = int(dk.max()) + 2
     buf = np.zeros((nbuf, 3))
     u = np.zeros(3)
     uapp = np.zeros(3)
+    wm = np.zeros(3)
+    spk = np.zeros(3)
     wdot = np.zeros(3)
     raw = np.zeros(3)
     zero3 = np.zeros(3)
@@ -83,40 +100,63 @@ def fly_rate_loop(kind: int, dt: float, div: int, sp: np.ndarray, ang_sp: np.nda
     fu = np.zeros((3, 2))
     sigma = np.zeros(4)
     sig = np.zeros(4)
-    tq = np.zeros(3)
     use_d = dfilt.shape[0] == 5
     for a in range(3):
         zh[a, 0] = sp[0, a]
         zc[a, 0] = w[a]
-        vt[a, 0] = 0.0
         zo[a, 1] = w[a]
-        if use_d:
-            biquad_init(0.0, dfilt, fd[a])
         biquad_init(0.0, sfilt, fs[a])
         biquad_init(0.0, sfilt, fu[a])
+    started = False
     hp = dt / div
     for k in range(n):
+        if hold[k]:
+            for a in range(3):
+                w[a] = w_log[k, a]
+                ua[a] = u_log[k, a]
+                for i in range(nbuf):
+                    buf[i, a] = u_log[k, a]
+            st4[:] = 0.0
+            st4[3] = u_log[k, 2]     # yaw torque filter starts from the logged command
+            st4[4] = 1.0
+            stap[:] = 0.0
+            spid[:] = 0.0
+            ang[:] = 0.0
+            started = False
         for a in range(3):
-            raw[a] = (w[a] - w_prev[a]) / dt
-            wdot[a] = biquad(raw[a], dfilt, fd[a]) if use_d else raw[a]
-            w_prev[a] = w[a]
+            wm[a] = w[a] + w_noise[k, a]
+            spk[a] = sp[k, a] - att_gain[a] * ang[a]
+        # rate derivative as the firmware forms it (difference then filter, or the reverse)
+        for a in range(3):
+            x = wm[a]
+            if not started and use_d:
+                biquad_init(x if filter_rate_first else 0.0, dfilt, fd[a])
+            if filter_rate_first:
+                xf = biquad(x, dfilt, fd[a]) if use_d else x
+                raw[a] = (xf - prev[a]) / dt if started else 0.0
+                wdot[a] = raw[a]
+                prev[a] = xf
+            else:
+                raw[a] = (x - prev[a]) / dt if started else 0.0
+                prev[a] = x
+                wdot[a] = biquad(raw[a], dfilt, fd[a]) if use_d else raw[a]
         if kind == KIND_PX4:
-            px4_rate_step(st4, w, sp[k], wdot, dt, False, zero3, False, g4, lim4, i_factor, yaw_fc,
-                          o15)
+            px4_rate_step(st4, wm, spk, wdot, dt, hold[k], zero3, False, g4, lim4, i_factor,
+                          yaw_fc, o15)
             for a in range(3):
                 u[a] = o15[a]
         elif kind == KIND_AP:
-            acpid_step(stap, sp[k], w, dt, gap, fap, imax, zero3, False, False, o15)
+            acpid_step(stap, spk, wm, dt, gap, fap, imax, zero3, False, hold[k], o15)
             for a in range(3):
                 u[a] = o15[a]
         elif kind == KIND_PID:
-            rate_step(gpid, spid, w, sp[k], dt, u)
+            rate_step(gpid, spid, wm, spk, dt, u)
             spid[S_INIT] = 1.0
         elif kind == KIND_MCC:
             for a in range(3):
                 c = cp[a]
                 hg = c[1:3]
-                u[a], _ = mcc2_step(zh[a], zc[a], sp[k, a], w[a], hg, c[3], b[a], c[0], -u_lim,
+                u[a], _ = mcc2_step(zh[a], zc[a], spk[a], wm[a], hg, c[3], b[a], c[0], -u_lim,
                                     u_lim, dt, hb)
         elif kind in (KIND_LADRC, KIND_MCLADRC):
             for a in range(3):
@@ -128,7 +168,8 @@ def fly_rate_loop(kind: int, dt: float, div: int, sp: np.ndarray, ang_sp: np.nda
             for a in range(3):
                 ws = biquad(raw[a], sfilt, fs[a])
                 us = biquad(ua[a], sfilt, fu[a])
-                u[a] = indi_base(ws, us, b[a]) + cp[a, 0] * (sp[k, a] - w[a]) / b[a]
+                u[a] = indi_base(ws, us, b[a]) + cp[a, 0] * (spk[a] - wm[a]) / b[a]
+        started = True
         sat = 0.0
         for a in range(3):
             v = min(max(u[a], -u_lim), u_lim)
@@ -143,7 +184,7 @@ def fly_rate_loop(kind: int, dt: float, div: int, sp: np.ndarray, ang_sp: np.nda
         if kind == KIND_MCC:
             for a in range(3):
                 c = cp[a]
-                cfo2_update(zc[a], w[a], uapp[a], c[3], c[4], b[a], dt)
+                cfo2_update(zc[a], wm[a], uapp[a], c[3], c[4], b[a], dt)
         elif kind in (KIND_LADRC, KIND_MCLADRC):
             for a in range(3):
                 wo = cp[a, 4]
@@ -156,16 +197,22 @@ def fly_rate_loop(kind: int, dt: float, div: int, sp: np.ndarray, ang_sp: np.nda
             out[k, 6 + a] = uapp[a]
             out[k, 10 + a] = th[a]
         out[k, 9] = sat
-        # plant: delay line (ring buffer), actuator lag, rigid rate axis
+        # plant: delay line (ring buffer, fractional delay), actuator lag, rigid rate axis
         slot = k % nbuf
         for a in range(3):
-            buf[slot, a] = uapp[a]
+            buf[slot, a] = u_log[k, a] if hold[k] else uapp[a]
         for a in range(3):
-            ud = buf[(k - dk[a]) % nbuf, a] if k >= dk[a] else 0.0
-            al = 1.0 - np.exp(-hp / tau[a]) if tau[a] > 0 else 1.0
+            i0 = int(dk[a])
+            fr = dk[a] - i0
+            ud = ((1.0 - fr) * buf[(k - i0) % nbuf, a]
+                  + fr * buf[(k - i0 - 1) % nbuf, a])
+            al = 1.0 - np.exp(-hp / tau[a]) if tau[a] > 1e-6 else 1.0
+            if hold[k]:
+                ua[a] += al * (ud - ua[a])
+                continue
+            ang[a] += dt * (w[a] - w_log[k, a])
             for _ in range(div):
                 ua[a] += al * (ud - ua[a])
-                tq[a] = b[a] * ua[a] + dist[k, a]
-                w[a] += hp * tq[a]
+                w[a] += hp * (b[a] * ua[a] + dist[k, a])
                 th[a] += hp * w[a]
     return out
