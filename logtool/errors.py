@@ -53,7 +53,9 @@ class ImportIssue:
     """One piece of damage found while importing, kept with the log as data.
 
     Attributes:
-        kind: 'truncated', 'corrupt', 'dropout', 'time_jump', 'skipped_topic' or 'decode'.
+        kind: 'truncated', 'corrupt', 'dropout', 'time_jump', 'skipped_topic', 'decode' or
+            'clamped' (not damage: a time outside the log moved to its edge, e.g. a PX4
+            message queued before the logger started placed at t = 0).
         detail: One sentence a person can read.
         topic: The topic it concerns, if one.
         t: Time [s] from log start where it happened, if known.

@@ -111,8 +111,8 @@ class UlogReader:
             software=_px4_version(info), hardware=hw)
         event = ({c: topics.column('event', c) for c in topics.columns('event')}, topics.times(
             'event')) if 'event' in topics else (None, None)
-        messages = merge_messages(_messages(ulog, t0),
-                                  event_messages(*event, ulog.info_multiple, issues))
+        messages = _from_start(merge_messages(_messages(ulog, t0), event_messages(
+            *event, ulog.info_multiple, issues)), issues)
         return FlightLog(source=source, topics=topics, parameters=params, channels=channels,
                          messages=messages, issues=tuple(issues),
                          metadata={'info': dict(info), 'default_parameters': {
@@ -220,4 +220,23 @@ def _messages(ulog: UlogFile, t0: int) -> pd.DataFrame:
     logged.sort(key=lambda m: m.timestamp)
     t = np.array([(int(m.timestamp) - t0) * 1e-6 for m in logged], dtype=np.float64)
     return make_messages(t, [_LEVELS.get(m.log_level, 'info') for m in logged], 'logged_message',
-                         [m.message for m in logged])
+                         [m.message.strip() for m in logged])  # PX4 texts can end in a tab
+
+
+def _from_start(messages: pd.DataFrame, issues: list[ImportIssue]) -> pd.DataFrame:
+    """Messages stamped before the log start placed at t = 0, with one issue.
+
+    t0 stays the header time stamp (the logger's start, the time base of every topic and of
+    pyulog), so topic times are unchanged; a text or event PX4 queued before the logger started
+    (e.g. 'Kill-switch disengaged' at boot) cannot be before the start of the log.
+    """
+    t = messages.index.to_numpy(np.float64)
+    early = t < 0
+    if not early.any():
+        return messages
+    issues.append(ImportIssue('clamped', f'{int(early.sum())} message(s) stamped before the '
+                              f'log start (earliest {t[early].min():.3f} s, queued before the '
+                              'logger started) placed at t = 0', topic='messages', t=0.0))
+    out = messages.copy()
+    out.index = pd.Index(np.maximum(t, 0.0), name=messages.index.name)
+    return out

@@ -59,7 +59,7 @@ def event_messages(columns: dict[str, np.ndarray] | None, t: np.ndarray | None,
                     line = f'[event {event.name()} ID {event_id}: undecodable message]'
         times.append(t[i])
         sev.append(int(levels[i]))
-        text.append(line)
+        text.append(line.strip())  # PX4 event texts can end in a tab ('...Low battery\t')
     return make_messages(np.asarray(times, dtype=np.float64), syslog_severity(sev), SOURCE, text)
 
 

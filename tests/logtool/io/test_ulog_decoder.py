@@ -182,12 +182,32 @@ def test_px4_events_become_messages_as_pyulog_decodes_them() -> None:
     px4.set_default_json_definitions_cb(lambda _has_default: None)  # never download
     ref = px4.get_logged_events(ref_log)
     assert len(events) == len(ref) > 0
-    assert events['text'].tolist() == [r[2] for r in ref]
+    assert events['text'].tolist() == [r[2].strip() for r in ref]  # PX4 texts end in a tab
     assert events['severity'].tolist() == [r[1].lower() for r in ref]
-    np.testing.assert_allclose(events.index.to_numpy(),
-                               [(int(r[0]) - ref_log.start_timestamp) * 1e-6 for r in ref],
-                               atol=1e-9)
+    np.testing.assert_allclose(events.index.to_numpy(),   # before the log start: at t = 0
+                               [max((int(r[0]) - ref_log.start_timestamp) * 1e-6, 0.0)
+                                for r in ref], atol=1e-9)
     assert (log.messages['source'] == 'logged_message').any()
+
+
+@pytest.mark.parametrize('name', ['toopazo_firefly_octocoax_log_78_2019-5-30.ulg',
+                                  'fsyrh_log_61_2024-2-6.ulg', 'auterion_quadrotor_local.ulg'])
+def test_messages_start_at_the_log_start_and_have_no_trailing_whitespace(name: str) -> None:
+    """t0 stays the header time stamp (topic times as pyulog's); a message PX4 queued before
+    the logger started (toopazo: -18.67 s, fsyrh: -25.31 s) is placed at t = 0 with one
+    'clamped' issue (not damage); event and logged texts lose PX4's trailing tab."""
+    path = fixture_log(name)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(path)
+    t = log.messages.index.to_numpy()
+    assert len(t) and t.min() >= 0.0 and np.all(np.diff(t) >= 0)
+    assert all(text == text.strip() for text in log.messages['text'])
+    clamped = [i for i in log.issues if i.kind == 'clamped']
+    assert len(clamped) == 1 and clamped[0].t == 0.0 and 'before the log start' in \
+        clamped[0].detail
+    ref = _pyulog(path.read_bytes())
+    assert min(int(m.timestamp) for m in ref.logged_messages) < ref.start_timestamp
 
 
 def test_short_flag_bits_message_is_corrupt_as_pyulog() -> None:
