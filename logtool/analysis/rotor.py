@@ -10,6 +10,12 @@ g_i = [(A^T A)^-1 a_i] (roll, pitch, yaw), i.e. toward that rotor on all three t
 (on a quad X: |a_r| = |a_p| = |a_y| = d / 4). The rotor whose signature g_i points along the
 measured trims with a cosine >= 0.9 is the weak one, with d the extra command it needs.
 
+Onset: a rotor damaged in flight steps up its share of the collective (command / mean command)
+at the damage. A single change-point in the steady-hover share (0.5 s means; the split with
+the least squared error, a step up of at least WEAK_MIN_EXTRA and STEP_SIGMA times the scatter)
+marks it; the onset time is where the in-air share first crosses half-way up the step, and the
+deficit is sized from the hover after it only (a mean across the onset would dilute it).
+
 Thrust deficit: the weak rotor gives the same thrust as the others at its higher command, so
 1 - deficit = f(s_h) / f(s_h + d) with f = (C_r s + w_b)^2 when the motor map is known
 (airframe file or identification), else f = s^2 (rotor speed proportional to command).
@@ -26,6 +32,9 @@ MIN_HOVER_S = 5.0      # steady hover needed for a trim [s]
 WEAK_COSINE = 0.9      # trim direction must match one rotor's signature this closely
 WEAK_MIN_EXTRA = 0.025  # extra command of the weak rotor, fraction of the hover command
 TRIM_NOTE = 0.03       # a CG or yaw trim above 3 % of the collective is worth a look
+BIN_S = 0.5            # share averaged over bins of this length [s] for the change-point
+MIN_SIDE_S = 2.5       # steady hover needed on each side of a change-point [s]
+STEP_SIGMA = 4.0       # a share step must exceed this many bin scatters
 
 
 def layout_matrix(rotors) -> np.ndarray:
@@ -69,15 +78,67 @@ def thrust_ratio(s_h: float, s_w: float, airframe) -> tuple[float, str]:
     return (s_h / s_w) ** 2, 'rotor speed taken proportional to command'
 
 
-def hover_trim(fl: Flight) -> tuple[np.ndarray, np.ndarray, float, tuple[float, float]] | None:
-    """(mean commands, trim coefficients, hover seconds, span) over the steady hover."""
+def _hover(fl: Flight) -> np.ndarray:
+    """Steady-hover mask on the motor times, finite commands only."""
+    return fl.phases.hover_mask(fl.motor_t) & np.all(np.isfinite(fl.motor), axis=1)
+
+
+def share_onset(fl: Flight) -> tuple[int, float] | None:
+    """(motor index 0-based, onset time [s]) of the largest step up in one rotor's share of
+    the collective over the steady hover, or None when no share steps."""
+    if not fl.has_motors or fl.motor.shape[1] < 4:
+        return None
+    t, m = fl.motor_t, fl.motor
+    hover = _hover(fl)
+    if hover.sum() < 10:
+        return None
+    collective = np.mean(m, axis=1)
+    share = m / np.where(collective > 0.05, collective, np.nan)[:, None]
+    ok = hover & np.all(np.isfinite(share), axis=1)
+    bins = np.floor(t[ok] / BIN_S).astype(np.int64)
+    keys, inv, counts = np.unique(bins, return_inverse=True, return_counts=True)
+    if len(keys) < 2 * MIN_SIDE_S / BIN_S:
+        return None
+    means = np.stack([np.bincount(inv, share[ok][:, j]) / counts for j in range(m.shape[1])], 1)
+    bt = (keys + 0.5) * BIN_S
+    n = len(keys)
+    side = round(MIN_SIDE_S / BIN_S)
+    c1, c2 = np.cumsum(means, 0), np.cumsum(means**2, 0)
+    k = np.arange(side, n - side + 1)          # split before bin k
+    if not len(k):
+        return None
+    mu1, mu2 = c1[k - 1] / k[:, None], (c1[-1] - c1[k - 1]) / (n - k)[:, None]
+    sse = (c2[k - 1] - k[:, None] * mu1**2) + (c2[-1] - c2[k - 1] - (n - k)[:, None] * mu2**2)
+    best = np.argmin(sse, axis=0)             # per motor
+    step = mu2[best, np.arange(m.shape[1])] - mu1[best, np.arange(m.shape[1])]
+    scatter = np.sqrt(np.maximum(sse[best, np.arange(m.shape[1])], 0.0) / max(n - 2, 1))
+    score = np.where((step >= WEAK_MIN_EXTRA) & (step >= STEP_SIGMA * scatter), step, -np.inf)
+    i = int(np.argmax(score))
+    if not np.isfinite(score[i]):
+        return None
+    j = int(k[best[i]])
+    last_before, first_after = bt[j - 1], bt[j]
+    half = mu1[best[i], i] + 0.5 * step[i]
+    inside = (t >= last_before - BIN_S) & (t <= first_after) & np.isfinite(share[:, i])
+    smooth = np.convolve(np.nan_to_num(share[:, i], nan=half), np.ones(5) / 5, mode='same')
+    up = np.flatnonzero(inside & (smooth >= half))
+    onset = float(t[up[0]]) if len(up) else float(first_after - 0.5 * BIN_S)
+    return i, onset
+
+
+def hover_trim(fl: Flight, since: float | None = None,
+               ) -> tuple[np.ndarray, np.ndarray, float, tuple[float, float]] | None:
+    """(mean commands, trim coefficients, hover seconds, span) over the steady hover (from
+    `since` [s] on, if given: then MIN_SIDE_S of hover is enough)."""
     if not fl.has_motors or fl.rotors is None or not fl.live.all():
         return None
     t = fl.motor_t
-    hover = fl.phases.hover_mask(t) & np.all(np.isfinite(fl.motor), axis=1)
+    hover = _hover(fl)
+    if since is not None:
+        hover &= t >= since
     spans = sustained(t, hover, 1.0)
     seconds = sum(b - a for a, b in spans)
-    if seconds < MIN_HOVER_S:
+    if seconds < (MIN_HOVER_S if since is None else MIN_SIDE_S):
         return None
     mean = np.mean(fl.motor[hover], axis=0)
     coef = split_trim(fl.rotors, mean)
@@ -91,6 +152,12 @@ def weak_rotor(fl: Flight) -> list[Finding]:
     got = hover_trim(fl)
     if got is None:
         return []
+    onset = share_onset(fl)
+    after = hover_trim(fl, since=onset[1]) if onset is not None else None
+    if after is not None:
+        got = after
+    else:
+        onset = None
     mean, coef, seconds, where = got
     c, trim = float(coef[0]), coef[1:]
     if c <= 0.05:
@@ -111,11 +178,17 @@ def weak_rotor(fl: Flight) -> list[Finding]:
         ratio, model = thrust_ratio(s_h, s_h + d, fl.airframe)
         deficit = 1.0 - ratio
         conf = float(np.clip((cos[i] - 0.8) / 0.2, 0.3, 0.95)) * (1.0 if 'map' in model else 0.8)
+        since = onset is not None and onset[0] == i
+        head = f' from {onset[1]:.1f} s' if since else ''
+        when = (f' from {onset[1]:.1f} s (its share of the collective steps up there; '
+                'sized on the hover after it)' if since else '')
         return [Finding(
-            'weak_rotor', 'should_change', f'Rotor {i + 1} is weak: about {100 * deficit:.0f} % '
-            'less thrust than its command should give (check its propeller and motor)',
+            'weak_rotor', 'should_change', f'Rotor {i + 1} is weak{head}: '
+            f'about {100 * deficit:.0f} % less thrust than its command should give (check its '
+            'propeller and motor)',
             f'{base}; all three trims point at rotor {i + 1} (cosine {cos[i]:.2f}): it needs '
-            f'{100 * d / s_h:.1f} % more command than the others ({model})', span(*where),
+            f'{100 * d / s_h:.1f} % more command than the others ({model}){when}',
+            span(onset[1], where[1]) if since else span(*where),
             motor=i + 1, confidence=conf, section='actuators', plot='motor')]
     findings = []
     rp = float(np.linalg.norm(trim[:2])) / c

@@ -153,3 +153,24 @@ def test_weak_rotor_estimates_a_10_percent_deficit(study) -> None:
         assert f.title.startswith(f'Rotor {truth["motor"]} is weak')
         deficit = float(f.title.split('about ')[1].split(' %')[0]) / 100
         assert deficit == pytest.approx(0.10, abs=DEFICIT_TOL)
+
+
+@pytest.mark.parametrize('onset', [10.0])
+def test_weak_rotor_from_mid_flight_is_sized_after_its_onset(tmp_path, onset: float) -> None:
+    """`simulate --fault rotor_loss:m2:30%@10` (fx450, 20 s hover, seed 1): the change-point in
+    rotor 2's share gives the onset within 0.5 s and the deficit from the hover after it within
+    5 % absolute (a mean across the onset said about 10 % over [0, 20] s)."""
+    frame = load_airframe(REPO / 'fixtures' / 'airframes' / 'fx450.toml')
+    config = SimConfig(manoeuvre='hover', duration=20.0, seed=1,
+                       faults=Faults(rotor_loss=(RotorLoss(2, 0.30, onset),)))
+    path, _ = save_flight(simulate(frame, config), tmp_path / 'f.ulg', groundtruth=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(path)
+    a = analyse(log, airframe=frame, identify=False, replay=False)
+    weak = [f for f in a.findings if f.code == 'weak_rotor']
+    assert [f.motor for f in weak] == [2], a.findings
+    deficit = float(weak[0].title.split('about ')[1].split(' %')[0]) / 100
+    assert deficit == pytest.approx(0.30, abs=0.05)
+    assert weak[0].t[0] == pytest.approx(onset, abs=0.5)
+    assert f'from {weak[0].t[0]:.1f} s' in weak[0].title
