@@ -145,6 +145,26 @@ class ParameterEstimate:
         return out
 
 
+FIT_R2_FLOOR: Final = 0.0     # a fit explaining less than the regressand's mean is no model
+FIT_N_EFF_MIN: Final = 20.0   # fewer independent samples: the standard error is not trustworthy
+
+
+def fit_rejection(quality: FitQuality, *, r2_applies: bool = True) -> str | None:
+    """Why a least-squares fit cannot support an estimate, or None when it can: n_eff below
+    FIT_N_EFF_MIN (or not finite), or, where the regressors vary (`r2_applies`), R^2 below
+    FIT_R2_FLOOR. A fit through the origin on nearly constant data (a steady hover) is set by
+    the means, so its R^2 says nothing; there n_eff and the standard error decide."""
+    r2, n_eff = quality.r2, quality.n_eff
+    if not math.isfinite(n_eff) or n_eff < FIT_N_EFF_MIN:
+        return (f'only {n_eff:.1f} effective independent samples in the fit (need >= '
+                f'{FIT_N_EFF_MIN:g}; R^2 {r2:.2f}): the residuals follow a pattern the model '
+                'does not hold, so neither the value nor its error can be trusted')
+    if r2_applies and (not math.isfinite(r2) or r2 < FIT_R2_FLOOR):
+        return (f'the fit explains less than the mean does (R^2 {r2:.2f} below the floor '
+                f'{FIT_R2_FLOOR:g}): the model does not describe this flight')
+    return None
+
+
 def estimated(name: str, value: float, stderr: float, *, method: str = 'ls',
               fit: FitQuality | None = None, segments: tuple[str, ...] = (),
               note: str | None = None, condition: float | None = None,

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from identification import least_squares
-from identification.estimate import ParameterEstimate, estimated, not_identifiable
+from identification.estimate import ParameterEstimate, estimated, fit_rejection, not_identifiable
 from identification.segments import THRUST_GATE_SPEED, labels_for
 from identification.signals import FlightSignals, lowpass
 
@@ -75,6 +75,10 @@ def fit_thrust(sig: FlightSignals, use: np.ndarray, mass: float,
     segs = labels_for(gate, sig, 'thrust')
     hover_s2 = float(np.median(s2[gate]))
     check = {'c_T_hover': mass * G / hover_s2, 'hover_sum_w2': hover_s2}
+    bad_fit = fit_rejection(res.quality, r2_applies=res is with_bias)  # R^2 only if T varies
+    if bad_fit is not None:
+        return not_identifiable('c_T', f'thrust regression c_T = {c:.3g}: {bad_fit}',
+                                condition=res.quality.condition, fit=res.quality), check
     if c <= 0 or ce > 0.1 * abs(c):
         return not_identifiable('c_T', f'thrust regression gives c_T = {c:.3g} +- {ce:.2g}',
                                 condition=res.quality.condition, fit=res.quality), check

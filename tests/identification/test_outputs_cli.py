@@ -116,3 +116,25 @@ def test_geometry_errors_name_the_gap() -> None:
     assert [r.direction for r in frame.rotors] == ['ccw', 'ccw', 'cw', 'cw']
     with pytest.raises(GeometryError, match='rotor geometry'):
         airframe_from_log({}, mass=1.0)
+
+
+def test_cli_c_T_of_a_fault_flight_with_a_bad_fit_is_not_identifiable(tmp_path: Path) -> None:
+    """Rotor m2 loses 30 % thrust at 10 s: sum w^2 no longer predicts the thrust (R^2 about -5.8,
+    n_eff about 3 < FIT_N_EFF_MIN 20); c_T must be not identifiable with the fit's reason, while
+    the same hover without the fault still gives c_T (n_eff about 430)."""
+    runner = CliRunner()
+    owner = REPO / 'fixtures' / 'airframes' / 'fx450_owner.toml'
+    for fault, ok in (('rotor_loss:m2:30%@10', False), (None, True)):
+        flight = tmp_path / f'{ok}.ulg'
+        res = runner.invoke(app, ['simulate', '--airframe', str(FX450_TOML), '--manoeuvre',
+                                  'hover', '--duration', '20', '--seed', '1', '-o', str(flight),
+                                  *(['--fault', fault] if fault else [])])
+        assert res.exit_code == 0, res.output
+        res = runner.invoke(app, ['identify', str(flight), '--airframe', str(owner), '--json'])
+        assert res.exit_code == 0, res.output
+        c_T = json.loads(res.stdout)['parameters']['c_T']
+        assert c_T['identifiable'] is ok, c_T
+        if not ok:
+            assert c_T['value'] is None and 'effective independent samples' in c_T['reason']
+        else:
+            assert c_T['value'] == pytest.approx(1.105e-5, rel=0.03)
