@@ -35,6 +35,8 @@ EV_DISARMED: Final = 11
 EV_AUTO_ARMED: Final = 15  # armed with throttle raised: armed at that time
 EV_LAND_COMPLETE: Final = 18
 EV_NOT_LANDED: Final = 28
+# ArduPilot AP_Arming's own text messages (MSG) at arming and disarming
+ARMING_TEXTS: Final = {'Arming motors': True, 'Disarming motors': False}
 
 
 def _nonzero(v: np.ndarray) -> np.ndarray:
@@ -93,10 +95,14 @@ def armed_signal(log: FlightLog, end: float) -> Signal | None:
         return found
     ta, sa = _event_stream(log, 'ARM', 'ArmState', {})
     te, se = _event_stream(log, 'EV', 'Id', {EV_ARMED: True, EV_DISARMED: False})
+    tm, sm = _arming_texts(log)
     if len(ta) or len(te):
-        names = (('ARM.ArmState', len(ta)), (f'EV ids {EV_ARMED}/{EV_DISARMED}', len(te)))
+        names = (('ARM.ArmState', len(ta)), (f'EV ids {EV_ARMED}/{EV_DISARMED}', len(te)),
+                 ('MSG "Arming/Disarming motors"', len(tm)))
         what = ' + '.join(name for name, count in names if count)
-        return _from_events(np.r_[ta, te], np.r_[sa, se], end), what
+        t, state = np.r_[ta, te, tm], np.r_[sa, se, sm]
+        t, state, note = _armed_in_a_gap(log, t, state)
+        return _from_events(t, state, end), what + note
     if 'EV' in log.topics and log.parameters.get('LOG_DISARMED') == 0:
         # ArduPilot with LOG_DISARMED = 0 logs only while armed: no event, armed throughout
         return ((0.0, end),), 'LOG_DISARMED = 0 (ArduPilot logs only while armed), no arm event'
@@ -186,6 +192,37 @@ def _event_stream(log: FlightLog, topic: str, name: str,
         return t, v != 0
     keep = np.isin(v, list(states))
     return t[keep], np.array([states[int(x)] for x in v[keep]], dtype=bool)
+
+
+def _arming_texts(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
+    """(t, armed) of ArduPilot's MSG texts 'Arming motors' / 'Disarming motors' (AP_Arming)."""
+    msg = log.topics.get('MSG', None)
+    if msg is None or 'Message' not in msg:
+        return np.empty(0), np.empty(0, dtype=bool)
+    text = msg['Message'].astype(str).str.strip().to_numpy()
+    keep = np.isin(text, list(ARMING_TEXTS))
+    t = msg.index.to_numpy(np.float64)[keep]
+    return t, np.array([ARMING_TEXTS[x] for x in text[keep]], dtype=bool)
+
+
+def _armed_in_a_gap(log: FlightLog, t: np.ndarray, state: np.ndarray,
+                    ) -> tuple[np.ndarray, np.ndarray, str]:
+    """A disarm with no arm event before it, after a logging gap: the arming was lost in the
+    gap, so the vehicle is taken as armed from the end of the last gap before that disarm (not
+    from the log start). Returns the events with that arm event added, and a note."""
+    order = np.argsort(t, kind='stable')
+    t, state = t[order], state[order]
+    if not len(t) or state[0]:
+        return t, state, ''
+    from logtool.model.phases import logging_gaps
+
+    before = [g for g in logging_gaps(log) if g[1] <= t[0]]
+    if not before:
+        return t, state, ''
+    t_arm = float(before[-1][1])
+    return (np.r_[t_arm, t], np.r_[True, state],
+            f' (no arm event before the disarm at {t[0]:.2f} s: armed from the end of the '
+            f'logging gap at {t_arm:.2f} s)')
 
 
 def _from_events(t: np.ndarray, state: np.ndarray, end: float) -> Intervals:

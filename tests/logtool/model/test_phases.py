@@ -43,7 +43,9 @@ NEVER_ARMED = ('auterion_corrupt_actuator_armed_wrong_size.ulg', 'danigitman_uav
                'px4tools_19_56_46.ulg', 'pyulog_sample.ulg',
                'pyulog_sample_appended_multiple.ulg',
                'pyulog_sample_logging_tagged_and_default_params.ulg')
-NEVER_FLEW = ('danigitman_uavsysid_00000001.BIN',)  # armed on the ground; no EV 28
+# armed on the ground, no EV 28; its arm event (MSG 'Arming motors' 17.02 s) fell into the
+# logging gap 14.46-17.05 s: armed 17.05-24.08 s (to the disarm), not from the log start
+NEVER_FLEW = ('danigitman_uavsysid_00000001.BIN',)
 # Logs without a land detector: physics fallback; (min, max) in-air time [s].
 PHYSICS_IN_AIR = {
     'ethz_mavsysid_jay_2017-04-10-10-09-32.bag': (40.0, 49.5),
@@ -79,7 +81,7 @@ def test_never_armed_log_has_no_flight(name: str) -> None:
 
 def test_armed_on_the_ground_is_not_flight() -> None:
     phases = _open(NEVER_FLEW[0]).phases
-    assert phases.armed_s > 10.0
+    assert len(phases.armed) == 1 and phases.armed[0] == pytest.approx((17.05, 24.08), abs=0.01)
     assert phases.in_air_s == 0.0 and phases.takeoffs == ()
 
 
@@ -209,6 +211,28 @@ def test_ardupilot_events() -> None:
     assert log.phases.armed == ((5.0, 45.0),)
     assert log.phases.in_air == ((10.0, 40.0),)
     assert log.phases.takeoffs == (10.0,) and log.phases.landings == (40.0,)
+
+
+def test_ardupilot_disarm_after_a_logging_gap_was_armed_in_the_gap() -> None:
+    """A disarm with no arm event before it: armed from the end of the logging gap before it;
+    an 'Arming motors' MSG text is an arm event of its own."""
+    t = np.r_[np.arange(0.0, 10.0, 0.02), np.arange(15.0, 30.0, 0.02)]  # gap 10-15 s
+    ev = _frame(np.array([25.0]), Id=np.array([11], np.uint8))
+    log = _log({'EV': ev, 'IMU': _frame(t, GyrX=0 * t)}, autopilot='ardupilot',
+               channels={'gyro': _gyro(t)})
+    assert len(log.phases.armed) == 1
+    assert log.phases.armed[0] == pytest.approx((15.0, 25.0), abs=0.03)
+    assert 'logging gap' in log.phases.source
+    msg = _frame(np.array([17.0]), Message=np.array(['Arming motors'], dtype=object))
+    log = _log({'EV': ev, 'MSG': msg, 'IMU': _frame(t, GyrX=0 * t)}, autopilot='ardupilot',
+               channels={'gyro': _gyro(t)})
+    assert len(log.phases.armed) == 1
+    assert log.phases.armed[0] == pytest.approx((17.0, 25.0), abs=0.03)
+    no_gap = np.arange(0.0, 30.0, 0.02)   # no gap: armed from the log start, as before
+    log = _log({'EV': ev, 'IMU': _frame(no_gap, GyrX=0 * no_gap)}, autopilot='ardupilot',
+               channels={'gyro': _gyro(no_gap)})
+    assert len(log.phases.armed) == 1
+    assert log.phases.armed[0] == pytest.approx((0.0, 25.0), abs=0.03)
 
 
 def test_ardupilot_events_without_takeoff() -> None:
