@@ -125,12 +125,14 @@ def lowpass2_derivative(w: np.ndarray, dts: np.ndarray, coeffs: np.ndarray,
         prev = w[0, j]
         for k in range(1, n):
             x = w[k, j]
+            dt = dts[k]
             if filter_rate:
                 xf = biquad(x, coeffs, s) if use else x
-                out[k, j] = (xf - prev) / dts[k]
+                # a repeated time stamp (dt <= 0) holds the last derivative
+                out[k, j] = (xf - prev) / dt if dt > 0.0 else out[k - 1, j]
                 prev = xf
             else:
-                d = (x - prev) / dts[k]
+                d = (x - prev) / dt if dt > 0.0 else out[k - 1, j]
                 prev = x
                 out[k, j] = biquad(d, coeffs, s) if use else d
     return out

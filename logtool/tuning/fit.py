@@ -79,7 +79,8 @@ class _Regressor:
         c = self.cumulative(tau)
         q = np.interp((self.t[:, None] - delays[None, :]).ravel(), self.tf, c)
         q = q.reshape(len(self.t), len(delays))
-        return (q[m:] - q[:-m]) / (self.t[m:] - self.t[:-m])[:, None]
+        with np.errstate(invalid='ignore', divide='ignore'):  # repeated stamps: NaN, not fitted
+            return (q[m:] - q[:-m]) / (self.t[m:] - self.t[:-m])[:, None]
 
 
 def newey_west(jac: np.ndarray, resid: np.ndarray, lags: int) -> np.ndarray:
@@ -157,6 +158,8 @@ def fit_axis(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray) -> AxisFit | No
     x0 = _highpass(reg.x(tau0, np.array([d0])), rate)[ok, 0]
     b0 = float(x0 @ y / max(x0 @ x0, 1e-300))
     p0 = np.array([b0, d0, tau0]) if with_tau else np.array([b0, d0])
+    if not np.all(np.isfinite(p0)):  # damaged data (NaN/inf regressors): nothing to fit
+        return None
     lo = [-np.inf, 0.0] + ([MIN_TAU_S] if with_tau else [])
     hi = [np.inf, DELAYS_S[-1] + 0.05] + ([0.3] if with_tau else [])
     p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)

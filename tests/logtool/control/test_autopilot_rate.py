@@ -96,3 +96,15 @@ def test_ardupilot_unfiltered_pid_matches_closed_form() -> None:
     np.testing.assert_allclose(out['i'][:, 0], 0.135 * np.cumsum(e) * dt, rtol=1e-12)
     assert out['i'][:, 2].max() == pytest.approx(0.01)            # IMAX clamps
     np.testing.assert_allclose(out['ff'][:, 2], 0.1 * 2.0)
+
+
+def test_px4_derivative_holds_over_repeated_time_stamps() -> None:
+    # a shuffled log repeats time stamps (dt = 0): the derivative stays finite
+    from logtool.control.px4_rate import lowpass2_derivative
+
+    w = np.cumsum(np.ones((50, 3)), axis=0)
+    dts = np.full(50, 0.004)
+    dts[10] = 0.0
+    for filter_rate in (True, False):
+        d = lowpass2_derivative(w, dts, np.empty(0), filter_rate)
+        assert np.all(np.isfinite(d)) and d[10, 0] == d[9, 0]
