@@ -8,8 +8,9 @@ The package imports lazily: `import logtool` loads only the error types; `open_l
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
+from logtool._lazy import lazy_getattr
 from logtool.errors import (
     CorruptLogError,
     ImportIssue,
@@ -45,13 +46,4 @@ _LAZY = {'open_log': 'logtool.io', 'FlightLog': 'logtool.model', 'SourceInfo': '
          'compare': 'logtool.comparison', 'fleet': 'logtool.fleets'}
 
 
-def __getattr__(name: str) -> Any:
-    """Import `open_log`, `FlightLog` and `SourceInfo` on first access."""
-    if name in _LAZY:
-        import importlib
-
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    msg = f'module {__name__!r} has no attribute {name!r}'
-    raise AttributeError(msg)
+__getattr__ = lazy_getattr(__name__, _LAZY)

@@ -36,7 +36,8 @@ def _third_party(names: set[str]) -> set[str]:
 
 
 def test_model_depends_only_on_numpy_pandas_and_itself() -> None:
-    allowed = ('numpy', 'pandas', 'logtool._typing', 'logtool.errors', 'logtool.model')
+    allowed = ('numpy', 'pandas', 'logtool._lazy', 'logtool._typing', 'logtool.errors',
+               'logtool.model')  # the _ modules are stdlib-only base utilities
     bad = {n for n in _third_party(package_imports('logtool/model')) if not n.startswith(allowed)}
     assert not bad
 

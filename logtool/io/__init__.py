@@ -5,8 +5,9 @@ from __future__ import annotations
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Final
+from typing import TYPE_CHECKING, Final
 
+from logtool._lazy import lazy_getattr
 from logtool.errors import ImportIssue, LogImportWarning, LogReadError, UnsupportedFormatError
 
 if TYPE_CHECKING:
@@ -23,16 +24,7 @@ _LAZY: Final = {'READERS': 'logtool.io.registry', 'LogFormat': 'logtool.io.proto
                 'LogReader': 'logtool.io.protocol'}
 
 
-def __getattr__(name: str) -> Any:
-    """Import READERS, LogFormat and LogReader on first access."""
-    if name in _LAZY:
-        import importlib
-
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value
-        return value
-    msg = f'module {__name__!r} has no attribute {name!r}'
-    raise AttributeError(msg)
+__getattr__ = lazy_getattr(__name__, _LAZY)
 
 
 def sniff_format(path: Path) -> type[LogReader]:

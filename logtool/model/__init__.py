@@ -5,7 +5,9 @@ Names are imported from their submodules on first access (pandas loads then, not
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Final
+from typing import TYPE_CHECKING, Final
+
+from logtool._lazy import lazy_getattr
 
 if TYPE_CHECKING:
     from logtool.model.battery import normalised_command, reference_voltage
@@ -64,26 +66,17 @@ __all__ = [
 
 # name -> submodule that defines it
 _LAZY: Final = {
-    'CHANNELS': 'channels', 'ChannelSpec': 'channels', 'make_channel': 'channels',
-    'numbered': 'channels', 'FlightLog': 'flightlog', 'ParamValue': 'flightlog',
-    'SourceInfo': 'flightlog', 'SEVERITIES': 'messages', 'empty_messages': 'messages',
-    'make_messages': 'messages', 'merge_messages': 'messages', 'severity_rank': 'messages',
-    'syslog_severity': 'messages', 'align': 'timebase', 'median_rate': 'timebase',
-    'resample': 'timebase', 'sample_rate': 'timebase', 'to_seconds': 'timebase',
-    'uniform_grid': 'timebase', 'Topics': 'topics',
-    'FlightPhases': 'phases', 'flight_phases': 'phases', 'OutputLimits': 'limits',
-    'output_limits': 'limits', 'saturated': 'limits', 'normalised_command': 'battery',
-    'reference_voltage': 'battery',
+    'CHANNELS': '.channels', 'ChannelSpec': '.channels', 'make_channel': '.channels',
+    'numbered': '.channels', 'FlightLog': '.flightlog', 'ParamValue': '.flightlog',
+    'SourceInfo': '.flightlog', 'SEVERITIES': '.messages', 'empty_messages': '.messages',
+    'make_messages': '.messages', 'merge_messages': '.messages', 'severity_rank': '.messages',
+    'syslog_severity': '.messages', 'align': '.timebase', 'median_rate': '.timebase',
+    'resample': '.timebase', 'sample_rate': '.timebase', 'to_seconds': '.timebase',
+    'uniform_grid': '.timebase', 'Topics': '.topics',
+    'FlightPhases': '.phases', 'flight_phases': '.phases', 'OutputLimits': '.limits',
+    'output_limits': '.limits', 'saturated': '.limits', 'normalised_command': '.battery',
+    'reference_voltage': '.battery',
 }
 
 
-def __getattr__(name: str) -> Any:
-    """Import a public name from its submodule on first access."""
-    if name in _LAZY:
-        import importlib
-
-        value = getattr(importlib.import_module(f'{__name__}.{_LAZY[name]}'), name)
-        globals()[name] = value
-        return value
-    msg = f'module {__name__!r} has no attribute {name!r}'
-    raise AttributeError(msg)
+__getattr__ = lazy_getattr(__name__, _LAZY)
