@@ -68,6 +68,7 @@ MODEL_STACKS: Final = ('pid', 'mcc', 'ladrc', 'mc-ladrc', 'indi')
 KNOWN_HZ: Final = 0.5
 R2_FLOOR: Final = 0.1    # band-passed fit R^2 below which an axis's b is not determinable
 PHYSICS_DIV: Final = 4
+DIVERGED_RAD_S: Final = 35.0  # 2000 deg/s, past every autopilot's rate limit: a runaway loop
 UNITS: Final = {'rms_error': 'rad/s', 'max_error': 'rad/s', 'effort_rms': 'normalised torque',
                 'saturation_s': 's', 'fidelity_r2': '-', 'fidelity_nrmse': '-'}
 MIX_SCALE: Final = 0.5   # motor command per unit normalised torque (quad-X, approximate)
@@ -349,6 +350,13 @@ def what_if(log: FlightLog, stacks: Sequence[str] | None = None, *,
         metrics = _axis_metrics(sp - omega, u, u_app, sat, active, dt, omega, gyro)
         for a in bad:
             metrics[a] = dict.fromkeys(metrics[a])
+        for j, a in enumerate(AXES):
+            peak = np.abs(omega[active, j])
+            if a not in bad and (not np.all(np.isfinite(peak)) or peak.max(initial=0.0)
+                                 > DIVERGED_RAD_S):
+                metrics[a] = dict.fromkeys(metrics[a])
+                notes.append(f'{name} on the model diverged on {a} (rate past '
+                             f'{DIVERGED_RAD_S:g} rad/s): its metrics are null')
         flights[name] = Flight(name, rule, omega, u, u_app, metrics)
     return WhatIf(t, sp, gyro, cmd, active, plant, dist, as_flown, flights, tuple(notes))
 

@@ -136,3 +136,22 @@ def test_cli_closed_loop_on_the_identified_plant_of_the_sample() -> None:
     data = json.loads(r.stdout)
     assert data['units']['rms_error'] == 'rad/s' and set(data['as_flown']) == set(data['axes'])
     assert all(m['fidelity_r2'] is not None for m in data['axes'].values())
+
+
+@pytest.mark.fixture_logs
+def test_a_diverging_flight_on_the_model_has_null_metrics_and_a_note() -> None:
+    # ArduPilot SITL motor failure: the autopilot flown on its own model runs away on yaw
+    import warnings
+
+    from tests.conftest import fixture_log
+
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        log = open_log(fixture_log('rrc_sitl_quadx_motorfail_m1.bin'))
+    w = what_if(log, ['autopilot'])
+    for name, flight in w.flights.items():
+        for axis, m in flight.metrics.items():
+            if m['rms_error'] is not None:
+                assert m['max_error'] < 35.0, (name, axis)
+    diverged = [n for n in w.notes if 'diverged' in n]
+    assert all('metrics are null' in n for n in diverged)
