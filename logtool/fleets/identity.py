@@ -2,9 +2,10 @@
 
 From the log: PX4 ULog `sys_uuid` (newer PX4) or the board serial in the info messages
 (`ver_hw_subtype`/`sys_mcu` are board types, not identities); ArduPilot's board serial in its
-start-up message ("<board> XXXXXXXX XXXXXXXX XXXXXXXX", the STM32 unique id), BRD_SERIAL_NUM when
-set, then SYSID_THISMAV with the hardware name (weak: many vehicles keep the default 1). A TOML file
-maps paths (or glob patterns, or file names) to vehicle names and overrides all of these::
+start-up message ("<board>" then three groups of 8 hex digits, the STM32 unique id),
+BRD_SERIAL_NUM when set, then SYSID_THISMAV with the hardware name (weak: many vehicles keep
+the default 1). A TOML file maps paths (or glob patterns, or file names) to vehicle names
+and overrides all of these::
 
     [vehicles]
     "logs/v7/*.ulg" = "vehicle-7"
