@@ -16,9 +16,23 @@ the least squared error, a step up of at least WEAK_MIN_EXTRA and STEP_SIGMA tim
 marks it; the onset time is where the in-air share first crosses half-way up the step, and the
 deficit is sized from the hover after it only (a mean across the onset would dilute it).
 
+Which samples: the steady hover of the flight phases when there are MIN_HOVER_S of it, else the
+steady level flight (in the air, LEVEL_EDGE_S after take-off and before landing left out,
+|vertical speed| < LEVEL_VZ and horizontal speed < LEVEL_VH where a velocity is logged): at a
+constant slow velocity the torques balance as in hover (rotor drag moments grow with airspeed).
+
+A cut or different propeller also changes the rotor's torque/thrust ratio, so its yaw trim is
+not the pure one-rotor pattern: the rotor is named from the roll/pitch trim (cosine >=
+WEAK_COSINE with its roll/pitch signature) with the yaw trim toward it at YAW_RATIO of its
+pattern (a CG offset moves no yaw; a pure thrust loss moves it 1x). On a quad X four commands
+carry four unknowns (collective, roll, pitch, yaw), so one flight cannot tell a weak rotor from
+a CG offset plus a yaw trim that happen to point at it; the cg_offset / yaw_trim evidence then
+names the best rotor and points to a comparison with an earlier flight.
+
 Thrust deficit: the weak rotor gives the same thrust as the others at its higher command, so
-1 - deficit = f(s_h) / f(s_h + d) with f = (C_r s + w_b)^2 when the motor map is known
-(airframe file or identification), else f = s^2 (rotor speed proportional to command).
+1 - deficit = F(s_h) / F(s_h + d) with F the thrust curve of logtool.analysis.thrust_curve (the
+motor map when known, else the autopilot's thrust curve parameters, else rotor speed affine in
+command with an assumed offset), with the range its uncertainty gives.
 """
 
 from __future__ import annotations
@@ -27,6 +41,7 @@ import numpy as np
 
 from logtool.analysis.context import Flight, sustained
 from logtool.analysis.findings import Finding, span
+from logtool.analysis.thrust_curve import thrust_curve
 
 MIN_HOVER_S = 5.0      # steady hover needed for a trim [s]
 WEAK_COSINE = 0.9      # trim direction must match one rotor's signature this closely
@@ -35,6 +50,11 @@ TRIM_NOTE = 0.03       # a CG or yaw trim above 3 % of the collective is worth a
 BIN_S = 0.5            # share averaged over bins of this length [s] for the change-point
 MIN_SIDE_S = 2.5       # steady hover needed on each side of a change-point [s]
 STEP_SIGMA = 4.0       # a share step must exceed this many bin scatters
+YAW_RATIO = (0.4, 3.0)  # weak rotor's yaw trim over its one-rotor pattern (cut propeller: > 1)
+NEAR_COSINE = 0.8      # a best rotor this close is named in the cg/yaw evidence
+LEVEL_EDGE_S = 1.5     # level flight: left out after take-off / before landing [s]
+LEVEL_VZ = 0.3         # level flight: |vertical speed| below this [m/s]
+LEVEL_VH = 1.0         # level flight: horizontal speed below this [m/s]
 
 
 def layout_matrix(rotors) -> np.ndarray:
@@ -78,9 +98,28 @@ def thrust_ratio(s_h: float, s_w: float, airframe) -> tuple[float, str]:
     return (s_h / s_w) ** 2, 'rotor speed taken proportional to command'
 
 
-def _hover(fl: Flight) -> np.ndarray:
-    """Steady-hover mask on the motor times, finite commands only."""
-    return fl.phases.hover_mask(fl.motor_t) & np.all(np.isfinite(fl.motor), axis=1)
+def steady(fl: Flight) -> tuple[np.ndarray, str]:
+    """Mask on the motor times of the samples the trim is measured on, and its name: the
+    steady hover when there are MIN_HOVER_S of it, else steady level flight (module docstring);
+    finite commands only."""
+    if 'steady' in fl.cache:
+        return fl.cache['steady']
+    t = fl.motor_t
+    finite = np.all(np.isfinite(fl.motor), axis=1)
+    hover = fl.phases.hover_mask(t) & finite
+    got = hover, 'steady hover'
+    if sum(b - a for a, b in sustained(t, hover, 1.0)) < MIN_HOVER_S and fl.log.has('velocity'):
+        ok = np.zeros(len(t), bool)
+        for a, b in fl.phases.in_air:
+            ok |= (t >= a + LEVEL_EDGE_S) & (t <= b - LEVEL_EDGE_S)
+        vel = fl.log.channel('velocity')
+        tv = vel.index.to_numpy(np.float64)
+        v = {k: np.interp(t, tv, vel[k].to_numpy(np.float64)) for k in ('x', 'y', 'z')}
+        ok &= (np.abs(v['z']) < LEVEL_VZ) & (np.hypot(v['x'], v['y']) < LEVEL_VH) & finite
+        got = ok | hover, (f'steady level flight (under {MIN_HOVER_S:g} s of hover; '
+                           f'|vertical speed| < {LEVEL_VZ:g} m/s, horizontal < {LEVEL_VH:g} m/s)')
+    fl.cache['steady'] = got
+    return got
 
 
 def share_onset(fl: Flight) -> tuple[int, float] | None:
@@ -89,7 +128,7 @@ def share_onset(fl: Flight) -> tuple[int, float] | None:
     if not fl.has_motors or fl.motor.shape[1] < 4:
         return None
     t, m = fl.motor_t, fl.motor
-    hover = _hover(fl)
+    hover, _ = steady(fl)
     if hover.sum() < 10:
         return None
     collective = np.mean(m, axis=1)
@@ -128,12 +167,13 @@ def share_onset(fl: Flight) -> tuple[int, float] | None:
 
 def hover_trim(fl: Flight, since: float | None = None,
                ) -> tuple[np.ndarray, np.ndarray, float, tuple[float, float]] | None:
-    """(mean commands, trim coefficients, hover seconds, span) over the steady hover (from
-    `since` [s] on, if given: then MIN_SIDE_S of hover is enough)."""
+    """(mean commands, trim coefficients, seconds, span) over the steady hover, or the steady
+    level flight without enough hover (`steady`), from `since` [s] on, if given (then
+    MIN_SIDE_S is enough)."""
     if not fl.has_motors or fl.rotors is None or not fl.live.all():
         return None
     t = fl.motor_t
-    hover = _hover(fl)
+    hover = steady(fl)[0].copy()
     if since is not None:
         hover &= t >= since
     spans = sustained(t, hover, 1.0)
@@ -148,7 +188,7 @@ def hover_trim(fl: Flight, since: float | None = None,
 
 
 def weak_rotor(fl: Flight) -> list[Finding]:
-    """weak_rotor, or else cg_offset / yaw_trim findings from the steady-hover trim."""
+    """weak_rotor, or else cg_offset / yaw_trim findings from the steady trim."""
     got = hover_trim(fl)
     if got is None:
         return []
@@ -163,50 +203,69 @@ def weak_rotor(fl: Flight) -> list[Finding]:
     if c <= 0.05:
         return []
     g = rotor_signatures(fl.rotors)
-    norms = np.linalg.norm(g[:, 1:], axis=1)
-    size = float(np.linalg.norm(trim))
-    cos = (g[:, 1:] @ trim) / np.maximum(norms * size, 1e-12)
+    rp = g[:, 1:3]
+    norms = np.linalg.norm(rp, axis=1)
+    size = float(np.linalg.norm(trim[:2]))
+    cos = (rp @ trim[:2]) / np.maximum(norms * size, 1e-12)
     i = int(np.argmax(cos))
-    d = float(g[i, 1:] @ trim / norms[i] ** 2)
+    d = float(rp[i] @ trim[:2] / norms[i] ** 2)        # extra command from roll/pitch
+    yaw_ratio = float(trim[2] / (d * g[i, 3])) if d > 0 and g[i, 3] != 0 else np.nan
     s_h = c - d * g[i, 0]
     share = ', '.join(f'{k} {100 * v / c:+.1f} %' for k, v in zip(('roll', 'pitch', 'yaw'), trim,
                                                                   strict=True))
-    base = (f'{seconds:.0f} s of steady hover: mean commands '
+    basis = steady(fl)[1]
+    base = (f'{seconds:.0f} s of {basis}: mean commands '
             + ', '.join(f'm{k + 1} {m:.3f}' for k, m in enumerate(mean))
             + f'; trim over the rotor layout {share} of the collective {c:.3f}')
-    if cos[i] >= WEAK_COSINE and d > 0 and d / s_h >= WEAK_MIN_EXTRA:
-        ratio, model = thrust_ratio(s_h, s_h + d, fl.airframe)
-        deficit = 1.0 - ratio
-        conf = float(np.clip((cos[i] - 0.8) / 0.2, 0.3, 0.95)) * (1.0 if 'map' in model else 0.8)
+    yaw_ok = bool(YAW_RATIO[0] <= yaw_ratio <= YAW_RATIO[1])
+    if cos[i] >= WEAK_COSINE and yaw_ok and d > 0 and d / s_h >= WEAK_MIN_EXTRA:
+        curve = thrust_curve(fl.airframe, fl.log, fl.limits)
+        deficit = 1.0 - float(curve.ratio(s_h, s_h + d))
+        lo, hi = curve.deficit_range(s_h, s_h + d)
+        conf = float(np.clip((cos[i] - 0.8) / 0.2, 0.3, 0.95)) * (1.0 if curve.known else 0.8)
         since = onset is not None and onset[0] == i
         head = f' from {onset[1]:.1f} s' if since else ''
         when = (f' from {onset[1]:.1f} s (its share of the collective steps up there; '
                 'sized on the hover after it)' if since else '')
+        spread = '' if curve.known else f' ({100 * lo:.0f}-{100 * hi:.0f} % over its uncertainty)'
+        yaw = (f'; the yaw trim is {yaw_ratio:.1f}x its one-rotor pattern (a cut or different '
+               "propeller changes the rotor's torque/thrust ratio)" if abs(yaw_ratio - 1) > 0.5
+               else '')
         return [Finding(
             'weak_rotor', 'should_change', f'Rotor {i + 1} is weak{head}: '
             f'about {100 * deficit:.0f} % less thrust than its command should give (check its '
             'propeller and motor)',
-            f'{base}; all three trims point at rotor {i + 1} (cosine {cos[i]:.2f}): it needs '
-            f'{100 * d / s_h:.1f} % more command than the others ({model}){when}',
+            f'{base}; the roll/pitch trim points at rotor {i + 1} (cosine {cos[i]:.2f}) with '
+            f'the yaw trim toward it{yaw}: it needs {100 * d / s_h:.1f} % more command than '
+            f'the others, thrust -{100 * deficit:.1f} %{spread} ({curve.text}){when}',
             span(onset[1], where[1]) if since else span(*where),
             motor=i + 1, confidence=conf, section='actuators', plot='motor')]
+    near = ''
+    if cos[i] >= NEAR_COSINE and d > 0:
+        near = (f'; the best single rotor, {i + 1}, matches the roll/pitch trim with cosine '
+                f'{cos[i]:.2f} (a weak rotor needs {WEAK_COSINE:g}'
+                + ('' if yaw_ok else f' and the yaw trim toward it at {YAW_RATIO[0]:g}-'
+                   f'{YAW_RATIO[1]:g}x its pattern, here {yaw_ratio:.1f}x') + '): one flight '
+                f'cannot tell a weak rotor {i + 1} from a CG offset plus a yaw trim; compare '
+                'with an earlier flight of this vehicle (logtool compare)')
     findings = []
-    rp = float(np.linalg.norm(trim[:2])) / c
-    if rp >= TRIM_NOTE:
+    rp_trim = size / c
+    if rp_trim >= TRIM_NOTE:
         axis = 'roll' if abs(trim[0]) >= abs(trim[1]) else 'pitch'
         side = {('roll', True): 'left', ('roll', False): 'right',
                 ('pitch', True): 'forward', ('pitch', False): 'aft'}[(axis, trim[0 if axis ==
                                                                          'roll' else 1] > 0)]
         findings.append(Finding(
             'cg_offset', 'worth_a_look', f'Move the centre of gravity: it sits {side} of the '
-            'rotor centre', f'{base}; the roll/pitch trim is {100 * rp:.1f} % of the collective '
-            'and no single rotor explains it', span(*where), axis=axis, confidence=0.7,
-            section='actuators', plot='motor'))
+            'rotor centre', f'{base}; the roll/pitch trim is {100 * rp_trim:.1f} % of the '
+            f'collective and no single rotor explains it{near}', span(*where), axis=axis,
+            confidence=0.7, section='actuators', plot='motor'))
+        near = ''
     if abs(trim[2]) / c >= TRIM_NOTE:
         spin, other = ('counter-clockwise', 'clockwise')[::1 if trim[2] > 0 else -1]
         findings.append(Finding(
             'yaw_trim', 'worth_a_look', 'The airframe needs a steady yaw torque: check motor '
             f'alignment (tilt), frame twist, or the {other} propellers',
-            f'{base}; the {spin} motors work {100 * abs(trim[2]) / c:.1f} % harder',
+            f'{base}; the {spin} motors work {100 * abs(trim[2]) / c:.1f} % harder{near}',
             span(*where), axis='yaw', confidence=0.7, section='actuators', plot='motor'))
     return findings

@@ -40,6 +40,8 @@ class Synthetic:
     voltage: np.ndarray = field(init=False)
     current: np.ndarray = field(init=False)
     rpm: np.ndarray | None = None
+    velocity: np.ndarray | None = None     # (n, 3) NED [m/s]; None: no velocity channel
+    parameters: dict = field(default_factory=lambda: dict(PX4_QUAD_X))
     topics: dict[str, pd.DataFrame] = field(default_factory=dict)
     issues: tuple[ImportIssue, ...] = ()
     messages: list[tuple[float, str, str]] = field(default_factory=list)
@@ -100,6 +102,9 @@ class Synthetic:
             'battery': make_channel('battery', t, {'voltage': self.voltage,
                                                    'current': self.current}),
         }
+        if self.velocity is not None:
+            channels['velocity'] = make_channel('velocity', t, dict(zip(xyz, self.velocity.T,
+                                                                        strict=True)))
         if self.rpm is not None:
             channels['rotor_speed'] = make_channel('rotor_speed', t, {
                 f'm{i + 1}': self.rpm[:, i] for i in range(4)})
@@ -108,7 +113,7 @@ class Synthetic:
                              [m[2] for m in self.messages])
         topics = {'x': pd.DataFrame({'v': t}, index=pd.Index(t, name='t')), **self.topics}
         return FlightLog(SourceInfo('ulog', 'synthetic.ulg', 'px4', 'quadrotor'), topics=topics,
-                         parameters=PX4_QUAD_X, channels=channels, messages=msgs,
+                         parameters=self.parameters, channels=channels, messages=msgs,
                          issues=self.issues)
 
     def flight(self) -> Flight:

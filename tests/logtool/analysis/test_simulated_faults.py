@@ -155,22 +155,38 @@ def test_weak_rotor_estimates_a_10_percent_deficit(study) -> None:
         assert deficit == pytest.approx(0.10, abs=DEFICIT_TOL)
 
 
-@pytest.mark.parametrize('onset', [10.0])
-def test_weak_rotor_from_mid_flight_is_sized_after_its_onset(tmp_path, onset: float) -> None:
-    """`simulate --fault rotor_loss:m2:30%@10` (fx450, 20 s hover, seed 1): the change-point in
-    rotor 2's share gives the onset within 0.5 s and the deficit from the hover after it within
-    5 % absolute (a mean across the onset said about 10 % over [0, 20] s)."""
-    frame = load_airframe(REPO / 'fixtures' / 'airframes' / 'fx450.toml')
-    config = SimConfig(manoeuvre='hover', duration=20.0, seed=1,
-                       faults=Faults(rotor_loss=(RotorLoss(2, 0.30, onset),)))
+LOSS_TOL = 0.05   # a 30 % loss sized within +-5 points, with or without the airframe file
+
+
+@pytest.mark.parametrize('with_file', [True, False])
+@pytest.mark.parametrize(('name', 'motor', 'onset'), [('fx450', 2, 10.0), ('fx200', 3, None),
+                                                      ('sunqi002', 4, 8.0)])
+def test_weak_rotor_30_percent_with_and_without_the_airframe_file(
+        tmp_path, name: str, motor: int, onset: float | None, with_file: bool) -> None:
+    """`simulate --fault rotor_loss:mM:30%[@T]` (20 s hover, seed 1): 30 % within LOSS_TOL from
+    the motor map of the file, and without it from the assumed affine speed map (w_b/C_r 0.2;
+    these frames have 0.11-0.26), whose stated range contains the truth. Before: 37 % on fx450
+    without the file (thrust taken ~ command^2). A mid-flight loss: the change-point in the
+    rotor's share gives the onset within 0.5 s and the deficit from the hover after it."""
+    frame = load_airframe(REPO / 'fixtures' / 'airframes' / f'{name}.toml')
+    loss = RotorLoss(motor, 0.30) if onset is None else RotorLoss(motor, 0.30, onset)
+    config = SimConfig(manoeuvre='hover', duration=20.0, seed=1, faults=Faults(rotor_loss=(loss,)))
     path, _ = save_flight(simulate(frame, config), tmp_path / 'f.ulg', groundtruth=False)
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', LogImportWarning)
         log = open_log(path)
-    a = analyse(log, airframe=frame, identify=False, replay=False)
+    a = analyse(log, airframe=frame if with_file else None, identify=False, replay=False)
     weak = [f for f in a.findings if f.code == 'weak_rotor']
-    assert [f.motor for f in weak] == [2], a.findings
+    assert [f.motor for f in weak] == [motor], a.findings
     deficit = float(weak[0].title.split('about ')[1].split(' %')[0]) / 100
-    assert deficit == pytest.approx(0.30, abs=0.05)
-    assert weak[0].t[0] == pytest.approx(onset, abs=0.5)
-    assert f'from {weak[0].t[0]:.1f} s' in weak[0].title
+    assert deficit == pytest.approx(0.30, abs=LOSS_TOL)
+    if with_file:
+        assert 'motor map' in weak[0].evidence
+    else:
+        assert 'w_b/C_r assumed' in weak[0].evidence
+        lo, hi = (float(v) / 100 for v in
+                  weak[0].evidence.split(' % over its uncertainty')[0].split('(')[-1].split('-'))
+        assert lo <= 0.30 <= hi
+    if onset is not None:
+        assert weak[0].t[0] == pytest.approx(onset, abs=0.5)
+        assert f'from {weak[0].t[0]:.1f} s' in weak[0].title
