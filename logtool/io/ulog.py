@@ -31,6 +31,7 @@ from logtool.model import (
     to_seconds,
 )
 from logtool.model.pwm import px4_pwm_range
+from logtool.model.timebase import late_start, time_fence, time_outliers
 
 _HEADER_SIZE: Final = 16
 # Files above this size are memory-mapped (a mapped file rewritten in place while its FlightLog
@@ -74,16 +75,22 @@ class UlogReader:
         if not ulog.topics:
             raise CorruptLogError(path, 'no data messages could be decoded')
         t0 = int(ulog.start_timestamp)
-        issues = _damage(ulog, size, t0)
-        raw: dict[str, object] = {}
+        raw: dict[str, tuple[np.ndarray, Callable[[], dict[str, np.ndarray]]]] = {}
+        skipped = []
         for topic in ulog.topics:
             if topic.layout.timestamp_offset < 0:
-                issues.append(ImportIssue('skipped_topic', 'its format has no uint64 timestamp '
-                                          'field, so its samples have no time', topic=topic.key))
+                skipped.append(ImportIssue('skipped_topic', 'its format has no uint64 timestamp '
+                                           'field, so its samples have no time', topic=topic.key))
                 continue
-            raw[topic.key] = _loader(ulog, topic, t0)
+            raw[topic.key] = (to_seconds(ulog.timestamps(topic), scale=1e-6, t0=t0),
+                              _loader(ulog, topic, t0))
         if not raw:
             raise CorruptLogError(path, 'no topic has a uint64 timestamp field')
+        clock = _Clock(ulog, {k: v[0] for k, v in raw.items()})
+        issues = [*_damage(ulog, size, clock), *skipped]
+        raw = {k: (clock.times[k], v[1]) for k, v in raw.items()}
+        if clock.clamped:
+            issues.append(clock.clamped)
         topics = Topics(raw)
         params: dict[str, float | int | str] = dict(ulog.initial_parameters)
         vehicle, n_rotors = vehicle_from_mav_type(params.get('MAV_TYPE'))
@@ -118,14 +125,86 @@ class UlogReader:
                          metadata={'info': dict(info), 'default_parameters': {
                              _DEFAULT_KINDS.get(k, str(k)): v
                              for k, v in ulog.default_parameters.items()}, 'parameter_changes': [
-                             (float(int(ts) - t0) * 1e-6, k, v)
-                             for ts, k, v in ulog.changed_parameters]})
+                             (clock.at(after), k, v) for (_, k, v), after in zip(
+                                 ulog.changed_parameters, ulog.changed_parameter_after,
+                                 strict=True)]})
 
 
-def _loader(ulog: UlogFile, topic: TopicIndex,
-            t0: int) -> Callable[[], tuple[np.ndarray, dict[str, np.ndarray]]]:
-    """A closure decoding one topic into (time [s], columns) on first access."""
+def _loader(ulog: UlogFile, topic: TopicIndex, t0: int) -> Callable[[], dict[str, np.ndarray]]:
+    """A closure decoding one topic's columns (all but 'timestamp') on first access."""
     return lambda: _topic_columns(ulog.columns(topic), t0)
+
+
+class _Clock:
+    """Topic times [s from log start] with the log's samples before the start placed at t = 0,
+    and the dating of dropouts and parameter changes on that time base.
+
+    PX4's logger writes each topic's last message when it subscribes, stamped when it was
+    published (up to minutes before the logger started, e.g. a ping at -3.47 s): that is the
+    value the topic held at the log start, so it is placed at t = 0 (as messages queued
+    before the start are), with one 'clamped' issue naming the count. Time outliers
+    (timebase.time_outliers: damaged stamps) are left for FlightLog to exclude, and nothing is
+    moved when the samples lie far from t = 0 (a damaged start stamp: timebase.late_start).
+    pyulog stamps a dropout or parameter change with the largest data stamp read so far, which
+    one damaged stamp can push far past the log's end; here only stamps the fence keeps count.
+    """
+
+    def __init__(self, ulog: UlogFile, times: dict[str, np.ndarray]) -> None:
+        self._ulog = ulog
+        self.times = times
+        self.clamped: ImportIssue | None = None
+        self._max: dict[str, np.ndarray] = {}  # running maximum of the kept times, per topic
+        fence = time_fence(times.values())
+        ends = [float(t[-1]) for t in times.values() if len(t)]
+        self._fence = fence
+        if fence is None or not ends or late_start(fence.start, max(ends)):
+            return
+        counts, earliest = {}, 0.0
+        for key, t in times.items():
+            early = t < 0.0
+            if not early.any():
+                continue
+            outliers = time_outliers(t, fence)
+            if outliers is not None:
+                early &= ~outliers
+            if early.any():
+                counts[key] = int(early.sum())
+                earliest = min(earliest, float(t[early].min()))
+                times[key] = np.where(early, 0.0, t)
+        if counts:
+            listed = ', '.join(f'{k} {n}' for k, n in list(counts.items())[:5])
+            more = ', ...' if len(counts) > 5 else ''
+            self.clamped = ImportIssue(
+                'clamped', f'{sum(counts.values())} sample(s) of {len(counts)} topic(s) '
+                f'({listed}{more}) stamped before the log start (earliest {earliest:.3f} s: '
+                'messages published before the logger started, which it writes when it '
+                'subscribes, or stamps that never advance) placed at t = 0', t=0.0)
+
+    def at(self, after: int) -> float:
+        """Time [s] of the latest sample read at or before file offset `after` (payload start
+        of a data message; -1: none), damaged stamps excluded; 0 before any."""
+        if after < 0:
+            return 0.0
+        best = 0.0
+        for topic in self._ulog.topics:
+            t = self.times.get(topic.key)
+            if t is None or not len(t) or topic.offsets[0] > after:
+                continue
+            i = int(np.searchsorted(topic.offsets, after, side='right'))
+            best = max(best, float(self._running(topic.key)[i - 1]))
+        return best
+
+    def _running(self, key: str) -> np.ndarray:
+        run = self._max.get(key)
+        if run is None:
+            t = self.times[key]
+            ok = np.isfinite(t)
+            if self._fence is not None:
+                out = time_outliers(t, self._fence)
+                if out is not None:
+                    ok &= ~out
+            run = self._max[key] = np.maximum.accumulate(np.where(ok, t, 0.0))
+        return run
 
 
 def _px4_version(info: dict[str, object]) -> str | None:
@@ -139,18 +218,19 @@ def _px4_version(info: dict[str, object]) -> str | None:
     return f'v{release >> 24 & 0xFF}.{release >> 16 & 0xFF}.{release >> 8 & 0xFF}{suffix}'
 
 
-def _topic_columns(fields: dict[str, np.ndarray], t0: int) -> tuple[np.ndarray, dict]:
+def _topic_columns(fields: dict[str, np.ndarray], t0: int) -> dict[str, np.ndarray]:
     columns = dict(fields)
-    t = to_seconds(columns.pop('timestamp'), scale=1e-6, t0=t0)
+    del columns['timestamp']  # the topic's times (see _Clock)
     if 'timestamp_sample' in columns:  # the sensor sampling time; 0 where the driver sets none
         ts = columns['timestamp_sample']
         columns['timestamp_sample'] = np.where(ts > 0, to_seconds(ts, scale=1e-6, t0=t0), np.nan)
-    return t, columns
+    return columns
 
 
-def _damage(ulog: UlogFile, size: int, t0: int) -> list[ImportIssue]:
+def _damage(ulog: UlogFile, size: int, clock: _Clock) -> list[ImportIssue]:
     issues = [ImportIssue('dropout', f'{d.duration} ms of data lost by the logger',
-                          t=(int(d.timestamp) - t0) * 1e-6) for d in ulog.dropouts]
+                          t=clock.at(after))
+              for d, after in zip(ulog.dropouts, ulog.dropout_after, strict=True)]
     if ulog.file_corruption:
         where = ', '.join(f'byte {o}: {what}' for o, what in ulog.corruption[:3])
         more = f' (+{len(ulog.corruption) - 3} more)' if len(ulog.corruption) > 3 else ''
@@ -160,7 +240,7 @@ def _damage(ulog: UlogFile, size: int, t0: int) -> list[ImportIssue]:
     elif ulog.stream_end != size:
         issues.append(ImportIssue(
             'truncated', f'file ends inside a message ({size - ulog.stream_end} bytes left '
-            'undecoded)', t=(int(ulog.last_timestamp) - t0) * 1e-6))
+            'undecoded)', t=clock.at(size)))
     return issues
 
 

@@ -102,6 +102,10 @@ class UlogFile:
         self.logged_messages: list[LoggedMessage] = []
         self.logged_messages_tagged: dict[int, list[LoggedMessage]] = {}
         self.dropouts: list[Dropout] = []
+        # payload offset of the last valid data message before each dropout / parameter change
+        # (-1: none), so that a reader can date them without damaged stamps (beyond pyulog)
+        self.dropout_after: list[int] = []
+        self.changed_parameter_after: list[int] = []
         self.sync_count = 0
         self.file_corruption = False
         self.corruption: list[tuple[int, str]] = []  # (offset, what), beyond pyulog's flag
@@ -156,10 +160,23 @@ class UlogFile:
         return cols
 
     def timestamps(self, topic: TopicIndex) -> np.ndarray | None:
-        """Return the uint64 'timestamp' field [us] of every record, or None without one."""
-        if topic.layout.timestamp_offset < 0:
+        """Return the uint64 'timestamp' field [us] of every record, or None without one.
+
+        Only those 8 bytes per record are gathered unless the topic is already decoded.
+        """
+        off = topic.layout.timestamp_offset
+        if off < 0:
             return None
-        return self.columns(topic)['timestamp']
+        cols = self._cache.get(topic.key)
+        if cols is not None:
+            return cols['timestamp']
+        arr = np.frombuffer(self._buf, dtype=np.uint8)
+        at = topic.offsets + off
+        out = np.empty((len(at), 8), dtype=np.uint8)
+        step = 1 << 17  # bounds the index array to ~8 MB
+        for i in range(0, len(at), step):
+            out[i:i + step] = arr[at[i:i + step, None] + np.arange(8)]
+        return out.view('<u8').ravel()
 
     # -- walk ----------------------------------------------------------------------------------
 
@@ -202,10 +219,13 @@ class UlogFile:
             self.last_timestamp = max(self.last_timestamp, int(running[-1]))
         for count, key, value in self._events:
             stamp = max(self.start_timestamp, int(running[count - 1]) if count else 0)
+            after = int(pos[count - 1]) + 5 if count else -1
             if key == 'dropout':
                 self.dropouts.append(Dropout(stamp, int(value)))
+                self.dropout_after.append(after)
             else:
                 self.changed_parameters.append((stamp, key, value))
+                self.changed_parameter_after.append(after)
         self._events.clear()
 
     def _corrupt(self, offset: int, what: str) -> None:

@@ -7,7 +7,7 @@ materialised lazily and cached.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping
 from typing import Final
 
 import numpy as np
@@ -17,6 +17,8 @@ from logtool.errors import ImportIssue
 from logtool.model.timebase import TimeFence, late_start, time_fence, time_outliers
 
 Columns = Mapping[str, np.ndarray]
+RawTopic = (tuple[np.ndarray, Columns | Callable[[], Columns]]
+            | Callable[[], tuple[np.ndarray, Columns]])
 _LISTED: Final = 5  # topics named one by one in a time-outlier issue
 
 
@@ -25,16 +27,18 @@ class Topics(Mapping[str, pd.DataFrame]):
 
     __slots__ = ('_cache', '_raw')
 
-    def __init__(self, raw: Mapping[str, tuple[np.ndarray, Columns]] | None = None,
+    def __init__(self, raw: Mapping[str, RawTopic] | None = None,
                  frames: Mapping[str, pd.DataFrame] | None = None) -> None:
         """Hold decoded topics.
 
         Args:
-            raw: Key -> (time [s] shape (n,), column name -> values shape (n,)), or a
-                callable returning that pair, called once on first access (lazy decoding).
+            raw: Key -> (time [s] shape (n,), column name -> values shape (n,)); the columns
+                may be a callable returning them, and the whole pair a callable returning the
+                pair: each is called once, on first access (lazy decoding; the times of a
+                (times, callable) pair are read without decoding the columns).
             frames: Key -> ready DataFrames (indexed by 't').
         """
-        self._raw: dict[str, tuple[np.ndarray, Columns]] = dict(raw or {})
+        self._raw: dict[str, RawTopic] = dict(raw or {})
         self._cache: dict[str, pd.DataFrame] = dict(frames or {})
 
     def _load(self, key: str) -> tuple[np.ndarray, Columns]:
@@ -42,8 +46,14 @@ class Topics(Mapping[str, pd.DataFrame]):
         value = self._raw[key]
         if callable(value):  # a reader's per-topic decoder (e.g. ULog), run on first use
             value = value()
-            self._raw[key] = value
+        if callable(value[1]):  # times known, columns decoded on first use
+            value = (value[0], value[1]())
+        self._raw[key] = value
         return value
+
+    def _times(self, key: str) -> np.ndarray:
+        value = self._raw[key]
+        return value[0] if not callable(value) else self._load(key)[0]
 
     def __getitem__(self, key: str) -> pd.DataFrame:
         frame = self._cache.get(key)
@@ -66,7 +76,7 @@ class Topics(Mapping[str, pd.DataFrame]):
     def times(self, key: str) -> np.ndarray:
         """Return the sample times [s] of a topic without building its frame."""
         if key in self._raw:
-            return self._load(key)[0]
+            return self._times(key)
         return self._cache[key].index.to_numpy()
 
     def columns(self, key: str) -> list[str]:

@@ -48,7 +48,8 @@ def test_values_and_time_base_equal_pyulog(pair) -> None:
             continue  # far-off stamps excluded with an issue (tests/logtool/model)
         frame = log.topics[key]
         t = (d.data['timestamp'].astype(np.int64) - ref.start_timestamp) * 1e-6
-        np.testing.assert_allclose(frame.index.to_numpy(), t, rtol=0, atol=1e-9)
+        # samples stamped before the log start are placed at t = 0 ('clamped' issue)
+        np.testing.assert_allclose(frame.index.to_numpy(), np.maximum(t, 0.0), rtol=0, atol=1e-9)
         for field, values in d.data.items():
             if field in {'timestamp', 'timestamp_sample'}:
                 continue

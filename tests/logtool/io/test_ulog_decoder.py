@@ -203,11 +203,47 @@ def test_messages_start_at_the_log_start_and_have_no_trailing_whitespace(name: s
     t = log.messages.index.to_numpy()
     assert len(t) and t.min() >= 0.0 and np.all(np.diff(t) >= 0)
     assert all(text == text.strip() for text in log.messages['text'])
-    clamped = [i for i in log.issues if i.kind == 'clamped']
+    clamped = [i for i in log.issues if i.kind == 'clamped' and i.topic == 'messages']
     assert len(clamped) == 1 and clamped[0].t == 0.0 and 'before the log start' in \
         clamped[0].detail
     ref = _pyulog(path.read_bytes())
     assert min(int(m.timestamp) for m in ref.logged_messages) < ref.start_timestamp
+
+
+def test_samples_before_the_log_start_are_at_t0_with_one_issue() -> None:
+    """toopazo's ping was published 3.47 s before the logger started (the logger writes each
+    topic's last message when it subscribes): it is placed at t = 0, the value the topic held
+    at the start, with one 'clamped' issue naming the count; later samples are unchanged."""
+    path = fixture_log('toopazo_firefly_octocoax_log_78_2019-5-30.ulg')
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(path)
+    ref = _pyulog(path.read_bytes())
+    ping = ref.get_dataset('ping').data['timestamp'].astype(np.int64)
+    t_ref = (ping - ref.start_timestamp) * 1e-6
+    assert t_ref[0] == pytest.approx(-3.465419, abs=1e-6)
+    np.testing.assert_allclose(log.topics.times('ping'), np.maximum(t_ref, 0.0), atol=1e-9)
+    assert min(float(log.topics.times(k).min()) for k in log.topics) == 0.0
+    assert all(float(f.index.min()) >= 0.0 for f in log.channels.values() if len(f))
+    samples = [i for i in log.issues if i.kind == 'clamped' and i.topic is None]
+    assert len(samples) == 1 and samples[0].detail.startswith('6 sample(s) of 6 topic(s)')
+    assert 'ping 1' in samples[0].detail and '-3.465 s' in samples[0].detail
+
+
+def test_dropout_dated_on_the_data_time_base() -> None:
+    """pyulog stamps a dropout with the largest data stamp read so far; one damaged 'mission'
+    stamp (1174 s in a 6.5 s log, excluded as a time_jump) made that 1174 s. The dropout is
+    dated by the stamps the outlier fence keeps: inside the log's span."""
+    path = fixture_log('pyulog_sample_log_small.ulg')
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(path)
+    ref = _pyulog(path.read_bytes())
+    assert (ref.dropouts[0].timestamp - ref.start_timestamp) * 1e-6 > 1000.0  # pyulog's date
+    dropouts = [i for i in log.issues if i.kind == 'dropout']
+    assert len(dropouts) == 1 and 0.0 <= dropouts[0].t <= log.duration
+    assert any(i.kind == 'time_jump' and i.topic == 'mission' for i in log.issues)
+    assert all(0.0 <= t <= log.duration for t, _, _ in log.metadata['parameter_changes'])
 
 
 def test_short_flag_bits_message_is_corrupt_as_pyulog() -> None:
