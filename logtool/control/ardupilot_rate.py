@@ -16,11 +16,14 @@ the default, disables it); the output is held to the motors' +-1 range.
 
 Logged below the loop rate (RATE at ~10 Hz for a 400 Hz loop, no PIDR/PIDP/PIDY): the D term
 (derivative at the loop rate through the FLTD filter) reacts to gyro content the log aliases.
-`run_decimated` models it by the filtered differentiator's high-frequency asymptote: the error
-content above `split_hz` of the log (aliased vibration) gets KP + KD 2 pi FLTD as a proportional
-gain, the content below gets the AC_PID recursion (I and D on the low-passed error: the integral
-of vibration at the loop rate is ~0). This holds for FLTE = 0 (4.x default); with an error
-filter (FLTE, or 3.x FILT) the aliased content is filtered out of P and D alike.
+`run_decimated` splits the logged error at `split_hz`: below it the AC_PID recursion runs on the
+resolved error (the integral of vibration at the loop rate is ~0); above it the content is taken
+as aliased vibration and gets the loop's in-phase gain Re[H_E (KP + KD H_D)] (`aliased_gain`:
+the discrete FLTE/FLTD filters at SCHED_LOOP_RATE, averaged over the band from the log's Nyquist
+to the loop's with the weight of a vibration that is white at the IMU and passed through the
+2nd-order INS_GYRO_FILTER). That spectrum is an assumption the log cannot check (it holds no
+gyro content above its Nyquist); the gain's range over the band bounds it. Axes with an error
+filter (FLTE, or 3.x FILT) or no D term run the plain recursion at the log rate.
 """
 
 from __future__ import annotations
@@ -116,15 +119,21 @@ def acpid_run(target_in: np.ndarray, meas: np.ndarray, dts: np.ndarray, gains: n
 
 @dataclass(frozen=True, slots=True)
 class ArdupilotRateParams:
-    """AC_PID gains: gains rows KP, KI, KD, KFF; filters rows FLTT, FLTE, FLTD [Hz]; IMAX."""
+    """AC_PID gains: gains rows KP, KI, KD, KFF; filters rows FLTT, FLTE, FLTD [Hz]; IMAX.
+
+    loop_hz: SCHED_LOOP_RATE [Hz]; gyro_lpf_hz: INS_GYRO_FILTER [Hz] (0: unknown / off).
+    """
 
     gains: Float2D
     filters: Float2D
     imax: Float1D
+    loop_hz: float = 400.0
+    gyro_lpf_hz: float = 0.0
 
     @classmethod
     def from_parameters(cls, params: Mapping[str, float | int | str]) -> ArdupilotRateParams:
-        """Read ATC_RAT_{RLL,PIT,YAW}_{P,I,D,FF,FLTT,FLTE,FLTD,FILT,IMAX}.
+        """Read ATC_RAT_{RLL,PIT,YAW}_{P,I,D,FF,FLTT,FLTE,FLTD,FILT,IMAX}, SCHED_LOOP_RATE and
+        INS_GYRO_FILTER.
 
         Raises:
             ValueError: The parameters hold no ArduPilot rate gains (ATC_RAT_RLL_P missing).
@@ -144,7 +153,44 @@ class ArdupilotRateParams:
             filters[1, j] = param_float(params, pre + 'FLTE', legacy)
             filters[2, j] = param_float(params, pre + 'FLTD', legacy)
             imax[j] = param_float(params, pre + 'IMAX', 0.5)
-        return cls(gains, filters, imax)
+        loop = param_float(params, 'SCHED_LOOP_RATE', 400.0)
+        return cls(gains, filters, imax, loop if loop > 0 else 400.0,
+                   max(param_float(params, 'INS_GYRO_FILTER', 0.0), 0.0))
+
+    def decimated_axes(self, log_hz: float) -> np.ndarray:
+        """Axes (3,) whose D term a log at log_hz [Hz] cannot resolve: KD > 0, no error filter
+        (FLTE 0) and log_hz below twice FLTD (or FLTD 0, unfiltered)."""
+        g, f = self.gains, self.filters
+        return (g[2] > 0) & (f[1] <= 0) & ((f[2] <= 0) | (log_hz < 2.0 * f[2]))
+
+
+def aliased_gain(params: ArdupilotRateParams, f_lo_hz: float,
+                 n: int = 4000) -> tuple[Float1D, Float1D, Float1D]:
+    """In-phase gain of AC_PID's P + D path to error content from f_lo_hz to the loop Nyquist.
+
+    G(f) = Re[H_E(f) (KP + KD H_D(f))] with the discrete FLTE low-pass and FLTD-filtered
+    difference at loop_hz (AC_PID::update_all). Returns (weighted, lowest, highest) per axis:
+    weighted is the mean of G under a vibration white at the IMU through the 2nd-order
+    INS_GYRO_FILTER (flat where that is 0); lowest/highest bound G over the band.
+    """
+    dt = 1.0 / params.loop_hz
+    f = np.linspace(max(f_lo_hz, 1e-3), 0.5 * params.loop_hz, n)
+    z1 = np.exp(-2j * np.pi * f * dt)
+    fc = params.gyro_lpf_hz
+    if fc > 0:
+        s = 1j * f / fc
+        weight = np.abs(1.0 / (s * s + np.sqrt(2.0) * s + 1.0)) ** 2
+    else:
+        weight = np.ones_like(f)
+    out = np.zeros((3, 3))
+    for j in range(3):
+        ae = _alpha(dt, params.filters[1, j])
+        ad = _alpha(dt, params.filters[2, j])
+        he = ae / (1.0 - (1.0 - ae) * z1)
+        hd = ad * (1.0 - z1) / dt / (1.0 - (1.0 - ad) * z1)
+        g = np.real(he * (params.gains[0, j] + params.gains[2, j] * hd))
+        out[:, j] = (np.sum(g * weight) / np.sum(weight), g.min(), g.max())
+    return out[0], out[1], out[2]
 
 
 @dataclass(frozen=True, slots=True)
@@ -181,32 +227,46 @@ class ArdupilotRateController:
                 'd': out[:, 9:12], 'ff': out[:, 12:15]}
 
     def run_decimated(self, rate: Float2D, target: Float2D, t: Float1D, *,
-                      reset: np.ndarray | None = None,
-                      split_hz: float = 0.5) -> dict[str, Float2D]:
+                      reset: np.ndarray | None = None, split_hz: float = 0.5,
+                      hf_gain: Float1D | None = None) -> dict[str, Float2D]:
         """Replay from samples logged far below the loop rate (see the module docstring).
+
+        Axes `ArdupilotRateParams.decimated_axes` selects get the split model; the others are
+        the plain recursion at the log rate (as `run`).
 
         Args:
             split_hz: Below it the logged error is resolved by the log; above it, it is taken
                 as aliased vibration [Hz].
+            hf_gain: Gain on the aliased part per axis (3,); None: `aliased_gain` weighted
+                from the log's Nyquist.
 
         Returns:
-            As `run`, plus 'hf' (n, 3): the high-frequency part of the D term.
+            As `run`, plus 'hf' (n, 3): the aliased part's contribution, 'hf_error' (n, 3): the
+            aliased error itself (zero on the other axes) and 'hf_gain' (1, 3).
         """
         from scipy.signal import butter, lfilter, lfilter_zi
 
         t = np.asarray(t, dtype=np.float64)
+        target = np.asarray(target, np.float64)
+        rate = np.asarray(rate, np.float64)
         fs = 1.0 / float(np.median(np.diff(t)))
-        err = np.asarray(target, np.float64) - np.asarray(rate, np.float64)
+        axes = self.params.decimated_axes(fs)
+        gain = (aliased_gain(self.params, 0.5 * fs)[0] if hf_gain is None
+                else np.asarray(hf_gain, np.float64))
+        err = target - rate
         bb, aa = butter(1, min(split_hz / (0.5 * fs), 0.9))
         zi = lfilter_zi(bb, aa)[:, None] * err[0][None, :]
         low = lfilter(bb, aa, err, axis=0, zi=zi)[0]
-        base = self.run(np.asarray(target, np.float64) - low, target, t, reset=reset)
-        g, f = self.params.gains, self.params.filters
-        hi = err - low
-        hf = hi * (g[0] + g[2] * 2.0 * np.pi * f[2])
+        hi = np.where(axes[None, :], err - low, 0.0)
+        base = self.run(target - (err - hi), target, t, reset=reset)
+        hf = hi * gain
+        g = self.params.gains
+        d_part = np.where(axes, gain - g[0], 0.0)
         out = dict(base)
         out['output'] = np.clip(base['output'] + hf, -1.0, 1.0)
         out['p'] = base['p'] + g[0] * hi
-        out['d'] = base['d'] + g[2] * 2.0 * np.pi * f[2] * hi
+        out['d'] = base['d'] + d_part * hi
         out['hf'] = hf
+        out['hf_error'] = hi
+        out['hf_gain'] = np.where(axes, gain, 0.0)[None, :]
         return out

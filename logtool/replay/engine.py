@@ -173,14 +173,20 @@ def replay_ardupilot(log: FlightLog, gains: Gains | None = None) -> ReplayResult
                  if inputs.has('thrust_setpoint') else np.zeros(len(t), bool))
     ctl = ArdupilotRateController(params)
     rate_hz = 1.0 / inputs.dt
-    # 4.x defaults (FLTE 0: the error unfiltered, D through FLTD) logged below twice FLTD
+    # logged far below the loop rate with the D term on the unfiltered error (4.x defaults):
+    # the aliased vibration in the samples meets the loop's D filter, not a recursion at 10 Hz
     decimated = (integ is None and not all(p is not None for p in own)
-                 and not np.any(params.filters[1, :2] > 0)
-                 and rate_hz < 2.0 * float(np.max(params.filters[2, :2])))
+                 and bool(params.decimated_axes(rate_hz).any()))
     if decimated:
         out = ctl.run_decimated(rate, target, t, reset=reset)
-        notes.append(f'logged at {rate_hz:.1f} Hz, below twice FLTD: D term above 0.5 Hz of '
-                     'the log taken as aliased vibration (KD 2 pi FLTD gain), I and D on the '
+        gain = out['hf_gain'][0]
+        names = [a for j, a in enumerate(RPY) if gain[j] > 0]
+        notes.append(f'logged at {rate_hz:.1f} Hz for a {params.loop_hz:.0f} Hz loop: on '
+                     f'{"/".join(names)} the error above 0.5 Hz is taken as aliased vibration '
+                     'with the loop\'s in-phase P+D gain ' + ', '.join(
+                         f'{a} {gain[j]:.3f}' for j, a in enumerate(RPY) if gain[j] > 0)
+                     + ' (vibration white at the IMU through INS_GYRO_FILTER '
+                     f'{params.gyro_lpf_hz:g} Hz, FLTD at the loop rate); I and D on the '
                      'resolved error (ArdupilotRateController.run_decimated)')
     else:
         out = ctl.run(rate, target, t, logged_integrator=integ, reset=reset)
@@ -190,29 +196,22 @@ def replay_ardupilot(log: FlightLog, gains: Gains | None = None) -> ReplayResult
               for j, a in enumerate(XYZ)}
     extra = {}
     if integ is None and logged is not None and active.sum() > 30:
-        bound = _integrator_bound(logged, out['output'] - out['i'], active, rate_hz)
-        extra['fidelity_with_oracle_integrator'] = bound
-        notes.append('the integrator is not logged (no PIDR/PIDP/PIDY): with the slow (< 0.5 Hz) '
-                     'integrator the logged output implies, R^2 would be '
-                     + ', '.join(f'{a} {v:.2f}' for a, v in bound.items())
-                     + '; the replayed one drifts from it (a gyro bias between RATE.R and the '
-                     "loop's measurement integrates into it), the unlogged state that bounds "
-                     'the fidelity')
+        from logtool.replay.ardupilot_fidelity import estimate_slow_states, integrator_drift
+
+        pred, block = estimate_slow_states(params, out, logged, target - rate, active, rate_hz)
+        states.update({f'estimated_{a}': pred[:, j] for j, a in enumerate(XYZ)})
+        extra['fidelity_estimated'] = block
+        drift = integrator_drift(params, target - rate, active, rate_hz)
+        notes.append('the integrator is not logged (no PIDR/PIDP/PIDY): fidelity_r2 is the pure '
+                     'replay, whose integrator integrates the aliased error into a random walk '
+                     '(expected drift ' + ', '.join(f'{a} {v}' for a, v in drift.items())
+                     + ' over the in-air time); with the integrator'
+                     + (' and the aliased-D gain' if decimated else '')
+                     + ' estimated from the logged output (fidelity_estimated, one-step-ahead '
+                     'Kalman prediction) R^2 is ' + ', '.join(
+                         f'{a} {v["r2"]}' for a, v in block['axes'].items()))
     return ReplayResult(t, outputs, states, _rate_axes(inputs, 'torque', logged, target - rate),
                         'ardupilot', notes=tuple(notes), active=active, extra=extra)
-
-
-def _integrator_bound(logged: np.ndarray, no_i: np.ndarray, active: np.ndarray,
-                      rate_hz: float) -> dict[str, float]:
-    """R^2 per axis if the integrator were the logged output's own < 0.5 Hz residual."""
-    from scipy.signal import butter, filtfilt
-
-    from logtool.replay.metrics import r2
-
-    bb, aa = butter(2, min(0.5 / (0.5 * rate_hz), 0.9))
-    slow = filtfilt(bb, aa, np.where(active[:, None], logged - no_i, 0.0), axis=0)
-    return {a: round(r2(logged[active, j], no_i[active, j] + slow[active, j]), 3)
-            for j, a in enumerate(RPY)}
 
 
 STACKS: Final[dict[str, Callable[[FlightLog, Gains | None], ReplayResult]]] = {

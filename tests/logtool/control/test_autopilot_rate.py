@@ -98,6 +98,40 @@ def test_ardupilot_unfiltered_pid_matches_closed_form() -> None:
     np.testing.assert_allclose(out['ff'][:, 2], 0.1 * 2.0)
 
 
+def test_ardupilot_aliased_gain_between_p_and_the_d_asymptote() -> None:
+    from logtool.control.ardupilot_rate import aliased_gain
+
+    p = ArdupilotRateParams.from_parameters({**AP, 'ATC_RAT_RLL_FLTD': 20.0,
+                                             'INS_GYRO_FILTER': 20.0, 'SCHED_LOOP_RATE': 400})
+    weighted, lo, hi = aliased_gain(p, 4.9)
+    asymptote = 0.135 + 0.0036 * 2 * np.pi * 20.0
+    assert 0.135 < lo[0] < weighted[0] < hi[0] < asymptote
+    # the loop's Nyquist: the filtered difference gives 2 alpha / (dt (2 - alpha))
+    a = 0.0025 / (0.0025 + 1 / (2 * np.pi * 20.0))
+    assert hi[0] == pytest.approx(0.135 + 0.0036 * 2 * a / (0.0025 * (2 - a)), rel=1e-6)
+    assert weighted[2] == pytest.approx(0.18) == hi[2]            # no D, no error filter: KP
+    np.testing.assert_array_equal(p.decimated_axes(10.0), [True, False, False])  # FILT on pitch
+
+
+def test_ardupilot_slow_state_filter_recovers_offset_and_gain() -> None:
+    """A known random-walk integrator plus g x aliased error plus noise: the a priori
+    estimates recover g within 5 % and track the integrator within 0.01."""
+    from logtool.replay.ardupilot_fidelity import track_slow_states
+
+    rng = np.random.default_rng(3)
+    n = 3000
+    integ = np.cumsum(rng.normal(0, 0.002, n)) + 0.05
+    h = rng.normal(0, 0.1, n)
+    y = integ + 0.42 * h + rng.normal(0, 0.02, n)
+    active = np.ones(n, bool)
+    active[:5] = False
+    st = track_slow_states(y, h, np.zeros(n), active, 0.002 ** 2, 0.02 ** 2, 0.3, 0.1 ** 2,
+                           0.05 ** 2)
+    assert st[-1, 1] == pytest.approx(0.42, rel=0.05)
+    assert np.sqrt(np.mean((st[500:, 0] - integ[500:]) ** 2)) < 0.01
+    assert np.all(st[:5, 0] == 0.0)                              # held at 0 on the ground
+
+
 def test_px4_derivative_holds_over_repeated_time_stamps() -> None:
     # a shuffled log repeats time stamps (dt = 0): the derivative stays finite
     from logtool.control.px4_rate import lowpass2_derivative

@@ -157,16 +157,23 @@ def test_ardupilot_34_replay_from_rate_message() -> None:
 
 @pytest.mark.fixture_logs
 def test_ardupilot_hardware_hover_without_pid_messages() -> None:
-    """Copter 4.1 hardware hover, RATE at 9.8 Hz for a 400 Hz loop, no PIDR/PIDP: the
-    decimated-D model lifts roll/pitch R^2 from 0.45/0.61; 0.8 needs the unlogged integrator
-    (with the slow integrator the logged output implies, R^2 >= 0.8 on both)."""
+    """Copter 4.1 hardware hover, RATE at 9.8 Hz for a 400 Hz loop, no PIDR/PIDP: the pure
+    replay (aliased-D gain from the loop's filters, 0.30) reaches R^2 0.68/0.82 on roll/pitch
+    (0.63/0.77 with the asymptotic gain); with the unlogged integrator and aliased-D gain
+    estimated from the output (one-step-ahead Kalman prediction) 0.88/0.90."""
     res = run_open_loop(_dataflash('rrc_hw_quad_goodprop_hover1.BIN'), 'ardupilot')
     m = res.metrics()
     assert any('aliased vibration' in n for n in res.notes)
     assert any('in-air phases' in n for n in res.notes)
-    assert m['roll']['fidelity_r2'] >= 0.6 and m['pitch']['fidelity_r2'] >= 0.75, m
-    bound = res.extra['fidelity_with_oracle_integrator']
-    assert bound['roll'] >= 0.8 and bound['pitch'] >= 0.8, bound
+    assert m['roll']['fidelity_r2'] >= 0.65 and m['pitch']['fidelity_r2'] >= 0.78, m
+    assert m['yaw']['fidelity_r2'] >= 0.93, m
+    est = res.extra['fidelity_estimated']['axes']
+    assert est['roll']['r2'] >= 0.85 and est['pitch']['r2'] >= 0.87, est
+    for axis in ('roll', 'pitch'):
+        lo, hi = est[axis]['aliased_gain_range']
+        assert lo < est[axis]['aliased_gain'] < hi                # physically possible gain
+        assert est[axis]['r2'] > m[axis]['fidelity_r2']
+    assert 'aliased_gain' not in est['yaw']                        # FLTE 2.5 Hz, no D: plain
 
 
 runner = CliRunner()
