@@ -10,9 +10,10 @@ Source knowledge (ArduPilot libraries/AC_PID/AC_PID.cpp, ``AC_PID::update_all``,
 
 Copter 3.4-3.6 (one ATC_RAT_*_FILT parameter) filters the input error with FILT and
 differentiates it, which is the same recursion with FLTT = 0 (off), FLTE = FLTD = FILT; that is the
-fallback when FLTE/FLTD are absent. The 'limit' flag (motors.limit.roll_pitch/yaw) is not logged at
-rate; the replay treats it as never set. SMAX slew limiting (4.2+) is not modelled (an SMAX of 0,
-the default, disables it); the output is held to the motors' +-1 range.
+fallback when FLTE/FLTD are absent. The 'limit' flags (motors.limit.roll/pitch/yaw) are not
+logged; the replay may take them from `logtool.control.ardupilot_mixer` on the logged outputs and
+throttle. SMAX slew limiting (4.2+) is not modelled (an SMAX of 0, the default, disables it);
+the output is held to the motors' +-1 range.
 
 Logged below the loop rate (RATE at ~10 Hz for a 400 Hz loop, no PIDR/PIDP/PIDY): the D term
 (derivative at the loop rate through the FLTD filter) reacts to gyro content the log aliases.
@@ -52,14 +53,28 @@ def _alpha(dt: float, fc: float) -> float:
 AP_STATE: Final = 13  # per axis target, error, deriv, integ (3 x 4), initialised flag
 
 
+_NO_LIMIT: Final = np.zeros(3, dtype=np.bool_)
+
+
 @njit(cache=True)
 def acpid_step(st: np.ndarray, target_in: np.ndarray, meas: np.ndarray, dt: float,
                gains: np.ndarray, filt: np.ndarray, imax: np.ndarray, i_in: np.ndarray,
                use_i_in: bool, reset: bool, out: np.ndarray) -> None:
+    """One tick of AC_PID::update_all on 3 axes, motors never limited (`acpid_step_limited`)."""
+    acpid_step_limited(st, target_in, meas, dt, gains, filt, imax, i_in, use_i_in, reset,
+                       _NO_LIMIT, out)
+
+
+@njit(cache=True)
+def acpid_step_limited(st: np.ndarray, target_in: np.ndarray, meas: np.ndarray, dt: float,
+                       gains: np.ndarray, filt: np.ndarray, imax: np.ndarray,
+                       i_in: np.ndarray, use_i_in: bool, reset: bool, limit: np.ndarray,
+                       out: np.ndarray) -> None:
     """One tick of AC_PID::update_all on 3 axes; state st (AP_STATE,) in place.
 
     gains (4, 3) rows KP, KI, KD, KFF; filt (3, 3) rows FLTT, FLTE, FLTD [Hz]; reset: I held
-    at zero (landed / spooled down); i_in replaces the own I term when use_i_in.
+    at zero (landed / spooled down); i_in replaces the own I term when use_i_in; limit (3,):
+    motors.limit.roll/pitch/yaw, where AC_PID::update_i lets the integrator only shrink.
     out (15,): output(3), P(3), I(3), D(3), FF(3).
     """
     first = st[12] == 0.0
@@ -77,7 +92,8 @@ def acpid_step(st: np.ndarray, target_in: np.ndarray, meas: np.ndarray, dt: floa
             if dt > 0.0:
                 s[2] += _alpha(dt, filt[2, j]) * ((s[1] - error_last) / dt - s[2])
         if gains[1, j] != 0.0 and dt > 0.0 and not reset:
-            s[3] = min(max(s[3] + s[1] * gains[1, j] * dt, -imax[j]), imax[j])
+            if not limit[j] or (s[3] > 0.0 and s[1] < 0.0) or (s[3] < 0.0 and s[1] > 0.0):
+                s[3] = min(max(s[3] + s[1] * gains[1, j] * dt, -imax[j]), imax[j])
         else:
             s[3] = 0.0
         i_term = i_in[j] if use_i_in else s[3]
@@ -95,9 +111,10 @@ def acpid_step(st: np.ndarray, target_in: np.ndarray, meas: np.ndarray, dt: floa
 @njit(cache=True)
 def acpid_run(target_in: np.ndarray, meas: np.ndarray, dts: np.ndarray, gains: np.ndarray,
               filt: np.ndarray, imax: np.ndarray, integ_in: np.ndarray,
-              use_logged_i: bool, reset: np.ndarray, state: np.ndarray,
+              use_logged_i: bool, reset: np.ndarray, limit: np.ndarray, state: np.ndarray,
               resume: bool) -> np.ndarray:
-    """Run `acpid_step` over samples (n, 3); reset (n,). Returns (n, 15) as acpid_step.
+    """Run `acpid_step_limited` over samples (n, 3); reset (n,), limit (n, 3). Returns (n, 15)
+    as acpid_step.
 
     state (4, 3): rows target, error, deriv, integ per axis; used as the start when resume,
     and always left holding the state after the last sample.
@@ -110,8 +127,8 @@ def acpid_run(target_in: np.ndarray, meas: np.ndarray, dts: np.ndarray, gains: n
             st[4 * j:4 * j + 4] = state[:, j]
         st[12] = 1.0
     for k in range(n):
-        acpid_step(st, target_in[k], meas[k], dts[k], gains, filt, imax, integ_in[k],
-                   use_logged_i, reset[k], out[k])
+        acpid_step_limited(st, target_in[k], meas[k], dts[k], gains, filt, imax, integ_in[k],
+                           use_logged_i, reset[k], limit[k], out[k])
     for j in range(3):
         state[:, j] = st[4 * j:4 * j + 4]
     return out
@@ -201,33 +218,40 @@ class ArdupilotRateController:
 
     def run(self, rate: Float2D, target: Float2D, t: Float1D, *,
             logged_integrator: Float2D | None = None,
-            reset: np.ndarray | None = None) -> dict[str, Float2D]:
+            reset: np.ndarray | None = None,
+            limit: np.ndarray | None = None) -> dict[str, Float2D]:
         """Replay with measured rate and rate target (n, 3) [rad/s] at times t [s].
 
         Args:
             logged_integrator: PIDR/PIDP/PIDY.I (n, 3), replacing the own integrator.
             reset: True where the I terms are held at zero (on the ground), shape (n,).
+            limit: The mixer's limit.roll/pitch/yaw flags (n, 3) (ardupilot_mixer); None:
+                never limited.
 
         Returns:
             'output' (n, 3) normalised (RATE.ROut/POut/YOut), and 'p', 'i', 'd', 'ff' terms.
         """
         t = np.asarray(t, dtype=np.float64)
-        dts = np.empty(len(t))
+        n = len(t)
+        dts = np.empty(n)
         dts[1:] = np.diff(t)
-        dts[0] = dts[1] if len(t) > 1 else 0.0
+        dts[0] = dts[1] if n > 1 else 0.0
         use = logged_integrator is not None
         li = (np.ascontiguousarray(logged_integrator, np.float64) if use
-              else np.zeros((len(t), 3)))
+              else np.zeros((n, 3)))
         out = acpid_run(np.ascontiguousarray(target, np.float64),
                         np.ascontiguousarray(rate, np.float64), dts, self.params.gains,
                         self.params.filters, self.params.imax, li, use,
-                        np.zeros(len(t), np.bool_) if reset is None
-                        else np.asarray(reset, np.bool_), np.zeros((4, 3)), False)
+                        np.zeros(n, np.bool_) if reset is None
+                        else np.asarray(reset, np.bool_),
+                        np.zeros((n, 3), np.bool_) if limit is None
+                        else np.ascontiguousarray(limit, np.bool_), np.zeros((4, 3)), False)
         return {'output': np.clip(out[:, :3], -1.0, 1.0), 'p': out[:, 3:6], 'i': out[:, 6:9],
                 'd': out[:, 9:12], 'ff': out[:, 12:15]}
 
     def run_decimated(self, rate: Float2D, target: Float2D, t: Float1D, *,
-                      reset: np.ndarray | None = None, split_hz: float = 0.5,
+                      reset: np.ndarray | None = None, limit: np.ndarray | None = None,
+                      split_hz: float = 0.5,
                       hf_gain: Float1D | None = None) -> dict[str, Float2D]:
         """Replay from samples logged far below the loop rate (see the module docstring).
 
@@ -258,7 +282,7 @@ class ArdupilotRateController:
         zi = lfilter_zi(bb, aa)[:, None] * err[0][None, :]
         low = lfilter(bb, aa, err, axis=0, zi=zi)[0]
         hi = np.where(axes[None, :], err - low, 0.0)
-        base = self.run(target - (err - hi), target, t, reset=reset)
+        base = self.run(target - (err - hi), target, t, reset=reset, limit=limit)
         hf = hi * gain
         g = self.params.gains
         d_part = np.where(axes, gain - g[0], 0.0)

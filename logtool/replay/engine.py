@@ -171,6 +171,17 @@ def replay_ardupilot(log: FlightLog, gains: Gains | None = None) -> ReplayResult
     else:
         reset = (np.abs(inputs['thrust_setpoint'][:, 2]) < 0.05
                  if inputs.has('thrust_setpoint') else np.zeros(len(t), bool))
+    limit = None
+    if integ is None and inputs.has('torque_setpoint') and inputs.has('thrust_setpoint'):
+        limit = _ardupilot_limits(log, inputs, active)
+        if limit is None:
+            notes.append('mixer limit flags not modelled for this frame (quad frames only): '
+                         'the replayed integrator is never frozen')
+        else:
+            notes.append('mixer limit flags recomputed from RATE outputs and throttle '
+                         '(logtool.control.ardupilot_mixer): limited in the air on roll/pitch/'
+                         'yaw ' + '/'.join(str(int(limit[active, j].sum())) for j in range(3))
+                         + f' of {int(active.sum())} samples')
     ctl = ArdupilotRateController(params)
     rate_hz = 1.0 / inputs.dt
     # logged far below the loop rate with the D term on the unfiltered error (4.x defaults):
@@ -178,7 +189,7 @@ def replay_ardupilot(log: FlightLog, gains: Gains | None = None) -> ReplayResult
     decimated = (integ is None and not all(p is not None for p in own)
                  and bool(params.decimated_axes(rate_hz).any()))
     if decimated:
-        out = ctl.run_decimated(rate, target, t, reset=reset)
+        out = ctl.run_decimated(rate, target, t, reset=reset, limit=limit)
         gain = out['hf_gain'][0]
         names = [a for j, a in enumerate(RPY) if gain[j] > 0]
         notes.append(f'logged at {rate_hz:.1f} Hz for a {params.loop_hz:.0f} Hz loop: on '
@@ -189,7 +200,7 @@ def replay_ardupilot(log: FlightLog, gains: Gains | None = None) -> ReplayResult
                      f'{params.gyro_lpf_hz:g} Hz, FLTD at the loop rate); I and D on the '
                      'resolved error (ArdupilotRateController.run_decimated)')
     else:
-        out = ctl.run(rate, target, t, logged_integrator=integ, reset=reset)
+        out = ctl.run(rate, target, t, logged_integrator=integ, reset=reset, limit=limit)
     logged = inputs['torque_setpoint'] if inputs.has('torque_setpoint') else None
     outputs = {f'torque_{a}': out['output'][:, j] for j, a in enumerate(XYZ)}
     states = {f'{term}_{a}': out[term][:, j] for term in ('p', 'i', 'd', 'ff')
@@ -202,7 +213,9 @@ def replay_ardupilot(log: FlightLog, gains: Gains | None = None) -> ReplayResult
         states.update({f'estimated_{a}': pred[:, j] for j, a in enumerate(XYZ)})
         extra['fidelity_estimated'] = block
         drift = integrator_drift(params, target - rate, active, rate_hz)
-        notes.append('the integrator is not logged (no PIDR/PIDP/PIDY): fidelity_r2 is the pure '
+        why = ('the integrator is not logged (no PIDR/PIDP/PIDY)' if mode == 'logged'
+               else "the integrator is replayed (gains integrator = 'replay')")
+        notes.append(why + ': fidelity_r2 is the pure '
                      'replay, whose integrator integrates the aliased error into a random walk '
                      '(expected drift ' + ', '.join(f'{a} {v}' for a, v in drift.items())
                      + ' over the in-air time); with the integrator'
@@ -212,6 +225,21 @@ def replay_ardupilot(log: FlightLog, gains: Gains | None = None) -> ReplayResult
                          f'{a} {v["r2"]}' for a, v in block['axes'].items()))
     return ReplayResult(t, outputs, states, _rate_axes(inputs, 'torque', logged, target - rate),
                         'ardupilot', notes=tuple(notes), active=active, extra=extra)
+
+
+def _ardupilot_limits(log: FlightLog, inputs: ReplayInputs,
+                      active: np.ndarray) -> np.ndarray | None:
+    """The mixer's limit.roll/pitch/yaw flags on the replay's samples (ardupilot_mixer)."""
+    from logtool.control.ardupilot_mixer import limits_from_log
+
+    t = inputs.t
+    hover = topic_on(log, 'CTUN', ['ThH'], t, method='previous')
+    motb = topic_on(log, 'MOTB', ['LiftMax', 'ThLimit'], t, method='previous')
+    return limits_from_log(inputs.parameters, inputs['torque_setpoint'],
+                           -inputs['thrust_setpoint'][:, 2], active,
+                           None if hover is None else hover[:, 0],
+                           None if motb is None else motb[:, 0],
+                           None if motb is None else motb[:, 1])
 
 
 STACKS: Final[dict[str, Callable[[FlightLog, Gains | None], ReplayResult]]] = {

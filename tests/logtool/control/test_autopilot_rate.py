@@ -142,3 +142,40 @@ def test_px4_derivative_holds_over_repeated_time_stamps() -> None:
     for filter_rate in (True, False):
         d = lowpass2_derivative(w, dts, np.empty(0), filter_rate)
         assert np.all(np.isfinite(d)) and d[10, 0] == d[9, 0]
+
+
+def test_ardupilot_quad_x_mixer_factors_and_limits() -> None:
+    from logtool.control.ardupilot_mixer import limits_from_log, quad_factors
+
+    f = quad_factors({'FRAME_CLASS': 1, 'FRAME_TYPE': 1})
+    assert f is not None
+    # motor 1 front-right CCW: roll -0.5, pitch +0.5, yaw +0.5 (AP_MotorsMatrix, normalised)
+    np.testing.assert_allclose(f[:, 0], [-0.5, 0.5, 0.5], atol=1e-12)
+    assert quad_factors({'FRAME_CLASS': 2, 'FRAME_TYPE': 1}) is None          # hexa: not here
+    params = {'FRAME_CLASS': 1, 'FRAME_TYPE': 1, 'ATC_THR_MIX_MAX': 0.5,
+              'ATC_THR_MIX_MIN': 0.1, 'MOT_THST_HOVER': 0.35, 'MOT_YAW_HEADROOM': 200}
+    rpy = np.array([[0.0, 0.0, 0.0],      # nothing asked
+                    [0.3, 0.0, 0.0],      # fits around a 0.35 throttle
+                    [1.5, 0.0, 0.0],      # roll span > 1: roll/pitch (and all, scaled)
+                    [0.0, 0.0, 0.8],      # yaw beyond the 0.7 room left at 0.35 throttle
+                    [0.0, 0.0, 0.15]])    # yaw within the 0.2 headroom
+    lim = limits_from_log(params, rpy, np.full(5, 0.35), np.ones(5, bool))
+    assert lim is not None
+    np.testing.assert_array_equal(lim, [[False, False, False], [False, False, False],
+                                        [True, True, True], [False, False, True],
+                                        [False, False, False]])
+
+
+def test_ardupilot_limit_lets_the_integrator_only_shrink() -> None:
+    ctrl = ArdupilotRateController(ArdupilotRateParams.from_parameters(AP))
+    n, dt = 200, 0.0025
+    t = np.arange(n) * dt
+    target = np.column_stack([np.ones(n), np.zeros(n), np.zeros(n)])
+    limit = np.zeros((n, 3), bool)
+    limit[100:, 0] = True
+    out = ctrl.run(np.zeros((n, 3)), target, t, limit=limit)
+    i = out['i'][:, 0]
+    assert i[99] > 0 and np.all(i[100:] == i[99])                  # error > 0, I > 0: frozen
+    out = ctrl.run(np.column_stack([np.full(n, 2.0), np.zeros((n, 2))]), target, t,
+                   limit=np.ones((n, 3), bool))
+    assert np.all(out['i'][:, 0] == 0.0)                           # from 0 it cannot start

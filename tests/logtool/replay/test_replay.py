@@ -176,6 +176,19 @@ def test_ardupilot_hardware_hover_without_pid_messages() -> None:
     assert 'aliased_gain' not in est['yaw']                        # FLTE 2.5 Hz, no D: plain
 
 
+@pytest.mark.fixture_logs
+def test_ardupilot_mixer_limits_on_the_motor_failure_log() -> None:
+    """Copter 4.2 SITL motor-1 failure: the mixer saturates; with the recomputed limit flags
+    freezing the integrator the pure replay gives roll/pitch/yaw R^2 0.91/0.99/0.78 (0.54/0.98/
+    0.58 with the integrator never frozen)."""
+    res = run_open_loop(_dataflash('rrc_sitl_quadx_motorfail_m1.bin'), 'ardupilot')
+    m = res.metrics()
+    note = next(n for n in res.notes if n.startswith('mixer limit flags recomputed'))
+    assert 'yaw 0/0/0' not in note
+    assert m['roll']['fidelity_r2'] >= 0.85 and m['pitch']['fidelity_r2'] >= 0.95, m
+    assert m['yaw']['fidelity_r2'] >= 0.7, m
+
+
 runner = CliRunner()
 
 
