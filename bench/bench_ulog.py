@@ -1,8 +1,11 @@
 """ULog decoding speed, in process: logtool's decoder and open_log vs pyulog (and px4-ulog).
 
 Usage: python bench/bench_ulog.py [--repeat N] [--px4-ulog BIN] [--json OUT] [FILES...]
-Default files: every .ulg in ../shared/fixtures/logs/ and the bundled sample. Times are the
-best of --repeat runs after one warm-up, all in this process except px4-ulog:
+Default files: every .ulg in ../shared/fixtures/logs/ and the bundled sample. Times are CPU
+times of this process (time.process_time: steadier than wall time on a shared machine), after
+one warm-up, as paired runs: each repetition runs the three cases in turn (rotating which goes
+first); the table shows the median time of each and the median of the per-repetition ratios
+to pyulog. All in this process except px4-ulog:
 - pyulog: `ULog(path)` (every topic decoded to numpy);
 - decoder: `logtool.io.ulog_decoder.UlogFile` plus every topic's columns;
 - open_log: `logtool.open_log` plus every topic's times and columns (canonical channels,
@@ -21,6 +24,7 @@ import argparse
 import contextlib
 import io
 import json
+import statistics
 import subprocess
 import sys
 import time
@@ -33,15 +37,22 @@ SHARED = REPO.parent / 'shared' / 'fixtures' / 'logs'
 sys.path.insert(0, str(REPO))
 
 
-def best(fn: Callable[[], object], repeat: int) -> float:
-    """Best of `repeat` runs [s] after one warm-up."""
-    fn()
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
+def paired(fns: list[Callable[[], object]], repeat: int) -> tuple[list[float], list[float]]:
+    """Median CPU time [s] of each function and median ratio of each to the first, over
+    `repeat` rounds that run them all in turn (the first to run rotates), after one warm-up."""
+    for fn in fns:
         fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
+    times: list[list[float]] = [[] for _ in fns]
+    for r in range(repeat):
+        for j in range(len(fns)):
+            i = (j + r) % len(fns)
+            start = time.process_time()
+            fns[i]()
+            times[i].append(time.process_time() - start)
+    med = statistics.median
+    ratios = [med(a / b for a, b in zip(ts, times[0], strict=True)) if min(times[0]) > 0
+              else float('nan') for ts in times]
+    return [med(ts) for ts in times], ratios
 
 
 def px4_ulog_times(binary: Path | None, files: list[Path], repeat: int) -> dict[str, float]:
@@ -91,17 +102,21 @@ def main() -> None:
                 log.topics.times(key)
                 log.topics.columns(key)
 
-        t_ref, t_dec, t_ours = (best(fn, args.repeat) for fn in (ref, decoder, ours))
+        (t_ref, t_dec, t_ours), (_, r_dec, r_ours) = paired([ref, decoder, ours], args.repeat)
         row = {'file': path.name, 'size_mb': len(data) / 1e6, 'pyulog_s': t_ref,
-               'decoder_s': t_dec, 'open_log_s': t_ours, 'decoder_ratio': t_dec / t_ref,
-               'open_log_ratio': t_ours / t_ref}
+               'decoder_s': t_dec, 'open_log_s': t_ours, 'decoder_ratio': r_dec,
+               'open_log_ratio': r_ours}
         line = (f'{path.name[:50]:50s} {len(data) / 1e6:5.2f} {t_ref:7.3f} {t_dec:7.3f} '
-                f'{t_dec / t_ref:5.2f} {t_ours:8.3f} {t_ours / t_ref:5.2f}')
+                f'{r_dec:5.2f} {t_ours:8.3f} {r_ours:5.2f}')
         if path.name in rust:
             row['px4_ulog_s'] = rust[path.name]
             line += f' {rust[path.name]:8.3f} {t_dec / rust[path.name]:6.1f}'
         print(line, flush=True)
         rows.append(row)
+    ratios = [r['open_log_ratio'] for r in rows]
+    print(f'open_log / pyulog: median {statistics.median(ratios):.2f}x, range '
+          f'{min(ratios):.2f}-{max(ratios):.2f}x; <= 0.5x on {sum(r <= 0.5 for r in ratios)} of '
+          f'{len(ratios)} logs (target: all)')
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))
 

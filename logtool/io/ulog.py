@@ -91,7 +91,7 @@ class UlogReader:
         raw = {k: (clock.times[k], v[1]) for k, v in raw.items()}
         if clock.clamped:
             issues.append(clock.clamped)
-        topics = Topics(raw)
+        topics = Topics(raw, fence=clock.fence)
         params: dict[str, float | int | str] = dict(ulog.initial_parameters)
         vehicle, n_rotors = vehicle_from_mav_type(params.get('MAV_TYPE'))
         n_rotors = int(params['CA_ROTOR_COUNT']) if params.get('CA_ROTOR_COUNT') else n_rotors
@@ -156,7 +156,7 @@ class _Clock:
         self._max: dict[str, np.ndarray] = {}  # running maximum of the kept times, per topic
         fence = time_fence(times.values())
         ends = [float(t[-1]) for t in times.values() if len(t)]
-        self._fence = fence
+        self.fence = fence  # of the times as decoded (FlightLog's outlier check reuses it)
         if fence is None or not ends or late_start(fence.start, max(ends)):
             return
         counts, earliest = {}, 0.0
@@ -199,8 +199,8 @@ class _Clock:
         if run is None:
             t = self.times[key]
             ok = np.isfinite(t)
-            if self._fence is not None:
-                out = time_outliers(t, self._fence)
+            if self.fence is not None:
+                out = time_outliers(t, self.fence)
                 if out is not None:
                     ok &= ~out
             run = self._max[key] = np.maximum.accumulate(np.where(ok, t, 0.0))

@@ -26,7 +26,15 @@ from typing import Final, NamedTuple
 
 import numpy as np
 
-from logtool.io.ulog_format import FormatError, Layout, layout, parse_format, parse_info, text
+from logtool.io.ulog_format import (
+    TYPES,
+    FormatError,
+    Layout,
+    layout,
+    parse_format,
+    parse_info,
+    text,
+)
 
 MAGIC: Final = b'ULog\x01\x12\x35'
 SYNC: Final = b'\x2f\x73\x13\x20\x25\x0c\xbb\x12'
@@ -37,6 +45,8 @@ _U64: Final = struct.Struct('<Q')
 _DEFINITION_TYPES: Final = frozenset(b'IMFPQB')
 _DATA_SECTION_START: Final = frozenset(b'ALC')
 _KNOWN: Final = frozenset(b'ALCOSIMPQ')  # handled in the data section (R, F, B are not)
+_PARAM_TYPES: Final = {name: struct.Struct('<' + code).unpack  # PX4 parameters: int32, float
+                       for name, (code, _, _) in TYPES.items() if name in ('int32_t', 'float')}
 
 
 class LoggedMessage(NamedTuple):
@@ -141,14 +151,8 @@ class UlogFile:
 
     def records(self, topic: TopicIndex) -> np.ndarray:
         """Return the topic's records as a structured array (one row per message)."""
-        size = topic.layout.dtype.itemsize
-        arr = np.frombuffer(self._buf, dtype=np.uint8)
-        out = np.empty((len(topic.offsets), size), dtype=np.uint8)
-        step = max(1, (1 << 20) // size)  # bounds the index array to ~8 MB
-        cols = np.arange(size)
-        for i in range(0, len(out), step):
-            out[i:i + step] = arr[topic.offsets[i:i + step, None] + cols]
-        return out.view(topic.layout.dtype).ravel()
+        return _gather(self._buf, topic.offsets, topic.layout.dtype.itemsize).view(
+            topic.layout.dtype).ravel()
 
     def columns(self, topic: TopicIndex) -> dict[str, np.ndarray]:
         """Return field name -> values (views of one structured array; cached per topic)."""
@@ -170,13 +174,7 @@ class UlogFile:
         cols = self._cache.get(topic.key)
         if cols is not None:
             return cols['timestamp']
-        arr = np.frombuffer(self._buf, dtype=np.uint8)
-        at = topic.offsets + off
-        out = np.empty((len(at), 8), dtype=np.uint8)
-        step = 1 << 17  # bounds the index array to ~8 MB
-        for i in range(0, len(at), step):
-            out[i:i + step] = arr[at[i:i + step, None] + np.arange(8)]
-        return out.view('<u8').ravel()
+        return _gather(self._buf, topic.offsets + off, 8).view('<u8').ravel()
 
     # -- walk ----------------------------------------------------------------------------------
 
@@ -189,14 +187,13 @@ class UlogFile:
         """
         pos = np.asarray(self._positions, dtype=np.int64)
         self._positions = []
-        arr = np.frombuffer(self._buf, dtype=np.uint8)
-        ids = arr[pos + 3].astype(np.int64) | arr[pos + 4].astype(np.int64) << 8
+        ids = _gather(self._buf, pos + 3, 2).view('<u2').ravel()  # uint16: radix-sorted
         ts_off = np.full(len(pos), -1, dtype=np.int64)
         by_id: dict[int, list[TopicIndex]] = {}
         for topic in (*self._retired, *self._subs.values()):
             by_id.setdefault(topic.msg_id, []).append(topic)
         order = np.argsort(ids, kind='stable')
-        sorted_ids = ids[order]
+        sorted_ids = ids[order].astype(np.int64)
         for msg_id in sorted(by_id):
             lo, hi = np.searchsorted(sorted_ids, [msg_id, msg_id + 1], side='left').tolist()
             members = order[lo:hi]
@@ -214,7 +211,7 @@ class UlogFile:
         running = np.zeros(len(pos), dtype=np.uint64)
         if len(stamped):
             at = pos[stamped] + 5 + ts_off[stamped]
-            running[stamped] = arr[at[:, None] + np.arange(8)].view('<u8').ravel()
+            running[stamped] = _gather(self._buf, at, 8).view('<u8').ravel()
             running = np.maximum.accumulate(running)
             self.last_timestamp = max(self.last_timestamp, int(running[-1]))
         for count, key, value in self._events:
@@ -274,7 +271,7 @@ class UlogFile:
             self._info(typ, payload, self.start_timestamp, in_data=False)
 
     def _info(self, typ: int, payload: bytes, stamp: int, *, in_data: bool) -> None:
-        if typ == ord('I'):
+        if typ == 73:  # 'I'
             type_str, key, value = parse_info(payload)
             self.info[key] = value
             self.info_types[key] = type_str
@@ -288,8 +285,11 @@ class UlogFile:
                     self.info_multiple[key].append([value])
             else:
                 self.info_multiple[key] = [[value]]
-        elif typ == ord('P'):
-            _, key, value = parse_info(payload)
+        elif typ == 80:  # 'P' (hundreds per log): the common numeric case inline
+            key_len = payload[0]
+            parts = payload[1:1 + key_len].decode('utf-8', 'ignore').split(' ')
+            key, unpack = parts[1], _PARAM_TYPES.get(parts[0])  # IndexError: corrupt
+            value = unpack(payload[1 + key_len:])[0] if unpack else parse_info(payload)[2]
             if in_data:
                 self._events.append((stamp, key, value))  # stamp: data messages so far
             else:
@@ -430,6 +430,20 @@ class UlogFile:
                 self._corrupt(pos, f'{nxt - pos} zero bytes skipped')
             return nxt
         return pos
+
+
+def _gather(buf: memoryview, starts: np.ndarray, width: int) -> np.ndarray:
+    """The `width` bytes at each offset in `starts`, as rows (n, width) of uint8 (a copy).
+
+    Rows of a strided view of the buffer are indexed, which copies each row whole (several
+    times faster than an index per byte, and no index array `width` times the data's size).
+    """
+    arr = np.frombuffer(buf, dtype=np.uint8)
+    if width == 0 or len(arr) < width:
+        return np.empty((len(starts), width), dtype=np.uint8)
+    rows = np.lib.stride_tricks.as_strided(arr, shape=(len(arr) - width + 1, width),
+                                           strides=(1, 1), writeable=False)
+    return rows[starts]
 
 
 def _header_key(topic: TopicIndex) -> int:

@@ -8,6 +8,7 @@ columns m1..mN / ch1..chN in the autopilot's motor and channel order.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 from typing import Final
 
 import numpy as np
@@ -97,12 +98,21 @@ def make_channel(name: str, t: np.ndarray, columns: dict[str, np.ndarray]) -> pd
         raise LogtoolError(msg)
     t = np.asarray(t, dtype=np.float64)
     keep = np.isfinite(t)
-    order = None if np.all(t[keep][1:] >= t[keep][:-1]) else np.argsort(t[keep], kind='stable')
+    every = bool(keep.all())
+    tk = t if every else t[keep]
+    order = None if np.all(tk[1:] >= tk[:-1]) else np.argsort(tk, kind='stable')
     if name == 'mode':
         values = {k: np.asarray(v, dtype=object)[keep] for k, v in columns.items()}
-        frame = pd.DataFrame(values, index=pd.Index(t[keep], name='t'))
+        frame = pd.DataFrame(values, index=pd.Index(tk, name='t'))
     else:  # one float64 block: much cheaper to build than one block per column
         block = np.column_stack([np.asarray(v, dtype=np.float64) for v in columns.values()])
-        frame = pd.DataFrame(block[keep] if not keep.all() else block,
-                             index=pd.Index(t[keep], name='t'), columns=list(columns))
+        frame = pd.DataFrame(block if every else block[keep], index=pd.Index(tk, name='t'),
+                             columns=_labels(tuple(columns)), copy=False)
     return frame if order is None else frame.iloc[order]
+
+
+@cache
+def _labels(names: tuple[str, ...]) -> pd.Index:
+    """One column Index per channel layout, shared by its frames (an Index is immutable;
+    building the labels is most of the cost of a small frame)."""
+    return pd.Index(names)

@@ -68,6 +68,7 @@ class FlightLog:
     issues: tuple[ImportIssue, ...] = ()
     metadata: Mapping[str, Any] = field(default_factory=dict)
     _phases: Any = field(default=None, init=False, repr=False, compare=False)
+    _duration: Any = field(default=None, init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.topics, Topics):
@@ -104,7 +105,10 @@ class FlightLog:
     def duration(self) -> float:
         """Time [s] from log start to the last sample of any topic (from the first sample
         where the start stamp is far from the samples: see timebase.log_duration)."""
-        return log_duration([t for t in map(self.topics.times, self.topics) if len(t)])
+        if self._duration is None:  # computed once (the phases ask several times)
+            object.__setattr__(self, '_duration', log_duration(
+                [t for t in map(self.topics.times, self.topics) if len(t)]))
+        return self._duration
 
     @property
     def final_parameters(self) -> dict[str, ParamValue]:

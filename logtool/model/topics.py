@@ -25,10 +25,11 @@ _LISTED: Final = 5  # topics named one by one in a time-outlier issue
 class Topics(Mapping[str, pd.DataFrame]):
     """Topic key -> DataFrame indexed by 't' [s from log start], built on first access."""
 
-    __slots__ = ('_cache', '_raw')
+    __slots__ = ('_cache', '_fence', '_raw')
 
     def __init__(self, raw: Mapping[str, RawTopic] | None = None,
-                 frames: Mapping[str, pd.DataFrame] | None = None) -> None:
+                 frames: Mapping[str, pd.DataFrame] | None = None, *,
+                 fence: TimeFence | None = None) -> None:
         """Hold decoded topics.
 
         Args:
@@ -37,9 +38,18 @@ class Topics(Mapping[str, pd.DataFrame]):
                 pair: each is called once, on first access (lazy decoding; the times of a
                 (times, callable) pair are read without decoding the columns).
             frames: Key -> ready DataFrames (indexed by 't').
+            fence: The samples' time fence where the reader has computed it already (from
+                the times as decoded), else computed from these times on first use.
         """
         self._raw: dict[str, RawTopic] = dict(raw or {})
         self._cache: dict[str, pd.DataFrame] = dict(frames or {})
+        self._fence: TimeFence | bool | None = fence if fence is not None else False
+
+    def time_fence(self) -> TimeFence | None:
+        """The bulk and outlier fence of the topics' times (timebase.time_fence), once."""
+        if self._fence is False:
+            self._fence = time_fence(self.times(k) for k in self)
+        return self._fence
 
     def _load(self, key: str) -> tuple[np.ndarray, Columns]:
         """Return a raw topic's (time, columns), decoding it first if a reader left a loader."""
@@ -126,7 +136,7 @@ def drop_time_outliers(topics: Topics, channels: Mapping[str, pd.DataFrame],
         (topics, channels, messages, issues, samples excluded per topic); the inputs themselves
         when nothing is found.
     """
-    fence = time_fence(topics.times(k) for k in topics)
+    fence = topics.time_fence()
     if fence is None:
         return topics, dict(channels), messages, [], {}
     drop = {}
