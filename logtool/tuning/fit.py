@@ -3,9 +3,16 @@
 The command u (dimensionless torque) is taken as continuous (linear between its samples) on a
 1 kHz grid, passed through the first-order lag tau [s] and delayed by `delay` [s]; the regressor
 of each gyro interval [t_k, t_k+1] is its mean over the interval, so the regression
-(w_k+1 - w_k) / dt_k = b x_k + bias is exact for the model at any gyro rate. A grid over
-(tau, delay) with linear least squares for (b, bias) finds the start; nonlinear least squares
-refines all four, with Newey-West (HAC) standard errors because the residuals are correlated.
+(w_k+1 - w_k) / dt_k = b x_k + bias is exact for the model at any gyro rate (logs faster than
+2 FIT_MAX_HZ are fitted on windows of several gyro intervals, the same model).
+
+Start: the (tau, delay) grid minimising the band-weighted equation error. On more than
+GRID_MAX_SAMPLES used samples it is searched in the frequency domain: Welch sums S_uu, S_uy,
+S_yy over whole in-use windows (uniform grid at the gyro rate) and the regressor's exact
+discrete transfer function from its impulse response, so no column is filtered per grid
+point; on fewer samples the time-domain grid (every column filtered) is cheap and is used.
+Then bounded Gauss-Newton refines (b, delay, tau) in the time domain, with Newey-West (HAC)
+standard errors because the residuals are correlated.
 
 Both sides are band-passed (zero-phase 2nd-order Butterworth, HIGHPASS_HZ to LOWPASS_HZ, the
 same linear filter on each side, so the model is unchanged): below the band the command mostly
@@ -16,10 +23,13 @@ The bias is then the mean of dw/dt - b x over the flight.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
-from scipy import optimize, signal
+from numba import njit
+from scipy import signal
 
 from logtool._typing import Float1D
 
@@ -30,6 +40,11 @@ MIN_TAU_S = 2.0 / FINE_HZ      # below this the lag is not separable from the de
 HIGHPASS_HZ = 2.0              # design choice: disturbances taken to lie below this
 LOWPASS_HZ = 20.0              # design choice: the rate-loop band ends here (or at 0.4 fs)
 EDGE_S = 0.5                   # samples this close to an unused interval are left out
+SPECTRUM_S = 4.0               # Welch window of the (tau, delay) search [s]
+FIT_MAX_HZ = 100.0             # faster gyro logs are fitted on windows of several samples
+GN_STEPS = 8                   # Gauss-Newton steps from the spectral start
+GRID_MAX_SAMPLES = 2000        # up to this many used samples: the time-domain grid (cheap)
+MIN_WINDOW = 32                # fewest samples in a window (else the time-domain grid)
 
 
 @dataclass(frozen=True, slots=True)
@@ -49,29 +64,38 @@ class AxisFit:
     u_std: float
 
 
+@njit(cache=True)
+def _lag_integral(uf: np.ndarray, a: float, dtf: float) -> np.ndarray:
+    """Running integral [unit s] of the first-order lag of uf (pole a, started at uf[0])."""
+    out = np.empty(uf.shape[0])
+    out[0] = 0.0
+    y = uf[0]
+    for i in range(1, uf.shape[0]):
+        prev = y
+        y = a * y + (1.0 - a) * uf[i]
+        out[i] = out[i - 1] + 0.5 * (y + prev) * dtf
+    return out
+
+
 class _Regressor:
     """Interval means of lag(u)(t - d) at the gyro times, for any (tau, d)."""
 
-    def __init__(self, t: Float1D, u: Float1D) -> None:
+    def __init__(self, t: Float1D, u: Float1D, t_u: Float1D | None = None) -> None:
+        """t: the times the regressor is wanted at [s]; u at t_u (default t)."""
         self.t = t
         self.dtf = 1.0 / FINE_HZ
         self.tf = np.arange(t[0] - DELAYS_S[-1] - 0.25, t[-1] + self.dtf, self.dtf)
-        self.uf = np.interp(self.tf, t, u)
-        self.dt = np.diff(t)
+        self.uf = np.interp(self.tf, t if t_u is None else t_u, u)
         self._cache: dict[float, np.ndarray] = {}
 
     def cumulative(self, tau: float) -> np.ndarray:
+        """Integral of lag_tau(u) on the fine grid (cached per tau)."""
         key = round(tau, 6)
         if key not in self._cache:
-            if tau < 1e-6:
-                lag = self.uf
-            else:
-                a = np.exp(-self.dtf / tau)
-                lag, _ = signal.lfilter([1.0 - a], [1.0, -a], self.uf, zi=[a * self.uf[0]])
-            if len(self._cache) > 64:
+            a = float(np.exp(-self.dtf / tau)) if tau >= 1e-6 else 0.0
+            if len(self._cache) > 16:
                 self._cache.clear()
-            self._cache[key] = np.concatenate([[0.0], np.cumsum(0.5 * (lag[1:] + lag[:-1]))
-                                               * self.dtf])
+            self._cache[key] = _lag_integral(self.uf, a, self.dtf)
         return self._cache[key]
 
     def x(self, tau: float, delays: np.ndarray, m: int = 1) -> np.ndarray:
@@ -84,13 +108,21 @@ class _Regressor:
 
 
 def newey_west(jac: np.ndarray, resid: np.ndarray, lags: int) -> np.ndarray:
-    """HAC covariance of least-squares parameters: (J'J)^-1 S (J'J)^-1, Bartlett kernel."""
+    """HAC covariance of least-squares parameters: (J'J)^-1 S (J'J)^-1, Bartlett kernel.
+
+    The score autocovariances up to `lags` come from one FFT (linear, not circular: padded).
+    """
+    from scipy.fft import irfft, next_fast_len, rfft
+
     g = jac * resid[:, None]
-    s = g.T @ g
-    for lag in range(1, lags + 1):
-        w = 1.0 - lag / (lags + 1.0)
-        c = g[lag:].T @ g[:-lag]
-        s += w * (c + c.T)
+    n = g.shape[0]
+    lags = int(min(lags, n - 1))
+    nfft = next_fast_len(n + lags + 1, real=True)
+    f = rfft(g, nfft, axis=0)
+    # c[l, i, j] = sum_k g[k + l, i] g[k, j]
+    c = irfft(f[:, :, None] * np.conj(f[:, None, :]), nfft, axis=0)[:lags + 1]
+    w = 1.0 - np.arange(1, lags + 1) / (lags + 1.0)
+    s = c[0] + np.einsum('l,lij->ij', w, c[1:] + np.transpose(c[1:], (0, 2, 1)))
     inv = np.linalg.pinv(jac.T @ jac)
     return inv @ s @ inv
 
@@ -108,79 +140,212 @@ def fit_band(rate_hz: float) -> tuple[float, float, bool]:
     return lo, hi, True
 
 
-def _highpass(x: np.ndarray, rate_hz: float) -> np.ndarray:
-    """The fit band (see fit_band), zero phase, along axis 0."""
+@lru_cache(maxsize=16)
+def _band_sos(rate_hz: float) -> np.ndarray:
     lo, hi, low_pass = fit_band(rate_hz)
     if not low_pass:
-        sos = signal.butter(2, lo, 'highpass', fs=rate_hz, output='sos')
+        return signal.butter(2, lo, 'highpass', fs=rate_hz, output='sos')
+    return signal.butter(2, [lo, hi], 'bandpass', fs=rate_hz, output='sos')
+
+
+def _highpass(x: np.ndarray, rate_hz: float) -> np.ndarray:
+    """The fit band (see fit_band), zero phase, along axis 0."""
+    return signal.sosfiltfilt(_band_sos(rate_hz), x, axis=0)
+
+
+def _impulse_spectra(taus: np.ndarray, delays: np.ndarray, rate: float, nper: int,
+                     bins: np.ndarray) -> np.ndarray:
+    """K (len(taus), len(delays), len(bins)): the regressor's discrete transfer from u_k to
+    x_k on a uniform grid at `rate` (linear interpolation, lag, delay, interval mean), at the
+    Welch bins of an nper-sample window, from its impulse response."""
+    pre = 2
+    n_imp = int(np.ceil((delays.max() + 8.0 * max(taus.max(), 0.0)) * rate)) + 2 * pre + 2
+    t_imp = (np.arange(n_imp) - pre) / rate
+    u_imp = np.zeros(n_imp)
+    u_imp[pre] = 1.0
+    reg = _Regressor(t_imp, u_imp)
+    q = -(-n_imp // nper)
+    phase = np.exp(2j * np.pi * bins * pre / nper)        # the impulse sits at index `pre`
+    out = np.empty((len(taus), len(delays), len(bins)), complex)
+    for i, tau in enumerate(taus):
+        h = reg.x(float(tau), delays)                      # (n_imp - 1, n_d)
+        out[i] = (np.fft.rfft(h, q * nper, axis=0)[q * bins] * phase[:, None]).T
+    return out
+
+
+def _spectra(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray,
+             rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray] | None:
+    """Welch sums over whole in-use windows on a uniform grid at `rate`: S_uu, S_uy, S_yy
+    (band-weighted by |H|^2 of the fit band), the window length and its bins; None when no
+    window of MIN_WINDOW samples fits in the used intervals."""
+    n = int(np.floor((t[-1] - t[0]) * rate)) + 1
+    tg = t[0] + np.arange(n) / rate
+    okg = ok[np.clip(np.searchsorted(t, tg[:-1] + 0.5 / rate, 'right') - 1, 0, len(ok) - 1)]
+    edges = np.flatnonzero(np.diff(np.r_[0, okg.astype(np.int8), 0]))
+    runs = list(zip(edges[::2], edges[1::2], strict=True))
+    longest = max((e - s for s, e in runs), default=0)
+    nper = 1 << int(np.floor(np.log2(max(min(max(SPECTRUM_S * rate, 128), longest), 1))))
+    if nper < MIN_WINDOW:
+        return None
+    starts = np.concatenate([np.arange(s, e - nper + 1, nper // 2) for s, e in runs
+                             if e - s >= nper])
+    idx = starts[:, None] + np.arange(nper)[None, :]
+    yg = np.diff(np.interp(tg, t, w)) * rate
+    ug = np.interp(tg[:-1], t, u)
+    win = np.hanning(nper)
+    yw = yg[idx] - yg[idx].mean(axis=1, keepdims=True)
+    uw = ug[idx] - ug[idx].mean(axis=1, keepdims=True)
+    fy = np.fft.rfft(yw * win, axis=1)
+    fu = np.fft.rfft(uw * win, axis=1)
+    f = np.fft.rfftfreq(nper, 1.0 / rate)
+    _, hw = signal.sosfreqz(_band_sos(rate), worN=f, fs=rate)
+    weight = np.abs(hw) ** 4           # filtfilt: |H|^2 on each side of every product
+    bins = np.flatnonzero(weight > 1e-4 * weight.max())
+    wb = weight[bins]
+    return (wb * np.sum(np.abs(fu[:, bins]) ** 2, axis=0),
+            wb * np.sum(np.conj(fu[:, bins]) * fy[:, bins], axis=0),
+            wb * np.sum(np.abs(fy[:, bins]) ** 2, axis=0), nper, bins)
+
+
+def _spectral_start(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray,
+                    rate: float) -> tuple[float, float] | None:
+    """(tau, delay) minimising the band-weighted equation error in the frequency domain: the
+    (TAUS_S, DELAYS_S) grid, then a finer grid around its best point."""
+    sp = _spectra(t, w, u, ok, rate)
+    if sp is None:
+        return None
+    suu, suy, syy, nper, bins = sp
+
+    def best(taus: np.ndarray, delays: np.ndarray) -> tuple[float, float, float]:
+        k = _impulse_spectra(taus, delays, rate, nper, bins)
+        sxy = np.real(np.conj(k) * suy).sum(axis=2)
+        sxx = (np.abs(k) ** 2 * suu).sum(axis=2)
+        sse = syy.sum() - sxy**2 / np.where(sxx > 0, sxx, np.inf)
+        i, j = np.unravel_index(int(np.argmin(sse)), sse.shape)
+        return float(sse[i, j]), float(taus[i]), float(delays[j])
+
+    _, tau0, d0 = best(TAUS_S, DELAYS_S)
+    step = float(DELAYS_S[1] - DELAYS_S[0])
+    delays = np.clip(d0 + np.linspace(-step, step, 21), 0.0, DELAYS_S[-1])
+    if tau0 > 0:
+        ratio = float(TAUS_S[2] / TAUS_S[1])
+        taus = tau0 * np.geomspace(1.0 / ratio, ratio, 11)
+        taus = taus[taus >= MIN_TAU_S] if tau0 >= MIN_TAU_S else np.array([tau0])
     else:
-        sos = signal.butter(2, [lo, hi], 'bandpass', fs=rate_hz, output='sos')
-    return signal.sosfiltfilt(sos, x, axis=0)
+        taus = np.array([0.0, MIN_TAU_S, float(TAUS_S[1])])
+    _, tau1, d1 = best(np.unique(taus), np.unique(delays))
+    return tau1, d1
+
+
+def _time_grid_start(t: Float1D, y: np.ndarray, reg: _Regressor, ok: np.ndarray,
+                     rate: float) -> tuple[float, float]:
+    """(tau, delay) of the time-domain grid (every column filtered): for slow logs and short,
+    broken-up data, where the few samples make it cheap and the Welch windows too short."""
+    best = (np.inf, 0.0, 0.0)
+    for tau in TAUS_S:
+        x = _highpass(reg.x(float(tau), DELAYS_S), rate)[ok]
+        sxx = np.einsum('ij,ij->j', x, x)
+        sse = np.sum(y**2) - (x.T @ y) ** 2 / np.where(sxx > 0, sxx, np.inf)
+        j = int(np.argmin(sse))
+        if sse[j] < best[0]:
+            best = (float(sse[j]), float(tau), float(DELAYS_S[j]))
+    return best[1], best[2]
+
+
+def _gauss_newton(resid: Callable[[np.ndarray], np.ndarray], p: np.ndarray, lo: np.ndarray,
+                  hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bounded Gauss-Newton (forward-difference Jacobian, step halving) on (b, delay[, tau]):
+    the parameters, the residual and the Jacobian at the result."""
+    def jacobian(p: np.ndarray, r: np.ndarray) -> np.ndarray:
+        cols = []
+        for i in range(len(p)):     # r is linear in b (any step is exact there)
+            h = (1.0, 2.5e-4, max(0.01 * p[-1], 1e-4))[i]
+            q = p.copy()
+            q[i] = p[i] + h if p[i] + h <= hi[i] else p[i] - h
+            cols.append((resid(q) - r) / (q[i] - p[i]))
+        return np.column_stack(cols)
+
+    r = resid(p)
+    sse = float(r @ r)
+    jac = jacobian(p, r)
+    for _ in range(GN_STEPS):
+        dp = np.linalg.pinv(jac.T @ jac) @ (-(jac.T @ r))
+        for lam in (1.0, 0.5, 0.25):
+            q = np.clip(p + lam * dp, lo, hi)
+            rq = resid(q)
+            if float(rq @ rq) < sse:
+                break
+        else:
+            break
+        small = np.all(np.abs(q[1:] - p[1:]) < np.array([1e-5, 1e-4])[:len(p) - 1])
+        p, r, sse = q, rq, float(rq @ rq)
+        jac = jacobian(p, r)
+        if small:
+            break
+    return p, r, jac
 
 
 def fit_axis(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray) -> AxisFit | None:
     """Fit one axis on gyro times t [s], rate w [rad/s], command u; ok (n-1,) intervals to use.
 
-    Returns None when fewer than 50 usable intervals remain.
+    Returns None when fewer than 50 usable intervals remain or the data are not finite.
     """
     t = np.asarray(t, np.float64)
+    w = np.asarray(w, np.float64)
+    u = np.asarray(u, np.float64)
     dt = np.diff(t)
     ok = np.asarray(ok, bool) & (dt > 0)
     rate = 1.0 / float(np.median(dt[dt > 0])) if np.any(dt > 0) else 0.0
     edge = max(1, int(EDGE_S * rate))
     bad = np.concatenate([np.zeros(edge, int), np.cumsum(~ok), np.full(edge, (~ok).sum())])
     ok = ok & ((bad[2 * edge:] - bad[:-2 * edge]) == 0)
-    if ok.sum() < 50:
+    if ok.sum() < 50 or not (np.all(np.isfinite(w)) and np.all(np.isfinite(u))):
         return None
-    w = np.asarray(w, np.float64)
+    u_std = float(np.std(_highpass(u, rate)))
+    t_u = t
+    start = _spectral_start(t, w, u, ok, rate) if ok.sum() > GRID_MAX_SAMPLES else None
+    m = max(1, int(rate // FIT_MAX_HZ))
+    if m > 1:       # windows of m gyro intervals: the same model, at <= 2 FIT_MAX_HZ
+        k = (len(ok) // m) * m
+        ok = ok[:k].reshape(-1, m).all(axis=1)
+        t, w = t[:k + 1:m], w[:k + 1:m]
+        dt = np.diff(t)
+        rate /= m
     y_raw = np.diff(w) / np.where(dt > 0, dt, 1.0)
     y = _highpass(y_raw, rate)[ok]
-    reg = _Regressor(t, np.asarray(u, np.float64))
-    best = (np.inf, 0.0, 0.0)
-    for tau in TAUS_S:
-        x = _highpass(reg.x(float(tau), DELAYS_S), rate)[ok]
-        sxx = np.einsum('ij,ij->j', x, x)
-        sxy = x.T @ y
-        sse = np.sum(y**2) - sxy**2 / np.where(sxx > 0, sxx, np.inf)
-        j = int(np.argmin(sse))
-        if sse[j] < best[0]:
-            best = (float(sse[j]), float(tau), float(DELAYS_S[j]))
-    _, tau0, d0 = best
-    with_tau = tau0 >= MIN_TAU_S
+    reg = _Regressor(t, u, t_u)
+    tau, d = start if start is not None else _time_grid_start(t, y, reg, ok, rate)
+    with_tau = tau >= MIN_TAU_S
+    tau = tau if with_tau else 0.0
 
     def regressor(p: np.ndarray) -> np.ndarray:
-        tau = float(max(p[2], 0.0)) if with_tau else 0.0
-        return reg.x(tau, np.array([max(p[1], 0.0)]))[:, 0]
+        return reg.x(float(max(p[2], 0.0)) if with_tau else 0.0,
+                     np.array([max(p[1], 0.0)]))[:, 0]
 
     def resid(p: np.ndarray) -> np.ndarray:
         return p[0] * _highpass(regressor(p), rate)[ok] - y
 
-    x0 = _highpass(reg.x(tau0, np.array([d0])), rate)[ok, 0]
-    b0 = float(x0 @ y / max(x0 @ x0, 1e-300))
-    p0 = np.array([b0, d0, tau0]) if with_tau else np.array([b0, d0])
-    if not np.all(np.isfinite(p0)):  # damaged data (NaN/inf regressors): nothing to fit
+    x0 = _highpass(regressor(np.array([0.0, d, tau])), rate)[ok]
+    sxx = float(x0 @ x0)
+    if not (np.isfinite(sxx) and sxx > 0):    # damaged data: nothing to fit
         return None
-    lo = [-np.inf, 0.0] + ([MIN_TAU_S] if with_tau else [])
-    hi = [np.inf, DELAYS_S[-1] + 0.05] + ([0.3] if with_tau else [])
-    p0 = np.clip(p0, np.array(lo) + 1e-9, np.array(hi) - 1e-9)
-    res = optimize.least_squares(resid, p0, bounds=(lo, hi),
-                                 diff_step=[1e-4, 1e-3] + ([1e-2] if with_tau else []),
-                                 x_scale='jac', max_nfev=60)
-    p = res.x
-    r = res.fun
+    p0 = np.array([float(x0 @ y) / sxx, d, tau]) if with_tau else np.array([x0 @ y / sxx, d])
+    lo = np.array([-np.inf, 0.0] + ([MIN_TAU_S] if with_tau else []))
+    hi = np.array([np.inf, DELAYS_S[-1] + 0.05] + ([0.3] if with_tau else []))
+    p, r, jac = _gauss_newton(resid, np.clip(p0, lo, hi), lo, hi)
+    b, d = float(p[0]), float(p[1])
+    tau = float(p[2]) if with_tau else 0.0
     n = len(r)
     lags = max(int(4 * (n / 100.0) ** (2.0 / 9.0)), int(0.1 * rate))
-    cov = newey_west(res.jac, r, lags)
-    se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    se = np.sqrt(np.clip(np.diag(newey_west(jac, r, lags)), 0.0, None))
     ss_tot = float(np.sum(y**2))
     r2 = 1.0 - float(np.sum(r**2)) / ss_tot if ss_tot > 0 else float('nan')
     # the bias: mean unexplained acceleration over the used intervals (unfiltered)
-    e = y_raw[ok] - p[0] * regressor(p)[ok]
+    e = y_raw[ok] - b * regressor(p)[ok]
     bias_se = float(np.std(e) * np.sqrt(lags / max(n, 1)))
-    at_bound = (p[1] <= 1e-6) or (p[1] >= hi[1] - 1e-6)
-    return AxisFit(b=float(p[0]), b_se=float(se[0]), delay_s=float(p[1]),
+    at_bound = d <= 1e-6 or d >= hi[1] - 1e-6
+    return AxisFit(b=b, b_se=float(se[0]), delay_s=d,
                    delay_se=None if at_bound else float(se[1]),
-                   tau_s=float(p[2]) if with_tau else 0.0,
-                   tau_se=float(se[2]) if with_tau else None,
+                   tau_s=tau, tau_se=float(se[2]) if with_tau else None,
                    bias=float(np.mean(e)), bias_se=bias_se, r2=r2, n=n,
-                   u_std=float(np.std(_highpass(np.asarray(u, np.float64), rate))))
+                   u_std=u_std)
