@@ -57,6 +57,35 @@ _NO_LIMIT: Final = np.zeros(3, dtype=np.bool_)
 
 
 @njit(cache=True)
+def acpid_integrate(integ: float, inc: float, imax: float, limit: bool) -> float:
+    """AC_PID::update_i: add inc (KI e dt) unless limited and growing; clamp to +-imax."""
+    if not limit or (integ > 0.0 and inc < 0.0) or (integ < 0.0 and inc > 0.0):
+        return min(max(integ + inc, -imax), imax)
+    return integ
+
+
+@njit(cache=True)
+def integrate_increments(err_int: np.ndarray, ki: np.ndarray, imax: np.ndarray,
+                         reset: np.ndarray, limit: np.ndarray) -> np.ndarray:
+    """The AC_PID integrator (n, 3) from the error integral of each sample interval.
+
+    err_int (n, 3): integral of (target - rate) over the interval before each sample [rad];
+    reset (n,): I held at zero; limit (n, 3): the mixer's flags (as acpid_step_limited).
+    """
+    n = err_int.shape[0]
+    out = np.zeros((n, 3))
+    for j in range(3):
+        integ = 0.0
+        for k in range(n):
+            if reset[k] or ki[j] == 0.0:
+                integ = 0.0
+            else:
+                integ = acpid_integrate(integ, ki[j] * err_int[k, j], imax[j], limit[k, j])
+            out[k, j] = integ
+    return out
+
+
+@njit(cache=True)
 def acpid_step(st: np.ndarray, target_in: np.ndarray, meas: np.ndarray, dt: float,
                gains: np.ndarray, filt: np.ndarray, imax: np.ndarray, i_in: np.ndarray,
                use_i_in: bool, reset: bool, out: np.ndarray) -> None:
@@ -92,8 +121,7 @@ def acpid_step_limited(st: np.ndarray, target_in: np.ndarray, meas: np.ndarray, 
             if dt > 0.0:
                 s[2] += _alpha(dt, filt[2, j]) * ((s[1] - error_last) / dt - s[2])
         if gains[1, j] != 0.0 and dt > 0.0 and not reset:
-            if not limit[j] or (s[3] > 0.0 and s[1] < 0.0) or (s[3] < 0.0 and s[1] > 0.0):
-                s[3] = min(max(s[3] + s[1] * gains[1, j] * dt, -imax[j]), imax[j])
+            s[3] = acpid_integrate(s[3], s[1] * gains[1, j] * dt, imax[j], limit[j])
         else:
             s[3] = 0.0
         i_term = i_in[j] if use_i_in else s[3]
@@ -251,8 +279,8 @@ class ArdupilotRateController:
 
     def run_decimated(self, rate: Float2D, target: Float2D, t: Float1D, *,
                       reset: np.ndarray | None = None, limit: np.ndarray | None = None,
-                      split_hz: float = 0.5,
-                      hf_gain: Float1D | None = None) -> dict[str, Float2D]:
+                      split_hz: float = 0.5, hf_gain: Float1D | None = None,
+                      error_integral: Float2D | None = None) -> dict[str, Float2D]:
         """Replay from samples logged far below the loop rate (see the module docstring).
 
         Axes `ArdupilotRateParams.decimated_axes` selects get the split model; the others are
@@ -263,6 +291,9 @@ class ArdupilotRateController:
                 as aliased vibration [Hz].
             hf_gain: Gain on the aliased part per axis (3,); None: `aliased_gain` weighted
                 from the log's Nyquist.
+            error_integral: Integral of (target - rate) over each sample interval (n, 3) [rad]
+                from a source without the aliasing (the attitude increments): on the split
+                axes the integrator accumulates it instead of the sampled error.
 
         Returns:
             As `run`, plus 'hf' (n, 3): the aliased part's contribution, 'hf_error' (n, 3): the
@@ -287,6 +318,17 @@ class ArdupilotRateController:
         g = self.params.gains
         d_part = np.where(axes, gain - g[0], 0.0)
         out = dict(base)
+        if error_integral is not None:
+            n = len(t)
+            own = integrate_increments(
+                np.ascontiguousarray(error_integral, np.float64), g[1], self.params.imax,
+                np.zeros(n, np.bool_) if reset is None else np.asarray(reset, np.bool_),
+                np.zeros((n, 3), np.bool_) if limit is None
+                else np.ascontiguousarray(limit, np.bool_))
+            integ = np.where(axes[None, :], own, base['i'])
+            # the I term feeds no other state of AC_PID: swapping it is exact
+            base = {**base, 'output': base['output'] - base['i'] + integ, 'i': integ}
+            out = dict(base)
         out['output'] = np.clip(base['output'] + hf, -1.0, 1.0)
         out['p'] = base['p'] + g[0] * hi
         out['d'] = base['d'] + d_part * hi

@@ -1,23 +1,26 @@
 """ArduPilot open-loop fidelity where the rate loop's slow states are not logged.
 
 Without PIDR/PIDP/PIDY the AC_PID integrator is not in the log, and with RATE logged far below
-the loop rate (9.8 Hz for 400 Hz) its replay from the logged error is a random walk: the
-aliased vibration in the sampled error integrates (KI sum e dt) into an offset the loop's own
-integrator, which averages that vibration out at the loop rate, never had. The D term's gain to
-that vibration depends on its spectrum above the log's Nyquist, also not logged.
+the loop rate (9.8 Hz for 400 Hz) its replay from the sampled error is a random walk: the
+aliased vibration in the sampled rate integrates (KI sum e dt) into an offset the loop's own
+integrator, which averages that vibration out at the loop rate, never had. Two answers here:
 
-`estimate_slow_states` tracks both as the states of a Kalman filter on the logged output:
+* `attitude_error_integral`: the rate's integral over each log interval is the logged
+  attitude's change (the estimator integrated the gyro at its full rate), so the pure replay
+  accumulates KI x (integral of the target - attitude increment) instead; no fitting.
+* `estimate_slow_states`: the integrator and the D term's gain to the aliased vibration (which
+  depends on its unlogged spectrum) tracked as the states of a Kalman filter on the output:
 
     I[k+1] = I[k] + dI_replay[k] + w,  w ~ N(0, q),  q = KI^2 S0 / (2 fs)
     g[k+1] = g[k]                                      (prior: aliased_gain, sd half its range)
     y[k]   = logged[k] - (P + D + FF on the resolved error)[k] = I[k] + g h[k] + v,  v ~ N(0, r)
 
-with S0 the sampled error's one-sided PSD at the log's upper band (the aliased floor, per axis),
-h the aliased error and r the logged output's variance above the split (all of it treated as
-noise for the slow states). The prediction of sample k uses the outputs before k only (the a
-priori estimate), so no sample is fitted to itself; on the ground I is 0 (Copter resets the rate
-I terms while landed). The R^2 of that prediction is reported as *estimated*, next to the pure
-replay's.
+  with S0 the sampled error's one-sided PSD in the log's upper band (the aliased floor: q is
+  the drift the sampled error would give, an upper bound), h the aliased error and r the
+  logged output's variance above the split (all of it noise for the slow states). Sample k is
+  predicted from the outputs before k only (the a priori estimate), so no sample is fitted to
+  itself; on the ground I is 0 (Copter resets the rate I terms while landed). Its R^2 is
+  reported as *estimated*, next to the pure replay's.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ from numba import njit
 
 from logtool._typing import Float1D, Float2D
 from logtool.control.ardupilot_rate import ArdupilotRateParams, aliased_gain
+from logtool.model.flightlog import FlightLog
 from logtool.replay.metrics import none_if_nan, r2
 
 RPY: Final = ('roll', 'pitch', 'yaw')
@@ -68,6 +72,50 @@ def track_slow_states(y: np.ndarray, h: np.ndarray, di: np.ndarray, active: np.n
         x1 += k1 * innov
         p00, p01, p11 = p00 - k0 * ph0, p01 - k0 * ph1, p11 - k1 * ph1
     return out
+
+
+MAX_INCREMENT_RAD: Final = 0.35  # turn per log interval still taken as the rate integral
+
+
+def attitude_error_integral(log: FlightLog, t: Float1D, target: Float2D,
+                            rate: Float2D | None = None) -> Float2D | None:
+    """Integral of (target - body rate) over each interval of t (n, 3) [rad], the body rate's
+    integral taken from the logged attitude (canonical 'euler', e.g. ATT), else None.
+
+    The attitude is the integral of the gyro at the estimator's full rate, so its increments
+    between two log samples hold what the loop integrated; the sampled rate (RATE.R) holds
+    one instant of a vibrating signal. Increment k: rotation vector of q[k-1]^-1 q[k] (body
+    frame), the attitude interpolated onto t; the target integrated by the trapezoid rule.
+    Intervals turning more than MAX_INCREMENT_RAD take the sampled `rate` (trapezoid) instead.
+    """
+    from logtool.model.frames import euler_to_quat, quat_multiply, quat_normalize
+
+    if not log.has('euler') or len(t) < 3:
+        return None
+    eul = log.channel('euler')
+    te = eul.index.to_numpy(dtype=np.float64)
+    vals = eul[['roll', 'pitch', 'yaw']].to_numpy(dtype=np.float64)
+    ok = np.all(np.isfinite(vals), axis=1)
+    if ok.sum() < 3:
+        return None
+    q = euler_to_quat(*vals[ok].T)
+    # keep consecutive quaternions in one hemisphere before interpolating the components
+    flip = np.r_[1.0, np.where(np.sum(q[1:] * q[:-1], axis=1) < 0, -1.0, 1.0)].cumprod()
+    q = q * flip[:, None]
+    qi = quat_normalize(np.column_stack([np.interp(t, te[ok], q[:, i]) for i in range(4)]))
+    dq = quat_multiply(qi[:-1] * np.array([1.0, -1.0, -1.0, -1.0]), qi[1:])
+    dq *= np.where(dq[:, :1] < 0, -1.0, 1.0)
+    sin_half = np.linalg.norm(dq[:, 1:], axis=1)
+    angle = 2.0 * np.arctan2(sin_half, dq[:, 0])
+    rotvec = dq[:, 1:] * (angle / np.maximum(sin_half, 1e-12))[:, None]
+    dt = np.diff(t)
+    tint = 0.5 * (target[1:] + target[:-1]) * dt[:, None]
+    # the rotation vector is the rate integral while the axis holds still over the interval;
+    # above MAX_INCREMENT_RAD (tumbling, fast spins) coning breaks that: the sampled rate there
+    big = angle > MAX_INCREMENT_RAD
+    if rate is not None:
+        rotvec[big] = 0.5 * (rate[1:] + rate[:-1])[big] * dt[big, None]
+    return np.vstack([np.zeros((1, 3)), tint - rotvec])
 
 
 def _aliased_floor(err: Float1D, fs: float) -> float:

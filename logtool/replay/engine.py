@@ -189,8 +189,16 @@ def replay_ardupilot(log: FlightLog, gains: Gains | None = None) -> ReplayResult
     decimated = (integ is None and not all(p is not None for p in own)
                  and bool(params.decimated_axes(rate_hz).any()))
     if decimated:
-        out = ctl.run_decimated(rate, target, t, reset=reset, limit=limit)
+        from logtool.replay.ardupilot_fidelity import attitude_error_integral
+
+        ei = attitude_error_integral(log, t, target, rate)
+        out = ctl.run_decimated(rate, target, t, reset=reset, limit=limit, error_integral=ei)
         gain = out['hf_gain'][0]
+        notes.append('integrator on the aliased axes accumulated from the attitude increments '
+                     '(KI x integral of target - rate, the rate integral being the logged '
+                     "attitude's change, which the estimator integrated at the full gyro rate)"
+                     if ei is not None else
+                     'no attitude logged: integrator on the aliased axes from the sampled error')
         names = [a for j, a in enumerate(RPY) if gain[j] > 0]
         notes.append(f'logged at {rate_hz:.1f} Hz for a {params.loop_hz:.0f} Hz loop: on '
                      f'{"/".join(names)} the error above 0.5 Hz is taken as aliased vibration '
@@ -215,10 +223,10 @@ def replay_ardupilot(log: FlightLog, gains: Gains | None = None) -> ReplayResult
         drift = integrator_drift(params, target - rate, active, rate_hz)
         why = ('the integrator is not logged (no PIDR/PIDP/PIDY)' if mode == 'logged'
                else "the integrator is replayed (gains integrator = 'replay')")
-        notes.append(why + ': fidelity_r2 is the pure '
-                     'replay, whose integrator integrates the aliased error into a random walk '
-                     '(expected drift ' + ', '.join(f'{a} {v}' for a, v in drift.items())
-                     + ' over the in-air time); with the integrator'
+        notes.append(why + ': fidelity_r2 is the pure replay; integrated from the sampled '
+                     'error, the aliased vibration would drift it as a random walk of sd '
+                     + ', '.join(f'{a} {v}' for a, v in drift.items())
+                     + ' over the in-air time; with the integrator'
                      + (' and the aliased-D gain' if decimated else '')
                      + ' estimated from the logged output (fidelity_estimated, one-step-ahead '
                      'Kalman prediction) R^2 is ' + ', '.join(

@@ -158,14 +158,16 @@ def test_ardupilot_34_replay_from_rate_message() -> None:
 @pytest.mark.fixture_logs
 def test_ardupilot_hardware_hover_without_pid_messages() -> None:
     """Copter 4.1 hardware hover, RATE at 9.8 Hz for a 400 Hz loop, no PIDR/PIDP: the pure
-    replay (aliased-D gain from the loop's filters, 0.30) reaches R^2 0.68/0.82 on roll/pitch
-    (0.63/0.77 with the asymptotic gain); with the unlogged integrator and aliased-D gain
-    estimated from the output (one-step-ahead Kalman prediction) 0.88/0.90."""
+    replay (aliased-D gain 0.30 from the loop's filters, integrator from the attitude
+    increments) reaches R^2 0.82/0.84 on roll/pitch (0.63/0.77 with the asymptotic gain and
+    the sampled-error integrator); with the integrator and aliased-D gain estimated from the
+    output (one-step-ahead Kalman prediction) 0.88/0.90."""
     res = run_open_loop(_dataflash('rrc_hw_quad_goodprop_hover1.BIN'), 'ardupilot')
     m = res.metrics()
     assert any('aliased vibration' in n for n in res.notes)
+    assert any('attitude increments' in n for n in res.notes)
     assert any('in-air phases' in n for n in res.notes)
-    assert m['roll']['fidelity_r2'] >= 0.65 and m['pitch']['fidelity_r2'] >= 0.78, m
+    assert m['roll']['fidelity_r2'] >= 0.8 and m['pitch']['fidelity_r2'] >= 0.8, m
     assert m['yaw']['fidelity_r2'] >= 0.93, m
     est = res.extra['fidelity_estimated']['axes']
     assert est['roll']['r2'] >= 0.85 and est['pitch']['r2'] >= 0.87, est
@@ -179,7 +181,7 @@ def test_ardupilot_hardware_hover_without_pid_messages() -> None:
 @pytest.mark.fixture_logs
 def test_ardupilot_mixer_limits_on_the_motor_failure_log() -> None:
     """Copter 4.2 SITL motor-1 failure: the mixer saturates; with the recomputed limit flags
-    freezing the integrator the pure replay gives roll/pitch/yaw R^2 0.91/0.99/0.78 (0.54/0.98/
+    freezing the integrator the pure replay gives roll/pitch/yaw R^2 0.88/0.98/0.78 (0.54/0.98/
     0.58 with the integrator never frozen)."""
     res = run_open_loop(_dataflash('rrc_sitl_quadx_motorfail_m1.bin'), 'ardupilot')
     m = res.metrics()
