@@ -21,7 +21,8 @@ from logtool.control.ardupilot_rate import ArdupilotRateController, ArdupilotRat
 from logtool.control.px4_rate import CONTROL_STATE_LPF_HZ, Px4RateController, Px4RateParams
 from logtool.errors import LogtoolError
 from logtool.model.flightlog import FlightLog
-from logtool.replay.inputs import ReplayInputError, ReplayInputs, topic_on
+from logtool.model.timebase import sample_rate
+from logtool.replay.inputs import ReplayInputError, ReplayInputs, topic_at_samples, topic_on
 from logtool.replay.model_stacks import replay_indi, replay_ladrc, replay_mcc, replay_pid
 from logtool.replay.result import AxisReplay, ReplayResult
 from logtool.replay.whatif import in_air
@@ -45,13 +46,22 @@ def _rate_axes(inputs: ReplayInputs, output: str, logged: np.ndarray | None,
 
 
 def _px4_logged(log: FlightLog, t: np.ndarray) -> tuple[np.ndarray | None, str]:
-    fields = [f'xyz[{i}]' for i in range(3)]
-    out = topic_on(log, 'vehicle_torque_setpoint', fields, t, time_field='timestamp_sample')
-    if out is not None:
-        return out, 'vehicle_torque_setpoint'
-    fields = [f'control[{i}]' for i in range(3)]
-    out = topic_on(log, 'actuator_controls_0', fields, t, time_field='timestamp_sample')
-    return out, 'actuator_controls_0'
+    """The logged controller output on t, and its topic. Logged below 0.75x the replay clock
+    it is placed on its own input samples only (NaN elsewhere; `topic_at_samples`), as the
+    metrics skip NaN; at the clock rate it is interpolated (each sample has its output)."""
+    for topic, fields in (('vehicle_torque_setpoint', [f'xyz[{i}]' for i in range(3)]),
+                          ('actuator_controls_0', [f'control[{i}]' for i in range(3)])):
+        if topic not in log.topics:
+            continue
+        rate = sample_rate(log.topics.times(topic))
+        clock = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+        if np.isfinite(rate) and rate < 0.75 * clock:
+            out = topic_at_samples(log, topic, fields, t, time_field='timestamp_sample')
+        else:
+            out = topic_on(log, topic, fields, t, time_field='timestamp_sample')
+        if out is not None:
+            return out, topic
+    return None, 'actuator_controls_0'
 
 
 def armed_mask(log: FlightLog, t: np.ndarray) -> np.ndarray | None:
@@ -105,7 +115,10 @@ def replay_px4(log: FlightLog, gains: Gains | None = None) -> ReplayResult:
     if logged is None:
         notes.append('no torque setpoint / actuator_controls_0 logged: no fidelity')
     else:
-        notes.append(f'fidelity against {source}')
+        n_own = int(np.isfinite(logged[:, 0]).sum())
+        notes.append(f'fidelity against {source}' + (
+            f' at its own {n_own} input samples (logged below the replay clock)'
+            if n_own < len(t) else ''))
     notes.append(f'PX4 generation {params.generation}')
     outputs = {f'torque_{a}': out['torque'][:, j] for j, a in enumerate(XYZ)}
     states = {f'{term}_{a}': out[term][:, j] for term in ('p', 'i', 'd') for j, a in enumerate(XYZ)}

@@ -182,6 +182,38 @@ def topic_on(log: FlightLog, topic: str, fields: Sequence[str], t: Float1D, *,
     return _fill(resample(part, np.asarray(t), method=method).to_numpy(dtype=np.float64))
 
 
+def topic_at_samples(log: FlightLog, topic: str, fields: Sequence[str], t: Float1D, *,
+                     time_field: str | None = None) -> np.ndarray | None:
+    """Source-topic fields placed on the samples of t they belong to, NaN elsewhere.
+
+    For an output logged below the replay clock: each message goes to the t sample its
+    `time_field` (the controller's input sample, e.g. PX4 timestamp_sample) names, within a
+    quarter of t's median period; without one, to the last t sample at or before its time
+    stamp within one period (it was computed from that input). Interpolating the output between
+    its messages instead would invent values the controller never produced.
+    """
+    if topic not in log.topics or len(t) < 2:
+        return None
+    frame = log.topics[topic]
+    if any(f not in frame.columns for f in fields):
+        return None
+    vals = frame[list(fields)].to_numpy(dtype=np.float64)
+    t = np.asarray(t, np.float64)
+    period = float(np.median(np.diff(t)))
+    out = np.full((len(t), len(fields)), np.nan)
+    if time_field is not None and time_field in frame.columns:
+        ts = frame[time_field].to_numpy(dtype=np.float64)
+        k = np.clip(np.searchsorted(t, ts), 1, len(t) - 1)
+        k = np.where(np.abs(t[k] - ts) < np.abs(t[k - 1] - ts), k, k - 1)
+        ok = np.abs(t[k] - ts) <= 0.25 * period
+    else:
+        ts = frame.index.to_numpy(dtype=np.float64)
+        k = np.clip(np.searchsorted(t, ts, side='right') - 1, 0, len(t) - 1)
+        ok = (ts >= t[k]) & (ts - t[k] <= period)
+    out[k[ok]] = vals[ok]
+    return out if ok.sum() >= 3 else None
+
+
 def _fill(values: np.ndarray) -> np.ndarray:
     """Replace NaN at the edges (outside a channel's span) by the nearest valid sample."""
     out = np.array(values, dtype=np.float64, copy=True)
