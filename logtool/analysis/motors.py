@@ -28,6 +28,9 @@ OTHERS_RISE = 0.08     # ... or at least this much above its level before
 STOPPED_RATIO = 0.3    # rotor speed below 30 % of the others' median
 FROZEN_OTHERS_MOVE = 0.05   # the others move over 5 % of the command range meanwhile
 ERROR_GROWS = np.radians(10.0)   # attitude error toward the weak side [rad]
+FAST_MIN_S = 0.1       # a thrust loss that throws the vehicle out of control: this long [s]
+FAST_LOST = np.radians(60.0)     # ... with the error toward that side past this (tipped) [rad]
+ONSET_S = 0.2          # motors reaching the ceiling within this of each other: together [s]
 SAT_WORTH, SAT_SHOULD = 0.02, 0.10   # fraction of in-air time at the ceiling
 
 
@@ -155,9 +158,12 @@ def _dead(fl: Flight, i: int, others: list[int], worked: np.ndarray,
     lost = first_loss(fl)
     for a, b in sustained(t, fl.motor_in_air & (ui >= AT_CEILING), MIN_FAIL_S, 0.05):
         k0, k1 = int(np.searchsorted(t, a)), int(np.searchsorted(t, b)) + 1
-        if worked[k0] < WORKED_S or np.any(np.mean(u[k0:k1][:, others] >= AT_CEILING,
-                                                   axis=0) >= 0.5):
-            continue   # several motors at the ceiling: thrust_loss's case
+        kf = max(int(np.searchsorted(t, a + ONSET_S)), k0 + 3)
+        if worked[k0] < WORKED_S or any(
+                np.any(np.mean(u[x:y][:, others] >= AT_CEILING, axis=0) >= 0.5)
+                for x, y in ((k0, k1), (k0, kf))):
+            continue   # several motors at the ceiling (at once or most of the time): one side
+            # lost thrust, thrust_loss's case
         k = _onset_back(ui, k0, rising=True, lookback=50)
         start = float(t[k])
         early = (t >= start) & (t <= a + 0.1)
@@ -243,7 +249,9 @@ def _frozen(mi: np.ndarray, others: np.ndarray, ui: np.ndarray) -> np.ndarray:
 
 
 def thrust_loss(fl: Flight, *, exclude: list[Finding] | None = None) -> list[Finding]:
-    """Motors on one side at their real ceiling while the attitude error grows toward that side."""
+    """Motors on one side at their real ceiling while the attitude error grows toward that side,
+    for MIN_FAIL_S, or for FAST_MIN_S where the error passes FAST_LOST within it (a loss large
+    enough to flip the vehicle before MIN_FAIL_S)."""
     if not fl.has_motors or fl.rotors is None or not fl.motor_in_air.any():
         return []
     side = drop_side(fl, fl.motor_t)
@@ -258,20 +266,28 @@ def thrust_loss(fl: Flight, *, exclude: list[Finding] | None = None) -> list[Fin
     cand = air & at_top.any(axis=1) & np.all(~at_top | on_side, axis=1) & (sag >= ERROR_GROWS)
     taken = [f.t for f in exclude or () if f.t is not None]
     worked = _cumulative_air(fl)
-    for a, b in sustained(t, cand, MIN_FAIL_S):
+    for a, b in sustained(t, cand, FAST_MIN_S):
         if worked[np.searchsorted(t, a)] < WORKED_S or any(x0 - 1 <= b and a <= x1 + 1
                                                            for x0, x1 in taken):
             continue
         k0, k1 = int(np.searchsorted(t, a)), int(np.searchsorted(t, b)) + 1
-        share = at_top[k0:k1].mean(axis=0)
+        if b - a < MIN_FAIL_S and not (k1 - k0 >= 3 and np.nanmax(sag[k0:k1]) >= FAST_LOST):
+            continue   # short: only where the vehicle went out of control within it
+        # the side is the motors at the ceiling until control is lost (MIN_FAIL_S at most):
+        # a tumbling vehicle's commands say nothing about which side failed
+        lost = np.flatnonzero(sag[k0:k1] >= FAST_LOST)
+        k_on = min(int(np.searchsorted(t, a + MIN_FAIL_S)), k0 + (int(lost[0]) if len(lost)
+                                                                  else k1 - k0))
+        k_on = max(k_on, k0 + 3)
+        share = at_top[k0:min(k_on, k1)].mean(axis=0)
         motors = [int(i + 1) for i in np.flatnonzero(share >= 0.5)] or \
             [int(np.argmax(share)) + 1]
         grew = sag[k1 - 1] >= sag[k0] or np.nanmax(sag[k0:k1]) > sag[k0] + np.radians(5)
         if not grew:
             continue
         names = ', '.join(str(m) for m in motors)
-        peak = k0 + int(np.nanargmax(sag[k0:k1]))
-        axis = 'pitch' if abs(side[peak, 0]) >= abs(side[peak, 1]) else 'roll'
+        axis = _side_axis(dirs[[m - 1 for m in motors]].mean(axis=0),
+                          np.nanmean(side[k0:min(k0 + 3, k1)], axis=0))
         return [Finding(
             'thrust_loss', 'critical', f'Thrust lost on the side of motor{"s" * (len(motors) > 1)}'
             f' {names}: at their ceiling, the vehicle still sagged', f'motor'
@@ -281,6 +297,15 @@ def thrust_loss(fl: Flight, *, exclude: list[Finding] | None = None) -> list[Fin
             span(a, b), motor=motors[0] if len(motors) == 1 else None, axis=axis,
             confidence=0.85, section='actuators', plot='motor')]
     return []
+
+
+def _side_axis(centre: np.ndarray, sag: np.ndarray) -> str:
+    """The axis of the side that lost thrust: where the saturated motors sit (their mean arm
+    direction, x forward, y right), or the first sag where they sit on a diagonal."""
+    x, y = np.abs(centre)
+    if max(x, y) > 1.2 * min(x, y):
+        return 'pitch' if x > y else 'roll'
+    return 'pitch' if abs(sag[0]) >= abs(sag[1]) else 'roll'
 
 
 def saturation(fl: Flight, *, until: float | None = None) -> list[Finding]:

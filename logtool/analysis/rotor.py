@@ -55,6 +55,7 @@ NEAR_COSINE = 0.8      # a best rotor this close is named in the cg/yaw evidence
 LEVEL_EDGE_S = 1.5     # level flight: left out after take-off / before landing [s]
 LEVEL_VZ = 0.3         # level flight: |vertical speed| below this [m/s]
 LEVEL_VH = 1.0         # level flight: horizontal speed below this [m/s]
+LEVEL_SPIN = 0.05      # level flight: every command above this share of its range
 
 
 def layout_matrix(rotors) -> np.ndarray:
@@ -116,6 +117,7 @@ def steady(fl: Flight) -> tuple[np.ndarray, str]:
         tv = vel.index.to_numpy(np.float64)
         v = {k: np.interp(t, tv, vel[k].to_numpy(np.float64)) for k in ('x', 'y', 'z')}
         ok &= (np.abs(v['z']) < LEVEL_VZ) & (np.hypot(v['x'], v['y']) < LEVEL_VH) & finite
+        ok &= np.all(fl.unit > LEVEL_SPIN, axis=1)   # every rotor lifting (not at rest)
         got = ok | hover, (f'steady level flight (under {MIN_HOVER_S:g} s of hover; '
                            f'|vertical speed| < {LEVEL_VZ:g} m/s, horizontal < {LEVEL_VH:g} m/s)')
     fl.cache['steady'] = got
@@ -182,8 +184,8 @@ def hover_trim(fl: Flight, since: float | None = None,
         return None
     mean = np.mean(fl.motor[hover], axis=0)
     coef = split_trim(fl.rotors, mean)
-    if coef is None:
-        return None
+    if coef is None or not coef[0] > 0.05:
+        return None   # no collective to trim against (rotors at rest)
     return mean, coef, seconds, (spans[0][0], spans[-1][1])
 
 

@@ -186,6 +186,32 @@ def test_front_motors_at_ceiling_while_pitch_falls_is_thrust_loss() -> None:
     assert len(found) == 1 and 'motors 1, 3' in found[0].evidence and found[0].axis == 'pitch'
 
 
+def test_side_at_ceiling_flipping_within_half_a_second_is_thrust_loss_not_a_dead_motor() -> None:
+    """Both front motors reach the ceiling together and the nose falls past 60 deg within 0.2 s
+    (a loss far beyond the headroom); then the vehicle tumbles and motor 1 stays pinned alone:
+    the side lost thrust (thrust_loss), no single motor failed."""
+    s = Synthetic()
+    k = s.at(20.0, 20.2)
+    s.motor[k, 0] = s.motor[k, 2] = 1.0
+    s.euler[k, 1] = -np.radians(np.linspace(15, 80, k.sum()))
+    after = s.at(20.2, 21.5)
+    s.motor[after, 0] = 1.0                          # tumbling: motor 1 alone at full
+    s.euler[after, 0] = np.radians(170.0)
+    s.euler[after, 1] = -np.radians(60.0)
+    lost = motors.thrust_loss(s.flight())
+    assert len(lost) == 1 and 'motors 1, 3' in lost[0].evidence and lost[0].axis == 'pitch'
+    assert lost[0].t[0] == pytest.approx(20.0, abs=0.05)
+    assert motors.motor_failure(s.flight()) == []
+
+
+def test_side_at_ceiling_briefly_without_losing_control_is_no_thrust_loss() -> None:
+    s = Synthetic()
+    k = s.at(20.0, 20.3)
+    s.motor[k, 0] = s.motor[k, 2] = 1.0
+    s.euler[k, 1] = -np.radians(np.linspace(12, 35, k.sum()))   # recovers: under 60 deg
+    assert motors.thrust_loss(s.flight()) == []
+
+
 def test_front_motors_at_ceiling_nose_up_is_no_thrust_loss() -> None:
     s = Synthetic()
     k = s.at(20.0, 22.0)

@@ -190,3 +190,58 @@ def test_weak_rotor_30_percent_with_and_without_the_airframe_file(
     if onset is not None:
         assert weak[0].t[0] == pytest.approx(onset, abs=0.5)
         assert f'from {weak[0].t[0]:.1f} s' in weak[0].title
+
+
+# --- thrust_loss: one side beyond its headroom -----------------------------------------------
+# PX4 quad-X order of the fixture and random airframes: 1 front-right, 2 rear-left, 3 front-left,
+# 4 rear-right. Two rotors on one side losing thrust (damaged propellers) need more than their
+# ceiling when the loss exceeds the hover headroom: at a heavy load (30 % added mass, 30 % loss)
+# the side sags over a second; at the nominal load a 60 % loss flips the vehicle within 0.3 s.
+THRUST_LOSS_AT = 15.0
+ONSET_TOL = 0.3   # the side reaches its ceiling within this of the damage [s]
+
+
+def _side_loss(tmp, frame: Airframe, motors: tuple[int, ...], fraction: float,
+               added: float) -> FlightAnalysis:
+    faults = Faults(rotor_loss=tuple(RotorLoss(m, fraction, THRUST_LOSS_AT) for m in motors),
+                    added_mass=added * frame.mass)
+    config = SimConfig(manoeuvre='hover', duration=25.0, seed=1, faults=faults,
+                       realism=Realism(ground=True))
+    path, _ = save_flight(simulate(frame, config), tmp / 'f.ulg', groundtruth=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(path)
+    return analyse(log, airframe=frame, identify=False, replay=False)
+
+
+def _frame(name: str) -> Airframe:
+    if name.startswith('random-'):
+        return random_airframe(int(name.split('-')[1]))
+    return load_airframe(REPO / 'fixtures' / 'airframes' / f'{name}.toml')
+
+
+@pytest.mark.parametrize(('name', 'motors', 'fraction', 'added', 'axis'), [
+    ('fx450', (1, 3), 0.30, 0.30, 'pitch'),      # front pair, heavy: a slow sag
+    ('fx450', (2, 3), 0.30, 0.30, 'roll'),       # left pair
+    ('fx350', (2, 3), 0.60, 0.0, 'roll'),        # nominal load, 60 %: flips in 0.3 s
+    ('random-8', (2, 4), 0.60, 0.0, 'pitch'),    # rear pair
+])
+def test_thrust_loss_on_one_side_beyond_the_headroom(tmp_path, name: str, motors: tuple,
+                                                     fraction: float, added: float,
+                                                     axis: str) -> None:
+    a = _side_loss(tmp_path, _frame(name), motors, fraction, added)
+    loss = [f for f in a.findings if f.code == 'thrust_loss']
+    assert len(loss) == 1, a.findings
+    names = ', '.join(str(m) for m in motors)
+    assert f'motors {names} at their real ceiling' in loss[0].evidence
+    assert loss[0].axis == axis and loss[0].severity == 'critical'
+    assert loss[0].t[0] == pytest.approx(THRUST_LOSS_AT, abs=ONSET_TOL)
+    assert 'motor_failure' not in a.codes()     # two rotors lost thrust, no motor stopped
+    crash = next(f for f in a.findings if f.code == 'crash')
+    assert crash.evidence.startswith('first thrust loss')
+
+
+@pytest.mark.parametrize('name', ['fx450', 'fx350', 'random-8'])
+def test_no_thrust_loss_on_the_same_heavy_flight_without_damage(tmp_path, name: str) -> None:
+    a = _side_loss(tmp_path, _frame(name), (), 0.0, 0.30)
+    assert not [f for f in a.findings if f.severity == 'critical'], a.findings
