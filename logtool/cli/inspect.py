@@ -13,11 +13,9 @@ from rich.table import Table
 
 from logtool.cli._common import JsonFlag, LogPath, MappingOption, cli_errors, err_console
 from logtool.errors import ConfigError, LogImportWarning
-from logtool.export import write_export
 from logtool.io import open_log
 from logtool.jsonutil import dumps
 from logtool.model import CHANNELS, FlightLog
-from logtool.validate import check_output
 
 
 def load(log: Path, mapping: Path | None) -> FlightLog:
@@ -81,6 +79,9 @@ def export(
                                          help='Also export every source topic.')] = False,
 ) -> None:
     """Write the canonical channels (and optionally all topics) to Parquet or CSV."""
+    from logtool.export import write_export  # only export writes files
+    from logtool.validate import check_output
+
     with cli_errors():
         flight = load(log, mapping)
         if out.suffix.lower() not in {'.parquet', '.csv'}:

@@ -2,34 +2,48 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import importlib
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Final
 
 from logtool.errors import LogReadError
-from logtool.io.dataflash import DataflashReader
-from logtool.io.dataflash_text import DataflashTextReader
-from logtool.io.mcap_file import McapReader
 from logtool.io.protocol import LogFormat, LogReader
-from logtool.io.px4log import Px4logReader
-from logtool.io.rosbag import Rosbag1Reader, Rosbag2Reader
-from logtool.io.tabular import TabularReader
-from logtool.io.tlog import TlogReader
-from logtool.io.ulog import UlogReader
 from logtool.model import FlightLog
 
-# Each importer adds one line here. Order matters: readers with magic bytes come first.
-READERS: Final[Mapping[LogFormat, type[LogReader]]] = {
-    LogFormat.ULOG: UlogReader,
-    LogFormat.PX4LOG: Px4logReader,  # b'\xa3\x95' with sdlog2's FMT records (TIME.StartTime)
-    LogFormat.DATAFLASH: DataflashReader,  # b'\xa3\x95'
-    LogFormat.DATAFLASH_TEXT: DataflashTextReader,  # first line 'FMT,'
-    LogFormat.ROSBAG1: Rosbag1Reader,  # b'#ROSBAG V2.0\n'
-    LogFormat.MCAP: McapReader,  # b'\x89MCAP0\r\n'
-    LogFormat.ROSBAG2: Rosbag2Reader,  # a folder with metadata.yaml
-    LogFormat.TLOG: TlogReader,  # [8-byte big-endian time][0xFE/0xFD frame], from any offset
-    LogFormat.TABULAR: TabularReader,  # last: sniffs by extension
+# Each importer adds one line here: format -> 'module:ReaderClass'. Order matters: readers with
+# magic bytes come first. A reader's module (and its libraries) is imported only when a file
+# is sniffed that far down the list (a ULog imports no ROS, MCAP or MAVLink code).
+_READERS: Final[dict[LogFormat, str]] = {
+    LogFormat.ULOG: 'logtool.io.ulog:UlogReader',
+    # b'\xa3\x95' with sdlog2's FMT records (TIME.StartTime)
+    LogFormat.PX4LOG: 'logtool.io.px4log:Px4logReader',
+    LogFormat.DATAFLASH: 'logtool.io.dataflash:DataflashReader',  # b'\xa3\x95'
+    LogFormat.DATAFLASH_TEXT: 'logtool.io.dataflash_text:DataflashTextReader',  # line 'FMT,'
+    LogFormat.ROSBAG1: 'logtool.io.rosbag:Rosbag1Reader',  # b'#ROSBAG V2.0\n'
+    LogFormat.MCAP: 'logtool.io.mcap_file:McapReader',  # b'\x89MCAP0\r\n'
+    LogFormat.ROSBAG2: 'logtool.io.rosbag:Rosbag2Reader',  # a folder with metadata.yaml
+    # [8-byte big-endian time][0xFE/0xFD frame], from any offset
+    LogFormat.TLOG: 'logtool.io.tlog:TlogReader',
+    LogFormat.TABULAR: 'logtool.io.tabular:TabularReader',  # last: sniffs by extension
 }
+
+
+class _Readers(Mapping[LogFormat, type[LogReader]]):
+    """Format -> reader class, in sniffing order, each imported on first access."""
+
+    def __getitem__(self, fmt: LogFormat) -> type[LogReader]:
+        module, name = _READERS[fmt].split(':')
+        return getattr(importlib.import_module(module), name)
+
+    def __iter__(self) -> Iterator[LogFormat]:
+        return iter(_READERS)
+
+    def __len__(self) -> int:
+        return len(_READERS)
+
+
+READERS: Final[Mapping[LogFormat, type[LogReader]]] = _Readers()
 HEAD_BYTES: Final = 64
 
 
