@@ -38,7 +38,10 @@ def to_seconds(stamp: np.ndarray, *, scale: float, t0: float) -> Float1D:
     s = np.asarray(stamp)
     exact = isinstance(t0, int | np.integer) or float(t0).is_integer()
     if s.dtype.kind in 'iu' and exact and _INT64[0] <= int(t0) <= _INT64[1]:
-        # (np.issubdtype is slow for the thousands of topics of a log)
+        # (np.issubdtype is slow for the thousands of topics of a log; integer arrays wrap
+        # silently, only a 0-d one warns, and np.errstate costs more than a small conversion)
+        if s.ndim:
+            return (s.astype(np.int64) - np.int64(int(t0))).astype(np.float64) * scale
         with np.errstate(over='ignore'):
             return (s.astype(np.int64) - np.int64(int(t0))).astype(np.float64) * scale
     return (s.astype(np.float64) - float(t0)) * scale
