@@ -108,6 +108,16 @@ def replay_px4(log: FlightLog, gains: Gains | None = None) -> ReplayResult:
     if params.generation == 'legacy' and 'control_state' in log.topics:
         lpf = CONTROL_STATE_LPF_HZ
         notes.append('legacy control_state rates: gyro low-passed at 30/30/20 Hz as ekf2 did')
+    elif params.generation == 'legacy' and 'IMU_GYRO_CUTOFF' in inputs.parameters:
+        # v1.8-1.9 drivers publish sensor_gyro x/y/z low-passed at IMU_GYRO_CUTOFF (what the
+        # rate loop read) but integrate the unfiltered samples into the delta angles that
+        # sensor_combined logs
+        fc = float(inputs.parameters['IMU_GYRO_CUTOFF'])
+        if fc > 0:
+            lpf = (fc, fc, fc)
+            notes.append(f'sensor_combined gyro (unfiltered integrals) low-passed at '
+                         f'IMU_GYRO_CUTOFF {fc:g} Hz as the driver filtered sensor_gyro '
+                         '(skipped where that is above the log Nyquist)')
     out = Px4RateController(params).run(inputs['gyro'], inputs['rate_setpoint'], t, wdot=wdot,
                                         freeze=freeze, logged_integrator=integ, thrust=thrust,
                                         rate_lpf_hz=lpf)
@@ -127,13 +137,28 @@ def replay_px4(log: FlightLog, gains: Gains | None = None) -> ReplayResult:
         armed = armed_mask(log, t)
         active, source = (active, source) if armed is None else (armed, 'armed samples')
     notes.append(f'metrics over {source} ({int(active.sum())} samples)')
-    if params.generation == 'legacy' and 'sensor_gyro' not in log.topics:
-        notes.append('before v1.10 the rate loop ran on sensor_gyro at the loop rate (not '
-                     'logged here) with MC_TPA_* attenuation (not modelled); where the output '
-                     'is logged far below the loop rate its D term and the loop-rate rate '
-                     'setpoint are not determinable from the log')
+    extra = {}
+    if params.generation == 'legacy' and logged is not None:
+        from logtool.replay.px4_fidelity import raw_gyro_ceiling
+
+        ceiling = raw_gyro_ceiling(log, params, logged, active, t)
+        if ceiling is not None:
+            extra['fidelity_ceiling'] = ceiling
+            notes.append(
+                f"before v1.10 the rate loop ran on every raw sensor_gyro sample "
+                f"(~{ceiling['loop_hz']:g} Hz here); sensor_combined logs averages of "
+                f"{ceiling['raw_samples_per_logged']:g} of them, so the D term of the raw-sample "
+                'noise is not in the log: it caps R^2 at ' + ', '.join(
+                    f"{a} {v['r2_ceiling']}" for a, v in ceiling['axes'].items()
+                    if v['r2_ceiling'] is not None)
+                + ' (D of the raw noise ' + ', '.join(
+                    f"{a} {v['d_noise']:.4f}" for a, v in ceiling['axes'].items()
+                    if v['r2_ceiling'] is not None)
+                + ' vs logged output sd ' + ', '.join(
+                    f"{a} {v['logged_std']:.4f}" for a, v in ceiling['axes'].items()
+                    if v['r2_ceiling'] is not None) + '; logtool.replay.px4_fidelity)')
     return ReplayResult(t, outputs, states, _rate_axes(inputs, 'torque', logged), 'px4',
-                        notes=tuple(notes), active=active)
+                        notes=tuple(notes), active=active, extra=extra)
 
 
 def replay_ardupilot(log: FlightLog, gains: Gains | None = None) -> ReplayResult:

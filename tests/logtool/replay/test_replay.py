@@ -52,7 +52,26 @@ def test_legacy_px4_replay_from_250hz_gyro(name: str) -> None:
     res = run_open_loop(open_log(fixture_log(name)), 'px4')
     assert 'PX4 generation legacy' in res.notes
     for axis, m in res.metrics().items():
-        assert m['fidelity_r2'] >= 0.9, (axis, m)
+        assert m['fidelity_r2'] >= 0.95, (axis, m)     # 0.997/0.997/0.997, 0.966/0.973/0.997
+
+
+@pytest.mark.fixture_logs
+def test_px4_17_sitl_replay_at_the_output_samples_and_its_ceiling() -> None:
+    """v1.7.3 SITL (stifael): actuator_controls_0 at 9.8 Hz compared at its own input samples
+    (R^2 0.08/0.20/0.51; -0.54/-0.63/-0.70 against the output interpolated onto the 200 Hz
+    gyro clock). The loop ran on 400 Hz raw gyro samples the log averages (1.6 per logged
+    value): the D term of their noise caps roll/pitch at ~0.10/0.44."""
+    res = run_open_loop(open_log(fixture_log('stifael_14_19_29.ulg')), 'px4')
+    m = res.metrics()
+    assert any('at its own' in n and 'input samples' in n for n in res.notes)
+    assert all(v['fidelity_r2'] >= 0.0 for v in m.values()), m
+    assert m['yaw']['fidelity_r2'] >= 0.45, m
+    ceiling = res.extra['fidelity_ceiling']
+    assert ceiling['loop_hz'] == pytest.approx(400.0, rel=0.02)
+    for axis in ('roll', 'pitch'):
+        c = ceiling['axes'][axis]['r2_ceiling']
+        assert c < 0.6 and m[axis]['fidelity_r2'] <= c + 0.02, (axis, c, m)
+    assert ceiling['axes']['yaw']['r2_ceiling'] is None           # no D on yaw
 
 
 @pytest.mark.fixture_logs
