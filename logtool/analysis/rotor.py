@@ -18,7 +18,8 @@ deficit is sized from the hover after it only (a mean across the onset would dil
 
 Which samples: the steady hover of the flight phases when there are MIN_HOVER_S of it, else the
 steady level flight (in the air, LEVEL_EDGE_S after take-off and before landing left out,
-|vertical speed| < LEVEL_VZ and horizontal speed < LEVEL_VH where a velocity is logged): at a
+|vertical speed| < LEVEL_VZ and horizontal speed < LEVEL_VH where a velocity is logged, every
+rotor lifting and the collective within LEVEL_COLLECTIVE of its in-air median): at a
 constant slow velocity the torques balance as in hover (rotor drag moments grow with airspeed).
 
 A cut or different propeller also changes the rotor's torque/thrust ratio, so its yaw trim is
@@ -56,6 +57,7 @@ LEVEL_EDGE_S = 1.5     # level flight: left out after take-off / before landing 
 LEVEL_VZ = 0.3         # level flight: |vertical speed| below this [m/s]
 LEVEL_VH = 1.0         # level flight: horizontal speed below this [m/s]
 LEVEL_SPIN = 0.05      # level flight: every command above this share of its range
+LEVEL_COLLECTIVE = 0.15  # level flight: collective within 15 % of its in-air median
 
 
 def layout_matrix(rotors) -> np.ndarray:
@@ -117,8 +119,15 @@ def steady(fl: Flight) -> tuple[np.ndarray, str]:
         tv = vel.index.to_numpy(np.float64)
         v = {k: np.interp(t, tv, vel[k].to_numpy(np.float64)) for k in ('x', 'y', 'z')}
         ok &= (np.abs(v['z']) < LEVEL_VZ) & (np.hypot(v['x'], v['y']) < LEVEL_VH) & finite
+        ok |= hover
         ok &= np.all(fl.unit > LEVEL_SPIN, axis=1)   # every rotor lifting (not at rest)
-        got = ok | hover, (f'steady level flight (under {MIN_HOVER_S:g} s of hover; '
+        # thrust balancing the weight: the collective near its in-air level (not a spool-up
+        # on the ground, a climb or a flare the velocity misses)
+        collective = np.mean(fl.motor, axis=1)
+        air = fl.motor_in_air & finite
+        level = float(np.median(collective[air])) if air.any() else np.nan
+        ok &= np.abs(collective / level - 1.0) < LEVEL_COLLECTIVE
+        got = ok, (f'steady level flight (under {MIN_HOVER_S:g} s of hover; '
                            f'|vertical speed| < {LEVEL_VZ:g} m/s, horizontal < {LEVEL_VH:g} m/s)')
     fl.cache['steady'] = got
     return got
@@ -243,13 +252,20 @@ def weak_rotor(fl: Flight) -> list[Finding]:
             span(onset[1], where[1]) if since else span(*where),
             motor=i + 1, confidence=conf, section='actuators', plot='motor')]
     near = ''
-    if cos[i] >= NEAR_COSINE and d > 0:
+    compare = 'compare with an earlier flight of this vehicle (logtool compare)'
+    if cos[i] >= WEAK_COSINE and d > 0 and yaw_ratio < YAW_RATIO[0]:
+        near = (f'; the roll/pitch trim points at rotor {i + 1} (cosine {cos[i]:.2f}) but the '
+                f'yaw trim does not follow ({yaw_ratio:.1f}x its one-rotor pattern, a weak '
+                f'rotor moves it {YAW_RATIO[0]:g}-{YAW_RATIO[1]:g}x): a CG offset toward it')
+    elif cos[i] >= WEAK_COSINE and d > 0:
+        near = (f'; the roll/pitch trim points at rotor {i + 1} (cosine {cos[i]:.2f}) with the '
+                f'yaw trim at {yaw_ratio:.1f}x its one-rotor pattern, more than a cut propeller '
+                f'adds: a yaw trim (motor tilt, frame twist) plus a CG offset or a weak rotor '
+                f'{i + 1}; {compare}')
+    elif cos[i] >= NEAR_COSINE and d > 0:
         near = (f'; the best single rotor, {i + 1}, matches the roll/pitch trim with cosine '
-                f'{cos[i]:.2f} (a weak rotor needs {WEAK_COSINE:g}'
-                + ('' if yaw_ok else f' and the yaw trim toward it at {YAW_RATIO[0]:g}-'
-                   f'{YAW_RATIO[1]:g}x its pattern, here {yaw_ratio:.1f}x') + '): one flight '
-                f'cannot tell a weak rotor {i + 1} from a CG offset plus a yaw trim; compare '
-                'with an earlier flight of this vehicle (logtool compare)')
+                f'{cos[i]:.2f} (a weak rotor needs {WEAK_COSINE:g}): one flight cannot tell a '
+                f'weak rotor {i + 1} from a CG offset plus a yaw trim; {compare}')
     findings = []
     rp_trim = size / c
     if rp_trim >= TRIM_NOTE:

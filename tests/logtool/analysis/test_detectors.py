@@ -266,7 +266,8 @@ def test_diagonal_cg_offset_without_yaw_is_not_a_weak_rotor() -> None:
     s.motor[s.air, 1] -= 0.03
     found = rotor.weak_rotor(s.flight())
     assert codes(found) == {'cg_offset'}
-    assert 'best single rotor, 1' in found[0].evidence
+    assert 'points at rotor 1' in found[0].evidence and 'a CG offset toward it' in \
+        found[0].evidence
 
 
 def test_weak_rotor_on_level_flight_without_enough_hover() -> None:
@@ -282,6 +283,19 @@ def test_weak_rotor_on_level_flight_without_enough_hover() -> None:
     assert [(f.code, f.motor) for f in found] == [('weak_rotor', 2)]
     assert 'steady level flight' in found[0].evidence and 'about 10 %' in found[0].title
     s.velocity = None                              # no velocity: no steady flight to use
+    assert rotor.weak_rotor(s.flight()) == []
+
+
+def test_level_flight_leaves_out_a_spool_up_the_land_detector_calls_airborne() -> None:
+    """Commands ramping up on the ground (ground reaction, not a torque balance) with a large
+    imbalance: the collective is far below its in-air level, so it is no steady flight."""
+    s = Synthetic()
+    s.hover = ((4.0, 8.0),)                        # the phases call the spool-up a hover
+    s.velocity = np.zeros((len(s.t), 3))
+    s.velocity[s.at(9.0, 38.0), 0] = 5.0           # then it cruises fast
+    k = s.at(2.0, 9.0)
+    ramp = np.linspace(0.1, 0.4, k.sum())[:, None]
+    s.motor[k] = ramp * np.array([1.3, 1.0, 0.7, 1.0])
     assert rotor.weak_rotor(s.flight()) == []
 
 
