@@ -118,9 +118,25 @@ def replay_px4(log: FlightLog, gains: Gains | None = None) -> ReplayResult:
             notes.append(f'sensor_combined gyro (unfiltered integrals) low-passed at '
                          f'IMU_GYRO_CUTOFF {fc:g} Hz as the driver filtered sensor_gyro '
                          '(skipped where that is above the log Nyquist)')
-    out = Px4RateController(params).run(inputs['gyro'], inputs['rate_setpoint'], t, wdot=wdot,
-                                        freeze=freeze, logged_integrator=integ, thrust=thrust,
-                                        rate_lpf_hz=lpf)
+    ctl = Px4RateController(params)
+    kw = {'wdot': wdot, 'freeze': freeze, 'logged_integrator': integ, 'thrust': thrust,
+          'rate_lpf_hz': lpf}
+    fc = float(inputs.parameters.get('IMU_GYRO_CUTOFF', 0.0) or 0.0)
+    loop_hz = _legacy_loop_hz(log)
+    if (params.generation == 'legacy' and lpf is not None and wdot is None and fc > 0
+            and loop_hz is not None and 1.0 / inputs.dt < 2.0 * fc):
+        from logtool.replay.px4_fidelity import aliased_gain_px4, decimated_legacy
+
+        gain = aliased_gain_px4(params, loop_hz, fc, 0.5 / inputs.dt)
+        out = decimated_legacy(ctl, inputs['gyro'], inputs['rate_setpoint'], t, gain, **kw)
+        notes.append(f'gyro logged at {1.0 / inputs.dt:.1f} Hz, below twice IMU_GYRO_CUTOFF '
+                     f'{fc:g} Hz, for a ~{loop_hz:.0f} Hz loop: the rate error above 0.5 Hz is '
+                     "taken as aliased vibration with the loop's in-phase P+D gain "
+                     + ', '.join(f'{a} {gain[j]:.3f}' for j, a in enumerate(RPY))
+                     + ' (IMU_GYRO_CUTOFF and MC_DTERM_CUTOFF at the loop rate, vibration white '
+                     'at the IMU; logtool.replay.px4_fidelity.decimated_legacy)')
+    else:
+        out = ctl.run(inputs['gyro'], inputs['rate_setpoint'], t, **kw)
     logged, source = _px4_logged(log, t)
     if logged is None:
         notes.append('no torque setpoint / actuator_controls_0 logged: no fidelity')
@@ -159,6 +175,19 @@ def replay_px4(log: FlightLog, gains: Gains | None = None) -> ReplayResult:
                     if v['r2_ceiling'] is not None) + '; logtool.replay.px4_fidelity)')
     return ReplayResult(t, outputs, states, _rate_axes(inputs, 'torque', logged), 'px4',
                         notes=tuple(notes), active=active, extra=extra)
+
+
+def _legacy_loop_hz(log: FlightLog) -> float | None:
+    """The legacy rate loop's rate [Hz]: one raw sensor_gyro interval (the 2nd percentile of
+    sensor_combined.gyro_integral_dt), None where not logged."""
+    if 'sensor_combined' not in log.topics:
+        return None
+    frame = log.topics['sensor_combined']
+    if 'gyro_integral_dt' not in frame.columns:
+        return None
+    idt = frame['gyro_integral_dt'].to_numpy(dtype=np.float64)
+    idt = idt[idt > 0]
+    return 1e6 / float(np.percentile(idt, 2)) if len(idt) > 10 else None
 
 
 def replay_ardupilot(log: FlightLog, gains: Gains | None = None) -> ReplayResult:

@@ -87,3 +87,61 @@ def raw_gyro_ceiling(log: FlightLog, params: Px4RateParams, logged: Float2D,
             for j, a in enumerate(RPY)}
     return {'loop_hz': round(1.0 / period, 1), 'raw_samples_per_logged': round(n_avg, 2),
             'axes': axes}
+
+
+def _biquad_response(cutoff_hz: float, fs_hz: float, z1: np.ndarray) -> np.ndarray:
+    """Frequency response of logtool.control.indi.butter2 at z^-1 = z1 (1 when off)."""
+    from logtool.control.indi import butter2
+
+    if not 0 < cutoff_hz < 0.5 * fs_hz:
+        return np.ones_like(z1)
+    c = butter2(cutoff_hz, fs_hz)
+    return (c[0] + c[1] * z1 + c[2] * z1 * z1) / (1.0 + c[3] * z1 + c[4] * z1 * z1)
+
+
+def aliased_gain_px4(params: Px4RateParams, loop_hz: float, gyro_lpf_hz: float,
+                     f_lo_hz: float, n: int = 4000) -> Float1D:
+    """In-phase gain (3,) of the legacy loop to rate-error content the log cannot resolve.
+
+    The loop read the rate low-passed at IMU_GYRO_CUTOFF and differenced it through
+    MC_DTERM_CUTOFF at loop_hz: G(f) = Re[LPF_g (KP + KD LPF_d (1 - z^-1) / T)], averaged
+    from f_lo_hz to the loop Nyquist with a flat weight (sensor_combined logs unfiltered
+    integrals, so the vibration in its samples is the IMU's, white as assumed).
+    """
+    dt = 1.0 / loop_hz
+    f = np.linspace(max(f_lo_hz, 1e-3), 0.5 * loop_hz, n)
+    z1 = np.exp(-2j * np.pi * f * dt)
+    lpf_g = _biquad_response(gyro_lpf_hz, loop_hz, z1)
+    lpf_d = _biquad_response(params.dgyro_cutoff_hz, loop_hz, z1)
+    g = params.gains
+    return np.array([float(np.mean(np.real(lpf_g * (g[0, j] + g[2, j] * lpf_d
+                                                          * (1.0 - z1) / dt))))
+                     for j in range(3)])
+
+
+def decimated_legacy(ctl: Any, w: Float2D, sp: Float2D, t: Float1D, gain: Float1D,
+                     split_hz: float = 0.5, **kw: Any) -> dict[str, Float2D]:
+    """Legacy PX4 law on a gyro logged below twice IMU_GYRO_CUTOFF (see aliased_gain_px4).
+
+    Rate and setpoint below split_hz [Hz] of the log run through Px4RateController.run (`kw`
+    passed on); the error content above it (vibration the log aliases, sampled at other
+    instants than the output's) adds gain x that error.
+    """
+    from scipy.signal import butter, lfilter, lfilter_zi
+
+    t = np.asarray(t, np.float64)
+    fs = 1.0 / float(np.median(np.diff(t)))
+    bb, aa = butter(1, min(split_hz / (0.5 * fs), 0.9))
+
+    def low(x: Float2D) -> Float2D:
+        x = np.asarray(x, np.float64)
+        return lfilter(bb, aa, x, axis=0, zi=lfilter_zi(bb, aa)[:, None] * x[0][None, :])[0]
+
+    w_low, sp_low = low(w), low(sp)
+    out = dict(ctl.run(w_low, sp_low, t, **kw))
+    e_hi = (np.asarray(sp) - sp_low) - (np.asarray(w) - w_low)
+    kp = ctl.params.gains[0]
+    out['torque'] = out['torque'] + gain * e_hi
+    out['p'] = out['p'] + kp * e_hi
+    out['d'] = out['d'] + (gain - kp) * e_hi
+    return out

@@ -56,6 +56,19 @@ def test_legacy_px4_replay_from_250hz_gyro(name: str) -> None:
 
 
 @pytest.mark.fixture_logs
+def test_px4_19_hardware_gyro_logged_at_10hz() -> None:
+    """v1.9 hardware (auterion_esc_status_log): sensor_combined at 8.6 Hz (unfiltered
+    integrals, vibration-dominated) for a ~300 Hz loop that read a 20 Hz-filtered gyro: the
+    error above 0.5 Hz gets the loop's in-phase gain (~0): R^2 0.07/0.79/0.59 (was -7.4/0.24/
+    -1.4 with the law on the raw samples)."""
+    res = run_open_loop(open_log(fixture_log('auterion_esc_status_log.ulg')), 'px4')
+    m = res.metrics()
+    assert any('below twice IMU_GYRO_CUTOFF' in n for n in res.notes)
+    assert m['roll']['fidelity_r2'] >= 0.0 and m['pitch']['fidelity_r2'] >= 0.7, m
+    assert m['yaw']['fidelity_r2'] >= 0.5, m
+
+
+@pytest.mark.fixture_logs
 def test_px4_17_sitl_replay_at_the_output_samples_and_its_ceiling() -> None:
     """v1.7.3 SITL (stifael): actuator_controls_0 at 9.8 Hz compared at its own input samples
     (R^2 0.08/0.20/0.51; -0.54/-0.63/-0.70 against the output interpolated onto the 200 Hz
