@@ -90,6 +90,12 @@ def replay_px4(log: FlightLog, gains: Gains | None = None) -> ReplayResult:
     wdot = topic_on(log, 'vehicle_angular_velocity', [f'xyz_derivative[{i}]' for i in range(3)],
                     t, time_field='timestamp_sample')
     if wdot is None:
+        # v1.11-1.13 published the D term's input as its own topic
+        wdot = topic_on(log, 'vehicle_angular_acceleration', [f'xyz[{i}]' for i in range(3)],
+                        t, time_field='timestamp_sample')
+        if wdot is not None:
+            notes.append('rate derivative from vehicle_angular_acceleration')
+    if wdot is None:
         notes.append('rate derivative not logged: formed from the logged gyro at the log rate')
     integ = None
     if mode == 'logged':

@@ -56,6 +56,17 @@ def test_legacy_px4_replay_from_250hz_gyro(name: str) -> None:
 
 
 @pytest.mark.fixture_logs
+def test_px4_113_derivative_from_vehicle_angular_acceleration() -> None:
+    """v1.13 SITL: the D term's input is its own topic; R^2 1.00/1.00/1.00 (0.46/0.51/1.00
+    with the derivative formed from the 125 Hz gyro)."""
+    res = run_open_loop(open_log(fixture_log(
+        'pyulog_sample_logging_tagged_and_default_params.ulg')), 'px4')
+    assert 'rate derivative from vehicle_angular_acceleration' in res.notes
+    for axis, m in res.metrics().items():
+        assert m['fidelity_r2'] >= 0.99, (axis, m)
+
+
+@pytest.mark.fixture_logs
 def test_px4_19_hardware_gyro_logged_at_10hz() -> None:
     """v1.9 hardware (auterion_esc_status_log): sensor_combined at 8.6 Hz (unfiltered
     integrals, vibration-dominated) for a ~300 Hz loop that read a 20 Hz-filtered gyro: the
