@@ -1,13 +1,23 @@
-"""Body drag C_d per axis (000 eq. 1-15): residual specific force against v|v|.
+"""Body drag C_d per axis (000 eq. 1-15) with the wind as an unknown per flight segment.
 
-m f_x = -C_d_x u|u|, m f_y = -C_d_y v|v|, m f_z + c_T sum w^2 = -C_d_z w|w| (body FRD, velocity
-from the navigation filter rotated into the body; no wind assumed). A constant absorbs the
-accelerometer bias. Both sides pass the same zero-phase low-pass.
+m f_x = -C_d_x u_r|u_r| + b_x, m f_y = -C_d_y v_r|v_r| + b_y, m f_z = -k sum w^2 - C_d_z w_r|w_r|
+(body FRD; f the accelerometer's specific force, b an accelerometer bias, k the thrust
+coefficient refitted with it). The air-relative body velocity is v_r = R^T (v_NED - W_s): the
+navigation filter's ground velocity less the wind W_s, constant over each in-air segment s of
+about SEGMENT_S seconds (north, east, down). C_d, b, k and every W_s are fitted jointly by
+nonlinear least squares on the low-passed, decimated data; the covariance is the HAC one of the
+linearised problem at the optimum. Drag is told apart from the wind only where the body's speed
+through the air changes within segments (legs flown in different directions, speed changes);
+in a hover the drag of a constant wind is a constant force like the bias, and C_d is not
+identifiable, with that reason.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from scipy import optimize
 
 from identification import least_squares
 from identification.estimate import ParameterEstimate, estimated, not_identifiable
@@ -15,56 +25,116 @@ from identification.segments import labels_for
 from identification.signals import FlightSignals, lowpass
 from identification.thrust import analysis_cutoff
 
-MIN_SPEED = 1.0     # m/s, peak |v| on the axis needed to see v|v|
+MIN_SPEED = 1.0      # m/s, peak ground speed change on the axis needed to see v|v|
 MAX_REL_SE = 0.3
+SEGMENT_S = 15.0     # s, wind held constant over each segment
+FIT_RATE_HZ = 10.0   # decimated rate of the nonlinear fit
+NAMES = ('C_d_x', 'C_d_y', 'C_d_z')
+
+
+def _segments(ok: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Segment index (-1: unused) of each sample: in-air runs cut into ~SEGMENT_S pieces."""
+    seg = np.full(len(ok), -1)
+    k = 0
+    idx = np.flatnonzero(ok)
+    if not len(idx):
+        return seg
+    breaks = np.flatnonzero(np.diff(idx) > 1)
+    for run in np.split(idx, breaks + 1):
+        dur = t[run[-1]] - t[run[0]]
+        pieces = max(1, round(dur / SEGMENT_S))
+        edges = np.linspace(t[run[0]], t[run[-1]] + 1e-9, pieces + 1)
+        seg[run] = k + np.clip(np.searchsorted(edges, t[run], side='right') - 1, 0, pieces - 1)
+        k += pieces
+    return seg
 
 
 def fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEstimate,
              spin_axis_z: np.ndarray) -> dict[str, ParameterEstimate]:
-    """Fit C_d_x, C_d_y, C_d_z on the samples `use` (in air)."""
-    names = ('C_d_x', 'C_d_y', 'C_d_z')
-    if sig.v_body is None:
+    """Fit C_d_x, C_d_y, C_d_z and the wind per segment on the samples `use` (in air)."""
+    if sig.v_body is None or sig.vel_ned is None or sig.R is None:
         why = 'the log has no velocity and attitude to form the body velocity'
-        return {k: not_identifiable(k, why) for k in names}
+        return {k: not_identifiable(k, why) for k in NAMES}
     fc = min(analysis_cutoff(sig, 'velocity', 'accel', 'attitude', cap=5.0), 5.0)
-    vb = np.nan_to_num(sig.v_body)
-    f = np.nan_to_num(sig.accel)
+    have_z = sig.omega is not None and c_T.identifiable
+    step = max(1, int(sig.fs / FIT_RATE_HZ))
+    vel = lowpass(np.nan_to_num(sig.vel_ned), sig.fs, fc)[::step]
+    f = lowpass(np.nan_to_num(sig.accel), sig.fs, fc)[::step]
+    R = sig.R[::step]
+    s2 = (lowpass(np.nan_to_num(sig.omega2) @ spin_axis_z, sig.fs, fc)[::step] if have_z
+          else np.zeros(len(f)))
+    ok = (use & np.all(np.isfinite(sig.v_body), axis=1))[::step]
+    ok &= np.all(np.isfinite(R.reshape(len(R), -1)), axis=1)
+    t = sig.t[::step]
+    seg = _segments(ok, t)
+    n_seg = int(seg.max()) + 1
+    vb_ground = np.einsum('nji,nj->ni', R, vel)
+    spread = [float(np.ptp(vb_ground[ok, a])) if ok.any() else 0.0 for a in range(3)]
+    peak = [float(np.max(np.abs(vb_ground[ok, a]))) if ok.any() else 0.0 for a in range(3)]
+    if ok.sum() < 3 * FIT_RATE_HZ or n_seg < 1:
+        why = f'only {ok.sum() / FIT_RATE_HZ:.1f} s of in-air data with velocity and attitude'
+        return {k: not_identifiable(k, why) for k in NAMES}
+    Ro, fo, so, sego, velo = R[ok], f[ok], s2[ok], seg[ok], vel[ok]
+    y = -mass * fo                                   # (n, 3): drag + thrust - bias
+
+    # theta: C_d (3), bias x, y (2), thrust k (1), wind (3 per segment)
+    def model(th: np.ndarray) -> np.ndarray:
+        wind = th[6:].reshape(n_seg, 3)[sego]
+        vr = np.einsum('nji,nj->ni', Ro, velo - wind)
+        out = th[:3] * vr * np.abs(vr)
+        out[:, 0] -= th[3]
+        out[:, 1] -= th[4]
+        out[:, 2] += th[5] * so
+        return out
+
+    def resid(th: np.ndarray) -> np.ndarray:
+        r = y - model(th)
+        if not have_z:
+            r[:, 2] = 0.0
+        return r.ravel()
+
+    k0 = float(c_T.value) if have_z else 0.0  # type: ignore[arg-type]
+    x0 = np.r_[np.full(3, 0.01 * mass), 0.0, 0.0, k0, np.zeros(3 * n_seg)]
+    scale = np.r_[np.full(3, 0.01 * mass), 0.1 * mass, 0.1 * mass, max(abs(k0), 1e-12),
+                  np.ones(3 * n_seg)]
+    sol = optimize.least_squares(resid, x0, x_scale=scale, method='trf', max_nfev=200)
+    th = sol.x
+    J = -sol.jac
+    keep_cols = np.ones(len(th), dtype=bool)
+    if not have_z:
+        keep_cols[[2, 5]] = False
+        keep_cols[6 + 3 * np.arange(n_seg) + 2] = False
+    names = [*NAMES, 'bias_x', 'bias_y', 'thrust', *(f'wind{i}' for i in range(3 * n_seg))]
+    r = resid(th)
+    rows = np.ones(len(r), dtype=bool) if have_z else np.tile([True, True, False], len(fo))
+    # the linearised problem (J dtheta ~ r + J theta) gives the HAC covariance
+    lin = least_squares.fit(J[rows][:, keep_cols], (r + J @ th)[rows],
+                            [n for n, k in zip(names, keep_cols, strict=True) if k])
+    winds = th[6:].reshape(n_seg, 3)
+    wind_note = (f'wind fitted per segment ({n_seg} of ~{SEGMENT_S:.0f} s), NED mean '
+                 f'{np.round(winds.mean(axis=0), 2).tolist()} m/s')
     out: dict[str, ParameterEstimate] = {}
-    for axis, name in enumerate(names):
-        rhs = -mass * f[:, axis]
-        extra_cols: list[np.ndarray] = []
-        if axis == 2:
-            if sig.omega is None or not c_T.identifiable:
-                out[name] = not_identifiable(name, 'z drag needs the rotor thrust: c_T and RPM')
-                continue
-            # thrust and drag refitted jointly over all in-air data: c_T's own error cannot leak
-            extra_cols.append(lowpass(np.nan_to_num(sig.omega2) @ spin_axis_z, sig.fs, fc))
-        x = lowpass(vb[:, axis] * np.abs(vb[:, axis]), sig.fs, fc)
-        y = lowpass(rhs, sig.fs, fc)
-        ok = use & np.isfinite(sig.v_body[:, axis])
-        peak = float(np.max(np.abs(vb[ok, axis]))) if ok.any() else 0.0
-        if ok.sum() < 3 * sig.fs or peak < MIN_SPEED:
-            out[name] = not_identifiable(name, f'body {"xyz"[axis]} speed peaks at {peak:.2f} m/s '
-                                         f'(need >= {MIN_SPEED} m/s to see v|v| drag)',
-                                         excitation=peak)
+    for axis, name in enumerate(NAMES):
+        if axis == 2 and not have_z:
+            out[name] = not_identifiable(name, 'z drag needs the rotor thrust: c_T and RPM')
             continue
-        cols = [x[ok], *(c[ok] for c in extra_cols)]
-        if axis != 2:
-            cols.append(np.ones(ok.sum()))
-        res = least_squares.fit(np.column_stack(cols), y[ok],
-                                (name, 'thrust' if axis == 2 else 'bias'))
-        c, ce = res[name]
-        if c < 0 and abs(c) > 3 * ce:
-            out[name] = not_identifiable(name, f'regression gives negative drag {c:.3g} +- '
-                                         f'{ce:.2g}: model mismatch (wind? rotor drag?)',
-                                         fit=res.quality, excitation=peak)
-        elif ce > MAX_REL_SE * abs(c):
-            out[name] = not_identifiable(name, f'poorly determined: {c:.3g} +- {ce:.2g} '
-                                         f'(peak speed {peak:.1f} m/s)', fit=res.quality,
-                                         excitation=peak, condition=res.quality.condition)
-        else:
-            out[name] = estimated(name, c, ce, fit=res.quality, excitation=peak,
-                                  segments=labels_for(ok, sig, 'drag'),
-                                  condition=res.quality.condition,
-                                  note='no wind assumed (ground velocity = airspeed)')
+        if spread[axis] < MIN_SPEED:
+            out[name] = not_identifiable(
+                name, f'body {"xyz"[axis]} speed peaks at {peak[axis]:.2f} m/s and varies by '
+                f'{spread[axis]:.2f} m/s (need >= {MIN_SPEED} m/s to see v|v| drag apart from '
+                'the wind); fly fast forward flight legs', excitation=spread[axis])
+            continue
+        c, ce = lin[name]
+        if not math.isfinite(ce) or ce > MAX_REL_SE * abs(c) or c <= 0:
+            out[name] = not_identifiable(
+                name, f'drag and wind cannot be separated on body {"xyz"[axis]}: {c:.3g} +- '
+                f'{ce:.2g} with the wind unknown per segment (speed through the air must change '
+                'within a segment: fly fast legs in opposite directions, not only hover)',
+                fit=lin.quality, excitation=spread[axis], condition=lin.quality.condition)
+            continue
+        out[name] = estimated(name, c, ce, fit=lin.quality, excitation=spread[axis],
+                              segments=labels_for(use, sig, 'drag'),
+                              condition=lin.quality.condition,
+                              note=f'relative airspeed: {wind_note}')
+        out[name].extra['wind_ned_m_s'] = [np.round(w, 3).tolist() for w in winds]
     return out

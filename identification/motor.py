@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import pandas as pd
 from scipy import optimize, signal
 
 from identification import least_squares
@@ -20,6 +21,7 @@ from identification.segments import labels_for
 from identification.signals import FlightSignals
 from identification.telemetry import MIN_DYNAMIC_RATE_HZ
 from logtool.model import resample
+from logtool.model.timebase import sample_rate
 
 TM_BOUNDS = (0.003, 0.5)  # s
 MAX_DELAY_S = 0.06
@@ -28,13 +30,33 @@ MIN_SAMPLES_S = 5.0  # s of usable data
 
 @dataclass(frozen=True)
 class MotorFit:
-    """Motor-map results and the delay of the RPM behind the command that was removed."""
+    """Motor-map results and the delay of the RPM behind the command that was removed.
+
+    `curve` is the fitted thrust-curve factor f of w = C_r sqrt(f s^2 + (1 - f) s) + w_b
+    (1: affine), `curve_se` its standard error (NaN when not fitted).
+    """
 
     C_r: ParameterEstimate
     w_b: ParameterEstimate
     T_m: ParameterEstimate
     delay: float
     resolution: float
+    curve: float = 1.0
+    curve_se: float = float('nan')
+
+
+def thrust_curve(sigma: np.ndarray, f: float) -> np.ndarray:
+    """Return sqrt(f s^2 + (1 - f) s): the speed shape of PX4 THR_MDL_FAC / ArduPilot
+    MOT_THST_EXPO f (thrust (f s^2 + (1 - f) s) c_T C_r^2 with w_b = 0); s itself at f = 1."""
+    if f == 1.0:
+        return sigma
+    return np.sqrt(np.maximum(f * sigma * sigma + (1.0 - f) * sigma, 0.0))
+
+
+def _curve_slope(sigma: np.ndarray, f: float) -> np.ndarray:
+    """d thrust_curve / d f = (s^2 - s) / (2 sqrt(f s^2 + (1 - f) s)) (0 where s <= 0)."""
+    h = thrust_curve(sigma, f)
+    return np.where(h > 1e-9, (sigma * sigma - sigma) / (2.0 * np.maximum(h, 1e-9)), 0.0)
 
 
 def _response(sigma: np.ndarray, T_m: float, dt: float) -> np.ndarray:
@@ -59,9 +81,13 @@ class _Samples:
         """RPM samples flattened (rotor-major per sample), as `at` lays out the model."""
         return self.omega.ravel()
 
-    def response(self, T_m: float) -> np.ndarray:
-        """First-order response to the commands on the grid."""
-        return _response(self.sigma, T_m, self.dt)
+    def subset(self, every: int) -> _Samples:
+        """Every `every`-th RPM sample (the search runs on it; the final fit on all)."""
+        return _Samples(self.omega[::every], self.pos[::every], self.sigma, self.dt)
+
+    def response(self, T_m: float, f: float = 1.0) -> np.ndarray:
+        """First-order response to the commands through the thrust curve f, on the grid."""
+        return _response(thrust_curve(self.sigma, f), T_m, self.dt)
 
     def at(self, g: np.ndarray, delay: float) -> np.ndarray:
         """Grid signal g delayed by `delay` [s], interpolated to the RPM times, flattened.
@@ -74,8 +100,8 @@ class _Samples:
         f = (pos - i0)[:, None]
         return ((1 - f) * g[i0] + f * g[i0 + 1]).ravel()
 
-    def design(self, T_m: float, delay: float) -> np.ndarray:
-        return self.at(self.response(T_m), delay)
+    def design(self, T_m: float, delay: float, f: float = 1.0) -> np.ndarray:
+        return self.at(self.response(T_m, f), delay)
 
 
 def _sse_of(smp: _Samples, g: np.ndarray) -> tuple[float, np.ndarray]:
@@ -90,8 +116,8 @@ def _sse_of(smp: _Samples, g: np.ndarray) -> tuple[float, np.ndarray]:
     return syy - slope * sxy, np.array([slope, ym - slope * gm])
 
 
-def _sse(smp: _Samples, T_m: float, delay: float) -> tuple[float, np.ndarray]:
-    return _sse_of(smp, smp.design(T_m, delay))
+def _sse(smp: _Samples, T_m: float, delay: float, f: float = 1.0) -> tuple[float, np.ndarray]:
+    return _sse_of(smp, smp.design(T_m, delay, f))
 
 
 def _fill(sigma: np.ndarray) -> np.ndarray:
@@ -111,8 +137,149 @@ def _fill(sigma: np.ndarray) -> np.ndarray:
     return out
 
 
+def commands_complete(mot: pd.DataFrame, sig: FlightSignals) -> bool:
+    """True when the command log runs at the controller's loop rate (or, that rate unknown,
+    at the grid rate): every command the ESC held is in the log."""
+    rate = sample_rate(mot.index.to_numpy(dtype=np.float64))
+    return bool(rate >= 0.9 * (sig.loop_rate_hz or sig.fs))
+
+
+def grid_commands(mot: pd.DataFrame, sig: FlightSignals) -> np.ndarray:
+    """Logged motor commands on the grid, NaN filled.
+
+    A complete log holds each command until the next (the ESC does); a slower log holds
+    snapshots of a faster command, and holding them adds a varying lag of up to one log period
+    whose error the motor map reads as input noise (errors in variables: C_r low, w_b high).
+    Between such snapshots the commands are interpolated linearly, which removes the lag error;
+    what the controller did between snapshots stays unknown and enters the stated error through
+    `_command_sampling_error`.
+    """
+    if commands_complete(mot, sig):
+        return _fill(resample(mot, sig.t + 1e-6, method='previous').to_numpy(np.float64))
+    return _fill(resample(mot, sig.t, method='linear').to_numpy(np.float64))
+
+
+SEARCH_VALUES = 20_000   # RPM values (samples x rotors) the nonlinear search runs on
+GRID_VALUES = 4_000      # ... and its coarse grid
+W_B_MAX_REL_SE = 0.1     # w_b beyond this relative standard error is not determined
+CURVE_GRID = (0.3, 0.6, 1.0)
+# the fitted factor may leave [0, 1] (PX4's range) so that its error is not cut at a bound
+CURVE_BOUNDS = (0.0, 2.0)
+
+
+def _search(smp: _Samples, fs: float) -> tuple[float, float, float]:
+    """(T_m [s], delay [s], curve f) minimising the output error on a subset of the samples.
+
+    A coarse grid over T_m x f x delay, then Nelder-Mead in (log T_m, delay, f); its cost does
+    not grow with the log's length beyond the filter pass (the subset is capped).
+    """
+    dt = smp.dt
+    sub = smp.subset(max(1, int(np.ceil(smp.omega.size / SEARCH_VALUES))))
+    coarse = smp.subset(max(1, int(np.ceil(smp.omega.size / GRID_VALUES))))
+    delays = np.arange(-2, int(MAX_DELAY_S * fs) + 1) * dt
+    best = (np.inf, 0.05, 0.0, 1.0)
+    for f in CURVE_GRID:
+        for tm in np.geomspace(*TM_BOUNDS, 12):
+            g = coarse.response(tm, f)
+            for d in delays:
+                c = _sse_of(coarse, coarse.at(g, d))[0]
+                if c < best[0]:
+                    best = (c, tm, d, f)
+
+    def cost(z: np.ndarray) -> float:
+        f = float(np.clip(z[2], *CURVE_BOUNDS))
+        pen = 1e3 * (z[2] - f) ** 2
+        return _sse(sub, float(np.exp(z[0])), float(z[1]) * dt, f)[0] / best[0] + pen
+
+    x0 = np.array([np.log(best[1]), best[2] / dt, best[3]])
+    simplex = x0 + np.array([[0, 0, 0], [0.2, 0, 0], [0, 1.0, 0], [0, 0, -0.1]])
+    res = optimize.minimize(cost, x0=x0, method='Nelder-Mead',
+                            options={'initial_simplex': simplex, 'xatol': 2e-3, 'fatol': 1e-7,
+                                     'maxfev': 300})
+    return (float(np.clip(np.exp(res.x[0]), *TM_BOUNDS)), float(res.x[1]) * dt,
+            float(np.clip(res.x[2], *CURVE_BOUNDS)))
+
+
+def _gauss_newton(smp: _Samples, T_m: float, d: float, f: float, *, steps: int = 2
+                  ) -> tuple[np.ndarray, least_squares.LsResult]:
+    """Refine (C_r, w_b, T_m, delay) at the curve f on every sample; return (C_r, w_b, T_m,
+    delay, f) and the linearised fit (HAC covariance) at the optimum. Each step is halved until
+    the residual falls, so it never ends worse than it started."""
+    names = ('C_r', 'w_b', 'T_m', 'delay')
+    _, (C_r, w_b) = _sse(smp, T_m, d, f)
+    y = smp.y
+    lin = None
+    for it in range(steps + 1):
+        h, hd = 1e-3 * T_m, 0.05 * smp.dt
+        g = smp.design(T_m, d, f)
+        dg = (smp.design(T_m + h, d, f) - smp.design(T_m - h, d, f)) / (2 * h)
+        gd = (smp.design(T_m, d + hd, f) - smp.design(T_m, d - hd, f)) / (2 * hd)
+        J = np.c_[g, np.ones_like(g), C_r * dg, C_r * gd]
+        theta = np.array([C_r, w_b, T_m, d])
+        if it == steps:   # the HAC covariance only at the optimum
+            lin = least_squares.fit(J, y - (C_r * g + w_b) + J @ theta, names)
+            break
+        scale = np.linalg.norm(J, axis=0)
+        scale[scale == 0] = 1.0
+        delta = np.linalg.lstsq(J / scale, y - (C_r * g + w_b), rcond=None)[0] / scale
+        step = delta[2:]
+        sse0 = float(np.sum((y - (C_r * g + w_b)) ** 2))
+        for _ in range(6):
+            trial = (float(np.clip(T_m + step[0], *TM_BOUNDS)),
+                     float(np.clip(d + step[1], -3 * smp.dt, MAX_DELAY_S)))
+            sse1, (c1, w1) = _sse(smp, *trial, f)
+            if sse1 < sse0:
+                (T_m, d), C_r, w_b = trial, float(c1), float(w1)
+                break
+            step = 0.5 * step
+    return np.array([C_r, w_b, T_m, d, f]), lin  # type: ignore[return-value]
+
+
+def _profile_curve(smp: _Samples, T_m: float, d: float, f: float, n_eff: float
+                   ) -> tuple[float, float, np.ndarray]:
+    """Profile the residual over the thrust-curve factor f at fixed (T_m, delay).
+
+    Near f = 1 the curve's first-order change is affine in the command, so a linearised
+    covariance is singular there; the profile is not. Returns the minimising f, its standard
+    error (half the width where the residual rises by 1.96^2 sigma^2 n / n_eff, over 1.96) and
+    the standard error it puts on (C_r, w_b) (their change across that interval, over 2 x 1.96).
+    """
+    span = CURVE_BOUNDS[1] - CURVE_BOUNDS[0]
+    fs_ = np.clip(f + 0.05 * np.arange(-4, 5), *CURVE_BOUNDS)
+    fs_ = np.unique(fs_)
+    costs = np.array([_sse(smp, T_m, d, float(x))[0] for x in fs_])
+    k = int(np.argmin(costs))
+    sel = slice(max(k - 2, 0), min(k + 3, len(fs_)))
+    a, b, _ = np.polyfit(fs_[sel] - fs_[k], costs[sel], 2) if len(fs_[sel]) >= 3 else (0, 0, 0)
+    f_opt = float(np.clip(fs_[k] - b / (2 * a), *CURVE_BOUNDS)) if a > 0 else float(fs_[k])
+    sse_opt = _sse(smp, T_m, d, f_opt)[0]
+    crit = 1.96**2 * sse_opt / max(n_eff, 1.0)
+    half = float(np.sqrt(crit / a)) if a > 0 else span
+    half = min(half, span)
+    lo = float(np.clip(f_opt - half, *CURVE_BOUNDS))
+    hi = float(np.clip(f_opt + half, *CURVE_BOUNDS))
+    th_lo, th_hi = _sse(smp, T_m, d, lo)[1], _sse(smp, T_m, d, hi)[1]
+    return f_opt, half / 1.96, np.abs(th_hi - th_lo) / (2 * 1.96)
+
+
+CURVE_MATERIAL = 0.02   # relative residual reduction a thrust curve must bring to be used
+
+
+def _material_curve(smp: _Samples, T_m: float, d: float, f: float) -> tuple[float, np.ndarray]:
+    """Keep the affine map (f = 1) unless the curve lowers the residual by CURVE_MATERIAL.
+
+    A curvature the data hint at but do not support (a residual 0.5 % lower) is not used; the
+    shift of (C_r, w_b) it would bring is kept as a stated uncertainty instead.
+    """
+    sse_f, th_f = _sse(smp, T_m, d, f)
+    sse_1, th_1 = _sse(smp, T_m, d, 1.0)
+    if f == 1.0 or sse_1 > (1.0 + CURVE_MATERIAL) * sse_f:
+        return f, np.zeros(2)
+    return 1.0, np.abs(th_f - th_1)
+
+
 def fit_motor(sig: FlightSignals, use: np.ndarray) -> MotorFit:
-    """Fit C_r, w_b and T_m on the samples `use` (in air, RPM present).
+    """Fit C_r, w_b, T_m and the thrust curve on the samples `use` (in air, RPM present).
 
     Args:
         sig: Signals with `sigma` and `omega`.
@@ -139,50 +306,24 @@ def fit_motor(sig: FlightSignals, use: np.ndarray) -> MotorFit:
     w_raw = raw.to_numpy(dtype=np.float64)[keep]
     good = np.all(np.isfinite(w_raw), axis=1)
     t_ok = t_raw[keep][good]
-    smp = _Samples(w_raw[good], (t_ok - sig.t[0]) * sig.fs, _fill(sig.sigma), 1.0 / sig.fs)
-    dt = smp.dt
-    # coarse grid over T_m x delay (a delay of the input is a shift of the response), then a
-    # joint continuous refinement of (log T_m, delay): the residual delay left after the
-    # RPM-to-IMU alignment is estimated, not absorbed into T_m
-    delays = np.arange(-2, int(MAX_DELAY_S * sig.fs) + 1) * dt
-    grid = np.geomspace(*TM_BOUNDS, 24)
-    costs = np.array([[_sse_of(smp, smp.at(g, d))[0] for d in delays]
-                      for g in (smp.response(tm) for tm in grid)])
-    k, j = np.unravel_index(int(np.argmin(costs)), costs.shape)
-    res = optimize.minimize(lambda z: _sse(smp, float(np.exp(z[0])), float(z[1]) * dt)[0],
-                            x0=[np.log(grid[k]), delays[j] / dt], method='Nelder-Mead',
-                            options={'xatol': 1e-4, 'fatol': 1e-9, 'maxiter': 400})
-    T_m = float(np.clip(np.exp(res.x[0]), *TM_BOUNDS))
-    d = float(res.x[1]) * dt
-    _, (C_r, w_b) = _sse(smp, T_m, d)
-    h, hd = 1e-3 * T_m, 0.05 * dt
-    g = smp.design(T_m, d)
-    dg = (smp.design(T_m + h, d) - smp.design(T_m - h, d)) / (2 * h)
-    gd = (smp.design(T_m, d + hd) - smp.design(T_m, d - hd)) / (2 * hd)
-    J = np.c_[g, np.ones_like(g), C_r * dg, C_r * gd]
-    y = smp.omega.ravel()
-    resid = y - (C_r * g + w_b)
-    lin = least_squares.fit(J, resid + J @ np.array([C_r, w_b, T_m, d]),
-                            ('C_r', 'w_b', 'T_m', 'delay'))
-    se = lin.stderr
-    sampling = _command_sampling_error(sig, smp, np.array([C_r, w_b, T_m]), res.x)
-    se = np.r_[np.hypot(se[:3], sampling), se[3:]]
+    sigma = grid_commands(sig.raw['motor'], sig) if 'motor' in sig.raw \
+        else _fill(sig.sigma)
+    smp = _Samples(w_raw[good], (t_ok - sig.t[0]) * sig.fs, sigma, 1.0 / sig.fs)
+    # the residual delay left after the RPM-to-IMU alignment is estimated with T_m and the
+    # curve, not absorbed into T_m
+    T_m, d, f = _search(smp, sig.fs)
+    (C_r, w_b, T_m, d, f), lin = _gauss_newton(smp, T_m, d, f)
+    f, f_se, curve_se = _profile_curve(smp, T_m, d, f, lin.quality.n_eff)
+    f, unmodelled = _material_curve(smp, T_m, d, f)
+    (C_r, w_b, T_m, d, f), lin = _gauss_newton(smp, T_m, d, f, steps=0)
+    sampling = _command_sampling_error(sig, smp, np.array([C_r, w_b, T_m]), (T_m, d, f))
+    se = np.r_[np.hypot(lin.stderr[:3], sampling), lin.stderr[3], f_se]
+    se[:2] = np.hypot(np.hypot(se[:2], curve_se), unmodelled)
     segs = labels_for(use, sig, 'in_air+rpm')
     spread = float(np.std(smp.sigma[use]))
-    if spread < 0.01 or se[0] > 0.05 * abs(C_r) or lin.quality.condition > 1e5:
-        why = (f'motor commands barely vary (std {spread:.4f}); the speed-throttle line is not '
-               f'determined (relative stderr of C_r {se[0] / abs(C_r):.2g}, condition '
-               f'{lin.quality.condition:.3g})')
-        return MotorFit(not_identifiable('C_r', why, condition=lin.quality.condition,
-                                         excitation=spread),
-                        not_identifiable('w_b', why, condition=lin.quality.condition,
-                                         excitation=spread),
-                        not_identifiable('T_m', why, excitation=spread), 0.0, resolution)
-    est_c = estimated('C_r', C_r, se[0], fit=lin.quality, segments=segs,
-                      condition=lin.quality.condition)
-    est_w = estimated('w_b', w_b, se[1], fit=lin.quality, segments=segs,
-                      condition=lin.quality.condition)
-    delay = d
+    curve = {'thrust_curve_factor': f, 'thrust_curve_factor_stderr': float(se[4]),
+             'thrust_curve_model': 'w = C_r sqrt(f s^2 + (1 - f) s) + w_b (PX4 THR_MDL_FAC / '
+                                   'ArduPilot MOT_THST_EXPO form; f = 1 affine)'}
     if T_m < 0.5 * resolution or T_m <= TM_BOUNDS[0] * 1.01 or se[2] > 0.3 * T_m:
         est_t = not_identifiable(
             'T_m', f'fitted T_m = {T_m * 1e3:.1f} ms (stderr {se[2] * 1e3:.1f} ms) is not '
@@ -194,32 +335,58 @@ def fit_motor(sig: FlightSignals, use: np.ndarray) -> MotorFit:
                           note=(f'output-error first-order fit; stderr includes '
                                 f'{sampling[2] * 1e3:.2g} ms for the command log rate; '
                                 f'command-to-RPM delay '
-                                f'{delay * 1e3:.1f} +- {se[3] * 1e3:.1f} ms fitted with it; '
+                                f'{d * 1e3:.1f} +- {se[3] * 1e3:.1f} ms fitted with it; '
                                 f'sample-rate limit '
                                 f'~{0.5 * resolution * 1e3:.0f} ms'))
-    return MotorFit(est_c, est_w, est_t, delay, resolution)
+    if spread < 0.01 or se[0] > 0.05 * abs(C_r) or lin.quality.condition > 1e6:
+        why = (f'motor commands barely vary (std {spread:.4f}); the speed-throttle curve is not '
+               f'determined (relative stderr of C_r {se[0] / abs(C_r):.2g} with the thrust-curve '
+               f'factor {f:.2f} +- {se[4]:.2f} fitted, condition {lin.quality.condition:.3g}); '
+               'fly vertical climbs and descents (or steps of the collective) so the commands '
+               'span more of their range')
+        return MotorFit(not_identifiable('C_r', why, condition=lin.quality.condition,
+                                         excitation=spread),
+                        not_identifiable('w_b', why, condition=lin.quality.condition,
+                                         excitation=spread),
+                        est_t, d, resolution, f, float(se[4]))
+    note = (f'output-error fit through the thrust curve, factor f = {f:.3f} +- {se[4]:.3f}; '
+            f'stderr includes the command log rate ({sampling[0]:.3g} rad/s on C_r)')
+    est_c = estimated('C_r', C_r, se[0], fit=lin.quality, segments=segs,
+                      condition=lin.quality.condition, note=note)
+    est_w = estimated('w_b', w_b, se[1], fit=lin.quality, segments=segs,
+                      condition=lin.quality.condition, note=note)
+    est_c.extra.update(curve)
+    est_w.extra.update(curve)
+    if se[1] > W_B_MAX_REL_SE * abs(w_b):
+        est_w = not_identifiable(
+            'w_b', f'w_b = {w_b:.4g} +- {se[1]:.2g} rad/s (relative {se[1] / abs(w_b):.0%}, need '
+            f'<= {W_B_MAX_REL_SE:.0%}): w_b is the speed extrapolated to zero command, and with '
+            f'commands spanning {np.percentile(smp.sigma[use], 5):.2f}-'
+            f'{np.percentile(smp.sigma[use], 95):.2f} it trades off against the thrust-curve '
+            f'factor ({f:.2f} +- {se[4]:.2f}) and the command log rate ({r_mot:.0f} Hz); fly '
+            'vertical climbs and descents so the commands span more of their range',
+            condition=lin.quality.condition, excitation=spread, fit=lin.quality)
+    return MotorFit(est_c, est_w, est_t, d, resolution, f, float(se[4]))
 
 
 def _command_sampling_error(sig: FlightSignals, smp: _Samples, fitted: np.ndarray,
-                            z0: np.ndarray) -> np.ndarray:
+                            z0: tuple[float, float, float]) -> np.ndarray:
     """Systematic error [C_r, w_b, T_m] from logging the commands at a finite rate.
 
     A command log that misses what the controller did between samples acts as input noise and
     biases the map's slope towards zero (errors in variables); the residual covariance does not
     see that. Refitting with every other logged command shows how much the estimates move when
-    the sampling error doubles; that shift is taken as the size of the error at the logged rate.
+    the sampling error doubles (the thrust curve refitted too: it trades off against C_r and
+    w_b); that shift is taken as the size of the error at the logged rate.
     """
     mot = sig.raw.get('motor')
-    if mot is None or len(mot) < 20:
-        return np.zeros(3)
-    half = resample(mot.iloc[::2], sig.t + 1e-6, method='previous').to_numpy(np.float64)
-    smp_h = _Samples(smp.omega, smp.pos, _fill(half), smp.dt)
-    res = optimize.minimize(lambda z: _sse(smp_h, float(np.exp(z[0])), float(z[1]) * smp.dt)[0],
-                            x0=z0, method='Nelder-Mead',
-                            options={'xatol': 1e-4, 'fatol': 1e-9, 'maxiter': 400})
-    T_h = float(np.clip(np.exp(res.x[0]), *TM_BOUNDS))
-    _, (C_h, w_h) = _sse(smp_h, T_h, float(res.x[1]) * smp.dt)
-    return np.abs(np.array([C_h, w_h, T_h]) - fitted)
+    if mot is None or len(mot) < 20 or commands_complete(mot, sig):
+        return np.zeros(3)   # every command the ESC held is in the log
+    smp_h = _Samples(smp.omega, smp.pos, grid_commands(mot.iloc[::2], sig), smp.dt)
+    got, lin = _gauss_newton(smp_h, *z0, steps=1)
+    f_h = _profile_curve(smp_h, got[2], got[3], got[4], lin.quality.n_eff)[0]
+    got[:2] = _sse(smp_h, got[2], got[3], f_h)[1]
+    return np.abs(got[:3] - fitted)
 
 
 def _steady(sig: FlightSignals, use: np.ndarray, resolution: float) -> MotorFit:

@@ -8,6 +8,7 @@ zero-order hold, measurements linearly. Differentiation always follows a zero-ph
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,8 +38,13 @@ class FlightSignals:
         sigma: Motor commands in [0, 1], shape (n, N), or None.
         omega: Rotor speeds [rad/s], shape (n, N), or None (after removing `rpm_delay`).
         rates: Native rate [Hz] of each source stream.
-        rpm_delay: Delay [s] of the RPM stream behind the IMU that was removed (0 if not estimated).
+        rpm_delay: Delay [s] of the RPM stream behind the IMU that was removed (0 if not
+            estimated), from `rpm_imu_delay`.
         raw: Native frames of 'motor' and 'rotor_speed' (for telemetry checks).
+        omega2: Squared rotor speeds, squared at the native samples, then resampled.
+        loop_rate_hz: The controller's loop rate from the log's parameters (PX4
+            IMU_GYRO_RATEMAX, ArduPilot SCHED_LOOP_RATE), None when not logged: a motor log
+            slower than it holds snapshots of a faster command.
     """
 
     t: np.ndarray
@@ -54,6 +60,7 @@ class FlightSignals:
     rpm_delay: float = 0.0
     raw: dict[str, pd.DataFrame] = field(default_factory=dict)
     omega2: np.ndarray | None = None
+    loop_rate_hz: float | None = None
 
     @property
     def n(self) -> int:
@@ -138,6 +145,58 @@ def estimate_delay(x: np.ndarray, y: np.ndarray, fs: float, *, max_lag_s: float 
     return float((lags[k] + frac) / fs)
 
 
+RPM_DELAY_RANGE_S = (-0.03, 0.1)
+
+
+def rpm_imu_delay(t: np.ndarray, fs: float, gyro: np.ndarray, accel: np.ndarray,
+                  rs: pd.DataFrame, rate: float) -> float:
+    """Delay [s] of the RPM stream behind the IMU, from the rigid-body equations.
+
+    Roll and pitch acceleration and the body-z specific force are each linear in the rotors'
+    w_i^2 (with a constant); for a trial delay D the RPM stream is read at t + D and the three
+    regressions refitted, and D minimises the sum of their 1 - R^2 (grid, then a parabola).
+    Unlike a cross-correlation of thrust and accelerometer, this uses the differential
+    (attitude) excitation and is not pulled by drag, wind or vibration. Both sides pass the same
+    zero-phase low-pass and the search runs on a grid decimated to 4x that cut-off.
+    """
+    fc = float(min(15.0, 0.3 * rate, 0.45 * fs))
+    w2 = rs.to_numpy(dtype=np.float64) ** 2
+    tr = rs.index.to_numpy(dtype=np.float64)
+    okr = np.all(np.isfinite(w2), axis=1)
+    if okr.sum() < 20:
+        return 0.0
+    tr, w2 = tr[okr], lowpass(w2[okr], rate, fc)
+    tgt = np.column_stack([derivative(np.nan_to_num(gyro[:, 0]), fs, fc),
+                           derivative(np.nan_to_num(gyro[:, 1]), fs, fc),
+                           lowpass(np.nan_to_num(accel[:, 2]), fs, fc)])
+    step = max(1, int(fs / (4.0 * fc)))
+    ts, ys = t[::step], tgt[::step]
+    total = np.interp(ts, tr, w2.sum(axis=1))
+    lo, hi = RPM_DELAY_RANGE_S
+    use = (total > 0.25 * np.percentile(total, 95)) & (ts > tr[0] + hi) & (ts < tr[-1] + lo)
+    use &= np.all(np.isfinite(ys), axis=1)
+    if use.sum() < 50:
+        return 0.0
+    ys = ys[use] - ys[use].mean(axis=0)
+    ss = np.sum(ys**2, axis=0)
+
+    def cost(d: float) -> float:
+        X = np.column_stack([np.interp(ts[use] + d, tr, w2[:, j]) for j in range(w2.shape[1])])
+        X -= X.mean(axis=0)
+        coef, *_ = np.linalg.lstsq(X, ys, rcond=None)
+        return float(np.sum(np.sum((ys - X @ coef) ** 2, axis=0) / np.maximum(ss, 1e-300)))
+
+    grid = np.arange(lo, hi + 1e-9, 0.002)
+    costs = np.array([cost(d) for d in grid])
+    k = int(np.argmin(costs))
+    if k in (0, len(grid) - 1):
+        return 0.0   # no interior minimum: nothing to align on
+    c0, c1, c2 = costs[k - 1:k + 2]
+    denom = c0 - 2 * c1 + c2
+    frac = 0.5 * (c0 - c2) / denom if denom > 0 else 0.0
+    return float(grid[k] + frac * 0.002)
+
+
 def _frame_rate(frame: pd.DataFrame) -> float:
     rate = sample_rate(frame.index.to_numpy(dtype=np.float64))
     return 0.0 if np.isnan(rate) else rate
@@ -206,9 +265,8 @@ def build_signals(log: FlightLog, n_rotors: int, *, align_rpm: bool = True) -> F
         omega = resample(rs, t).to_numpy()
         ok = np.all(np.isfinite(omega), axis=1) & np.all(np.isfinite(accel), axis=1)
         if align_rpm and ok.sum() > 10 * fs and rates['rotor_speed'] >= 10.0:
-            s2 = np.sum(omega[ok] ** 2, axis=1)
-            rpm_delay = estimate_delay(-accel[ok, 2], s2, fs, max_lag_s=0.1)
-            if abs(rpm_delay) > 0.5 / fs:
+            rpm_delay = rpm_imu_delay(t, fs, gyro, accel, rs, rates['rotor_speed'])
+            if abs(rpm_delay) > 0.05 / fs:
                 omega = resample(rs.set_axis(rs.index - rpm_delay, axis=0), t).to_numpy()
             else:
                 rpm_delay = 0.0
@@ -218,7 +276,20 @@ def build_signals(log: FlightLog, n_rotors: int, *, align_rpm: bool = True) -> F
     else:
         omega2 = None
     return FlightSignals(t, fs, gyro, accel, R, vel, vb, sigma, omega, rates, rpm_delay, raw,
-                         omega2)
+                         omega2, loop_rate(log))
+
+
+LOOP_RATE_PARAMETERS = ('IMU_GYRO_RATEMAX', 'SCHED_LOOP_RATE')
+
+
+def loop_rate(log: FlightLog) -> float | None:
+    """The rate controller's loop rate [Hz] from the log's parameters, or None."""
+    params = getattr(log, 'parameters', None) or {}
+    for name in LOOP_RATE_PARAMETERS:
+        value = params.get(name)
+        if isinstance(value, int | float) and math.isfinite(value) and value > 0:
+            return float(value)
+    return None
 
 
 def _dcm_nan(q: np.ndarray) -> np.ndarray:
