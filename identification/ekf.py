@@ -1,373 +1,420 @@
-"""Augmented-state extended Kalman filter (filterpy) estimating the airframe parameters jointly.
+"""Independent augmented-state EKF of the airframe parameters (a check on least squares).
 
-State: rotor speeds w_1..w_N [rad/s], body rates p, q, r [rad/s], and ten parameter multipliers
-m_j (parameter = m_j x nominal_j, random walks): C_r, w_b, 1/T_m, c_T, 1/J_xx, 1/J_yy, c_M/J_zz,
-C_d_x, C_d_y, C_d_z, and the accelerometer bias b [m/s^2] (constant).
-Process model (exact first-order motor, Euler rigid body, body FRD):
-    w_i+ = w_i + (1 - exp(-dt/T_m)) (C_r sigma_i + w_b - w_i)
-    p+ = p + dt c_T/J_xx sum(-y_i w_i^2),  q+ = q + dt c_T/J_yy sum(x_i w_i^2),
-    r+ = r + dt c_M/J_zz sum(s_i w_i^2)
-Measurements: gyro (p, q, r), accelerometer specific force (f_x = -C_d_x u|u|/m + b_x,
-f_y = -C_d_y v|v|/m + b_y, f_z = -(c_T sum w^2 + C_d_z w|w|)/m + b_z with body velocity from the
-log as an input), and the RPM samples when they arrive. Measurement noise comes from the data
-(second differences of each stream); nominal values and a broad prior from the least-squares fit.
-Commands logged slower than every third step (e.g. 50 Hz actuator outputs of a 250 Hz controller)
-are interpolated between their samples, and what the controller did in between enters as process
-noise on the rotor speeds (holding them lagged the input and ran T_m to its bound).
-The recursion is inherently sequential (one filterpy predict/update per sample).
+Nothing is taken from the least-squares stage: the filter starts from physical priors
+(`identification.ekf_setup`: mass, geometry and any inertia from the airframe file, the hover
+point of the log), reads its sensor noise from each stream's spectrum floor, finds the command-
+to-rotor delay itself (maximum likelihood over a grid of delays), sets its process noise and
+model-error variances from its own innovations (covariance matching on a tuning pass), and gives
+its own verdicts from the posterior: a parameter is identified when its posterior standard
+deviation is small against the value and against the prior (the data, not the prior, decided).
+The model (`identification.ekf_kernel`) carries the rotor terms least squares has (spin-signed
+rotor acceleration J_r w' in yaw, rotor gyroscopic torque in roll and pitch), a PX4-style
+thrust curve, the accelerometer bias, an unmodelled angular acceleration per axis and the
+horizontal wind (drag acts on the air-relative velocity). The recursion is numba (cache=True).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
-from filterpy.kalman import ExtendedKalmanFilter
 
+from identification.ekf_kernel import (
+    N_PARAM,
+    P_A,
+    P_BX,
+    P_BY,
+    P_CDX,
+    P_CDY,
+    P_CDZ,
+    P_CR,
+    P_CT,
+    P_F,
+    P_JZ,
+    P_KZ,
+    P_WB,
+    layout,
+    run,
+)
+from identification.ekf_setup import (
+    Priors,
+    commands_at,
+    priors,
+    rpm_noise_std,
+    white_noise_std,
+)
 from identification.estimate import ParameterEstimate, estimated, not_identifiable
-from identification.segments import Masks, runs
+from identification.segments import Masks, Segment, runs
 from identification.signals import FlightSignals
 from logtool.airframe import Airframe
 
-EKF_PARAMS = ('C_r', 'w_b', 'T_m', 'c_T', 'J_xx', 'J_yy', 'c_M_over_J_zz', 'C_d_x', 'C_d_y',
-              'C_d_z')
-PRIOR_REL_STD = 0.5     # broad prior on every multiplier
-START_OFFSET = 0.95    # multipliers start 5 % off the least-squares value: the EKF must converge
-PARAM_WALK = 1e-9       # random-walk variance per step of each multiplier
-ACCEL_BIAS_PRIOR = 0.1  # m/s^2
-MAX_EKF_SECONDS = 120.0  # in-air data the recursion runs over (least squares uses it all)
-MULT_BOUNDS = (0.1, 10.0)  # multipliers are clipped here; ending on a bound means divergence
-SLOW_COMMANDS = 3.0  # commands logged slower than every 3rd EKF step are interpolated
-CMD_NOISE_GAIN = 4.0  # safety factor on the unlogged-command process noise (see _slow_commands)
+NAMES = ('c_T', 'c_M', 'c_M_over_J_zz', 'C_r', 'w_b', 'T_m', 'J_xx', 'J_yy', 'J_zz', 'C_d_x',
+         'C_d_y', 'C_d_z', 'J_r_over_J_zz', 'J_r')
+MAX_EKF_SECONDS = 120.0   # in-air data the main pass runs over (the first segments)
+DELAYS_S = np.arange(0.0, 0.0405, 0.005)  # command-to-rotor delays tried [s]
+DELAY_WINDOW_S = 12.0
+TUNE_WINDOW_S = 30.0
+CHI2_1_MEDIAN = 0.4549  # median of a chi-square variable with one degree of freedom
+Q_W_RANGE = (2e-4, 5e-3)  # per-step rotor-speed process std, fraction of the hover speed
+DRIFT_FLOOR = 0.1
+PARAM_WALK = 1e-10        # random-walk variance per step of each multiplier
+ISLOG = np.ones(N_PARAM, dtype=np.bool_)   # state = log(value / nominal): positive parameters
+ISLOG[[P_JZ, P_F]] = False                  # J_r/J_zz (may come out ~0) and f in [0, 1]: linear
+BOUNDS = np.array([[-math.log(5.0), math.log(5.0)]] * N_PARAM)   # a factor 5 from the prior
+BOUNDS[P_F] = (0.0, 1.0)
+BOUNDS[P_JZ] = (-10.0, 20.0)
+BOUNDS[[P_CDX, P_CDY, P_CDZ]] = (-math.log(50.0), math.log(50.0))
+# verdict: posterior relative std at most this, and at most SHRINK of the prior std
+REL_MAX = {P_CR: 0.05, P_WB: 0.25, P_A: 0.3, P_CT: 0.05, P_BX: 0.1, P_BY: 0.1, P_KZ: 0.1,
+           P_JZ: 0.4, P_CDX: 0.3, P_CDY: 0.3, P_CDZ: 0.3}
+SHRINK = 0.3
+ADVICE = {P_CR: 'vary the throttle (climbs and descents)', P_WB: 'vary the throttle',
+          P_A: 'fly fast throttle or attitude steps', P_CT: 'hover and climb',
+          P_BX: 'fly roll doublets or chirps', P_BY: 'fly pitch doublets or chirps',
+          P_KZ: 'fly yaw doublets', P_JZ: 'fly fast yaw doublets (rotor speeds must change fast)',
+          P_CDX: 'fly forward and back at >= 3 m/s', P_CDY: 'fly sideways at >= 3 m/s',
+          P_CDZ: 'climb and descend at >= 2 m/s'}
 
 
-def _noise_std(x: np.ndarray) -> float:
-    """White-noise std of a stream from its second differences (robust to the signal)."""
-    d2 = np.diff(x[np.isfinite(x)], 2)
-    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0)) if len(d2) else 1.0
+@dataclass(frozen=True)
+class _Grid:
+    """The EKF's samples: every `step`-th grid sample, RPM at its own time stamps."""
+
+    t: np.ndarray
+    dt: float
+    gyro: np.ndarray
+    acc: np.ndarray
+    vb: np.ndarray
+    rot: np.ndarray
+    rpm: np.ndarray
+    tau: np.ndarray
+    air: np.ndarray
+    drag: bool
 
 
-def _colour_factor(innov: np.ndarray) -> float:
-    """Return max over channels of (1 + rho_1) / (1 - rho_1), rho_1 the lag-1 autocorrelation."""
-    worst = 1.0
-    for col in innov.T:
-        x = col[np.isfinite(col)]
-        if len(x) < 50:
-            continue
-        x = x - x.mean()
-        rho = float(x[1:] @ x[:-1] / (x @ x)) if x @ x > 0 else 0.0
-        rho = min(max(rho, 0.0), 0.99)
-        worst = max(worst, (1 + rho) / (1 - rho))
-    return worst
+def _grid(sig: FlightSignals, m: Masks, rate_hz: float) -> _Grid:
+    step = max(1, round(sig.fs / rate_hz))
+    idx = np.arange(0, sig.n - step + 1, step)
+    dt = step / sig.fs
+    t = sig.t[idx]
+    drag = sig.v_body is not None and sig.R is not None
+    vb = np.nan_to_num(sig.v_body[idx]) if drag else np.zeros((len(idx), 3))  # type: ignore
+    rot = np.nan_to_num(sig.R[idx]) if drag else np.zeros((len(idx), 3, 3))  # type: ignore
+    raw = sig.raw['rotor_speed']
+    t_rpm = raw.index.to_numpy(dtype=np.float64) - sig.rpm_delay
+    k = np.round((t_rpm - t[0]) / dt).astype(np.int64)
+    ok = (k >= 0) & (k < len(idx))
+    rpm = np.full((len(idx), raw.shape[1]), np.nan)
+    tau = np.zeros(len(idx))
+    rpm[k[ok]] = raw.to_numpy(dtype=np.float64)[ok]
+    tau[k[ok]] = t_rpm[ok] - t[k[ok]]
+    air = m.in_air[idx] & m.rpm[idx]
+    return _Grid(t, dt, sig.gyro[idx], sig.accel[idx], vb, rot, rpm, tau, air, drag)
 
 
-def _slow_commands(sig: FlightSignals, idx: np.ndarray,
-                   dt: float) -> tuple[np.ndarray, float, float] | None:
-    """Commands logged slower than the EKF steps: interpolated input and its error variance.
+def _segments(g: _Grid, seconds: float) -> tuple[np.ndarray, list[Segment]]:
+    """Step ranges of the first in-air runs (>= 2 s) adding up to at most `seconds`."""
+    out, segs, budget = [], [], seconds
+    for seg in runs(g.air, g.t, 'ekf', min_s=2.0):
+        if budget <= 2.0:
+            break
+        t1 = min(seg.t1, seg.t0 + budget)
+        budget -= t1 - seg.t0
+        k0 = int(np.searchsorted(g.t, seg.t0))
+        k1 = int(np.searchsorted(g.t, t1)) + 1
+        out.append((k0, k1))
+        segs.append(Segment('ekf', seg.t0, t1))
+    return np.array(out, dtype=np.int64).reshape(-1, 2), segs
 
-    Holding a slow sample lags the command by (h - dt) / 2 on average (h the logged interval)
-    and steps it; interpolating between the logged samples does neither. What the controller
-    did between samples stays unknown: its variance per step is taken from the deviation of
-    each sample from its neighbours' mean (var = 1.5 v for white command noise of variance v).
 
-    Returns:
-        (commands at the step times, shape (len(idx), N); v [1]; h [s]), or None when the
-        commands are logged faster than 1 / (SLOW_COMMANDS dt) (the held grid input is then
-        exact or close: at 100 Hz and 250 Hz steps the held input measured as good).
+class _Filter:
+    """One configured filter: priors, noise, geometry; `run` starts from the priors."""
+
+    def __init__(self, sig: FlightSignals, g: _Grid, frame: Airframe, pri: Priors) -> None:
+        self.sig, self.g, self.pri = sig, g, pri
+        n = frame.n_rotors
+        self.n = n
+        self.ip, self.ib, self.iv, self.idd, self.dim = layout(n)
+        self.geo = np.array([[r.x, r.y, float(r.spin), math.cos(r.tilt)] for r in frame.rotors])
+        air = g.air
+        r_rpm = rpm_noise_std(sig.raw['rotor_speed'].to_numpy(dtype=np.float64))
+        fs = 1.0 / g.dt
+        self.r = np.array([*(white_noise_std(g.gyro[air, j], fs) ** 2 for j in range(3)),
+                           *(white_noise_std(g.acc[air, j], fs) ** 2 for j in range(3)),
+                           r_rpm**2])
+        self.consts = np.array([g.dt, frame.mass, float(frame.J_zz or 0.0), (3 * r_rpm) ** 2,
+                                9 * float(np.max(self.r[:3])), pri.hover['sigma_h']])
+        w_h = pri.hover['w_h']
+        q = np.zeros(self.dim)
+        q[:n] = (2e-3 * w_h) ** 2
+        q[n:n + 3] = (2.0 * g.dt) ** 2
+        q[self.ip:self.ib] = PARAM_WALK
+        q[self.ib:self.iv] = 1e-12
+        q[self.iv:self.idd] = 0.3**2 * g.dt if g.drag else 0.0
+        q[self.idd:] = 0.3**2 * g.dt
+        if not g.drag:
+            q[self.ip + np.array([P_CDX, P_CDY, P_CDZ])] = 0.0
+        self.q = q
+
+    def start(self, mult: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Prior state and covariance; the parameters' mean at `mult` when given."""
+        x = np.zeros(self.dim)
+        P = np.zeros((self.dim, self.dim))
+        x[self.ip:self.ib] = self.pri.mean if mult is None else mult
+        sd = self.pri.sd.copy()
+        if not self.g.drag:
+            sd[[P_CDX, P_CDY, P_CDZ]] = 0.0
+        P[self.ip:self.ib, self.ip:self.ib] = np.diag(sd**2)
+        P[self.ib:self.iv, self.ib:self.iv] = np.eye(3) * 0.3**2
+        P[self.iv:self.idd, self.iv:self.idd] = np.eye(2) * (5.0**2 if self.g.drag else 0.0)
+        P[self.idd:, self.idd:] = np.eye(3) * 1.0
+        return x, P
+
+    def run(self, seg: np.ndarray, delay: float, use: tuple[bool, bool, bool],
+            q: np.ndarray | None = None, r: np.ndarray | None = None,
+            mult: np.ndarray | None = None
+            ) -> tuple[np.ndarray, np.ndarray, float, int, np.ndarray, np.ndarray]:
+        x, P = self.start(mult)
+        g = self.g
+        sigma = commands_at(self.sig, g.t, delay, g.dt)
+        innov = np.full((len(g.t), 8), np.nan)
+        svar = np.full((len(g.t), 8), np.nan)
+        # checkpoints at each sixth of the second half of the steps run (`_drift`; the first
+        # half holds the convergence from the priors)
+        steps = np.concatenate([np.arange(k0 + 1, k1) for k0, k1 in seg])
+        ckpt = steps[np.minimum(len(steps) - 1, (np.arange(3, 7) * len(steps)) // 6)]
+        self.ck_x = np.full((4, N_PARAM), np.nan)
+        self.ck_p = np.full((4, N_PARAM), np.nan)
+        ll, count = run(x, P, self.q if q is None else q, self.pri.nominal, self.geo,
+                        self.consts, sigma, g.gyro, g.acc, g.vb, g.rot, g.rpm, g.tau, seg,
+                        self.r if r is None else r, np.array(use), BOUNDS, ISLOG, innov, svar,
+                        ckpt, self.ck_x, self.ck_p)
+        return x, P, ll, count, innov, svar
+
+
+def _window(seg: np.ndarray, steps: int) -> np.ndarray:
+    """The first `steps` steps of the segment ranges."""
+    out, left = [], steps
+    for k0, k1 in seg:
+        if left < 10:
+            break
+        out.append((k0, min(k1, k0 + left)))
+        left -= out[-1][1] - k0
+    return np.array(out, dtype=np.int64).reshape(-1, 2)
+
+
+def _delay(flt: _Filter, seg: np.ndarray) -> float:
+    """Command-to-rotor delay [s] of maximum likelihood over DELAYS_S, parabola-refined.
+
+    Each trial delay runs the filter (gyro and RPM) from the priors over the first
+    DELAY_WINDOW_S; the score is the gyro and RPM log-likelihood of the window's second half,
+    after the motor parameters have converged (the start transient would swamp the delay).
     """
-    raw = sig.raw.get('motor')
-    rate = sig.rates.get('motor', 0.0)
-    if raw is None or not rate or 1.0 / rate < SLOW_COMMANDS * dt:
-        return None
-    t_raw = raw.index.to_numpy(dtype=np.float64)
-    vals = raw.to_numpy(dtype=np.float64)
-    out = np.zeros((len(idx), vals.shape[1]))
-    dev = [np.zeros(0)]
-    for j in range(vals.shape[1]):
-        ok = np.isfinite(vals[:, j])
-        if ok.sum() < 2:
+    win = _window(seg, round(DELAY_WINDOW_S / flt.g.dt))
+    late = np.zeros(len(flt.g.t), dtype=bool)
+    for k0, k1 in win:
+        late[(k0 + k1) // 2:k1] = True
+    ll = []
+    for d in DELAYS_S:
+        *_, innov, svar = flt.run(win, d, (True, False, True))
+        y, s = innov[late, :3], svar[late, :3]
+        ok = np.isfinite(y)
+        ll.append(-0.5 * float(np.sum(np.log(s[ok]) + y[ok] ** 2 / s[ok]))
+                  + float(np.nansum(innov[late, 7])))
+    ll = np.array(ll)
+    k = int(np.argmax(ll))
+    if 0 < k < len(ll) - 1:
+        den = ll[k - 1] - 2 * ll[k] + ll[k + 1]
+        frac = 0.5 * (ll[k - 1] - ll[k + 1]) / den if den < 0 else 0.0
+        return float(DELAYS_S[k] + np.clip(frac, -0.5, 0.5) * (DELAYS_S[1] - DELAYS_S[0]))
+    return float(DELAYS_S[k])
+
+
+def _tune(flt: _Filter, seg: np.ndarray, delay: float) -> tuple[np.ndarray, np.ndarray]:
+    """Process noise of the fast states and model-error variance of the specific force from the
+    innovations of a tuning pass (covariance matching over its second half).
+
+    A directly measured random-walk state with measurement variance R and innovation variance
+    V has per-step process variance q = (V - R)^2 / V in steady state; a specific-force channel
+    whose innovations exceed the filter's own prediction carries unmodelled force (gusts, rotor
+    spread), added to its variance.
+    """
+    win = _window(seg, round(TUNE_WINDOW_S / flt.g.dt))
+    *_, innov, svar = flt.run(win, delay, (True, True, True))
+    half = np.zeros(len(innov), dtype=bool)
+    for k0, k1 in win:
+        half[(k0 + k1) // 2:k1] = True
+    q, r = flt.q.copy(), flt.r.copy()
+    n = flt.n
+    for j in range(7):
+        y = innov[half, j]
+        s = svar[half, j]
+        ok = np.isfinite(y)
+        if ok.sum() < 50:
             continue
-        x = vals[ok, j]
-        out[:, j] = np.interp(sig.t[idx], t_raw[ok], x)
-        dev.append(x[1:-1] - 0.5 * (x[:-2] + x[2:]))
-    d = np.concatenate(dev)
-    v_cmd = float((1.4826 * np.median(np.abs(d - np.median(d)))) ** 2 / 1.5) if len(d) else 0.0
-    return out, v_cmd, 1.0 / rate
+        v = float(np.median(y[ok] ** 2)) / CHI2_1_MEDIAN  # robust to the start transient
+        if j < 3:
+            q[n + j] = max((v - r[j]) ** 2 / v, 1e-10) if v > r[j] else 1e-10
+        elif j < 6:
+            r[j] += max(0.0, v - float(np.mean(s[ok])))
+        else:
+            every = max(1.0, len(y) / ok.sum())   # steps between RPM samples
+            q_w = (v - r[6]) ** 2 / v / every if v > r[6] else 0.0
+            q[:n] = float(np.clip(q_w, *(np.array(Q_W_RANGE) * flt.pri.hover['w_h']) ** 2))
+    return q, r
 
 
-def _inv(x: float) -> float:
-    return 1.0 / x if x else 0.0
+def _drift(ck_x: np.ndarray, ck_p: np.ndarray) -> np.ndarray:
+    """Variance factor per parameter from how far its estimate moved between checkpoints.
+
+    For a consistent filter the change of an estimate from one checkpoint to the next has
+    variance P_before - P_after; model error the noise model does not hold (rotor spread,
+    turbulence) makes it move further. The factor is the mean ratio over the three changes,
+    at least 1. The expected variance is floored at DRIFT_FLOOR of the later variance (an
+    estimate whose variance no longer shrinks still moves with its random walk).
+    """
+    d2 = np.diff(ck_x, axis=0) ** 2
+    dv = np.maximum(-np.diff(ck_p, axis=0), DRIFT_FLOOR * ck_p[1:])
+    ratio = np.nanmean(d2 / dv, axis=0)
+    return np.maximum(np.nan_to_num(ratio, nan=1.0), 1.0)
 
 
-def _nominal(name: str, est: ParameterEstimate, frame: Airframe) -> float:
-    """Least-squares value, else the airframe file's, else 0 (term switched off)."""
-    if est.identifiable:
-        return float(est.value)  # type: ignore[arg-type]
-    if name == 'c_M_over_J_zz':
-        return frame.c_M / frame.J_zz if frame.c_M and frame.J_zz else 0.0
-    value = getattr(frame, name, None)
-    return float(value) if value is not None else 0.0
-
-
-class _Model:
-    """Process and measurement functions of the augmented state, with analytic Jacobians."""
-
-    def __init__(self, frame: Airframe, nominal: np.ndarray, dt: float) -> None:
-        self.n = frame.n_rotors
-        self.x_pos = np.array([r.x for r in frame.rotors])
-        self.y_pos = np.array([r.y for r in frame.rotors])
-        self.spin = np.array([float(r.spin) for r in frame.rotors])
-        self.mass = frame.mass
-        self.nom = nominal  # C_r, w_b, 1/T_m, c_T, 1/J_xx, 1/J_yy, c_M/J_zz, C_d_x, C_d_y, C_d_z
-        self.dt = dt
-        self.ip = self.n + 3  # index of the first multiplier
-        self.ib = self.n + 13  # index of the accelerometer bias [m/s^2] (x, y, z)
-        self.dim = self.n + 16
-
-    def params(self, x: np.ndarray) -> np.ndarray:
-        return self.nom * x[self.ip:self.ib]
-
-    def predict(self, x: np.ndarray, sigma: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Return f(x) and its Jacobian F."""
-        n, ip, dt = self.n, self.ip, self.dt
-        w = x[:n]
-        C_r, w_b, a, c_T, bx, by, kz = self.params(x)[:7]
-        F = np.eye(self.dim)
-        phi = 1.0 - np.exp(-a * dt)
-        err = C_r * sigma + w_b - w
-        xn = x.copy()
-        xn[:n] = w + phi * err
-        F[:n, :n] *= 1.0 - phi
-        F[:n, ip] = phi * sigma * self.nom[0]
-        F[:n, ip + 1] = phi * self.nom[1]
-        F[:n, ip + 2] = dt * np.exp(-a * dt) * err * self.nom[2]
-        w2 = w * w
-        tx, ty, tz = -(w2 @ self.y_pos), w2 @ self.x_pos, w2 @ self.spin
-        xn[n] += dt * bx * c_T * tx
-        xn[n + 1] += dt * by * c_T * ty
-        xn[n + 2] += dt * kz * tz
-        F[n, :n] = dt * bx * c_T * (-2.0 * self.y_pos * w)
-        F[n + 1, :n] = dt * by * c_T * (2.0 * self.x_pos * w)
-        F[n + 2, :n] = dt * kz * (2.0 * self.spin * w)
-        F[n, ip + 3] = dt * bx * tx * self.nom[3]
-        F[n, ip + 4] = dt * c_T * tx * self.nom[4]
-        F[n + 1, ip + 3] = dt * by * ty * self.nom[3]
-        F[n + 1, ip + 5] = dt * c_T * ty * self.nom[5]
-        F[n + 2, ip + 6] = dt * tz * self.nom[6]
-        return xn, F
-
-    def measure(self, x: np.ndarray, vb: np.ndarray, with_rpm: bool, tau: float = 0.0,
-                sigma: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Return h(x) [gyro, accel, (rpm)] and its Jacobian H.
-
-        An RPM sample taken tau [s] after the step time is predicted to first order along the
-        motor dynamics, w + tau (C_r sigma + w_b - w) / T_m, so its timestamp is not rounded.
-        """
-        n, ip, m = self.n, self.ip, self.mass
-        prm = self.params(x)
-        c_T, cdx, cdy, cdz = prm[3], prm[7], prm[8], prm[9]
-        w = x[:n]
-        q2 = vb * np.abs(vb)
-        rows = 6 + (n if with_rpm else 0)
-        H = np.zeros((rows, self.dim))
-        h = np.empty(rows)
-        h[:3] = x[n:n + 3]
-        H[0, n], H[1, n + 1], H[2, n + 2] = 1.0, 1.0, 1.0
-        h[3] = -cdx * q2[0] / m
-        h[4] = -cdy * q2[1] / m
-        h[5] = -(c_T * (w @ w) + cdz * q2[2]) / m
-        h[3:6] += x[self.ib:self.ib + 3]
-        H[3:6, self.ib:self.ib + 3] = np.eye(3)
-        H[3, ip + 7] = -q2[0] * self.nom[7] / m
-        H[4, ip + 8] = -q2[1] * self.nom[8] / m
-        H[5, :n] = -2.0 * c_T * w / m
-        H[5, ip + 3] = -(w @ w) * self.nom[3] / m
-        H[5, ip + 9] = -q2[2] * self.nom[9] / m
-        if with_rpm:
-            C_r, w_b, a = prm[0], prm[1], prm[2]
-            sig = np.zeros(n) if sigma is None else sigma
-            err = C_r * sig + w_b - w
-            h[6:] = w + tau * a * err
-            H[6:, :n] = np.eye(n) * (1.0 - tau * a)
-            H[6:, ip] = tau * a * sig * self.nom[0]
-            H[6:, ip + 1] = tau * a * self.nom[1]
-            H[6:, ip + 2] = tau * err * self.nom[2]
-        return h, H
+def _colour(innov: np.ndarray, svar: np.ndarray) -> float:
+    """Median over channels of the AR(1) variance factor (1 + rho) / (1 - rho) of the
+    normalised innovations (correlated innovations carry less information)."""
+    out = []
+    for j in range(7):
+        ok = np.isfinite(innov[:, j])
+        if ok.sum() < 100:
+            continue
+        z = innov[ok, j] / np.sqrt(svar[ok, j])
+        z = z - z.mean()
+        rho = float(np.clip(z[1:] @ z[:-1] / (z @ z), 0.0, 0.95)) if z @ z > 0 else 0.0
+        out.append((1 + rho) / (1 - rho))
+    return float(np.median(out)) if out else 1.0
 
 
 def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe,
-                  ls: Mapping[str, ParameterEstimate], *,
-                  rate_hz: float = 250.0,
-                  max_seconds: float = MAX_EKF_SECONDS,
+                  ls: Mapping[str, ParameterEstimate] | None = None, *,
+                  rate_hz: float = 250.0, max_seconds: float = MAX_EKF_SECONDS,
                   rpm_delay: float = 0.0) -> dict[str, ParameterEstimate]:
-    """Run the augmented EKF over the in-air segments; return estimates keyed like LS.
+    """Run the independent EKF over the in-air segments; return estimates keyed like LS.
 
-    The recursion runs over at most `max_seconds` of in-air data (the first segments): the
-    parameters are constants, and a sequential filter over a long log costs time linearly.
-    `rpm_delay` [s] is the extra RPM delay behind the commands that the motor fit found (on top
-    of the RPM-to-IMU alignment already removed in `sig`), against the held grid commands; with
-    slow commands the hold's mean lag (h - dt) / 2 is added back, as they are interpolated here.
-
-    A parameter the least-squares stage found not identifiable is not estimated (the EKF cannot
-    create excitation the log lacks); it is reported with the same reason.
+    `ls` and `rpm_delay` (the least-squares results and its command-to-RPM delay) are accepted
+    for the caller's signature and not read: the EKF's priors, noise, delay and verdicts are
+    its own. It runs over at most `max_seconds` of in-air data (the first segments).
     """
-    names = ('c_T', 'c_M', 'c_M_over_J_zz', 'C_r', 'w_b', 'T_m', 'J_xx', 'J_yy', 'J_zz', 'C_d_x',
-             'C_d_y', 'C_d_z')
-    core = ('C_r', 'w_b', 'T_m', 'c_T')
-    missing = [k for k in core if not ls[k].identifiable]
-    if sig.omega is None or sig.sigma is None or sig.v_body is None or missing:
-        why = ('the EKF needs RPM, motor commands and body velocity' if sig.omega is None
-               or sig.sigma is None or sig.v_body is None else
-               f'the EKF needs the motor map and c_T, and {", ".join(missing)} '
-               'are not identifiable from this log')
-        return {k: not_identifiable(k, ls[k].reason if not ls[k].identifiable else why,
-                                    method='ekf') for k in names}
-    # parameters least squares could not determine are frozen (not estimated): drag at the
-    # airframe file's value or 0, an unexcited axis's effectiveness at the file's value or 0
-    frozen = [not ls[k].identifiable for k in EKF_PARAMS]
-    v = {k: _nominal(k, ls[k], frame) for k in EKF_PARAMS}
-    nominal = np.array([v['C_r'], v['w_b'], 1.0 / v['T_m'], v['c_T'], _inv(v['J_xx']),
-                        _inv(v['J_yy']), v['c_M_over_J_zz'], v['C_d_x'], v['C_d_y'], v['C_d_z']])
-    step = max(1, round(sig.fs / rate_hz))
-    dt = step / sig.fs
-    model = _Model(frame, nominal, dt)
-    n = model.n
-    # inputs on the EKF grid: the grid commands within one EKF step are combined with the
-    # first-order lag's own weights a^(step-1-j) (a = exp(-dt_grid/T_m) at the LS T_m), which
-    # is what the exact discretisation of a piecewise-constant command over the substeps gives
-    k_end = (sig.n // step) * step
-    a_sub = np.exp(-1.0 / (sig.fs * v['T_m']))
-    wts = a_sub ** np.arange(step - 1, -1, -1.0)
-    sigma = np.einsum('ksn,s->kn', np.nan_to_num(sig.sigma[:k_end]).reshape(-1, step, n),
-                      wts / wts.sum())
-    idx = np.arange(0, k_end, step)
-    slow = _slow_commands(sig, idx, dt)
-    q_cmd = 0.0
-    if slow is not None:
-        sigma, v_cmd, h_cmd = slow
-        rpm_delay += 0.5 * (h_cmd - dt)  # the fitted delay was against the held (lagging) input
-        # the interpolation error is correlated over the h / dt steps of one logged interval,
-        # so its effect on the rotor speed adds up coherently: (h / dt)^2 white-step variances
-        q_cmd = v_cmd * (h_cmd / dt) ** 2
-    gyro, acc, vb = sig.gyro[idx], sig.accel[idx], np.nan_to_num(sig.v_body[idx])
-    air = m.in_air[idx] & m.rpm[idx]
-    raw = sig.raw['rotor_speed']
-    t_rpm = raw.index.to_numpy(dtype=np.float64) - sig.rpm_delay - rpm_delay
-    k_rpm = np.round((t_rpm - sig.t[0]) / dt).astype(int)
-    ok = (k_rpm >= 0) & (k_rpm < len(idx))
-    rpm_at = np.full((len(idx), n), np.nan)
-    rpm_at[k_rpm[ok]] = raw.to_numpy(dtype=np.float64)[ok]
-    tau_at = np.zeros(len(idx))
-    tau_at[k_rpm[ok]] = (t_rpm[ok] - sig.t[0]) - k_rpm[ok] * dt
-    r_gyro = [_noise_std(gyro[air, j]) for j in range(3)]
-    r_acc = [_noise_std(acc[air, j]) for j in range(3)]
-    r_rpm = max(_noise_std(np.nan_to_num(raw.to_numpy()[:, 0])), 0.5)
-    R6 = np.diag(np.square([*r_gyro, *r_acc]))
-    Rn = np.diag(np.square([*r_gyro, *r_acc, *([r_rpm] * n)]))
-    kf = ExtendedKalmanFilter(dim_x=model.dim, dim_z=6)
-    kf.P = np.eye(model.dim)
-    free = ~np.asarray(frozen)
-    kf.P[model.ip:model.ib, model.ip:model.ib] = np.diag(free * PRIOR_REL_STD**2)
-    kf.P[model.ib:, model.ib:] = np.eye(3) * ACCEL_BIAS_PRIOR**2
-    q = np.zeros(model.dim)
-    q[:n] = (5.0 * dt / v['T_m']) ** 2           # unmodelled motor effects [rad/s]^2
-    phi0 = 1.0 - np.exp(-dt / v['T_m'])
-    q[:n] += CMD_NOISE_GAIN * (phi0 * v['C_r']) ** 2 * q_cmd  # unlogged command variation
-    q[n:n + 3] = (2.0 * dt) ** 2                 # unmodelled torque: 2 rad/s^2
-    q[model.ip:model.ib] = PARAM_WALK * free
-    q[n:n + 3] += (~free[4:7]) * (20.0 * dt) ** 2  # unknown effectiveness: rates follow the gyro
-    q[model.ib:] = 1e-12
-    kf.Q = np.diag(q)
-    x = np.zeros(model.dim)
-    x[model.ip:model.ib] = np.where(free, START_OFFSET, 1.0)
-    segments = []
-    budget = max_seconds
-    for seg in runs(air, idx / sig.fs + sig.t[0], 'ekf', min_s=2.0):
-        if budget <= 2.0:
-            break
-        seg = type(seg)(seg.kind, seg.t0, min(seg.t1, seg.t0 + budget))
-        budget -= seg.t1 - seg.t0
-        segments.append(seg)
-    used, nis = 0, 0.0
-    innov = np.full((len(idx), 6 + n), np.nan)  # normalised innovations, for whiteness
-    for seg in segments:
-        k0 = round((seg.t0 - sig.t[0]) / dt)
-        k1 = round((seg.t1 - sig.t[0]) / dt)
-        w0 = rpm_at[k0] if np.all(np.isfinite(rpm_at[k0])) else np.nan_to_num(sig.omega[idx[k0]])
-        x[:n], x[n:n + 3] = w0, np.nan_to_num(gyro[k0])
-        kf.P[:model.ip, :] = 0.0
-        kf.P[:, :model.ip] = 0.0
-        kf.P[:n, :n] = np.eye(n) * (3 * r_rpm) ** 2
-        kf.P[n:n + 3, n:n + 3] = np.eye(3) * 0.01
-        kf.x = x
-        for k in range(k0, k1):
-            xn, F = model.predict(kf.x, sigma[k])
-            kf.x = xn
-            kf.P = F @ kf.P @ F.T + kf.Q
-            have_rpm = bool(np.all(np.isfinite(rpm_at[k + 1])))
-            z = np.concatenate([gyro[k + 1], acc[k + 1], rpm_at[k + 1]] if have_rpm else
-                               [gyro[k + 1], acc[k + 1]])
-            if not np.all(np.isfinite(z)):
-                continue
-            tau = tau_at[k + 1]  # the command acting at the sample: before or after t_{k+1}
-            args = (vb[k + 1], have_rpm, tau, sigma[k] if tau < 0 else sigma[min(k + 1,
-                                                                                 len(sigma) - 1)])
-            kf.update(z, lambda s, a=args: model.measure(s, *a)[1],
-                      lambda s, a=args: model.measure(s, *a)[0], R=Rn if have_rpm else R6)
-            # keep the multipliers physical (a negative 1/T_m or c_T makes the model unstable)
-            np.clip(kf.x[model.ip:model.ib], *MULT_BOUNDS, out=kf.x[model.ip:model.ib])
-            nis += float(kf.y @ kf.SI @ kf.y) / len(z)
-            innov[k + 1, :len(z)] = kf.y / np.sqrt(np.diag(kf.S))
-            used += 1
-        x = kf.x.copy()
-    if used < 200:
-        return {k: not_identifiable(k, f'only {used} in-air EKF steps', method='ekf')
-                for k in names}
-    mult = kf.x[model.ip:model.ib]
-    pinned = [name for name, mu, f in zip(EKF_PARAMS, mult, free, strict=True)
-              if f and not MULT_BOUNDS[0] * 1.01 < mu < MULT_BOUNDS[1] * 0.99]
-    if pinned:
-        why = (f'the EKF diverged: {", ".join(pinned)} ended on the x{MULT_BOUNDS[0]:g} / '
-               f'x{MULT_BOUNDS[1]:g} bound of the least-squares value; use the least-squares '
-               'estimates')
-        return {k: not_identifiable(k, why, method='ekf') for k in names}
-    # covariance matching: innovations larger than predicted (mean NIS per measurement > 1)
-    # mean the noise model is optimistic; widen the parameter errors by that factor
-    # and serially correlated innovations (model mismatch) carry less information than the
-    # filter assumes: widen by the AR(1) variance factor (1 + rho) / (1 - rho) of the worst channel
-    consistency = max(1.0, nis / used) * _colour_factor(innov)
-    sd = np.sqrt(np.diag(kf.P)[model.ip:model.ib] * consistency)
-    val = nominal * mult
-    se = nominal * sd
-    segs = tuple(s.label for s in segments)
+    del ls, rpm_delay
+    if sig.omega is None or sig.sigma is None or 'rotor_speed' not in sig.raw \
+            or 'motor' not in sig.raw:
+        why = 'the EKF needs rotor-speed (RPM) telemetry and motor commands'
+        return {k: not_identifiable(k, why, method='ekf') for k in NAMES}
+    g = _grid(sig, m, rate_hz)
+    seg, segments = _segments(g, max_seconds)
+    if len(seg) == 0 or int(np.sum(seg[:, 1] - seg[:, 0])) < 500:
+        why = 'the EKF needs at least 2 s runs of in-air data with RPM (500 steps)'
+        return {k: not_identifiable(k, why, method='ekf') for k in NAMES}
+    pri = priors(sig, m, frame)
+    flt = _Filter(sig, g, frame, pri)
+    delay = _delay(flt, seg)
+    q, r = _tune(flt, seg, delay)
+    x, P, _, count, innov, svar = flt.run(seg, delay, (True, True, True), q, r)
+    mult = x[flt.ip:flt.ib]
+    widen = np.sqrt(_drift(flt.ck_x, flt.ck_p) * _colour(innov, svar))
+    cov = P[flt.ip:flt.ib, flt.ip:flt.ib] * np.outer(widen, widen)
+    note = (f'independent EKF at {1 / g.dt:.0f} Hz over {count} updates from physical priors; '
+            f'command-to-rotor delay {delay * 1e3:.1f} ms (own maximum likelihood); thrust '
+            f'curve f = {mult[P_F]:.2f}')
+    return _verdicts(mult, cov, pri, frame, tuple(s.label for s in segments), note)
+
+
+def physical(mult: np.ndarray, cov: np.ndarray, pri: Priors) -> tuple[np.ndarray, np.ndarray]:
+    """Parameter values and standard errors in SI from the multipliers and their covariance.
+
+    Order: C_r, w_b, T_m, c_T, J_xx, J_yy, c_M/J_zz, J_r/J_zz, C_d_x, C_d_y, C_d_z, f; w_b =
+    w_c - C_r u(s_h) and the inverses (T_m, J) through the first-order Jacobian.
+    """
+    nom = pri.nominal
+    val = np.where(ISLOG, nom * np.exp(mult), nom * mult)
+    Jac = np.diag(np.where(ISLOG, val, nom))
+    s_h, f = pri.hover['sigma_h'], mult[P_F]
+    u_h = math.sqrt(max(f * s_h**2 + (1 - f) * s_h, 1e-6))
+    out = val.copy()
+    out[P_WB] = val[P_WB] - val[P_CR] * u_h
+    Jac[P_WB] = 0.0
+    Jac[P_WB, P_WB] = val[P_WB]
+    Jac[P_WB, P_CR] = -val[P_CR] * u_h
+    Jac[P_WB, P_F] = -val[P_CR] * (s_h**2 - s_h) / (2 * u_h)
+    for j in (P_A, P_BX, P_BY):
+        out[j] = 1.0 / val[j]
+        Jac[j, j] = -1.0 / val[j]   # d(1/v)/dx = -1/v for v = nom exp(x)
+    se = np.sqrt(np.clip(np.diag(Jac @ cov @ Jac.T), 0.0, None))
+    return out, se
+
+
+def _verdicts(mult: np.ndarray, cov: np.ndarray, pri: Priors, frame: Airframe,
+              segs: tuple[str, ...], note: str) -> dict[str, ParameterEstimate]:
+    """Estimates from the posterior states; identified when the posterior decides."""
+    val, se = physical(mult, cov, pri)
+    sd_m = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    ok: dict[int, str | None] = {}
+    for j, rel_max in REL_MAX.items():
+        rel = se[j] / abs(val[j]) if val[j] else math.inf
+        # w_b is derived (w_c - C_r u_h): its state w_c is always measured, so only rel counts
+        shrink = 0.0 if j == P_WB else sd_m[j] / pri.sd[j] if pri.sd[j] else math.inf
+        lo, hi = BOUNDS[j]
+        if not lo + 1e-6 < mult[j] < hi - 1e-6:
+            ok[j] = (f'the EKF ran to its bound (state {mult[j]:.3g}, bounds {lo:.3g}, {hi:.3g}):'
+                     ' model and data disagree')
+        elif rel > rel_max or shrink > SHRINK:
+            ok[j] = (f'posterior std {rel:.1%} of the value (need <= {rel_max:.0%}) and '
+                     f'{shrink:.0%} of the prior std (need <= {SHRINK:.0%}): the flight does '
+                     f'not determine it; {ADVICE[j]}')
+        else:
+            ok[j] = None
+    if ok[P_WB] is None and ok[P_CR] is not None:
+        ok[P_WB] = f'w_b = w(hover) - C_r u(hover) needs C_r: {ok[P_CR]}'
     out: dict[str, ParameterEstimate] = {}
-    note = (f'augmented EKF at {1 / dt:.0f} Hz over {used} steps; mean NIS per measurement '
-            f'{nis / used:.2f}; errors widened x{np.sqrt(consistency):.2f} for innovation '
-            'colour and size')
-    direct = {'C_r': (val[0], se[0]), 'w_b': (val[1], se[1]), 'c_T': (val[3], se[3]),
-              'c_M_over_J_zz': (val[6], se[6]), 'C_d_x': (val[7], se[7]),
-              'C_d_y': (val[8], se[8]), 'C_d_z': (val[9], se[9]),
-              'T_m': (_inv(val[2]), se[2] * _inv(val[2]) ** 2),
-              'J_xx': (_inv(val[4]), se[4] * _inv(val[4]) ** 2),
-              'J_yy': (_inv(val[5]), se[5] * _inv(val[5]) ** 2)}
-    for name, (value, err) in direct.items():
-        out[name] = (not_identifiable(name, ls[name].reason or 'not determined', method='ekf')
-                     if frozen[EKF_PARAMS.index(name)] else
-                     estimated(name, value, err, method='ekf', segments=segs, note=note))
-    k, ke = direct['c_M_over_J_zz']
-    if frozen[EKF_PARAMS.index('c_M_over_J_zz')]:
-        out['c_M'] = not_identifiable('c_M', ls['c_M'].reason or 'needs c_M/J_zz', method='ekf')
-        out['J_zz'] = not_identifiable('J_zz', ls['J_zz'].reason or 'needs c_M/J_zz',
-                                       method='ekf')
-        return out
-    if frame.J_zz is not None:
-        out['c_M'] = estimated('c_M', k * frame.J_zz, ke * frame.J_zz, method='ekf',
-                               segments=segs, note='(c_M/J_zz) x J_zz from the airframe file')
-    else:
-        out['c_M'] = not_identifiable('c_M', ls['c_M'].reason or 'needs J_zz', method='ekf')
-    if frame.c_M is not None:
-        out['J_zz'] = estimated('J_zz', frame.c_M / k, frame.c_M * ke / k**2, method='ekf',
-                                segments=segs, note='c_M from the airframe file / (c_M/J_zz)')
-    else:
-        out['J_zz'] = not_identifiable('J_zz', ls['J_zz'].reason or 'needs c_M', method='ekf')
+    names = {P_CR: 'C_r', P_WB: 'w_b', P_A: 'T_m', P_CT: 'c_T', P_BX: 'J_xx', P_BY: 'J_yy',
+             P_KZ: 'c_M_over_J_zz', P_JZ: 'J_r_over_J_zz', P_CDX: 'C_d_x', P_CDY: 'C_d_y',
+             P_CDZ: 'C_d_z'}
+    for j, name in names.items():
+        if ok[j] is not None:
+            out[name] = not_identifiable(name, ok[j], method='ekf')  # type: ignore[arg-type]
+            continue
+        extra = '; drag on the air-relative velocity (wind estimated)' if j >= P_CDX else ''
+        est = estimated(name, val[j], se[j], method='ekf', segments=segs, note=note + extra)
+        est.extra['provenance'] = 'identified'
+        out[name] = est
+    _combined(out, frame)
     return out
+
+
+def _combined(out: dict[str, ParameterEstimate], frame: Airframe) -> None:
+    """c_M, J_zz, J_r: an identified ratio combined with the airframe file's value."""
+    from identification.torque import file_stderr
+
+    k, jr = out['c_M_over_J_zz'], out['J_r_over_J_zz']
+    for name, ratio, file_name, file_value, inverse in (
+            ('c_M', k, 'J_zz', frame.J_zz, False), ('J_zz', k, 'c_M', frame.c_M, True),
+            ('J_r', jr, 'J_zz', frame.J_zz, False)):
+        if not ratio.identifiable:
+            out[name] = not_identifiable(name, f'{ratio.name} not identified by the EKF',
+                                         method='ekf')
+            continue
+        if file_value is None:
+            out[name] = not_identifiable(name, f'the EKF determines {ratio.name}; give '
+                                         f'{file_name} in the airframe file to get {name}',
+                                         method='ekf')
+            continue
+        fse, src = file_stderr(frame.extra, file_name, float(file_value))
+        v, e = float(ratio.value), float(ratio.stderr)  # type: ignore[arg-type]
+        value = file_value / v if inverse else v * file_value
+        rel = math.hypot(e / v, fse / file_value)
+        est = estimated(name, value, abs(value) * rel, method='ekf', segments=ratio.segments,
+                        note=f'combined: {ratio.name} (EKF) and {file_name} from the airframe '
+                             f'file (stderr from {src})')
+        est.extra['provenance'] = 'combined'
+        out[name] = est

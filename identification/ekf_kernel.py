@@ -1,0 +1,408 @@
+"""numba kernel of the independent airframe EKF: one predict/update recursion over the samples.
+
+State layout (N rotors; body FRD, world NED, SI):
+    x[0:N]         rotor speeds w_i [rad/s]
+    x[N:N+3]       body rates p, q [rad/s] and the yaw momentum L = r - j_z sum(s_i w_i)
+                   [rad/s] (vehicle and rotors about z over J_zz: the rotors' reaction torque
+                   is internal, so no modelled rotor acceleration enters the yaw dynamics)
+    x[IP:IP+12]    parameter states: log(parameter / nominal) for the positive ones, else
+                   parameter / nominal (J_r/J_zz; f stored absolute):
+                   C_r, w_c (steady speed at s_h), a = 1/T_m, c_T, b_x = 1/J_xx,
+                   b_y = 1/J_yy, k_z = c_M/J_zz, j_z = J_r/J_zz, C_d_x, C_d_y, C_d_z,
+                   f (thrust curve, PX4 THR_MDL_FAC form)
+    x[IB:IB+3]     accelerometer bias [m/s^2]
+    x[IV:IV+2]     horizontal wind, north and east [m/s] (random walk)
+    x[ID:ID+3]     unmodelled angular acceleration per axis [rad/s^2] (random walk)
+Process (exact first-order motor with the thrust curve, Euler rigid body with rotor terms):
+    w_ss = w_c + C_r (u(s) - u(s_h)),  u(s) = sqrt(f s^2 + (1 - f) s),
+    w+ = w + (1 - exp(-a dt)) (w_ss - w)
+(centred on the hover command s_h: the steady speed there, w_c, and the slope C_r are nearly
+uncorrelated; w_b = w_c - C_r u(0 -> s_h) follows)
+    p' = b_x (c_T sum(-y_i w_i^2) + J_r q W - (J_zz - J_yy) q r) + d_p
+    q' = b_y (c_T sum(x_i w_i^2) - J_r p W - (J_xx - J_zz) r p) + d_q
+    L' = k_z sum(s_i w_i^2) - (J_yy - J_xx)/J_zz p q + d_r,  r = L + j_z sum(s_i w_i)
+(equivalent to r' = k_z sum(s_i w_i^2) + j_z sum(s_i w_i') - ... + d_r)
+with W = sum s_i w_i, J_r = j_z J_zz (J_zz from the airframe file, else J_xx + J_yy).
+Measurements (sequential scalar updates, 5-sigma gate): gyro; specific force
+f = -C_d v_a|v_a|/m (+ thrust on z) + bias with the air velocity v_a = v_body - R^T wind; RPM.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+N_PARAM = 12
+N_EXTRA = N_PARAM + 3 + 2 + 3   # parameters, accel bias, wind, torque disturbance
+P_CR, P_WB, P_A, P_CT, P_BX, P_BY, P_KZ, P_JZ, P_CDX, P_CDY, P_CDZ, P_F = range(N_PARAM)
+GATE2 = 25.0        # specific force: squared normalised innovation above which it is skipped
+MIN_U2 = 1e-6       # floor of the thrust-curve radicand
+
+
+def layout(n: int) -> tuple[int, int, int, int, int]:
+    """Return (IP, IB, IV, ID, dim) for n rotors."""
+    ip = n + 3
+    return ip, ip + N_PARAM, ip + N_PARAM + 3, ip + N_PARAM + 5, n + 3 + N_EXTRA
+
+
+@njit(cache=True)
+def _sym_update(P: np.ndarray, Ph: np.ndarray, s: float) -> None:
+    """P -= Ph Ph^T / s (a scalar measurement's covariance update), in place."""
+    n = P.shape[0]
+    for i in range(n):
+        ki = Ph[i] / s
+        if ki == 0.0:
+            continue
+        for j in range(n):
+            P[i, j] -= ki * Ph[j]
+
+
+@njit(cache=True)
+def _scalar(x: np.ndarray, P: np.ndarray, hidx: np.ndarray, hval: np.ndarray, nh: int,
+            y: float, r: float, Ph: np.ndarray, gate: float) -> tuple[float, bool]:
+    """One scalar update with a sparse H (nh entries); return (innovation variance, used).
+
+    A sample whose squared normalised innovation exceeds `gate` is skipped (0: never).
+    """
+    n = P.shape[0]
+    for i in range(n):
+        acc = 0.0
+        for k in range(nh):
+            acc += P[i, hidx[k]] * hval[k]
+        Ph[i] = acc
+    s = r
+    for k in range(nh):
+        s += hval[k] * Ph[hidx[k]]
+    if s <= 0.0 or (gate > 0.0 and y * y > gate * s):
+        return s, False
+    for i in range(n):
+        x[i] += Ph[i] * y / s
+    _sym_update(P, Ph, s)
+    return s, True
+
+
+@njit(cache=True)
+def _sparse_propagate(P: np.ndarray, F: np.ndarray, fcols: np.ndarray, fcnt: np.ndarray,
+                      q: np.ndarray, tmp: np.ndarray) -> None:
+    """P <- F P F^T + diag(q), F the identity except its first len(fcnt) rows, whose non-zero
+    columns are fcols[i, :fcnt[i]]."""
+    n = P.shape[0]
+    nr = fcnt.shape[0]
+    tmp[:, :] = P
+    for i in range(nr):   # tmp = F P
+        for j in range(n):
+            acc = 0.0
+            for c in range(fcnt[i]):
+                k = fcols[i, c]
+                acc += F[i, k] * P[k, j]
+            tmp[i, j] = acc
+    P[:, :] = tmp
+    for i in range(nr):   # P = tmp F^T
+        for j in range(n):
+            acc = 0.0
+            for c in range(fcnt[i]):
+                k = fcols[i, c]
+                acc += tmp[j, k] * F[i, k]
+            P[j, i] = acc
+    for i in range(n):
+        P[i, i] += q[i]
+
+
+@njit(cache=True)
+def _values(x: np.ndarray, ip: int, nom: np.ndarray, islog: np.ndarray, th: np.ndarray,
+            dv: np.ndarray) -> None:
+    """Parameter values th and their derivatives dv with respect to the states, in place."""
+    for j in range(N_PARAM):
+        if islog[j]:
+            th[j] = nom[j] * math.exp(x[ip + j])
+            dv[j] = th[j]
+        else:
+            th[j] = nom[j] * x[ip + j]
+            dv[j] = nom[j]
+
+
+@njit(cache=True)
+def _structure(n: int, ip: int, idd: int) -> tuple[np.ndarray, np.ndarray]:
+    """Non-zero columns of the Jacobian's fast-state rows (rotor speeds, then p, q, r)."""
+    fcols = np.zeros((n + 3, n + 12), dtype=np.int64)
+    fcnt = np.zeros(n + 3, dtype=np.int64)
+    for i in range(n):
+        fcols[i, :5] = (i, ip + P_CR, ip + P_WB, ip + P_A, ip + P_F)
+        fcnt[i] = 5
+    extra = ((ip + P_CT, ip + P_BX, ip + P_JZ, idd, -1, -1, -1),
+             (ip + P_CT, ip + P_BY, ip + P_JZ, idd + 1, -1, -1, -1),
+             (ip + P_KZ, ip + P_JZ, ip + P_CR, ip + P_WB, ip + P_A, ip + P_F, idd + 2))
+    for a in range(3):
+        c = 0
+        for k in range(n + 3):
+            fcols[n + a, c] = k
+            c += 1
+        for k in extra[a]:
+            if k >= 0:
+                fcols[n + a, c] = k
+                c += 1
+        fcnt[n + a] = c
+    return fcols, fcnt
+
+
+@njit(cache=True)
+def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.ndarray,
+        consts: np.ndarray, sigma: np.ndarray, gyro: np.ndarray, acc: np.ndarray,
+        vb: np.ndarray, rot: np.ndarray, rpm: np.ndarray, tau: np.ndarray,
+        seg: np.ndarray, r_meas: np.ndarray, use: np.ndarray, bounds: np.ndarray,
+        islog: np.ndarray,
+        innov: np.ndarray, svar: np.ndarray, ckpt: np.ndarray, ck_x: np.ndarray,
+        ck_p: np.ndarray) -> tuple[float, int]:
+    """Run the filter over the segments; x, P hold the final state; return (log-lik, updates).
+
+    Args:
+        x, P, q: State, covariance and per-step process noise (diagonal), layout(n).
+        nom: Nominal parameter values (N_PARAM).
+        geo: Rotor table (n, 4): x_i, y_i [m], spin s_i (+1 CCW), thrust-axis z share.
+        consts: [dt, mass, J_zz from the file (0: J_xx + J_yy), reset var of w, reset var of
+            rates, hover command s_h].
+        sigma: Commands at the step times (already delayed), (K, n).
+        gyro, acc: (K, 3); vb: body velocity (K, 3); rot: body->NED rotations (K, 3, 3).
+        rpm: RPM samples mapped to steps (K, n), NaN where none; tau: their offset [s] (K,).
+        seg: (S, 2) step ranges [k0, k1) of the segments to run.
+        r_meas: Measurement variances: gyro (3), accel (3), RPM (1).
+        use: Which groups update: [gyro, accel, rpm].
+        bounds: (N_PARAM, 2) bounds of the parameter states (clipped after each update).
+        islog: Per parameter, True when its state is log(parameter / nominal) (positive
+            parameters: no bound is reached in practice), else parameter / nominal.
+        innov, svar: (K, 8) out: innovation and its predicted variance per channel
+            (gyro 3, accel 3, first RPM), NaN where not updated; innov[:, 7] the RPM
+            log-likelihood of the step (all rotors).
+        ckpt: Steps after which the parameters are recorded, increasing; ck_x, ck_p: out,
+            (len(ckpt), N_PARAM) multipliers and their variances there.
+    """
+    n = geo.shape[0]
+    ip = n + 3
+    ib = ip + N_PARAM
+    iv = ib + 3
+    idd = iv + 2
+    dim = x.shape[0]
+    dt, m, jzz_file, r_w0, r_p0 = consts[0], consts[1], consts[2], consts[3], consts[4]
+    s_h = consts[5]
+    F = np.zeros((dim, dim))
+    tmp = np.zeros((dim, dim))
+    fcols, fcnt = _structure(n, ip, idd)
+    Ph = np.zeros(dim)
+    hidx = np.zeros(dim, dtype=np.int64)
+    hval = np.zeros(dim)
+    dwp = np.zeros((n, 4))      # d w+_i / d (C_r, w_b, a, f) multipliers
+    wnew = np.zeros(n)
+    uu = np.zeros(n)
+    th = np.zeros(N_PARAM)
+    dv = np.zeros(N_PARAM)
+    ss = np.zeros(n)
+    loglik = 0.0
+    count = 0
+    c_next = 0
+    for s_i in range(seg.shape[0]):
+        k0, k1 = seg[s_i, 0], seg[s_i, 1]
+        # fresh fast states at each segment start: rotor speeds and rates from the measurements
+        for i in range(n):
+            if math.isfinite(rpm[k0, i]):
+                x[i] = rpm[k0, i]
+        for j in range(3):
+            x[n + j] = gyro[k0, j] if math.isfinite(gyro[k0, j]) else 0.0
+        _values(x, ip, nom, islog, th, dv)
+        for i in range(n):
+            x[n + 2] -= th[P_JZ] * geo[i, 2] * x[i]   # yaw momentum L = r - j_z sum(s_i w_i)
+        for i in range(n + 3):
+            for j in range(dim):
+                P[i, j] = 0.0
+                P[j, i] = 0.0
+        for i in range(n):
+            P[i, i] = r_w0
+        for j in range(3):
+            P[n + j, n + j] = r_p0
+        for k in range(k0, k1 - 1):
+            _values(x, ip, nom, islog, th, dv)
+            c_r, w_b, a, c_t = th[P_CR], th[P_WB], th[P_A], th[P_CT]
+            b_x, b_y, k_z, j_z = th[P_BX], th[P_BY], th[P_KZ], th[P_JZ]
+            f = x[ip + P_F]
+            u_h = math.sqrt(max(f * s_h * s_h + (1.0 - f) * s_h, MIN_U2))
+            du_h = (s_h * s_h - s_h) / (2.0 * u_h)
+            j_xx, j_yy = 1.0 / b_x, 1.0 / b_y
+            jzz = jzz_file if jzz_file > 0.0 else j_xx + j_yy
+            g_r = j_z * jzz      # J_r [kg m^2]
+            e = math.exp(-a * dt)
+            phi = 1.0 - e
+            p, qq, ell = x[n], x[n + 1], x[n + 2]
+            tx = 0.0
+            ty = 0.0
+            tz = 0.0
+            wsum = 0.0
+            for i in range(n):
+                sg = sigma[k, i]
+                g = f * sg * sg + (1.0 - f) * sg
+                u = math.sqrt(max(g, MIN_U2))
+                uu[i] = u
+                ss[i] = w_b + c_r * (u - u_h)
+                w = x[i]
+                err = ss[i] - w
+                wnew[i] = w + phi * err
+                dwp[i, 0] = phi * (u - u_h) * dv[P_CR]
+                dwp[i, 1] = phi * dv[P_WB]
+                dwp[i, 2] = dt * e * err * dv[P_A]
+                dwp[i, 3] = phi * c_r * ((sg * sg - sg) / (2.0 * u) - du_h)
+                w2 = w * w
+                tx -= geo[i, 1] * w2
+                ty += geo[i, 0] * w2
+                tz += geo[i, 2] * w2
+                wsum += geo[i, 2] * w
+            cx = jzz - j_yy
+            cy = j_xx - jzz
+            cz = (j_yy - j_xx) / jzz
+            r = ell + j_z * wsum   # body yaw rate from the yaw momentum state
+            ax = c_t * tx + g_r * qq * wsum - cx * qq * r
+            ay = c_t * ty - g_r * p * wsum - cy * r * p
+            pd = b_x * ax + x[idd]
+            qd = b_y * ay + x[idd + 1]
+            ld = k_z * tz - cz * p * qq + x[idd + 2]
+            # Jacobian rows of the fast states (the rest of F is the identity)
+            for i in range(n + 3):
+                for j in range(dim):
+                    F[i, j] = 0.0
+            for i in range(n):
+                F[i, i] = e
+                F[i, ip + P_CR] = dwp[i, 0]
+                F[i, ip + P_WB] = dwp[i, 1]
+                F[i, ip + P_A] = dwp[i, 2]
+                F[i, ip + P_F] = dwp[i, 3]
+                F[n, i] = dt * b_x * (-2.0 * c_t * geo[i, 1] * x[i] + g_r * qq * geo[i, 2])
+                F[n + 1, i] = dt * b_y * (2.0 * c_t * geo[i, 0] * x[i] - g_r * p * geo[i, 2])
+                F[n + 2, i] = dt * 2.0 * k_z * geo[i, 2] * x[i]
+            F[n, n] = 1.0
+            F[n, n + 1] = dt * b_x * (g_r * wsum - cx * r)
+            F[n, n + 2] = -dt * b_x * cx * qq
+            F[n, ip + P_CT] = dt * b_x * tx * dv[P_CT]
+            F[n, ip + P_BX] = dt * ax * dv[P_BX]
+            F[n, ip + P_JZ] = dt * b_x * jzz * qq * wsum * dv[P_JZ]
+            F[n, idd] = dt
+            F[n + 1, n + 1] = 1.0
+            F[n + 1, n] = dt * b_y * (-g_r * wsum - cy * r)
+            F[n + 1, n + 2] = -dt * b_y * cy * p
+            F[n + 1, ip + P_CT] = dt * b_y * ty * dv[P_CT]
+            F[n + 1, ip + P_BY] = dt * ay * dv[P_BY]
+            F[n + 1, ip + P_JZ] = -dt * b_y * jzz * p * wsum * dv[P_JZ]
+            F[n + 1, idd + 1] = dt
+            F[n + 2, n + 2] = 1.0
+            F[n + 2, n] = -dt * cz * qq
+            F[n + 2, n + 1] = -dt * cz * p
+            F[n + 2, ip + P_KZ] = dt * tz * dv[P_KZ]
+            F[n + 2, idd + 2] = dt
+            for i in range(n):
+                x[i] = wnew[i]
+            x[n] = p + dt * pd
+            x[n + 1] = qq + dt * qd
+            x[n + 2] = ell + dt * ld
+            _sparse_propagate(P, F, fcols, fcnt, q, tmp)
+            kk = k + 1
+            # gyro
+            if use[0]:
+                for j in range(3):
+                    z = gyro[kk, j]
+                    if not math.isfinite(z):
+                        continue
+                    hidx[0] = n + j
+                    hval[0] = 1.0
+                    h = x[n + j]
+                    nh = 1
+                    if j == 2:   # r = L + j_z sum(s_i w_i)
+                        _values(x, ip, nom, islog, th, dv)
+                        wsum = 0.0
+                        for i in range(n):
+                            wsum += geo[i, 2] * x[i]
+                            hidx[nh] = i
+                            hval[nh] = th[P_JZ] * geo[i, 2]
+                            nh += 1
+                        h += th[P_JZ] * wsum
+                        hidx[nh] = ip + P_JZ
+                        hval[nh] = wsum * dv[P_JZ]
+                        nh += 1
+                    y = z - h
+                    s, ok = _scalar(x, P, hidx, hval, nh, y, r_meas[j], Ph, 0.0)
+                    if ok:
+                        innov[kk, j] = y
+                        svar[kk, j] = s
+                        loglik -= 0.5 * (math.log(s) + y * y / s)
+                        count += 1
+            # specific force
+            if use[1] and math.isfinite(vb[kk, 0]):
+                for j in range(3):
+                    z = acc[kk, j]
+                    if not math.isfinite(z):
+                        continue
+                    _values(x, ip, nom, islog, th, dv)
+                    cd, c_t = th[P_CDX + j], th[P_CT]
+                    va = vb[kk, j] - (rot[kk, 0, j] * x[iv] + rot[kk, 1, j] * x[iv + 1])
+                    h = -cd * va * abs(va) / m + x[ib + j]
+                    nh = 0
+                    hidx[nh] = ip + P_CDX + j
+                    hval[nh] = -va * abs(va) / m * dv[P_CDX + j]
+                    nh += 1
+                    hidx[nh] = ib + j
+                    hval[nh] = 1.0
+                    nh += 1
+                    hidx[nh] = iv
+                    hval[nh] = 2.0 * cd * abs(va) * rot[kk, 0, j] / m
+                    nh += 1
+                    hidx[nh] = iv + 1
+                    hval[nh] = 2.0 * cd * abs(va) * rot[kk, 1, j] / m
+                    nh += 1
+                    if j == 2:
+                        thrust = 0.0
+                        for i in range(n):
+                            thrust += geo[i, 3] * x[i] * x[i]
+                            hidx[nh] = i
+                            hval[nh] = -2.0 * c_t * geo[i, 3] * x[i] / m
+                            nh += 1
+                        h -= c_t * thrust / m
+                        hidx[nh] = ip + P_CT
+                        hval[nh] = -thrust / m * dv[P_CT]
+                        nh += 1
+                    y = z - h
+                    s, ok = _scalar(x, P, hidx, hval, nh, y, r_meas[3 + j], Ph, GATE2)
+                    if ok:
+                        innov[kk, 3 + j] = y
+                        svar[kk, 3 + j] = s
+                        loglik -= 0.5 * (math.log(s) + y * y / s)
+                        count += 1
+            # rotor speeds, predicted tau [s] past the step along the motor dynamics
+            if use[2] and math.isfinite(rpm[kk, 0]):
+                _values(x, ip, nom, islog, th, dv)
+                a_now = th[P_A]
+                for i in range(n):
+                    z = rpm[kk, i]
+                    if not math.isfinite(z):
+                        continue
+                    h = x[i] + tau[kk] * a_now * (ss[i] - x[i])
+                    hidx[0] = i
+                    hval[0] = 1.0 - tau[kk] * a_now
+                    y = z - h
+                    s, ok = _scalar(x, P, hidx, hval, 1, y, r_meas[6], Ph, 0.0)
+                    if ok:
+                        if i == 0:
+                            innov[kk, 6] = y
+                            svar[kk, 6] = s
+                            innov[kk, 7] = 0.0
+                        innov[kk, 7] -= 0.5 * (math.log(s) + y * y / s)
+                        loglik -= 0.5 * (math.log(s) + y * y / s)
+                        count += 1
+            for j in range(N_PARAM):
+                v = x[ip + j]
+                if v < bounds[j, 0]:
+                    x[ip + j] = bounds[j, 0]
+                elif v > bounds[j, 1]:
+                    x[ip + j] = bounds[j, 1]
+            while c_next < ckpt.shape[0] and kk >= ckpt[c_next]:
+                for j in range(N_PARAM):
+                    ck_x[c_next, j] = x[ip + j]
+                    ck_p[c_next, j] = P[ip + j, ip + j]
+                c_next += 1
+    return loglik, count

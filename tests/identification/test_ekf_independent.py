@@ -1,0 +1,91 @@
+"""The independent EKF on synthetic closed-loop flights with known truth (id_synthetic.py).
+
+It recovers the parameters from physical priors alone (tolerances below: 1.5x the
+least-squares ones of test_synthetic_flights), reads nothing from least squares (a wrong LS
+result changes nothing), and gives its own verdicts: a hover-only flight leaves inertia, yaw
+and drag not identifiable with the posterior's reason; no RPM, nothing.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from identification import identify_airframe
+from identification.ekf import ekf_estimates
+from identification.ekf_setup import commands_at, white_noise_std
+from identification.estimate import estimated
+from identification.segments import masks
+from identification.signals import build_signals
+from tests.identification.id_synthetic import FX450, synthetic_flight
+
+EKF_TOL = {'C_r': 0.03, 'c_T': 0.045, 'c_M_over_J_zz': 0.075, 'T_m': 0.15, 'J_xx': 0.15,
+           'J_yy': 0.15}
+
+
+@pytest.fixture(scope='module')
+def flight():
+    return synthetic_flight(FX450, duration=60.0, seed=3, rpm_hz=100.0)
+
+
+def test_ekf_recovers_truth_from_priors(flight) -> None:
+    result = identify_airframe(flight, FX450.airframe(known=('J_zz',)), method='both')
+    ekf = result.ekf
+    assert ekf is not None
+    true = FX450.as_dict()
+    for name, tol in EKF_TOL.items():
+        est = ekf[name]
+        assert est.identifiable, f'{name}: {est.reason}'
+        assert est.method == 'ekf'
+        err = est.value - true[name]
+        assert abs(err) <= tol * true[name], f'{name}: {est.value:.5g} vs {true[name]:.5g}'
+        assert abs(err) <= 4 * est.stderr, f'{name}: {err:.3g} > 4 x {est.stderr:.3g}'
+    assert 'physical priors' in (ekf['c_T'].note or '')
+    assert ekf['c_M'].identifiable and ekf['c_M'].extra['provenance'] == 'combined'
+    assert not ekf['J_zz'].identifiable  # c_M not in the file
+    assert result.to_json()['parameters']['c_T']['ekf']['method'] == 'ekf'
+
+
+def test_ekf_reads_nothing_from_least_squares(flight) -> None:
+    frame = FX450.airframe(known=('J_zz',))
+    sig = build_signals(flight, 4)
+    m = masks(sig)
+    wrong = {k: estimated(k, 123.0, 1.0) for k in ('c_T', 'C_r', 'w_b', 'T_m', 'J_xx')}
+    a = ekf_estimates(sig, m, frame, None)
+    b = ekf_estimates(sig, m, frame, wrong, rpm_delay=0.05)
+    for name, est in a.items():
+        assert est.value == b[name].value and est.reason == b[name].reason, name
+
+
+def test_hover_only_verdicts_from_the_posterior() -> None:
+    log = synthetic_flight(FX450, duration=30.0, seed=2, hover_only=True)
+    ekf = identify_airframe(log, FX450.airframe(), method='ekf').parameters
+    for name in ('J_xx', 'J_yy', 'c_M_over_J_zz', 'C_d_x', 'C_d_y'):
+        assert not ekf[name].identifiable, f'{name}: {ekf[name].value}'
+        assert 'posterior std' in ekf[name].reason or 'bound' in ekf[name].reason
+    assert ekf['c_T'].identifiable  # hover alone gives m g = c_T sum w^2
+    assert ekf['c_T'].value == pytest.approx(FX450.c_T, rel=0.03)
+
+
+def test_without_rpm_nothing() -> None:
+    log = synthetic_flight(FX450, duration=30.0, seed=4, with_rpm=False)
+    ekf = identify_airframe(log, FX450.airframe(), method='both').ekf
+    assert ekf is not None
+    assert all(not e.identifiable and 'RPM' in e.reason for e in ekf.values())
+
+
+def test_white_noise_floor_of_a_spectrum() -> None:
+    rng = np.random.default_rng(1)
+    t = np.arange(20000) / 250.0
+    x = np.sin(2 * np.pi * 2.0 * t) + 0.01 * rng.standard_normal(len(t))
+    assert white_noise_std(x, 250.0) == pytest.approx(0.01, rel=0.1)
+
+
+def test_commands_enter_in_proportion_to_a_fractional_delay(flight) -> None:
+    sig = build_signals(flight, 4)
+    t = sig.t[100:110]
+    dt = 1.0 / sig.fs
+    held = commands_at(sig, t, 0.0, dt)
+    half = commands_at(sig, t, 0.5 * dt, dt)
+    whole = commands_at(sig, t, dt, dt)
+    assert np.allclose(half, 0.5 * (held + whole), atol=1e-12)
