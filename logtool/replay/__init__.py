@@ -5,7 +5,7 @@ from logtool.replay.engine import STACKS, ReplayConfigError, run_open_loop
 from logtool.replay.inputs import ReplayInputError, ReplayInputs
 from logtool.replay.metrics import nrmse, r2
 from logtool.replay.observers import UnexplainedTorque, unexplained_torque
-from logtool.replay.plant import RatePlant, identify_rate_plant
+from logtool.replay.plant import RatePlant
 from logtool.replay.result import AxisReplay, ReplayResult
 from logtool.replay.whatif import WhatIf, what_if
 from logtool.replay.whatif_results import what_if_result
@@ -22,7 +22,6 @@ __all__ = [
     'UnexplainedTorque',
     'WhatIf',
     'YawDisturbanceResult',
-    'identify_rate_plant',
     'nrmse',
     'r2',
     'run_closed_loop',

@@ -26,9 +26,16 @@ from logtool.errors import LogtoolError
 from logtool.model.flightlog import FlightLog
 from logtool.replay.inputs import ReplayInputs
 from logtool.replay.observers import applied_command, unexplained_torque
-from logtool.replay.plant import RatePlant, identify_rate_plant
+from logtool.replay.plant import RatePlant
 from logtool.replay.result import AxisReplay, ReplayResult
-from logtool.replay.whatif import KNOWN_HZ, _lowpass, bandwidth, in_air, tune, undetermined_axes
+from logtool.replay.whatif import (
+    KNOWN_HZ,
+    _lowpass,
+    bandwidth,
+    model_plant,
+    tune,
+    undetermined_axes,
+)
 
 RPY: Final = ('roll', 'pitch', 'yaw')
 Gains = Mapping[str, Any]
@@ -39,30 +46,34 @@ def _wrap(a: np.ndarray) -> np.ndarray:
 
 
 def log_plant(log: FlightLog, inputs: ReplayInputs) -> RatePlant | None:
-    """The rate-loop plant identified from the log on the inputs' time base, or None when an
-    axis is not determinable (logtool.replay.whatif.undetermined_axes)."""
+    """The log's rate-loop plant for setting a stack's gains: its tuning rate model
+    (logtool.replay.whatif.model_plant), an axis below the model's identifiability floor
+    with its fitted b where that is positive (`reasons` keeps why; the stack's metrics on it
+    are the what-if's, null there); None without a torque setpoint or a positive b per axis."""
     if not inputs.has('torque_setpoint'):
         return None
-    active, _ = in_air(log, inputs.t)
     try:
-        plant = identify_rate_plant(inputs.t, inputs['gyro'], inputs['torque_setpoint'],
-                                    active=active)
-    except ValueError:
+        plant = model_plant(log, fitted=True)
+    except LogtoolError:
         return None
-    return None if undetermined_axes(plant) else plant
+    return None if not np.all(np.isfinite(plant.b) & (plant.b > 0)) else plant
 
 
 def _applied(inputs: ReplayInputs, plant: RatePlant) -> np.ndarray:
     return applied_command(inputs.t, inputs['torque_setpoint'], plant)
 
 
-def _need_plant(log: FlightLog, inputs: ReplayInputs, stack: str) -> RatePlant:
+def _need_plant(log: FlightLog, inputs: ReplayInputs, stack: str,
+                notes: list[str]) -> RatePlant:
     plant = log_plant(log, inputs)
     if plant is None:
         msg = (f'{stack}: the rate loop is not identifiable from this log on every axis (needs '
                'the torque setpoint and in-air rates that determine b); give the documents\' '
                'gains in --gains')
         raise LogtoolError(msg)
+    for a, why in undetermined_axes(plant).items():
+        notes.append(f'{a}: gains set from the fitted b = {plant.b[RPY.index(a)]:.3g}, which '
+                     f'the log does not determine ({why}); indicative only')
     return plant
 
 
@@ -111,7 +122,7 @@ def replay_mcc(log: FlightLog, gains: Gains | None = None) -> ReplayResult:
         chans = [_mcc_table(g, a) for a in RPY]
         notes.append('gains from the gains file (000 Table 6 / given tables)')
     else:
-        plant = _need_plant(log, inputs, 'mcc')
+        plant = _need_plant(log, inputs, 'mcc', notes)
         applied = _applied(inputs, plant)
         wb = bandwidth(plant, dt)
         chans = [Mcc3.from_bandwidth(wb[j], wb[j] / 4, wb[j] / 2, float(plant.b[j]))
@@ -162,7 +173,7 @@ def replay_ladrc(log: FlightLog, gains: Gains | None = None, *,
         applied = None
         notes.append('b = 1/J from the given inertia, gains as given')
     else:
-        plant = _need_plant(log, inputs, 'ladrc')
+        plant = _need_plant(log, inputs, 'ladrc', notes)
         applied = _applied(inputs, plant)
         b = np.asarray(plant.b)
         wb = bandwidth(plant, dt)
@@ -214,7 +225,7 @@ def replay_indi(log: FlightLog, gains: Gains | None = None) -> ReplayResult:
         axes = {ax: AxisReplay(err[:, j], f'nu_{ax}') for j, ax in enumerate(RPY)}
         notes.append('ducted-fan vane law of 003 at the given fan speed')
         return ReplayResult(t, outputs, states, axes, 'indi', notes=tuple(notes))
-    plant = _need_plant(log, inputs, 'indi')
+    plant = _need_plant(log, inputs, 'indi', notes)
     wb = bandwidth(plant, dt)
     out = indi_multirotor_run(np.ascontiguousarray(inputs['gyro']),
                               np.ascontiguousarray(inputs['rate_setpoint']),
@@ -259,7 +270,7 @@ def replay_pid(log: FlightLog, gains: Gains | None = None) -> ReplayResult:
         packed = CascadeGains(VelocityGains(mass=1.0, f_max=20.0), rate).pack()
         notes.append('gains as given')
     else:
-        plant = _need_plant(log, inputs, 'pid')
+        plant = _need_plant(log, inputs, 'pid', notes)
         tuned = tune('pid', plant, inputs.dt)
         packed = tuned.gpid
         notes.append(tuned.rule)

@@ -9,12 +9,9 @@ u is the autopilot's normalised torque command (PX4 torque setpoint / ArduPilot 
 lag, delay [s] the pure delay, d [rad/s^2] everything the command does not explain (the
 observers' unexplained acceleration, logtool.replay.observers).
 
-`RatePlant.from_mapping` takes the per-axis numbers from any source and
-`RatePlant.from_rate_model` those of logtool.tuning's rate model; `identify_rate_plant` is the
-default fit: least squares of the band-passed gyro derivative on the lagged, delayed command over
-a (delay, tau) grid. It is the default because it is fast (~0.3 s against 2.5-6 s) and, measured
-on the what-if flights, the PX4 controller on it reproduces the logged rates at least as well
-(pyulog_sample_px4_events: R^2 0.20/0.23 against an unstable loop on the tuning model).
+The numbers come from the one rate-loop model of the project, logtool.tuning's `rate_model`
+(`RatePlant.from_rate_model`, what the what-if flights and the model stacks fly by default), or
+from any source through `RatePlant.from_mapping`.
 """
 
 from __future__ import annotations
@@ -28,9 +25,6 @@ import numpy as np
 from logtool._typing import Float1D, Float2D
 
 AXES: Final = ('roll', 'pitch', 'yaw')
-DELAYS_S: Final = np.arange(0.0, 0.0801, 0.004)       # grid of the pure delay [s]
-TAUS_S: Final = np.geomspace(0.008, 0.25, 16)         # grid of the actuator lag [s]
-HIGHPASS_HZ: Final = 1.0                              # slow disturbance removed below [Hz]
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,6 +38,7 @@ class RatePlant:
         r2: Fit quality of omega' per axis (None where not fitted), shape (3,).
         inertia: (J_x, J_y, J_z) [kg m^2] when known, for torques in N m.
         source: Where the numbers come from.
+        reasons: Per axis, why b is not determined (None where it is); None if not given.
     """
 
     b: Float1D
@@ -53,6 +48,7 @@ class RatePlant:
     r2: Float1D | None = None
     inertia: Float1D | None = None
     source: str = ''
+    reasons: tuple[str | None, ...] | None = None
 
     @classmethod
     def from_mapping(cls, m: Mapping[str, Any], *, source: str = 'given') -> RatePlant:
@@ -72,30 +68,33 @@ class RatePlant:
                    None if inertia is None else np.asarray(inertia, dtype=np.float64), source)
 
     @classmethod
-    def from_rate_model(cls, model: Any, fallback: RatePlant | None = None) -> RatePlant:
-        """Build from logtool.tuning's RateModel (`rate_model(log)`): its identifiable axes,
-        `fallback`'s for the others.
+    def from_rate_model(cls, model: Any, *, inertia: Float1D | None = None,
+                        fitted: bool = False) -> RatePlant:
+        """Build from logtool.tuning's RateModel (`rate_model(log)` / `tuning_model(log)`).
 
-        Raises:
-            ValueError: An axis is not identifiable there and there is no fallback.
+        An axis the model does not identify gets its reason in `reasons` and b = NaN (with
+        `fitted`, the fitted b where there is one); its delay and lag are the fit's where
+        finite, else 20 ms and 0.
         """
         vals = {k: np.zeros(3) for k in ('b', 'delay', 'tau')}
         r2 = np.full(3, np.nan)
+        reasons: list[str | None] = []
+
+        def num(v: float | None, default: float) -> float:
+            return float(v) if v is not None and np.isfinite(v) else default
+
         for j, a in enumerate(AXES):
             ax = model.axes[a]
-            if ax.identifiable and ax.b is not None:
-                vals['b'][j], vals['delay'][j] = ax.b, ax.delay_s or 0.0
-                vals['tau'][j], r2[j] = ax.tau_s or 0.0, ax.r2 if ax.r2 is not None else np.nan
-            elif fallback is not None:
-                vals['b'][j], vals['delay'][j] = fallback.b[j], fallback.delay[j]
-                vals['tau'][j] = fallback.tau[j]
-            else:
-                msg = f'{a}: not identifiable ({ax.reason})'
-                raise ValueError(msg)
+            ok = bool(ax.identifiable and ax.b is not None)
+            vals['b'][j] = float(ax.b) if ok or (fitted and ax.b is not None) else np.nan
+            vals['delay'][j] = num(ax.delay_s, 0.02)
+            vals['tau'][j] = num(ax.tau_s, 0.0)
+            r2[j] = num(ax.r2, np.nan)
+            reasons.append(None if ok else (ax.reason or 'not identifiable'))
         return cls(vals['b'], vals['delay'], vals['tau'], 1.0, r2,
-                   None if fallback is None else fallback.inertia,
-                   'logtool.tuning rate model' + ('' if fallback is None else
-                                                  f', else {fallback.source}'))
+                   None if inertia is None else np.asarray(inertia, np.float64),
+                   f'logtool.tuning rate model ({model.command_source}; gyro at '
+                   f'{model.rate_hz:.0f} Hz)', tuple(reasons))
 
     @property
     def lag(self) -> Float1D:
@@ -104,8 +103,11 @@ class RatePlant:
 
     def as_table(self) -> dict[str, dict[str, float | None]]:
         """Per-axis numbers for JSON: b [rad/s^2/unit], delay_s, tau_s, r2."""
-        return {a: {'b': float(self.b[j]), 'delay_s': float(self.delay[j]),
-                    'tau_s': float(self.tau[j]),
+        def num(v: float) -> float | None:
+            return float(v) if np.isfinite(v) else None
+
+        return {a: {'b': num(self.b[j]), 'delay_s': num(self.delay[j]),
+                    'tau_s': num(self.tau[j]),
                     'r2': None if self.r2 is None or not np.isfinite(self.r2[j])
                     else float(self.r2[j])} for j, a in enumerate(AXES)}
 
@@ -122,70 +124,3 @@ def lag_delay(u: Float2D, dt: float, delay: Float1D, tau: Float1D) -> Float2D:
         a = float(np.exp(-dt / float(tau[j]))) if tau[j] > 0 else 0.0
         out[:, j] = lfilter([1.0 - a], [1.0, -a], shifted, zi=[a * shifted[0]])[0]
     return out
-
-
-def _fit_axis(wdot: Float1D, u: Float1D, dt: float,
-              mask: np.ndarray) -> tuple[float, float, float, float]:
-    """Best (b, delay, tau, r2) of wdot = b lag(delay(u)) + c over the grid."""
-    from scipy.signal import lfilter
-
-    best = (np.nan, 0.0, float(TAUS_S[0]), -np.inf)
-    y = wdot[mask]
-    ss = float(np.sum((y - y.mean()) ** 2))
-    if ss <= 0 or mask.sum() < 20:
-        return best
-    for k in sorted({round(d / dt) for d in DELAYS_S}):
-        shifted = np.concatenate([np.full(k, u[0]), u[:len(u) - k]]) if k else u
-        for tau in TAUS_S:
-            a = float(np.exp(-dt / tau))
-            x = lfilter([1.0 - a], [1.0, -a], shifted, zi=[a * shifted[0]])[0][mask]
-            xc = x - x.mean()
-            den = float(xc @ xc)
-            if den <= 0:
-                continue
-            b = float(xc @ (y - y.mean())) / den
-            r2 = 1.0 - float(np.sum((y - y.mean() - b * xc) ** 2)) / ss
-            if r2 > best[3] + 1e-9:
-                best = (b, k * dt, float(tau), r2)
-    return best
-
-
-def identify_rate_plant(t: Float1D, gyro: Float2D, u: Float2D, *,
-                        active: np.ndarray | None = None,
-                        inertia: Float1D | None = None) -> RatePlant:
-    """Fit b, delay and tau per axis from logged rates gyro [rad/s] and commands u (n, 3).
-
-    The gyro derivative is the central difference on the (median-period) sample grid, and both
-    it and u are band-passed identically (HIGHPASS_HZ to 0.3 of Nyquist, zero phase) so that
-    neither gyro noise nor the slow disturbance biases b. Only `active` (in-air) samples enter
-    the fit.
-
-    Raises:
-        ValueError: Fewer than 20 usable samples.
-    """
-    from scipy.signal import butter, filtfilt
-
-    t = np.asarray(t, dtype=np.float64)
-    dt = float(np.median(np.diff(t)))
-    grid = t[0] + np.arange(int((t[-1] - t[0]) / dt) + 1) * dt
-    w = np.column_stack([np.interp(grid, t, gyro[:, j]) for j in range(3)])
-    uu = np.column_stack([np.interp(grid, t, u[:, j]) for j in range(3)])
-    mask = (np.ones(len(grid), bool) if active is None
-            else np.interp(grid, t, np.asarray(active, float)) > 0.5)
-    if mask.sum() < 20:
-        msg = 'fewer than 20 in-air samples to identify the rate loop from'
-        raise ValueError(msg)
-    wdot = np.gradient(w, dt, axis=0)
-    # band-pass both sides alike: the low-pass keeps gyro noise from biasing b, the high-pass
-    # removes the slow disturbance (trim, wind) that the command does not explain
-    bb, aa = butter(2, [min(HIGHPASS_HZ * 2 * dt, 0.1), 0.3], btype='bandpass')
-    wdot_f = filtfilt(bb, aa, wdot, axis=0)
-    u_f = filtfilt(bb, aa, uu, axis=0)
-    fits = [_fit_axis(wdot_f[:, j], u_f[:, j], dt, mask) for j in range(3)]
-    b = np.array([f[0] for f in fits])
-    return RatePlant(b, np.array([f[1] for f in fits]), np.array([f[2] for f in fits]), 1.0,
-                     np.array([f[3] for f in fits]),
-                     None if inertia is None else np.asarray(inertia, np.float64),
-                     'least squares of the gyro derivative on the lagged, delayed command '
-                     f'(delay grid {DELAYS_S[-1] * 1e3:.0f} ms, tau grid '
-                     f'{TAUS_S[0] * 1e3:.0f}-{TAUS_S[-1] * 1e3:.0f} ms)')

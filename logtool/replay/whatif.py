@@ -1,7 +1,8 @@
 """What-if flights: every stack flown closed loop on the rate-loop plant identified from the log,
 tracking the logged rate setpoint, with the reconstructed disturbance injected.
 
-Plant: logtool.replay.plant (b, delay, tau per axis). Disturbance: the CFO's unexplained
+Plant: the tuning rate model of the log (logtool.tuning.plan.tuning_model, b, delay, tau per
+axis, as logtool.replay.plant.RatePlant). Disturbance: the CFO's unexplained
 acceleration of logtool.replay.observers, injected as d(t) [rad/s^2]. Kernel:
 logtool.control.rate_loop.fly_rate_loop (the one rate-loop kernel, also the tuning
 validation's). Gains per stack, from the plant by the design documents' rules (`tune`), with
@@ -60,7 +61,7 @@ from logtool.model.flightlog import FlightLog
 from logtool.replay.inputs import ReplayInputs
 from logtool.replay.metrics import none_if_nan, r2
 from logtool.replay.observers import UnexplainedTorque, unexplained_torque
-from logtool.replay.plant import AXES, RatePlant, identify_rate_plant
+from logtool.replay.plant import AXES, RatePlant
 
 KINDS: Final = {'px4': KIND_PX4, 'ardupilot': KIND_AP, 'pid': KIND_PID, 'mcc': KIND_MCC,
                 'ladrc': KIND_LADRC, 'mc-ladrc': KIND_MCLADRC, 'indi': KIND_INDI}
@@ -107,12 +108,15 @@ class WhatIf:
 
 
 def undetermined_axes(plant: RatePlant) -> dict[str, str]:
-    """Axes whose b the log does not determine (b not > 0, or fit R^2 below R2_FLOOR)."""
+    """Axes whose b the log does not determine (the model's reason, b not > 0, or fit R^2
+    below R2_FLOOR)."""
     out = {}
     for j, a in enumerate(AXES):
         b = float(plant.b[j])
         fit = None if plant.r2 is None else float(plant.r2[j])
-        if not (np.isfinite(b) and b > 0):
+        if plant.reasons is not None and plant.reasons[j] is not None:
+            out[a] = plant.reasons[j]
+        elif not (np.isfinite(b) and b > 0):
             out[a] = f'effectiveness b = {b:.3g}'
         elif fit is not None and not fit >= R2_FLOOR:
             out[a] = f'fit R^2 {fit:.3f} < {R2_FLOOR}'
@@ -220,6 +224,23 @@ def _axis_metrics(err: Float2D, u: Float2D, u_app: Float2D, sat: np.ndarray, act
     return out
 
 
+def model_plant(log: FlightLog, inertia: Float1D | None = None, *,
+                fitted: bool = False) -> RatePlant:
+    """The log's rate-loop plant: its tuning rate model (computed once per log); `fitted`
+    keeps the fitted b of axes the model does not identify (RatePlant.from_rate_model).
+
+    Raises:
+        LogtoolError: The log lacks the gyro or any torque command.
+    """
+    from logtool.tuning.data import TuningDataError
+    from logtool.tuning.plan import tuning_model
+
+    try:
+        return RatePlant.from_rate_model(tuning_model(log), inertia=inertia, fitted=fitted)
+    except TuningDataError as err:
+        raise LogtoolError(f'rate loop not identifiable: {err}') from None
+
+
 def _autopilot(log: FlightLog, inputs: ReplayInputs) -> tuple[str | None, Any, str]:
     ap = inputs.autopilot
     params = inputs.parameters
@@ -294,15 +315,7 @@ def what_if(log: FlightLog, stacks: Sequence[str] | None = None, *,
     active, act_src = in_air(log, t)
     notes = [f'metrics over {act_src} ({active.sum() * dt:.1f} s)']
     if plant is None:
-        native = ReplayInputs.from_log(log, ('rate_setpoint', 'torque_setpoint'))
-        keep = (native.t >= t[0]) & (native.t <= t[-1])
-        act_native, _ = in_air(log, native.t[keep])
-        try:
-            plant = identify_rate_plant(native.t[keep], native['gyro'][keep],
-                                        native['torque_setpoint'][keep], active=act_native,
-                                        inertia=inertia)
-        except ValueError as err:
-            raise LogtoolError(f'rate loop not identifiable: {err}') from None
+        plant = model_plant(log, inertia)
     bad = undetermined_axes(plant)
     if len(bad) == 3:
         msg = f'rate loop not identifiable on any axis: {"; ".join(bad.values())}'

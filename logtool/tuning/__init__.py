@@ -8,7 +8,7 @@ parameters, written by `logtool.tuning.params_file`; `tuning_plan(log)` does all
 
 from logtool.tuning.closed_loop import LoopController, PlantParams, fly
 from logtool.tuning.data import RateData, TuningDataError, rate_data
-from logtool.tuning.plan import TuningPlan, tuning_plan
+from logtool.tuning.plan import TuningPlan, tuning_model, tuning_plan
 from logtool.tuning.plant import AxisModel, RateModel, ThrustModel, rate_model
 from logtool.tuning.recommend import Proposal, Recommendation, recommend
 from logtool.tuning.validate import simulate_log, validate_closed_loop
@@ -29,6 +29,7 @@ __all__ = [
     'rate_model',
     'recommend',
     'simulate_log',
+    'tuning_model',
     'tuning_plan',
     'validate_closed_loop',
 ]

@@ -1,13 +1,13 @@
 """Fit of one rate-loop axis: dw/dt = b * lag(u)(t - delay) + bias (equation error).
 
-The command u (dimensionless torque) is taken as continuous (linear between its samples) on a
-1 kHz grid, passed through the first-order lag tau [s] and delayed by `delay` [s]; the regressor
-of each gyro interval [t_k, t_k+1] is its mean over the interval, so the regression
-(w_k+1 - w_k) / dt_k = b x_k + bias is exact for the model at any gyro rate (logs faster than
-2 FIT_MAX_HZ are fitted on windows of several gyro intervals, the same model).
+The command u (dimensionless torque) is taken as continuous (linear between its samples),
+passed through the first-order lag tau [s] (solved exactly, piece by piece) and delayed by
+`delay` [s]; the regressor of each gyro interval [t_k, t_k+1] is its mean over the interval
+(an exact integral), so the regression
+(w_k+1 - w_k) / dt_k = b x_k + bias is exact for the model at any gyro rate.
 
 Start: the (tau, delay) grid minimising the band-weighted equation error. On more than
-GRID_MAX_SAMPLES used samples it is searched in the frequency domain: Welch sums S_uu, S_uy,
+GRID_MAX_SAMPLES samples it is searched in the frequency domain: Welch sums S_uu, S_uy,
 S_yy over whole in-use windows (uniform grid at the gyro rate) and the regressor's exact
 discrete transfer function from its impulse response, so no column is filtered per grid
 point; on fewer samples the time-domain grid (every column filtered) is cheap and is used.
@@ -33,17 +33,15 @@ from scipy import signal
 
 from logtool._typing import Float1D
 
-FINE_HZ = 1000.0
 DELAYS_S = np.arange(0.0, 0.1501, 0.0025)
 TAUS_S = np.concatenate([[0.0], np.geomspace(0.004, 0.25, 24)])
-MIN_TAU_S = 2.0 / FINE_HZ      # below this the lag is not separable from the delay
+MIN_TAU_S = 0.002              # below this [s] the lag is not separable from the delay
 HIGHPASS_HZ = 2.0              # design choice: disturbances taken to lie below this
 LOWPASS_HZ = 20.0              # design choice: the rate-loop band ends here (or at 0.4 fs)
 EDGE_S = 0.5                   # samples this close to an unused interval are left out
 SPECTRUM_S = 4.0               # Welch window of the (tau, delay) search [s]
-FIT_MAX_HZ = 100.0             # faster gyro logs are fitted on windows of several samples
 GN_STEPS = 8                   # Gauss-Newton steps from the spectral start
-GRID_MAX_SAMPLES = 2000        # up to this many used samples: the time-domain grid (cheap)
+GRID_MAX_SAMPLES = 1000        # up to this many samples: the time-domain grid (cheap)
 MIN_WINDOW = 32                # fewest samples in a window (else the time-domain grid)
 
 
@@ -65,63 +63,86 @@ class AxisFit:
 
 
 @njit(cache=True)
-def _lag_integral(uf: np.ndarray, a: float, dtf: float) -> np.ndarray:
-    """Running integral [unit s] of the first-order lag of uf (pole a, started at uf[0])."""
-    out = np.empty(uf.shape[0])
-    out[0] = 0.0
-    y = uf[0]
-    for i in range(1, uf.shape[0]):
-        prev = y
-        y = a * y + (1.0 - a) * uf[i]
-        out[i] = out[i - 1] + 0.5 * (y + prev) * dtf
+def _lag_cumulative(tk: np.ndarray, uk: np.ndarray, tau: float, q: np.ndarray) -> np.ndarray:
+    """Integral [unit s] from tk[0] to each q (ascending) of v = lag_tau(u), exactly.
+
+    u is linear between its samples (tk, uk) and constant outside them; v starts at uk[0] in
+    steady state and solves tau v' = u - v (tau = 0: v = u). On an interval of length h with
+    slope g, v(s) = u(s) - tau g + A exp(-s / tau), A = v_0 - u_0 + tau g.
+    """
+    n, m = tk.shape[0], q.shape[0]
+    out = np.empty(m)
+    v, c, i, j = uk[0], 0.0, 0, 0
+    h_last, e_last, s_last, es_last = -1.0, 0.0, -1.0, 0.0     # exp() reused on even steps
+    while j < m and q[j] < tk[0]:
+        out[j] = (q[j] - tk[0]) * uk[0]
+        j += 1
+    while j < m:
+        while i < n - 1 and q[j] >= tk[i + 1]:
+            h = tk[i + 1] - tk[i]
+            if h > 0:
+                g = (uk[i + 1] - uk[i]) / h
+                if tau > 0:
+                    if abs(h - h_last) > 1e-12:
+                        h_last, e_last = h, np.exp(-h / tau)
+                    a = v - uk[i] + tau * g
+                    c += uk[i] * h + 0.5 * g * h * h - tau * g * h + a * tau * (1.0 - e_last)
+                    v = uk[i + 1] - tau * g + a * e_last
+                else:
+                    c += 0.5 * (uk[i] + uk[i + 1]) * h
+                    v = uk[i + 1]
+            i += 1
+        s = q[j] - tk[i]
+        g = (uk[i + 1] - uk[i]) / (tk[i + 1] - tk[i]) if i < n - 1 else 0.0
+        part = uk[i] * s + 0.5 * g * s * s
+        if tau > 0:
+            if abs(s - s_last) > 1e-12:
+                s_last, es_last = s, np.exp(-s / tau)
+            a = v - uk[i] + tau * g
+            part += -tau * g * s + a * tau * (1.0 - es_last)
+        out[j] = c + part
+        j += 1
     return out
 
 
 class _Regressor:
-    """Interval means of lag(u)(t - d) at the gyro times, for any (tau, d)."""
+    """Interval means of lag(u)(t - d) at the gyro times, for any (tau, d) (exact)."""
 
-    def __init__(self, t: Float1D, u: Float1D, t_u: Float1D | None = None) -> None:
-        """t: the times the regressor is wanted at [s]; u at t_u (default t)."""
-        self.t = t
-        self.dtf = 1.0 / FINE_HZ
-        self.tf = np.arange(t[0] - DELAYS_S[-1] - 0.25, t[-1] + self.dtf, self.dtf)
-        self.uf = np.interp(self.tf, t if t_u is None else t_u, u)
-        self._cache: dict[float, np.ndarray] = {}
-
-    def cumulative(self, tau: float) -> np.ndarray:
-        """Integral of lag_tau(u) on the fine grid (cached per tau)."""
-        key = round(tau, 6)
-        if key not in self._cache:
-            a = float(np.exp(-self.dtf / tau)) if tau >= 1e-6 else 0.0
-            if len(self._cache) > 16:
-                self._cache.clear()
-            self._cache[key] = _lag_integral(self.uf, a, self.dtf)
-        return self._cache[key]
+    def __init__(self, t: Float1D, u: Float1D) -> None:
+        self.t = np.ascontiguousarray(t, np.float64)
+        self.u = np.ascontiguousarray(u, np.float64)
 
     def x(self, tau: float, delays: np.ndarray, m: int = 1) -> np.ndarray:
         """Regressor (n - m, len(delays)): means over the windows [t_k, t_k+m]."""
-        c = self.cumulative(tau)
-        q = np.interp((self.t[:, None] - delays[None, :]).ravel(), self.tf, c)
-        q = q.reshape(len(self.t), len(delays))
-        with np.errstate(invalid='ignore', divide='ignore'):  # repeated stamps: NaN, not fitted
-            return (q[m:] - q[:-m]) / (self.t[m:] - self.t[:-m])[:, None]
+        tau = float(tau) if tau >= 1e-6 else 0.0
+        out = np.empty((len(self.t) - m, len(delays)))
+        span = self.t[m:] - self.t[:-m]
+        for j, d in enumerate(np.asarray(delays, np.float64)):
+            c = _lag_cumulative(self.t, self.u, tau, self.t - float(d))
+            with np.errstate(invalid='ignore', divide='ignore'):  # repeated stamps: NaN
+                out[:, j] = (c[m:] - c[:-m]) / span
+        return out
 
 
 def newey_west(jac: np.ndarray, resid: np.ndarray, lags: int) -> np.ndarray:
     """HAC covariance of least-squares parameters: (J'J)^-1 S (J'J)^-1, Bartlett kernel.
 
-    The score autocovariances up to `lags` come from one FFT (linear, not circular: padded).
+    Beyond 64 lags the score autocovariances come from one FFT (linear: padded).
     """
-    from scipy.fft import irfft, next_fast_len, rfft
-
     g = jac * resid[:, None]
     n = g.shape[0]
     lags = int(min(lags, n - 1))
-    nfft = next_fast_len(n + lags + 1, real=True)
-    f = rfft(g, nfft, axis=0)
-    # c[l, i, j] = sum_k g[k + l, i] g[k, j]
-    c = irfft(f[:, :, None] * np.conj(f[:, None, :]), nfft, axis=0)[:lags + 1]
     w = 1.0 - np.arange(1, lags + 1) / (lags + 1.0)
+    if lags <= 64:
+        gt = np.ascontiguousarray(g.T)
+        c = np.stack([gt[:, lag:] @ gt[:, :n - lag].T for lag in range(lags + 1)])
+    else:
+        from scipy.fft import irfft, next_fast_len, rfft
+
+        nfft = next_fast_len(n + lags + 1, real=True)
+        f = rfft(g, nfft, axis=0)
+        # c[l, i, j] = sum_k g[k + l, i] g[k, j]
+        c = irfft(f[:, :, None] * np.conj(f[:, None, :]), nfft, axis=0)[:lags + 1]
     s = c[0] + np.einsum('l,lij->ij', w, c[1:] + np.transpose(c[1:], (0, 2, 1)))
     inv = np.linalg.pinv(jac.T @ jac)
     return inv @ s @ inv
@@ -159,16 +180,15 @@ def _impulse_spectra(taus: np.ndarray, delays: np.ndarray, rate: float, nper: in
     x_k on a uniform grid at `rate` (linear interpolation, lag, delay, interval mean), at the
     Welch bins of an nper-sample window, from its impulse response."""
     pre = 2
-    n_imp = int(np.ceil((delays.max() + 8.0 * max(taus.max(), 0.0)) * rate)) + 2 * pre + 2
-    t_imp = (np.arange(n_imp) - pre) / rate
-    u_imp = np.zeros(n_imp)
-    u_imp[pre] = 1.0
-    reg = _Regressor(t_imp, u_imp)
-    q = -(-n_imp // nper)
     phase = np.exp(2j * np.pi * bins * pre / nper)        # the impulse sits at index `pre`
     out = np.empty((len(taus), len(delays), len(bins)), complex)
     for i, tau in enumerate(taus):
-        h = reg.x(float(tau), delays)                      # (n_imp - 1, n_d)
+        n_imp = int(np.ceil((delays.max() + 8.0 * max(float(tau), 0.0)) * rate)) + 2 * pre + 2
+        t_imp = (np.arange(n_imp) - pre) / rate
+        u_imp = np.zeros(n_imp)
+        u_imp[pre] = 1.0
+        h = _Regressor(t_imp, u_imp).x(float(tau), delays)      # (n_imp - 1, n_d)
+        q = -(-n_imp // nper)
         out[i] = (np.fft.rfft(h, q * nper, axis=0)[q * bins] * phase[:, None]).T
     return out
 
@@ -302,18 +322,10 @@ def fit_axis(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray) -> AxisFit | No
     if ok.sum() < 50 or not (np.all(np.isfinite(w)) and np.all(np.isfinite(u))):
         return None
     u_std = float(np.std(_highpass(u, rate)))
-    t_u = t
-    start = _spectral_start(t, w, u, ok, rate) if ok.sum() > GRID_MAX_SAMPLES else None
-    m = max(1, int(rate // FIT_MAX_HZ))
-    if m > 1:       # windows of m gyro intervals: the same model, at <= 2 FIT_MAX_HZ
-        k = (len(ok) // m) * m
-        ok = ok[:k].reshape(-1, m).all(axis=1)
-        t, w = t[:k + 1:m], w[:k + 1:m]
-        dt = np.diff(t)
-        rate /= m
+    start = _spectral_start(t, w, u, ok, rate) if len(t) > GRID_MAX_SAMPLES else None
     y_raw = np.diff(w) / np.where(dt > 0, dt, 1.0)
     y = _highpass(y_raw, rate)[ok]
-    reg = _Regressor(t, u, t_u)
+    reg = _Regressor(t, u)
     tau, d = start if start is not None else _time_grid_start(t, y, reg, ok, rate)
     with_tau = tau >= MIN_TAU_S
     tau = tau if with_tau else 0.0

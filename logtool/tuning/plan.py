@@ -1,7 +1,8 @@
 """One tuning pass over a flight: rate model -> closed-loop validation -> recommendations.
 
 `tuning_plan(log, peaks)` computes the three once per FlightLog (the report's noise and
-controller sections and `logtool tune` share it).
+controller sections and `logtool tune` share it); `tuning_model(log)` is its rate model alone,
+also computed once per FlightLog (the what-if flights and the replay model stacks fly it).
 """
 
 from __future__ import annotations
@@ -36,6 +37,26 @@ class TuningPlan:
 
 
 _CACHE: list[tuple[FlightLog, TuningPlan]] = []
+_MODELS: list[tuple[FlightLog, RateModel | str]] = []
+
+
+def tuning_model(log: FlightLog) -> RateModel:
+    """The rate model of `log` (`rate_model`, cached per log object).
+
+    Raises:
+        TuningDataError: The log lacks the gyro or any torque command.
+    """
+    model = next((m for cached, m in _MODELS if cached is log), None)
+    if model is None:
+        try:
+            model = rate_model(log)
+        except TuningDataError as err:
+            model = str(err)
+        _MODELS.append((log, model))
+        del _MODELS[:-4]
+    if isinstance(model, str):
+        raise TuningDataError(model)
+    return model
 
 
 def tuning_plan(log: FlightLog, peaks: Sequence[Mapping[str, float]] | None = None
@@ -45,7 +66,7 @@ def tuning_plan(log: FlightLog, peaks: Sequence[Mapping[str, float]] | None = No
         if cached is log:
             return plan
     try:
-        model = rate_model(log)
+        model = tuning_model(log)
     except TuningDataError as err:
         plan = TuningPlan(None, None, None, str(err))
     else:
