@@ -1,6 +1,7 @@
 """Report speed: a 10-minute simulated flight through `logtool report`, in process, warm.
 
 Usage: python bench/bench_report.py [--minutes M] [--keep DIR] [--no-profile] [--json OUT]
+       [--pstats FILE]
 Simulates the identification manoeuvre on the fx450 fixture airframe with logtool.sim (as
 bench_identify does), writes it as ULog with the owner's airframe file (mass and rotors only),
 then runs `logtool report LOG --airframe A.toml --json --md -q` in this process: a first run
@@ -146,6 +147,8 @@ def main() -> int:
                         help='Folder to keep (and reuse) the simulated log in.')
     parser.add_argument('--no-profile', action='store_true')
     parser.add_argument('--json', type=Path, default=None)
+    parser.add_argument('--pstats', type=Path, default=None,
+                        help='Also save the profile (pstats file) here.')
     args = parser.parse_args()
     if hasattr(os, 'sched_setaffinity'):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
@@ -176,6 +179,8 @@ def main() -> int:
             prof.disable()
             prof_cpu = time.process_time() - c0
             stats = pstats.Stats(prof)
+            if args.pstats:
+                stats.dump_stats(args.pstats)
             rows, top = stage_table(stats), top_functions(stats)
     print(f'{args.minutes:g}-minute simulated log ({size:.1f} MiB, simulated in {t_sim:.1f} s); '
           f'report: first run {first[0]:.2f} s wall / {first[1]:.2f} s CPU, warm '

@@ -12,7 +12,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from logtool.model import FlightLog
-from logtool.model.intervals import runs
 
 
 @dataclass(frozen=True, slots=True)
@@ -54,11 +53,16 @@ def in_air(log: FlightLog, t: np.ndarray) -> np.ndarray:
     return log.phases.analysis_mask(np.asarray(t, dtype=np.float64))
 
 
-def segments(mask: np.ndarray, min_len: int) -> list[slice]:
-    """Contiguous True runs of a sample mask at least `min_len` samples long, as slices."""
-    idx = np.arange(len(mask), dtype=np.float64)
-    return [slice(int(a), int(b)) for a, b in runs(idx, mask, float(len(mask)))
-            if b - a >= min_len]
+def missing_channels(log: FlightLog, what: str) -> str:
+    """A section's missing line: `what` (e.g. 'no gyro channel'), or on a table whose columns
+    are not mapped to channels, that and how to give the mapping."""
+    from logtool.analysis.context import unmapped
+
+    why = unmapped(log)
+    if why is None:
+        return what
+    return (f'{why}: give the channel mapping with --mapping FILE (a TOML that maps the '
+            'table\'s columns to logtool\'s channels) to analyse it')
 
 
 def shade(ax: object, log: FlightLog, *, armed: bool = False) -> None:

@@ -1,5 +1,7 @@
-"""Assemble a TuningReport from a FlightLog: the flight analysis (logtool.analysis) computed once,
-then one section builder per stage rendering it; the findings summary opens the report."""
+"""Assemble a TuningReport from a FlightLog: the flight analysis (logtool.analysis: phases,
+detectors, identification, noise spectra, controller settings, replays and what-if flights)
+computed once, then one section builder per stage rendering it; the findings summary opens the
+report."""
 
 from __future__ import annotations
 
@@ -28,8 +30,6 @@ Progress = Callable[[str], None]
 STAGES: tuple[tuple[str, SectionBuilder], ...] = (
     ('Flight summary', summary.build),
     ('Tracking', tracking.build),
-    ('Noise and vibration', noise.build),
-    ('Actuators', actuators.build),
 )
 # Section findings whose subject a detector of logtool.analysis now owns (with its own rule,
 # the in-air data and the real output range): the section's older version is dropped.
@@ -67,9 +67,14 @@ def build_report(log: FlightLog, *, airframe: Path | None = None, mass: float | 
             if progress:
                 progress(name)
             add(stage(log))
+        if progress:
+            progress('Rendering')
+        add(noise.build(log, analysis.spectra, analysis.controller))
+        add(actuators.build(log))
         add(identification.build(log, analysis.frame, analysis.identification,
                                  analysis.frame_why))
-        sections.append(controller.build(log, analysis.model, analysis.model_sources))
+        sections.append(controller.build(log, analysis.model, analysis.model_sources,
+                                         analysis.controller))
         add(replay.build(log, analysis.model, runs=analysis.replay))
     analysis = analysis.with_findings(from_sections(found))
     keys = {s.key for s in sections}

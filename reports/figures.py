@@ -34,7 +34,8 @@ STYLE = {
     'agg.path.chunksize': 10000,
 }
 COLORS = ('#1f77b4', '#d62728', '#2ca02c', '#ff7f0e', '#9467bd', '#8c564b', '#e377c2', '#7f7f7f')
-MAX_POINTS = 4000  # per line: keeps a 10-minute log's report small
+MAX_POINTS = 4000  # a series longer than this is thinned to its envelope (decimate)
+BUCKETS = 900     # runs per series when thinned: about one per pixel column of a figure
 MARKER_COLORS = {'critical': '#b00020', 'should_change': '#e07b00', 'worth_a_look': '#607d8b'}
 # (t0 [s], t1 [s], label, severity) of the findings, drawn on every plot with a time axis
 _MARKERS: ContextVar[tuple[tuple[float, float, str, str], ...]] = ContextVar('markers',
@@ -137,12 +138,29 @@ def to_svg(fig: object) -> str:
     return re.sub(r'<!--.*?-->', '', svg, flags=re.DOTALL)
 
 
-def decimate(t, *ys):
-    """Thin (t, y...) to at most MAX_POINTS samples for plotting (every k-th sample)."""
+def decimate(t, *ys, buckets: int = BUCKETS):
+    """Thin (t, y...) for plotting, keeping each series' envelope: the samples are cut into
+    `buckets` equal runs (about one per pixel column of a report figure) and in each run the
+    minimum and maximum sample of every series are kept, in time order; NaN gaps stay gaps.
+    Series of at most MAX_POINTS samples are returned whole."""
     import numpy as np
 
     n = len(t)
     if n <= MAX_POINTS:
         return (t, *ys)
-    step = int(np.ceil(n / MAX_POINTS))
-    return (t[::step], *(y[::step] for y in ys))
+    m = int(np.ceil(n / buckets))
+    rows = int(np.ceil(n / m))
+    keep = np.zeros(n, dtype=bool)
+    keep[[0, n - 1]] = True
+    base = np.arange(rows) * m
+    for y in ys:
+        v = np.full(rows * m, np.nan)
+        v[:n] = np.asarray(y, dtype=np.float64)
+        v = v.reshape(rows, m)
+        nan = np.isnan(v)
+        keep[np.minimum(base + np.argmin(np.where(nan, np.inf, v), axis=1), n - 1)] = True
+        keep[np.minimum(base + np.argmax(np.where(nan, -np.inf, v), axis=1), n - 1)] = True
+        # a gap inside a run stays a gap: keep its first NaN sample
+        gap = nan.any(axis=1) & ~nan.all(axis=1)
+        keep[np.minimum(base[gap] + np.argmax(nan[gap], axis=1), n - 1)] = True
+    return (t[keep], *(np.asarray(y)[keep] for y in ys))

@@ -22,6 +22,8 @@ from logtool.airframe import Airframe, load_airframe
 from logtool.analysis import damage, flight, motors, power, rotor, tuning, vibration
 from logtool.analysis.context import Flight, Phases, flight_phases
 from logtool.analysis.findings import Finding, ordered
+from logtool.analysis.model_control import ControllerSettings, controller_settings
+from logtool.analysis.model_noise import NoiseSpectra, noise_spectra
 from logtool.analysis.runs import (
     ReplayRuns,
     model_airframe,
@@ -55,8 +57,10 @@ class FlightAnalysis:
         identification: IdentificationResult, the reason it failed (str), or None (not run).
         model: The airframe with identified values filled in.
         model_sources: Parameter name -> where its value came from.
-        replay: Replay results, or None when not run.
+        replay: Replay results (open and closed loop, what-if flights), or None when not run.
         findings: Ranked findings.
+        spectra: In-air noise spectra (gyro, accelerometer, spectrogram), or None when not run.
+        controller: Tuning plan, seed controllers and airframe constants, or None when not run.
     """
 
     source: Mapping[str, Any]
@@ -72,6 +76,8 @@ class FlightAnalysis:
     model_sources: Mapping[str, str] = field(default_factory=dict)
     replay: ReplayRuns | None = None
     findings: tuple[Finding, ...] = ()
+    spectra: NoiseSpectra | None = None
+    controller: ControllerSettings | None = None
 
     @property
     def flew(self) -> bool:
@@ -144,7 +150,8 @@ def analyse(log: FlightLog, *, airframe: Airframe | Path | str | None = None,
             mass: float | None = None, progress: Progress | None = None,
             identify: bool = True, replay: bool = True,
             phases: Phases | None = None) -> FlightAnalysis:
-    """Analyse one flight: phases, detectors, identification and replays.
+    """Analyse one flight: phases, detectors, identification, noise spectra, the controller
+    analysis and replays; each computed once here, for the report to render.
 
     Args:
         log: The flight.
@@ -152,7 +159,8 @@ def analyse(log: FlightLog, *, airframe: Airframe | Path | str | None = None,
         mass: Vehicle mass [kg] when no airframe is given (geometry from the log).
         progress: Called with each stage's name before it runs.
         identify: Run airframe identification (the most expensive stage).
-        replay: Run the controller replays.
+        replay: Run the controller analyses: noise spectra, the tuning plan (rate-loop model,
+            closed-loop validation, next parameters), the replays and the what-if flights.
         phases: Flight phases to use instead of the log's own (FlightLog.phases), e.g. the
             truth of a simulated flight.
     """
@@ -173,8 +181,12 @@ def analyse(log: FlightLog, *, airframe: Airframe | Path | str | None = None,
     step('Findings')
     fl = Flight(log, phases, airframe=model)
     found, data = detect(fl)
-    runs = None
+    runs = spectra = control = None
     if replay:
+        step('Noise spectra')
+        spectra = noise_spectra(log)
+        step('Controller')
+        control = controller_settings(log, spectra.gyro_peaks(), model, sources)
         step('Replay')
         runs = run_replays(log, model)
     if result is not None and not isinstance(result, str):
@@ -189,7 +201,8 @@ def analyse(log: FlightLog, *, airframe: Airframe | Path | str | None = None,
     analysis = FlightAnalysis(source, phases, log.messages, tracking=data['tracking'],
                               noise=data['noise'], actuators=data['actuators'], frame=frame,
                               frame_why=why, identification=result, model=model,
-                              model_sources=sources, replay=runs)
+                              model_sources=sources, replay=runs, spectra=spectra,
+                              controller=control)
     return dataclasses.replace(analysis, findings=()).with_findings(gate(found))
 
 

@@ -1,5 +1,6 @@
 """The expensive per-flight runs the report used to start from its sections: airframe
-identification and the controller replays. Run once in `analyse`, rendered by the sections."""
+identification, the controller replays and the what-if flights. Run once in `analyse`, rendered
+by the sections."""
 
 from __future__ import annotations
 
@@ -7,12 +8,15 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from logtool.airframe import Airframe
 from logtool.errors import LogtoolError
 from logtool.model import FlightLog
 
 CLOSED_LOOP_STACKS = ('pid', 'mcc', 'ladrc', 'mc-ladrc')
 CLOSED_LOOP_MAX_S = 60.0   # bounds the report's run time on long logs
+WHAT_IF_MAX_S = 5 * CLOSED_LOOP_MAX_S   # the what-if flights are cheaper: a longer stretch
 SIM_KEYS = ('J_xx', 'J_yy', 'J_zz', 'c_T', 'c_M', 'C_r', 'w_b', 'T_m')
 
 
@@ -61,12 +65,17 @@ class ReplayRuns:
         open_why: Why there is no open-loop result.
         closed: Closed-loop results per stack on the airframe model.
         notes: Sentences about what did not run and why.
+        what_if: What-if flights of every stack on the identified rate-loop plant
+            (logtool.replay.WhatIf), or None.
+        what_if_why: Why there are no what-if flights.
     """
 
     open_loop: Any = None
     open_why: str | None = None
     closed: Mapping[str, Any] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
+    what_if: Any = None
+    what_if_why: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """Replay metrics as JSON-ready data."""
@@ -81,8 +90,23 @@ class ReplayRuns:
         return out
 
 
+def run_what_if(log: FlightLog, airframe: Airframe | None) -> tuple[Any, str | None]:
+    """The what-if flights (logtool.replay.what_if) over the first WHAT_IF_MAX_S, with the
+    airframe's inertia (the unexplained torque in N m) where known; or the reason they fail."""
+    from logtool.replay import what_if
+
+    inertia = None
+    if airframe is not None and not airframe.missing(('J_xx', 'J_yy', 'J_zz')):
+        inertia = np.array([airframe.J_xx, airframe.J_yy, airframe.J_zz], dtype=np.float64)
+    try:
+        return what_if(log, max_duration=WHAT_IF_MAX_S, inertia=inertia), None
+    except LogtoolError as err:
+        return None, str(err)
+
+
 def run_replays(log: FlightLog, airframe: Airframe | None) -> ReplayRuns:
-    """Open-loop replay of the autopilot's rate controller and the closed-loop stacks."""
+    """Open-loop replay of the autopilot's rate controller, the closed-loop stacks on the
+    airframe model and the what-if flights on the identified rate-loop plant."""
     from logtool.replay import run_closed_loop, run_open_loop
 
     stack = {'px4': 'px4', 'ardupilot': 'ardupilot'}.get(log.source.autopilot or '')
@@ -110,4 +134,5 @@ def run_replays(log: FlightLog, airframe: Airframe | None) -> ReplayRuns:
                 closed[name] = run_closed_loop(log, name, airframe, max_duration=CLOSED_LOOP_MAX_S)
             except LogtoolError as err:
                 notes.append(f'Closed loop {name}: {err}.')
-    return ReplayRuns(result, why, closed, tuple(notes))
+    w, w_why = run_what_if(log, airframe)
+    return ReplayRuns(result, why, closed, tuple(notes), w, w_why)

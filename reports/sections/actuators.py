@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from logtool.model import FlightLog, output_limits, resample, saturated
-from reports.airborne import in_air, scope, shade
+from reports.airborne import in_air, missing_channels, scope, shade
 from reports.figures import COLORS, decimate, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 from reports.stats import nan_mean, nan_median
@@ -19,8 +19,8 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
     where = scope(log)
     if not log.has('motor'):  # a log with no flight says that first (its outputs may be idle)
         return Section('actuators', 'Actuators', missing=where.note if not where.usable else
-                       'no motor commands logged '
-                       '(actuator_motors/actuator_outputs, RCOUT, SERVO_OUTPUT_RAW)'), []
+                       missing_channels(log, 'no motor commands logged (actuator_motors/'
+                                        'actuator_outputs, RCOUT, SERVO_OUTPUT_RAW)')), []
     motor_frame = log.channel('motor')
     motor = motor_frame.to_numpy()
     t = motor_frame.index.to_numpy()

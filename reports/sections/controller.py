@@ -2,43 +2,34 @@
 (the `logtool tune` table), their predicted effect, and the design documents' controllers
 (HOD/CFO/MCC, LADRC, INDI) set from the same per-axis model.
 
-Everything comes from logtool.tuning (rate_model -> validate_closed_loop -> recommend). The seed
-controllers use the identified b [rad/s^2 per unit command], delay d and lag tau of each axis
-and one crossover rule (a design choice): the rate-loop crossover w_c is where the plant's delay
-and lag cost 45 deg (atan(w tau) + w d = pi/4), leaving 45 deg of phase margin for an integrator-
-free loop; the angle loop runs at w_c / 4. Where an identified airframe is available, the
-tau-Sigma constants of 000 eq. 3-37 and the INDI per-motor effectiveness follow from it.
+Everything is computed once per flight in logtool.analysis.model_control (the tuning plan of
+logtool.tuning: rate_model -> validate_closed_loop -> recommend; the seed rule; the airframe
+constants), in `analyse`; this section renders it.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 
 import numpy as np
-from scipy import optimize
 
 from logtool.airframe import Airframe
-from logtool.control.mixer import tau_sigma_gains
+from logtool.analysis.model_control import (
+    AirframeConstants,
+    ControllerSettings,
+    controller_settings,
+    seed_crossover,
+    seed_settings,
+)
 from logtool.model import FlightLog
 from logtool.sim.output import json_safe
-from logtool.sim.rotors import hover_speed
-from logtool.tuning.plan import TuningPlan, tuning_plan
+from logtool.tuning.plan import TuningPlan
 from logtool.tuning.ranges import RANGES
 from logtool.tuning.recommend import ATT_RATIO
+from reports.airborne import missing_channels
 from reports.model import Section, Table
 
-NEEDED = ('J_xx', 'J_yy', 'J_zz', 'c_T', 'c_M', 'C_r', 'w_b', 'T_m')
-PHASE_BUDGET = math.pi / 4     # plant phase (delay + lag) allowed at the seed crossover
-
-
-def seed_crossover(delay: float, tau: float) -> float:
-    """w [rad/s] where atan(w tau) + w delay = pi/4 (the seed controllers' rule)."""
-    f = lambda w: math.atan(w * tau) + w * delay - PHASE_BUDGET  # noqa: E731
-    hi = 1.0
-    while f(hi) < 0 and hi < 1e4:
-        hi *= 2
-    return float(optimize.brentq(f, 1e-6, hi)) if f(hi) > 0 else hi
+__all__ = ['build', 'seed_crossover', 'seed_settings']
 
 
 def _fmt(x: float | None, scale: float = 1.0, spec: str = '.3g') -> str:
@@ -91,23 +82,6 @@ def _predicted_table(plan: TuningPlan) -> Table:
                  'filters; step of 0.5 rad/s flown by the closed-loop kernel).')
 
 
-def seed_settings(plan: TuningPlan) -> dict[str, dict[str, float]]:
-    """MCC (HOD/CFO), LADRC and INDI settings per identified axis, with the numbers used."""
-    out = {}
-    for axis, a in plan.model.axes.items():  # type: ignore[union-attr]
-        if not a.identifiable or a.b is None:
-            continue
-        d, tau, b = float(a.delay_s or 0.0), float(a.tau_s or 0.0), float(a.b)
-        wc = seed_crossover(d, tau)
-        watt = wc / ATT_RATIO
-        a_c = min(wc / 4.0, 0.15 / tau) if tau > 0 else wc / 4.0
-        out[axis] = {'b': b, 'delay_s': d, 'tau_s': tau, 'w_c': wc, 'w_att': watt,
-                     'mcc_c': watt, 'hod_a_h': wc / 2.0, 'cfo_a_c': a_c,
-                     'ladrc_w_c': watt, 'ladrc_w_o': min(3.0 * watt, wc),
-                     'indi_gain': wc / 2.0}
-    return out
-
-
 def _seed_table(seeds: Mapping[str, Mapping[str, float]]) -> Table:
     rows = []
     for axis, s in seeds.items():
@@ -126,50 +100,47 @@ def _seed_table(seeds: Mapping[str, Mapping[str, float]]) -> Table:
 
 
 def _airframe_part(frame: Airframe | None, sources: Mapping[str, str],
-                   ) -> tuple[list[Table], list[str], dict]:
-    if frame is None or frame.missing(NEEDED):
+                   c: AirframeConstants | None) -> tuple[list[Table], list[str], dict]:
+    if frame is None or c is None:
         return [], [], {}
-    J = np.array([frame.J_xx, frame.J_yy, frame.J_zz], dtype=float)
-    c_T, c_M, C_r, T_m = (float(v) for v in (frame.c_T, frame.c_M, frame.C_r, frame.T_m))
-    w_h = hover_speed(frame)
-    k_lin = 2.0 * w_h / C_r
-    ts = tau_sigma_gains(c_T, c_M, C_r, frame.arm_length)
+    ts = c.data['tau_sigma']
     src = ', '.join(f'{k} ({sources.get(k, "airframe file")})' for k in ('c_T', 'c_M', 'C_r'))
-    rows = (('th2s [1/N]', f'{ts.th2s:.4g}', f'{ts.th2s / k_lin:.4g}'),
-            ('τx2s = τy2s [1/(N m)]', f'{ts.tx2s:.4g}', f'{ts.tx2s / k_lin:.4g}'),
-            ('τz2s [1/(N m)]', f'{ts.tz2s:.4g}', f'{ts.tz2s / k_lin:.4g}'))
-    effect = _indi_effectiveness(frame, J, w_h)
+    rows = (('th2s [1/N]', f'{ts["th2s"]:.4g}', f'{ts["th2s"] / c.k_lin:.4g}'),
+            ('τx2s = τy2s [1/(N m)]', f'{ts["tx2s"]:.4g}', f'{ts["tx2s"] / c.k_lin:.4g}'),
+            ('τz2s [1/(N m)]', f'{ts["tz2s"]:.4g}', f'{ts["tz2s"] / c.k_lin:.4g}'))
+    effect = c.effectiveness
     rows_indi = tuple((f'm{j + 1}', *(f'{effect[i, j]:.4g}' for i in range(3)))
                       for j in range(effect.shape[1]))
     tables = [Table(('constant', 'eq. 3-37', 'at hover'), rows,
                     f'τ–Σ conversion gains of the identified airframe ({src}).'),
               Table(('motor', 'roll [rad/s² per unit]', 'pitch', 'yaw'), rows_indi,
                     'INDI per-motor effectiveness at hover from the identified airframe.')]
-    text = [f'Identified airframe: hover rotor speed {w_h:.0f} rad/s; linearised at hover the '
-            f'torque per unit Σ is k = 2ω_h/C_r = {k_lin:.2f} times the eq. 3-37 value.']
-    wc = min(15.0, 0.6 / T_m)
-    data = {'tau_sigma': {'th2s': ts.th2s, 'tx2s': ts.tx2s, 'ty2s': ts.ty2s, 'tz2s': ts.tz2s,
-                          'hover_linearisation_factor': k_lin},
-            'b': {'roll': 1 / J[0], 'pitch': 1 / J[1], 'yaw': 1 / J[2], 'x': 1 / frame.mass,
-                  'y': 1 / frame.mass, 'z': -1 / frame.mass},
-            'bandwidth_rad_s': wc, 'indi_effectiveness': effect.tolist(),
-            'sources': dict(sources)}
-    return tables, text, data
+    text = [f'Identified airframe: hover rotor speed {c.hover_speed:.0f} rad/s; linearised at '
+            f'hover the torque per unit Σ is k = 2ω_h/C_r = {c.k_lin:.2f} times the eq. 3-37 '
+            'value.']
+    return tables, text, c.data
 
 
 def build(log: FlightLog, frame: Airframe | None = None,
-          sources: Mapping[str, str] | None = None) -> Section:
-    """Build the controller-settings section of a flight."""
+          sources: Mapping[str, str] | None = None,
+          settings: ControllerSettings | None = None) -> Section:
+    """Build the controller-settings section of a flight from its controller analysis
+    (computed here when not given, with the gyro noise peaks as `logtool tune` uses them)."""
     title = 'Controller settings'
-    plan = tuning_plan(log)
-    air_tables, air_text, air_data = _airframe_part(frame, sources or {})
+    if settings is None:
+        from logtool.analysis.model_noise import noise_spectra
+
+        settings = controller_settings(log, noise_spectra(log).gyro_peaks(), frame, sources)
+    plan = settings.plan
+    air_tables, air_text, air_data = _airframe_part(frame, settings.sources, settings.airframe)
     if plan.model is None or plan.recommendation is None:
         if not air_tables:
-            return Section('controller', title, missing=f'no rate-loop model: {plan.error}')
+            return Section('controller', title, missing=missing_channels(
+                log, f'no rate-loop model: {plan.error}'))
         return Section('controller', title, (f'No rate-loop model: {plan.error}.', *air_text),
                        tuple(air_tables), data=air_data)
     rec = plan.recommendation
-    seeds = seed_settings(plan)
+    seeds = settings.seeds
     paragraphs = [
         f'Rate-loop model from {plan.model.in_air_s:.0f} s in the air at '
         f'{plan.model.rate_hz:.0f} Hz; closed-loop validation: the {rec.autopilot} rate '
@@ -187,13 +158,3 @@ def build(log: FlightLog, frame: Airframe | None = None,
     tables.extend(air_tables)
     data = {**air_data, 'tuning': json_safe(plan.to_dict()), 'seed_controllers': seeds}
     return Section('controller', title, tuple(paragraphs), tuple(tables), data=data)
-
-
-def _indi_effectiveness(frame: Airframe, J: np.ndarray, w_h: float) -> np.ndarray:
-    """d(angular acceleration)/d(sigma_j) at hover [rad/s² per unit throttle], shape (3, n)."""
-    dT = 2.0 * float(frame.c_T) * w_h * float(frame.C_r)   # thrust per unit throttle [N]
-    dQ = 2.0 * float(frame.c_M) * w_h * float(frame.C_r)   # reaction torque per unit [N m]
-    # thrust along -z at (x, y): torque (-y T, x T); CCW rotors yaw the body clockwise (+)
-    cols = [(-r.y * dT * math.cos(r.tilt), r.x * dT * math.cos(r.tilt), r.spin * dQ)
-            for r in frame.rotors]
-    return np.array(cols).T / J[:, None]

@@ -9,6 +9,7 @@ from identification.airframe_id import IdentificationResult
 from identification.estimate import PARAMETERS, ParameterEstimate
 from logtool.airframe import Airframe
 from logtool.model import FlightLog, resample
+from reports.airborne import missing_channels
 from reports.figures import COLORS, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 
@@ -30,7 +31,8 @@ def build(log: FlightLog, frame: Airframe | None, result: IdentificationResult |
     """Build the section from the analysis' identification result (or the reason there is
     none); logtool.analysis.runs runs it (owner_airframe, run_identification, model_airframe)."""
     if frame is None or result is None:
-        return Section('identification', TITLE, missing=why or 'no airframe'), []
+        return Section('identification', TITLE,
+                       missing=missing_channels(log, why or 'no airframe')), []
     if isinstance(result, str):
         return Section('identification', TITLE, missing=result), []
     findings: list[Finding] = []   # the analysis turns result.findings into findings

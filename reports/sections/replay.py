@@ -8,38 +8,22 @@ from __future__ import annotations
 import numpy as np
 
 from logtool.airframe import Airframe
-from logtool.analysis.runs import ReplayRuns
-from logtool.errors import LogtoolError
+from logtool.analysis.runs import CLOSED_LOOP_MAX_S, ReplayRuns, run_replays
 from logtool.model import FlightLog
-from logtool.replay import ReplayResult, WhatIf, run_closed_loop, run_open_loop
-from reports.airborne import scope
+from logtool.replay import ReplayResult
+from reports.airborne import missing_channels, scope
 from reports.figures import COLORS, decimate, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
-
-CLOSED_LOOP_STACKS = ('pid', 'mcc', 'ladrc', 'mc-ladrc')
-CLOSED_LOOP_MAX_S = 60.0   # bounds the report's run time on long logs
-SIM_KEYS = ('J_xx', 'J_yy', 'J_zz', 'c_T', 'c_M', 'C_r', 'w_b', 'T_m')
 
 
 def _fmt(value: float | None, spec: str = '.3f') -> str:
     return '-' if value is None else format(value, spec)
 
 
-def open_loop_fidelity(log: FlightLog) -> tuple[ReplayResult | None, str | None]:
-    """Replay the autopilot's own rate controller with its own parameters."""
-    stack = {'px4': 'px4', 'ardupilot': 'ardupilot'}.get(log.source.autopilot or '')
-    if stack is None:
-        return None, f'no replayable autopilot rate controller for autopilot ' \
-                     f'{log.source.autopilot or "unknown"} (PX4 and ArduPilot are supported)'
-    try:
-        return run_open_loop(log, stack), None
-    except LogtoolError as err:
-        return None, str(err)
-
-
 def build(log: FlightLog, airframe: Airframe | None,
           runs: ReplayRuns | None = None) -> tuple[Section, list[Finding]]:
-    """Build the replay section from the analysis' replay runs (or run them when None).
+    """Build the replay section from the analysis' replay runs (run here when None:
+    logtool.analysis.runs.run_replays).
 
     A log that holds no flight (never armed, never left the ground) has no tracking to replay:
     the section says so instead of reporting ground-time numbers as flight metrics.
@@ -47,9 +31,9 @@ def build(log: FlightLog, airframe: Airframe | None,
     where = scope(log)
     if not where.usable:
         return Section('replay', 'Replay', missing=where.note), []
+    runs = runs if runs is not None else run_replays(log, airframe)
     paragraphs, tables, figures, data, findings = [], [], [], {}, []
-    result, why = (runs.open_loop, runs.open_why) if runs is not None else \
-        open_loop_fidelity(log)
+    result, why = runs.open_loop, runs.open_why
     if result is not None:
         metrics = result.metrics()
         data['open_loop'] = {'controller': result.controller, 'axes': metrics,
@@ -70,9 +54,9 @@ def build(log: FlightLog, airframe: Airframe | None,
                               'filter state, low logging rate or a firmware difference).')
     else:
         paragraphs.append(f'Open-loop replay not possible: {why}.')
-    w = getattr(runs, 'what_if', None) if runs is not None else None
-    if w is None:
-        w = _what_if(log, airframe, paragraphs)
+    w = runs.what_if
+    if w is None and runs.what_if_why:
+        paragraphs.append(f'What-if flights not run: {runs.what_if_why}.')
     if w is not None:
         from reports.sections.replay_whatif import what_if_parts
 
@@ -81,12 +65,8 @@ def build(log: FlightLog, airframe: Airframe | None,
         figures += w_figures
         paragraphs += w_paragraphs
         data.update(w_data)
-    if runs is not None:
-        paragraphs += list(runs.notes)
-        closed = dict(runs.closed)
-    else:
-        closed = _closed_loop(log, airframe, paragraphs)
-    closed = _distinct(closed, paragraphs)
+    paragraphs += list(runs.notes)
+    closed = _distinct(dict(runs.closed), paragraphs)
     if closed:
         data['closed_loop'] = {k: r.metrics() for k, r in closed.items()}
         rows = []
@@ -102,24 +82,10 @@ def build(log: FlightLog, airframe: Airframe | None,
         best = min(closed, key=lambda k: closed[k].metrics()['roll']['rms_error'] or np.inf)
         data['closed_loop_best'] = best
     if result is None and not closed and w is None:
-        return Section('replay', 'Replay', tuple(paragraphs),
-                       missing='neither an open-loop nor a closed-loop replay could run'), []
+        return Section('replay', 'Replay', tuple(paragraphs), missing=missing_channels(
+            log, 'neither an open-loop nor a closed-loop replay could run')), []
     return Section('replay', 'Replay', tuple(paragraphs), tuple(tables), tuple(figures),
                    data=data), findings
-
-
-def _what_if(log: FlightLog, airframe: Airframe | None,
-             paragraphs: list[str]) -> WhatIf | None:
-    from logtool.replay import what_if
-
-    inertia = None
-    if airframe is not None and not airframe.missing(('J_xx', 'J_yy', 'J_zz')):
-        inertia = np.array([airframe.J_xx, airframe.J_yy, airframe.J_zz], dtype=np.float64)
-    try:
-        return what_if(log, max_duration=CLOSED_LOOP_MAX_S * 5, inertia=inertia)
-    except LogtoolError as err:
-        paragraphs.append(f'What-if flights not run: {err}.')
-        return None
 
 
 def _distinct(closed: dict[str, ReplayResult], paragraphs: list[str]) -> dict[str, ReplayResult]:
@@ -131,29 +97,6 @@ def _distinct(closed: dict[str, ReplayResult], paragraphs: list[str]) -> dict[st
                           'injects no known disturbance for its w0), so only LADRC is listed.')
         return {k: v for k, v in closed.items() if k != 'mc-ladrc'}
     return closed
-
-
-def _closed_loop(log: FlightLog, airframe: Airframe | None,
-                 paragraphs: list[str]) -> dict[str, ReplayResult]:
-    if airframe is None:
-        paragraphs.append('Closed-loop comparison not run: it needs an airframe model '
-                          '(--airframe with inertia and propulsion, or identified parameters).')
-        return {}
-    missing = airframe.missing(SIM_KEYS)
-    if missing:
-        paragraphs.append('Closed-loop comparison not run: the airframe lacks '
-                          f'{", ".join(missing)}.')
-        return {}
-    if not log.has('euler_setpoint'):
-        paragraphs.append('Closed-loop comparison not run: the log has no attitude setpoint.')
-        return {}
-    out = {}
-    for stack in CLOSED_LOOP_STACKS:
-        try:
-            out[stack] = run_closed_loop(log, stack, airframe, max_duration=CLOSED_LOOP_MAX_S)
-        except LogtoolError as err:
-            paragraphs.append(f'Closed loop {stack}: {err}.')
-    return out
 
 
 def _fidelity_plot(result: ReplayResult) -> Figure:

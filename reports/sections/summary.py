@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from logtool.model import FlightLog, median_rate, severity_rank
-from reports.airborne import scope, shade
+from reports.airborne import missing_channels, scope, shade
 from reports.figures import COLORS, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 
@@ -55,6 +55,8 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
         rows.append((name, f'{q["rate_hz"]:.1f}', str(q['gaps']), f'{q["max_gap_s"]:.3f}'))
     where = scope(log)
     paragraphs = [_flight_sentence(log) if where.usable and not where.whole_log else where.note]
+    if (mapping := missing_channels(log, '')):
+        paragraphs.append(mapping[0].upper() + mapping[1:] + '.')
     dropouts = [i for i in log.issues if i.kind == 'dropout']
     damage = [i for i in log.issues if i.kind in {'truncated', 'corrupt', 'decode'}]
     if damage:

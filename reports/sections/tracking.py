@@ -6,7 +6,7 @@ import numpy as np
 import pandas as pd
 
 from logtool.model import FlightLog, align, median_rate
-from reports.airborne import in_air, scope, shade
+from reports.airborne import in_air, missing_channels, scope, shade
 from reports.figures import COLORS, decimate, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 from reports.stats import nan_median
@@ -107,8 +107,8 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
                   'estimated by Wiener deconvolution of the response against the setpoint over '
                   '2 s windows, with the spread across windows as the confidence.']
     if not rows:
-        return Section('tracking', 'Tracking', missing='no loop has both a setpoint and a '
-                       'response: ' + '; '.join(missing)), findings
+        return Section('tracking', 'Tracking', missing=missing_channels(
+            log, 'no loop has both a setpoint and a response: ' + '; '.join(missing))), findings
     if missing:
         paragraphs.append('Not analysed: ' + '; '.join(missing) + '.')
     tables = [Table(('loop', 'axis', 'RMS error', 'peak error', 'steps'), tuple(rows))]
