@@ -13,7 +13,7 @@ import pytest
 
 from logtool import LogImportWarning, open_log
 from logtool.analysis import analyse
-from tests.conftest import FIXTURE_LOGS, fixture_log
+from tests.conftest import FIXTURE_LOGS, REPO, fixture_log
 
 FAULTS = {'crash', 'loss_of_control', 'motor_failure', 'thrust_loss'}
 TUNING = {'tracking_overshoot', 'tracking_slow', 'saturation', 'weak_rotor', 'cg_offset',
@@ -152,3 +152,31 @@ def test_unmapped_table_points_to_mapping_not_missing_sensors(name: str) -> None
     text = ' '.join(f'{f.title} {f.evidence}' for f in found)
     assert '--mapping' in text and 'not mapped' in text, found
     assert 'no accelerometer' not in text, found
+
+
+CRAZY = {'mapping': REPO / 'fixtures' / 'mappings' / 'crazyflie_usd.toml',
+         'airframe': REPO / 'fixtures' / 'airframes' / 'crazyflie21_owner.toml'}
+
+
+@pytest.mark.fixture_logs
+def test_crazypad_single_flights_say_what_one_flight_can_tell() -> None:
+    """CrazyPAD E9 with its mapping and the owner's layout. The intact flight already carries
+    motor 3 at +12 % of the mean command (its trim: pitch -4.8 %, yaw -6.3 % of the collective,
+    roll/pitch cosine 0.76 with rotor 3): no weak_rotor. The cut-M3 flight has under 5 s of
+    steady hover, so its trim comes from the steady level flight; it points at rotor 3 with a
+    roll/pitch cosine of 0.83 (the fault adds about +1 % roll, -3 % pitch, -4 % yaw to the
+    vehicle's own trim). One flight cannot separate that from a CG offset plus a yaw trim, so
+    it is reported as cg_offset/yaw_trim naming rotor 3 and pointing to `logtool compare`, which
+    finds it against the intact flight (tests/compare)."""
+    got = {}
+    for name in ('crazypad_E9_normal_log00.csv', 'crazypad_E9_cutM3_3mm_log00.csv'):
+        with warnings.catch_warnings():
+            warnings.simplefilter('ignore', LogImportWarning)
+            log = open_log(fixture_log(name), mapping=CRAZY['mapping'])
+        got[name] = analyse(log, airframe=CRAZY['airframe'], identify=False, replay=False)
+    normal, cut = got.values()
+    for a in (normal, cut):
+        assert not {'weak_rotor', *FAULTS} & a.codes(), a.findings
+    cg = next(f for f in cut.findings if f.code == 'cg_offset')
+    assert 'steady level flight' in cg.evidence and 'best single rotor, 3' in cg.evidence
+    assert 'logtool compare' in cg.evidence
