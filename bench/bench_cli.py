@@ -8,7 +8,10 @@ median wall and CPU (user + system) time of each, the medians of the per-pair ra
 peak RSS [MB] of each process (os.wait4; CPU time is the steadier figure on a busy machine):
 - `logtool --help` vs `python -c pass` (the interpreter alone);
 - `logtool info --json` on a ULog vs pyulog's `ulog_info` on the same file;
-- `logtool info --json` on a DataFlash log vs pymavlink's `mavlogdump.py -q` (every message).
+- `logtool info --json` on a DataFlash log vs pymavlink's `mavlogdump.py -q` (every message);
+- the import floor of `info`: a process importing only the libraries it needs (numpy, pandas
+  with the pyarrow it loads, typer with the pydantic its option coercion loads, rich) vs
+  `ulog_info` on the ULog: what `info` costs before it reads a byte.
 Warm runs write bytecode once into a private PYTHONPYCACHEPREFIX and reuse it. The cold start
 is `logtool info --json` on the ULog and on the DataFlash log with no bytecode at all
 (PYTHONDONTWRITEBYTECODE, an empty prefix) and an empty NUMBA_CACHE_DIR, as right after an
@@ -34,6 +37,10 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / 'shared' / 'fixtures' / 'logs'
 BIN = Path(sys.executable).parent
+# What `logtool info` imports before reading a log: the floor of its time and memory.
+FLOOR = ('import numpy, pandas, rich.console, rich.table, typer\n'
+         'try:\n    import typer._adapters  # pydantic, loaded by typer 0.2x to coerce options\n'
+         'except ImportError:\n    pass\n')
 
 
 # Warm runs: bytecode written once into a private cache and reused (this environment may set
@@ -125,12 +132,13 @@ def main() -> None:
         'info_dataflash': ([*logtool, 'info', '--json', str(args.dataflash)],
                            [sys.executable, str(BIN / 'mavlogdump.py'), '-q',
                             str(args.dataflash)]),
+        'import_floor': ([sys.executable, '-c', FLOOR], [str(BIN / 'ulog_info'), str(args.ulog)]),
     }
     rows: dict[str, dict[str, float]] = {}
     print(f'{"case":16s} {"logtool s":>9s} {"ref s":>7s} {"ratio":>6s} {"lt cpu":>7s} '
           f'{"ref cpu":>7s} {"ratio":>6s} {"lt MB":>6s} {"ref MB":>6s}   reference')
     for name, (ours, ref) in cases.items():
-        path = Path(ours[-1])
+        path = Path(ours[-1]) if name != 'import_floor' else args.ulog
         if name != 'help' and not path.exists():
             print(f'{name:16s} skipped: {path} not found')
             continue
