@@ -18,7 +18,12 @@ from typing import Any, Final
 import numpy as np
 
 from logtool.control.ardupilot_rate import ArdupilotRateController, ArdupilotRateParams
-from logtool.control.px4_rate import CONTROL_STATE_LPF_HZ, Px4RateController, Px4RateParams
+from logtool.control.px4_rate import (
+    CONTROL_STATE_LPF_HZ,
+    Px4RateController,
+    Px4RateParams,
+    param_float,
+)
 from logtool.errors import LogtoolError
 from logtool.model.flightlog import FlightLog
 from logtool.model.timebase import sample_rate
@@ -213,6 +218,13 @@ def replay_ardupilot(log: FlightLog, gains: Gains | None = None) -> ReplayResult
         raise ReplayConfigError(str(err)) from None
     t = inputs.t
     notes = list(inputs.notes)
+    # AC_PID features the replay leaves out; each is off at 0 (all shared logs)
+    unmodelled = [f'ATC_RAT_{ax}_{k}' for ax in ('RLL', 'PIT', 'YAW')
+                  for k in ('SMAX', 'PDMX', 'D_FF', 'NTF', 'NEF')
+                  if param_float({**inputs.parameters, **g}, f'ATC_RAT_{ax}_{k}', 0.0) != 0]
+    if unmodelled:
+        notes.append('not modelled (set in this log): ' + ', '.join(unmodelled)
+                     + ' (slew limiter, P+D limit, target-derivative FF, notch filters)')
     integ = None
     if mode == 'logged':
         parts = [topic_on(log, name, ['I'], t) for name in ('PIDR', 'PIDP', 'PIDY')]

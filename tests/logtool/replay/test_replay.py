@@ -219,6 +219,10 @@ def test_ardupilot_hardware_hover_without_pid_messages() -> None:
         assert lo < est[axis]['aliased_gain'] < hi                # physically possible gain
         assert est[axis]['r2'] > m[axis]['fidelity_r2']
     assert 'aliased_gain' not in est['yaw']                        # FLTE 2.5 Hz, no D: plain
+    assert not any('not modelled' in n for n in res.notes)          # SMAX, PDMX, ... all 0
+    smax = run_open_loop(_dataflash('rrc_hw_quad_goodprop_hover1.BIN'), 'ardupilot',
+                         {'ATC_RAT_RLL_SMAX': 50.0})
+    assert any('not modelled' in n and 'ATC_RAT_RLL_SMAX' in n for n in smax.notes)
 
 
 @pytest.mark.fixture_logs
