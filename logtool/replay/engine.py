@@ -205,7 +205,11 @@ def replay_ardupilot(log: FlightLog, gains: Gains | None = None) -> ReplayResult
     """Replay ArduPilot's AC_PID rate loop (ATC_RAT_*) against RATE.ROut/POut/YOut.
 
     Uses the canonical rate_setpoint (RATE.*Des), gyro and torque_setpoint channels; the I term
-    comes from PIDR/PIDP/PIDY.I when logged and gains['integrator'] != 'replay'.
+    comes from PIDR/PIDP/PIDY.I when logged and gains['integrator'] != 'replay'. Otherwise the
+    integrator is replayed with the mixer's limit flags (ardupilot_mixer); on axes logged far
+    below the loop rate the aliased error gets the loop's in-phase gain and the integrator
+    accumulates the attitude increments (ardupilot_fidelity), and extra['fidelity_estimated']
+    carries the R^2 with the unlogged integrator estimated from the output.
     """
     g = dict(gains or {})
     mode = str(g.pop('integrator', 'logged'))
