@@ -10,6 +10,7 @@ output range. Body FRD, rad/s, commands dimensionless; time [s] from log start.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -59,6 +60,33 @@ def in_air_mask(log: FlightLog, t: Float1D) -> tuple[np.ndarray, str]:
     if not phases.known:
         return np.ones(len(t), bool), f'whole log (flight phases unknown: {phases.source})'
     return np.asarray(phases.in_air_mask(t), dtype=bool), f'flight phases ({phases.source})'
+
+
+def flight_parameters(log: FlightLog) -> tuple[dict[str, Any], tuple[str, ...]]:
+    """The parameters in force during the flight window validated and tuned on, and notes.
+
+    Window: first take-off to last landing of the flight phases (the whole log where they are
+    unknown). Values: the log's first values updated by every logged change up to the window's
+    start; a change inside or after the window of a parameter the tuning reads or proposes
+    (logtool.tuning.ranges.RANGES) is named in a note (it was not flown, or not throughout).
+    """
+    from logtool.tuning.ranges import RANGES
+
+    phases = log.phases
+    air = list(phases.in_air) if phases.known else []
+    t0, t1 = (air[0][0], air[-1][1]) if air else (0.0, float('inf'))
+    params = dict(log.parameters)
+    notes = []
+    for t, name, value in sorted(log.metadata.get('parameter_changes', ()), key=lambda c: c[0]):
+        if t <= t0:
+            params[name] = value
+        elif params.get(name) != value and name in RANGES:
+            when = 'during' if t <= t1 else 'after'
+            notes.append(f'{name} changed to {value:g} at {t:.1f} s, {when} the flight window '
+                         f'{t0:.1f}-{min(t1, log.duration):.1f} s: the values in force at its '
+                         'start are used' if isinstance(value, (int, float)) else
+                         f'{name} changed at {t:.1f} s ({when} the flight window)')
+    return params, tuple(notes)
 
 
 def layout_matrix(log: FlightLog, n: int) -> np.ndarray | None:

@@ -8,11 +8,11 @@ also computed once per FlightLog (the what-if flights and the replay model stack
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 from logtool.model import FlightLog
-from logtool.tuning.data import TuningDataError
+from logtool.tuning.data import TuningDataError, flight_parameters
 from logtool.tuning.plant import RateModel, rate_model
 from logtool.tuning.recommend import Recommendation, recommend
 from logtool.tuning.validate import validate_closed_loop
@@ -71,7 +71,10 @@ def tuning_plan(log: FlightLog, peaks: Sequence[Mapping[str, float]] | None = No
         plan = TuningPlan(None, None, None, str(err))
     else:
         validation = validate_closed_loop(log, model)
-        rec = recommend(log.final_parameters, model, validation=validation, peaks=peaks or ())
+        params, changed = flight_parameters(log)
+        rec = recommend(params, model, validation=validation, peaks=peaks or ())
+        rec = replace(rec, notes=(*rec.notes, 'current = the value in force during the flight '
+                                  'window (the one validated)', *changed))
         plan = TuningPlan(model, validation, rec)
     _CACHE.append((log, plan))
     del _CACHE[:-4]

@@ -19,7 +19,7 @@ from scipy import signal
 from logtool.model import FlightLog, resample
 from logtool.replay.metrics import none_if_nan, r2
 from logtool.tuning.closed_loop import LoopController, PlantParams, fly, loop_rate_hz
-from logtool.tuning.data import RateData, rate_data
+from logtool.tuning.data import RateData, flight_parameters, rate_data
 from logtool.tuning.fit import HIGHPASS_HZ, _Regressor
 from logtool.tuning.plant import AXES, RateModel
 
@@ -60,7 +60,8 @@ def disturbance(data: RateData, plant: PlantParams, cutoff_hz: float = DISTURBAN
 def simulate_log(log: FlightLog, model: RateModel, overrides: Mapping[str, float] | None = None,
                  *, with_disturbance: bool = True, plant: PlantParams | None = None,
                  ) -> dict[str, Any]:
-    """Fly the autopilot's controller (log parameters + overrides) on the model along the log.
+    """Fly the autopilot's controller (the parameters in force during the flight window,
+    logtool.tuning.data.flight_parameters, + overrides) on the model along the log.
 
     Returns:
         't' (loop grid [s]), 'rate' and 'command' (m, 3) simulated, 'controller', 'rate_hz'.
@@ -72,7 +73,7 @@ def simulate_log(log: FlightLog, model: RateModel, overrides: Mapping[str, float
     if not log.has('rate_setpoint'):
         msg = 'the log has no rate setpoint to drive the closed loop'
         raise ValueError(msg)
-    params = {**log.parameters, **(overrides or {})}
+    params = {**flight_parameters(log)[0], **(overrides or {})}
     ctrl = LoopController.from_parameters(params, model.autopilot)
     plant = plant or fitted_plant(model)
     hz = loop_rate_hz(params, model.autopilot, data.rate_hz)
@@ -142,9 +143,10 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
                         np.abs(data.gyro[m, j])) + 1.0),
                     'setpoint_coherent_share': coherent_share(data, sp_on, j)}
     passed = all((axes[a]['r2'] or -np.inf) >= R2_TARGET for a in ('roll', 'pitch'))
-    notes = [f'{full["controller"]} rate controller with the log\'s parameters at '
-             f'{full["rate_hz"]:.0f} Hz on the identified plant, driven by the logged rate '
-             'setpoint (attitude loop closed to first order)',
+    notes = [f'{full["controller"]} rate controller with the parameters in force during the '
+             f'flight window at {full["rate_hz"]:.0f} Hz on the identified plant, driven by the '
+             'logged rate setpoint (attitude loop closed to first order)',
+             *flight_parameters(log)[1],
              f'r2 adds the disturbance reconstructed below {DISTURBANCE_HZ:g} Hz; '
              'r2_setpoint_only flies without it; setpoint_coherent_share is the share of the '
              'logged rate variance coherent with the setpoint (what a setpoint-driven model can '

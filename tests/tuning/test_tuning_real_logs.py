@@ -117,16 +117,22 @@ def test_tune_ardupilot_parm_file_loads(tmp_path) -> None:
 
 
 
-def test_tune_current_value_is_the_last_in_the_log() -> None:
-    """ArduPilot learns MOT_THST_HOVER in flight and saves it at disarm (a later PARM record,
-    0.346305 at t = 84.5 s): "current" is that last value, not the first (0.426499)."""
+def test_tune_current_value_is_the_one_in_force_in_flight() -> None:
+    """"current" and the validated controller use one set: the values in force during the
+    flight window (12.1-81.7 s). ArduPilot saved its learned MOT_THST_HOVER 0.346305 at
+    t = 84.5 s, after landing (a later PARM record): current stays 0.426499 and a note says
+    so."""
     log = _open('rrc_hw_quad_goodprop_hover1.BIN')
     assert log.parameters['MOT_THST_HOVER'] == pytest.approx(0.426499, abs=1e-6)  # first value
     assert log.final_parameters['MOT_THST_HOVER'] == pytest.approx(0.346305, abs=1e-6)
     rec = tuning_plan(log).recommendation
     assert rec is not None
     hover = {p.name: p for p in rec.proposals}['MOT_THST_HOVER']
-    assert hover.current == pytest.approx(0.346305, abs=1e-6)
+    assert hover.current == pytest.approx(0.426499, abs=1e-6)
+    assert any('MOT_THST_HOVER changed to 0.346305 at 84.5 s, after the flight window' in n
+               for n in rec.notes)
+    assert any('in force during the flight window' in n
+               for n in tuning_plan(log).validation['notes'])
     model = tuning_plan(log).model
     assert model is not None and model.rate_hz < 12  # gyro logged at 10 Hz
     reason = model.axes['roll'].reason or ''
