@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from identification.advice import data_used, how_to_fly
 from identification.drag import fit_drag
 from identification.estimate import PARAMETERS, ParameterEstimate, not_identifiable
 from identification.least_squares import IdentificationError
@@ -71,6 +72,8 @@ class IdentificationResult:
                                'alignment': self.alignment, 'method': self.method}
         if self.throttle_map is not None:
             out['throttle_map'] = self.throttle_map.to_dict()
+        out['data_used'] = data_used(self.parameters)
+        out['how_to_fly'] = how_to_fly(self.parameters)
         return jsonable(out)
 
     @property

@@ -165,7 +165,8 @@ def markdown_table(frame: Airframe, params: Mapping[str, ParameterEstimate],
               f'| hover throttle (model) | {fmt(derived.get("hover_throttle"))} | – |',
               f'| hover throttle (logged) | {fmt(derived.get("hover_throttle_logged"))} | – |',
               f'| thrust-to-weight | {fmt(derived.get("thrust_to_weight"))} | – |', '']
-    return '\n'.join(lines + notes) + '\n'
+    from identification.advice import markdown as advice_lines
+    return '\n'.join(lines + notes + advice_lines(params)) + '\n'
 
 
 def jsonable(value: Any) -> Any:
