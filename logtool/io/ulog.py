@@ -125,8 +125,8 @@ class UlogReader:
                          metadata={'info': dict(info), 'default_parameters': {
                              _DEFAULT_KINDS.get(k, str(k)): v
                              for k, v in ulog.default_parameters.items()}, 'parameter_changes': [
-                             (clock.at(after), k, v) for (_, k, v), after in zip(
-                                 ulog.changed_parameters, ulog.changed_parameter_after,
+                             (t, k, v) for (_, k, v), t in zip(
+                                 ulog.changed_parameters, clock.at(ulog.changed_parameter_after),
                                  strict=True)]})
 
 
@@ -180,19 +180,21 @@ class _Clock:
                 'messages published before the logger started, which it writes when it '
                 'subscribes, or stamps that never advance) placed at t = 0', t=0.0)
 
-    def at(self, after: int) -> float:
-        """Time [s] of the latest sample read at or before file offset `after` (payload start
-        of a data message; -1: none), damaged stamps excluded; 0 before any."""
-        if after < 0:
-            return 0.0
-        best = 0.0
+    def at(self, after: list[int]) -> list[float]:
+        """Times [s] of the latest sample read at or before each file offset in `after` (the
+        payload start of a data message; -1: none), damaged stamps excluded; 0 before any."""
+        query = np.asarray(after, dtype=np.int64)
+        best = np.zeros(len(query))
+        if not len(query):
+            return []
         for topic in self._ulog.topics:
             t = self.times.get(topic.key)
-            if t is None or not len(t) or topic.offsets[0] > after:
+            if t is None or not len(t) or topic.offsets[0] > query.max():
                 continue
-            i = int(np.searchsorted(topic.offsets, after, side='right'))
-            best = max(best, float(self._running(topic.key)[i - 1]))
-        return best
+            i = np.searchsorted(topic.offsets, query, side='right')
+            seen = i > 0
+            best[seen] = np.maximum(best[seen], self._running(topic.key)[i[seen] - 1])
+        return best.tolist()
 
     def _running(self, key: str) -> np.ndarray:
         run = self._max.get(key)
@@ -228,9 +230,8 @@ def _topic_columns(fields: dict[str, np.ndarray], t0: int) -> dict[str, np.ndarr
 
 
 def _damage(ulog: UlogFile, size: int, clock: _Clock) -> list[ImportIssue]:
-    issues = [ImportIssue('dropout', f'{d.duration} ms of data lost by the logger',
-                          t=clock.at(after))
-              for d, after in zip(ulog.dropouts, ulog.dropout_after, strict=True)]
+    issues = [ImportIssue('dropout', f'{d.duration} ms of data lost by the logger', t=t)
+              for d, t in zip(ulog.dropouts, clock.at(ulog.dropout_after), strict=True)]
     if ulog.file_corruption:
         where = ', '.join(f'byte {o}: {what}' for o, what in ulog.corruption[:3])
         more = f' (+{len(ulog.corruption) - 3} more)' if len(ulog.corruption) > 3 else ''
@@ -240,7 +241,7 @@ def _damage(ulog: UlogFile, size: int, clock: _Clock) -> list[ImportIssue]:
     elif ulog.stream_end != size:
         issues.append(ImportIssue(
             'truncated', f'file ends inside a message ({size - ulog.stream_end} bytes left '
-            'undecoded)', t=clock.at(size)))
+            'undecoded)', t=clock.at([size])[0]))
     return issues
 
 
