@@ -24,6 +24,7 @@ from logtool.tuning.fit import HIGHPASS_HZ, _Regressor
 from logtool.tuning.plant import AXES, RateModel
 
 DISTURBANCE_HZ = HIGHPASS_HZ
+SPECTRUM_S = 4.0         # Welch window of the coherence and setpoint-response figures [s]
 R2_TARGET = 0.8          # the validation a model must pass to be tuned on (roll and pitch)
 
 
@@ -87,27 +88,63 @@ def simulate_log(log: FlightLog, model: RateModel, overrides: Mapping[str, float
     return {'t': tl, 'rate': w, 'command': u, 'controller': ctrl.name, 'rate_hz': hz}
 
 
-def coherent_share(data: RateData, setpoint: np.ndarray, j: int) -> float | None:
-    """Share of the in-air rate variance coherent with the rate setpoint (Welch, 0..1).
-
-    An upper bound, to the spectral resolution, of the R^2 any model driven by the setpoint
-    alone can reach: the rest of the rate answers disturbances the setpoint does not carry.
-    """
+def _in_air_grid(data: RateData, *series: np.ndarray) -> tuple[list[np.ndarray], int] | None:
+    """The in-air samples of each series on a uniform grid at the gyro rate (in-air stretches
+    joined), and a Welch window of ~SPECTRUM_S s; None with too few samples."""
     m = data.in_air
     if m.sum() < 256:
         return None
     t = data.t[m]
     grid = np.arange(t[0], t[-1], 1.0 / data.rate_hz)
     keep = np.interp(grid, data.t, m.astype(float)) > 0.5
-    w = np.interp(grid, data.t, data.gyro[:, j])[keep]
-    sp = np.interp(grid, data.t, setpoint[:, j])[keep]
-    nper = int(min(len(w) // 4, max(64, 2 ** int(np.log2(4 * data.rate_hz)))))
+    nper = int(min(keep.sum() // 4, max(64, 2 ** int(np.log2(SPECTRUM_S * data.rate_hz)))))
     if nper < 32:
         return None
+    return [np.interp(grid, data.t, x)[keep] for x in series], nper
+
+
+def coherent_share(data: RateData, setpoint: np.ndarray, j: int) -> float | None:
+    """Share of the in-air rate variance coherent with the rate setpoint (Welch, 0..1).
+
+    An upper bound, to the spectral resolution, of the R^2 any model driven by the setpoint
+    alone can reach: the rest of the rate answers disturbances the setpoint does not carry.
+    """
+    got = _in_air_grid(data, data.gyro[:, j], setpoint[:, j])
+    if got is None:
+        return None
+    (w, sp), nper = got
     _, coh = signal.coherence(sp, w, fs=data.rate_hz, nperseg=nper)
     _, pw = signal.welch(w, fs=data.rate_hz, nperseg=nper)
     total = float(np.sum(pw[1:]))
     return float(np.sum(coh[1:] * pw[1:]) / total) if total > 0 else None
+
+
+def setpoint_response_r2(data: RateData, setpoint: np.ndarray, sim: np.ndarray,
+                         j: int) -> float | None:
+    """R^2 of the model's setpoint-to-rate response against the logged one (in air, Welch):
+    1 - sum S_ss |T_sim - T_log|^2 / sum S_ss |T_log|^2, T = S_s,w / S_ss (H1 estimates).
+
+    It scores what the model must reproduce to be tuned on, the closed loop's answer to the
+    setpoint, and leaves out the rate the setpoint does not drive (disturbance torques, which
+    no log records); T_log is biased where the setpoint itself answers disturbances (the
+    attitude loop).
+    """
+    got = _in_air_grid(data, data.gyro[:, j], setpoint[:, j], sim)
+    if got is None:
+        return None
+    (w, sp, y), nper = got
+    _, sss = signal.welch(sp, fs=data.rate_hz, nperseg=nper)
+    _, ssw = signal.csd(sp, w, fs=data.rate_hz, nperseg=nper)
+    _, ssy = signal.csd(sp, y, fs=data.rate_hz, nperseg=nper)
+    k = sss > 1e-12 * max(float(sss.max()), 1e-300)
+    k[0] = False
+    t_log, t_sim = ssw[k] / sss[k], ssy[k] / sss[k]
+    den = float(np.sum(sss[k] * np.abs(t_log) ** 2))
+    return 1.0 - float(np.sum(sss[k] * np.abs(t_sim - t_log) ** 2)) / den if den > 0 else None
+
+
+def _finite(x: float | None) -> float | None:
+    return None if x is None else none_if_nan(x)
 
 
 def validate_closed_loop(log: FlightLog, model: RateModel,
@@ -116,8 +153,9 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
 
     Keys: 'controller', 'rate_hz', 'disturbance_hz', 'target_r2', 'axes' {AXIS: {'r2',
     'r2_setpoint_only', 'rms_error', 'identified', 'diverged' (the simulated loop ran away:
-    the model or the replayed controller is wrong there), 'setpoint_coherent_share'}}, 'passed'
-    (roll and pitch >= target),
+    the model or the replayed controller is wrong there), 'setpoint_coherent_share',
+    'r2_setpoint_response' (setpoint_response_r2)}}, 'passed' (r2 of roll and pitch >= target),
+    'passed_setpoint_response' (r2_setpoint_response of roll and pitch >= target),
     'notes'; or 'error' with the reason when the loop cannot be flown.
     """
     data = model.data if model.data is not None else rate_data(log)
@@ -141,8 +179,11 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
                     'identified': model.axes[ax].identifiable,
                     'diverged': bool(m.any() and np.max(np.abs(sim[m])) > 10.0 * np.max(
                         np.abs(data.gyro[m, j])) + 1.0),
-                    'setpoint_coherent_share': coherent_share(data, sp_on, j)}
+                    'setpoint_coherent_share': coherent_share(data, sp_on, j),
+                    'r2_setpoint_response': _finite(setpoint_response_r2(data, sp_on, sim0, j))}
     passed = all((axes[a]['r2'] or -np.inf) >= R2_TARGET for a in ('roll', 'pitch'))
+    passed_sr = all((axes[a]['r2_setpoint_response'] or -np.inf) >= R2_TARGET
+                    for a in ('roll', 'pitch'))
     notes = [f'{full["controller"]} rate controller with the parameters in force during the '
              f'flight window at {full["rate_hz"]:.0f} Hz on the identified plant, driven by the '
              'logged rate setpoint (attitude loop closed to first order)',
@@ -150,9 +191,12 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
              f'r2 adds the disturbance reconstructed below {DISTURBANCE_HZ:g} Hz; '
              'r2_setpoint_only flies without it; setpoint_coherent_share is the share of the '
              'logged rate variance coherent with the setpoint (what a setpoint-driven model can '
-             'explain at most)']
+             'explain at most)',
+             'r2_setpoint_response: the setpoint-to-rate response of the model (no '
+             'disturbance) against the logged one, weighted by the setpoint spectrum; it leaves '
+             'out the rate the setpoint does not drive (unlogged disturbance torques)']
     if not m.any():
         notes.append('no in-air samples: nothing to compare')
     return {'controller': full['controller'], 'rate_hz': full['rate_hz'],
             'disturbance_hz': DISTURBANCE_HZ, 'target_r2': R2_TARGET, 'axes': axes,
-            'passed': passed, 'notes': notes}
+            'passed': passed, 'passed_setpoint_response': passed_sr, 'notes': notes}

@@ -61,13 +61,30 @@ def test_closed_loop_validation_auterion() -> None:
     assert plan.validation['passed']
 
 
-@pytest.mark.xfail(reason='fsyrh octocopter: only 52 % (roll) / 66 % (pitch) of the rate '
-                   'variance is coherent with the setpoint, and the model flies R^2 0.28/0.49',
-                   strict=False)
+@pytest.mark.xfail(reason='fsyrh coaxial octocopter: 48 % (roll) / 34 % (pitch) of the in-air '
+                   'rate variance is not coherent with the setpoint (above 5 Hz coherence < '
+                   '0.05): the answer to disturbance torques the log does not hold (no ESC '
+                   'RPM, actuator_motors at 10 Hz); the logged torque setpoint explains only '
+                   '36 / 31 % of the band-passed angular acceleration. Time-domain R^2 '
+                   '0.28 / 0.49; no b or delay lifts it above 0.34 / 0.53 (b x0.5-3, delay '
+                   '16-45 ms)', strict=True)
 def test_closed_loop_validation_fsyrh() -> None:
     plan = tuning_plan(_open('fsyrh_log_61_2024-2-6.ulg'))
     axes = plan.validation['axes']
     assert axes['roll']['r2'] >= 0.8 and axes['pitch']['r2'] >= 0.8
+
+
+@pytest.mark.parametrize(('name', 'floor'), [('auterion_quadrotor_local.ulg', (0.85, 0.9)),
+                                             ('fsyrh_log_61_2024-2-6.ulg', (0.7, 0.8))])
+def test_setpoint_response_of_the_model(name: str, floor: tuple[float, float]) -> None:
+    """The model's setpoint-to-rate response against the logged one (Welch H1, 4 s windows,
+    weighted by the setpoint spectrum): the part of the rates the setpoint drives. Measured
+    auterion 0.91 / 0.96, fsyrh 0.74 / 0.85 (roll / pitch; fsyrh 0.81 / 0.91 with 8 s)."""
+    axes = tuning_plan(_open(name)).validation['axes']
+    for axis, lo in zip(('roll', 'pitch'), floor, strict=True):
+        got = axes[axis]['r2_setpoint_response']
+        assert got is not None and got >= lo, (axis, got)
+        assert got >= axes[axis]['r2_setpoint_only'] - 0.05        # disturbance left out
 
 
 def test_fsyrh_says_how_much_the_setpoint_explains() -> None:
