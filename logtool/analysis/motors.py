@@ -26,6 +26,7 @@ WORKED_S = 1.0         # the motor must have worked in the air this long before 
 OTHERS_HIGH = 0.75     # the highest of the other motors rises to 75 % of the range
 OTHERS_RISE = 0.08     # ... or at least this much above its level before
 STOPPED_RATIO = 0.3    # rotor speed below 30 % of the others' median
+SPINNING_RATIO = 0.9   # a rotor at its ceiling still spinning this fast is not a dead motor
 FROZEN_OTHERS_MOVE = 0.05   # the others move over 5 % of the command range meanwhile
 ERROR_GROWS = np.radians(10.0)   # attitude error toward the weak side [rad]
 FAST_MIN_S = 0.1       # a thrust loss that throws the vehicle out of control: this long [s]
@@ -170,6 +171,9 @@ def _dead(fl: Flight, i: int, others: list[int], worked: np.ndarray,
         toward = None if side is None else float(np.nanmax(side[early] @ _unit_dir(fl.rotors, i)))
         if toward is not None and toward < ERROR_GROWS:
             continue
+        if _speed_ratio(fl, i, others, a, b) >= SPINNING_RATIO:
+            continue   # its rotor kept spinning at full speed: the propeller lost its thrust,
+            # not the motor (thrust_loss names it)
         slow = _rotor_collapsed(fl, i, others, a, b)
         if not (slow or (lost is not None and start - 0.5 <= lost <= start + 2.0)):
             continue
@@ -221,19 +225,26 @@ def _stopped(fl: Flight, i: int, others: list[int], worked: np.ndarray) -> Findi
     return None
 
 
-def _rotor_collapsed(fl: Flight, i: int, others: list[int], a: float, b: float) -> bool:
-    """True if the measured rotor speed of motor i is below 30 % of the others' in [a, b]."""
+def _speed_ratio(fl: Flight, i: int, others: list[int], a: float, b: float) -> float:
+    """Measured rotor speed of motor i over the others' median in [a, b] (ESC telemetry), or
+    NaN where it is not logged or the others read zero (telemetry present but empty)."""
     if not fl.log.has('rotor_speed'):
-        return False
+        return np.nan
     rpm = fl.log.channel('rotor_speed')
     if rpm.shape[1] != fl.motor.shape[1]:
-        return False
+        return np.nan
     tr = rpm.index.to_numpy()
     sel = (tr >= a) & (tr <= b)
     if sel.sum() < 2:
-        return False
-    w = np.abs(rpm.to_numpy()[sel])
-    return bool(np.nanmedian(w[:, i]) < 0.3 * np.nanmedian(w[:, others]))
+        return np.nan
+    w = np.abs(rpm.to_numpy(dtype=float)[sel])
+    ref = float(np.nanmedian(w[:, others]))
+    return float(np.nanmedian(w[:, i]) / ref) if ref > 0 else np.nan
+
+
+def _rotor_collapsed(fl: Flight, i: int, others: list[int], a: float, b: float) -> bool:
+    """True if the measured rotor speed of motor i is below 30 % of the others' in [a, b]."""
+    return bool(_speed_ratio(fl, i, others, a, b) < STOPPED_RATIO)
 
 
 def _rate(t: np.ndarray) -> float:
@@ -286,14 +297,22 @@ def thrust_loss(fl: Flight, *, exclude: list[Finding] | None = None) -> list[Fin
         if not grew:
             continue
         names = ', '.join(str(m) for m in motors)
+        many = len(motors) > 1
+        their = 'their' if many else 'its'
+        spin = [(m, _speed_ratio(fl, m - 1, [j for j in range(u.shape[1]) if j != m - 1 and
+                                             fl.live[j]], a, b)) for m in motors]
+        spinning = '; '.join(f'rotor {m} spinning at {100 * r:.0f} % of the others\' speed '
+                             '(ESC telemetry): its propeller, not its motor' for m, r in spin
+                             if r >= SPINNING_RATIO)
         axis = _side_axis(dirs[[m - 1 for m in motors]].mean(axis=0),
                           np.nanmean(side[k0:min(k0 + 3, k1)], axis=0))
         return [Finding(
-            'thrust_loss', 'critical', f'Thrust lost on the side of motor{"s" * (len(motors) > 1)}'
-            f' {names}: at their ceiling, the vehicle still sagged', f'motor'
-            f'{"s" * (len(motors) > 1)} {names} at their real ceiling ({fl.limits.source}) from '
-            f'{a:.2f} s to {b:.2f} s while the attitude error toward them grew from '
-            f'{deg(sag[k0]):.0f} to {deg(np.nanmax(sag[k0:k1])):.0f} deg',
+            'thrust_loss', 'critical', f'Thrust lost on the side of motor{"s" * many} {names}: '
+            f'at {their} ceiling, the vehicle still sagged', f'motor{"s" * many} {names} at '
+            f'{their} real ceiling ({fl.limits.source}) from {a:.2f} s to {b:.2f} s while the '
+            f'attitude error toward {"them" if many else "it"} grew from '
+            f'{deg(sag[k0]):.0f} to {deg(np.nanmax(sag[k0:k1])):.0f} deg'
+            + (f'; {spinning}' if spinning else ''),
             span(a, b), motor=motors[0] if len(motors) == 1 else None, axis=axis,
             confidence=0.85, section='actuators', plot='motor')]
     return []

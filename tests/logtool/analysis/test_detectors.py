@@ -164,6 +164,22 @@ def test_dead_motor_pinned_at_ceiling_with_rotor_stopped() -> None:
     assert [(f.motor, 'rotor stopped' in f.title) for f in found] == [(3, True)]
 
 
+def test_rotor_at_ceiling_still_spinning_is_a_thrust_loss_not_a_dead_motor() -> None:
+    """Motor 3 pinned alone at full while its corner sags and control is lost, but its ESC says
+    the rotor spins as fast as the others: the propeller lost its thrust, the motor runs."""
+    s = Synthetic()
+    s.rpm = np.full((len(s.t), 4), 600.0)
+    k = s.at(20.0)
+    s.motor[k, 2] = 1.0
+    s.rpm[k, 2] = 700.0                 # unloaded propeller: faster, not stopped
+    ramp = np.clip((s.t[k] - 20.0) / 0.5, 0, 1)
+    s.euler[k, 0] = -np.radians(70.0) * ramp
+    s.euler[k, 1] = -np.radians(40.0) * ramp
+    assert motors.motor_failure(s.flight()) == []
+    lost = motors.thrust_loss(s.flight())
+    assert [f.motor for f in lost] == [3] and 'its propeller, not its motor' in lost[0].evidence
+
+
 def test_dead_motor_without_telemetry_pinned_alone_then_out_of_control() -> None:
     s = Synthetic()
     k = s.at(20.0)

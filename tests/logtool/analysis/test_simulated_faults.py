@@ -245,3 +245,28 @@ def test_thrust_loss_on_one_side_beyond_the_headroom(tmp_path, name: str, motors
 def test_no_thrust_loss_on_the_same_heavy_flight_without_damage(tmp_path, name: str) -> None:
     a = _side_loss(tmp_path, _frame(name), (), 0.0, 0.30)
     assert not [f for f in a.findings if f.severity == 'critical'], a.findings
+
+
+@pytest.mark.parametrize('seed', [1, 2, 3])
+def test_one_rotor_beyond_its_ceiling_with_esc_telemetry_is_thrust_loss(tmp_path,
+                                                                         seed: int) -> None:
+    """`random_fault('thrust_loss')`: one rotor loses 70-85 % from mid-flight (its hover speed
+    1.1-1.3x its top speed) on a random quad; it sits at its ceiling and the vehicle is lost,
+    while its ESC telemetry shows it spinning: thrust_loss naming it within ONSET_TOL of the
+    damage (was motor_failure: no motor stopped), then crash."""
+    from logtool.sim import random_fault
+
+    frame = random_airframe(seed)
+    kw = random_fault('thrust_loss', seed, frame, duration=20.0)
+    result = simulate(frame, SimConfig(manoeuvre='hover', duration=20.0, seed=seed, **kw))
+    loss = result.config.faults.rotor_loss[0]
+    path, _ = save_flight(result, tmp_path / 'f.ulg', groundtruth=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(path)
+    a = analyse(log, airframe=frame, identify=False, replay=False)
+    lost = [f for f in a.findings if f.code == 'thrust_loss']
+    assert [f.motor for f in lost] == [loss.motor], a.findings
+    assert lost[0].t[0] == pytest.approx(loss.t, abs=ONSET_TOL)
+    assert 'its propeller, not its motor' in lost[0].evidence
+    assert 'motor_failure' not in a.codes() and 'crash' in a.codes()
