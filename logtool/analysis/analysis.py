@@ -21,6 +21,7 @@ import pandas as pd
 from logtool.airframe import Airframe, load_airframe
 from logtool.analysis import damage, flight, motors, power, rotor, tuning, vibration
 from logtool.analysis.context import Flight, Phases, flight_phases
+from logtool.analysis.detectors.estimates import estimate_disagreement
 from logtool.analysis.findings import Finding, ordered
 from logtool.analysis.model_control import ControllerSettings, controller_settings
 from logtool.analysis.model_noise import NoiseSpectra, noise_spectra
@@ -181,6 +182,7 @@ def analyse(log: FlightLog, *, airframe: Airframe | Path | str | None = None,
     step('Findings')
     fl = Flight(log, phases, airframe=model)
     found, data = detect(fl)
+    found += estimate_disagreement(result)
     runs = spectra = control = None
     if replay:
         step('Noise spectra')

@@ -41,6 +41,8 @@ CODES: Final[dict[str, str]] = {
     'replay': 'a replay result worth a look',
     'autopilot_message': 'the autopilot reported an error or worse',
     'tuning_withheld': "the report sections' tuning advice withheld: the flight lost control",
+    'estimate_disagreement': 'least squares and the EKF identify a parameter differently, beyond '
+                             'their combined uncertainty',
 }
 
 

@@ -1,0 +1,1 @@
+"""Detectors that read the results of the later analysis stages (identification)."""
