@@ -280,9 +280,13 @@ def _motor_from_outputs(topics: Topics, params: dict[str, float | int | str],
 def _valid_esc(rotor: pd.DataFrame, esc_count: np.ndarray | None) -> pd.DataFrame:
     """Keep only reports with ESCs online (esc_count > 0) and columns of reporting ESCs."""
     if esc_count is not None:
-        rotor = rotor.iloc[esc_count > 0]
+        online = esc_count > 0
+        if not online.all():
+            rotor = rotor.iloc[online]
         n = int(esc_count.max()) if len(esc_count) else 0
-        rotor = rotor[[c for c in rotor.columns if int(c[1:]) <= n]]
+        cols = [c for c in rotor.columns if int(c[1:]) <= n]
+        if len(cols) < len(rotor.columns):
+            rotor = rotor[cols]
     return rotor
 
 
