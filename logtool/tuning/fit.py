@@ -40,7 +40,8 @@ HIGHPASS_HZ = 2.0              # design choice: disturbances taken to lie below 
 LOWPASS_HZ = 20.0              # design choice: the rate-loop band ends here (or at 0.4 fs)
 EDGE_S = 0.5                   # samples this close to an unused interval are left out
 SPECTRUM_S = 4.0               # Welch window of the (tau, delay) search [s]
-GN_STEPS = 8                   # Gauss-Newton steps from the spectral start
+GN_STEPS = 6                   # Gauss-Newton steps from the spectral start
+GN_TOL = np.array([5e-5, 2e-4])  # converged below these steps of delay, tau [s]
 GRID_MAX_SAMPLES = 1000        # up to this many samples: the time-domain grid (cheap)
 MIN_WINDOW = 32                # fewest samples in a window (else the time-domain grid)
 
@@ -272,37 +273,46 @@ def _time_grid_start(t: Float1D, y: np.ndarray, reg: _Regressor, ok: np.ndarray,
     return best[1], best[2]
 
 
-def _gauss_newton(resid: Callable[[np.ndarray], np.ndarray], p: np.ndarray, lo: np.ndarray,
-                  hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Bounded Gauss-Newton (forward-difference Jacobian, step halving) on (b, delay[, tau]):
-    the parameters, the residual and the Jacobian at the result."""
-    def jacobian(p: np.ndarray, r: np.ndarray) -> np.ndarray:
-        cols = []
-        for i in range(len(p)):     # r is linear in b (any step is exact there)
-            h = (1.0, 2.5e-4, max(0.01 * p[-1], 1e-4))[i]
-            q = p.copy()
-            q[i] = p[i] + h if p[i] + h <= hi[i] else p[i] - h
-            cols.append((resid(q) - r) / (q[i] - p[i]))
+def _gauss_newton(xf: Callable[[np.ndarray], np.ndarray], y: np.ndarray, q: np.ndarray,
+                  lo: np.ndarray, hi: np.ndarray
+                  ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
+    """Bounded Gauss-Newton on (delay[, tau]) with b profiled out (linear: b = x'y / x'x),
+    forward-difference Jacobian and step halving. xf(q) is the fitted regressor.
+
+    Returns b, q, the residual b x - y and the Jacobian in (b, delay[, tau]) at the result.
+    """
+    def solve(q: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        x = xf(q)
+        b = float(x @ y) / max(float(x @ x), 1e-300)
+        return b, x, b * x - y
+
+    def jacobian(q: np.ndarray, b: float, x: np.ndarray) -> np.ndarray:
+        cols = [x]
+        for i in range(len(q)):
+            h = (2.5e-4, max(0.01 * q[-1], 1e-4))[i]
+            qq = q.copy()
+            qq[i] = q[i] + h if q[i] + h <= hi[i] else q[i] - h
+            cols.append(b * (xf(qq) - x) / (qq[i] - q[i]))
         return np.column_stack(cols)
 
-    r = resid(p)
+    b, x, r = solve(q)
     sse = float(r @ r)
-    jac = jacobian(p, r)
+    jac = jacobian(q, b, x)
     for _ in range(GN_STEPS):
-        dp = np.linalg.pinv(jac.T @ jac) @ (-(jac.T @ r))
+        dq = (np.linalg.pinv(jac.T @ jac) @ (-(jac.T @ r)))[1:]
         for lam in (1.0, 0.5, 0.25):
-            q = np.clip(p + lam * dp, lo, hi)
-            rq = resid(q)
-            if float(rq @ rq) < sse:
+            qn = np.clip(q + lam * dq, lo, hi)
+            bn, xn, rn = solve(qn)
+            if float(rn @ rn) < sse:
                 break
         else:
             break
-        small = np.all(np.abs(q[1:] - p[1:]) < np.array([1e-5, 1e-4])[:len(p) - 1])
-        p, r, sse = q, rq, float(rq @ rq)
-        jac = jacobian(p, r)
+        small = np.all(np.abs(qn - q) < GN_TOL[:len(q)])
+        q, b, x, r, sse = qn, bn, xn, rn, float(rn @ rn)
+        jac = jacobian(q, b, x)
         if small:
             break
-    return p, r, jac
+    return b, q, r, jac
 
 
 def fit_axis(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray) -> AxisFit | None:
@@ -330,32 +340,30 @@ def fit_axis(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray) -> AxisFit | No
     with_tau = tau >= MIN_TAU_S
     tau = tau if with_tau else 0.0
 
-    def regressor(p: np.ndarray) -> np.ndarray:
-        return reg.x(float(max(p[2], 0.0)) if with_tau else 0.0,
-                     np.array([max(p[1], 0.0)]))[:, 0]
+    def raw(q: np.ndarray) -> np.ndarray:
+        return reg.x(float(q[1]) if with_tau else 0.0, np.array([max(q[0], 0.0)]))[:, 0]
 
-    def resid(p: np.ndarray) -> np.ndarray:
-        return p[0] * _highpass(regressor(p), rate)[ok] - y
+    def xf(q: np.ndarray) -> np.ndarray:
+        return _highpass(raw(q), rate)[ok]
 
-    x0 = _highpass(regressor(np.array([0.0, d, tau])), rate)[ok]
-    sxx = float(x0 @ x0)
-    if not (np.isfinite(sxx) and sxx > 0):    # damaged data: nothing to fit
+    q0 = np.array([d, tau]) if with_tau else np.array([d])
+    x0 = xf(q0)
+    if not (np.isfinite(float(x0 @ x0)) and float(x0 @ x0) > 0):   # damaged data
         return None
-    p0 = np.array([float(x0 @ y) / sxx, d, tau]) if with_tau else np.array([x0 @ y / sxx, d])
-    lo = np.array([-np.inf, 0.0] + ([MIN_TAU_S] if with_tau else []))
-    hi = np.array([np.inf, DELAYS_S[-1] + 0.05] + ([0.3] if with_tau else []))
-    p, r, jac = _gauss_newton(resid, np.clip(p0, lo, hi), lo, hi)
-    b, d = float(p[0]), float(p[1])
-    tau = float(p[2]) if with_tau else 0.0
+    lo = np.array([0.0] + ([MIN_TAU_S] if with_tau else []))
+    hi = np.array([DELAYS_S[-1] + 0.05] + ([0.3] if with_tau else []))
+    b, q, r, jac = _gauss_newton(xf, y, np.clip(q0, lo, hi), lo, hi)
+    d = float(q[0])
+    tau = float(q[1]) if with_tau else 0.0
     n = len(r)
     lags = max(int(4 * (n / 100.0) ** (2.0 / 9.0)), int(0.1 * rate))
     se = np.sqrt(np.clip(np.diag(newey_west(jac, r, lags)), 0.0, None))
     ss_tot = float(np.sum(y**2))
     r2 = 1.0 - float(np.sum(r**2)) / ss_tot if ss_tot > 0 else float('nan')
     # the bias: mean unexplained acceleration over the used intervals (unfiltered)
-    e = y_raw[ok] - b * regressor(p)[ok]
+    e = y_raw[ok] - b * raw(q)[ok]
     bias_se = float(np.std(e) * np.sqrt(lags / max(n, 1)))
-    at_bound = d <= 1e-6 or d >= hi[1] - 1e-6
+    at_bound = d <= 1e-6 or d >= hi[0] - 1e-6
     return AxisFit(b=b, b_se=float(se[0]), delay_s=d,
                    delay_se=None if at_bound else float(se[1]),
                    tau_s=tau, tau_se=float(se[2]) if with_tau else None,
