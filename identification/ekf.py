@@ -53,8 +53,8 @@ from logtool.airframe import Airframe
 NAMES = ('c_T', 'c_M', 'c_M_over_J_zz', 'C_r', 'w_b', 'T_m', 'J_xx', 'J_yy', 'J_zz', 'C_d_x',
          'C_d_y', 'C_d_z', 'J_r_over_J_zz', 'J_r')
 MAX_EKF_SECONDS = 120.0   # in-air data the main pass runs over (the first segments)
-DELAYS_S = np.arange(0.0, 0.0405, 0.005)  # command-to-rotor delays tried [s]
-DELAY_WINDOW_S = 12.0
+DELAYS_S = np.arange(0.0, 0.0405, 0.01)  # coarse grid of command-to-rotor delays [s]
+DELAY_WINDOW_S = 10.0
 TUNE_WINDOW_S = 30.0
 CHI2_1_MEDIAN = 0.4549  # median of a chi-square variable with one degree of freedom
 Q_W_RANGE = (2e-4, 5e-3)  # per-step rotor-speed process std, fraction of the hover speed
@@ -132,13 +132,17 @@ def _segments(g: _Grid, seconds: float) -> tuple[np.ndarray, list[Segment]]:
 class _Filter:
     """One configured filter: priors, noise, geometry; `run` starts from the priors."""
 
-    def __init__(self, sig: FlightSignals, g: _Grid, frame: Airframe, pri: Priors) -> None:
+    def __init__(self, sig: FlightSignals, g: _Grid, frame: Airframe, pri: Priors,
+                 seg: np.ndarray) -> None:
         self.sig, self.g, self.pri = sig, g, pri
         n = frame.n_rotors
         self.n = n
         self.ip, self.ib, self.iv, self.idd, self.dim = layout(n)
         self.geo = np.array([[r.x, r.y, float(r.spin), math.cos(r.tilt)] for r in frame.rotors])
-        air = g.air
+        self.need = np.zeros(len(g.t), dtype=bool)   # the steps any pass runs over
+        for k0, k1 in seg:
+            self.need[k0:k1] = True
+        air = g.air & self.need
         r_rpm = rpm_noise_std(sig.raw['rotor_speed'].to_numpy(dtype=np.float64))
         fs = 1.0 / g.dt
         self.r = np.array([*(white_noise_std(g.gyro[air, j], fs) ** 2 for j in range(3)),
@@ -178,7 +182,7 @@ class _Filter:
             ) -> tuple[np.ndarray, np.ndarray, float, int, np.ndarray, np.ndarray]:
         x, P = self.start(mult)
         g = self.g
-        sigma = commands_at(self.sig, g.t, delay, g.dt)
+        sigma = commands_at(self.sig, g.t, delay, g.dt, self.need)
         innov = np.full((len(g.t), 8), np.nan)
         svar = np.full((len(g.t), 8), np.nan)
         # checkpoints at each sixth of the second half of the steps run (`_drift`; the first
@@ -216,20 +220,28 @@ def _delay(flt: _Filter, seg: np.ndarray) -> float:
     late = np.zeros(len(flt.g.t), dtype=bool)
     for k0, k1 in win:
         late[(k0 + k1) // 2:k1] = True
-    ll = []
-    for d in DELAYS_S:
+
+    def score(d: float) -> float:
         *_, innov, svar = flt.run(win, d, (True, False, True))
         y, s = innov[late, :3], svar[late, :3]
         ok = np.isfinite(y)
-        ll.append(-0.5 * float(np.sum(np.log(s[ok]) + y[ok] ** 2 / s[ok]))
-                  + float(np.nansum(innov[late, 7])))
-    ll = np.array(ll)
-    k = int(np.argmax(ll))
-    if 0 < k < len(ll) - 1:
-        den = ll[k - 1] - 2 * ll[k] + ll[k + 1]
-        frac = 0.5 * (ll[k - 1] - ll[k + 1]) / den if den < 0 else 0.0
-        return float(DELAYS_S[k] + np.clip(frac, -0.5, 0.5) * (DELAYS_S[1] - DELAYS_S[0]))
-    return float(DELAYS_S[k])
+        return (-0.5 * float(np.sum(np.log(s[ok]) + y[ok] ** 2 / s[ok]))
+                + float(np.nansum(innov[late, 7])))
+
+    # coarse grid, then its best point's neighbours at half the spacing, then a parabola
+    step = DELAYS_S[1] - DELAYS_S[0]
+    ll = {float(d): score(float(d)) for d in DELAYS_S}
+    best = max(ll, key=ll.__getitem__)
+    for d in (best - step / 2, best + step / 2):
+        if DELAYS_S[0] <= d <= DELAYS_S[-1]:
+            ll[d] = score(d)
+    best = max(ll, key=ll.__getitem__)
+    lo, hi = ll.get(best - step / 2), ll.get(best + step / 2)
+    if lo is None or hi is None:
+        return best
+    den = lo - 2 * ll[best] + hi
+    frac = 0.5 * (lo - hi) / den if den < 0 else 0.0
+    return float(best + np.clip(frac, -0.5, 0.5) * step / 2)
 
 
 def _tune(flt: _Filter, seg: np.ndarray, delay: float) -> tuple[np.ndarray, np.ndarray]:
@@ -317,7 +329,7 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe,
         why = 'the EKF needs at least 2 s runs of in-air data with RPM (500 steps)'
         return {k: not_identifiable(k, why, method='ekf') for k in NAMES}
     pri = priors(sig, m, frame)
-    flt = _Filter(sig, g, frame, pri)
+    flt = _Filter(sig, g, frame, pri, seg)
     delay = _delay(flt, seg)
     q, r = _tune(flt, seg, delay)
     x, P, _, count, innov, svar = flt.run(seg, delay, (True, True, True), q, r)

@@ -84,14 +84,16 @@ def rpm_noise_std(raw: np.ndarray) -> float:
     return max(float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / math.sqrt(6.0)), 0.5)
 
 
-def commands_at(sig: FlightSignals, t: np.ndarray, delay: float, dt: float) -> np.ndarray:
+def commands_at(sig: FlightSignals, t: np.ndarray, delay: float, dt: float,
+                need: np.ndarray | None = None) -> np.ndarray:
     """Mean motor command acting over each EKF step [t, t + dt) after a transport delay [s],
     shape (len(t), N): the mean of SUB_SAMPLES points per step, so a command that changes
     inside a step (a delay that is no whole number of steps) enters in proportion.
 
     Commands logged at least every SLOW_COMMANDS EKF steps are held (the autopilot holds its
     output); slower logs are interpolated between their samples (a hold would lag them by half
-    an interval and hide what the controller did in between).
+    an interval and hide what the controller did in between). Only the steps where `need` is
+    True are computed (zeros elsewhere).
     """
     raw = sig.raw.get('motor')
     if raw is None:
@@ -100,7 +102,8 @@ def commands_at(sig: FlightSignals, t: np.ndarray, delay: float, dt: float) -> n
     vals = raw.to_numpy(dtype=np.float64)
     rate = sig.rates.get('motor', 0.0)
     slow = rate > 0 and 1.0 / rate >= SLOW_COMMANDS * dt
-    ts = (t[:, None] + (np.arange(SUB_SAMPLES) + 0.5) / SUB_SAMPLES * dt - delay).ravel()
+    sel = np.arange(len(t)) if need is None else np.flatnonzero(need)
+    ts = (t[sel, None] + (np.arange(SUB_SAMPLES) + 0.5) / SUB_SAMPLES * dt - delay).ravel()
     out = np.zeros((len(t), vals.shape[1]))
     for j in range(vals.shape[1]):
         ok = np.isfinite(vals[:, j])
@@ -111,7 +114,7 @@ def commands_at(sig: FlightSignals, t: np.ndarray, delay: float, dt: float) -> n
         else:
             k = np.searchsorted(tr[ok], ts + 1e-6, side='right') - 1
             v = vals[ok, j][np.clip(k, 0, ok.sum() - 1)]
-        out[:, j] = v.reshape(len(t), SUB_SAMPLES).mean(axis=1)
+        out[sel, j] = v.reshape(len(sel), SUB_SAMPLES).mean(axis=1)
     return np.clip(out, 0.0, 1.0)
 
 

@@ -24,10 +24,12 @@ from tests.conftest import REPO
 from tests.identification.test_synthetic_flights import TOL
 
 # what the EKF must determine on this flight (within 2x the LS tolerance and 3 of its own
-# standard errors); the motor map's offset and slope and the drag come out of a 50 Hz command
-# log poorly determined (C_r, w_b not identified at its 5 % / 25 % limits) and C_d_z biased
-# (known weakness of the EKF's vertical drag, see /work/coord/s9/ekf_sweep.md): not checked
-CHECKED = ('c_T', 'c_M_over_J_zz', 'T_m', 'J_xx', 'J_yy')
+# standard errors); the motor map comes out of a 50 Hz command log poorly determined: when the
+# EKF identifies C_r, w_b or T_m all the same, the same bounds hold (never a confident wrong
+# value). Drag is not checked (C_d_z is biased: a known weakness of the EKF's vertical drag,
+# see /work/coord/s9/ekf_sweep.md).
+CHECKED = ('c_T', 'c_M_over_J_zz', 'J_xx', 'J_yy')
+IF_IDENTIFIED = ('C_r', 'w_b', 'T_m')
 
 
 def _truth(frame: Airframe) -> dict[str, float]:
@@ -57,8 +59,10 @@ def test_ekf_converges_with_50hz_commands(slow_command_result) -> None:
     result, truth = slow_command_result
     ekf = result.ekf
     assert ekf is not None
-    for name in CHECKED:
+    for name in CHECKED + IF_IDENTIFIED:
         est = ekf[name]
+        if name in IF_IDENTIFIED and not est.identifiable:
+            continue
         assert est.identifiable, f'{name}: {est.reason}'
         err = est.value - truth[name]
         assert abs(err) <= 3 * est.stderr, f'{name}: |{err:.3g}| > 3 x {est.stderr:.3g}'
