@@ -17,6 +17,7 @@ from logtool.airframe import Airframe, Rotor
 from logtool.model import FlightLog, resample
 
 NOT_MULTIROTOR = ('vtol', 'fixed_wing', 'plane', 'rover', 'boat', 'submarine')
+SETPOINT_STALE_S = 1.0   # an attitude setpoint older than this [s] is not the one flown
 
 
 class Phases(Protocol):
@@ -169,11 +170,20 @@ class Flight:
 
     @cached_property
     def euler_sp(self) -> np.ndarray | None:
-        """Attitude setpoint [rad] held onto attitude_t (zero-order hold), or None."""
+        """Attitude setpoint [rad] held onto attitude_t (zero-order hold), or None. NaN where
+        the last setpoint is older than SETPOINT_STALE_S (or 5 of its periods): a rate mode
+        (PX4 Acro publishes no attitude setpoint) must not be read against a stale one."""
         if not (self.log.has('euler_setpoint') and len(self.attitude_t)):
             return None
         sp = self.log.channel('euler_setpoint')[['roll', 'pitch', 'yaw']]
-        return resample(sp, self.attitude_t, method='previous').to_numpy(dtype=np.float64)
+        held = np.array(resample(sp, self.attitude_t, method='previous'), dtype=np.float64)
+        ts = sp.index.to_numpy(dtype=np.float64)
+        if len(ts) > 1:
+            stale = max(SETPOINT_STALE_S, 5.0 * float(np.median(np.diff(ts))))
+            k = np.searchsorted(ts, self.attitude_t, side='right') - 1
+            age = self.attitude_t - ts[np.clip(k, 0, len(ts) - 1)]
+            held[(k < 0) | (age > stale)] = np.nan
+        return held
 
     @cached_property
     def tilt(self) -> np.ndarray:

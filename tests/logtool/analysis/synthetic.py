@@ -42,6 +42,7 @@ class Synthetic:
     rpm: np.ndarray | None = None
     velocity: np.ndarray | None = None     # (n, 3) NED [m/s]; None: no velocity channel
     parameters: dict = field(default_factory=lambda: dict(PX4_QUAD_X))
+    setpoint_until: float | None = None    # attitude setpoints logged only before this [s]
     topics: dict[str, pd.DataFrame] = field(default_factory=dict)
     issues: tuple[ImportIssue, ...] = ()
     messages: list[tuple[float, str, str]] = field(default_factory=list)
@@ -87,12 +88,13 @@ class Synthetic:
         q = {'w': cr * cp * cy + sr * sp * sy, 'x': sr * cp * cy - cr * sp * sy,
              'y': cr * sp * cy + sr * cp * sy, 'z': cr * cp * sy - sr * sp * cy}
         xyz = ('x', 'y', 'z')
+        sp = t < (np.inf if self.setpoint_until is None else self.setpoint_until)
         channels = {
             'motor': make_channel('motor', t, {f'm{i + 1}': self.motor[:, i] for i in range(4)}),
             'euler': make_channel('euler', t, dict(zip(('roll', 'pitch', 'yaw'), self.euler.T,
                                                        strict=True))),
-            'euler_setpoint': make_channel('euler_setpoint', t, dict(
-                zip(('roll', 'pitch', 'yaw'), self.euler_sp.T, strict=True))),
+            'euler_setpoint': make_channel('euler_setpoint', t[sp], dict(
+                zip(('roll', 'pitch', 'yaw'), self.euler_sp[sp].T, strict=True))),
             'attitude': make_channel('attitude', t, q),
             'gyro': make_channel('gyro', t, dict(zip(xyz, self.gyro.T, strict=True))),
             'rate_setpoint': make_channel('rate_setpoint', t,

@@ -228,6 +228,20 @@ def test_side_at_ceiling_briefly_without_losing_control_is_no_thrust_loss() -> N
     assert motors.thrust_loss(s.flight()) == []
 
 
+def test_acro_flip_against_a_stale_attitude_setpoint_is_no_failure() -> None:
+    """Attitude setpoints stop at 10 s (PX4 Acro publishes none); a deliberate flip at 20 s
+    with the front motors at the ceiling is read against no setpoint, not the last one."""
+    s = Synthetic(setpoint_until=10.0)
+    k = s.at(20.0, 20.6)
+    s.motor[k, 0] = s.motor[k, 2] = 1.0
+    s.euler[k, 1] = -np.radians(np.linspace(15, 170, k.sum()))
+    fl = s.flight()
+    assert np.isnan(fl.euler_sp[fl.attitude_t > 11.0]).all()
+    assert motors.thrust_loss(fl) == [] and flight.first_loss(fl) is None
+    s.setpoint_until = None                 # the same flip against a live level setpoint
+    assert motors.thrust_loss(s.flight()) != []
+
+
 def test_front_motors_at_ceiling_nose_up_is_no_thrust_loss() -> None:
     s = Synthetic()
     k = s.at(20.0, 22.0)
