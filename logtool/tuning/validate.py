@@ -88,59 +88,54 @@ def simulate_log(log: FlightLog, model: RateModel, overrides: Mapping[str, float
     return {'t': tl, 'rate': w, 'command': u, 'controller': ctrl.name, 'rate_hz': hz}
 
 
-def _in_air_grid(data: RateData, *series: np.ndarray) -> tuple[list[np.ndarray], int] | None:
-    """The in-air samples of each series on a uniform grid at the gyro rate (in-air stretches
-    joined), and a Welch window of ~SPECTRUM_S s; None with too few samples."""
+def _welch(signals: list[np.ndarray], nper: int) -> list[np.ndarray]:
+    """Hann-windowed, mean-removed rfft of every half-overlapping nper-sample segment of each
+    signal, (segments, bins) each: cross spectra are means of conj(F_a) F_b over segments."""
+    idx = np.arange(0, len(signals[0]) - nper + 1, nper // 2)[:, None] + np.arange(nper)
+    win = np.hanning(nper)
+    out = []
+    for x in signals:
+        seg = x[idx]
+        out.append(np.fft.rfft((seg - seg.mean(axis=1, keepdims=True)) * win, axis=1))
+    return out
+
+
+def setpoint_figures(data: RateData, setpoint: np.ndarray, sim: np.ndarray,
+                     j: int) -> tuple[float | None, float | None]:
+    """(coherent share, setpoint-response R^2) of axis j over the in-air samples (joined on a
+    uniform grid at the gyro rate; Welch, SPECTRUM_S windows), None with too few samples.
+
+    Coherent share: the part of the logged rate variance coherent with the rate setpoint, an
+    upper bound (to the spectral resolution) of the R^2 any setpoint-driven model can reach.
+    Setpoint-response R^2: the model's setpoint-to-rate response (flown without disturbance,
+    `sim`) against the logged one, 1 - sum S_ss |T_sim - T_log|^2 / sum S_ss |T_log|^2 with
+    H1 estimates T = S_s,w / S_ss. It scores what the model must reproduce to be tuned on and
+    leaves out the rate the setpoint does not drive (disturbance torques, which no log
+    records); T_log is biased where the setpoint itself answers disturbances (attitude loop).
+    """
     m = data.in_air
     if m.sum() < 256:
-        return None
+        return None, None
     t = data.t[m]
     grid = np.arange(t[0], t[-1], 1.0 / data.rate_hz)
     keep = np.interp(grid, data.t, m.astype(float)) > 0.5
     nper = int(min(keep.sum() // 4, max(64, 2 ** int(np.log2(SPECTRUM_S * data.rate_hz)))))
     if nper < 32:
-        return None
-    return [np.interp(grid, data.t, x)[keep] for x in series], nper
-
-
-def coherent_share(data: RateData, setpoint: np.ndarray, j: int) -> float | None:
-    """Share of the in-air rate variance coherent with the rate setpoint (Welch, 0..1).
-
-    An upper bound, to the spectral resolution, of the R^2 any model driven by the setpoint
-    alone can reach: the rest of the rate answers disturbances the setpoint does not carry.
-    """
-    got = _in_air_grid(data, data.gyro[:, j], setpoint[:, j])
-    if got is None:
-        return None
-    (w, sp), nper = got
-    _, coh = signal.coherence(sp, w, fs=data.rate_hz, nperseg=nper)
-    _, pw = signal.welch(w, fs=data.rate_hz, nperseg=nper)
-    total = float(np.sum(pw[1:]))
-    return float(np.sum(coh[1:] * pw[1:]) / total) if total > 0 else None
-
-
-def setpoint_response_r2(data: RateData, setpoint: np.ndarray, sim: np.ndarray,
-                         j: int) -> float | None:
-    """R^2 of the model's setpoint-to-rate response against the logged one (in air, Welch):
-    1 - sum S_ss |T_sim - T_log|^2 / sum S_ss |T_log|^2, T = S_s,w / S_ss (H1 estimates).
-
-    It scores what the model must reproduce to be tuned on, the closed loop's answer to the
-    setpoint, and leaves out the rate the setpoint does not drive (disturbance torques, which
-    no log records); T_log is biased where the setpoint itself answers disturbances (the
-    attitude loop).
-    """
-    got = _in_air_grid(data, data.gyro[:, j], setpoint[:, j], sim)
-    if got is None:
-        return None
-    (w, sp, y), nper = got
-    _, sss = signal.welch(sp, fs=data.rate_hz, nperseg=nper)
-    _, ssw = signal.csd(sp, w, fs=data.rate_hz, nperseg=nper)
-    _, ssy = signal.csd(sp, y, fs=data.rate_hz, nperseg=nper)
-    k = sss > 1e-12 * max(float(sss.max()), 1e-300)
-    k[0] = False
-    t_log, t_sim = ssw[k] / sss[k], ssy[k] / sss[k]
-    den = float(np.sum(sss[k] * np.abs(t_log) ** 2))
-    return 1.0 - float(np.sum(sss[k] * np.abs(t_sim - t_log) ** 2)) / den if den > 0 else None
+        return None, None
+    fw, fs, fy = _welch([np.interp(grid, data.t, x)[keep]
+                         for x in (data.gyro[:, j], setpoint[:, j], sim)], nper)
+    sww = np.mean(np.abs(fw) ** 2, axis=0)[1:]
+    sss = np.mean(np.abs(fs) ** 2, axis=0)[1:]
+    ssw = np.mean(np.conj(fs) * fw, axis=0)[1:]
+    ssy = np.mean(np.conj(fs) * fy, axis=0)[1:]
+    ok = sss > 1e-12 * max(float(sss.max()), 1e-300)
+    coh = np.where(ok & (sww > 0), np.abs(ssw) ** 2 / np.where(ok, sss, 1.0)
+                   / np.where(sww > 0, sww, 1.0), 0.0)
+    share = float(np.sum(coh * sww) / np.sum(sww)) if np.sum(sww) > 0 else None
+    t_log, t_sim = ssw[ok] / sss[ok], ssy[ok] / sss[ok]
+    den = float(np.sum(sss[ok] * np.abs(t_log) ** 2))
+    resp = 1.0 - float(np.sum(sss[ok] * np.abs(t_sim - t_log) ** 2)) / den if den > 0 else None
+    return share, resp
 
 
 def _finite(x: float | None) -> float | None:
@@ -154,7 +149,7 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
     Keys: 'controller', 'rate_hz', 'disturbance_hz', 'target_r2', 'axes' {AXIS: {'r2',
     'r2_setpoint_only', 'rms_error', 'identified', 'diverged' (the simulated loop ran away:
     the model or the replayed controller is wrong there), 'setpoint_coherent_share',
-    'r2_setpoint_response' (setpoint_response_r2)}}, 'passed' (r2 of roll and pitch >= target),
+    'r2_setpoint_response' (setpoint_figures)}}, 'passed' (r2 of roll and pitch >= target),
     'passed_setpoint_response' (r2_setpoint_response of roll and pitch >= target),
     'notes'; or 'error' with the reason when the loop cannot be flown.
     """
@@ -171,6 +166,7 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
     for j, ax in enumerate(AXES):
         sim = np.interp(data.t, full['t'], full['rate'][:, j])
         sim0 = np.interp(data.t, bare['t'], bare['rate'][:, j])
+        share, resp = setpoint_figures(data, sp_on, sim0, j)
         axes[ax] = {'r2': none_if_nan(r2(data.gyro[m, j], sim[m])),
                     'r2_setpoint_only': none_if_nan(r2(data.gyro[m, j], sim0[m])),
                     'rms_error': none_if_nan(float(np.sqrt(np.mean((sim[m] - data.gyro[m, j])
@@ -179,8 +175,8 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
                     'identified': model.axes[ax].identifiable,
                     'diverged': bool(m.any() and np.max(np.abs(sim[m])) > 10.0 * np.max(
                         np.abs(data.gyro[m, j])) + 1.0),
-                    'setpoint_coherent_share': coherent_share(data, sp_on, j),
-                    'r2_setpoint_response': _finite(setpoint_response_r2(data, sp_on, sim0, j))}
+                    'setpoint_coherent_share': share,
+                    'r2_setpoint_response': _finite(resp)}
     passed = all((axes[a]['r2'] or -np.inf) >= R2_TARGET for a in ('roll', 'pitch'))
     passed_sr = all((axes[a]['r2_setpoint_response'] or -np.inf) >= R2_TARGET
                     for a in ('roll', 'pitch'))
