@@ -59,6 +59,8 @@ TUNE_WINDOW_S = 30.0
 CHI2_1_MEDIAN = 0.4549  # median of a chi-square variable with one degree of freedom
 Q_W_RANGE = (2e-4, 5e-3)  # per-step rotor-speed process std, fraction of the hover speed
 DRIFT_FLOOR = 0.1
+WIND_WALK = 0.02     # m/s per sqrt(s): the mean wind drifts; gusts and turbulence are model error
+TORQUE_WALK = 0.1    # rad/s^2 per sqrt(s): unmodelled angular acceleration (trim, CG, rotor spread)
 PARAM_WALK = 1e-10        # random-walk variance per step of each multiplier
 ISLOG = np.ones(N_PARAM, dtype=np.bool_)   # state = log(value / nominal): positive parameters
 ISLOG[[P_JZ, P_F]] = False                  # J_r/J_zz (may come out ~0) and f in [0, 1]: linear
@@ -156,8 +158,8 @@ class _Filter:
         q[n:n + 3] = (2.0 * g.dt) ** 2
         q[self.ip:self.ib] = PARAM_WALK
         q[self.ib:self.iv] = 1e-12
-        q[self.iv:self.idd] = 0.3**2 * g.dt if g.drag else 0.0
-        q[self.idd:] = 0.3**2 * g.dt
+        q[self.iv:self.idd] = WIND_WALK**2 * g.dt if g.drag else 0.0
+        q[self.idd:] = TORQUE_WALK**2 * g.dt
         if not g.drag:
             q[self.ip + np.array([P_CDX, P_CDY, P_CDZ])] = 0.0
         self.q = q
