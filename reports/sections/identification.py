@@ -14,7 +14,7 @@ from reports.figures import COLORS, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 
 TITLE = 'Identified parameters'
-SCATTER_POINTS = 4000  # per figure: keeps the SVG of a long log small
+SCATTER_POINTS = 4000  # per figure; the points are rasterized (one image, not 4000 SVG marks)
 
 
 def _cell(est: ParameterEstimate | None) -> str:
@@ -85,7 +85,7 @@ def _motor_plot(log: FlightLog, result: IdentificationResult) -> Figure | None:
         for i, col in enumerate(rpm.columns):
             if col in cmd:
                 a.plot(cmd[col].to_numpy()[::step], rpm[col].to_numpy()[::step], '.', ms=2,
-                       color=COLORS[i % len(COLORS)], alpha=0.4, label=col)
+                       color=COLORS[i % len(COLORS)], alpha=0.4, label=col, rasterized=True)
         s = np.linspace(0.0, 1.0, 20)
         a.plot(s, C_r * s + w_b, color='k', label=f'ω = {C_r:.0f}σ + {w_b:.0f}')
         a.set_xlabel('motor command σ [0-1]')
@@ -108,7 +108,8 @@ def _thrust_plot(log: FlightLog, result: IdentificationResult) -> Figure | None:
     step = max(1, int(ok.sum()) // SCATTER_POINTS)
     with figure(height=3.2) as (fig, ax):
         t = rpm.index.to_numpy()[ok][::step]
-        ax[0][0].plot(t, (acc[ok] - pred[ok])[::step], '.', ms=2, color=COLORS[0])
+        ax[0][0].plot(t, (acc[ok] - pred[ok])[::step], '.', ms=2, color=COLORS[0],
+                      rasterized=True)
         ax[0][0].axhline(0.0, color='k', lw=0.8)
         ax[0][0].set_xlabel('time [s]')
         ax[0][0].set_ylabel('a_z - (-c_T Σω²/m) [m/s²]')

@@ -26,7 +26,7 @@ from logtool.analysis.model_noise import (
 from logtool.model import FlightLog
 from logtool.tuning.filters import gyro_filters, notch_needed
 from reports.airborne import missing_channels, scope
-from reports.figures import COLORS, figure, to_svg
+from reports.figures import COLORS, decimate, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 
 __all__ = ['CONTROL_BAND_HZ', 'MIN_RATE_HZ', 'PEAK_PROMINENCE_DB', 'build', 'dominant_peaks',
@@ -104,11 +104,16 @@ def _psd_figure(sp: Spectrum) -> Figure:
 
 
 def _spectrogram(gram: Spectrogram) -> Figure:
+    """Spectrogram as one image (uniform time and frequency steps: the cells pcolormesh would
+    draw, resampled to the figure's pixels with antialiasing, at a fraction of the cost)."""
+    t, f = gram.t, gram.f
+    dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
+    df = float(f[1] - f[0]) if len(f) > 1 else 1.0
     with figure(2, height=4.2) as (fig, ax):
-        ax[0][0].pcolormesh(gram.t, gram.f, gram.db, shading='auto', cmap='viridis',
-                            rasterized=True)
+        ax[0][0].imshow(gram.db, origin='lower', aspect='auto', cmap='viridis',
+                        extent=(t[0] - dt / 2, t[-1] + dt / 2, f[0] - df / 2, f[-1] + df / 2))
         ax[0][0].set_ylabel('frequency [Hz]')
-        ax[1][0].plot(gram.t, gram.throttle, color=COLORS[3])
+        ax[1][0].plot(*decimate(t, gram.throttle), color=COLORS[3])
         ax[1][0].set_ylabel('mean motor [0-1]')
         ax[1][0].set_xlabel('time [s]')
         return Figure(to_svg(fig), 'Gyro spectrogram (sum of axes, dB) against throttle.')
