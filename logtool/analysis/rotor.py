@@ -91,16 +91,6 @@ def rotor_signatures(rotors) -> np.ndarray:
     return np.linalg.solve(A.T @ A, A.T).T
 
 
-def thrust_ratio(s_h: float, s_w: float, airframe) -> tuple[float, str]:
-    """f(s_h) / f(s_w) and the motor model used."""
-    C_r = getattr(airframe, 'C_r', None)
-    w_b = getattr(airframe, 'w_b', None)
-    if C_r and w_b is not None:
-        return ((C_r * s_h + w_b) / (C_r * s_w + w_b)) ** 2, \
-            f'motor map w = {C_r:.0f} s + {w_b:.0f} rad/s'
-    return (s_h / s_w) ** 2, 'rotor speed taken proportional to command'
-
-
 def steady(fl: Flight) -> tuple[np.ndarray, str]:
     """Mask on the motor times of the samples the trim is measured on, and its name: the
     steady hover when there are MIN_HOVER_S of it, else steady level flight (module docstring);

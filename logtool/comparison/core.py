@@ -6,10 +6,10 @@ FlightAnalysis side by side and measures differences. Steady-flight windows
 the baseline's reference voltage, with 95 % block-bootstrap intervals. A change whose interval holds
 zero, or smaller than its stated floor, is listed under "unchanged", never as a change.
 
-Motor model for command -> thrust: the airframe's motor map w = C_r s + w_b with thrust ~ w^2 when
-the airframe file gives it, else thrust ~ (normalised command)^2 (logtool.analysis.rotor.
-thrust_ratio). Thrust per command assumes both flights carried the same weight unless both
-airframes give a mass.
+Motor model for command -> thrust: the baseline's thrust curve (logtool.analysis.thrust_curve:
+the airframe's motor map, else the autopilot's own curve parameters, else rotor speed affine in
+the command with a stated offset). Thrust per command assumes both flights carried the same
+weight unless both airframes give a mass.
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ import numpy as np
 from logtool.analysis import FlightAnalysis
 from logtool.analysis.analysis import clean
 from logtool.analysis.context import Flight
-from logtool.analysis.rotor import thrust_ratio
+from logtool.analysis.thrust_curve import ThrustCurve, thrust_curve
 from logtool.comparison import balance
 from logtool.comparison.change import Change, ci_pct, excludes_zero, pct, ranking
 from logtool.comparison.flight_measures import identified, tracking, vibration
@@ -110,7 +110,7 @@ def frame_type(log: Any) -> str | None:
 class _Measure:
     """Bootstrap statistics of the two flights' windows over one rotor layout."""
 
-    def __init__(self, wa: Windows, wb: Windows, rotors, airframe) -> None:
+    def __init__(self, wa: Windows, wb: Windows, rotors, curve: ThrustCurve) -> None:
         self.g = balance.signatures(rotors)
         self.ma, self.mb = wa.means.mean(axis=0), wb.means.mean(axis=0)
         self.ba, self.bb = bootstrap_means(wa, seed=1), bootstrap_means(wb, seed=2)
@@ -118,7 +118,7 @@ class _Measure:
         self.cb, self.sb = balance.shares(self.g, self.mb)
         self.cab, self.sab = balance.shares(self.g, self.ba)
         self.cbb, self.sbb = balance.shares(self.g, self.bb)
-        self.airframe = airframe
+        self.curve = curve
 
     @property
     def change(self) -> np.ndarray:
@@ -139,8 +139,8 @@ def _hover_changes(m: _Measure, same_weight: float | None) -> tuple[list[Change]
                   f' {abs(pct(d)):.1f} %', ev, 'hover_command', float(m.ca), float(m.cb),
                   float(m.cb - m.ca), interval(m.cbb - m.cab), score=ranking(d, ci))
     (changes if excludes_zero(ci) and abs(d) >= MIN_HOVER else same).append(item)
-    ratio, model = thrust_ratio(m.ca, m.cb, m.airframe)
-    boot, _ = thrust_ratio(m.cab, m.cbb, m.airframe)
+    ratio, model = m.curve.ratio(m.ca, m.cb), m.curve.text
+    boot = m.curve.ratio(m.cab, m.cbb)
     weight = same_weight if same_weight is not None else 1.0
     d = float(weight * ratio - 1.0)
     ci = interval(weight * boot - 1.0)
@@ -168,10 +168,10 @@ def _rotor_changes(m: _Measure) -> tuple[list[Change], list[dict]]:
     i = pat.motor
     dboot = balance.delta_for(m.g, boot, i)
     u_w = float(m.mb[i])
-    deficit = 1.0 - thrust_ratio(u_w - pat.delta * m.cb, u_w, m.airframe)[0]
-    model = thrust_ratio(u_w - pat.delta * m.cb, u_w, m.airframe)[1]
+    deficit = 1.0 - float(m.curve.ratio(u_w - pat.delta * m.cb, u_w))
+    model = m.curve.text
     ub = m.bb[:, i]
-    dfb = 1.0 - thrust_ratio(ub - dboot * m.cbb, ub, m.airframe)[0]
+    dfb = 1.0 - m.curve.ratio(ub - dboot * m.cbb, ub)
     ci = interval(dfb)
     shares = _share_text(m)
     trims = (f'trim change over the layout roll {pct(change[0]):+.1f}, pitch '
@@ -298,7 +298,7 @@ def compare_analyses(a: FlightAnalysis, b: FlightAnalysis, fl_a: Flight,
         if fl_a.airframe is not None and fl_b.airframe is not None:
             weight = float(fl_b.airframe.mass / fl_a.airframe.mass) \
                 if fl_a.airframe is not fl_b.airframe else None
-        m = _Measure(wa, wb, fl_a.rotors, fl_a.airframe)
+        m = _Measure(wa, wb, fl_a.rotors, thrust_curve(fl_a.airframe, fl_a.log, fl_a.limits))
         for part in (_hover_changes(m, weight), _rotor_changes(m)):
             out.changes += part[0]
             out.unchanged += [s if isinstance(s, dict) else {'quantity': s.code, 'why': s.evidence}

@@ -87,7 +87,7 @@ def _analyse(path: str, mapping: str | None, airframe: str | None,
              identify: bool) -> dict[str, Any]:
     from logtool.analysis import analyse
     from logtool.analysis.context import Flight
-    from logtool.analysis.rotor import thrust_ratio
+    from logtool.analysis.thrust_curve import thrust_curve
     from logtool.comparison.balance import shares, signatures
     from logtool.comparison.windows import (
         MIN_STEADY_S,
@@ -146,8 +146,9 @@ def _analyse(path: str, mapping: str | None, airframe: str | None,
     else:
         c, cb = float(mean.mean()), boot.mean(axis=1)
     # thrust per unit command at hover [1 / f(c)], the weight taken as constant
-    tpc = 1.0 / thrust_ratio(float(c), 1.0, fl.airframe)[0]
-    tpc_b = 1.0 / thrust_ratio(np.asarray(cb), 1.0, fl.airframe)[0]
+    curve = thrust_curve(fl.airframe, log, fl.limits)
+    tpc = 1.0 / float(curve.ratio(float(c), 1.0))
+    tpc_b = 1.0 / curve.ratio(np.asarray(cb), 1.0)
     out.update(hover_command=float(c), hover_command_se=float(np.std(cb, ddof=1)),
                thrust_per_command=float(tpc), thrust_per_command_se=float(np.std(tpc_b, ddof=1)))
     return out
