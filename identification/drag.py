@@ -15,9 +15,10 @@ identifiable, with that reason.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
-from scipy import optimize
+from scipy import sparse
 
 from identification import least_squares
 from identification.estimate import ParameterEstimate, estimated, not_identifiable
@@ -27,7 +28,7 @@ from identification.thrust import analysis_cutoff
 
 MIN_SPEED = 1.0      # m/s, peak ground speed change on the axis needed to see v|v|
 MAX_REL_SE = 0.3
-SEGMENT_S = 15.0     # s, wind held constant over each segment
+SEGMENT_S = 30.0     # s, wind held constant over each segment
 FIT_RATE_HZ = 10.0   # decimated rate of the nonlinear fit
 NAMES = ('C_d_x', 'C_d_y', 'C_d_z')
 
@@ -47,6 +48,40 @@ def _segments(ok: np.ndarray, t: np.ndarray) -> np.ndarray:
         seg[run] = k + np.clip(np.searchsorted(edges, t[run], side='right') - 1, 0, pieces - 1)
         k += pieces
     return seg
+
+
+def _levenberg_marquardt(resid: Callable[[np.ndarray], np.ndarray],
+                         jac: Callable[[np.ndarray], sparse.csr_matrix], x0: np.ndarray, *,
+                         iterations: int = 30) -> np.ndarray:
+    """Minimise ||resid||^2 with a sparse Jacobian: the normal equations are only
+    (6 + 3 segments)^2, so each step is one small dense solve (damped, never uphill)."""
+    x, lam = x0.copy(), 1e-3
+    r = resid(x)
+    cost = float(r @ r)
+    for _ in range(iterations):
+        J = jac(x)
+        A = (J.T @ J).toarray()
+        g = J.T @ r
+        d = np.maximum(np.diag(A), 1e-300)
+        for _ in range(10):
+            try:
+                step = np.linalg.solve(A + lam * np.diag(d), -g)
+            except np.linalg.LinAlgError:
+                lam *= 10.0
+                continue
+            r_new = resid(x + step)
+            c_new = float(r_new @ r_new)
+            if c_new < cost:
+                x, r, lam = x + step, r_new, max(lam / 3.0, 1e-9)
+                done = cost - c_new < 1e-10 * cost
+                cost = c_new
+                break
+            lam *= 10.0
+        else:
+            break
+        if done:
+            break
+    return x
 
 
 def fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEstimate,
@@ -93,13 +128,37 @@ def fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEst
             r[:, 2] = 0.0
         return r.ravel()
 
+    rows_z = 1.0 if have_z else 0.0
+
+    n_rows = len(fo)
+    row = np.arange(3 * n_rows).reshape(n_rows, 3)
+
+    def jac(th: np.ndarray) -> sparse.csr_matrix:
+        """d resid / d theta, analytic and sparse: each row touches C_d, its bias (or the
+        thrust), and the wind of its own segment."""
+        wind = th[6:].reshape(n_seg, 3)[sego]
+        vr = np.einsum('nji,nj->ni', Ro, velo - wind)
+        rr, cc, vv = [], [], []
+        for a in range(3):
+            w = 1.0 if a < 2 else rows_z
+            rr.append(row[:, a])
+            cc.append(np.full(n_rows, a))
+            vv.append(-w * vr[:, a] * np.abs(vr[:, a]))
+            rr.append(row[:, a])
+            cc.append(np.full(n_rows, 3 + a) if a < 2 else np.full(n_rows, 5))
+            vv.append(np.full(n_rows, w) if a < 2 else -w * so)
+            slope = 2.0 * th[a] * np.abs(vr[:, a])   # vr_a = sum_j R[j, a] (v_j - W_j)
+            for j in range(3):
+                rr.append(row[:, a])
+                cc.append(6 + 3 * sego + j)
+                vv.append(w * slope * Ro[:, j, a])
+        return sparse.csr_matrix((np.concatenate(vv), (np.concatenate(rr), np.concatenate(cc))),
+                                 shape=(3 * n_rows, len(th)))
+
     k0 = float(c_T.value) if have_z else 0.0  # type: ignore[arg-type]
     x0 = np.r_[np.full(3, 0.01 * mass), 0.0, 0.0, k0, np.zeros(3 * n_seg)]
-    scale = np.r_[np.full(3, 0.01 * mass), 0.1 * mass, 0.1 * mass, max(abs(k0), 1e-12),
-                  np.ones(3 * n_seg)]
-    sol = optimize.least_squares(resid, x0, x_scale=scale, method='trf', max_nfev=200)
-    th = sol.x
-    J = -sol.jac
+    th = _levenberg_marquardt(resid, jac, x0)
+    J = -jac(th).toarray()
     keep_cols = np.ones(len(th), dtype=bool)
     if not have_z:
         keep_cols[[2, 5]] = False

@@ -32,7 +32,7 @@ from identification.estimate import (
     relative_stderr,
 )
 from identification.segments import labels_for
-from identification.signals import FlightSignals, derivative, lowpass
+from identification.signals import FlightSignals, lowpass
 from identification.thrust import analysis_cutoff
 
 MAX_REL_SE = 0.05     # relative standard error above which an estimate is not determined
@@ -63,19 +63,30 @@ def _vif(A: np.ndarray, j: int) -> float:
 
 
 def _axis_fit(sig: FlightSignals, use: np.ndarray, axis: int, regressors: dict[str, np.ndarray],
-              label: str) -> tuple[least_squares.LsResult | None, str | None, float]:
+              label: str, rpm_cols: tuple[str, ...] = ()
+              ) -> tuple[least_squares.LsResult | None, str | None, float]:
     """Regress angular acceleration of `axis` on regressors (first: 'k') and 1.
 
+    `rpm_cols` name the regressors built from the RPM stream: the RPM-to-IMU alignment's
+    uncertainty then enters their coefficients' standard errors (`_alignment_se`).
     Returns (fit, why_not, excitation RMS [rad/s^2]); each regressor is low-passed here.
     """
     fc = analysis_cutoff(sig, 'rotor_speed', 'gyro')
-    acc = sig.match_rpm(derivative(np.nan_to_num(sig.gyro[:, axis]), sig.fs, fc))
+    # sampled at the RPM times before the low-pass, as the RPM itself is: the rotor speeds'
+    # content above the RPM Nyquist rate aliases into both sides alike (a low-pass first would
+    # leave it in the regressors only, an input error that biases the effectiveness down)
+    acc = lowpass(sig.match_rpm(np.gradient(np.nan_to_num(sig.gyro[:, axis]), 1.0 / sig.fs)),
+                  sig.fs, fc)
     if use.sum() < MIN_SAMPLES_S * sig.fs:
         return None, f'only {use.sum() / sig.fs:.1f} s of usable in-air data with RPM', 0.0
     rms = float(np.std(acc[use]))
-    cols = [lowpass(x, sig.fs, fc)[use] for x in regressors.values()]
-    A = np.column_stack([*cols, np.ones(use.sum())])
+    full = {k: lowpass(x, sig.fs, fc) for k, x in regressors.items()}
+    A = np.column_stack([*(x[use] for x in full.values()), np.ones(use.sum())])
     res = least_squares.fit(A, acc[use], (*regressors, 'bias'))
+    if rpm_cols:
+        extra = _alignment_se(sig, use, acc, full, rpm_cols)
+        cov = res.cov + np.diag(extra**2)
+        res = least_squares.LsResult(res.theta, cov, res.names, res.quality, res.residual)
     k, ke = res['k']
     vif = _vif(A, 0)
     rel = ke / abs(k) if k else math.inf
@@ -86,6 +97,40 @@ def _axis_fit(sig: FlightSignals, use: np.ndarray, axis: int, regressors: dict[s
                       f'{res.quality.r2:.2f}, angular-acceleration RMS {rms:.2f} rad/s^2; '
                       'fly doublets or chirps on this axis'), rms
     return res, None, rms
+
+
+ALIGN_FLOOR_S = 1e-4   # s, least alignment uncertainty assumed (time stamps, ESC jitter)
+
+
+def _shifted(x: np.ndarray, samples: float) -> np.ndarray:
+    """x read `samples` grid samples later (x(t + d)), linear interpolation, ends held."""
+    if samples == 0.0:
+        return x
+    i = np.arange(len(x), dtype=np.float64)
+    return np.interp(i + samples, i, x)
+
+
+def _alignment_se(sig: FlightSignals, use: np.ndarray, acc: np.ndarray,
+                  full: dict[str, np.ndarray], rpm_cols: tuple[str, ...]) -> np.ndarray:
+    """Standard error each coefficient inherits from the RPM-to-IMU alignment's own error.
+
+    The rotor-acceleration term makes the yaw fit sensitive to the alignment (1 ms moves
+    c_M/J_zz by several per cent), and the residual covariance does not see an alignment error:
+    the RPM-based columns are refitted read `rpm_delay_se` earlier and later, and half the change
+    of each coefficient is its stated extra standard error.
+    """
+    delta = max(sig.rpm_delay_se if math.isfinite(sig.rpm_delay_se) else 0.5 / sig.fs,
+                ALIGN_FLOOR_S)
+    y = acc[use]
+
+    def coef(d: float) -> np.ndarray:
+        cols = [(_shifted(x, d * sig.fs) if k in rpm_cols else x)[use] for k, x in full.items()]
+        A = np.column_stack([*cols, np.ones(use.sum())])
+        sc = np.linalg.norm(A, axis=0)
+        sc[sc == 0] = 1.0
+        return np.linalg.lstsq(A / sc, y, rcond=None)[0] / sc
+
+    return np.abs(coef(delta) - coef(-delta)) / 2.0
 
 
 def _combined(name: str, value: float, rel_id: float, file_name: str, file_value: float,
@@ -112,7 +157,7 @@ def fit_yaw(sig: FlightSignals, use: np.ndarray, spin: np.ndarray, J_zz: float |
     regs = {'k': np.nan_to_num(sig.omega2) @ spin,   # low-passed in _axis_fit, so d/dt first
             'j_r': np.gradient(np.nan_to_num(sig.omega) @ spin, 1.0 / sig.fs),
             'cross': sig.match_rpm(g[:, 0] * g[:, 1])}
-    res, why, rms = _axis_fit(sig, use, 2, regs, 'yaw')
+    res, why, rms = _axis_fit(sig, use, 2, regs, 'yaw', rpm_cols=('k', 'j_r'))
     if res is None:
         out = {'c_M_over_J_zz': not_identifiable('c_M_over_J_zz', why, excitation=rms)}
         for n in names[1:]:
