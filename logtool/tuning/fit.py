@@ -170,9 +170,50 @@ def _band_sos(rate_hz: float) -> np.ndarray:
     return signal.butter(2, [lo, hi], 'bandpass', fs=rate_hz, output='sos')
 
 
+@lru_cache(maxsize=16)
+def _band_zi(rate_hz: float) -> np.ndarray:
+    return signal.sosfilt_zi(_band_sos(rate_hz))
+
+
+@njit(cache=True)
+def _sos_pass(sos: np.ndarray, zi: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """One causal pass of the biquad cascade (direct form II transposed, as scipy's sosfilt),
+    its state started at zi * x[0]."""
+    y = x.copy()
+    x0 = x[0]
+    for s in range(sos.shape[0]):
+        b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
+        z0, z1 = zi[s, 0] * x0, zi[s, 1] * x0
+        for k in range(y.shape[0]):
+            xk = y[k]
+            yk = b0 * xk + z0
+            z0 = b1 * xk - a1 * yk + z1
+            z1 = b2 * xk - a2 * yk
+            y[k] = yk
+    return y
+
+
+@njit(cache=True)
+def _sosfiltfilt(sos: np.ndarray, zi: np.ndarray, x: np.ndarray, pad: int) -> np.ndarray:
+    """scipy.signal.sosfiltfilt of a 1-D x (odd extension by pad samples, sosfilt_zi states)."""
+    n = x.shape[0]
+    ext = np.empty(n + 2 * pad)
+    for k in range(pad):
+        ext[k] = 2.0 * x[0] - x[pad - k]
+        ext[n + pad + k] = 2.0 * x[n - 1] - x[n - 2 - k]
+    ext[pad:pad + n] = x
+    y = _sos_pass(sos, zi, ext)[::-1].copy()
+    y = _sos_pass(sos, zi, y)[::-1]
+    return y[pad:pad + n].copy()
+
+
 def _highpass(x: np.ndarray, rate_hz: float) -> np.ndarray:
-    """The fit band (see fit_band), zero phase, along axis 0."""
-    return signal.sosfiltfilt(_band_sos(rate_hz), x, axis=0)
+    """The fit band (see fit_band), zero phase, along axis 0 (scipy's sosfiltfilt)."""
+    sos = _band_sos(rate_hz)
+    pad = 3 * (2 * len(sos) + 1 - min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum())))
+    if x.ndim == 1 and len(x) > pad:
+        return _sosfiltfilt(sos, _band_zi(rate_hz), np.ascontiguousarray(x, np.float64), pad)
+    return signal.sosfiltfilt(sos, x, axis=0)
 
 
 def _impulse_spectra(taus: np.ndarray, delays: np.ndarray, rate: float, nper: int,
