@@ -379,7 +379,9 @@ def _verdicts(mult: np.ndarray, cov: np.ndarray, pri: Priors, frame: Airframe,
         # w_b is derived (w_c - C_r u_h): its state w_c is always measured, so only rel counts
         shrink = 0.0 if j == P_WB else sd_m[j] / pri.sd[j] if pri.sd[j] else math.inf
         lo, hi = BOUNDS[j]
-        if not lo + 1e-6 < mult[j] < hi - 1e-6:
+        if not (math.isfinite(val[j]) and math.isfinite(se[j])):
+            ok[j] = 'the EKF diverged (non-finite estimate or covariance)'
+        elif not lo + 1e-6 < mult[j] < hi - 1e-6:
             ok[j] = (f'the EKF ran to its bound (state {mult[j]:.3g}, bounds {lo:.3g}, {hi:.3g}):'
                      ' model and data disagree')
         elif rel > rel_max or shrink > SHRINK:
