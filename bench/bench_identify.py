@@ -47,7 +47,7 @@ def main() -> int:
         path, _ = save_flight(result, Path(tmp) / 'flight.ulg', groundtruth=False)
         t_sim = time.perf_counter() - t0
         size = path.stat().st_size / 2**20
-        times_open, times_id = [], []
+        times_open, times_id, times_ls, cpu_ls = [], [], [], []
         for _ in range(args.repeat + 1):
             t0 = time.perf_counter()
             log = open_log(path)
@@ -55,14 +55,24 @@ def main() -> int:
             t0 = time.perf_counter()
             ident = identify_airframe(log, owner, method=args.method)
             times_id.append(time.perf_counter() - t0)
+            if args.method != 'ls':   # the least-squares share on its own
+                t0, c0 = time.perf_counter(), time.process_time()
+                identify_airframe(log, owner, method='ls')
+                times_ls.append(time.perf_counter() - t0)
+                cpu_ls.append(time.process_time() - c0)
     t_open, t_id = min(times_open[1:]), min(times_id[1:])
+    t_ls = min(times_ls[1:]) if times_ls else t_id
     report = {'minutes': args.minutes, 'method': args.method, 'log_mib': round(size, 1),
               'simulate_s': round(t_sim, 2), 'open_log_s': round(t_open, 3),
-              'identify_s': round(t_id, 3), 'total_s': round(t_open + t_id, 3),
-              'identified': ident.n_identified, 'target_s': 10.0}
+              'identify_s': round(t_id, 3), 'ls_only_s': round(t_ls, 3),
+              'ls_only_cpu_s': round(min(cpu_ls[1:]), 3) if cpu_ls else None,
+              'total_s': round(t_open + t_id, 3),
+              'identified': ident.n_identified, 'target_s': 10.0,
+              'load_average_1min': round(os.getloadavg()[0], 2)}
     print(f'{args.minutes:g}-minute log ({size:.1f} MiB): open_log {t_open:.2f} s, '
-          f'identify ({args.method}) {t_id:.2f} s, total {t_open + t_id:.2f} s '
-          f'(target < 10 s); {ident.n_identified} parameters identified')
+          f'identify ({args.method}) {t_id:.2f} s (least squares alone {t_ls:.2f} s), total '
+          f'{t_open + t_id:.2f} s (target < 10 s); {ident.n_identified} parameters identified; '
+          f'load {os.getloadavg()[0]:.1f}')
     if args.json:
         args.json.write_text(json.dumps(report, indent=2))
     return 0 if t_open + t_id < 10.0 else 1

@@ -81,6 +81,12 @@ class _Samples:
         """RPM samples flattened (rotor-major per sample), as `at` lays out the model."""
         return self.omega.ravel()
 
+    def window(self, i0: int, i1: int, settle: int) -> _Samples:
+        """Grid rows i0..i1 only (RPM samples from i0 + settle on, so the filter's start has
+        died out): the search then costs the same for any log length."""
+        keep = (self.pos >= i0 + settle) & (self.pos < i1 - 1)
+        return _Samples(self.omega[keep], self.pos[keep] - i0, self.sigma[i0:i1], self.dt)
+
     def subset(self, every: int) -> _Samples:
         """Every `every`-th RPM sample (the search runs on it; the final fit on all)."""
         return _Samples(self.omega[::every], self.pos[::every], self.sigma, self.dt)
@@ -167,6 +173,28 @@ CURVE_GRID = (0.3, 0.6, 1.0)
 CURVE_BOUNDS = (0.0, 2.0)
 
 
+SEARCH_WINDOW_S = 120.0   # s of flight the nonlinear search runs on (longer logs: the most
+                          # excited window); the final Gauss-Newton fit uses every sample
+
+
+def _search_window(smp: _Samples, fs: float) -> _Samples:
+    """The SEARCH_WINDOW_S span whose used RPM samples vary most (the whole log if shorter)."""
+    n = len(smp.sigma)
+    width = int(SEARCH_WINDOW_S * fs)
+    if n <= 1.25 * width or len(smp.pos) < 10:
+        return smp
+    starts = np.arange(0, n - width + 1, max(1, width // 4))
+    speed = smp.omega.mean(axis=1)
+    best, i_best = -1.0, 0
+    for i0 in starts:
+        inside = (smp.pos >= i0) & (smp.pos < i0 + width)
+        if inside.sum() > 10:
+            v = float(np.var(speed[inside])) * inside.sum()
+            if v > best:
+                best, i_best = v, int(i0)
+    return smp.window(i_best, i_best + width, int(5 * TM_BOUNDS[1] * fs / 2))
+
+
 def _search(smp: _Samples, fs: float) -> tuple[float, float, float]:
     """(T_m [s], delay [s], curve f) minimising the output error on a subset of the samples.
 
@@ -174,6 +202,7 @@ def _search(smp: _Samples, fs: float) -> tuple[float, float, float]:
     not grow with the log's length beyond the filter pass (the subset is capped).
     """
     dt = smp.dt
+    smp = _search_window(smp, fs)
     sub = smp.subset(max(1, int(np.ceil(smp.omega.size / SEARCH_VALUES))))
     coarse = smp.subset(max(1, int(np.ceil(smp.omega.size / GRID_VALUES))))
     delays = np.arange(-2, int(MAX_DELAY_S * fs) + 1) * dt

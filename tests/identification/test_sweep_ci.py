@@ -1,0 +1,37 @@
+"""CI slice of the identification sweep (bench/sweep_identify.py runs the full 20 + 20).
+
+One random airframe per format with every realism switch on (rotor inertia, thrust curve, c_T
+spread, motor delay, 1 kHz IMU, wind with gust and turbulence, vibration, logging drawn in
+50-250 Hz), the 60 s identification flight. Every parameter is either not identifiable with a
+reason, or within 3x the issue-13 tolerance and 4 standard errors of the truth; the yaw and
+roll/pitch effectiveness are identified. The full sweep's table is in /work/coord/s9/ls_sweep.md.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import pytest
+
+from tests.conftest import REPO
+
+sys.path.insert(0, str(REPO / 'bench'))
+from sweep_identify import TOLERANCE, run_case, summarise
+
+MUST = ('c_T', 'c_M_over_J_zz', 'J_xx', 'J_yy', 'T_m')
+
+
+@pytest.mark.parametrize(('suffix', 'seed'), [('.ulg', 1000), ('.bin', 2005)])
+def test_realism_case_is_identified_or_says_why(suffix: str, seed: int) -> None:
+    case = run_case(suffix, seed)
+    rows = case['rows']
+    for name, tol in TOLERANCE.items():
+        row = rows[name]
+        if not row['identified']:
+            assert name not in MUST, f'{name} not identified: {row["reason"]}'
+            assert row['reason'], name
+            continue
+        assert abs(row['error']) <= 3 * tol, f'{name}: error {row["error"]:+.2%} ({case})'
+        assert abs(row['z']) <= 4.0, f'{name}: {row["z"]:+.1f} standard errors off ({case})'
+    table = summarise([case])
+    assert {r['parameter'] for r in table} == set(TOLERANCE)
