@@ -136,10 +136,12 @@ def test_observers_recover_a_torque_step_on_a_simulated_flight(tmp_path) -> None
     assert len(set(rms.values())) == len(rms), rms
 
 
-@pytest.mark.xfail(reason='the tuning rate model fits yaw b 12.4 on this flight (truth 20.0 '
-                   'rad/s^2 per unit): the edge-trimmed in-air data favour tau 0 / delay 38 '
-                   'ms over the true tau 62 ms / delay ~2 ms, so the CFO steady yaw torque '
-                   'is ~38 % low (the removed replay fit had b 18.6)', strict=True)
+@pytest.mark.xfail(reason='the tuning rate model fits yaw b 11.0 on this flight (truth 20.0 '
+                   'rad/s^2 per unit): on its edge-trimmed in-air data b lag(u) fits best at '
+                   'tau 0 / delay 29 ms (equation-error R^2 0.32; 0.29 at the simulator\'s tau '
+                   '62 ms / delay ~2 ms), so the simulated yaw has dynamics that model lacks; '
+                   'the CFO steady yaw torque comes out ~45 % low (the removed replay fit had '
+                   'b 18.6)', strict=True)
 def test_observers_recover_the_yaw_torque_step_on_a_simulated_flight(tmp_path) -> None:
     w, step, inertia = _step_flight(tmp_path)
     for got, pre in _step_errors(w, step, inertia):
