@@ -91,3 +91,32 @@ def test_fit_axis_on_damaged_data_gives_no_fit_not_an_error() -> None:
     w = np.cumsum(u) / 250.0
     u[500:520] = np.nan
     assert fit_axis(t, w, u, np.ones(len(t) - 1, bool)) is None or True  # no exception
+
+
+def test_regressor_is_the_exact_lag_integral() -> None:
+    """The piecewise-exact lag integral against a 1 us numerical solution of tau v' = u - v
+    on jittered sample times: within 1e-4 of the regressor's RMS (the 1 us step's own error)."""
+    from logtool.tuning.fit import _Regressor
+
+    rng = np.random.default_rng(0)
+    t = np.cumsum(rng.uniform(0.015, 0.025, 400))
+    u = rng.normal(size=400)
+    tau, d = 0.03, 0.0123
+    x = _Regressor(t, u).x(tau, np.array([d]))[:, 0]
+    dt = 1e-6
+    tf = np.arange(t[0] - 0.5, t[-1], dt)
+    uf = np.interp(tf, t, u)
+    a = np.exp(-dt / tau)
+    v = signal.lfilter([1 - a], [1, -a], uf, zi=[a * uf[0]])[0]
+    c = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
+    ref = np.diff(np.interp(t - d, tf, c)) / np.diff(t)
+    assert np.max(np.abs(x - ref)[50:]) < 1e-4 * np.std(x)
+
+
+def test_band_pass_is_scipys_sosfiltfilt() -> None:
+    from logtool.tuning.fit import _band_sos, _highpass
+
+    x = np.cumsum(np.random.default_rng(1).normal(size=3000))
+    for rate in (10.0, 47.4, 250.0):
+        np.testing.assert_allclose(_highpass(x, rate),
+                                   signal.sosfiltfilt(_band_sos(rate), x), rtol=0, atol=1e-9)

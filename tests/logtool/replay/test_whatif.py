@@ -184,3 +184,24 @@ def test_a_diverging_flight_on_the_model_has_null_metrics_and_a_note() -> None:
                 assert m['max_error'] < 35.0, (name, axis)
     diverged = [n for n in w.notes if 'diverged' in n]
     assert all('metrics are null' in n for n in diverged)
+
+
+@pytest.mark.fixture_logs
+def test_what_if_flies_the_tuning_model() -> None:
+    """One rate-loop plant: the what-if plant is the tuning model's (computed once per log)."""
+    import warnings
+
+    from logtool.tuning.plan import tuning_model
+    from tests.conftest import fixture_log
+
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        log = open_log(fixture_log('auterion_quadrotor_local.ulg'))
+    w = what_if(log, ['autopilot'])
+    model = tuning_model(log)
+    assert tuning_model(log) is model
+    for j, axis in enumerate(('roll', 'pitch')):
+        assert w.plant.b[j] == model.axes[axis].b
+        assert w.plant.delay[j] == model.axes[axis].delay_s
+    assert w.plant.reasons[2] is not None                  # yaw below the model's floor
+    assert w.flights['px4'].metrics['yaw']['rate_r2'] is None
