@@ -84,12 +84,27 @@ def logging_rates(sig: FlightSignals) -> list[Finding]:
     return out
 
 
+def _aliased_harmonic(f_peak: float, f_rotor: float, fs: float, *, tol: float = 0.08) -> bool:
+    """True when f_peak [Hz] is a harmonic h f_rotor (h = 1..4: rotor, blade pass) folded by
+    sampling at fs [Hz]: an IMU logged by picking samples aliases the blade-pass line, so a peak
+    at m fs +- f_peak is the same vibration, not a pole-count error."""
+    for m in range(4):
+        for f_true in (m * fs + f_peak, m * fs - f_peak):
+            if f_true <= 0:
+                continue
+            h = round(f_true / f_rotor)
+            if 1 <= h <= 4 and abs(f_true / (h * f_rotor) - 1.0) <= tol:
+                return True
+    return False
+
+
 def pole_count(sig: FlightSignals, hover: np.ndarray) -> Finding | None:
     """Compare the rotor frequency with the vibration peak of the IMU spectrum in hover.
 
     Returns a finding when the check is impossible (IMU too slow) or the ratio of the spectral
     peak to the RPM-derived rotor frequency is off a whole number (1x, 2x blade pass) by > 8 %,
-    which is what a wrong pole count (e.g. 12 vs 14 poles: x 1.17) looks like.
+    which is what a wrong pole count (e.g. 12 vs 14 poles: x 1.17) looks like, and the peak is
+    no sampling alias of a rotor or blade-pass harmonic (`_aliased_harmonic`).
     """
     if sig.omega is None:
         return None
@@ -124,7 +139,7 @@ def pole_count(sig: FlightSignals, hover: np.ndarray) -> Finding | None:
                        'the RPM scale (pole count) could not be checked')
     ratio = f[k] / f_rotor
     nearest = max(1.0, round(ratio))
-    if abs(ratio / nearest - 1.0) > 0.08:
+    if abs(ratio / nearest - 1.0) > 0.08 and not _aliased_harmonic(float(f[k]), f_rotor, fs):
         return Finding('pole_count_suspect',
                        f'vibration peak at {f[k]:.1f} Hz vs rotor frequency {f_rotor:.1f} Hz from '
                        f'RPM (ratio {ratio:.3f}): the ESC pole-count setting is probably wrong; '
