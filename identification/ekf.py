@@ -59,6 +59,8 @@ TUNE_WINDOW_S = 30.0
 CHI2_1_MEDIAN = 0.4549  # median of a chi-square variable with one degree of freedom
 Q_W_RANGE = (2e-4, 5e-3)  # per-step rotor-speed process std, fraction of the hover speed
 DRIFT_FLOOR = 0.1
+MIN_STEPS = 500      # EKF steps of in-air data with RPM needed
+MIN_RATE_HZ = 50.0   # slowest EKF step rate (IMU log rate) that resolves motor and rate dynamics
 WIND_WALK = 0.02     # m/s per sqrt(s): the mean wind drifts; gusts and turbulence are model error
 TORQUE_WALK = 0.1    # rad/s^2 per sqrt(s): unmodelled angular acceleration (trim, CG, rotor spread)
 PARAM_WALK = 1e-10        # random-walk variance per step of each multiplier
@@ -327,8 +329,14 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe,
         return {k: not_identifiable(k, why, method='ekf') for k in NAMES}
     g = _grid(sig, m, rate_hz)
     seg, segments = _segments(g, max_seconds)
-    if len(seg) == 0 or int(np.sum(seg[:, 1] - seg[:, 0])) < 500:
-        why = 'the EKF needs at least 2 s runs of in-air data with RPM (500 steps)'
+    steps = int(np.sum(seg[:, 1] - seg[:, 0])) if len(seg) else 0
+    if 1.0 / g.dt < MIN_RATE_HZ:
+        why = (f'the IMU is logged at {1 / g.dt:.1f} Hz: too slow for the EKF\'s rotor and '
+               f'body-rate dynamics (needs >= {MIN_RATE_HZ:g} Hz)')
+        return {k: not_identifiable(k, why, method='ekf') for k in NAMES}
+    if steps < MIN_STEPS:
+        why = (f'only {steps * g.dt:.1f} s of in-air data with RPM in runs of >= 2 s '
+               f'({steps} EKF steps at {1 / g.dt:.0f} Hz; the EKF needs {MIN_STEPS})')
         return {k: not_identifiable(k, why, method='ekf') for k in NAMES}
     pri = priors(sig, m, frame)
     flt = _Filter(sig, g, frame, pri, seg)
