@@ -29,7 +29,6 @@ Progress = Callable[[str], None]
 
 STAGES: tuple[tuple[str, SectionBuilder], ...] = (
     ('Flight summary', summary.build),
-    ('Tracking', tracking.build),
 )
 # Section findings whose subject a detector of logtool.analysis now owns (with its own rule,
 # the in-air data and the real output range): the section's older version is dropped.
@@ -69,6 +68,7 @@ def build_report(log: FlightLog, *, airframe: Path | None = None, mass: float | 
             add(stage(log))
         if progress:
             progress('Rendering')
+        add(tracking.build(log, analysis.loops))
         add(noise.build(log, analysis.spectra, analysis.controller))
         add(actuators.build(log))
         add(identification.build(log, analysis.frame, analysis.identification,

@@ -25,6 +25,7 @@ from logtool.analysis.detectors.estimates import estimate_disagreement
 from logtool.analysis.findings import Finding, ordered
 from logtool.analysis.model_control import ControllerSettings, controller_settings
 from logtool.analysis.model_noise import NoiseSpectra, noise_spectra
+from logtool.analysis.model_tracking import Tracking, tracking_loops
 from logtool.analysis.runs import (
     ReplayRuns,
     model_airframe,
@@ -62,6 +63,8 @@ class FlightAnalysis:
         findings: Ranked findings.
         spectra: In-air noise spectra (gyro, accelerometer, spectrogram), or None when not run.
         controller: Tuning plan, seed controllers and airframe constants, or None when not run.
+        loops: Setpoint tracking of every loop (errors, steps, deconvolved step responses), or
+            None when not run.
     """
 
     source: Mapping[str, Any]
@@ -79,6 +82,7 @@ class FlightAnalysis:
     findings: tuple[Finding, ...] = ()
     spectra: NoiseSpectra | None = None
     controller: ControllerSettings | None = None
+    loops: Tracking | None = None
 
     @property
     def flew(self) -> bool:
@@ -160,8 +164,9 @@ def analyse(log: FlightLog, *, airframe: Airframe | Path | str | None = None,
         mass: Vehicle mass [kg] when no airframe is given (geometry from the log).
         progress: Called with each stage's name before it runs.
         identify: Run airframe identification (the most expensive stage).
-        replay: Run the controller analyses: noise spectra, the tuning plan (rate-loop model,
-            closed-loop validation, next parameters), the replays and the what-if flights.
+        replay: Run the controller analyses the report renders: loop tracking, noise
+            spectra, the tuning plan (rate-loop model, closed-loop validation, next
+            parameters), the replays and the what-if flights.
         phases: Flight phases to use instead of the log's own (FlightLog.phases), e.g. the
             truth of a simulated flight.
     """
@@ -183,8 +188,10 @@ def analyse(log: FlightLog, *, airframe: Airframe | Path | str | None = None,
     fl = Flight(log, phases, airframe=model)
     found, data = detect(fl)
     found += estimate_disagreement(result)
-    runs = spectra = control = None
+    runs = spectra = control = loops = None
     if replay:
+        step('Tracking')
+        loops = tracking_loops(log)
         step('Noise spectra')
         spectra = noise_spectra(log)
         step('Controller')
@@ -204,7 +211,7 @@ def analyse(log: FlightLog, *, airframe: Airframe | Path | str | None = None,
                               noise=data['noise'], actuators=data['actuators'], frame=frame,
                               frame_why=why, identification=result, model=model,
                               model_sources=sources, replay=runs, spectra=spectra,
-                              controller=control)
+                              controller=control, loops=loops)
     return dataclasses.replace(analysis, findings=()).with_findings(gate(found))
 
 
