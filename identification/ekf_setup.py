@@ -46,6 +46,14 @@ CM_OVER_CT_PER_ARM = 0.08  # c_M / c_T ~ 0.08 l [m] (propeller sized for the arm
 JR_OVER_JZZ = 1e-3       # rotor inertia / yaw inertia; prior 1e-3 +- 2e-3
 DRAG_PER_ARM2 = 0.6      # C_d ~ 1/2 rho c_d A, A ~ l^2: 0.6 l^2 N/(m/s)^2; +- 100 %
 FILE_REL_SD = 0.3        # an airframe-file inertia is a prior of +- 30 %, still estimated
+# the EKF's parameter states
+ISLOG = np.ones(N_PARAM, dtype=np.bool_)   # state = log(value / nominal): positive parameters
+ISLOG[[P_JZ, P_F]] = False                  # J_r/J_zz (may come out ~0) and f in [0, 1]: linear
+BOUNDS = np.array([[-math.log(5.0), math.log(5.0)]] * N_PARAM)   # a factor 5 from the prior
+BOUNDS[P_F] = (0.0, 1.0)
+BOUNDS[P_JZ] = (-10.0, 20.0)
+BOUNDS[[P_CDX, P_CDY, P_CDZ]] = (-math.log(50.0), math.log(50.0))
+# verdict: posterior relative std at most this, and at most SHRINK of the prior std
 
 
 @dataclass(frozen=True)
