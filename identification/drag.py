@@ -26,7 +26,8 @@ from identification.segments import labels_for
 from identification.signals import FlightSignals, lowpass
 from identification.thrust import analysis_cutoff
 
-MIN_SPEED = 1.0      # m/s, peak ground speed change on the axis needed to see v|v|
+MIN_SPEED = 1.0      # m/s, ground speed change on a body axis needed to see v|v|
+MIN_SPEED_Z = 2.0    # m/s, on body z: thrust and z drag separate only in fast climbs/descents
 MAX_REL_SE = 0.3
 SEGMENT_S = 30.0     # s, wind held constant over each segment
 FIT_RATE_HZ = 10.0   # decimated rate of the nonlinear fit
@@ -177,11 +178,13 @@ def fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEst
         if axis == 2 and not have_z:
             out[name] = not_identifiable(name, 'z drag needs the rotor thrust: c_T and RPM')
             continue
-        if spread[axis] < MIN_SPEED:
+        need = MIN_SPEED_Z if axis == 2 else MIN_SPEED
+        if spread[axis] < need:
             out[name] = not_identifiable(
                 name, f'body {"xyz"[axis]} speed peaks at {peak[axis]:.2f} m/s and varies by '
-                f'{spread[axis]:.2f} m/s (need >= {MIN_SPEED} m/s to see v|v| drag apart from '
-                'the wind); fly fast forward flight legs', excitation=spread[axis])
+                f'{spread[axis]:.2f} m/s (need >= {need} m/s to see v|v| drag apart from '
+                'the wind and the thrust); fly fast forward legs (x, y) or fast climbs and '
+                'descents (z)', excitation=spread[axis])
             continue
         c, ce = lin[name]
         if not math.isfinite(ce) or ce > MAX_REL_SE * abs(c) or c <= 0:

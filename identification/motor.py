@@ -168,6 +168,7 @@ def grid_commands(mot: pd.DataFrame, sig: FlightSignals) -> np.ndarray:
 SEARCH_VALUES = 20_000   # RPM values (samples x rotors) the nonlinear search runs on
 GRID_VALUES = 4_000      # ... and its coarse grid
 W_B_MAX_REL_SE = 0.1     # w_b beyond this relative standard error is not determined
+MIN_MAP_RATE_HZ = 120.0  # Hz: slower snapshots of a faster loop give no motor map (sweep)
 CURVE_GRID = (0.3, 0.6, 1.0)
 # the fitted factor may leave [0, 1] (PX4's range) so that its error is not cut at a bound
 CURVE_BOUNDS = (0.0, 2.0)
@@ -367,6 +368,15 @@ def fit_motor(sig: FlightSignals, use: np.ndarray) -> MotorFit:
                                 f'{d * 1e3:.1f} +- {se[3] * 1e3:.1f} ms fitted with it; '
                                 f'sample-rate limit '
                                 f'~{0.5 * resolution * 1e3:.0f} ms'))
+    if not commands_complete(sig.raw['motor'], sig) and r_mot < MIN_MAP_RATE_HZ:
+        why = (f'motor commands logged at {r_mot:.0f} Hz are snapshots of a '
+               f'{sig.loop_rate_hz or sig.fs:.0f} Hz loop: the command variation between them '
+               'biases the speed-throttle curve (errors in variables not removed; measured on '
+               'simulated flights: C_r -2 to -21 %, w_b +20 to +130 % at 50-100 Hz); log the '
+               f'motor outputs at >= {MIN_MAP_RATE_HZ:.0f} Hz (T_m stays identified)')
+        return MotorFit(not_identifiable('C_r', why, excitation=spread),
+                        not_identifiable('w_b', why, excitation=spread),
+                        est_t, d, resolution, f, float(se[4]))
     if spread < 0.01 or se[0] > 0.05 * abs(C_r) or lin.quality.condition > 1e6:
         why = (f'motor commands barely vary (std {spread:.4f}); the speed-throttle curve is not '
                f'determined (relative stderr of C_r {se[0] / abs(C_r):.2g} with the thrust-curve '
