@@ -31,7 +31,7 @@ from identification.ekf_setup import BOUNDS, ISLOG, Priors
 from identification.estimate import ParameterEstimate, estimated, not_identifiable
 from logtool.airframe import Airframe
 
-REL_MAX = {P_CR: 0.05, P_WB: 0.25, P_A: 0.3, P_CT: 0.05, P_BX: 0.1, P_BY: 0.1, P_KZ: 0.1,
+REL_MAX = {P_CR: 0.05, P_WB: 0.10, P_A: 0.3, P_CT: 0.05, P_BX: 0.1, P_BY: 0.1, P_KZ: 0.1,
            P_JZ: 0.4, P_CDX: 0.3, P_CDY: 0.3, P_CDZ: 0.3}
 SHRINK = 0.3
 ADVICE = {P_CR: 'vary the throttle (climbs and descents)', P_WB: 'vary the throttle',
