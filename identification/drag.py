@@ -28,7 +28,7 @@ from identification.thrust import analysis_cutoff
 
 MIN_SPEED = 1.0      # m/s, ground speed change on a body axis needed to see v|v|
 MIN_SPEED_Z = 2.0    # m/s, on body z: thrust and z drag separate only in fast climbs/descents
-MAX_REL_SE = 0.3
+MAX_REL_SE = 0.2   # relative standard error above which C_d is not determined (sweep)
 SEGMENT_S = 30.0     # s, wind held constant over each segment
 FIT_RATE_HZ = 10.0   # decimated rate of the nonlinear fit
 NAMES = ('C_d_x', 'C_d_y', 'C_d_z')
