@@ -99,7 +99,7 @@ def _axis_fit(sig: FlightSignals, use: np.ndarray, axis: int, regressors: dict[s
     return res, None, rms
 
 
-ALIGN_FLOOR_S = 1e-4   # s, least alignment uncertainty assumed (time stamps, ESC jitter)
+ALIGN_FLOOR_S = 1.5e-4  # s, least alignment error assumed: 0.03-0.2 ms measured on the sweep
 
 
 def _shifted(x: np.ndarray, samples: float) -> np.ndarray:
