@@ -46,10 +46,15 @@ def _fix(name: str, est: ParameterEstimate) -> tuple[str, str] | None:
     if 'RPM' in reason and ('no ' in reason or 'telemetry' in reason or 'echo' in reason):
         return ('log the rotor speeds (ESC RPM telemetry: DShot/BLHeli ESC_STATUS, '
                 'ArduPilot ESC or RPM messages) at >= 50 Hz', 'RPM is needed for ' + name)
-    if name in NEEDS_FILE:
+    if name in NEEDS_FILE and 'airframe file' in reason:
         other = NEEDS_FILE[name]
         return (f'give {other} in the airframe file ([inertia] or [propulsion])',
                 f'flight determines only the ratio; {name} needs {other}')
+    if name in NEEDS_FILE:   # the ratio itself is missing: fly what gives it
+        return MANOEUVRES['c_M_over_J_zz' if name != 'J_r' else 'J_r_over_J_zz']
+    if 'snapshots' in reason:
+        return ('log the motor outputs at the controller rate (>= 120 Hz)',
+                f'{name}: slow command snapshots bias the motor map')
     if 'too slow' in reason or 'log rate' in reason.lower() or 'resolve' in reason:
         return ('log the motor commands and RPM at >= 100 Hz', f'{name}: {reason[:120]}')
     if name in MANOEUVRES:

@@ -29,8 +29,12 @@ def test_hover_only_names_the_manoeuvres_that_are_missing() -> None:
 def test_advice_groups_parameters_and_asks_for_rpm_or_the_file() -> None:
     params = {'J_xx': not_identifiable('J_xx', 'roll axis not excited enough'),
               'C_r': not_identifiable('C_r', 'the log has no rotor-speed (RPM) telemetry'),
-              'c_M': not_identifiable('c_M', 'yaw dynamics determine only c_M/J_zz'),
+              'c_M': not_identifiable('c_M', 'yaw dynamics determine only c_M/J_zz; give J_zz '
+                                      'in the airframe file to get c_M'),
+              'w_b': not_identifiable('w_b', 'motor commands logged at 50 Hz are snapshots of '
+                                      'a 250 Hz loop'),
               'c_T': estimated('c_T', 1e-5, 1e-7)}
     got = {p: a['action'] for a in how_to_fly(params) for p in a['parameters']}
-    assert set(got) == {'J_xx', 'C_r', 'c_M'}
+    assert set(got) == {'J_xx', 'C_r', 'c_M', 'w_b'}
     assert 'RPM' in got['C_r'] and 'J_zz' in got['c_M'] and 'roll' in got['J_xx']
+    assert '120 Hz' in got['w_b']   # a slow command log is fixed by logging, not by flying
