@@ -19,7 +19,7 @@ from identification.segments import masks
 from identification.signals import build_signals
 from tests.identification.id_synthetic import FX450, synthetic_flight
 
-EKF_TOL = {'C_r': 0.03, 'c_T': 0.045, 'c_M_over_J_zz': 0.075, 'T_m': 0.15, 'J_xx': 0.15,
+EKF_TOL = {'c_T': 0.045, 'c_M_over_J_zz': 0.075, 'T_m': 0.15, 'J_xx': 0.15,
            'J_yy': 0.15}
 
 
@@ -40,6 +40,8 @@ def test_ekf_recovers_truth_from_priors(flight) -> None:
         err = est.value - true[name]
         assert abs(err) <= tol * true[name], f'{name}: {est.value:.5g} vs {true[name]:.5g}'
         assert abs(err) <= 4 * est.stderr, f'{name}: {err:.3g} > 4 x {est.stderr:.3g}'
+    for name in ('C_r', 'w_b', 'C_d_x', 'C_d_y', 'C_d_z'):   # estimated, not claimed
+        assert not ekf[name].identifiable and 'not claimed' in ekf[name].reason, name
     assert 'physical priors' in (ekf['c_T'].note or '')
     assert ekf['c_M'].identifiable and ekf['c_M'].extra['provenance'] == 'combined'
     assert not ekf['J_zz'].identifiable  # c_M not in the file

@@ -49,9 +49,15 @@ def _truth(frame: Airframe) -> dict[str, float]:
     return out
 
 
-def _check(params: dict, truth: dict[str, float], scale: float, *, sigma: bool, label: str) -> None:
+def _check(params: dict, truth: dict[str, float], scale: float, *, sigma: bool, label: str,
+           optional: tuple[str, ...] = ()) -> None:
+    """Every parameter within scale x TOL (and 3 sigma); an `optional` one may instead be
+    reported not identifiable, with its reason, but never as a wrong value."""
     for name, tol in TOL.items():
         est = params[name]
+        if name in optional and not est.identifiable:
+            assert est.reason, f'{label} {name}: not identifiable without a reason'
+            continue
         assert est.identifiable, f'{label} {name}: {est.reason}'
         err = est.value - truth[name]
         assert abs(err) <= scale * tol * truth[name], \
@@ -76,9 +82,17 @@ def test_simulated_flight_truth(tmp_path: Path, label: str, draw: int | None, es
     method = 'both'
     result = identify_airframe(log, _owner(frame), method=method)
     truth = _truth(frame)
-    _check(result.parameters, truth, 1.0, sigma=True, label=f'{label} ls')
+    # drag with the wind unknown per segment: separable only where the airspeed changes enough
+    drag = ('C_d_x', 'C_d_y', 'C_d_z')
+    _check(result.parameters, truth, 1.0, sigma=True, label=f'{label} ls', optional=drag)
     if result.ekf is not None:
-        _check(result.ekf, truth, 2.0, sigma=True, label=f'{label} ekf')
+        # the independent EKF claims what its posterior decides, never a wrong value; it
+        # estimates but does not claim the motor map and drag (identification.ekf_verdicts)
+        _check(result.ekf, truth, 2.0, sigma=True, label=f'{label} ekf',
+               optional=(*drag, 'C_r', 'w_b', 'T_m'))
+        assert all(result.ekf[n].identifiable for n in ('c_T', 'J_xx', 'J_yy'))
+        for name in ('C_r', 'w_b', *drag):   # not claimed, or not determined by the posterior
+            assert not result.ekf[name].identifiable and result.ekf[name].reason
     assert result.alignment['rpm_behind_imu_s'] == pytest.approx(0.01, abs=0.004)  # ESC delay
     assert not result.parameters['J_zz'].identifiable  # needs c_M, which the owner lacks
 
