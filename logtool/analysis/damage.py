@@ -76,7 +76,7 @@ def s_format(fl: Flight) -> str:
 
 def _channel_span(fl: Flight) -> tuple[float, float]:
     """First and last sample time [s] of the canonical channels (the gaps' reference)."""
-    spans = [(float(f.index[0]), float(f.index[-1])) for f in fl.log.channels.values() if len(f)]
+    spans = [(float(f.index[0]), float(f.index[-1])) for _, f in fl.log.channels.items() if len(f)]
     if not spans:
         return 0.0, fl.log.duration
     return min(a for a, _ in spans), max(b for _, b in spans)
