@@ -28,20 +28,22 @@ import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cache
-from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from logtool.errors import MappingError
-from logtool.model.channels import CHANNELS, make_channel, numbered
+from logtool.model.channels import CHANNELS, RawChannel, channel_arrays, numbered
 from logtool.model.frames import euler_to_quat, quat_normalize, quat_to_euler
 from logtool.model.pwm import PwmRange
 from logtool.model.timebase import sample_rate
 from logtool.model.topics import Topics
 
+if TYPE_CHECKING:
+    import pandas as pd
+
+    Channel = RawChannel | pd.DataFrame
 _SOURCE_KEYS = {'topic', 'pattern', 'normalize', 'time', 'count', 'scale', 'offset', 'prefer'}
 
 
@@ -187,7 +189,9 @@ def _parse_source(channel: str, src: Any, *, origin: str) -> ChannelSource:
 @cache
 def builtin_mapping(name: str) -> Mapping_:
     """Return a packaged mapping table, e.g. 'ulog' -> logtool/io/mappings/ulog.toml."""
-    text = resources.files('logtool.io').joinpath('mappings', f'{name}.toml').read_text()
+    # the package's own data file, read directly (importlib.resources costs the CLI start-up
+    # tempfile, zipfile and threading)
+    text = (Path(__file__).with_name('mappings') / f'{name}.toml').read_text(encoding='utf-8')
     return parse_mapping(tomllib.loads(text), origin=f'mappings/{name}.toml')
 
 
@@ -202,7 +206,7 @@ def load_mapping_file(path: Path) -> dict[str, Any]:
 
 def build_channels(topics: Mapping[str, pd.DataFrame], mapping: Mapping_, *,
                    n_motors: int | None = None, pwm: PwmRange | None = None,
-                   ) -> dict[str, pd.DataFrame]:
+                   raw: bool = False) -> dict[str, Channel]:
     """Build canonical channels from source topics with a mapping table.
 
     Args:
@@ -210,6 +214,7 @@ def build_channels(topics: Mapping[str, pd.DataFrame], mapping: Mapping_, *,
         mapping: Channel -> candidate sources (from `parse_mapping` / `builtin_mapping`).
         n_motors: Number of motors, to cut numbered motor channels; None keeps all found.
         pwm: PWM range for sources with normalize = 'pwm'.
+        raw: Return RawChannel (numpy arrays: no DataFrame is built) instead of frames.
 
     Returns:
         Canonical channel name -> frame, then completed with derived channels (Euler angles
@@ -217,7 +222,7 @@ def build_channels(topics: Mapping[str, pd.DataFrame], mapping: Mapping_, *,
     """
     if not isinstance(topics, Topics):
         topics = Topics(frames=topics)
-    channels: dict[str, pd.DataFrame] = {}
+    channels: dict[str, Channel] = {}
     for name, sources in mapping.items():
         for src in sources:
             if src.topic not in topics or len(topics.times(src.topic)) == 0:
@@ -231,11 +236,12 @@ def build_channels(topics: Mapping[str, pd.DataFrame], mapping: Mapping_, *,
             # prefer = "rate": of the candidates that say so, keep the fastest stream
             if name not in channels or _rate(built) > _rate(channels[name]):
                 channels[name] = built
-    return complete_channels(channels)
+    channels = complete_channels(channels)
+    return channels if raw else {k: v.frame() for k, v in channels.items()}
 
 
 def _build_one(name: str, topics: Topics, src: ChannelSource, *, n_motors: int | None,
-               pwm: PwmRange | None) -> pd.DataFrame | None:
+               pwm: PwmRange | None) -> RawChannel | None:
     spec = CHANNELS[name]
     available = set(topics.columns(src.topic))
     if src.time is not None and src.time not in available:
@@ -278,31 +284,42 @@ def _build_one(name: str, topics: Topics, src: ChannelSource, *, n_motors: int |
     if name in {'attitude', 'attitude_setpoint'}:
         q = quat_normalize(np.column_stack([values[c] for c in 'wxyz']))
         values = dict(zip('wxyz', q.T, strict=True))
-    return make_channel(name, t, values)
+    return channel_arrays(name, t, values)
 
 
-def _rate(frame: pd.DataFrame) -> float:
-    return float(np.nan_to_num(sample_rate(frame.index.to_numpy())))
+def _rate(channel: Channel) -> float:
+    t = channel.t if isinstance(channel, RawChannel) else channel.index.to_numpy()
+    return float(np.nan_to_num(sample_rate(t)))
+
+
+def _arrays(channel: Channel, names: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """(t, the columns `names` side by side) of a RawChannel or a frame."""
+    if isinstance(channel, RawChannel):
+        return channel.t, channel.select(labels=names).values
+    return channel.index.to_numpy(), channel[list(names)].to_numpy()
 
 
 def _as_float(values: np.ndarray) -> np.ndarray:
     """Return values as float64; text that is not a number becomes NaN."""
     if values.dtype.kind in 'biuf':
         return values.astype(np.float64)
+    import pandas as pd
+
     return pd.to_numeric(pd.Series(values), errors='coerce').to_numpy(np.float64)
 
 
-def complete_channels(channels: dict[str, pd.DataFrame]) -> dict[str, pd.DataFrame]:
-    """Derive Euler angles from quaternions, or quaternions from Euler angles, if one is absent."""
+def complete_channels(channels: dict[str, Channel]) -> dict[str, Channel]:
+    """Derive Euler angles from quaternions, or quaternions from Euler angles, if one is absent
+    (as a RawChannel from a RawChannel, a frame from a frame)."""
     for quat, euler in (('attitude', 'euler'), ('attitude_setpoint', 'euler_setpoint')):
         if quat in channels and euler not in channels:
-            q = channels[quat]
-            rpy = quat_to_euler(q[list('wxyz')].to_numpy())
-            channels[euler] = make_channel(euler, q.index.to_numpy(),
-                                           dict(zip(('roll', 'pitch', 'yaw'), rpy.T, strict=True)))
+            t, q = _arrays(channels[quat], ('w', 'x', 'y', 'z'))
+            built = channel_arrays(euler, t, dict(zip(('roll', 'pitch', 'yaw'),
+                                                      quat_to_euler(q).T, strict=True)))
+            channels[euler] = built if isinstance(channels[quat], RawChannel) else built.frame()
         elif euler in channels and quat not in channels:
-            e = channels[euler]
-            q = euler_to_quat(e['roll'].to_numpy(), e['pitch'].to_numpy(), e['yaw'].to_numpy())
-            channels[quat] = make_channel(quat, e.index.to_numpy(),
-                                          dict(zip('wxyz', q.T, strict=True)))
+            t, e = _arrays(channels[euler], ('roll', 'pitch', 'yaw'))
+            q = euler_to_quat(e[:, 0], e[:, 1], e[:, 2])
+            built = channel_arrays(quat, t, dict(zip('wxyz', q.T, strict=True)))
+            channels[quat] = built if isinstance(channels[euler], RawChannel) else built.frame()
     return channels

@@ -12,7 +12,6 @@ from pathlib import Path
 from typing import ClassVar, Final
 
 import numpy as np
-import pandas as pd
 
 from logtool.errors import CorruptLogError, ImportIssue
 from logtool.io.mapping import build_channels, builtin_mapping
@@ -20,18 +19,17 @@ from logtool.io.protocol import LogFormat
 from logtool.io.ulog_decoder import MAGIC, TopicIndex, UlogFile, UnknownIncompatibleFlagError
 from logtool.io.ulog_events import event_messages
 from logtool.io.vehicle import vehicle_from_mav_type
-from logtool.model import (
+from logtool.model.channels import RawChannel, channel_arrays
+from logtool.model.flightlog import FlightLog, SourceInfo
+from logtool.model.messages import (
     SEVERITIES,
-    FlightLog,
-    SourceInfo,
-    Topics,
-    make_channel,
-    make_messages,
-    merge_messages,
-    to_seconds,
+    RawMessages,
+    merge_message_arrays,
+    message_arrays,
 )
 from logtool.model.pwm import px4_pwm_range
-from logtool.model.timebase import late_start, time_fence, time_outliers
+from logtool.model.timebase import late_start, time_fence, time_outliers, to_seconds
+from logtool.model.topics import Topics
 
 _HEADER_SIZE: Final = 16
 # Files above this size are memory-mapped (a mapped file rewritten in place while its FlightLog
@@ -96,7 +94,7 @@ class UlogReader:
         vehicle, n_rotors = vehicle_from_mav_type(params.get('MAV_TYPE'))
         n_rotors = int(params['CA_ROTOR_COUNT']) if params.get('CA_ROTOR_COUNT') else n_rotors
         channels = build_channels(topics, builtin_mapping('ulog'), n_motors=n_rotors,
-                                  pwm=px4_pwm_range(params))
+                                  pwm=px4_pwm_range(params), raw=True)
         if 'motor' not in channels:
             motor = _motor_from_outputs(topics, params, n_rotors)
             if motor is not None:
@@ -118,7 +116,7 @@ class UlogReader:
             software=_px4_version(info), hardware=hw)
         event = ({c: topics.column('event', c) for c in topics.columns('event')}, topics.times(
             'event')) if 'event' in topics else (None, None)
-        messages = _from_start(merge_messages(_messages(ulog, t0), event_messages(
+        messages = _from_start(merge_message_arrays(_messages(ulog, t0), event_messages(
             *event, ulog.info_multiple, issues)), issues)
         return FlightLog(source=source, topics=topics, parameters=params, channels=channels,
                          messages=messages, issues=tuple(issues),
@@ -249,7 +247,7 @@ UAVCAN_MAX: Final = 8191.0  # UAVCAN ESC raw command range 0..8191
 
 
 def _motor_from_outputs(topics: Topics, params: dict[str, float | int | str],
-                        n_rotors: int | None) -> pd.DataFrame | None:
+                        n_rotors: int | None) -> RawChannel | None:
     """Normalised motor commands from the busiest actuator_outputs instance (legacy PX4).
 
     Instances are main PWM, aux PWM or UAVCAN; the motors are on the instance whose first
@@ -274,54 +272,52 @@ def _motor_from_outputs(topics: Topics, params: dict[str, float | int | str],
     else:
         pwm = px4_pwm_range(params)
         norm = np.column_stack([pwm.normalize(values[:, i], i) for i in range(n)])
-    return make_channel('motor', t, {f'm{i + 1}': norm[:, i] for i in range(n)})
+    return channel_arrays('motor', t, {f'm{i + 1}': norm[:, i] for i in range(n)})
 
 
-def _valid_esc(rotor: pd.DataFrame, esc_count: np.ndarray | None) -> pd.DataFrame:
+def _valid_esc(rotor: RawChannel, esc_count: np.ndarray | None) -> RawChannel:
     """Keep only reports with ESCs online (esc_count > 0) and columns of reporting ESCs."""
     if esc_count is not None:
         online = esc_count > 0
         if not online.all():
-            rotor = rotor.iloc[online]
+            rotor = rotor.select(online)
         n = int(esc_count.max()) if len(esc_count) else 0
-        cols = [c for c in rotor.columns if int(c[1:]) <= n]
-        if len(cols) < len(rotor.columns):
-            rotor = rotor[cols]
+        cols = tuple(c for c in rotor.labels if int(c[1:]) <= n)
+        if len(cols) < len(rotor.labels):
+            rotor = rotor.select(labels=cols)
     return rotor
 
 
-def _mode_changes(t: np.ndarray, nav: np.ndarray) -> pd.DataFrame:
+def _mode_changes(t: np.ndarray, nav: np.ndarray) -> RawChannel:
     """One row per change of PX4's vehicle_status.nav_state, named."""
     change = np.r_[True, nav[1:] != nav[:-1]]
     names = np.array([NAV_STATES.get(int(v), f'NAV_STATE_{int(v)}') for v in nav[change]],
                      dtype=object)
-    return make_channel('mode', t[change], {'mode': names})
+    return channel_arrays('mode', t[change], {'mode': names})
 
 
-def _messages(ulog: UlogFile, t0: int) -> pd.DataFrame:
+def _messages(ulog: UlogFile, t0: int) -> RawMessages:
     logged = list(ulog.logged_messages)
     for tagged in ulog.logged_messages_tagged.values():
         logged.extend(tagged)
     logged.sort(key=lambda m: m.timestamp)
     t = np.array([(int(m.timestamp) - t0) * 1e-6 for m in logged], dtype=np.float64)
-    return make_messages(t, [_LEVELS.get(m.log_level, 'info') for m in logged], 'logged_message',
-                         [m.message.strip() for m in logged])  # PX4 texts can end in a tab
+    return message_arrays(t, [_LEVELS.get(m.log_level, 'info') for m in logged],  # PX4 texts
+                          'logged_message', [m.message.strip() for m in logged])  # end in tabs
 
 
-def _from_start(messages: pd.DataFrame, issues: list[ImportIssue]) -> pd.DataFrame:
+def _from_start(messages: RawMessages, issues: list[ImportIssue]) -> RawMessages:
     """Messages stamped before the log start placed at t = 0, with one issue.
 
     t0 stays the header time stamp (the logger's start, the time base of every topic and of
     pyulog), so topic times are unchanged; a text or event PX4 queued before the logger started
     (e.g. 'Kill-switch disengaged' at boot) cannot be before the start of the log.
     """
-    t = messages.index.to_numpy(np.float64)
+    t = messages.t
     early = t < 0
     if not early.any():
         return messages
     issues.append(ImportIssue('clamped', f'{int(early.sum())} message(s) stamped before the '
                               f'log start (earliest {t[early].min():.3f} s, queued before the '
                               'logger started) placed at t = 0', topic='messages', t=0.0))
-    out = messages.copy()
-    out.index = pd.Index(np.maximum(t, 0.0), name=messages.index.name)
-    return out
+    return RawMessages(np.maximum(t, 0.0), messages.severity, messages.source, messages.text)

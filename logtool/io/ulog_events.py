@@ -8,15 +8,12 @@ logs without embedded definitions get '[Unknown event with ID n]' rows (nothing 
 
 from __future__ import annotations
 
-import json
-import lzma
 from typing import Final
 
 import numpy as np
-import pandas as pd
 
 from logtool.errors import ImportIssue
-from logtool.model import make_messages, syslog_severity
+from logtool.model.messages import RawMessages, message_arrays, syslog_severity
 
 SOURCE: Final = 'event'
 _MAX_ARGS: Final = 64
@@ -24,8 +21,8 @@ _MAX_ARGS: Final = 64
 
 def event_messages(columns: dict[str, np.ndarray] | None, t: np.ndarray | None,
                    info_multiple: dict[str, list[list[object]]],
-                   issues: list[ImportIssue]) -> pd.DataFrame:
-    """Return the decodable events as a `messages` frame (source 'event').
+                   issues: list[ImportIssue]) -> RawMessages:
+    """Return the decodable events as `messages` rows (source 'event'; .frame() a DataFrame).
 
     Args:
         columns: The 'event' topic's fields (id, log_levels, arguments[i]), or None.
@@ -34,7 +31,7 @@ def event_messages(columns: dict[str, np.ndarray] | None, t: np.ndarray | None,
         issues: Receives an issue when the embedded definitions cannot be read.
     """
     if columns is None or t is None or 'id' not in columns or 'log_levels' not in columns:
-        return make_messages([], [], SOURCE, [])
+        return message_arrays([], [], SOURCE, [])
     levels = (columns['log_levels'].astype(np.int64) >> 4) & 0xF  # as pyulog's PX4Events
     keep = levels < 8
     args = [columns[f'arguments[{i}]'] for i in range(_MAX_ARGS) if f'arguments[{i}]' in columns]
@@ -60,7 +57,7 @@ def event_messages(columns: dict[str, np.ndarray] | None, t: np.ndarray | None,
         times.append(t[i])
         sev.append(int(levels[i]))
         text.append(line.strip())  # PX4 event texts can end in a tab ('...Low battery\t')
-    return make_messages(np.asarray(times, dtype=np.float64), syslog_severity(sev), SOURCE, text)
+    return message_arrays(np.asarray(times, dtype=np.float64), syslog_severity(sev), SOURCE, text)
 
 
 def _parser(info_multiple: dict[str, list[list[object]]], issues: list[ImportIssue]) -> object:
@@ -68,6 +65,9 @@ def _parser(info_multiple: dict[str, list[list[object]]], issues: list[ImportIss
     chunks = info_multiple.get('metadata_events')
     if not chunks:
         return None
+    import json  # only logs with embedded definitions pay these imports
+    import lzma
+
     try:
         from pyulog.libevents_parse.parser import Parser
 

@@ -1,6 +1,7 @@
 """Canonical flight-log model: FlightLog, channel registry, frames, time base.
 
-Names are imported from their submodules on first access (pandas loads then, not at import).
+Names are imported from their submodules on first access; pandas loads only when a DataFrame
+is built (topics, channels and messages are held as numpy arrays until then).
 """
 
 from __future__ import annotations
@@ -11,14 +12,25 @@ from logtool._lazy import lazy_getattr
 
 if TYPE_CHECKING:
     from logtool.model.battery import normalised_command, reference_voltage
-    from logtool.model.channels import CHANNELS, ChannelSpec, make_channel, numbered
+    from logtool.model.channels import (
+        CHANNELS,
+        Channels,
+        ChannelSpec,
+        RawChannel,
+        channel_arrays,
+        make_channel,
+        numbered,
+    )
     from logtool.model.flightlog import FlightLog, ParamValue, SourceInfo
     from logtool.model.limits import OutputLimits, output_limits, saturated
     from logtool.model.messages import (
         SEVERITIES,
+        RawMessages,
         empty_messages,
         make_messages,
+        merge_message_arrays,
         merge_messages,
+        message_arrays,
         severity_rank,
         syslog_severity,
     )
@@ -37,19 +49,25 @@ __all__ = [
     'CHANNELS',
     'SEVERITIES',
     'ChannelSpec',
+    'Channels',
     'FlightLog',
     'FlightPhases',
     'OutputLimits',
     'ParamValue',
+    'RawChannel',
+    'RawMessages',
     'SourceInfo',
     'Topics',
     'align',
+    'channel_arrays',
     'empty_messages',
     'flight_phases',
     'make_channel',
     'make_messages',
     'median_rate',
+    'merge_message_arrays',
     'merge_messages',
+    'message_arrays',
     'normalised_command',
     'numbered',
     'output_limits',
@@ -67,7 +85,9 @@ __all__ = [
 # name -> submodule that defines it
 _LAZY: Final = {
     'CHANNELS': '.channels', 'ChannelSpec': '.channels', 'make_channel': '.channels',
-    'numbered': '.channels', 'FlightLog': '.flightlog', 'ParamValue': '.flightlog',
+    'numbered': '.channels', 'Channels': '.channels', 'RawChannel': '.channels',
+    'channel_arrays': '.channels', 'RawMessages': '.messages', 'message_arrays': '.messages',
+    'merge_message_arrays': '.messages', 'FlightLog': '.flightlog', 'ParamValue': '.flightlog',
     'SourceInfo': '.flightlog', 'SEVERITIES': '.messages', 'empty_messages': '.messages',
     'make_messages': '.messages', 'merge_messages': '.messages', 'severity_rank': '.messages',
     'syslog_severity': '.messages', 'align': '.timebase', 'median_rate': '.timebase',

@@ -7,14 +7,17 @@ columns m1..mN / ch1..chN in the autopilot's motor and channel order.
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from functools import cache
-from typing import Final
+from typing import TYPE_CHECKING, Final
 
 import numpy as np
-import pandas as pd
 
 from logtool.errors import LogtoolError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,8 +78,51 @@ def numbered(prefix: str, n: int) -> list[str]:
     return [f'{prefix}{i + 1}' for i in range(n)]
 
 
-def make_channel(name: str, t: np.ndarray, columns: dict[str, np.ndarray]) -> pd.DataFrame:
-    """Build a canonical channel frame, checking its columns against the registry.
+@dataclass(frozen=True, slots=True)
+class RawChannel:
+    """A canonical channel as numpy arrays, before any DataFrame is built.
+
+    Attributes:
+        t: Time [s] from log start, finite, ascending (stable), shape (n,).
+        values: The columns side by side, shape (n, k): float64, or object for 'mode'.
+        labels: The k column names.
+    """
+
+    t: np.ndarray
+    values: np.ndarray
+    labels: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def column(self, label: str) -> np.ndarray:
+        """One column's values, shape (n,)."""
+        return self.values[:, self.labels.index(label)]
+
+    def select(self, rows: np.ndarray | None = None,
+               labels: tuple[str, ...] | None = None) -> RawChannel:
+        """The channel with only `rows` (a boolean mask) and/or the columns `labels`."""
+        t, values = self.t, self.values
+        if rows is not None:
+            t, values = t[rows], values[rows]
+        if labels is not None and labels != self.labels:
+            values = values[:, [self.labels.index(c) for c in labels]]
+        return RawChannel(t, values, self.labels if labels is None else labels)
+
+    def frame(self) -> pd.DataFrame:
+        """The channel as a DataFrame indexed by 't' (what make_channel returns)."""
+        import pandas as pd
+
+        index = pd.Index(self.t, name='t')
+        if self.values.dtype == object:  # 'mode': one object column per label
+            return pd.DataFrame({c: self.values[:, i] for i, c in enumerate(self.labels)},
+                                index=index)
+        # one float64 block: much cheaper to build than one block per column
+        return pd.DataFrame(self.values, index=index, columns=_labels(self.labels), copy=False)
+
+
+def channel_arrays(name: str, t: np.ndarray, columns: Mapping[str, np.ndarray]) -> RawChannel:
+    """Check a canonical channel's columns against the registry and hold it as numpy arrays.
 
     Args:
         name: Channel name, a key of CHANNELS.
@@ -84,7 +130,7 @@ def make_channel(name: str, t: np.ndarray, columns: dict[str, np.ndarray]) -> pd
         columns: Column name -> values in the channel's SI unit, shape (n,) each.
 
     Returns:
-        A DataFrame indexed by 't', sorted in time, rows with a NaN time dropped.
+        The channel sorted in time (stable), rows with a NaN time dropped.
     """
     spec = CHANNELS.get(name)
     if spec is None:
@@ -100,19 +146,118 @@ def make_channel(name: str, t: np.ndarray, columns: dict[str, np.ndarray]) -> pd
     keep = np.isfinite(t)
     every = bool(keep.all())
     tk = t if every else t[keep]
-    order = None if np.all(tk[1:] >= tk[:-1]) else np.argsort(tk, kind='stable')
-    if name == 'mode':
-        values = {k: np.asarray(v, dtype=object)[keep] for k, v in columns.items()}
-        frame = pd.DataFrame(values, index=pd.Index(tk, name='t'))
-    else:  # one float64 block: much cheaper to build than one block per column
-        block = np.column_stack([np.asarray(v, dtype=np.float64) for v in columns.values()])
-        frame = pd.DataFrame(block if every else block[keep], index=pd.Index(tk, name='t'),
-                             columns=_labels(tuple(columns)), copy=False)
-    return frame if order is None else frame.iloc[order]
+    dtype = object if name == 'mode' else np.float64
+    values = (np.column_stack([np.asarray(v, dtype=dtype) for v in columns.values()])
+              if columns or name != 'mode' else np.empty((len(t), 0), dtype=dtype))
+    if not every:
+        values = values[keep]
+    if not np.all(tk[1:] >= tk[:-1]):
+        order = np.argsort(tk, kind='stable')
+        tk, values = tk[order], values[order]
+    return RawChannel(tk, values, tuple(columns))
+
+
+def make_channel(name: str, t: np.ndarray, columns: dict[str, np.ndarray]) -> pd.DataFrame:
+    """Build a canonical channel frame, checking its columns against the registry.
+
+    Args:
+        name: Channel name, a key of CHANNELS.
+        t: Time [s] from log start, shape (n,).
+        columns: Column name -> values in the channel's SI unit, shape (n,) each.
+
+    Returns:
+        A DataFrame indexed by 't', sorted in time, rows with a NaN time dropped.
+    """
+    return channel_arrays(name, t, columns).frame()
+
+
+class Channels(Mapping[str, 'pd.DataFrame']):
+    """Canonical channel name -> DataFrame, each built on first access from its RawChannel.
+
+    Read-only. `times`, `values`, `labels` and `size` read a channel without building its
+    frame (and without importing pandas when it was given as a RawChannel).
+    """
+
+    __slots__ = ('_cache', '_held')
+
+    def __init__(self, channels: Mapping[str, RawChannel | pd.DataFrame] | None = None) -> None:
+        """Hold channels given as RawChannel (built lazily) or as ready DataFrames."""
+        if isinstance(channels, Channels):
+            self._held: dict[str, RawChannel | pd.DataFrame] = dict(channels._held)
+            self._cache: dict[str, pd.DataFrame] = dict(channels._cache)
+        else:
+            self._held, self._cache = dict(channels or {}), {}
+
+    def __getitem__(self, name: str) -> pd.DataFrame:
+        held = self._held[name]
+        if not isinstance(held, RawChannel):
+            return held
+        frame = self._cache.get(name)
+        if frame is None:
+            frame = self._cache[name] = held.frame()
+        return frame
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._held)
+
+    def __len__(self) -> int:
+        return len(self._held)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._held
+
+    def __repr__(self) -> str:
+        return f'Channels({", ".join(self)})'
+
+    def raw(self, name: str) -> RawChannel | pd.DataFrame:
+        """What a channel is held as: a RawChannel, or the DataFrame it was given as."""
+        return self._held[name]
+
+    def times(self, name: str) -> np.ndarray:
+        """A channel's sample times [s] without building its frame."""
+        held = self._held[name]
+        return held.t if isinstance(held, RawChannel) else held.index.to_numpy()
+
+    def size(self, name: str) -> int:
+        """A channel's number of samples (0 when absent)."""
+        held = self._held.get(name)
+        return 0 if held is None else len(held)
+
+    def labels(self, name: str) -> tuple[str, ...]:
+        """A channel's column names."""
+        held = self._held[name]
+        return held.labels if isinstance(held, RawChannel) else tuple(held.columns)
+
+    def values(self, name: str) -> np.ndarray:
+        """A channel's columns side by side, shape (n, k), without building its frame."""
+        held = self._held[name]
+        return held.values if isinstance(held, RawChannel) else held.to_numpy()
+
+    def merged(self, other: Mapping[str, RawChannel | pd.DataFrame]) -> Channels:
+        """A new Channels with `other`'s channels added or replacing these."""
+        extra = other._held if isinstance(other, Channels) else other
+        out = Channels(self)
+        for name, held in extra.items():
+            out._held[name] = held
+            out._cache.pop(name, None)
+        if isinstance(other, Channels):
+            out._cache.update(other._cache)
+        return out
+
+    def without(self, drop: Mapping[str, np.ndarray]) -> Channels:
+        """A new Channels with the samples where `drop[name]` is True removed."""
+        out = Channels(self)
+        for name, mask in drop.items():
+            held = out._held[name]
+            out._held[name] = held.select(~mask) if isinstance(held, RawChannel) else held[~mask]
+            out._cache.pop(name, None)
+        return out
 
 
 @cache
 def _labels(names: tuple[str, ...]) -> pd.Index:
     """One column Index per channel layout, shared by its frames (an Index is immutable;
     building the labels is most of the cost of a small frame)."""
+    import pandas as pd
+
     return pd.Index(names)

@@ -10,15 +10,16 @@ from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pandas as pd
 
 from logtool.errors import ImportIssue, LogtoolError, MissingChannelError
-from logtool.model.channels import CHANNELS
-from logtool.model.messages import empty_messages
+from logtool.model.channels import CHANNELS, Channels, RawChannel
+from logtool.model.messages import RawMessages, message_arrays
 from logtool.model.timebase import log_duration, sample_rate
 from logtool.model.topics import Topics, drop_time_outliers
 
 if TYPE_CHECKING:
+    import pandas as pd
+
     from logtool.model.phases import FlightPhases
 
 ParamValue = float | int | str
@@ -64,7 +65,7 @@ class FlightLog:
     topics: Topics | Mapping[str, pd.DataFrame]
     parameters: Mapping[str, ParamValue] = field(default_factory=dict)
     channels: Mapping[str, pd.DataFrame] = field(default_factory=dict)
-    messages: pd.DataFrame = field(default_factory=empty_messages)
+    messages: pd.DataFrame = field(default_factory=lambda: message_arrays([], [], [], []))
     issues: tuple[ImportIssue, ...] = ()
     metadata: Mapping[str, Any] = field(default_factory=dict)
     _phases: Any = field(default=None, init=False, repr=False, compare=False)
@@ -75,10 +76,13 @@ class FlightLog:
             for name, frame in self.topics.items():
                 _check_frame(name, frame)
             object.__setattr__(self, 'topics', Topics(frames=self.topics))
-        for name, frame in self.channels.items():
-            _check_frame(name, frame)
+        if not isinstance(self.channels, Channels):
+            for name, frame in self.channels.items():
+                if not isinstance(frame, RawChannel):
+                    _check_frame(name, frame)
+            object.__setattr__(self, 'channels', Channels(self.channels))
         topics, channels, messages, found, dropped = drop_time_outliers(
-            self.topics, self.channels, self.messages)
+            self.topics, self.channels, _MESSAGES.__get__(self))
         if found:  # damaged time stamps (see logtool.model.topics.drop_time_outliers)
             if dropped:  # samples excluded per topic, beside the reader's own metadata
                 before = dict(self.metadata.get('time_outliers', {}))
@@ -93,7 +97,6 @@ class FlightLog:
         if unknown:
             msg = f'unknown canonical channels: {sorted(unknown)}'
             raise LogtoolError(msg)
-        object.__setattr__(self, 'channels', MappingProxyType(dict(self.channels)))
         object.__setattr__(self, 'parameters', MappingProxyType(dict(self.parameters)))
 
     @property
@@ -129,8 +132,9 @@ class FlightLog:
 
     def has(self, name: str) -> bool:
         """Return True if the canonical channel `name` is present with at least one sample."""
-        frame = self.messages if name == 'messages' else self.channels.get(name)
-        return frame is not None and len(frame) > 0
+        if name == 'messages':
+            return len(_MESSAGES.__get__(self)) > 0
+        return self.channels.size(name) > 0
 
     def channel(self, name: str) -> pd.DataFrame:
         """Return the canonical channel `name`; raise MissingChannelError if the log lacks it."""
@@ -158,7 +162,7 @@ class FlightLog:
 
     def with_channels(self, **channels: pd.DataFrame) -> FlightLog:
         """Return a copy with canonical channels added or replaced."""
-        return dataclasses.replace(self, channels={**self.channels, **channels})
+        return dataclasses.replace(self, channels=self.channels.merged(channels))
 
     def summary(self) -> dict[str, Any]:
         """Return the stable `logtool info --json` dictionary."""
@@ -174,11 +178,30 @@ class FlightLog:
             'sitl': self.source.sitl,
             'issues': [str(issue) for issue in self.issues],
             'flight': self.phases.summary(),
-            'messages': len(self.messages),
+            'messages': len(_MESSAGES.__get__(self)),
         }
 
 
+# `messages` may be held as RawMessages: the field's attribute returns it as a DataFrame,
+# built on first read (the slot keeps what was given; see the class docstring).
+_MESSAGES: Any = FlightLog.__dict__['messages']  # the dataclass slot
+
+
+def _messages_frame(log: FlightLog) -> pd.DataFrame:
+    held = _MESSAGES.__get__(log)
+    if isinstance(held, RawMessages):
+        held = held.frame()
+        _MESSAGES.__set__(log, held)
+    return held
+
+
+FlightLog.messages = property(  # type: ignore[assignment,method-assign]
+    _messages_frame, _MESSAGES.__set__, doc='The canonical `messages` channel (DataFrame).')
+
+
 def _check_frame(name: str, frame: pd.DataFrame) -> None:
+    import pandas as pd  # a frame given: pandas is loaded already
+
     if not isinstance(frame, pd.DataFrame):
         msg = f'{name}: expected a DataFrame, got {type(frame).__name__}'
         raise LogtoolError(msg)

@@ -11,11 +11,11 @@ import warnings
 from typing import TYPE_CHECKING, Final
 
 import numpy as np
-import pandas as pd
+from numpy.lib.stride_tricks import sliding_window_view
 
 from logtool.model import intervals as iv
 from logtool.model.intervals import Intervals
-from logtool.model.timebase import GridTooLargeError, resample, uniform_grid
+from logtool.model.timebase import GridTooLargeError, interp_linear, percentile, uniform_grid
 
 if TYPE_CHECKING:
     from logtool.model.flightlog import FlightLog
@@ -51,11 +51,19 @@ def _on_grid(log: FlightLog, name: str, grid: np.ndarray) -> np.ndarray | None:
     """A channel's columns on the grid, (n, k), NaN outside its span; None if absent."""
     if not log.has(name):
         return None
-    frame = log.channel(name)
-    frame = frame[~frame.index.duplicated()]
-    if len(frame) < 2:
+    t, values = log.channels.times(name), log.channels.values(name)
+    if np.all(t[1:] >= t[:-1]):  # a repeated time keeps its first sample
+        first = np.r_[True, t[1:] != t[:-1]]
+    else:
+        first = np.zeros(len(t), dtype=bool)
+        first[np.unique(t, return_index=True)[1]] = True
+    if first.sum() < 2:
         return None
-    return resample(frame.astype(np.float64), grid).to_numpy()
+    t, values = t[first].astype(np.float64), values[first].astype(np.float64)
+    out = np.empty((len(grid), values.shape[1]))
+    for i in range(values.shape[1]):
+        out[:, i] = interp_linear(t, values[:, i], grid)
+    return out
 
 
 def thrust_proxy(log: FlightLog, grid: np.ndarray) -> tuple[np.ndarray, str] | None:
@@ -103,7 +111,7 @@ def in_air_from_physics(log: FlightLog, end: float,
     if thrust is not None:
         spans, what = _thrust_spans(grid, thrust, height, end)
     if spans is None and height is not None:
-        ground = np.nanpercentile(height, 2)
+        ground = percentile(height, 2)
         aloft = np.nan_to_num(height, nan=ground) > ground + CLIMB_MIN_M
         spans = iv.drop_short(iv.runs(grid, aloft, end), MIN_FLIGHT_S)
         what = f'physics: height > {CLIMB_MIN_M} m above its lowest level'
@@ -123,7 +131,7 @@ def _thrust_spans(grid: np.ndarray, thrust: tuple[np.ndarray, str], height: np.n
     through at AIRBORNE_THRUST or more, ground idle below it.
     """
     values, name = thrust
-    lo, hi = np.nanpercentile(values, [5, 90])
+    lo, hi = percentile(values, [5, 90])
     if hi - lo >= THRUST_SPAN_MIN:
         level, what = lo + 0.5 * (hi - lo), f'physics: {name} above half its range'
     elif hi >= AIRBORNE_THRUST:
@@ -146,8 +154,18 @@ def _height_range(grid: np.ndarray, height: np.ndarray, span: tuple[float, float
 
 
 def _rolling(x: np.ndarray, stat: str) -> np.ndarray:
-    roll = pd.Series(x).rolling(int(GRID_HZ), center=True, min_periods=int(GRID_HZ) // 2)
-    return (roll.mean() if stat == 'mean' else roll.std()).to_numpy()
+    """Centred 1 s mean or standard deviation (ddof 1) over the finite samples of a window of
+    GRID_HZ samples [i - 5, i + 4]; NaN where the window holds fewer than half finite ones
+    (as pandas' rolling(10, center=True, min_periods=5))."""
+    w = int(GRID_HZ)
+    win = sliding_window_view(np.r_[np.full(w // 2, np.nan), x, np.full((w - 1) // 2, np.nan)],
+                              w)
+    n = np.isfinite(win).sum(axis=1)
+    with np.errstate(invalid='ignore', divide='ignore'):
+        mean = np.nansum(win, axis=1) / n
+        out = mean if stat == 'mean' else np.sqrt(
+            np.nansum((win - mean[:, None]) ** 2, axis=1) / (n - 1))
+    return np.where(n >= w // 2, out, np.nan)
 
 
 def hover_segments(log: FlightLog, in_air: Intervals) -> Intervals:

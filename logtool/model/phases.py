@@ -17,6 +17,7 @@ from logtool.model import intervals as iv
 from logtool.model.intervals import Intervals
 from logtool.model.phase_physics import hover_segments, in_air_from_physics, motors_running
 from logtool.model.phase_signals import armed_signal, in_air_samples, in_air_signal
+from logtool.model.timebase import percentile
 
 if TYPE_CHECKING:
     from logtool.model.flightlog import FlightLog
@@ -97,14 +98,14 @@ def logging_gaps(log: FlightLog, max_gap_s: float = GAP_S) -> Intervals:
     sample interval) apart. Streams at 2 Hz or faster decide; only a log without any (bursty
     telemetry) uses its slower ones.
     """
-    streams = ([frame.index.to_numpy() for name, frame in log.channels.items() if name != 'mode']
+    streams = ([log.channels.times(name) for name in log.channels if name != 'mode']
                or [log.topics.times(key) for key in log.topics])
     spans: list[tuple[np.ndarray, float]] = []
     for t in streams:
         t = np.asarray(t, dtype=np.float64)
         t = t[np.isfinite(t)]
         if len(t) >= 10:
-            spans.append((t, float(np.percentile(np.diff(t), 95))))
+            spans.append((t, percentile(np.diff(t), 95)))
     fast = [s for s in spans if s[1] <= max_gap_s / 2]
     covered: list[tuple[float, float]] = []
     for t, p95 in fast or spans:

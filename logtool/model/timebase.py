@@ -7,13 +7,15 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
-from typing import Final
+from typing import TYPE_CHECKING, Final
 
 import numpy as np
-import pandas as pd
 
 from logtool._typing import Float1D
 from logtool.errors import LogtoolError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 MAX_GRID_SAMPLES: Final = 20_000_000  # one uniform grid at most: 160 MB of float64, 5.5 h at 1 kHz
 BULK_QUANTILES: Final = (0.005, 0.995)  # the log's bulk: where 99 % of its samples lie
@@ -84,14 +86,13 @@ def resample(frame: pd.DataFrame, t: Float1D, *, method: str = 'linear') -> pd.D
     Returns:
         A frame indexed by `t`; NaN outside the source's time span.
     """
+    import pandas as pd
+
     src_t = frame.index.to_numpy(dtype=np.float64)
     out: dict[str, np.ndarray] = {}
     if method == 'linear':
         for col in frame.columns:
-            y = frame[col].to_numpy(dtype=np.float64)
-            ok = np.isfinite(y)
-            out[col] = (np.interp(t, src_t[ok], y[ok], left=np.nan, right=np.nan)
-                        if ok.sum() >= 2 else np.full(len(t), np.nan))
+            out[col] = interp_linear(src_t, frame[col].to_numpy(dtype=np.float64), t)
     elif method == 'previous':
         idx = np.searchsorted(src_t, t, side='right') - 1
         valid = idx >= 0
@@ -105,6 +106,15 @@ def resample(frame: pd.DataFrame, t: Float1D, *, method: str = 'linear') -> pd.D
         msg = f"method must be 'linear' or 'previous', got {method!r}"
         raise ValueError(msg)
     return pd.DataFrame(out, index=pd.Index(np.asarray(t, dtype=np.float64), name='t'))
+
+
+def interp_linear(src_t: np.ndarray, y: np.ndarray, t: Float1D) -> Float1D:
+    """Linear interpolation of one column y(src_t) at the times t [s] over its finite samples;
+    NaN outside their span, all NaN with fewer than two (the 'linear' method of `resample`)."""
+    ok = np.isfinite(y)
+    if ok.sum() < 2:
+        return np.full(len(t), np.nan)
+    return np.interp(t, src_t[ok], y[ok], left=np.nan, right=np.nan)
 
 
 def _hold_margin(src_t: np.ndarray) -> float:
@@ -124,6 +134,8 @@ def align(frames: Mapping[str, pd.DataFrame], *, rate_hz: float,
     Returns:
         One frame indexed by 't' on the common span; empty when the spans do not overlap.
     """
+    import pandas as pd
+
     if not frames:
         return pd.DataFrame(index=pd.Index([], name='t', dtype=np.float64))
     start = max(float(f.index[0]) for f in frames.values() if len(f))
@@ -143,6 +155,25 @@ def sample_rate(t: np.ndarray) -> float:
     if len(t) < 2 or t[-1] <= t[0]:
         return float('nan')
     return float((len(t) - 1) / (t[-1] - t[0]))
+
+
+def percentile(x: np.ndarray, q: float | Float1D) -> float | Float1D:
+    """np.nanpercentile(x, q) with numpy's default 'linear' method, the same floats, without
+    np.unique (which loads numpy.ma: a cost the CLI start-up does not pay); NaN when x holds
+    no number."""
+    a = np.asarray(x, dtype=np.float64).ravel()
+    a = np.sort(a[~np.isnan(a)])
+    qs = np.asarray(q, dtype=np.float64) / 100
+    if not len(a):
+        out = np.full(qs.shape, np.nan)
+    else:
+        virtual = (len(a) - 1) * qs
+        lo = np.floor(virtual).astype(np.intp)
+        below, above = a[lo], a[np.minimum(lo + 1, len(a) - 1)]
+        gamma = virtual - lo
+        diff = above - below
+        out = np.where(gamma >= 0.5, above - diff * (1 - gamma), below + diff * gamma)
+    return float(out) if out.ndim == 0 else out
 
 
 def median_rate(t: np.ndarray) -> float:

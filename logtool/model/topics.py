@@ -8,13 +8,17 @@ materialised lazily and cached.
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator, Mapping
-from typing import Final
+from typing import TYPE_CHECKING, Final
 
 import numpy as np
-import pandas as pd
 
 from logtool.errors import ImportIssue
+from logtool.model.channels import Channels
+from logtool.model.messages import RawMessages
 from logtool.model.timebase import TimeFence, late_start, time_fence, time_outliers
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 Columns = Mapping[str, np.ndarray]
 RawTopic = (tuple[np.ndarray, Columns | Callable[[], Columns]]
@@ -22,7 +26,7 @@ RawTopic = (tuple[np.ndarray, Columns | Callable[[], Columns]]
 _LISTED: Final = 5  # topics named one by one in a time-outlier issue
 
 
-class Topics(Mapping[str, pd.DataFrame]):
+class Topics(Mapping[str, 'pd.DataFrame']):
     """Topic key -> DataFrame indexed by 't' [s from log start], built on first access."""
 
     __slots__ = ('_cache', '_fence', '_raw')
@@ -68,6 +72,8 @@ class Topics(Mapping[str, pd.DataFrame]):
     def __getitem__(self, key: str) -> pd.DataFrame:
         frame = self._cache.get(key)
         if frame is None:
+            import pandas as pd
+
             t, columns = self._load(key)
             frame = pd.DataFrame(dict(columns), index=pd.Index(t, name='t'))
             self._cache[key] = frame
@@ -121,9 +127,9 @@ class Topics(Mapping[str, pd.DataFrame]):
         return Topics(raw, frames)
 
 
-def drop_time_outliers(topics: Topics, channels: Mapping[str, pd.DataFrame],
-                       messages: pd.DataFrame
-                       ) -> tuple[Topics, dict[str, pd.DataFrame], pd.DataFrame,
+def drop_time_outliers(topics: Topics, channels: Channels,
+                       messages: pd.DataFrame | RawMessages
+                       ) -> tuple[Topics, Channels, pd.DataFrame | RawMessages,
                                   list[ImportIssue], dict[str, int]]:
     """Exclude samples whose time lies far outside the log's bulk (damaged stamps).
 
@@ -138,7 +144,7 @@ def drop_time_outliers(topics: Topics, channels: Mapping[str, pd.DataFrame],
     """
     fence = topics.time_fence()
     if fence is None:
-        return topics, dict(channels), messages, [], {}
+        return topics, channels, messages, [], {}
     drop = {}
     for key in topics:
         mask = time_outliers(topics.times(key), fence)
@@ -147,20 +153,19 @@ def drop_time_outliers(topics: Topics, channels: Mapping[str, pd.DataFrame],
     issues = _outlier_issues(drop, topics, fence)
     if drop:
         topics = topics.without(drop)
-        cleaned = {}
-        for name, frame in channels.items():
-            mask = time_outliers(frame.index.to_numpy(), fence)
-            cleaned[name] = frame if mask is None else frame[~mask]
-        channels = cleaned
-        mask = time_outliers(messages.index.to_numpy(), fence)
-        messages = messages if mask is None else messages[~mask]
+        masks = {name: time_outliers(channels.times(name), fence) for name in channels}
+        channels = channels.without({k: m for k, m in masks.items() if m is not None})
+        raw = isinstance(messages, RawMessages)
+        mask = time_outliers(messages.t if raw else messages.index.to_numpy(), fence)
+        if mask is not None:
+            messages = messages.select(~mask) if raw else messages[~mask]
     ends = [float(t[-1]) for t in map(topics.times, topics) if len(t)]
     if ends and late_start(fence.start, max(ends)):
         issues.append(ImportIssue('time_jump', f'the bulk of the samples begins at t = '
                                   f'{fence.start:.6g} s, far from the log\'s start (a damaged '
                                   'start stamp or early sample?); its duration is counted from '
                                   'the first sample inside the fence'))
-    return topics, dict(channels), messages, issues, {k: int(m.sum()) for k, m in drop.items()}
+    return topics, channels, messages, issues, {k: int(m.sum()) for k, m in drop.items()}
 
 
 def _outlier_issues(drop: Mapping[str, np.ndarray], topics: Topics,
