@@ -1,9 +1,10 @@
 """logtool's own PX4 ULog decoder: one walk over the message headers, numpy records per topic.
 
-The walk (pure Python: cheaper than loading numba for any log size met in practice, about
-0.5 us per message) visits every message header once, handles the few definition, info,
-parameter, logging, dropout and subscription messages as it meets them, and only records the
-offsets of data messages. Each
+The walk handles the few definition, info, parameter, logging, dropout and subscription
+messages one by one as it meets them and steps over each chain of back-to-back data messages
+at once: numpy finds every plausible data-message header of the data section in one pass
+(`ulog_scan.data_runs`; no numba, whose import alone costs more than decoding a log). Which
+data messages are valid, and for which topic, is sorted out after the walk, vectorised. Each
 topic is decoded on demand: its payloads are gathered into one buffer and viewed through a
 packed structured dtype built from the format messages (`np.frombuffer`), so columns are
 numpy views until a DataFrame is asked for.
@@ -17,8 +18,6 @@ or too short for its type, a format without a timestamp), this decoder records t
 
 from __future__ import annotations
 
-import contextlib
-import mmap
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -33,8 +32,10 @@ from logtool.io.ulog_format import (
     layout,
     parse_format,
     parse_info,
+    record_sizes,
     text,
 )
+from logtool.io.ulog_scan import DataRuns, data_runs, find, gather
 
 MAGIC: Final = b'ULog\x01\x12\x35'
 SYNC: Final = b'\x2f\x73\x13\x20\x25\x0c\xbb\x12'
@@ -73,7 +74,7 @@ class TopicIndex:
     multi_id: int
     msg_id: int
     layout: Layout
-    start: int = 0  # index of its first data message in the walk (its subscription)
+    start: int = 0  # file offset of its subscription message
     offsets: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  # record starts
 
     @property
@@ -121,11 +122,13 @@ class UlogFile:
         self.corruption: list[tuple[int, str]] = []  # (offset, what), beyond pyulog's flag
         self.stream_end = HEADER_SIZE  # where the walk stopped (the file's length if complete)
         self._subs: dict[int, TopicIndex] = {}
-        self._valid: set[int] = set()  # 5-byte headers (size, 'D', msg_id) of valid data msgs
-        self._positions: list[int] = []  # header offset of every valid data message, walk order
+        self._chained: list[np.ndarray] = []  # header offsets of the data messages walked over
+        self._single: list[int] = []  # ... and of those the walk met one by one
+        self._sizes_ok: np.ndarray | None = None  # bool[65536]: plausible data message sizes
         self._retired: list[TopicIndex] = []
-        self._events: list[tuple[int, str, object]] = []  # (data msgs so far, key, value)
+        self._events: list[tuple[int, str, object]] = []  # (file offset, key, value)
         self._missing_ids: set[int] = set()
+        self._late: list[tuple[int, str]] = []  # corruption found after the walk
         self._layouts: dict[str, Layout] = {}
         self._has_sync = True
         self._cache: dict[str, dict[str, np.ndarray]] = {}
@@ -151,7 +154,7 @@ class UlogFile:
 
     def records(self, topic: TopicIndex) -> np.ndarray:
         """Return the topic's records as a structured array (one row per message)."""
-        return _gather(self._buf, topic.offsets, topic.layout.dtype.itemsize).view(
+        return gather(self._buf, topic.offsets, topic.layout.dtype.itemsize).view(
             topic.layout.dtype).ravel()
 
     def columns(self, topic: TopicIndex) -> dict[str, np.ndarray]:
@@ -174,21 +177,24 @@ class UlogFile:
         cols = self._cache.get(topic.key)
         if cols is not None:
             return cols['timestamp']
-        return _gather(self._buf, topic.offsets + off, 8).view('<u8').ravel()
+        return gather(self._buf, topic.offsets + off, 8).view('<u8').ravel()
 
     # -- walk ----------------------------------------------------------------------------------
 
     def _assign(self) -> None:
         """Split the walk's data messages into topics; stamp last_timestamp, dropouts, params.
 
+        A data message is valid when its size is that of the topic its msg_id was last
+        subscribed to before it (the others are corrupt, in file order as a walk meets them).
         A msg_id subscribed again replaces its topic (pyulog drops the older data), but the
         older messages' timestamps still count toward the running last timestamp that pyulog
         stamps dropouts and parameter changes with (the header's stamp at first).
         """
-        pos = np.asarray(self._positions, dtype=np.int64)
-        self._positions = []
-        ids = _gather(self._buf, pos + 3, 2).view('<u2').ravel()  # uint16: radix-sorted
+        pos = self._data_positions()
+        ids = gather(self._buf, pos + 3, 2).view('<u2').ravel()  # uint16: radix-sorted
+        sizes = gather(self._buf, pos, 2).view('<u2').ravel()
         ts_off = np.full(len(pos), -1, dtype=np.int64)
+        valid = np.zeros(len(pos), dtype=bool)
         by_id: dict[int, list[TopicIndex]] = {}
         for topic in (*self._retired, *self._subs.values()):
             by_id.setdefault(topic.msg_id, []).append(topic)
@@ -196,25 +202,28 @@ class UlogFile:
         sorted_ids = ids[order].astype(np.int64)
         for msg_id in sorted(by_id):
             lo, hi = np.searchsorted(sorted_ids, [msg_id, msg_id + 1], side='left').tolist()
-            members = order[lo:hi]
+            members = order[lo:hi]  # increasing: the sort is stable
             topics = sorted(by_id[msg_id], key=lambda t: t.start)
-            if len(topics) == 1:  # the usual case: one subscription per msg_id
-                parts = [members]
-            else:
-                which = np.searchsorted(np.array([t.start for t in topics]), members,
-                                        side='right') - 1
-                parts = [members[which == j] for j in range(len(topics))]
-            for topic, mine in zip(topics, parts, strict=True):
+            which = np.searchsorted(np.array([t.start for t in topics]), pos[members],
+                                    side='right') - 1
+            for j, topic in enumerate(topics):
+                mine = members[which == j]
+                mine = mine[sizes[mine] == topic.layout.dtype.itemsize + 2]
                 topic.offsets = pos[mine] + 5
                 ts_off[mine] = topic.layout.timestamp_offset
+                valid[mine] = True
+        if not valid.all():
+            self._invalid(pos[~valid], sizes[~valid], by_id)
+            pos, ts_off = pos[valid], ts_off[valid]
         stamped = np.flatnonzero(ts_off >= 0)
         running = np.zeros(len(pos), dtype=np.uint64)
         if len(stamped):
             at = pos[stamped] + 5 + ts_off[stamped]
-            running[stamped] = _gather(self._buf, at, 8).view('<u8').ravel()
+            running[stamped] = gather(self._buf, at, 8).view('<u8').ravel()
             running = np.maximum.accumulate(running)
             self.last_timestamp = max(self.last_timestamp, int(running[-1]))
-        for count, key, value in self._events:
+        counts = np.searchsorted(pos, [offset for offset, _, _ in self._events]).tolist()
+        for count, (_, key, value) in zip(counts, self._events, strict=True):
             stamp = max(self.start_timestamp, int(running[count - 1]) if count else 0)
             after = int(pos[count - 1]) + 5 if count else -1
             if key == 'dropout':
@@ -224,6 +233,27 @@ class UlogFile:
                 self.changed_parameters.append((stamp, key, value))
                 self.changed_parameter_after.append(after)
         self._events.clear()
+
+    def _data_positions(self) -> np.ndarray:
+        """Header offsets of every data message the walk went over, increasing."""
+        pos = np.concatenate(self._chained) if self._chained else np.zeros(0, dtype=np.int64)
+        if self._single:
+            single = np.asarray(self._single, dtype=np.int64)
+            pos = np.insert(pos, np.searchsorted(pos, single), single)
+        self._chained, self._single = [], []
+        if len(pos) > 1 and (pos[1:] <= pos[:-1]).any():
+            pos = np.unique(pos)
+        return pos
+
+    def _invalid(self, pos: np.ndarray, sizes: np.ndarray,
+                 by_id: dict[int, list[TopicIndex]]) -> None:
+        """Record the corrupt data messages at `pos`, merged in file order with the walk's."""
+        walked, self.corruption = self.corruption, []
+        for offset, size in zip(pos.tolist(), sizes.tolist(), strict=True):
+            msg_id = self._buf[offset + 3] | self._buf[offset + 4] << 8
+            subs = [t for t in by_id.get(msg_id, ()) if t.start < offset]
+            self._bad_data(offset, size, max(subs, key=lambda t: t.start) if subs else None)
+        self.corruption = sorted(walked + self.corruption, key=lambda c: c[0])[:1000]
 
     def _corrupt(self, offset: int, what: str) -> None:
         self.file_corruption = True
@@ -291,7 +321,7 @@ class UlogFile:
             key, unpack = parts[1], _PARAM_TYPES.get(parts[0])  # IndexError: corrupt
             value = unpack(payload[1 + key_len:])[0] if unpack else parse_info(payload)[2]
             if in_data:
-                self._events.append((stamp, key, value))  # stamp: data messages so far
+                self._events.append((stamp, key, value))  # stamp: the message's offset
             else:
                 self.initial_parameters[key] = value
         elif typ == ord('Q'):
@@ -304,33 +334,32 @@ class UlogFile:
     def _read_data(self, pos: int, *, read_until: int) -> int:
         """Walk the data section from `pos` to the end or `read_until`; return where it stopped.
 
-        The hot path recognises a valid data message by its whole 5-byte header (size, 'D',
-        msg_id) in one set lookup and only appends its offset; everything else goes to
-        `_step`. Topics and timestamps are sorted out after the walk, vectorised (`_assign`).
+        Each chain of back-to-back data messages of plausible sizes (`ulog_scan.data_runs`) is
+        stepped over in one iteration; every other message goes to `_step`. Which data
+        messages are valid and for which topic is sorted out after the walk (`_assign`).
         """
-        buf, n = self._buf, len(self._buf)
+        n = len(self._buf)
         stop = min(n, read_until)
-        q = _U64.unpack_from
-        valid = self._valid
-        append = self._positions.append
-        while pos + 8 <= n:
-            key = q(buf, pos)[0] & 0xFF_FFFF_FFFF
-            if key in valid:
-                end = pos + 3 + (key & 0xFFFF)
-                if end > stop:
-                    break
-                append(pos)
-                pos = end
+        if self._sizes_ok is None:
+            self._sizes_ok = np.zeros(1 << 16, dtype=bool)
+            self._sizes_ok[[s + 2 for s in record_sizes(self.formats) if s + 2 < 1 << 16]] = True
+        runs: DataRuns = data_runs(np.frombuffer(self._buf, dtype=np.uint8), pos, stop,
+                                   self._sizes_ok, self._obj)
+        chains: list[tuple[int, int, int]] = []
+        heads, buf = runs.heads, self._buf
+        while pos + 3 <= n:
+            chain = heads.get(pos)
+            if chain is None and buf[pos + 2] == 68:  # 'D'
+                chain = runs.chain_at(pos)
+            if chain is not None:
+                chains.append(chain)
+                pos = chain[2]
                 continue
-            nxt = self._step(pos, stop, read_until)
-            if nxt < 0:
-                return pos
-            pos = nxt
-        while pos + 3 <= n:  # the last few bytes
             nxt = self._step(pos, stop, read_until)
             if nxt < 0:
                 break
             pos = nxt
+        self._chained.append(runs.selected(chains))
         return pos
 
     def _step(self, pos: int, stop: int, read_until: int) -> int:
@@ -340,12 +369,8 @@ class UlogFile:
         end = pos + 3 + size
         if end > stop:
             return -1
-        if typ == 68 and size >= 2:  # 'D'
-            msg_id = buf[pos + 3] | buf[pos + 4] << 8
-            if (size | 68 << 16 | msg_id << 24) in self._valid:
-                self._positions.append(pos)
-            else:
-                self._bad_data(pos, size, self._subs.get(msg_id))
+        if typ == 68 and size >= 2:  # 'D' of a size no topic has: sorted out after the walk
+            self._single.append(pos)
             return end
         try:
             return self._other(pos, size, typ, end, read_until)
@@ -388,13 +413,11 @@ class UlogFile:
             lay = self._layouts.get(name)
             if lay is None:  # instances of one topic share their layout
                 lay = self._layouts[name] = layout(name, self.formats)
-            topic = TopicIndex(name, multi_id, msg_id, lay, start=len(self._positions))
+            topic = TopicIndex(name, multi_id, msg_id, lay, start=pos)
             old = self._subs.get(msg_id)
             if old is not None:
                 self._retired.append(old)  # pyulog drops its data but its stamps still count
-                self._valid.discard(_header_key(old))
             self._subs[msg_id] = topic
-            self._valid.add(_header_key(topic))
         elif typ == ord('L'):
             level, stamp = payload[0], _U64.unpack_from(payload, 1)[0]
             self.logged_messages.append(LoggedMessage(level, stamp, text(payload[9:])))
@@ -405,11 +428,11 @@ class UlogFile:
                 LoggedMessage(level, stamp, text(payload[11:]), tag))
         elif typ == ord('O'):
             (duration,) = struct.unpack('<H', payload)
-            self._events.append((len(self._positions), 'dropout', duration))
+            self._events.append((pos, 'dropout', duration))
         elif typ == ord('S'):
             self.sync_count += 1
         else:  # I, M, P, Q
-            self._info(typ, payload, len(self._positions), in_data=True)
+            self._info(typ, payload, pos, in_data=True)
         return end
 
     def _resync(self, pos: int, read_until: int) -> int:
@@ -417,14 +440,14 @@ class UlogFile:
         buf = self._buf
         first_nonzero = -1
         if self._has_sync:
-            found, first_nonzero = _scan(self._obj, buf, SYNC, pos)
+            found, first_nonzero = find(self._obj, buf, SYNC, pos)
             if found >= 0:
                 return found + len(SYNC)
             self._has_sync = False
         # pyulog then tries every byte; all-zero headers are all corrupt: skip zero runs at once
         if pos + 3 <= len(buf) and not (buf[pos] or buf[pos + 1] or buf[pos + 2]):
             if first_nonzero < 0:
-                first_nonzero = _scan(self._obj, buf, None, pos)[1]
+                first_nonzero = find(self._obj, buf, None, pos)[1]
             nxt = max(pos, min(first_nonzero - 2, read_until - 2))
             if nxt - pos > 64:
                 self._corrupt(pos, f'{nxt - pos} zero bytes skipped')
@@ -432,63 +455,5 @@ class UlogFile:
         return pos
 
 
-def _gather(buf: memoryview, starts: np.ndarray, width: int) -> np.ndarray:
-    """The `width` bytes at each offset in `starts`, as rows (n, width) of uint8 (a copy).
-
-    Rows of a strided view of the buffer are indexed, which copies each row whole (several
-    times faster than an index per byte, and no index array `width` times the data's size).
-    """
-    arr = np.frombuffer(buf, dtype=np.uint8)
-    if width == 0 or len(arr) < width:
-        return np.empty((len(starts), width), dtype=np.uint8)
-    rows = np.lib.stride_tricks.as_strided(arr, shape=(len(arr) - width + 1, width),
-                                           strides=(1, 1), writeable=False)
-    return rows[starts]
-
-
-def _header_key(topic: TopicIndex) -> int:
-    """The 5 header bytes of a valid data message of `topic`, as a little-endian integer."""
-    return (topic.layout.dtype.itemsize + 2) | 68 << 16 | topic.msg_id << 24
-
-
 class UnknownIncompatibleFlagError(Exception):
     """The log sets an incompatible flag this decoder does not know."""
-
-
-_CHUNK: Final = 8 << 20  # bytes scanned at a time when searching far ahead
-
-
-def _scan(obj: object, buf: memoryview, needle: bytes | None, pos: int) -> tuple[int, int]:
-    """Return (offset of the first `needle` at or after `pos` or -1, first nonzero byte there).
-
-    One pass, chunk by chunk: zero chunks (padding) are skipped by numpy and, for a mapped
-    file, released from memory after the scan. Without a needle it stops at the first nonzero
-    byte. The first nonzero offset is the length where there is none.
-    """
-    arr = np.frombuffer(buf, dtype=np.uint8)
-    first_nonzero = -1
-    start = pos
-    while start < len(arr):
-        part = arr[start:start + _CHUNK + (len(needle) - 1 if needle else 0)]
-        if part.any():
-            if first_nonzero < 0:
-                first_nonzero = start + int(np.argmax(part != 0))
-                if needle is None:
-                    return -1, first_nonzero
-            found = part.tobytes().find(needle)
-            if found >= 0:
-                return start + found, first_nonzero
-        _release(obj, start, _CHUNK)
-        start += _CHUNK
-    return -1, len(arr) if first_nonzero < 0 else first_nonzero
-
-
-def _release(obj: object, start: int, length: int) -> None:
-    """Drop the scanned pages of a mapped file from this process (they stay in the page cache)."""
-    if isinstance(obj, mmap.mmap) and hasattr(mmap, 'MADV_DONTNEED'):
-        page = mmap.PAGESIZE
-        lo = -(-start // page) * page
-        hi = (start + length) // page * page
-        if hi > lo:
-            with contextlib.suppress(OSError, ValueError):
-                obj.madvise(mmap.MADV_DONTNEED, lo, min(hi, len(obj)) - lo)

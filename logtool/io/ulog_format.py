@@ -23,6 +23,7 @@ TYPES: Final[dict[str, tuple[str, int, type]]] = {
     'bool': ('?', 1, np.int8), 'char': ('c', 1, np.int8),
 }
 _STRUCTS: Final = {name: struct.Struct('<' + code) for name, (code, _, _) in TYPES.items()}
+_DTYPES: Final = {name: np.dtype(kind).newbyteorder('<') for name, (_, _, kind) in TYPES.items()}
 MAX_ARRAY: Final = 0xFFFF  # larger array sizes are corrupt (as pyulog)
 MAX_FIELDS: Final = 1 << 16  # a flattened topic with more fields is corrupt (nesting bombs)
 
@@ -118,12 +119,45 @@ def layout(name: str, formats: dict[str, list[Field]]) -> Layout:
         offset += TYPES[type_fmt][1]
     if ts_offset >= 0 and dict(fields)['timestamp'] != 'uint64_t':
         ts_offset = -1  # pyulog reads 8 bytes there; only a uint64 stamp is a time base
-    try:
-        dtype = np.dtype([(f, TYPES[t][2]) for f, t in fields]).newbyteorder('<')
+    try:  # (the dict form builds 3-4x faster than a list of tuples)
+        dtype = np.dtype({'names': [f for f, _ in fields],
+                          'formats': [_DTYPES[t] for _, t in fields]})
     except ValueError as err:  # repeated field names
         raise FormatError(str(err)) from err
     return Layout(tuple(f for f, _ in fields), tuple(t for _, t in fields), dtype, max_size,
                   ts_offset)
+
+
+def record_sizes(formats: dict[str, list[Field]]) -> set[int]:
+    """Record sizes [bytes] of every format laid out as a topic (`layout(...).max_size`), for
+    the formats that can be laid out (others cannot be subscribed); cheap: no field names, and
+    a superset where `layout` would refuse a record for its field count."""
+    memo: dict[str, tuple[int, int]] = {}  # type -> (flattened field count, bytes)
+
+    def measure(type_name: str, stack: tuple[str, ...]) -> tuple[int, int]:
+        got = memo.get(type_name)
+        if got is None:
+            if type_name in stack:
+                raise FormatError(type_name)
+            count = size = 0
+            for type_fmt, n, _ in formats[type_name]:
+                c, s = (1, TYPES[type_fmt][1]) if type_fmt in TYPES else measure(
+                    type_fmt, (*stack, type_name))
+                count, size = count + max(n, 1) * c, size + max(n, 1) * s
+            got = memo[type_name] = (count, size)
+        return got
+
+    sizes = set()
+    for name, fields in formats.items():
+        try:
+            parts = [(f, n, *((1, TYPES[t][1]) if t in TYPES else measure(t, (name,))))
+                     for t, n, f in fields]
+        except (KeyError, FormatError, RecursionError):
+            continue
+        while parts and (parts[-1][0].startswith('_padding') or not parts[-1][2]):
+            parts.pop()  # trailing padding (and empty nested types) are not in the record
+        sizes.add(sum(max(n, 1) * s for _, n, _, s in parts))
+    return sizes
 
 
 def parse_info(payload: bytes) -> tuple[str, str, object]:

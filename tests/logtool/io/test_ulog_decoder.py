@@ -224,7 +224,8 @@ def test_samples_before_the_log_start_are_at_t0_with_one_issue() -> None:
     assert t_ref[0] == pytest.approx(-3.465419, abs=1e-6)
     np.testing.assert_allclose(log.topics.times('ping'), np.maximum(t_ref, 0.0), atol=1e-9)
     assert min(float(log.topics.times(k).min()) for k in log.topics) == 0.0
-    assert all(float(f.index.min()) >= 0.0 for f in log.channels.values() if len(f))
+    assert all(float(log.channels[k].index.min()) >= 0.0 for k in log.channels
+               if len(log.channels[k]))
     samples = [i for i in log.issues if i.kind == 'clamped' and i.topic is None]
     assert len(samples) == 1 and samples[0].detail.startswith('6 sample(s) of 6 topic(s)')
     assert 'ping 1' in samples[0].detail and '-3.465 s' in samples[0].detail
