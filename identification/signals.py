@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
+from numba import njit
 from scipy import signal
 
 from identification import least_squares
@@ -185,19 +186,24 @@ def rpm_imu_delay(t: np.ndarray, fs: float, gyro: np.ndarray, accel: np.ndarray,
         return 0.0, math.inf
     ys = ys[use] - ys[use].mean(axis=0)
     ss = np.sum(ys**2, axis=0)
+    tu = ts[use]
+    w2c = w2 - w2.mean(axis=0)   # the fit is centred: a shifted table keeps the sums small
 
     def resid(d: float) -> np.ndarray:
-        X = np.column_stack([np.interp(ts[use] + d, tr, w2[:, j]) for j in range(w2.shape[1])])
+        X = np.column_stack([np.interp(tu + d, tr, w2[:, j]) for j in range(w2.shape[1])])
         X -= X.mean(axis=0)
         coef, *_ = np.linalg.lstsq(X, ys, rcond=None)
         return (ys - X @ coef) / np.sqrt(np.maximum(ss, 1e-300))
 
-    def cost(d: float) -> float:
-        return float(np.sum(resid(d) ** 2))
+    def axis_costs(d: float) -> np.ndarray:
+        """Per-axis 1 - R^2 from the normal equations (one pass, no design matrix)."""
+        G, b = _shifted_gram(tu + d, tr, w2c, ys)
+        coef = np.linalg.lstsq(G, b, rcond=None)[0]
+        return (ss - np.einsum('ja,ja->a', b, coef)) / np.maximum(ss, 1e-300)
 
     h = 0.002
     grid = np.arange(lo, hi + 1e-9, h)
-    costs = np.array([cost(d) for d in grid])
+    costs = np.array([float(np.sum(axis_costs(d))) for d in grid])
     k = int(np.argmin(costs))
     if k in (0, len(grid) - 1):
         return 0.0, math.inf   # no interior minimum: nothing to align on
@@ -208,7 +214,7 @@ def rpm_imu_delay(t: np.ndarray, fs: float, gyro: np.ndarray, accel: np.ndarray,
     if denom <= 0:
         return d_opt, math.inf
     fine = d_opt + np.linspace(-0.5, 0.5, 5) * h   # curvature where the error is decided
-    per_axis = np.array([np.sum(resid(d) ** 2, axis=0) for d in fine])   # (5, 3)
+    per_axis = np.array([axis_costs(d) for d in fine])   # (5, 3)
     fits = [np.polyfit(fine - d_opt, per_axis[:, a], 2) for a in range(3)]
     curv = np.array([f_[0] for f_ in fits])             # cost_a ~ c_a + curv_a (d - d_a)^2
     r = resid(d_opt)
@@ -222,6 +228,43 @@ def rpm_imu_delay(t: np.ndarray, fs: float, gyro: np.ndarray, accel: np.ndarray,
     if c2 > 0:
         d_opt = float(d_opt - c1 / (2 * c2))
     return d_opt, float(1.0 / np.sqrt(info)) if info > 0 else math.inf
+
+
+@njit(cache=True)
+def _shifted_gram(x: np.ndarray, xp: np.ndarray, fp: np.ndarray,
+                  y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centred X^T X and X^T y of X = fp (columns) linearly interpolated at the sorted times x
+    (np.interp's end clamping), without forming X: one pass over the samples."""
+    n, p, q = len(x), fp.shape[1], y.shape[1]
+    sx, sxx, sxy, sy = np.zeros(p), np.zeros((p, p)), np.zeros((p, q)), np.zeros(q)
+    row = np.empty(p)
+    k = 0
+    last = len(xp) - 1
+    for i in range(n):
+        xi = x[i]
+        while k < last - 1 and xp[k + 1] <= xi:
+            k += 1
+        if xi <= xp[0]:
+            row[:] = fp[0]
+        elif xi >= xp[last]:
+            row[:] = fp[last]
+        else:
+            f = (xi - xp[k]) / (xp[k + 1] - xp[k])
+            for j in range(p):
+                row[j] = fp[k, j] + f * (fp[k + 1, j] - fp[k, j])
+        for j in range(p):
+            rj = row[j]
+            sx[j] += rj
+            for m in range(j, p):
+                sxx[j, m] += rj * row[m]
+            for a in range(q):
+                sxy[j, a] += rj * y[i, a]
+        for a in range(q):
+            sy[a] += y[i, a]
+    for j in range(p):
+        for m in range(j):
+            sxx[j, m] = sxx[m, j]
+    return sxx - np.outer(sx, sx) / n, sxy - np.outer(sx, sy) / n
 
 
 def _frame_rate(frame: pd.DataFrame) -> float:
