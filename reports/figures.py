@@ -1,38 +1,14 @@
-"""Matplotlib figures in one consistent style, returned as inline SVG strings."""
+"""The report's figures in one consistent style (reports.svgplot), returned as inline SVG."""
 
 from __future__ import annotations
 
-import io
-import re
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from contextvars import ContextVar
 
-import matplotlib as mpl
+from reports.svgplot import Axes, Figure
 
-mpl.use('Agg')
-import matplotlib.pyplot as plt
-
-STYLE = {
-    'figure.figsize': (9.0, 3.2),
-    'figure.dpi': 100,
-    'axes.grid': True,
-    'grid.alpha': 0.3,
-    'axes.spines.top': False,
-    'axes.spines.right': False,
-    'axes.titlesize': 10,
-    'axes.labelsize': 9,
-    'xtick.labelsize': 8,
-    'ytick.labelsize': 8,
-    'legend.fontsize': 8,
-    'legend.frameon': False,
-    'lines.linewidth': 1.0,
-    'svg.fonttype': 'none',
-    'svg.hashsalt': 'logtool',
-    'path.simplify': True,
-    'path.simplify_threshold': 0.5,
-    'agg.path.chunksize': 10000,
-}
+WIDTH_IN = 9.0    # figure width [in]; height 2.2 + 1.6 per row unless given
 COLORS = ('#1f77b4', '#d62728', '#2ca02c', '#ff7f0e', '#9467bd', '#8c564b', '#e377c2', '#7f7f7f')
 MAX_POINTS = 4000  # a series longer than this is thinned to its envelope (decimate)
 BUCKETS = 900     # runs per series when thinned: about one per pixel column of a figure
@@ -52,14 +28,13 @@ def time_markers(marks: Sequence[tuple[float, float, str, str]]) -> Iterator[Non
         _MARKERS.reset(token)
 
 
-def _mark(fig: object) -> None:
+def _mark(fig: Figure) -> None:
     """Shade each marked span on the axes of a time-axis figure; label the top axes once per
     group of markers that start close together (labels joined, staggered when near)."""
     marks = _MARKERS.get()
-    axes = list(fig.axes)
-    if not marks or not any(a.get_xlabel().startswith('time') for a in axes):
+    if not marks or not any(a.get_xlabel().startswith('time') for a in fig.axes):
         return
-    for k, ax in enumerate(axes):
+    for k, ax in enumerate(fig.axes):
         lo, hi = ax.get_xlim()
         near = 0.03 * (hi - lo)
         groups: list[list[object]] = []   # [t0, label, severity]
@@ -68,7 +43,7 @@ def _mark(fig: object) -> None:
                 continue
             color = MARKER_COLORS.get(severity, '#607d8b')
             if t1 - t0 > 0.02 * (hi - lo):
-                ax.axvspan(t0, t1, color=color, alpha=0.12, lw=0)
+                ax.axvspan(t0, t1, color=color, alpha=0.12)
             ax.axvline(t0, color=color, lw=0.9, ls='--')
             if groups and t0 - groups[-1][0] < near:
                 groups[-1][1] += f', {label}'
@@ -77,65 +52,22 @@ def _mark(fig: object) -> None:
         if k == 0:
             for j, (t0, label, severity) in enumerate(groups):
                 stagger = 9 * (j % 2) if j and t0 - groups[j - 1][0] < 4 * near else 0
-                ax.annotate(label, (t0, 1.0), xycoords=('data', 'axes fraction'),
-                            xytext=(2, stagger), textcoords='offset points',
-                            color=MARKER_COLORS.get(severity, '#607d8b'), fontsize=7,
-                            ha='left', va='bottom', annotation_clip=False)
+                ax.note(t0, label, MARKER_COLORS.get(severity, '#607d8b'), stagger)
         ax.set_xlim(lo, hi)
 
 
 @contextmanager
-def figure(nrows: int = 1, ncols: int = 1, *, height: float | None = None,
-           sharex: bool = True) -> Iterator[tuple[object, object]]:
-    """Yield (fig, axes) inside the report style; the figure is closed afterwards."""
-    with mpl.rc_context(STYLE):
-        size = (STYLE['figure.figsize'][0], height or 2.2 + 1.6 * nrows)
-        fig, axes = plt.subplots(nrows, ncols, figsize=size, sharex=sharex, squeeze=False)
-        try:
-            yield fig, axes
-        finally:
-            plt.close(fig)
+def figure(nrows: int = 1, *, height: float | None = None,
+           sharex: bool = True) -> Iterator[tuple[Figure, list[Axes]]]:
+    """Yield (fig, axes): nrows stacked axes, the figure 9 in wide and `height` in high."""
+    fig = Figure(nrows, WIDTH_IN, height or 2.2 + 1.6 * nrows, sharex=sharex)
+    yield fig, fig.axes
 
 
-_SUPERSCRIPT = str.maketrans('-0123456789', '\u207b\u2070\u00b9\u00b2\u00b3\u2074\u2075\u2076'
-                             '\u2077\u2078\u2079')
-
-
-def _decade(value: float, _pos: object = None) -> str:
-    """'10⁻³' for a power of ten in plain Unicode text, '' between decades."""
-    import math
-
-    if value <= 0:
-        return ''
-    exp = math.log10(value)
-    if abs(exp - round(exp)) > 1e-9:
-        return ''
-    return '10' + str(round(exp)).translate(_SUPERSCRIPT)
-
-
-def _plain_log_labels(fig: object) -> None:
-    """Log-axis labels as Unicode text instead of mathtext (same look; mathtext parsing was
-    most of a spectrum figure's rendering time)."""
-    from matplotlib.ticker import FuncFormatter, NullFormatter
-
-    for ax in fig.axes:
-        for axis, scale in ((ax.xaxis, ax.get_xscale()), (ax.yaxis, ax.get_yscale())):
-            if scale == 'log':
-                axis.set_major_formatter(FuncFormatter(_decade))
-                axis.set_minor_formatter(NullFormatter())
-
-
-def to_svg(fig: object) -> str:
-    """Render a figure as an inline <svg> element (no XML prolog, no external references)."""
-    buf = io.StringIO()
+def to_svg(fig: Figure) -> str:
+    """Render a figure (with the findings' time markers) as an inline <svg> element."""
     _mark(fig)
-    _plain_log_labels(fig)
-    with mpl.rc_context(STYLE):
-        fig.tight_layout()
-        fig.savefig(buf, format='svg', metadata={'Date': None})
-    svg = buf.getvalue()
-    svg = svg[svg.index('<svg'):]
-    return re.sub(r'<!--.*?-->', '', svg, flags=re.DOTALL)
+    return fig.svg()
 
 
 def decimate(t, *ys, buckets: int = BUCKETS):

@@ -165,11 +165,11 @@ def _imbalance_meaning(spread: float) -> str:
 
 def _plot(log: FlightLog, t: np.ndarray, motor: np.ndarray) -> Figure:
     with figure() as (fig, ax):
-        shade(ax[0][0], log)
+        shade(ax[0], log)
         for i in range(motor.shape[1]):
             tt, y = decimate(t, motor[:, i])
-            ax[0][0].plot(tt, y, color=COLORS[i % len(COLORS)], label=f'm{i + 1}')
-        ax[0][0].set_ylabel('command [0-1]')
-        ax[0][0].set_xlabel('time [s]')
-        ax[0][0].legend(loc='upper right', ncol=min(motor.shape[1], 8))
+            ax[0].plot(tt, y, color=COLORS[i % len(COLORS)], label=f'm{i + 1}')
+        ax[0].set_ylabel('command [0-1]')
+        ax[0].set_xlabel('time [s]')
+        ax[0].legend(loc='upper right', ncol=min(motor.shape[1], 8))
         return Figure(to_svg(fig), 'Normalised motor commands (in the air: shaded).')

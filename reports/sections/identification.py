@@ -14,7 +14,7 @@ from reports.figures import COLORS, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
 
 TITLE = 'Identified parameters'
-SCATTER_POINTS = 4000  # per figure; the points are rasterized (one image, not 4000 SVG marks)
+SCATTER_POINTS = 4000  # per figure; dots are drawn as one raster image
 
 
 def _cell(est: ParameterEstimate | None) -> str:
@@ -81,11 +81,11 @@ def _motor_plot(log: FlightLog, result: IdentificationResult) -> Figure | None:
     cmd = resample(log.channel('motor'), rpm.index.to_numpy(), method='previous')
     step = max(1, len(rpm) * len(rpm.columns) // SCATTER_POINTS)
     with figure(height=3.4) as (fig, ax):
-        a = ax[0][0]
+        a = ax[0]
         for i, col in enumerate(rpm.columns):
             if col in cmd:
                 a.plot(cmd[col].to_numpy()[::step], rpm[col].to_numpy()[::step], '.', ms=2,
-                       color=COLORS[i % len(COLORS)], alpha=0.4, label=col, rasterized=True)
+                       color=COLORS[i % len(COLORS)], alpha=0.4, label=col)
         s = np.linspace(0.0, 1.0, 20)
         a.plot(s, C_r * s + w_b, color='k', label=f'ω = {C_r:.0f}σ + {w_b:.0f}')
         a.set_xlabel('motor command σ [0-1]')
@@ -108,10 +108,9 @@ def _thrust_plot(log: FlightLog, result: IdentificationResult) -> Figure | None:
     step = max(1, int(ok.sum()) // SCATTER_POINTS)
     with figure(height=3.2) as (fig, ax):
         t = rpm.index.to_numpy()[ok][::step]
-        ax[0][0].plot(t, (acc[ok] - pred[ok])[::step], '.', ms=2, color=COLORS[0],
-                      rasterized=True)
-        ax[0][0].axhline(0.0, color='k', lw=0.8)
-        ax[0][0].set_xlabel('time [s]')
-        ax[0][0].set_ylabel('a_z - (-c_T Σω²/m) [m/s²]')
+        ax[0].plot(t, (acc[ok] - pred[ok])[::step], '.', ms=2, color=COLORS[0])
+        ax[0].axhline(0.0, color='k', lw=0.8)
+        ax[0].set_xlabel('time [s]')
+        ax[0].set_ylabel('a_z - (-c_T Σω²/m) [m/s²]')
         return Figure(to_svg(fig), 'Thrust fit residual: measured vertical specific force minus '
                       'the identified thrust model (drag and manoeuvres show as structure).')

@@ -94,7 +94,7 @@ def build(log: FlightLog, spectra: NoiseSpectra | None = None,
 
 def _psd_figure(sp: Spectrum) -> Figure:
     with figure() as (fig, ax):
-        a = ax[0][0]
+        a = ax[0]
         for i, axis in enumerate('xyz'):
             a.semilogy(sp.f, sp.psd[:, i], color=COLORS[i], label=axis)
         a.set_xlabel('frequency [Hz]')
@@ -110,12 +110,12 @@ def _spectrogram(gram: Spectrogram) -> Figure:
     dt = float(t[1] - t[0]) if len(t) > 1 else 1.0
     df = float(f[1] - f[0]) if len(f) > 1 else 1.0
     with figure(2, height=4.2) as (fig, ax):
-        ax[0][0].imshow(gram.db, origin='lower', aspect='auto', cmap='viridis',
+        ax[0].imshow(gram.db, origin='lower', aspect='auto', cmap='viridis',
                         extent=(t[0] - dt / 2, t[-1] + dt / 2, f[0] - df / 2, f[-1] + df / 2))
-        ax[0][0].set_ylabel('frequency [Hz]')
-        ax[1][0].plot(*decimate(t, gram.throttle), color=COLORS[3])
-        ax[1][0].set_ylabel('mean motor [0-1]')
-        ax[1][0].set_xlabel('time [s]')
+        ax[0].set_ylabel('frequency [Hz]')
+        ax[1].plot(*decimate(t, gram.throttle), color=COLORS[3])
+        ax[1].set_ylabel('mean motor [0-1]')
+        ax[1].set_xlabel('time [s]')
         return Figure(to_svg(fig), 'Gyro spectrogram (sum of axes, dB) against throttle.')
 
 
@@ -169,7 +169,7 @@ def _before_after(raw: Spectrum, after: Spectrum) -> tuple[Figure, list[dict[str
     marks = [{'f_hz': float(x), 'attenuation_db': float(-np.interp(x, f, ratio))}
              for x in (10.0, 20.0, 0.4 * after.rate_hz) if x < f[-1]]
     with figure() as (fig, ax):
-        a = ax[0][0]
+        a = ax[0]
         a.semilogy(raw.f, raw_sum, color=COLORS[0], label='before (gyro_raw)')
         a.semilogy(f, psd.sum(axis=1), color=COLORS[1], label='after (gyro, as the controller '
                    'sees it)')

@@ -105,11 +105,11 @@ def _fidelity_plot(result: ReplayResult) -> Figure:
         for i, axis in enumerate(axes):
             a = result.axes[axis]
             t, logged, replayed = decimate(result.t, a.logged, result.outputs[a.output])
-            ax[i][0].plot(t, logged, color=COLORS[0], label='logged')
-            ax[i][0].plot(t, replayed, color=COLORS[1], label='replayed', alpha=0.8)
-            ax[i][0].set_ylabel(f'{axis} output [-]')
-        ax[0][0].legend(loc='upper right', ncol=2)
-        ax[-1][0].set_xlabel('time [s]')
+            ax[i].plot(t, logged, color=COLORS[0], label='logged')
+            ax[i].plot(t, replayed, color=COLORS[1], label='replayed', alpha=0.8)
+            ax[i].set_ylabel(f'{axis} output [-]')
+        ax[0].legend(loc='upper right', ncol=2)
+        ax[-1].set_xlabel('time [s]')
         return Figure(to_svg(fig), 'Rate-controller output: logged vs replayed open loop.')
 
 
@@ -118,8 +118,8 @@ def _closed_plot(closed: dict[str, ReplayResult]) -> Figure:
         for j, axis in enumerate(('roll', 'pitch', 'yaw')):
             for k, (name, r) in enumerate(closed.items()):
                 t, err = decimate(r.t, np.degrees(r.axes[axis].error))
-                ax[j][0].plot(t, err, color=COLORS[k], label=name)
-            ax[j][0].set_ylabel(f'{axis} error [deg]')
-        ax[0][0].legend(loc='upper right', ncol=len(closed))
-        ax[-1][0].set_xlabel('time [s]')
+                ax[j].plot(t, err, color=COLORS[k], label=name)
+            ax[j].set_ylabel(f'{axis} error [deg]')
+        ax[0].legend(loc='upper right', ncol=len(closed))
+        ax[-1].set_xlabel('time [s]')
         return Figure(to_svg(fig), 'Closed-loop attitude tracking error per stack.')

@@ -79,11 +79,11 @@ def _torque_plot(w: WhatIf) -> Figure:
     with figure(3) as (fig, ax):
         for j, a in enumerate(AXES):
             t, y, yl = decimate(d.t, d.accel[:, j], d.accel_leso[:, j])
-            ax[j][0].plot(t, y, color=COLORS[0], label='CFO')
-            ax[j][0].plot(t, yl, color=COLORS[1], label='LESO', alpha=0.7)
-            ax[j][0].set_ylabel(f'{a} [rad/s²]')
-        ax[0][0].legend(loc='upper right', ncol=2)
-        ax[-1][0].set_xlabel('time [s]')
+            ax[j].plot(t, y, color=COLORS[0], label='CFO')
+            ax[j].plot(t, yl, color=COLORS[1], label='LESO', alpha=0.7)
+            ax[j].set_ylabel(f'{a} [rad/s²]')
+        ax[0].legend(loc='upper right', ncol=2)
+        ax[-1].set_xlabel('time [s]')
         return Figure(to_svg(fig), 'Unexplained angular acceleration per axis (divide by b for '
                       'the normalised torque, multiply by J for N m).')
 
@@ -92,12 +92,12 @@ def _whatif_plot(w: WhatIf) -> Figure:
     with figure(3) as (fig, ax):
         for j, a in enumerate(AXES):
             t, sp, g = decimate(w.t, w.setpoint[:, j], w.gyro[:, j])
-            ax[j][0].plot(t, sp, color='#000000', label='setpoint', lw=0.8)
-            ax[j][0].plot(t, g, color=COLORS[7], label='as flown', lw=0.8)
+            ax[j].plot(t, sp, color='#000000', label='setpoint', lw=0.8)
+            ax[j].plot(t, g, color=COLORS[7], label='as flown', lw=0.8)
             for k, (name, f) in enumerate(w.flights.items()):
                 tt, om = decimate(w.t, f.omega[:, j])
-                ax[j][0].plot(tt, om, color=COLORS[k % 7], label=name, lw=0.8, alpha=0.8)
-            ax[j][0].set_ylabel(f'{a} rate [rad/s]')
-        ax[0][0].legend(loc='upper right', ncol=4)
-        ax[-1][0].set_xlabel('time [s]')
+                ax[j].plot(tt, om, color=COLORS[k % 7], label=name, lw=0.8, alpha=0.8)
+            ax[j].set_ylabel(f'{a} rate [rad/s]')
+        ax[0].legend(loc='upper right', ncol=4)
+        ax[-1].set_xlabel('time [s]')
         return Figure(to_svg(fig), 'What-if flights: body rates of each stack on the model.')

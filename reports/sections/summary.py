@@ -153,15 +153,13 @@ def message_rows(log: FlightLog) -> list[tuple[str, str, str, str]]:
 def _mode_timeline(log: FlightLog, spans: list[tuple[str, float, float]]) -> str:
     names = list(dict.fromkeys(m for m, _, _ in spans))
     with figure(height=1.6) as (fig, axes):
-        ax = axes[0][0]
+        ax = axes[0]
         shade(ax, log, armed=True)
         for m, s, e in spans:
             ax.barh(0, e - s, left=s, height=0.5, color=COLORS[names.index(m) % len(COLORS)],
                     label=m)
         ax.set_xlim(0.0, max(log.duration, 1e-3))
-        handles, labels = ax.get_legend_handles_labels()
-        unique = dict(zip(labels, handles, strict=True))
-        ax.legend(unique.values(), unique.keys(), loc='center left', bbox_to_anchor=(1.01, 0.5))
+        ax.legend(loc='outside right')
         ax.set_yticks([])
         ax.set_xlabel('time [s]')
         return to_svg(fig)

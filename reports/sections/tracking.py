@@ -91,12 +91,12 @@ def _plot(log: FlightLog, loop: str, grid: pd.DataFrame, cols, axes, scale: floa
             if wrap:
                 sp, y = unwrap(sp), unwrap(y)
             t, sp, y = decimate(grid.index.to_numpy(), sp * scale, y * scale)
-            a = ax[i][0]
+            a = ax[i]
             shade(a, log)
             a.plot(t, sp, color=COLORS[1], label='setpoint')
             a.plot(t, y, color=COLORS[0], label='response', alpha=0.8)
             a.set_ylabel(f'{axis} [{unit}]')
-        ax[0][0].legend(loc='upper right', ncol=2)
-        ax[-1][0].set_xlabel('time [s]')
+        ax[0].legend(loc='upper right', ncol=2)
+        ax[-1].set_xlabel('time [s]')
         return Figure(to_svg(fig), f'{loop.capitalize()} loop: setpoint and response '
                       '(in the air: shaded; only that time is analysed).')
