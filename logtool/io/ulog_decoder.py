@@ -18,6 +18,7 @@ or too short for its type, a format without a timestamp), this decoder records t
 
 from __future__ import annotations
 
+import mmap
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -42,6 +43,7 @@ SYNC: Final = b'\x2f\x73\x13\x20\x25\x0c\xbb\x12'
 HEADER_SIZE: Final = 16
 MAX_PLAUSIBLE: Final = 10000  # pyulog: an unknown message larger than this is corruption
 _U16: Final = struct.Struct('<H')
+_HEADER: Final = struct.Struct('<HB')  # message size, type
 _U64: Final = struct.Struct('<Q')
 _DEFINITION_TYPES: Final = frozenset(b'IMFPQB')
 _DATA_SECTION_START: Final = frozenset(b'ALC')
@@ -94,6 +96,8 @@ class UlogFile:
         """
         self._obj = data  # bytes or mmap: their find() needs no copy
         self._buf = memoryview(data).cast('B')
+        # sliced to bytes for the few messages parsed one by one (a memoryview is copied once)
+        self._raw = data if isinstance(data, bytes | bytearray | mmap.mmap) else self._buf.tobytes()
         if len(self._buf) < HEADER_SIZE or bytes(self._buf[:7]) != MAGIC:
             msg = 'not a ULog file (header too short or wrong magic)'
             raise ValueError(msg)
@@ -191,30 +195,38 @@ class UlogFile:
         stamps dropouts and parameter changes with (the header's stamp at first).
         """
         pos = self._data_positions()
-        ids = gather(self._buf, pos + 3, 2).view('<u2').ravel()  # uint16: radix-sorted
+        ids = gather(self._buf, pos + 3, 2).view('<u2').ravel()
         sizes = gather(self._buf, pos, 2).view('<u2').ravel()
-        ts_off = np.full(len(pos), -1, dtype=np.int64)
-        valid = np.zeros(len(pos), dtype=bool)
-        by_id: dict[int, list[TopicIndex]] = {}
-        for topic in (*self._retired, *self._subs.values()):
-            by_id.setdefault(topic.msg_id, []).append(topic)
-        order = np.argsort(ids, kind='stable')
-        sorted_ids = ids[order].astype(np.int64)
-        for msg_id in sorted(by_id):
-            lo, hi = np.searchsorted(sorted_ids, [msg_id, msg_id + 1], side='left').tolist()
-            members = order[lo:hi]  # increasing: the sort is stable
-            topics = sorted(by_id[msg_id], key=lambda t: t.start)
-            which = np.searchsorted(np.array([t.start for t in topics]), pos[members],
-                                    side='right') - 1
-            for j, topic in enumerate(topics):
-                mine = members[which == j]
-                mine = mine[sizes[mine] == topic.layout.dtype.itemsize + 2]
-                topic.offsets = pos[mine] + 5
-                ts_off[mine] = topic.layout.timestamp_offset
-                valid[mine] = True
+        topics = [*self._retired, *self._subs.values()]
+        by_id: dict[int, list[int]] = {}  # msg_id -> indices in `topics`, in file order
+        for k in sorted(range(len(topics)), key=lambda k: topics[k].start):
+            by_id.setdefault(topics[k].msg_id, []).append(k)
+        table = np.full(1 << 16, -1, dtype=np.int64)  # msg_id -> its only subscription
+        for msg_id, ks in by_id.items():
+            table[msg_id] = ks[0] if len(ks) == 1 else -1
+        owner = table[ids]
+        for msg_id, ks in by_id.items():  # subscribed again: the subscription before each one
+            if len(ks) > 1:
+                members = np.flatnonzero(ids == msg_id)
+                which = np.searchsorted([topics[k].start for k in ks], pos[members],
+                                        side='right') - 1
+                owner[members] = np.where(which >= 0, np.array(ks)[which], -1)
+        # per topic, and a last entry for owner -1 (no subscription): nothing is valid there
+        start = np.array([t.start for t in topics] + [0], dtype=np.int64)
+        width = np.array([t.layout.dtype.itemsize + 2 for t in topics] + [-1], dtype=np.int64)
+        stamp_at = np.array([t.layout.timestamp_offset for t in topics] + [-1], dtype=np.int64)
+        valid = (sizes == width[owner]) & (pos > start[owner])
         if not valid.all():
-            self._invalid(pos[~valid], sizes[~valid], by_id)
-            pos, ts_off = pos[valid], ts_off[valid]
+            self._invalid(pos[~valid], sizes[~valid],
+                          {i: [topics[k] for k in ks] for i, ks in by_id.items()})
+            pos, owner = pos[valid], owner[valid]
+        ts_off = stamp_at[owner]
+        key = owner.astype(np.uint16) if len(topics) < 1 << 16 else owner  # radix-sorted
+        order = np.argsort(key, kind='stable')
+        bounds = np.searchsorted(key[order], np.arange(len(topics) + 1)).tolist()
+        grouped = pos[order] + 5
+        for k, topic in enumerate(topics):
+            topic.offsets = grouped[bounds[k]:bounds[k + 1]]
         stamped = np.flatnonzero(ts_off >= 0)
         running = np.zeros(len(pos), dtype=np.uint64)
         if len(stamped):
@@ -262,17 +274,22 @@ class UlogFile:
 
     def _read_definitions(self, pos: int) -> int:
         """Parse the definitions section; return the offset of the first data-section message."""
-        buf, n = self._buf, len(self._buf)
-        while pos < n:
-            if pos + 3 > n:
-                return pos
-            size, typ = buf[pos] | buf[pos + 1] << 8, buf[pos + 2]
+        raw, n = self._raw, len(self._buf)
+        header, params = _HEADER.unpack_from, self.initial_parameters
+        while pos + 3 <= n:
+            size, typ = header(raw, pos)
             end = min(pos + 3 + size, n)
             if typ in _DATA_SECTION_START:
                 return pos
-            payload = bytes(buf[pos + 3:end])
+            payload = raw[pos + 3:end]
             try:
-                if typ in _DEFINITION_TYPES:
+                if typ == 80:  # 'P' (hundreds): the common numeric case inline, as in _info
+                    key_len = payload[0]
+                    parts = payload[1:1 + key_len].decode('utf-8', 'ignore').split(' ')
+                    unpack = _PARAM_TYPES.get(parts[0])
+                    params[parts[1]] = (unpack(payload[1 + key_len:])[0] if unpack
+                                        else parse_info(payload)[2])
+                elif typ in _DEFINITION_TYPES:
                     self._definition(typ, payload, pos)
                 elif typ == 0 or size == 0 or size > MAX_PLAUSIBLE:
                     self._corrupt(pos, 'corrupt message header in the definitions')
@@ -364,8 +381,7 @@ class UlogFile:
 
     def _step(self, pos: int, stop: int, read_until: int) -> int:
         """Handle the message at `pos` the slow way; return the next offset, or -1 to stop."""
-        buf = self._buf
-        size, typ = buf[pos] | buf[pos + 1] << 8, buf[pos + 2]
+        size, typ = _HEADER.unpack_from(self._raw, pos)
         end = pos + 3 + size
         if end > stop:
             return -1
@@ -406,7 +422,7 @@ class UlogFile:
                 self._corrupt(pos, 'sync sequence inside an unknown message')
                 return pos + 3 + found + len(SYNC)
             return end
-        payload = bytes(buf[pos + 3:end])
+        payload = self._raw[pos + 3:end]
         if typ == ord('A'):
             multi_id, msg_id = payload[0], _U16.unpack_from(payload, 1)[0]
             name = text(payload[3:])

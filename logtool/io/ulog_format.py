@@ -23,6 +23,7 @@ TYPES: Final[dict[str, tuple[str, int, type]]] = {
     'bool': ('?', 1, np.int8), 'char': ('c', 1, np.int8),
 }
 _STRUCTS: Final = {name: struct.Struct('<' + code) for name, (code, _, _) in TYPES.items()}
+_NBYTES: Final = {name: size for name, (_, size, _) in TYPES.items()}
 _DTYPES: Final = {name: np.dtype(kind).newbyteorder('<') for name, (_, _, kind) in TYPES.items()}
 MAX_ARRAY: Final = 0xFFFF  # larger array sizes are corrupt (as pyulog)
 MAX_FIELDS: Final = 1 << 16  # a flattened topic with more fields is corrupt (nesting bombs)
@@ -86,21 +87,24 @@ def layout(name: str, formats: dict[str, list[Field]]) -> Layout:
         KeyError: a format is missing.
         FormatError: the type nests itself, or the record is absurdly large, or names repeat.
     """
-    fields: list[tuple[str, str]] = []
+    names: list[str] = []
+    types: list[str] = []
 
     def flatten(prefix: str, type_name: str, stack: tuple[str, ...]) -> None:
         if type_name in stack:
             msg = f'format {type_name} contains itself'
             raise FormatError(msg)
         for type_fmt, size, field in formats[type_name]:
-            if len(fields) > MAX_FIELDS:
+            if len(names) > MAX_FIELDS:
                 msg = f'topic {name} flattens to more than {MAX_FIELDS} fields'
                 raise FormatError(msg)
             if type_fmt in TYPES:
                 if size > 0:
-                    fields.extend((f'{prefix}{field}[{i}]', type_fmt) for i in range(size))
+                    names.extend([f'{prefix}{field}[{i}]' for i in range(size)])
+                    types.extend([type_fmt] * size)
                 else:
-                    fields.append((prefix + field, type_fmt))
+                    names.append(prefix + field)
+                    types.append(type_fmt)
             elif size > 0:
                 for i in range(size):
                     flatten(f'{prefix}{field}[{i}].', type_fmt, (*stack, type_name))
@@ -108,55 +112,55 @@ def layout(name: str, formats: dict[str, list[Field]]) -> Layout:
                 flatten(f'{prefix}{field}.', type_fmt, (*stack, type_name))
 
     flatten('', name, ())
-    while fields and fields[-1][0].startswith('_padding'):
-        fields.pop()
-    max_size = sum(TYPES[t][1] for _, t in fields)  # as pyulog: longer payloads are corrupt
-    offset, ts_offset = 0, -1
-    for field, type_fmt in fields:
-        if field == 'timestamp':
-            ts_offset = offset
-            break
-        offset += TYPES[type_fmt][1]
-    if ts_offset >= 0 and dict(fields)['timestamp'] != 'uint64_t':
-        ts_offset = -1  # pyulog reads 8 bytes there; only a uint64 stamp is a time base
+    while names and names[-1].startswith('_padding'):
+        names.pop()
+        types.pop()
+    sizes = [_NBYTES[t] for t in types]
+    max_size = sum(sizes)  # as pyulog: longer payloads are corrupt
+    ts_offset = -1
+    if 'timestamp' in names:
+        i = names.index('timestamp')
+        if types[i] == 'uint64_t':  # pyulog reads 8 bytes there; only a uint64 is a time base
+            ts_offset = sum(sizes[:i])
     try:  # (the dict form builds 3-4x faster than a list of tuples)
-        dtype = np.dtype({'names': [f for f, _ in fields],
-                          'formats': [_DTYPES[t] for _, t in fields]})
+        dtype = np.dtype({'names': names, 'formats': [_DTYPES[t] for t in types]})
     except ValueError as err:  # repeated field names
         raise FormatError(str(err)) from err
-    return Layout(tuple(f for f, _ in fields), tuple(t for _, t in fields), dtype, max_size,
-                  ts_offset)
+    return Layout(tuple(names), tuple(types), dtype, max_size, ts_offset)
 
 
 def record_sizes(formats: dict[str, list[Field]]) -> set[int]:
     """Record sizes [bytes] of every format laid out as a topic (`layout(...).max_size`), for
     the formats that can be laid out (others cannot be subscribed); cheap: no field names, and
     a superset where `layout` would refuse a record for its field count."""
-    memo: dict[str, tuple[int, int]] = {}  # type -> (flattened field count, bytes)
+    nbytes = dict(_NBYTES)  # type -> record bytes
+    count = dict.fromkeys(TYPES, 1)  # type -> flattened fields
 
-    def measure(type_name: str, stack: tuple[str, ...]) -> tuple[int, int]:
-        got = memo.get(type_name)
-        if got is None:
-            if type_name in stack:
-                raise FormatError(type_name)
-            count = size = 0
-            for type_fmt, n, _ in formats[type_name]:
-                c, s = (1, TYPES[type_fmt][1]) if type_fmt in TYPES else measure(
-                    type_fmt, (*stack, type_name))
-                count, size = count + max(n, 1) * c, size + max(n, 1) * s
-            got = memo[type_name] = (count, size)
-        return got
+    def measure(type_name: str, stack: tuple[str, ...]) -> None:
+        if type_name in stack:
+            raise FormatError(type_name)
+        c = b = 0
+        for t, n, _ in formats[type_name]:
+            if t not in nbytes:
+                measure(t, (*stack, type_name))
+            c, b = c + (n or 1) * count[t], b + (n or 1) * nbytes[t]
+        count[type_name], nbytes[type_name] = c, b
 
     sizes = set()
     for name, fields in formats.items():
         try:
-            parts = [(f, n, *((1, TYPES[t][1]) if t in TYPES else measure(t, (name,))))
-                     for t, n, f in fields]
+            size = 0
+            for t, n, _ in fields:
+                if t not in nbytes:
+                    measure(t, (name,))
+                size += (n or 1) * nbytes[t]
         except (KeyError, FormatError, RecursionError):
             continue
-        while parts and (parts[-1][0].startswith('_padding') or not parts[-1][2]):
-            parts.pop()  # trailing padding (and empty nested types) are not in the record
-        sizes.add(sum(max(n, 1) * s for _, n, _, s in parts))
+        for t, n, f in reversed(fields):  # trailing padding (and empty types) are not kept
+            if not (f.startswith('_padding') or not count[t]):
+                break
+            size -= (n or 1) * nbytes[t]
+        sizes.add(size)
     return sizes
 
 
