@@ -1,23 +1,33 @@
-"""Fit of one rate-loop axis: dw/dt = b * lag(u)(t - delay) + bias (equation error).
+"""Fit of one rate-loop axis: dw/dt = b * lag(u)(t - delay) + bias, in the rate domain.
 
 The command u (dimensionless torque) is taken as continuous (linear between its samples),
 passed through the first-order lag tau [s] (solved exactly, piece by piece) and delayed by
-`delay` [s]; the regressor of each gyro interval [t_k, t_k+1] is its mean over the interval
-(an exact integral), so the regression
-(w_k+1 - w_k) / dt_k = b x_k + bias is exact for the model at any gyro rate.
+`delay` [s]; its running integral C(t) = int lag(u)(s - delay) ds at the gyro times is exact
+for the model at any gyro rate. The fit is an output-error fit of the rate: w = b C + a
+constant + bias t, both sides band-passed (the constant and the ramp vanish in the band).
 
-Start: the (tau, delay) grid minimising the band-weighted equation error. On more than
+Why the rate and not the differenced rate (equation error): in closed loop the gyro noise the
+controller sees drives the command, so the regressor is correlated with the differenced noise
+of the gyro; the relative equation-error bias of b is -int Re(T) w^2 S_n / int |b X|^2 over the band
+(T the complementary sensitivity, S_n the gyro noise spectrum), large on a low-authority axis
+(yaw: FX450 simulator, b 20, 11-15 fitted with 0.004 rad/s gyro noise, 19.9 without). In the
+rate domain the weight w^2 is gone and the noise is white, uncorrelated with the strictly
+causal model output: the same flight gives 19.5-21. Unused intervals (ground, saturation) are
+left out of both running sums (stitched across them), so no gap leaves a step in either.
+
+Start: the (tau, delay) grid minimising the band-weighted output error. On more than
 GRID_MAX_SAMPLES samples it is searched in the frequency domain: Welch sums S_uu, S_uy,
 S_yy over whole in-use windows (uniform grid at the gyro rate) and the regressor's exact
 discrete transfer function from its impulse response, so no column is filtered per grid
 point; on fewer samples the time-domain grid (every column filtered) is cheap and is used.
 Then bounded Gauss-Newton refines (b, delay, tau) in the time domain, with Newey-West (HAC)
-standard errors because the residuals are correlated.
+standard errors because the residuals are correlated (lags over one period of the band's low
+edge).
 
 Both sides are band-passed (zero-phase 2nd-order Butterworth, HIGHPASS_HZ to LOWPASS_HZ, the
 same linear filter on each side, so the model is unchanged): below the band the command mostly
 answers slow disturbances (wind, trim drift, battery sag) that the model does not hold, and an
-unweighted fit there drives b towards zero; above it the differentiated gyro is mostly noise.
+unweighted fit there drives b towards zero; above it the gyro is mostly noise.
 The bias is then the mean of dw/dt - b x over the flight.
 """
 
@@ -48,7 +58,12 @@ MIN_WINDOW = 32                # fewest samples in a window (else the time-domai
 
 @dataclass(frozen=True, slots=True)
 class AxisFit:
-    """Result of `fit_axis`; se are None where a parameter is not separately determined."""
+    """Result of `fit_axis`; se are None where a parameter is not separately determined.
+
+    domain: 'acceleration' (equation error: the residual is white in dw/dt, disturbance
+    torques dominate) or 'rate' (output error: white in w, gyro noise dominates), whichever
+    the band's residual spectrum supports; r2 is the band-passed R^2 in that domain.
+    """
 
     b: float
     b_se: float
@@ -61,6 +76,7 @@ class AxisFit:
     r2: float
     n: int
     u_std: float
+    domain: str = 'acceleration'
 
 
 @njit(cache=True)
@@ -112,6 +128,16 @@ class _Regressor:
     def __init__(self, t: Float1D, u: Float1D) -> None:
         self.t = np.ascontiguousarray(t, np.float64)
         self.u = np.ascontiguousarray(u, np.float64)
+
+    def c(self, tau: float, delays: np.ndarray, keep: np.ndarray) -> np.ndarray:
+        """Running integrals (n, len(delays)) of lag(u)(t - d) at the gyro times, each
+        interval's increment counted only where keep (n - 1,) is True (stitched)."""
+        tau = float(tau) if tau >= 1e-6 else 0.0
+        out = np.zeros((len(self.t), len(delays)))
+        for j, d in enumerate(np.asarray(delays, np.float64)):
+            c = _lag_cumulative(self.t, self.u, tau, self.t - float(d))
+            out[1:, j] = np.cumsum(np.where(keep, np.diff(c), 0.0))
+        return out
 
     def x(self, tau: float, delays: np.ndarray, m: int = 1) -> np.ndarray:
         """Regressor (n - m, len(delays)): means over the windows [t_k, t_k+m]."""
@@ -235,11 +261,13 @@ def _impulse_spectra(taus: np.ndarray, delays: np.ndarray, rate: float, nper: in
     return out
 
 
-def _spectra(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray,
-             rate: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray] | None:
+def _spectra(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray, rate: float
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray, np.ndarray,
+                        np.ndarray] | None:
     """Welch sums over whole in-use windows on a uniform grid at `rate`: S_uu, S_uy, S_yy
-    (band-weighted by |H|^2 of the fit band), the window length and its bins; None when no
-    window of MIN_WINDOW samples fits in the used intervals."""
+    of the command and the differenced rate, the window length, its bins, |H|^4 (H the fit
+    band, twice: filtfilt) and |D|^2 (D the differencing: rate = acceleration / D) there;
+    None when no window of MIN_WINDOW samples fits in the used intervals."""
     n = int(np.floor((t[-1] - t[0]) * rate)) + 1
     tg = t[0] + np.arange(n) / rate
     okg = ok[np.clip(np.searchsorted(t, tg[:-1] + 0.5 / rate, 'right') - 1, 0, len(ok) - 1)]
@@ -261,51 +289,68 @@ def _spectra(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray,
     fu = np.fft.rfft(uw * win, axis=1)
     f = np.fft.rfftfreq(nper, 1.0 / rate)
     _, hw = signal.sosfreqz(_band_sos(rate), worN=f, fs=rate)
-    weight = np.abs(hw) ** 4           # filtfilt: |H|^2 on each side of every product
-    bins = np.flatnonzero(weight > 1e-4 * weight.max())
-    wb = weight[bins]
-    return (wb * np.sum(np.abs(fu[:, bins]) ** 2, axis=0),
-            wb * np.sum(np.conj(fu[:, bins]) * fy[:, bins], axis=0),
-            wb * np.sum(np.abs(fy[:, bins]) ** 2, axis=0), nper, bins)
+    h4 = np.abs(hw) ** 4
+    bins = np.flatnonzero((h4 > 1e-4 * h4.max()) & (f > 0))
+    d2 = np.abs((np.exp(2j * np.pi * f[bins] / rate) - 1.0) * rate) ** 2
+    return (np.sum(np.abs(fu[:, bins]) ** 2, axis=0),
+            np.sum(np.conj(fu[:, bins]) * fy[:, bins], axis=0),
+            np.sum(np.abs(fy[:, bins]) ** 2, axis=0), nper, bins, h4[bins], d2)
 
 
 def _spectral_start(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray,
-                    rate: float) -> tuple[float, float] | None:
-    """(tau, delay) minimising the band-weighted equation error in the frequency domain: the
-    (TAUS_S, DELAYS_S) grid, then a finer grid around its best point."""
+                    rate: float) -> tuple[float, float, str] | None:
+    """(tau, delay, domain) minimising the band-weighted error in the frequency domain: the
+    (TAUS_S, DELAYS_S) grid, then a finer grid around its best point, for the acceleration
+    error and for the rate error; the domain whose residual is the whiter one in the band
+    (the larger Whittle likelihood of a white residual in that domain) is chosen."""
     sp = _spectra(t, w, u, ok, rate)
     if sp is None:
         return None
-    suu, suy, syy, nper, bins = sp
+    suu, suy, syy, nper, bins, h4, d2 = sp
 
-    def best(taus: np.ndarray, delays: np.ndarray) -> tuple[float, float, float]:
-        k = _impulse_spectra(taus, delays, rate, nper, bins)
-        sxy = np.real(np.conj(k) * suy).sum(axis=2)
-        sxx = (np.abs(k) ** 2 * suu).sum(axis=2)
-        sse = syy.sum() - sxy**2 / np.where(sxx > 0, sxx, np.inf)
+    def best(k: np.ndarray, taus: np.ndarray, delays: np.ndarray, wt: np.ndarray
+             ) -> tuple[float, float, float]:
+        sxy = (wt * np.real(np.conj(k) * suy)).sum(axis=2)
+        sxx = (wt * np.abs(k) ** 2 * suu).sum(axis=2)
+        sse = (wt * syy).sum() - sxy**2 / np.where(sxx > 0, sxx, np.inf)
         i, j = np.unravel_index(int(np.argmin(sse)), sse.shape)
-        return float(sse[i, j]), float(taus[i]), float(delays[j])
+        b = float(sxy[i, j] / sxx[i, j]) if sxx[i, j] > 0 else 0.0
+        return b, float(taus[i]), float(delays[j])
 
-    _, tau0, d0 = best(TAUS_S, DELAYS_S)
-    step = float(DELAYS_S[1] - DELAYS_S[0])
-    delays = np.clip(d0 + np.linspace(-step, step, 21), 0.0, DELAYS_S[-1])
-    if tau0 > 0:
-        ratio = float(TAUS_S[2] / TAUS_S[1])
-        taus = tau0 * np.geomspace(1.0 / ratio, ratio, 11)
-        taus = taus[taus >= MIN_TAU_S] if tau0 >= MIN_TAU_S else np.array([tau0])
-    else:
-        taus = np.array([0.0, MIN_TAU_S, float(TAUS_S[1])])
-    _, tau1, d1 = best(np.unique(taus), np.unique(delays))
-    return tau1, d1
+    k_grid = _impulse_spectra(TAUS_S, DELAYS_S, rate, nper, bins)
+    band = h4 >= 0.25 * h4.max()                       # |H|^2 >= 1/2: the band itself
+    out = []
+    for domain, wt in (('acceleration', h4), ('rate', h4 / d2)):
+        _, tau0, d0 = best(k_grid, TAUS_S, DELAYS_S, wt)
+        step = float(DELAYS_S[1] - DELAYS_S[0])
+        delays = np.unique(np.clip(d0 + np.linspace(-step, step, 21), 0.0, DELAYS_S[-1]))
+        if tau0 > 0:
+            ratio = float(TAUS_S[2] / TAUS_S[1])
+            taus = tau0 * np.geomspace(1.0 / ratio, ratio, 11)
+            taus = taus[taus >= MIN_TAU_S] if tau0 >= MIN_TAU_S else np.array([tau0])
+        else:
+            taus = np.array([0.0, MIN_TAU_S, float(TAUS_S[1])])
+        taus = np.unique(taus)
+        b1, tau1, d1 = best(_impulse_spectra(taus, delays, rate, nper, bins), taus, delays, wt)
+        k = _impulse_spectra(np.array([tau1]), np.array([d1]), rate, nper, bins)[0, 0]
+        res = (syy - 2.0 * b1 * np.real(np.conj(k) * suy) + b1**2 * np.abs(k) ** 2 * suu)[band]
+        scale = np.ones(band.sum()) if domain == 'acceleration' else d2[band]
+        # -log-likelihood of a residual white in this domain (Whittle, variance profiled)
+        nll = band.sum() * np.log(max(float(np.mean(res / scale)), 1e-300)) \
+            + float(np.sum(np.log(scale)))
+        out.append((nll, tau1, d1, domain))
+    _, tau, d, domain = min(out)
+    return tau, d, domain
 
 
-def _time_grid_start(t: Float1D, y: np.ndarray, reg: _Regressor, ok: np.ndarray,
-                     rate: float) -> tuple[float, float]:
-    """(tau, delay) of the time-domain grid (every column filtered): for slow logs and short,
-    broken-up data, where the few samples make it cheap and the Welch windows too short."""
+def _time_grid_start(y: np.ndarray, columns: Callable[[float], np.ndarray]
+                     ) -> tuple[float, float]:
+    """(tau, delay) of the time-domain grid (columns(tau): the fitted regressor at every
+    DELAYS_S): for slow logs and short, broken-up data, where the few samples make it cheap
+    and the Welch windows too short."""
     best = (np.inf, 0.0, 0.0)
     for tau in TAUS_S:
-        x = _highpass(reg.x(float(tau), DELAYS_S), rate)[ok]
+        x = columns(float(tau))
         sxx = np.einsum('ij,ij->j', x, x)
         sse = np.sum(y**2) - (x.T @ y) ** 2 / np.where(sxx > 0, sxx, np.inf)
         j = int(np.argmin(sse))
@@ -365,27 +410,38 @@ def fit_axis(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray) -> AxisFit | No
     w = np.asarray(w, np.float64)
     u = np.asarray(u, np.float64)
     dt = np.diff(t)
-    ok = np.asarray(ok, bool) & (dt > 0)
+    keep = np.asarray(ok, bool) & (dt > 0)         # where the model holds: both running sums
     rate = 1.0 / float(np.median(dt[dt > 0])) if np.any(dt > 0) else 0.0
     edge = max(1, int(EDGE_S * rate))
-    bad = np.concatenate([np.zeros(edge, int), np.cumsum(~ok), np.full(edge, (~ok).sum())])
-    ok = ok & ((bad[2 * edge:] - bad[:-2 * edge]) == 0)
+    bad = np.concatenate([np.zeros(edge, int), np.cumsum(~keep), np.full(edge, (~keep).sum())])
+    ok = keep & ((bad[2 * edge:] - bad[:-2 * edge]) == 0)
     if ok.sum() < 50 or not (np.all(np.isfinite(w)) and np.all(np.isfinite(u))):
         return None
+    use = np.zeros(len(t), bool)                   # rate samples: both intervals in ok
+    use[1:-1] = ok[1:] & ok[:-1]
     u_std = float(np.std(_highpass(u, rate)))
     start = _spectral_start(t, w, u, ok, rate) if len(t) > GRID_MAX_SAMPLES else None
-    y_raw = np.diff(w) / np.where(dt > 0, dt, 1.0)
-    y = _highpass(y_raw, rate)[ok]
+    tau, d, domain = start if start is not None else (0.0, 0.0, 'acceleration')
     reg = _Regressor(t, u)
-    tau, d = start if start is not None else _time_grid_start(t, y, reg, ok, rate)
+    y_raw = np.diff(w) / np.where(dt > 0, dt, 1.0)
+    if domain == 'rate':        # w = b C + const + bias t: running sums, stitched
+        y = _highpass(np.r_[0.0, np.cumsum(np.where(keep, np.diff(w), 0.0))], rate)[use]
+
+        def columns(tau: float, delays: np.ndarray = DELAYS_S) -> np.ndarray:
+            return _highpass(reg.c(tau, delays, keep), rate)[use]
+    else:                       # dw/dt = b x + bias: interval means
+        y = _highpass(y_raw, rate)[ok]
+
+        def columns(tau: float, delays: np.ndarray = DELAYS_S) -> np.ndarray:
+            return _highpass(reg.x(tau, delays), rate)[ok]
+    if start is None:
+        tau, d = _time_grid_start(y, columns)
     with_tau = tau >= MIN_TAU_S
     tau = tau if with_tau else 0.0
 
-    def raw(q: np.ndarray) -> np.ndarray:
-        return reg.x(float(q[1]) if with_tau else 0.0, np.array([max(q[0], 0.0)]))[:, 0]
-
     def xf(q: np.ndarray) -> np.ndarray:
-        return _highpass(raw(q), rate)[ok]
+        x = columns(float(q[1]) if with_tau else 0.0, np.array([max(q[0], 0.0)]))
+        return x[:, 0] if x.ndim == 2 else x
 
     q0 = np.array([d, tau]) if with_tau else np.array([d])
     x0 = xf(q0)
@@ -397,16 +453,19 @@ def fit_axis(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray) -> AxisFit | No
     d = float(q[0])
     tau = float(q[1]) if with_tau else 0.0
     n = len(r)
-    lags = max(int(4 * (n / 100.0) ** (2.0 / 9.0)), int(0.1 * rate))
+    # HAC lags: the rate residual is correlated over a period of the band's low edge
+    span = 1.0 / fit_band(rate)[0] if domain == 'rate' else 0.1
+    lags = max(int(4 * (n / 100.0) ** (2.0 / 9.0)), int(span * rate))
     se = np.sqrt(np.clip(np.diag(newey_west(jac, r, lags)), 0.0, None))
     ss_tot = float(np.sum(y**2))
     r2 = 1.0 - float(np.sum(r**2)) / ss_tot if ss_tot > 0 else float('nan')
     # the bias: mean unexplained acceleration over the used intervals (unfiltered)
-    e = y_raw[ok] - b * raw(q)[ok]
+    x_raw = reg.x(tau, np.array([d]))[:, 0]
+    e = (y_raw - b * x_raw)[ok]
     bias_se = float(np.std(e) * np.sqrt(lags / max(n, 1)))
     at_bound = d <= 1e-6 or d >= hi[0] - 1e-6
     return AxisFit(b=b, b_se=float(se[0]), delay_s=d,
                    delay_se=None if at_bound else float(se[1]),
                    tau_s=tau, tau_se=float(se[2]) if with_tau else None,
                    bias=float(np.mean(e)), bias_se=bias_se, r2=r2, n=n,
-                   u_std=u_std)
+                   u_std=u_std, domain=domain)

@@ -21,7 +21,7 @@ from logtool.tuning.data import RateData, rate_data
 from logtool.tuning.fit import fit_axis, fit_band, newey_west
 
 AXES = ('roll', 'pitch', 'yaw')
-R2_FLOOR = 0.2          # equation-error R^2 (high-passed) below which an axis is not identified
+R2_FLOOR = 0.2          # band-passed fit R^2 (in the fit's domain) below which: not identified
 RELATIVE_SE_MAX = 0.3   # b must be known to 30 % (1 standard error)
 MIN_AIR_S = 5.0         # in-air, unsaturated time an axis fit needs [s]
 MIN_RATE_HZ = 20.0      # gyro/command rate below which delay and lag are not resolvable
@@ -34,7 +34,10 @@ class AxisModel:
     """One axis: dw/dt = b * lag_tau(u)(t - delay) + bias (u the normalised torque command).
 
     b [rad/s^2 per unit command], delay_s / tau_s [s], bias [rad/s^2]; *_se standard errors (HAC),
-    None where not separately determined; r2 of the high-passed equation-error fit.
+    None where not separately determined; r2 of the band-passed fit in its domain: 'acceleration'
+    (equation error) or 'rate' (output error, chosen where the residual is white in the rate:
+    gyro noise fed back through the controller would bias the equation error; see
+    logtool.tuning.fit).
     """
 
     axis: str
@@ -52,6 +55,7 @@ class AxisModel:
     identifiable: bool
     reason: str | None
     delay_resolved: bool = True
+    domain: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready (None for anything not finite)."""
@@ -149,7 +153,7 @@ def fit_axes(data: RateData) -> dict[str, AxisModel]:
             continue
         known = {'b': f.b, 'b_se': f.b_se, 'delay_s': f.delay_s, 'delay_se': f.delay_se,
                  'tau_s': f.tau_s, 'tau_se': f.tau_se, 'bias': f.bias, 'bias_se': f.bias_se,
-                 'r2': f.r2}
+                 'r2': f.r2, 'domain': f.domain}
         reason = None
         resolved = data.rate_hz >= MIN_RATE_HZ
         if not np.isfinite(f.r2) or f.r2 < R2_FLOOR:

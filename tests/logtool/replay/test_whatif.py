@@ -127,7 +127,7 @@ def test_observers_recover_a_torque_step_on_a_simulated_flight(tmp_path) -> None
     """6-DOF simulator (logtool.sim), FX450, torque step [N m] at 15 s, written as a ULog:
     the open-loop CFO and LESO on the logged rates and torque setpoint, with the tuning rate
     model's b, give it back within 10 % on roll and pitch (steady, 20-29.5 s), and ~0 before;
-    the what-if rows all differ. Yaw: see the xfail below."""
+    the what-if rows all differ. Yaw: the next test."""
     w, step, inertia = _step_flight(tmp_path)
     for got, pre in _step_errors(w, step, inertia):
         assert np.all(np.abs(got - step)[:2] <= 0.10 * np.abs(step)[:2]), (got, step)
@@ -136,14 +136,16 @@ def test_observers_recover_a_torque_step_on_a_simulated_flight(tmp_path) -> None
     assert len(set(rms.values())) == len(rms), rms
 
 
-@pytest.mark.xfail(reason='the tuning rate model fits yaw b 11.0 on this flight (truth 20.0 '
-                   'rad/s^2 per unit): on its edge-trimmed in-air data b lag(u) fits best at '
-                   'tau 0 / delay 29 ms (equation-error R^2 0.32; 0.29 at the simulator\'s tau '
-                   '62 ms / delay ~2 ms), so the simulated yaw has dynamics that model lacks; '
-                   'the CFO steady yaw torque comes out ~45 % low (the removed replay fit had '
-                   'b 18.6)', strict=True)
 def test_observers_recover_the_yaw_torque_step_on_a_simulated_flight(tmp_path) -> None:
+    """Yaw of the same flight: the tuning model's yaw b within 10 % of the airframe's (8 c_M
+    w_h C_r / J_zz = 20.0 rad/s^2 per unit) and its delay within 5 ms of the half controller
+    tick (no motor delay), so the CFO and LESO give the yaw step back within 10 %. (The fit
+    picks the rate domain here: the FX450's yaw acceleration is small against its 0.004 rad/s
+    gyro noise fed back through the controller, which biased the equation error to b 11.)"""
     w, step, inertia = _step_flight(tmp_path)
+    assert w.plant.reasons[2] is None
+    assert w.plant.b[2] == pytest.approx(20.0, rel=0.10)         # the tuning model's yaw
+    assert w.plant.delay[2] == pytest.approx(0.002, abs=0.005)
     for got, pre in _step_errors(w, step, inertia):
         assert abs(got[2] - step[2]) <= 0.10 * abs(step[2]), (got, step)
         assert abs(pre[2]) <= 0.10 * abs(step[2])
