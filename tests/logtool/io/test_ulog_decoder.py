@@ -255,3 +255,34 @@ def test_short_flag_bits_message_is_corrupt_as_pyulog() -> None:
     ours = UlogFile(data)
     _assert_same(ours, _pyulog(data))
     assert ours.file_corruption
+
+
+def test_data_header_inside_a_payload_is_not_a_message() -> None:
+    """The numpy index finds every 5-byte data header at once, also inside payloads; the walk
+    only follows message sizes from true message starts (as pyulog reads)."""
+    fake = struct.pack('<HBH', 18, 68, 7)  # the header of a valid 'clock' message
+    data = _ulog(['clock:uint64_t timestamp;uint8_t[4] raw;float x;'], 'clock',
+                 [struct.pack('<Q', 2000 + i) + fake[:4] + struct.pack('<f', i) for i in range(6)]
+                 + [struct.pack('<Q', 3000) + b'\0' + fake[:3] + struct.pack('<f', 9.0)])
+    ours = UlogFile(data)
+    _assert_same(ours, _pyulog(data))
+    assert len(ours.topics[0].offsets) == 7 and not ours.file_corruption
+
+
+def test_resubscribed_id_and_data_before_its_subscription_match_pyulog() -> None:
+    """A msg_id subscribed again to a topic of another size takes the new size from there on;
+    a data message before any subscription of its id is corrupt."""
+    head = _ulog(['clock:uint64_t timestamp;float x;', 'wide:uint64_t timestamp;double y;'],
+                 'clock', [struct.pack('<Qf', 2000 + i, i) for i in range(3)])
+    early = _msg(b'D', struct.pack('<HQd', 9, 1500, 1.0))  # id 9 is subscribed below
+    later = (_msg(b'A', struct.pack('<BH', 0, 9) + b'wide')
+             + b''.join(_msg(b'D', struct.pack('<HQd', 9, 2500 + i, 2.0)) for i in range(2))
+             + _msg(b'A', struct.pack('<BH', 1, 7) + b'wide')  # id 7 again, now 'wide'
+             + _msg(b'D', struct.pack('<HQf', 7, 2600, 5.0))  # the old size: corrupt
+             + b''.join(_msg(b'D', struct.pack('<HQd', 7, 2700 + i, 3.0)) for i in range(4)))
+    data = head + early + later
+    ours = UlogFile(data)
+    _assert_same(ours, _pyulog(data))
+    assert {t.key: len(t.offsets) for t in ours.topics} == {'wide': 2, 'wide.1': 4}
+    assert [what for _, what in ours.corruption] == [
+        'data message for unsubscribed id 9', 'data message of wide has 12 bytes, expected 16..16']
