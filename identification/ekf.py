@@ -163,7 +163,10 @@ class _Filter:
             ) -> tuple[np.ndarray, np.ndarray, float, int, np.ndarray, np.ndarray]:
         x, P = self.start(mult)
         g = self.g
-        sigma = commands_at(self.sig, g.t, delay, g.dt, self.need)
+        need = np.zeros(len(g.t), dtype=bool)   # the kernel reads commands only on seg's steps
+        for k0, k1 in seg:
+            need[k0:k1] = True
+        sigma = commands_at(self.sig, g.t, delay, g.dt, need)
         innov = np.full((len(g.t), 8), np.nan)
         svar = np.full((len(g.t), 8), np.nan)
         # checkpoints at each sixth of the second half of the steps run (`_drift`; the first

@@ -113,12 +113,18 @@ def commands_at(sig: FlightSignals, t: np.ndarray, delay: float, dt: float,
     sel = np.arange(len(t)) if need is None else np.flatnonzero(need)
     ts = (t[sel, None] + (np.arange(SUB_SAMPLES) + 0.5) / SUB_SAMPLES * dt - delay).ravel()
     out = np.zeros((len(t), vals.shape[1]))
+    finite = np.isfinite(vals)
+    held = None   # the hold's sample index, shared by the columns finite on every sample
     for j in range(vals.shape[1]):
-        ok = np.isfinite(vals[:, j])
+        ok = finite[:, j]
         if ok.sum() < 2:
             continue
         if slow:
             v = np.interp(ts, tr[ok], vals[ok, j])
+        elif ok.all():
+            if held is None:
+                held = np.clip(np.searchsorted(tr, ts + 1e-6, side='right') - 1, 0, len(tr) - 1)
+            v = vals[held, j]
         else:
             k = np.searchsorted(tr[ok], ts + 1e-6, side='right') - 1
             v = vals[ok, j][np.clip(k, 0, ok.sum() - 1)]

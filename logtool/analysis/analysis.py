@@ -191,7 +191,7 @@ def analyse(log: FlightLog, *, airframe: Airframe | Path | str | None = None,
     runs = spectra = control = loops = None
     if replay:
         step('Tracking')
-        loops = tracking_loops(log)
+        loops = tracking_loops(log, grid=fl.loop_grid)
         step('Noise spectra')
         spectra = noise_spectra(log)
         step('Controller')

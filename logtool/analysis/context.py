@@ -9,12 +9,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from logtool.airframe import Airframe, Rotor
 from logtool.model import FlightLog, resample
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 NOT_MULTIROTOR = ('vtol', 'fixed_wing', 'plane', 'rover', 'boat', 'submarine')
 SETPOINT_STALE_S = 1.0   # an attitude setpoint older than this [s] is not the one flown
@@ -107,6 +110,16 @@ class Flight:
     phases: Phases
     airframe: Airframe | None = None
     cache: dict[str, Any] = field(default_factory=dict)
+
+    def loop_grid(self, sp_name: str, y_name: str) -> pd.DataFrame:
+        """A loop's setpoint and response on one uniform grid (model_tracking.loop_grid),
+        built once: the tracking detector and the loop tracking share it."""
+        key = f'loop_grid:{sp_name}:{y_name}'
+        if key not in self.cache:
+            from logtool.analysis.model_tracking import loop_grid
+
+            self.cache[key] = loop_grid(self.log, sp_name, y_name)
+        return self.cache[key]
 
     @cached_property
     def has_motors(self) -> bool:

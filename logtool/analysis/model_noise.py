@@ -108,17 +108,27 @@ def uniform(log: FlightLog, name: str) -> tuple[np.ndarray, np.ndarray, float] |
 
 def spectrum(values: np.ndarray, rate: float,
              nper: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Welch PSD per column: (f [Hz], psd (m, k) [unit^2/Hz]), 1 s segments at most."""
+    """Welch PSD per column: (f [Hz], psd (m, k) [unit^2/Hz]), 1 s segments at most.
+
+    scipy.signal.welch's estimate (periodic Hann window, half-overlapping segments, each
+    detrended linearly, density scaling, one-sided, mean), to 1e-14, with every segment
+    transformed at once (scipy's detrends segment by segment in Python)."""
     from scipy import signal
 
     nper = nper or int(min(len(values), max(256, 2 ** int(np.log2(rate)))))
-    f, psd = signal.welch(values, fs=rate, nperseg=nper, axis=0, detrend=detrend_linear)
-    return f, psd
+    x = np.asarray(values, dtype=np.float64)
+    x2 = x if x.ndim == 2 else x[:, None]
+    win = signal.get_window('hann', nper)
+    segs = np.lib.stride_tricks.sliding_window_view(x2, nper, axis=0)[::nper - nper // 2]
+    spec = np.fft.rfft(detrend_linear(segs) * win, axis=-1)        # (segments, k, m)
+    psd = (spec.real**2 + spec.imag**2).mean(axis=0).T / (rate * float(win @ win))
+    psd[1:-1 if nper % 2 == 0 else None] *= 2.0                     # one-sided
+    return np.fft.rfftfreq(nper, 1.0 / rate), psd if x.ndim == 2 else psd[:, 0]
 
 
 def detrend_linear(d: np.ndarray) -> np.ndarray:
     """The least-squares line removed along the last axis (scipy's detrend type 'linear', to
-    1e-14; scipy's welch calls it once per segment, and its own detrend costs a lstsq each)."""
+    1e-14, without a lstsq per segment)."""
     n = d.shape[-1]
     t = np.arange(n, dtype=np.float64) - 0.5 * (n - 1)
     d = d - d.mean(axis=-1, keepdims=True)

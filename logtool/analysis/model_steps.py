@@ -78,16 +78,29 @@ def detect_steps(t: Float1D, sp: Float1D, *, min_size: float, hold: float,
     jump = np.full(len(sp), np.nan)
     jump[:-k] = sp[k:] - sp[:-k]
     candidates = np.flatnonzero(np.abs(jump) >= min_size)
+    candidates = candidates[candidates + k + n_hold < len(sp)]
+    if not len(candidates):
+        return []
+    # held: the n_hold samples after the edge all finite and within 10 % of the jump of the
+    # first one; window max/min for all candidates at once (in chunks: bounded memory)
+    bad = np.concatenate(([0], np.cumsum(~np.isfinite(sp))))
+    finite = candidates[bad[candidates + k + n_hold] == bad[candidates + k]]
+    windows = np.lib.stride_tricks.sliding_window_view(sp, n_hold)
+    chunk = max(1, 2**20 // n_hold)
+    held_ok = np.zeros(len(finite), dtype=bool)
+    for c0 in range(0, len(finite), chunk):
+        i = finite[c0:c0 + chunk]
+        held, target, tol = windows[i + k], sp[i + k], 0.1 * np.abs(jump[i])
+        held_ok[c0:c0 + chunk] = ((held.max(axis=1) - target <= tol)
+                                  & (target - held.min(axis=1) <= tol))
+    good = finite[held_ok]
     steps = []
-    last_end = -1
-    for i in candidates:  # few candidates: one per step edge after thinning below
-        if i <= last_end or i + k + n_hold >= len(sp):
-            continue
-        after = sp[i + k:i + k + n_hold]
-        target = sp[i + k]
-        if np.all(np.isfinite(after)) and np.all(np.abs(after - target) <= 0.1 * abs(jump[i])):
-            steps.append((int(i), int(i + k + n_hold)))
-            last_end = i + k + n_hold
+    pos = 0
+    while pos < len(good):   # one pass per accepted step: the next edge after its hold
+        i = int(good[pos])
+        end = i + k + n_hold
+        steps.append((i, end))
+        pos = int(np.searchsorted(good, end, side='right'))
     return steps
 
 

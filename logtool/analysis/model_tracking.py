@@ -8,6 +8,7 @@ The report's tracking section renders `LoopTracking`.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -71,12 +72,16 @@ class Tracking:
     missing: list[str] = field(default_factory=list)
 
 
+def grid_rate(log: FlightLog, sp_name: str, y_name: str) -> float:
+    """The rate [Hz] of a loop's grid: the faster of setpoint and response, at most 250 Hz."""
+    rates = [median_rate(log.channel(n).index.to_numpy()) for n in (sp_name, y_name)]
+    return float(min(MAX_GRID_HZ, max(np.nan_to_num(rates, nan=1.0))))
+
+
 def loop_grid(log: FlightLog, sp_name: str, y_name: str) -> pd.DataFrame:
     """Setpoint and response of one loop on one uniform grid (at most 250 Hz)."""
-    sp, y = log.channel(sp_name), log.channel(y_name)
-    rates = [median_rate(f.index.to_numpy()) for f in (sp, y)]
-    rate = min(MAX_GRID_HZ, max(np.nan_to_num(rates, nan=1.0)))
-    return align({'sp': sp, 'y': y}, rate_hz=rate)
+    return align({'sp': log.channel(sp_name), 'y': log.channel(y_name)},
+                 rate_hz=grid_rate(log, sp_name, y_name))
 
 
 def unwrap(angle: np.ndarray) -> np.ndarray:
@@ -141,14 +146,19 @@ def _loop(log: FlightLog, loop: str, full: pd.DataFrame) -> LoopTracking | None:
     return out
 
 
-def tracking_loops(log: FlightLog) -> Tracking:
-    """The tracking of every loop the log has a setpoint and a response for (in the air)."""
+def tracking_loops(log: FlightLog, *,
+                   grid: Callable[[str, str], pd.DataFrame] | None = None) -> Tracking:
+    """The tracking of every loop the log has a setpoint and a response for (in the air).
+
+    `grid(setpoint, response)` gives a loop's grid (`loop_grid`; the analysis passes the
+    one its detectors already built, `Flight.loop_grid`)."""
+    grid = grid or (lambda sp_name, y_name: loop_grid(log, sp_name, y_name))
     out = Tracking()
     for loop, (sp_name, y_name, *_) in LOOPS.items():
         if not (log.has(sp_name) and log.has(y_name)):
             out.missing.append(f'{loop} ({sp_name if not log.has(sp_name) else y_name} absent)')
             continue
-        found = _loop(log, loop, loop_grid(log, sp_name, y_name))
+        found = _loop(log, loop, grid(sp_name, y_name))
         if found is None:
             out.missing.append(f'{loop} (setpoint and response do not overlap in the air)')
             continue

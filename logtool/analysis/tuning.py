@@ -14,12 +14,10 @@ import numpy as np
 
 from logtool.analysis.context import Flight
 from logtool.analysis.findings import Finding
-from logtool.model import align, median_rate
 
 MIN_STEPS = 3
 MIN_WINDOWS = 5
 OVERSHOOT_LIMIT = 0.25     # rate-loop overshoot above this calls for less P or more D
-GRID_HZ = 250.0
 RATE_STEP = np.radians(40.0)
 HOLD_S = 0.25
 AXES = (('x', 'roll'), ('y', 'pitch'), ('z', 'yaw'))
@@ -70,12 +68,11 @@ def rate_steps(fl: Flight, *, until: float | None = None) -> dict[str, dict[str,
     log = fl.log
     if not (log.has('rate_setpoint') and log.has('gyro')):
         return {}
-    from reports.tracking import deconvolved_step, detect_steps, step_metrics
+    from logtool.analysis.model_steps import deconvolved_step, detect_steps, step_metrics
+    from logtool.analysis.model_tracking import grid_rate
 
-    sp, y = log.channel('rate_setpoint'), log.channel('gyro')
-    rate = min(GRID_HZ, max(np.nan_to_num([median_rate(f.index.to_numpy()) for f in (sp, y)],
-                                          nan=1.0)))
-    grid = align({'sp': sp, 'y': y}, rate_hz=rate)
+    rate = grid_rate(log, 'rate_setpoint', 'gyro')
+    grid = fl.loop_grid('rate_setpoint', 'gyro')
     t = grid.index.to_numpy()
     keep = fl.phases.in_air_mask(t)
     if until is not None:
