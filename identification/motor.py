@@ -17,6 +17,7 @@ from scipy import optimize, signal
 
 from identification import least_squares
 from identification.estimate import ParameterEstimate, estimated, not_identifiable
+from identification.motor_integral import WINDOW_S, IntegralFit, fit_integral
 from identification.segments import labels_for
 from identification.signals import FlightSignals
 from identification.telemetry import MIN_DYNAMIC_RATE_HZ
@@ -368,28 +369,30 @@ def fit_motor(sig: FlightSignals, use: np.ndarray) -> MotorFit:
                                 f'{d * 1e3:.1f} +- {se[3] * 1e3:.1f} ms fitted with it; '
                                 f'sample-rate limit '
                                 f'~{0.5 * resolution * 1e3:.0f} ms'))
-    if not commands_complete(sig.raw['motor'], sig) and r_mot < MIN_MAP_RATE_HZ:
+    snapshots = 'motor' in sig.raw and not commands_complete(sig.raw['motor'], sig)
+    oe_ok = not (snapshots and r_mot < MIN_MAP_RATE_HZ)
+    integral = _integral_map(sig, use, d)
+    spread = float(np.std(smp.sigma[use]))
+    if integral is not None and (not oe_ok or _rel_var(integral.C_r, integral.w_b, integral.se)
+                                 < _rel_var(C_r, w_b, se)):
+        return _integral_result(integral, est_t, d, resolution, segs, spread, r_mot, oe_ok,
+                                (C_r, w_b, se[:2]))
+    if not oe_ok:
         why = (f'motor commands logged at {r_mot:.0f} Hz are snapshots of a '
-               f'{sig.loop_rate_hz or sig.fs:.0f} Hz loop: the command variation between them '
-               'biases the speed-throttle curve (errors in variables not removed; measured on '
-               'simulated flights: C_r -2 to -21 %, w_b +20 to +130 % at 50-100 Hz); log the '
-               f'motor outputs at >= {MIN_MAP_RATE_HZ:.0f} Hz (T_m stays identified)')
+               f'{sig.loop_rate_hz or sig.fs:.0f} Hz loop (the output-error fit is biased by '
+               'them) and the window-integral fit had too few usable windows; log the motor '
+               f'outputs at >= {MIN_MAP_RATE_HZ:.0f} Hz or fly longer (T_m stays identified)')
         return MotorFit(not_identifiable('C_r', why, excitation=spread),
                         not_identifiable('w_b', why, excitation=spread),
                         est_t, d, resolution, f, float(se[4]))
     if spread < 0.01 or se[0] > 0.05 * abs(C_r) or lin.quality.condition > 1e6:
-        why = (f'motor commands barely vary (std {spread:.4f}); the speed-throttle curve is not '
-               f'determined (relative stderr of C_r {se[0] / abs(C_r):.2g} with the thrust-curve '
-               f'factor {f:.2f} +- {se[4]:.2f} fitted, condition {lin.quality.condition:.3g}); '
-               'fly vertical climbs and descents (or steps of the collective) so the commands '
-               'span more of their range')
-        return MotorFit(not_identifiable('C_r', why, condition=lin.quality.condition,
-                                         excitation=spread),
-                        not_identifiable('w_b', why, condition=lin.quality.condition,
-                                         excitation=spread),
-                        est_t, d, resolution, f, float(se[4]))
+        return _barely_varies(spread, se[0] / abs(C_r), f, float(se[4]), lin.quality.condition,
+                              est_t, d, resolution)
     note = (f'output-error fit through the thrust curve, factor f = {f:.3f} +- {se[4]:.3f}; '
             f'stderr includes the command log rate ({sampling[0]:.3g} rad/s on C_r)')
+    if integral is not None:
+        note += (f'; the window-integral fit gave C_r {integral.C_r:.5g} +- {integral.se[0]:.2g}, '
+                 f'w_b {integral.w_b:.4g} +- {integral.se[1]:.2g} (larger stated uncertainty)')
     est_c = estimated('C_r', C_r, se[0], fit=lin.quality, segments=segs,
                       condition=lin.quality.condition, note=note)
     est_w = estimated('w_b', w_b, se[1], fit=lin.quality, segments=segs,
@@ -397,15 +400,88 @@ def fit_motor(sig: FlightSignals, use: np.ndarray) -> MotorFit:
     est_c.extra.update(curve)
     est_w.extra.update(curve)
     if se[1] > W_B_MAX_REL_SE * abs(w_b):
-        est_w = not_identifiable(
-            'w_b', f'w_b = {w_b:.4g} +- {se[1]:.2g} rad/s (relative {se[1] / abs(w_b):.0%}, need '
-            f'<= {W_B_MAX_REL_SE:.0%}): w_b is the speed extrapolated to zero command, and with '
-            f'commands spanning {np.percentile(smp.sigma[use], 5):.2f}-'
-            f'{np.percentile(smp.sigma[use], 95):.2f} it trades off against the thrust-curve '
-            f'factor ({f:.2f} +- {se[4]:.2f}) and the command log rate ({r_mot:.0f} Hz); fly '
-            'vertical climbs and descents so the commands span more of their range',
-            condition=lin.quality.condition, excitation=spread, fit=lin.quality)
+        est_w = _w_b_undetermined(w_b, se[1], np.percentile(smp.sigma[use], [5, 95]), f,
+                                  float(se[4]), r_mot, spread, lin.quality)
     return MotorFit(est_c, est_w, est_t, d, resolution, f, float(se[4]))
+
+
+def _rel_var(c_r: float, w_b: float, se: np.ndarray) -> float:
+    """Sum of the squared relative standard errors of (C_r, w_b): the selection score."""
+    return float((se[0] / abs(c_r)) ** 2 + (se[1] / max(abs(w_b), 1e-9)) ** 2) \
+        if np.all(np.isfinite(se)) else np.inf
+
+
+def _barely_varies(spread: float, rel_c: float, f: float, f_se: float, condition: float,
+                   est_t: ParameterEstimate, d: float, resolution: float) -> MotorFit:
+    why = (f'motor commands barely vary (std {spread:.4f}); the speed-throttle curve is not '
+           f'determined (relative stderr of C_r {rel_c:.2g} with the thrust-curve '
+           f'factor {f:.2f} +- {f_se:.2f} fitted, condition {condition:.3g}); '
+           'fly vertical climbs and descents (or steps of the collective) so the commands '
+           'span more of their range')
+    return MotorFit(not_identifiable('C_r', why, condition=condition, excitation=spread),
+                    not_identifiable('w_b', why, condition=condition, excitation=spread),
+                    est_t, d, resolution, f, f_se)
+
+
+def _w_b_undetermined(w_b: float, se: float, span: np.ndarray, f: float, f_se: float,
+                      r_mot: float, spread: float, fit: object) -> ParameterEstimate:
+    return not_identifiable(
+        'w_b', f'w_b = {w_b:.4g} +- {se:.2g} rad/s (relative {se / abs(w_b):.0%}, need '
+        f'<= {W_B_MAX_REL_SE:.0%}): w_b is the speed extrapolated to zero command, and with '
+        f'commands spanning {span[0]:.2f}-{span[1]:.2f} it trades off against the '
+        f'thrust-curve factor ({f:.2f} +- {f_se:.2f}) and the command log rate ({r_mot:.0f} '
+        'Hz); fly collective steps (quick climbs and descents) so the commands span more of '
+        'their range', excitation=spread, fit=fit)  # type: ignore[arg-type]
+
+
+def _integral_map(sig: FlightSignals, use: np.ndarray, delay: float) -> IntegralFit | None:
+    """The window-integral motor map on the raw RPM and command samples (motor_integral)."""
+    raw = sig.raw['rotor_speed']
+    t = raw.index.to_numpy(dtype=np.float64) - sig.rpm_delay
+    idx = np.clip(np.round((t - sig.t[0]) * sig.fs).astype(int), 0, sig.n - 1)
+    ok = (t >= sig.t[0]) & (t <= sig.t[-1]) & use[idx]
+    mot = sig.raw.get('motor')
+    if mot is not None and len(mot) > 10:
+        t_cmd, sigma = mot.index.to_numpy(dtype=np.float64), mot.to_numpy(dtype=np.float64)
+        held = commands_complete(mot, sig)
+        fin = np.all(np.isfinite(sigma), axis=1)
+        t_cmd, sigma = t_cmd[fin], sigma[fin]
+    else:
+        t_cmd, sigma, held = sig.t, _fill(sig.sigma), True  # type: ignore[arg-type]
+    if len(t_cmd) < 10 or sigma.shape[1] != raw.shape[1]:
+        return None
+    return fit_integral(t, raw.to_numpy(dtype=np.float64), ok, t_cmd, sigma, delay=delay,
+                        held=held, reverse=not held, hold_s=1.0 / (sig.loop_rate_hz or sig.fs))
+
+
+def _integral_result(fit: IntegralFit, est_t: ParameterEstimate, d: float, resolution: float,
+                     segs: tuple[str, ...], spread: float, r_mot: float, oe_ok: bool,
+                     oe: tuple[float, float, np.ndarray]) -> MotorFit:
+    """MotorFit from the window-integral map, with its gates and provenance."""
+    se = fit.se
+    if not np.all(np.isfinite(se[:3])) or se[0] > 0.05 * abs(fit.C_r):
+        return _barely_varies(spread, float(se[0] / abs(fit.C_r)), fit.f, float(se[2]),
+                              float('nan'), est_t, d, resolution)
+    other = (f'; the output-error fit gave C_r {oe[0]:.5g} +- {oe[2][0]:.2g}, w_b '
+             f'{oe[1]:.4g} +- {oe[2][1]:.2g} (larger stated uncertainty)' if oe_ok else
+             f'; commands logged at {r_mot:.0f} Hz are snapshots of a faster loop, which '
+             'biases the output-error fit')
+    note = (f'window-integral fit ({fit.n_windows} window-rotor rows of {WINDOW_S:g} s, '
+            f'{"command means regressed on speed means" if fit.reverse else "least squares"}, '
+            f'block-bootstrap stderr), thrust-curve factor f = {fit.f:.3f} +- {se[2]:.3f}, '
+            f'effective lag {fit.lag * 1e3:.1f} ms' + other)
+    curve = {'thrust_curve_factor': fit.f, 'thrust_curve_factor_stderr': float(se[2]),
+             'thrust_curve_model': 'w = C_r sqrt(f s^2 + (1 - f) s) + w_b (PX4 THR_MDL_FAC / '
+                                   'ArduPilot MOT_THST_EXPO form; f = 1 affine)',
+             'motor_map_method': 'window_integral'}
+    est_c = estimated('C_r', fit.C_r, float(se[0]), segments=segs, note=note)
+    est_w = estimated('w_b', fit.w_b, float(se[1]), segments=segs, note=note)
+    est_c.extra.update(curve)
+    est_w.extra.update(curve)
+    if se[1] > W_B_MAX_REL_SE * abs(fit.w_b):
+        est_w = _w_b_undetermined(fit.w_b, float(se[1]), np.array(fit.span), fit.f,
+                                  float(se[2]), r_mot, spread, None)
+    return MotorFit(est_c, est_w, est_t, d, resolution, fit.f, float(se[2]))
 
 
 def _command_sampling_error(sig: FlightSignals, smp: _Samples, fitted: np.ndarray,

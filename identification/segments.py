@@ -21,6 +21,8 @@ HOVER_RATE = 0.15         # rad/s
 VERTICAL_SPEED = 0.3      # m/s, |v_z| above this counts as a vertical manoeuvre
 THRUST_GATE_SPEED = 2.0   # m/s, thrust fits only where |body v_z| is below this (induced flow)
 TRIM_S = 1.0              # s trimmed from each end of an in-air run (take-off and landing)
+MAX_DIP_S = 2.0           # s: a shorter throttle dip between in-air runs (a punched descent)
+                          # is flight, not a landing and a take-off
 EXCITED_ACCEL = 2.0       # rad/s^2, 1 s RMS angular acceleration of a doublet/chirp segment
 
 
@@ -104,6 +106,11 @@ def in_air_mask(sig: FlightSignals) -> np.ndarray:
         return np.zeros(sig.n, dtype=bool)
     hover_level = float(np.median(active[active >= np.median(active) * 0.5]))
     air = finite & (level > IDLE_FRACTION * hover_level)
+    m = np.concatenate([[False], air, [False]])
+    edges = np.flatnonzero(np.diff(m.astype(np.int8)))   # run starts, ends (exclusive)
+    for b, a in zip(edges[1:-1:2], edges[2::2], strict=True):   # gap [b, a) between runs
+        if a - b < MAX_DIP_S * sig.fs:
+            air[b:a] = True
     n_trim = int(TRIM_S * sig.fs)
     return _trim(air, n_trim, int(sig.fs))
 

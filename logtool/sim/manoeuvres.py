@@ -103,6 +103,38 @@ def vertical_steps(t: Float1D, *, altitude: float = 5.0, step: float = 1.0,
     return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8))
 
 
+def _leg(t: Float1D, t0: float, ramp_in: float, cruise: float, ramp_out: float,
+         speed: float) -> Float1D:
+    """A speed leg [m/s]: ramp to `speed` in ramp_in s, hold `cruise` s, back to 0 in ramp_out s."""
+    tau = t - t0
+    up = np.clip(tau / ramp_in, 0.0, 1.0)
+    down = np.clip((ramp_in + cruise + ramp_out - tau) / ramp_out, 0.0, 1.0)
+    return speed * np.minimum(up, down)
+
+
+def collective_steps(t: Float1D, *, altitude: float = 5.0, speed: float = 2.0,
+                     ramp_up: float = 0.8, ramp_down: float = 0.35,
+                     cruise: float = 0.4) -> Reference:
+    """Climb at `speed` m/s and descend back, repeatedly, with feed-forward ramps (collective
+    steps of a flight test).
+
+    The collective swings well above and below hover, which the motor map's slope, bias and
+    thrust curve need (a steady climb barely moves it). Thrust above hover (start of a climb,
+    end of a descent) comes from ramps of ramp_up s, thrust below hover (end of a climb, start
+    of a descent) from the sharper ramps of ramp_down s: a heavy airframe has less headroom
+    above hover than below it, and the low commands carry the curve's shape.
+    """
+    ref = _empty(t, altitude)
+    leg = ramp_up + cruise + ramp_down
+    v = np.zeros(len(t))
+    for k in range(int(np.ceil((t[-1] - t[0]) / (2 * leg))) + 1):
+        start = t[0] + 2 * k * leg
+        v += _leg(t, start, ramp_up, cruise, ramp_down, speed) \
+            - _leg(t, start + leg, ramp_down, cruise, ramp_up, speed)
+    _set_velocity(ref, t, 2, -v)
+    return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8))
+
+
 def _doublets(t: Float1D, column: int, amplitudes: tuple[float, float, float], width: float,
               spacing: float, t0: float, altitude: float) -> Reference:
     """Roll, pitch, yaw doublets into ref[:, column + axis], repeated every 3 spacings.
@@ -222,13 +254,13 @@ def ground_idle(t: Float1D, *, altitude: float = 5.0) -> Reference:
 
 
 # (name, nominal duration [s]) of the identification sequence; 60 s in all
-_ID_SEQUENCE: Final = (('hover', 3.0), ('vertical_steps', 6.0), ('velocity_x', 13.0),
+_ID_SEQUENCE: Final = (('hover', 3.0), ('collective_steps', 6.0), ('velocity_x', 13.0),
                        ('attitude_doublets', 6.0), ('chirps', 15.0), ('yaw_steps', 4.0),
                        ('rate_doublets', 3.0), ('velocity_y', 10.0))
 
 
 def identification(t: Float1D, *, altitude: float = 5.0) -> Reference:
-    """Rich excitation: hover, vertical steps, fast forward flight, doublets, chirps, yaw steps.
+    """Rich excitation: hover, collective steps, fast forward flight, doublets, chirps, yaw steps.
 
     The 60 s sequence (`_ID_SEQUENCE`) repeats when the flight is longer and is cut when shorter.
     """
@@ -262,6 +294,7 @@ def _segment(name: str, tau: Float1D, altitude: float) -> Reference:
 MANOEUVRES: Final[dict[str, Callable[..., Reference]]] = {
     'hover': hover,
     'vertical_steps': vertical_steps,
+    'collective_steps': collective_steps,
     'attitude_doublets': attitude_doublets,
     'rate_doublets': rate_doublets,
     'chirps': chirps,

@@ -1,0 +1,287 @@
+"""Motor map from modulated window integrals: C_r, w_b and the thrust curve f from commands
+logged at any rate.
+
+The motor is a first-order lag, T_m w' = C_r h_f(sigma(t - d)) + w_b - w, with h_f(s) =
+sqrt(f s^2 + (1 - f) s) the thrust-curve shape (motor.thrust_curve). Multiply by a smooth window
+phi_j (Hann, WINDOW_S long, zero with its slope at both ends) and integrate; by parts
+int phi w' = -int phi' w, so, exactly and for any logging rates,
+
+    <w>_j = C_r <h_f(sigma(. - d))>_j + w_b + T_m <w>'_j,
+
+with <v>_j = int phi_j v / int phi_j and <w>'_j = int phi_j' w / int phi_j. Every term is a
+smooth-weighted integral: a logged series only has to be an unbiased sample of its signal, the
+quadrature has no end effects, and a small error in the delay d is absorbed by the T_m term to
+first order. Commands logged at the loop rate are integrated as held values (exact); slower
+logs are snapshots of what the loop held for one tick, integrated as points.
+
+Errors in variables: a snapshot log misses what the loop did between snapshots, so <h>_j carries
+a sampling error, while <w>_j (a rotor speed smoothed by the motor lag, sampled by the ESC) is
+accurate. The regression then runs the other way, <h>_j on (<w>_j, 1, <w>'_j), so that error
+sits in the regressand and biases nothing; windows are weighted by the sampling variance their
+own snapshots show. f is profiled (residual over F_GRID, refined by a parabola). Standard errors
+come from a block bootstrap over windows (BLOCK_S blocks, f re-profiled in every replicate): the
+window-to-window scatter and the f-w_b trade-off are in them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import sparse
+
+WINDOW_S = 0.5           # s per window
+BLOCK_S = 2.0            # s per bootstrap block
+N_BOOT = 200
+F_GRID = np.round(np.arange(0.0, 1.301, 0.05), 3)   # thrust-curve factors profiled
+MIN_WINDOWS = 20
+
+
+@dataclass(frozen=True)
+class IntegralFit:
+    """Window-integral motor map.
+
+    Attributes:
+        C_r: Motor gain [rad/s per unit command]; w_b: bias [rad/s]; f: thrust-curve factor;
+        lag: fitted end-point coefficient [s] (T_m plus residual delay).
+        se: Bootstrap standard errors of (C_r, w_b, f, lag).
+        n_windows: Window-rotor rows used; rms: weighted residual RMS [rad/s];
+        span: 5th / 95th percentile of the window-mean command shapes; reverse: the command
+        means were the regressand (snapshot log) rather than the regressor (complete log).
+    """
+
+    C_r: float
+    w_b: float
+    f: float
+    lag: float
+    se: np.ndarray
+    n_windows: int
+    rms: float
+    span: tuple[float, float]
+    reverse: bool
+
+
+def _shape(sigma: np.ndarray, f: float) -> np.ndarray:
+    return np.sqrt(np.maximum(f * sigma * sigma + (1.0 - f) * sigma, 0.0))
+
+
+def _hann_integral(u: np.ndarray) -> np.ndarray:
+    """Integral of sin^2(pi v) dv from 0 to u, u clipped to [0, 1]."""
+    u = np.clip(u, 0.0, 1.0)
+    return 0.5 * u - np.sin(2 * np.pi * u) / (4 * np.pi)
+
+
+def _weights(t: np.ndarray, starts: np.ndarray, width: float, shift: float = 0.0,
+             derivative: bool = False, held: bool = False) -> sparse.csr_matrix:
+    """Sparse (windows x samples) weights of the Hann modulating function
+    phi_j(t) = sin^2(pi (t + shift - a_j) / W) on [a_j, a_j + W] (or of its time derivative),
+    each row divided by the integral of phi_j (W / 2): row j times a sampled signal is the
+    phi-weighted mean of the signal.
+
+    held: each sample holds until the next (the integral of phi over its hold interval,
+    exact); otherwise the samples are points of a smooth signal (trapezoid quadrature).
+    """
+    dt = np.diff(t, append=t[-1] + (t[-1] - t[-2] if len(t) > 1 else 0.0))
+    if not held:
+        dt = 0.5 * (dt + np.r_[dt[:1], dt[:-1]])
+    lo = np.searchsorted(t + shift + (dt if held else 0.0), starts, side='left')
+    hi = np.searchsorted(t + shift, starts + width, side='right')
+    counts = np.maximum(hi - lo, 0)
+    rows = np.repeat(np.arange(len(starts)), counts)
+    cols = np.repeat(lo - np.cumsum(np.r_[0, counts[:-1]]), counts) + np.arange(counts.sum())
+    u = (t[cols] + shift - starts[rows]) / width
+    if held and not derivative:
+        val = (_hann_integral(u + dt[cols] / width) - _hann_integral(u)) * width
+    elif derivative:
+        val = np.pi / width * np.sin(2 * np.pi * u) * dt[cols]
+    else:
+        val = np.sin(np.pi * u) ** 2 * dt[cols]
+    return sparse.csr_matrix((val / (0.5 * width), (rows, cols)), shape=(len(starts), len(t)))
+
+
+def window_starts(t_rpm: np.ndarray, ok: np.ndarray, width: float | None = None) -> np.ndarray:
+    """Start times [s] of Hann windows of `width` s, overlapping by half, that lie inside runs
+    of usable RPM samples `ok` (width: WINDOW_S)."""
+    width = WINDOW_S if width is None else width
+    edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
+    out = [np.arange(t_rpm[a], t_rpm[b - 1] - width, 0.5 * width)
+           for a, b in zip(edges[::2], edges[1::2], strict=True) if b - a > 2]
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+@dataclass(frozen=True)
+class _Rows:
+    """Per window (and rotor) regression rows: y, x per f, d, block."""
+
+    y: np.ndarray        # (m, N) phi-weighted mean rotor speed [rad/s]
+    d: np.ndarray        # (m, N) phi'-weighted speed integral / int phi [rad/s^2]
+    x: np.ndarray        # (nf, m, N) phi-weighted mean thrust-curve shape of the command
+    block: np.ndarray    # (m,)
+    weight: np.ndarray   # (m, N) 1 / (sampling variance of the window's command mean + floor)
+
+
+def _sampling_variance(wc: sparse.csr_matrix, sigma: np.ndarray) -> np.ndarray:
+    """Variance of each window's command mean from snapshots, (m, N): the snapshots' local
+    high-frequency variance (second differences, which a linear trend does not enter) through
+    the window's quadrature weights. What a faster loop did between snapshots is not in the
+    log; this is the part of it the snapshots themselves show."""
+    d2 = np.zeros_like(sigma)
+    d2[1:-1] = (sigma[2:] - 2 * sigma[1:-1] + sigma[:-2]) ** 2 / 6.0
+    return wc.multiply(wc) @ d2
+
+
+def _rows(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.ndarray,
+          sigma: np.ndarray, delay: float, held: bool, hold_s: float,
+          fvals: np.ndarray = F_GRID) -> _Rows:
+    width = WINDOW_S
+    y = _weights(t_rpm, starts, width) @ w
+    d = _weights(t_rpm, starts, width, derivative=True) @ w
+    # a snapshot is the command the loop held for hold_s from its time stamp: its centre
+    shift = delay + (0.0 if held else 0.5 * hold_s)
+    wc = _weights(t_cmd, starts, width, shift=shift, held=held)
+    x = np.stack([wc @ _shape(sigma, float(f)) for f in fvals])
+    block = np.floor((starts - starts[0]) / BLOCK_S).astype(int)
+    if held:
+        weight = np.ones_like(y)
+    else:
+        var = _sampling_variance(wc, sigma)
+        weight = 1.0 / (var + max(float(np.median(var)), 1e-12))
+        weight /= weight.mean()
+    return _Rows(y, d, x, block, weight)
+
+
+def _sums(rows: _Rows, reverse: bool) -> np.ndarray:
+    """Per window the cross-product sums the estimator needs, per f: (nf, m, 13).
+
+    Forward: regressors X = (x, 1, d), regressand y. Reverse: X = (y, 1, d), regressand x.
+    Layout: X'X (9), X'v (3), v'v (1) with v the regressand.
+    """
+    y, d = rows.y, rows.d
+    nf = rows.x.shape[0]
+    out = np.empty((nf, y.shape[0], 13))
+    one = np.ones_like(y)
+    for j in range(nf):
+        x = rows.x[j]
+        cols, v = ((y, one, d), x) if reverse else ((x, one, d), y)
+        g = rows.weight
+        xx = [np.sum(g * p * q, axis=1) for p in cols for q in cols]
+        xv = [np.sum(g * p * v, axis=1) for p in cols]
+        out[j] = np.column_stack([*xx, *xv, np.sum(g * v * v, axis=1)])
+    return out
+
+
+def _solve(s: np.ndarray, reverse: bool) -> tuple[np.ndarray, np.ndarray]:
+    """(theta = (C_r, w_b, lag) (..., nf, 3), residual sum of squares in rad/s (..., nf))."""
+    xx = s[..., 0:9].reshape(*s.shape[:-1], 3, 3)
+    xv = s[..., 9:12]
+    beta = np.linalg.solve(xx, xv[..., None])[..., 0]
+    sse = s[..., 12] - np.einsum('...i,...i', beta, xv)
+    if not reverse:
+        return beta, sse
+    # x = (y - w_b - lag d) / C_r: beta = (1/C_r, -w_b/C_r, -lag/C_r)
+    c_r = 1.0 / beta[..., 0]
+    theta = np.stack([c_r, -beta[..., 1] * c_r, -beta[..., 2] * c_r], axis=-1)
+    return theta, sse * c_r * c_r
+
+
+def _profile(theta: np.ndarray, sse: np.ndarray) -> np.ndarray:
+    """(C_r, w_b, f, lag) at the f minimising the residual (parabola through the grid minimum),
+    per leading index: theta (..., nf, 3), sse (..., nf) -> (..., 4)."""
+    k = np.clip(np.argmin(sse, axis=-1), 1, len(F_GRID) - 2)
+    idx = np.indices(k.shape)
+    s0 = sse[(*idx, k - 1)]
+    s1 = sse[(*idx, k)]
+    s2 = sse[(*idx, k + 1)]
+    den = s0 - 2 * s1 + s2
+    off = np.where(den > 0, 0.5 * (s0 - s2) / np.where(den > 0, den, 1.0), 0.0)
+    off = np.clip(off, -1.0, 1.0)
+    step = F_GRID[1] - F_GRID[0]
+    f = F_GRID[k] + off * step
+    lo = np.where(off < 0, k - 1, k)
+    frac = np.where(off < 0, 1.0 + off, off)[..., None]
+    th = (1 - frac) * theta[(*idx, lo)] + frac * theta[(*idx, lo + 1)]
+    return np.concatenate([th[..., :2], f[..., None], th[..., 2:3]], axis=-1)
+
+
+HUBER_K = 1.5   # residuals beyond this many robust standard deviations are down-weighted
+
+
+def _estimate(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.ndarray,
+              sigma: np.ndarray, delay: float, held: bool, hold_s: float, reverse: bool
+              ) -> tuple[np.ndarray, _Rows, np.ndarray]:
+    """(C_r, w_b, f, lag) profiled on F_GRID and refitted at the profiled f exactly; the grid
+    rows and their per-window sums (for the bootstrap).
+
+    Huber re-weighting (one pass): a window whose residual is many times the robust scatter
+    holds a command excursion the snapshots missed (a derivative kick between two of them)
+    that the rotor speed shows; it is down-weighted rather than allowed to bend the curve.
+    """
+    rows = _rows(t_rpm, w, starts, t_cmd, sigma, delay, held, hold_s)
+    for it in range(2):
+        s = _sums(rows, reverse)                          # (nf, m, 13)
+        est = _profile(*_solve(s.sum(axis=1), reverse))
+        at = _rows(t_rpm, w, starts, t_cmd, sigma, delay, held, hold_s, np.array([est[2]]))
+        at = _Rows(at.y, at.d, at.x, at.block, rows.weight)
+        theta = _solve(_sums(at, reverse).sum(axis=1), reverse)[0][0]
+        if it == 1:
+            break
+        res = at.y - (theta[0] * at.x[0] + theta[1] + theta[2] * at.d)
+        scale = 1.4826 * float(np.median(np.abs(res - np.median(res))))
+        huber = np.minimum(1.0, HUBER_K * scale / np.maximum(np.abs(res), 1e-12))
+        rows = _Rows(rows.y, rows.d, rows.x, rows.block, rows.weight * huber)
+    return np.r_[theta[:2], est[2], theta[2]], at, s
+
+
+def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.ndarray,
+                 sigma: np.ndarray, *, delay: float, held: bool, reverse: bool, hold_s: float = 0.0,
+                 seed: int = 0) -> IntegralFit | None:
+    """Window-integral motor map (see the module docstring).
+
+    Args:
+        t_rpm: RPM sample times [s] aligned to the command clock, shape (k,).
+        w: Rotor speeds [rad/s], shape (k, N); ok: usable RPM samples, shape (k,).
+        t_cmd: Command sample times [s], shape (m,); sigma: commands in [0, 1], shape (m, N).
+        delay: Command-to-rotor-speed delay [s] (the commands are shifted by it).
+        held: The command log holds every command the ESC got (integrated as held values);
+            otherwise it holds snapshots (integrated as points).
+        reverse: Regress the command means on the speed means (the snapshots' sampling error
+            then sits in the regressand, where it biases nothing).
+        hold_s: How long the loop holds each command [s] (1 / loop rate): a snapshot stands
+            for the command over [t, t + hold_s).
+
+    Returns:
+        The fit, or None when there are fewer than MIN_WINDOWS windows.
+    """
+    finite = np.all(np.isfinite(w), axis=1)
+    ok = ok & finite & (t_rpm - delay > t_cmd[0]) & (t_rpm - delay < t_cmd[-1])
+    starts = window_starts(t_rpm, ok)
+    if len(starts) < MIN_WINDOWS:
+        return None
+    args = (t_rpm[finite], w[finite], starts)
+    try:
+        est, rows, s = _estimate(*args, t_cmd, sigma, delay, held, hold_s, reverse)
+        # a snapshot log: the even and the odd snapshots alone (each at half the rate, at
+        # other phases of the loop) differ by about twice the error the sampling leaves
+        halves = [] if held else [_estimate(*args, t_cmd[k::2], sigma[k::2], delay, held,
+                                            hold_s, reverse)[0] for k in (0, 1)]
+    except np.linalg.LinAlgError:
+        return None
+    sampling = np.abs(halves[0] - halves[1]) / 2 if halves else np.zeros(4)
+    blocks = np.unique(rows.block, return_inverse=True)[1]
+    nb = int(blocks.max()) + 1
+    per_block = np.zeros((s.shape[0], nb, 13))
+    np.add.at(per_block, (slice(None), blocks), s)
+    rng = np.random.default_rng(seed)
+    counts = rng.multinomial(nb, np.full(nb, 1.0 / nb), size=N_BOOT).astype(float)
+    boot = np.einsum('bk,fkc->bfc', counts, per_block)
+    try:
+        reps = _profile(*_solve(boot, reverse))
+    except np.linalg.LinAlgError:
+        reps = np.full((N_BOOT, 4), np.nan)
+    se = np.hypot(np.nanstd(reps, axis=0, ddof=1), sampling)
+    xa = rows.x[0]
+    res = rows.y - (est[0] * xa + est[1] + est[3] * rows.d)
+    lo, hi = np.percentile(xa, [5, 95])
+    return IntegralFit(float(est[0]), float(est[1]), float(est[2]), float(est[3]), se,
+                       int(rows.y.size), float(np.sqrt(np.mean(res * res))),
+                       (float(lo), float(hi)), reverse)
