@@ -134,27 +134,32 @@ def fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEst
     n_rows = len(fo)
     row = np.arange(3 * n_rows).reshape(n_rows, 3)
 
+    # sparsity of d resid / d theta: each row touches C_d, its bias (or the thrust), and the
+    # wind of its own segment; the pattern is fixed, so the CSR structure is built once
+    w_axis = np.array([1.0, 1.0, rows_z])
+    rr = np.broadcast_to(row.T[:, :, None], (3, n_rows, 5)).ravel()   # entry (a, n, c)
+    cols = np.empty((3, n_rows, 5), dtype=np.int64)
+    for a in range(3):
+        cols[a, :, 0] = a
+        cols[a, :, 1] = 3 + a if a < 2 else 5
+        cols[a, :, 2:] = 6 + 3 * sego[:, None] + np.arange(3)[None, :]
+    pattern = sparse.csr_matrix((np.arange(1, len(rr) + 1, dtype=np.float64),
+                                 (rr, cols.reshape(-1))), shape=(3 * n_rows, 6 + 3 * n_seg))
+    order = pattern.data.astype(np.int64) - 1   # CSR slot -> entry of the value list below
+
     def jac(th: np.ndarray) -> sparse.csr_matrix:
-        """d resid / d theta, analytic and sparse: each row touches C_d, its bias (or the
-        thrust), and the wind of its own segment."""
+        """d resid / d theta, analytic and sparse."""
         wind = th[6:].reshape(n_seg, 3)[sego]
         vr = np.einsum('nji,nj->ni', Ro, velo - wind)
-        rr, cc, vv = [], [], []
+        vals = np.empty((3, n_rows, 5))
         for a in range(3):
-            w = 1.0 if a < 2 else rows_z
-            rr.append(row[:, a])
-            cc.append(np.full(n_rows, a))
-            vv.append(-w * vr[:, a] * np.abs(vr[:, a]))
-            rr.append(row[:, a])
-            cc.append(np.full(n_rows, 3 + a) if a < 2 else np.full(n_rows, 5))
-            vv.append(np.full(n_rows, w) if a < 2 else -w * so)
+            w = w_axis[a]
+            vals[a, :, 0] = -w * vr[:, a] * np.abs(vr[:, a])
+            vals[a, :, 1] = w if a < 2 else -w * so
             slope = 2.0 * th[a] * np.abs(vr[:, a])   # vr_a = sum_j R[j, a] (v_j - W_j)
-            for j in range(3):
-                rr.append(row[:, a])
-                cc.append(6 + 3 * sego + j)
-                vv.append(w * slope * Ro[:, j, a])
-        return sparse.csr_matrix((np.concatenate(vv), (np.concatenate(rr), np.concatenate(cc))),
-                                 shape=(3 * n_rows, len(th)))
+            vals[a, :, 2:] = (w * slope)[:, None] * Ro[:, :, a]
+        return sparse.csr_matrix((vals.reshape(-1)[order], pattern.indices, pattern.indptr),
+                                 shape=pattern.shape)
 
     k0 = float(c_T.value) if have_z else 0.0  # type: ignore[arg-type]
     x0 = np.r_[np.full(3, 0.01 * mass), 0.0, 0.0, k0, np.zeros(3 * n_seg)]

@@ -197,14 +197,17 @@ def _stopped(fl: Flight, i: int, others: list[int], worked: np.ndarray) -> Findi
     rpm = fl.log.channel('rotor_speed')
     if rpm.shape[1] != fl.motor.shape[1]:
         return None
-    tr = rpm.index.to_numpy()
-    w = np.abs(rpm.to_numpy(dtype=float))
-    ref = np.nanmedian(w[:, others], axis=1)
-    cmd = resample(fl.log.channel('motor'), tr, method='previous').to_numpy()[:, i]
-    air = fl.phases.in_air_mask(tr)
+    if 'stopped' not in fl.cache:   # the same for every motor: once per flight
+        tr = rpm.index.to_numpy()
+        fl.cache['stopped'] = (
+            tr, np.abs(rpm.to_numpy(dtype=float)),
+            resample(fl.log.channel('motor'), tr, method='previous').to_numpy(),
+            fl.phases.in_air_mask(tr), np.interp(tr, fl.motor_t, worked))
+    tr, w, cmd_all, air, done = fl.cache['stopped']
+    cmd = cmd_all[:, i]
+    ref = _row_median(w[:, others])
     low = air & (ref > 0) & (w[:, i] < STOPPED_RATIO * ref)
     min_s = max(0.3, 2.0 / _rate(tr))
-    done = np.interp(tr, fl.motor_t, worked)
     for a, b in sustained(tr, low, min_s):
         k = int(np.searchsorted(tr, a))
         before = (fl.motor_t >= a - 1.0) & (fl.motor_t < a - 0.1)
@@ -245,6 +248,11 @@ def _speed_ratio(fl: Flight, i: int, others: list[int], a: float, b: float) -> f
 def _rotor_collapsed(fl: Flight, i: int, others: list[int], a: float, b: float) -> bool:
     """True if the measured rotor speed of motor i is below 30 % of the others' in [a, b]."""
     return bool(_speed_ratio(fl, i, others, a, b) < STOPPED_RATIO)
+
+
+def _row_median(x: np.ndarray) -> np.ndarray:
+    """np.nanmedian along rows, by np.median where every value is finite (much faster)."""
+    return np.median(x, axis=1) if np.isfinite(x).all() else np.nanmedian(x, axis=1)
 
 
 def _rate(t: np.ndarray) -> float:
