@@ -33,7 +33,9 @@ from scipy import sparse
 WINDOW_S = 0.5           # s per window
 BLOCK_S = 2.0            # s per bootstrap block
 N_BOOT = 200
-F_GRID = np.round(np.arange(0.0, 1.301, 0.05), 3)   # thrust-curve factors profiled
+# thrust-curve factors profiled: PX4 THR_MDL_FAC's range; beyond 1 the shape has a dead band
+# below s = (f - 1) / f, which lets a deep descent's low commands fake a second minimum
+F_GRID = np.round(np.arange(0.0, 1.001, 0.05), 3)
 MIN_WINDOWS = 20
 
 
