@@ -201,7 +201,7 @@ class UlogFile:
         by_id: dict[int, list[int]] = {}  # msg_id -> indices in `topics`, in file order
         for k in sorted(range(len(topics)), key=lambda k: topics[k].start):
             by_id.setdefault(topics[k].msg_id, []).append(k)
-        table = np.full(1 << 16, -1, dtype=np.int64)  # msg_id -> its only subscription
+        table = np.full(1 << 16, -1, dtype=np.int32)  # msg_id -> its only subscription
         for msg_id, ks in by_id.items():
             table[msg_id] = ks[0] if len(ks) == 1 else -1
         owner = table[ids]
@@ -211,32 +211,44 @@ class UlogFile:
                 which = np.searchsorted([topics[k].start for k in ks], pos[members],
                                         side='right') - 1
                 owner[members] = np.where(which >= 0, np.array(ks)[which], -1)
+        del ids
         # per topic, and a last entry for owner -1 (no subscription): nothing is valid there
         start = np.array([t.start for t in topics] + [0], dtype=np.int64)
-        width = np.array([t.layout.dtype.itemsize + 2 for t in topics] + [-1], dtype=np.int64)
-        stamp_at = np.array([t.layout.timestamp_offset for t in topics] + [-1], dtype=np.int64)
-        valid = (sizes == width[owner]) & (pos > start[owner])
+        width = np.array([t.layout.dtype.itemsize + 2 for t in topics] + [-1], dtype=np.int32)
+        stamp_at = np.array([t.layout.timestamp_offset for t in topics] + [-1], dtype=np.int32)
+        valid = sizes == width[owner]
+        valid &= pos > start[owner]
         if not valid.all():
             self._invalid(pos[~valid], sizes[~valid],
                           {i: [topics[k] for k in ks] for i, ks in by_id.items()})
             pos, owner = pos[valid], owner[valid]
-        ts_off = stamp_at[owner]
-        key = owner.astype(np.uint16) if len(topics) < 1 << 16 else owner  # radix-sorted
-        order = np.argsort(key, kind='stable')
-        bounds = np.searchsorted(key[order], np.arange(len(topics) + 1)).tolist()
-        grouped = pos[order] + 5
+        del sizes, valid
+        sort_key = owner.astype(np.uint16) if len(topics) < 1 << 16 else owner  # radix-sorted
+        order = np.argsort(sort_key, kind='stable')
+        bounds = np.searchsorted(sort_key[order], np.arange(len(topics) + 1)).tolist()
+        grouped = pos[order]
+        grouped += 5
+        del order, sort_key
         for k, topic in enumerate(topics):
             topic.offsets = grouped[bounds[k]:bounds[k + 1]]
-        stamped = np.flatnonzero(ts_off >= 0)
-        running = np.zeros(len(pos), dtype=np.uint64)
-        if len(stamped):
-            at = pos[stamped] + 5 + ts_off[stamped]
-            running[stamped] = gather(self._buf, at, 8).view('<u8').ravel()
-            running = np.maximum.accumulate(running)
-            self.last_timestamp = max(self.last_timestamp, int(running[-1]))
+        ts_off = stamp_at[owner]
+        del owner
+        stamped = np.flatnonzero(ts_off >= 0)  # data messages with a uint64 timestamp
+        at = pos[stamped]
+        at += ts_off[stamped]
+        at += 5
+        stamps = gather(self._buf, at, 8).view('<u8').ravel()
+        del at
+        del ts_off
+        if len(stamps):
+            self.last_timestamp = max(self.last_timestamp, int(stamps.max()))
+        if not self._events:
+            return
+        running = np.maximum.accumulate(stamps)  # the largest stamp read so far
         counts = np.searchsorted(pos, [offset for offset, _, _ in self._events]).tolist()
-        for count, (_, key, value) in zip(counts, self._events, strict=True):
-            stamp = max(self.start_timestamp, int(running[count - 1]) if count else 0)
+        seen = np.searchsorted(stamped, counts).tolist()  # stamped messages among them
+        for count, n_stamped, (_, key, value) in zip(counts, seen, self._events, strict=True):
+            stamp = max(self.start_timestamp, int(running[n_stamped - 1]) if n_stamped else 0)
             after = int(pos[count - 1]) + 5 if count else -1
             if key == 'dropout':
                 self.dropouts.append(Dropout(stamp, int(value)))
@@ -278,7 +290,9 @@ class UlogFile:
         header, params = _HEADER.unpack_from, self.initial_parameters
         while pos + 3 <= n:
             size, typ = header(raw, pos)
-            end = min(pos + 3 + size, n)
+            end = pos + 3 + size
+            if end > n:
+                end = n
             if typ in _DATA_SECTION_START:
                 return pos
             payload = raw[pos + 3:end]
@@ -300,10 +314,10 @@ class UlogFile:
         return pos
 
     def _definition(self, typ: int, payload: bytes, pos: int) -> None:
-        if typ == ord('F'):
+        if typ == 70:  # 'F'
             name, fields = parse_format(payload)
             self.formats[name] = fields
-        elif typ == ord('B'):
+        elif typ == 66:  # 'B'
             # (pyulog only prints a warning when it is not the first message)
             offsets = list(struct.unpack_from('<3Q', payload, 16))  # short: corrupt, as pyulog
             while offsets and offsets[-1] == 0:
@@ -322,7 +336,7 @@ class UlogFile:
             type_str, key, value = parse_info(payload)
             self.info[key] = value
             self.info_types[key] = type_str
-        elif typ == ord('M'):
+        elif typ == 77:  # 'M'
             continued = payload[0]
             type_str, key, value = parse_info(payload[1:])
             if key in self.info_multiple:
@@ -341,7 +355,7 @@ class UlogFile:
                 self._events.append((stamp, key, value))  # stamp: the message's offset
             else:
                 self.initial_parameters[key] = value
-        elif typ == ord('Q'):
+        elif typ == 81:  # 'Q'
             bits = payload[0]
             _, key, value = parse_info(payload[1:])
             for bit in range(8):
@@ -408,7 +422,7 @@ class UlogFile:
     def _other(self, pos: int, size: int, typ: int, end: int, read_until: int) -> int:
         """Handle one non-data message; return the offset to continue at."""
         buf = self._buf
-        if typ == ord('D') or (size == 0 and typ != ord('S')):
+        if typ == 68 or (size == 0 and typ != 83):  # 'D' 'S'
             # pyulog stops reading here (struct.error) and loses the rest silently: resync
             self._corrupt(pos, f'message of type {typ} with size {size}')
             return self._resync(pos + 1, read_until)
@@ -423,7 +437,7 @@ class UlogFile:
                 return pos + 3 + found + len(SYNC)
             return end
         payload = self._raw[pos + 3:end]
-        if typ == ord('A'):
+        if typ == 65:  # 'A'
             multi_id, msg_id = payload[0], _U16.unpack_from(payload, 1)[0]
             name = text(payload[3:])
             lay = self._layouts.get(name)
@@ -434,18 +448,18 @@ class UlogFile:
             if old is not None:
                 self._retired.append(old)  # pyulog drops its data but its stamps still count
             self._subs[msg_id] = topic
-        elif typ == ord('L'):
+        elif typ == 76:  # 'L'
             level, stamp = payload[0], _U64.unpack_from(payload, 1)[0]
             self.logged_messages.append(LoggedMessage(level, stamp, text(payload[9:])))
-        elif typ == ord('C'):
+        elif typ == 67:  # 'C'
             level, tag = payload[0], _U16.unpack_from(payload, 1)[0]
             stamp = _U64.unpack_from(payload, 3)[0]
             self.logged_messages_tagged.setdefault(tag, []).append(
                 LoggedMessage(level, stamp, text(payload[11:]), tag))
-        elif typ == ord('O'):
+        elif typ == 79:  # 'O'
             (duration,) = struct.unpack('<H', payload)
             self._events.append((pos, 'dropout', duration))
-        elif typ == ord('S'):
+        elif typ == 83:  # 'S'
             self.sync_count += 1
         else:  # I, M, P, Q
             self._info(typ, payload, pos, in_data=True)

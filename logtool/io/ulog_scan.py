@@ -19,7 +19,7 @@ from typing import Final
 
 import numpy as np
 
-_CHUNK: Final = 8 << 20  # bytes scanned at a time
+_CHUNK: Final = 1 << 20  # bytes scanned at a time (bounds the temporaries)
 _D: Final = 68  # 'D'
 
 
@@ -28,21 +28,24 @@ class DataRuns:
 
     Attributes:
         starts: Header offsets of the candidates, increasing (int64).
-        ends: Offset just past each candidate message (int64).
+        sizes: Their message sizes (int32): a message ends at start + 3 + size.
         breaks: Candidate indices where a chain ends (the next message is not the next
             candidate), increasing; the last candidate always ends one.
         heads: Offset where a chain begins -> (first, last candidate index, offset after it).
     """
 
-    def __init__(self, starts: np.ndarray, ends: np.ndarray) -> None:
+    def __init__(self, starts: np.ndarray, sizes: np.ndarray) -> None:
         self.starts = starts
-        self.ends = ends
-        chained = ends[:-1] == starts[1:]
-        self.breaks = np.flatnonzero(np.append(~chained, True))[:len(starts)]
+        self.sizes = sizes
+        apart = np.diff(starts)
+        apart -= sizes[:-1]
+        self.breaks = np.flatnonzero(np.append(apart != 3, True))[:len(starts)]
+        del apart
         first = np.append(0, self.breaks[:-1] + 1)[:len(starts)]
+        ends = starts[self.breaks] + 3 + sizes[self.breaks]
         self.heads: dict[int, tuple[int, int, int]] = dict(zip(
-            starts[first].tolist(), zip(first.tolist(), self.breaks.tolist(),
-                                        ends[self.breaks].tolist(), strict=True), strict=True))
+            starts[first].tolist(), zip(first.tolist(), self.breaks.tolist(), ends.tolist(),
+                                        strict=True), strict=True))
 
     def chain_at(self, pos: int) -> tuple[int, int, int] | None:
         """(first, last candidate index, offset after the last) of the chain of back-to-back
@@ -54,7 +57,7 @@ class DataRuns:
         if j >= len(self.starts) or self.starts[j] != pos:
             return None
         last = int(self.breaks[self.breaks.searchsorted(j)])
-        return j, last, int(self.ends[last])
+        return j, last, int(self.starts[last]) + 3 + int(self.sizes[last])
 
     def selected(self, chains: list[tuple[int, int, int]]) -> np.ndarray:
         """Header offsets of the candidates in `chains` (as `chain_at` returns them: disjoint,
@@ -81,22 +84,23 @@ def data_runs(arr: np.ndarray, start: int, stop: int, sizes_ok: np.ndarray,
         sizes_ok: bool[65536]: message sizes a data message may have (record sizes + 2).
         obj: The buffer's owner; a mapped file's scanned pages are released.
     """
-    parts_s, parts_e = [], []
+    parts_s, parts_n = [], []
     last = stop - 5  # a data message has at least its 5 header bytes
     for lo in range(start, last + 1, _CHUNK):
         hi = min(lo + _CHUNK, last + 1)
         hits = np.flatnonzero(arr[lo + 2:hi + 2] == _D)
         if len(hits):
             hits += lo
-            size = arr[hits].astype(np.int64) | arr[hits + 1].astype(np.int64) << 8
-            end = hits + 3 + size
-            keep = sizes_ok[size] & (end <= stop)
+            size = arr[hits].astype(np.int32) | arr[hits + 1].astype(np.int32) << 8
+            keep = sizes_ok[size] & (hits + 3 + size <= stop)
             parts_s.append(hits[keep])
-            parts_e.append(end[keep])
+            parts_n.append(size[keep])
         release(obj, lo, _CHUNK)
     if not parts_s:
-        return DataRuns(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64))
-    return DataRuns(np.concatenate(parts_s), np.concatenate(parts_e))
+        return DataRuns(np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int32))
+    starts, sizes = np.concatenate(parts_s), np.concatenate(parts_n)
+    del parts_s[:], parts_n[:]
+    return DataRuns(starts, sizes)
 
 
 def gather(buf: memoryview, starts: np.ndarray, width: int) -> np.ndarray:
