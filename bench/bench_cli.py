@@ -9,9 +9,9 @@ peak RSS [MB] of each process (os.wait4; CPU time is the steadier figure on a bu
 - `logtool --help` vs `python -c pass` (the interpreter alone);
 - `logtool info --json` on a ULog vs pyulog's `ulog_info` on the same file;
 - `logtool info --json` on a DataFlash log vs pymavlink's `mavlogdump.py -q` (every message);
-- the import floor of `info`: a process importing only the libraries it needs (numpy, pandas
-  with the pyarrow it loads, typer with the pydantic its option coercion loads, rich) vs
-  `ulog_info` on the ULog: what `info` costs before it reads a byte.
+- the import floor of `info --json` on a ULog: a process importing only the libraries it needs
+  (numpy and json: the console script runs `info` without Typer, rich or pandas, see
+  logtool/cli/info_core.py) vs `ulog_info` on the ULog: what `info` costs before it reads a byte.
 Warm runs write bytecode once into a private PYTHONPYCACHEPREFIX and reuse it. The cold start
 is `logtool info --json` on the ULog and on the DataFlash log with no bytecode at all
 (PYTHONDONTWRITEBYTECODE, an empty prefix) and an empty NUMBA_CACHE_DIR, as right after an
@@ -37,10 +37,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 SHARED = REPO.parent / 'shared' / 'fixtures' / 'logs'
 BIN = Path(sys.executable).parent
-# What `logtool info` imports before reading a log: the floor of its time and memory.
-FLOOR = ('import numpy, pandas, rich.console, rich.table, typer\n'
-         'try:\n    import typer._adapters  # pydantic, loaded by typer 0.2x to coerce options\n'
-         'except ImportError:\n    pass\n')
+# What `logtool info --json` imports before reading a ULog: the floor of its time and memory.
+FLOOR = 'import json, numpy'
 
 
 # Warm runs: bytecode written once into a private cache and reused (this environment may set
