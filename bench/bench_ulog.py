@@ -1,6 +1,7 @@
 """ULog decoding speed, in process: logtool's decoder and open_log vs pyulog (and px4-ulog).
 
-Usage: python bench/bench_ulog.py [--repeat N] [--px4-ulog BIN] [--json OUT] [FILES...]
+Usage: python bench/bench_ulog.py [--repeat N] [--baseline REV] [--px4-ulog BIN] [--json OUT]
+                                  [FILES...]
 Default files: every .ulg in ../shared/fixtures/logs/ and the bundled sample. Times are CPU
 times of this process (time.process_time: steadier than wall time on a shared machine), after
 one warm-up, as paired runs: each repetition runs the three cases in turn (rotating which goes
@@ -10,6 +11,8 @@ to pyulog. All in this process except px4-ulog:
 - decoder: `logtool.io.ulog_decoder.UlogFile` plus every topic's columns;
 - open_log: `logtool.open_log` plus every topic's times and columns (canonical channels,
   messages and events included);
+- baseline (optional): the decoder of git revision --baseline (its ulog_decoder.py and the
+  ulog_*.py modules beside it, loaded under another name), as `decoder`: before/after pairs;
 - px4-ulog (optional): the Rust crate's `full_parser::read_file`, best of --repeat in its own
   process, from a binary built as below and given with --px4-ulog:
     cargo new px4rs && cd px4rs && cargo add px4-ulog
@@ -27,6 +30,7 @@ import json
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 import warnings
 from collections.abc import Callable
@@ -55,6 +59,25 @@ def paired(fns: list[Callable[[], object]], repeat: int) -> tuple[list[float], l
     return [med(ts) for ts in times], ratios
 
 
+def baseline_decoder(rev: str) -> type:
+    """`UlogFile` of the decoder at git revision `rev`, loaded as package `ulog_baseline`."""
+    listed = subprocess.run(['git', '-C', str(REPO), 'ls-tree', '--name-only', rev,
+                             'logtool/io/'], capture_output=True, text=True, check=True).stdout
+    folder = Path(tempfile.mkdtemp()) / 'ulog_baseline'
+    folder.mkdir()
+    (folder / '__init__.py').write_text('')
+    for path in listed.split():
+        name = Path(path).name
+        if name.startswith('ulog_') and name.endswith('.py'):
+            code = subprocess.run(['git', '-C', str(REPO), 'show', f'{rev}:{path}'],
+                                  capture_output=True, text=True, check=True).stdout
+            (folder / name).write_text(code.replace('logtool.io.ulog_', 'ulog_baseline.ulog_'))
+    sys.path.insert(0, str(folder.parent))
+    from ulog_baseline.ulog_decoder import UlogFile  # type: ignore[import-not-found]
+
+    return UlogFile
+
+
 def px4_ulog_times(binary: Path | None, files: list[Path], repeat: int) -> dict[str, float]:
     """Best times [s] of the Rust px4-ulog full parser per file (empty without a binary)."""
     if binary is None:
@@ -70,6 +93,7 @@ def main() -> None:
     parser.add_argument('files', nargs='*', type=Path)
     parser.add_argument('--repeat', type=int, default=5)
     parser.add_argument('--px4-ulog', type=Path, help='px4-ulog timing binary (see above)')
+    parser.add_argument('--baseline', help='git revision whose decoder to time beside')
     parser.add_argument('--json', type=Path)
     args = parser.parse_args()
     from pyulog import ULog
@@ -79,8 +103,10 @@ def main() -> None:
 
     files = args.files or [*sorted(SHARED.glob('*.ulg')), REPO / 'fixtures' / 'sample.ulg']
     rust = px4_ulog_times(args.px4_ulog, files, args.repeat)
+    old = baseline_decoder(args.baseline) if args.baseline else None
     print(f'{"file":50s} {"MB":>5s} {"pyulog":>7s} {"decoder":>7s} {"x":>5s} {"open_log":>8s} '
-          f'{"x":>5s}' + (f' {"px4-ulog":>8s} {"dec/rs":>6s}' if rust else ''))
+          f'{"x":>5s}' + (f' {"baseline":>8s} {"x":>5s}' if old else '')
+          + (f' {"px4-ulog":>8s} {"dec/rs":>6s}' if rust else ''))
     rows = []
     for path in files:
         data = path.read_bytes()
@@ -89,8 +115,8 @@ def main() -> None:
             with contextlib.redirect_stdout(io.StringIO()):
                 ULog(str(path))
 
-        def decoder(data: bytes = data) -> None:
-            ulog = UlogFile(data)
+        def decoder(data: bytes = data, cls: type = UlogFile) -> None:
+            ulog = cls(data)
             for topic in ulog.topics:
                 ulog.columns(topic)
 
@@ -102,17 +128,30 @@ def main() -> None:
                 log.topics.times(key)
                 log.topics.columns(key)
 
-        (t_ref, t_dec, t_ours), (_, r_dec, r_ours) = paired([ref, decoder, ours], args.repeat)
+        cases = [ref, decoder, ours]
+        if old is not None:
+            cases.append(lambda data=data: decoder(data, old))
+        times, ratios = paired(cases, args.repeat)
+        (t_ref, t_dec, t_ours), (_, r_dec, r_ours) = times[:3], ratios[:3]
         row = {'file': path.name, 'size_mb': len(data) / 1e6, 'pyulog_s': t_ref,
                'decoder_s': t_dec, 'open_log_s': t_ours, 'decoder_ratio': r_dec,
                'open_log_ratio': r_ours}
         line = (f'{path.name[:50]:50s} {len(data) / 1e6:5.2f} {t_ref:7.3f} {t_dec:7.3f} '
                 f'{r_dec:5.2f} {t_ours:8.3f} {r_ours:5.2f}')
+        if old is not None:
+            row |= {'baseline_s': times[3], 'baseline_ratio': ratios[3]}
+            line += f' {times[3]:8.3f} {ratios[3]:5.2f}'
         if path.name in rust:
             row['px4_ulog_s'] = rust[path.name]
             line += f' {rust[path.name]:8.3f} {t_dec / rust[path.name]:6.1f}'
         print(line, flush=True)
         rows.append(row)
+    dec = [r['decoder_ratio'] for r in rows]
+    base = [r['baseline_ratio'] for r in rows if 'baseline_ratio' in r]
+    print(f'decoder / pyulog: median {statistics.median(dec):.2f}x, range {min(dec):.2f}-'
+          f'{max(dec):.2f}x; <= 0.5x on {sum(r <= 0.5 for r in dec)} of {len(dec)}'
+          + (f' (baseline {args.baseline}: median {statistics.median(base):.2f}x, range '
+             f'{min(base):.2f}-{max(base):.2f}x)' if base else ''))
     ratios = [r['open_log_ratio'] for r in rows]
     print(f'open_log / pyulog: median {statistics.median(ratios):.2f}x, range '
           f'{min(ratios):.2f}-{max(ratios):.2f}x; <= 0.5x on {sum(r <= 0.5 for r in ratios)} of '
