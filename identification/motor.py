@@ -373,6 +373,12 @@ def fit_motor(sig: FlightSignals, use: np.ndarray) -> MotorFit:
     oe_ok = not (snapshots and r_mot < MIN_MAP_RATE_HZ)
     integral = _integral_map(sig, use, d)
     spread = float(np.std(smp.sigma[use]))
+    if integral is not None:
+        # the output-error covariance assumes white residuals at the RPM samples; it holds
+        # neither the command sampling nor the thrust-curve trade-off that the window fit
+        # measures: the two fits' difference is a measured part of what it misses
+        se[:2] = np.hypot(se[:2], np.abs(np.array([C_r, w_b]) -
+                                         np.array([integral.C_r, integral.w_b])))
     if integral is not None and (not oe_ok or _rel_var(integral.C_r, integral.w_b, integral.se)
                                  < _rel_var(C_r, w_b, se)):
         return _integral_result(integral, est_t, d, resolution, segs, spread, r_mot, oe_ok,

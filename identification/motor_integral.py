@@ -118,6 +118,7 @@ class _Rows:
     y: np.ndarray        # (m, N) phi-weighted mean rotor speed [rad/s]
     d: np.ndarray        # (m, N) phi'-weighted speed integral / int phi [rad/s^2]
     x: np.ndarray        # (nf, m, N) phi-weighted mean thrust-curve shape of the command
+    xd: np.ndarray       # (nf, m, N) phi'-weighted command shape integral / int phi [1/s]
     block: np.ndarray    # (m,)
     weight: np.ndarray   # (m, N) 1 / (sampling variance of the window's command mean + floor)
 
@@ -141,7 +142,10 @@ def _rows(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.ndarra
     # a snapshot is the command the loop held for hold_s from its time stamp: its centre
     shift = delay + (0.0 if held else 0.5 * hold_s)
     wc = _weights(t_cmd, starts, width, shift=shift, held=held)
-    x = np.stack([wc @ _shape(sigma, float(f)) for f in fvals])
+    wd = _weights(t_cmd, starts, width, shift=shift, derivative=True)
+    shapes = [_shape(sigma, float(f)) for f in fvals]
+    x = np.stack([wc @ h for h in shapes])
+    xd = np.stack([wd @ h for h in shapes])
     block = np.floor((starts - starts[0]) / BLOCK_S).astype(int)
     if held:
         weight = np.ones_like(y)
@@ -149,23 +153,27 @@ def _rows(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.ndarra
         var = _sampling_variance(wc, sigma)
         weight = 1.0 / (var + max(float(np.median(var)), 1e-12))
         weight /= weight.mean()
-    return _Rows(y, d, x, block, weight)
+    return _Rows(y, d, x, xd, block, weight)
+
+
+NS = 21   # per-window sums: X'X (16), X'v (4), v'v (1)
 
 
 def _sums(rows: _Rows, reverse: bool) -> np.ndarray:
-    """Per window the cross-product sums the estimator needs, per f: (nf, m, 13).
+    """Per window the weighted cross-product sums the estimator needs, per f: (nf, m, NS).
 
-    Forward: regressors X = (x, 1, d), regressand y. Reverse: X = (y, 1, d), regressand x.
-    Layout: X'X (9), X'v (3), v'v (1) with v the regressand.
+    Forward: regressors X = (x, 1, d, xd), regressand y. Reverse: X = (y, 1, d, xd),
+    regressand x. xd carries a residual command-to-speed delay delta to first order:
+    <h(. - d - delta)> = <h(. - d)> + delta <h>' .
     """
     y, d = rows.y, rows.d
     nf = rows.x.shape[0]
-    out = np.empty((nf, y.shape[0], 13))
+    out = np.empty((nf, y.shape[0], NS))
     one = np.ones_like(y)
+    g = rows.weight
     for j in range(nf):
-        x = rows.x[j]
-        cols, v = ((y, one, d), x) if reverse else ((x, one, d), y)
-        g = rows.weight
+        x, xd = rows.x[j], rows.xd[j]
+        cols, v = ((y, one, d, xd), x) if reverse else ((x, one, d, xd), y)
         xx = [np.sum(g * p * q, axis=1) for p in cols for q in cols]
         xv = [np.sum(g * p * v, axis=1) for p in cols]
         out[j] = np.column_stack([*xx, *xv, np.sum(g * v * v, axis=1)])
@@ -173,16 +181,17 @@ def _sums(rows: _Rows, reverse: bool) -> np.ndarray:
 
 
 def _solve(s: np.ndarray, reverse: bool) -> tuple[np.ndarray, np.ndarray]:
-    """(theta = (C_r, w_b, lag) (..., nf, 3), residual sum of squares in rad/s (..., nf))."""
-    xx = s[..., 0:9].reshape(*s.shape[:-1], 3, 3)
-    xv = s[..., 9:12]
+    """(theta = (C_r, w_b, lag, delta) (..., nf, 4), residual sum of squares in (rad/s)^2
+    (..., nf)) from summed cross products."""
+    xx = s[..., 0:16].reshape(*s.shape[:-1], 4, 4)
+    xv = s[..., 16:20]
     beta = np.linalg.solve(xx, xv[..., None])[..., 0]
-    sse = s[..., 12] - np.einsum('...i,...i', beta, xv)
-    if not reverse:
-        return beta, sse
-    # x = (y - w_b - lag d) / C_r: beta = (1/C_r, -w_b/C_r, -lag/C_r)
+    sse = s[..., 20] - np.einsum('...i,...i', beta, xv)
+    if not reverse:   # y = C_r x + w_b + lag d + C_r delta xd
+        return np.concatenate([beta[..., :3], beta[..., 3:] / beta[..., :1]], axis=-1), sse
+    # x = (y - w_b - lag d) / C_r - delta xd
     c_r = 1.0 / beta[..., 0]
-    theta = np.stack([c_r, -beta[..., 1] * c_r, -beta[..., 2] * c_r], axis=-1)
+    theta = np.stack([c_r, -beta[..., 1] * c_r, -beta[..., 2] * c_r, -beta[..., 3]], axis=-1)
     return theta, sse * c_r * c_r
 
 
@@ -220,18 +229,18 @@ def _estimate(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.nd
     """
     rows = _rows(t_rpm, w, starts, t_cmd, sigma, delay, held, hold_s)
     for it in range(2):
-        s = _sums(rows, reverse)                          # (nf, m, 13)
+        s = _sums(rows, reverse)                          # (nf, m, NS)
         est = _profile(*_solve(s.sum(axis=1), reverse))
         at = _rows(t_rpm, w, starts, t_cmd, sigma, delay, held, hold_s, np.array([est[2]]))
-        at = _Rows(at.y, at.d, at.x, at.block, rows.weight)
+        at = _Rows(at.y, at.d, at.x, at.xd, at.block, rows.weight)
         theta = _solve(_sums(at, reverse).sum(axis=1), reverse)[0][0]
         if it == 1:
             break
-        res = at.y - (theta[0] * at.x[0] + theta[1] + theta[2] * at.d)
+        res = at.y - (theta[0] * (at.x[0] + theta[3] * at.xd[0]) + theta[1] + theta[2] * at.d)
         scale = 1.4826 * float(np.median(np.abs(res - np.median(res))))
         huber = np.minimum(1.0, HUBER_K * scale / np.maximum(np.abs(res), 1e-12))
-        rows = _Rows(rows.y, rows.d, rows.x, rows.block, rows.weight * huber)
-    return np.r_[theta[:2], est[2], theta[2]], at, s
+        rows = _Rows(rows.y, rows.d, rows.x, rows.xd, rows.block, rows.weight * huber)
+    return np.r_[theta[:2], est[2], theta[2], theta[3]], at, s
 
 
 def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.ndarray,
@@ -268,10 +277,10 @@ def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.nda
                                             hold_s, reverse)[0] for k in (0, 1)]
     except np.linalg.LinAlgError:
         return None
-    sampling = np.abs(halves[0] - halves[1]) / 2 if halves else np.zeros(4)
+    sampling = np.abs(halves[0] - halves[1])[:4] / 2 if halves else np.zeros(4)
     blocks = np.unique(rows.block, return_inverse=True)[1]
     nb = int(blocks.max()) + 1
-    per_block = np.zeros((s.shape[0], nb, 13))
+    per_block = np.zeros((s.shape[0], nb, NS))
     np.add.at(per_block, (slice(None), blocks), s)
     rng = np.random.default_rng(seed)
     counts = rng.multinomial(nb, np.full(nb, 1.0 / nb), size=N_BOOT).astype(float)
@@ -282,7 +291,7 @@ def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.nda
         reps = np.full((N_BOOT, 4), np.nan)
     se = np.hypot(np.nanstd(reps, axis=0, ddof=1), sampling)
     xa = rows.x[0]
-    res = rows.y - (est[0] * xa + est[1] + est[3] * rows.d)
+    res = rows.y - (est[0] * (xa + est[4] * rows.xd[0]) + est[1] + est[3] * rows.d)
     lo, hi = np.percentile(xa, [5, 95])
     return IntegralFit(float(est[0]), float(est[1]), float(est[2]), float(est[3]), se,
                        int(rows.y.size), float(np.sqrt(np.mean(res * res))),
