@@ -136,6 +136,7 @@ class UlogFile:
         self._layouts: dict[str, Layout] = {}
         self._has_sync = True
         self._cache: dict[str, dict[str, np.ndarray]] = {}
+        self._stamps: dict[int, np.ndarray] = {}  # id(topic) -> its uint64 timestamps
         pos = self._read_definitions(HEADER_SIZE)
         if self.incompat_flags[0] & 1 and self.appended_offsets:
             for offset in self.appended_offsets:  # as pyulog: read up to each, then jump there
@@ -173,14 +174,14 @@ class UlogFile:
     def timestamps(self, topic: TopicIndex) -> np.ndarray | None:
         """Return the uint64 'timestamp' field [us] of every record, or None without one.
 
-        Only those 8 bytes per record are gathered unless the topic is already decoded.
+        Gathered for every topic at once when the file is indexed (8 bytes per record).
         """
         off = topic.layout.timestamp_offset
         if off < 0:
             return None
-        cols = self._cache.get(topic.key)
-        if cols is not None:
-            return cols['timestamp']
+        stamps = self._stamps.get(id(topic))  # gathered for all topics at once
+        if stamps is not None:
+            return stamps
         return gather(self._buf, topic.offsets + off, 8).view('<u8').ravel()
 
     # -- walk ----------------------------------------------------------------------------------
@@ -229,22 +230,32 @@ class UlogFile:
         grouped = pos[order]
         grouped += 5
         del order, sort_key
-        for k, topic in enumerate(topics):
-            topic.offsets = grouped[bounds[k]:bounds[k + 1]]
-        ts_off = stamp_at[owner]
-        del owner
-        stamped = np.flatnonzero(ts_off >= 0)  # data messages with a uint64 timestamp
-        at = pos[stamped]
-        at += ts_off[stamped]
-        at += 5
+        # every topic's timestamps in one gather (its 8 bytes at the offset in its layout)
+        per_topic = np.diff(bounds)
+        stamp_of = np.repeat(stamp_at[:-1], per_topic)
+        has = stamp_of >= 0
+        at = grouped[has]
+        at += stamp_of[has]
+        del stamp_of, has
         stamps = gather(self._buf, at, 8).view('<u8').ravel()
         del at
-        del ts_off
+        ends = np.cumsum(np.where(stamp_at[:-1] >= 0, per_topic, 0)).tolist()
+        for k, topic in enumerate(topics):
+            topic.offsets = grouped[bounds[k]:bounds[k + 1]]
+            if stamp_at[k] >= 0:
+                self._stamps[id(topic)] = stamps[ends[k] - per_topic[k]:ends[k]]
         if len(stamps):
             self.last_timestamp = max(self.last_timestamp, int(stamps.max()))
         if not self._events:
             return
-        running = np.maximum.accumulate(stamps)  # the largest stamp read so far
+        ts_off = stamp_at[owner]
+        del owner
+        stamped = np.flatnonzero(ts_off >= 0)  # data messages with a uint64 timestamp, in order
+        at = pos[stamped]
+        at += ts_off[stamped]
+        at += 5
+        running = np.maximum.accumulate(gather(self._buf, at, 8).view('<u8').ravel())
+        del at, ts_off
         counts = np.searchsorted(pos, [offset for offset, _, _ in self._events]).tolist()
         seen = np.searchsorted(stamped, counts).tolist()  # stamped messages among them
         for count, n_stamped, (_, key, value) in zip(counts, seen, self._events, strict=True):
