@@ -259,9 +259,9 @@ def _draw_axes(a: Axes, box, xlim, ylim, yt, labelled: bool, cid: str) -> str:
     grid = [f'M{_num(v)} 0V{_num(h)}' for v in px(xt)]
     grid += [f'M0 {_num(v)}H{_num(w)}' for v in py(10.0 ** yt[0] if a.ylog else yt[0])]
     out.append(f'<path d="{"".join(grid)}" fill="none" {GRID}/>')
-    dots = [ln for ln in a.lines if ln.dots]
+    dots = [ln for ln in a.lines if ln.dots and (np.isfinite(ln.x) & np.isfinite(ln.y)).any()]
     if dots:
-        k = DOTS_PX_PER_PT
+        k = DOTS_PX_PER_PT     # one image for all dot series, at the first one's size
         png = scatter_png([(px(d.x) * k, py(d.y) * k, _rgb(d.color), d.alpha) for d in dots],
                           math.ceil(w * k), math.ceil(h * k), dots[0].dots / 2 * k)
         out.append(f'<image width="{_num(math.ceil(w * k) / k)}" '

@@ -8,6 +8,7 @@ import re
 import struct
 import subprocess
 import sys
+import warnings
 import xml.etree.ElementTree as ET
 import zlib
 
@@ -170,6 +171,37 @@ def test_scatter_png_alpha_accumulates() -> None:
     assert a[10, 10].tolist() == [255, 0, 0, 102]          # 0.4 coverage at the centre
     assert b[10, 10, 3] == round(255 * (1 - 0.6 ** 2))     # two dots: 1 - (1 - a)^2
     assert a[0, 0, 3] == 0
+
+
+DEGENERATE = {
+    'empty': lambda a: None,
+    'all NaN': lambda a: a.plot([np.nan, np.nan], [np.nan, np.nan], label='x'),
+    'one point': lambda a: a.plot([1.0], [2.0], label='x'),
+    'log of zeros': lambda a: a.semilogy([0, 1, 2], [0.0, 0.0, 0.0]),
+    'constant': lambda a: a.plot([0, 1, 2], [5.0, 5.0, 5.0]),
+    'infinite': lambda a: a.plot([0, 1, 2], [1.0, np.inf, 2.0]),
+    'no dots': lambda a: a.plot([], [], '.', ms=2),
+    'NaN image': lambda a: a.imshow(np.full((3, 4), np.nan), extent=(0, 1, 0, 1)),
+}
+
+
+@pytest.mark.parametrize('case', DEGENERATE)
+def test_degenerate_data_still_renders(case: str) -> None:
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')
+        with figure() as (fig, ax):
+            DEGENERATE[case](ax[0])
+            ax[0].set_xlabel('time [s]')
+            ax[0].legend()
+            root = ET.fromstring(to_svg(fig))
+    assert 'time [s]' in _texts(root)
+
+
+def test_large_values_get_a_power_of_ten() -> None:
+    with figure() as (fig, ax):
+        ax[0].plot([0, 1], [1e7, 3e7])
+        texts = _texts(ET.fromstring(to_svg(fig)))
+    assert '×10⁷' in texts and '2.00' in texts
 
 
 @pytest.mark.parametrize('module', ['reports.figures', 'reports.sections.noise'])
