@@ -2,7 +2,8 @@
 spans, rules, bars, raster dots and images, nice ticks, grid, legends and labels, written as one
 self-contained <svg> (images inline as PNG data). The Axes methods take the names and keywords
 of matplotlib's, for the subset the report uses, and draw in the look of the report's former
-matplotlib style; it is ~100x faster than matplotlib's SVG backend and imports nothing heavy.
+matplotlib style; on the report's figures it is ~20x faster than matplotlib's SVG backend, and
+it imports nothing but numpy.
 
 Units: the SVG's user unit is the point (1/72 in); data paths are written as integer moves of
 1/RES pt. Text is SVG text in the viewer's sans-serif font; its width is estimated for layout.
@@ -12,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from html import escape
 
@@ -28,6 +30,8 @@ DOTS_PX_PER_PT = 1.5     # resolution of the raster dots image [px/pt]
 GRID = 'stroke="#b0b0b0" stroke-opacity="0.3" stroke-width="0.8"'
 NAMED = {'k': '#000000', 'black': '#000000', 'white': '#ffffff'}
 DASHES = {'-': None, '--': (3.7, 1.6), ':': (1.0, 1.65), '-.': (6.4, 1.6, 1.0, 1.6)}
+Box = tuple[float, float, float, float]   # axes left, top, width, height [pt]
+Limits = tuple[float, float]              # (log10 of the) axis limits
 
 
 @dataclass
@@ -215,7 +219,7 @@ class Figure:
                 f'<rect width="100%" height="100%" fill="#fff"/>{body}</g></svg>')
 
 
-def _yticks(a: Axes, lim: tuple[float, float], nbins: int):
+def _yticks(a: Axes, lim: Limits, nbins: int) -> tuple:
     """(major positions, minor positions, labels, offset text) of a's y axis."""
     if not a.yticks:
         return np.array([]), np.array([]), [], ''
@@ -227,7 +231,9 @@ def _yticks(a: Axes, lim: tuple[float, float], nbins: int):
     return ticks, np.array([]), labels, offset
 
 
-def _draw_axes(a: Axes, box, xlim, ylim, yt, labelled: bool, cid: str) -> str:
+def _draw_axes(a: Axes, box: Box, xlim: Limits, ylim: Limits, yt: tuple, labelled: bool,
+               cid: str) -> str:
+    """SVG of one axes: its data (clipped to the axes, id cid) and then its frame."""
     x0, y0, w, h = box
     sx = w / (xlim[1] - xlim[0])
     sy = h / (ylim[1] - ylim[0])
@@ -282,7 +288,8 @@ def _draw_axes(a: Axes, box, xlim, ylim, yt, labelled: bool, cid: str) -> str:
     return ''.join(out)
 
 
-def _frame(a: Axes, box, xlim, xt, xstep, yt, labelled: bool, px, py) -> str:
+def _frame(a: Axes, box: Box, xlim: Limits, xt: np.ndarray, xstep: float, yt: tuple,
+           labelled: bool, px: Callable, py: Callable) -> str:
     """Spines, ticks, tick labels, axis labels, legend and notes of one axes."""
     x0, y0, w, h = box
     yb = y0 + h
@@ -297,9 +304,12 @@ def _frame(a: Axes, box, xlim, xt, xstep, yt, labelled: bool, px, py) -> str:
     out.append(f'<path d="{"".join(ticks)}" stroke="#000" stroke-width="0.8"/>')
     ty = yb + TICK_LEN + PAD + 0.8 * TICK_FS
     if labelled:
-        xl, _ = tick_labels(xt, xstep)
+        xl, x_offset = tick_labels(xt, xstep)
         out += [f'<text x="{_num(x0 + v)}" y="{_num(ty)}" text-anchor="middle">{s}</text>'
                 for v, s in zip(px(xt), xl, strict=True)]
+        if x_offset:
+            out.append(f'<text x="{_num(x0 + w)}" y="{_num(ty + 1.1 * TICK_FS)}" '
+                       f'text-anchor="end">{x_offset}</text>')
         if a.xlabel:
             out.append(f'<text x="{_num(x0 + w / 2)}" y="{_num(ty + PAD + 1.1 * LABEL_FS)}" '
                        f'font-size="{LABEL_FS:g}" text-anchor="middle">{escape(a.xlabel)}</text>')
@@ -322,7 +332,7 @@ def _frame(a: Axes, box, xlim, xt, xstep, yt, labelled: bool, px, py) -> str:
     return ''.join(out)
 
 
-def _legend(a: Axes, box=None) -> tuple[str, float]:
+def _legend(a: Axes, box: Box | None = None) -> tuple[str, float]:
     """(SVG of a's legend placed in box, its width [pt]): each label once, columns filled
     top to bottom (matplotlib's layout: 2 em handles, 2 em between columns)."""
     loc, ncol = a.legend_at or ('upper right', 1)
