@@ -26,30 +26,23 @@ from typing import Final, NamedTuple
 
 import numpy as np
 
-from logtool.io.ulog_format import (
-    TYPES,
-    FormatError,
-    Layout,
-    layout,
-    parse_format,
-    parse_info,
-    record_sizes,
-    text,
+from logtool.io.ulog_definitions import (
+    HEADER,
+    MAX_PLAUSIBLE,
+    Definitions,
+    UnknownIncompatibleFlagError,
 )
+from logtool.io.ulog_format import FormatError, Layout, layout, record_sizes, text
 from logtool.io.ulog_scan import DataRuns, data_runs, find, gather
 
 MAGIC: Final = b'ULog\x01\x12\x35'
 SYNC: Final = b'\x2f\x73\x13\x20\x25\x0c\xbb\x12'
 HEADER_SIZE: Final = 16
-MAX_PLAUSIBLE: Final = 10000  # pyulog: an unknown message larger than this is corruption
 _U16: Final = struct.Struct('<H')
-_HEADER: Final = struct.Struct('<HB')  # message size, type
 _U64: Final = struct.Struct('<Q')
-_DEFINITION_TYPES: Final = frozenset(b'IMFPQB')
-_DATA_SECTION_START: Final = frozenset(b'ALC')
 _KNOWN: Final = frozenset(b'ALCOSIMPQ')  # handled in the data section (R, F, B are not)
-_PARAM_TYPES: Final = {name: struct.Struct('<' + code).unpack  # PX4 parameters: int32, float
-                       for name, (code, _, _) in TYPES.items() if name in ('int32_t', 'float')}
+__all__ = ['MAGIC', 'Dropout', 'LoggedMessage', 'TopicIndex', 'UlogFile',
+           'UnknownIncompatibleFlagError']
 
 
 class LoggedMessage(NamedTuple):
@@ -85,7 +78,7 @@ class TopicIndex:
         return self.name if self.multi_id == 0 else f'{self.name}.{self.multi_id}'
 
 
-class UlogFile:
+class UlogFile(Definitions):
     """A decoded ULog file (the attributes mirror pyulog's ULog where they exist)."""
 
     def __init__(self, data: bytes | bytearray | memoryview) -> None:
@@ -295,84 +288,6 @@ class UlogFile:
         if len(self.corruption) < 1000:
             self.corruption.append((offset, what))
 
-    def _read_definitions(self, pos: int) -> int:
-        """Parse the definitions section; return the offset of the first data-section message."""
-        raw, n = self._raw, len(self._buf)
-        header, params = _HEADER.unpack_from, self.initial_parameters
-        while pos + 3 <= n:
-            size, typ = header(raw, pos)
-            end = pos + 3 + size
-            if end > n:
-                end = n
-            if typ in _DATA_SECTION_START:
-                return pos
-            payload = raw[pos + 3:end]
-            try:
-                if typ == 80:  # 'P' (hundreds): the common numeric case inline, as in _info
-                    key_len = payload[0]
-                    parts = payload[1:1 + key_len].decode('utf-8', 'ignore').split(' ')
-                    unpack = _PARAM_TYPES.get(parts[0])
-                    params[parts[1]] = (unpack(payload[1 + key_len:])[0] if unpack
-                                        else parse_info(payload)[2])
-                elif typ in _DEFINITION_TYPES:
-                    self._definition(typ, payload, pos)
-                elif typ == 0 or size == 0 or size > MAX_PLAUSIBLE:
-                    self._corrupt(pos, 'corrupt message header in the definitions')
-                    end = pos + 1  # advance one byte and try again (as pyulog)
-            except (IndexError, ValueError, KeyError, OverflowError, struct.error):
-                self._corrupt(pos, 'undecodable definition message')
-            pos = end
-        return pos
-
-    def _definition(self, typ: int, payload: bytes, pos: int) -> None:
-        if typ == 70:  # 'F'
-            name, fields = parse_format(payload)
-            self.formats[name] = fields
-        elif typ == 66:  # 'B'
-            # (pyulog only prints a warning when it is not the first message)
-            offsets = list(struct.unpack_from('<3Q', payload, 16))  # short: corrupt, as pyulog
-            while offsets and offsets[-1] == 0:
-                offsets.pop()
-            self.compat_flags = list(payload[0:8])
-            self.incompat_flags = list(payload[8:16])
-            self.appended_offsets = offsets
-            if self.incompat_flags[0] & ~1 or any(self.incompat_flags[1:]):
-                msg = 'unknown incompatible flag set: the log cannot be parsed'
-                raise UnknownIncompatibleFlagError(msg)
-        else:
-            self._info(typ, payload, self.start_timestamp, in_data=False)
-
-    def _info(self, typ: int, payload: bytes, stamp: int, *, in_data: bool) -> None:
-        if typ == 73:  # 'I'
-            type_str, key, value = parse_info(payload)
-            self.info[key] = value
-            self.info_types[key] = type_str
-        elif typ == 77:  # 'M'
-            continued = payload[0]
-            type_str, key, value = parse_info(payload[1:])
-            if key in self.info_multiple:
-                if continued:
-                    self.info_multiple[key][-1].append(value)
-                else:
-                    self.info_multiple[key].append([value])
-            else:
-                self.info_multiple[key] = [[value]]
-        elif typ == 80:  # 'P' (hundreds per log): the common numeric case inline
-            key_len = payload[0]
-            parts = payload[1:1 + key_len].decode('utf-8', 'ignore').split(' ')
-            key, unpack = parts[1], _PARAM_TYPES.get(parts[0])  # IndexError: corrupt
-            value = unpack(payload[1 + key_len:])[0] if unpack else parse_info(payload)[2]
-            if in_data:
-                self._events.append((stamp, key, value))  # stamp: the message's offset
-            else:
-                self.initial_parameters[key] = value
-        elif typ == 81:  # 'Q'
-            bits = payload[0]
-            _, key, value = parse_info(payload[1:])
-            for bit in range(8):
-                if bits >> bit & 1:
-                    self.default_parameters.setdefault(bit, {})[key] = value
-
     def _read_data(self, pos: int, *, read_until: int) -> int:
         """Walk the data section from `pos` to the end or `read_until`; return where it stopped.
 
@@ -406,7 +321,7 @@ class UlogFile:
 
     def _step(self, pos: int, stop: int, read_until: int) -> int:
         """Handle the message at `pos` the slow way; return the next offset, or -1 to stop."""
-        size, typ = _HEADER.unpack_from(self._raw, pos)
+        size, typ = HEADER.unpack_from(self._raw, pos)
         end = pos + 3 + size
         if end > stop:
             return -1
@@ -494,7 +409,3 @@ class UlogFile:
                 self._corrupt(pos, f'{nxt - pos} zero bytes skipped')
             return nxt
         return pos
-
-
-class UnknownIncompatibleFlagError(Exception):
-    """The log sets an incompatible flag this decoder does not know."""
