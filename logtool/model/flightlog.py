@@ -200,7 +200,7 @@ FlightLog.messages = property(  # type: ignore[assignment,method-assign]
 
 
 def _check_frame(name: str, frame: pd.DataFrame) -> None:
-    import pandas as pd  # a frame given: pandas is loaded already
+    import pandas as pd  # only what a caller gave as a frame is checked
 
     if not isinstance(frame, pd.DataFrame):
         msg = f'{name}: expected a DataFrame, got {type(frame).__name__}'
