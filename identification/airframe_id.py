@@ -102,7 +102,7 @@ def least_squares_estimates(sig: FlightSignals, m: Masks, frame: Airframe,
     spin = np.array([float(r.spin) for r in frame.rotors])
     axis_z = _spin_axis_z(frame)
     base = m.in_air & m.rpm
-    motor = fit_motor(sig, base)
+    motor = fit_motor(sig, base, m.unsaturated)
     out.update(C_r=motor.C_r, w_b=motor.w_b, T_m=motor.T_m)
     use = base  # measured rotor speeds stay valid when a command saturates
     c_T, hover_check = fit_thrust(sig, use, frame.mass, axis_z)

@@ -309,12 +309,15 @@ def _material_curve(smp: _Samples, T_m: float, d: float, f: float) -> tuple[floa
     return 1.0, np.abs(th_f - th_1)
 
 
-def fit_motor(sig: FlightSignals, use: np.ndarray) -> MotorFit:
+def fit_motor(sig: FlightSignals, use: np.ndarray,
+              unsaturated: np.ndarray | None = None) -> MotorFit:
     """Fit C_r, w_b, T_m and the thrust curve on the samples `use` (in air, RPM present).
 
     Args:
         sig: Signals with `sigma` and `omega`.
         use: Boolean mask of usable samples.
+        unsaturated: Samples with every command inside the autopilot's output range (the
+            window-integral map uses only those: at a limit the log and the motor part).
     """
     if sig.sigma is None or sig.omega is None:
         why = 'the log has no rotor-speed (RPM) telemetry' if sig.omega is None else \
@@ -371,7 +374,7 @@ def fit_motor(sig: FlightSignals, use: np.ndarray) -> MotorFit:
                                 f'~{0.5 * resolution * 1e3:.0f} ms'))
     snapshots = 'motor' in sig.raw and not commands_complete(sig.raw['motor'], sig)
     oe_ok = not (snapshots and r_mot < MIN_MAP_RATE_HZ)
-    integral = _integral_map(sig, use, d)
+    integral = _integral_map(sig, use if unsaturated is None else use & unsaturated, d)
     spread = float(np.std(smp.sigma[use]))
     if integral is not None:
         # the output-error covariance assumes white residuals at the RPM samples; it holds

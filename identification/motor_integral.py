@@ -25,7 +25,7 @@ window-to-window scatter and the f-w_b trade-off are in them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy import sparse
@@ -35,7 +35,7 @@ BLOCK_S = 2.0            # s per bootstrap block
 N_BOOT = 200
 # thrust-curve factors profiled: PX4 THR_MDL_FAC's range; beyond 1 the shape has a dead band
 # below s = (f - 1) / f, which lets a deep descent's low commands fake a second minimum
-F_GRID = np.round(np.arange(0.0, 1.001, 0.05), 3)
+F_GRID = np.round(np.arange(0.0, 1.001, 0.1), 3)
 MIN_WINDOWS = 20
 
 
@@ -64,7 +64,13 @@ class IntegralFit:
 
 
 def _shape(sigma: np.ndarray, f: float) -> np.ndarray:
-    return np.sqrt(np.maximum(f * sigma * sigma + (1.0 - f) * sigma, 0.0))
+    """sqrt(f s^2 + (1 - f) s) = sqrt(s + f (s^2 - s)), clipped at 0 (motor.thrust_curve)."""
+    out = sigma * sigma
+    out -= sigma
+    out *= f
+    out += sigma
+    np.maximum(out, 0.0, out=out)
+    return np.sqrt(out, out=out)
 
 
 def _hann_integral(u: np.ndarray) -> np.ndarray:
@@ -113,7 +119,8 @@ def window_starts(t_rpm: np.ndarray, ok: np.ndarray, width: float | None = None)
 
 @dataclass(frozen=True)
 class _Rows:
-    """Per window (and rotor) regression rows: y, x per f, d, block."""
+    """Per window (and rotor) regression rows: y, d, x and xd per f, block, weight; with the
+    command weights, so the rows at another f cost two sparse products (`at`)."""
 
     y: np.ndarray        # (m, N) phi-weighted mean rotor speed [rad/s]
     d: np.ndarray        # (m, N) phi'-weighted speed integral / int phi [rad/s^2]
@@ -121,6 +128,16 @@ class _Rows:
     xd: np.ndarray       # (nf, m, N) phi'-weighted command shape integral / int phi [1/s]
     block: np.ndarray    # (m,)
     weight: np.ndarray   # (m, N) 1 / (sampling variance of the window's command mean + floor)
+    wc: sparse.csr_matrix    # command weights (windows x used command samples)
+    wd: sparse.csr_matrix    # their time-derivative weights
+    sigma: np.ndarray        # the used command samples
+
+    def at(self, fvals: np.ndarray, weight: np.ndarray | None = None) -> _Rows:
+        """The rows at thrust-curve factors fvals (and optionally other window weights)."""
+        shapes = [_shape(self.sigma, float(f)) for f in fvals]
+        return replace(self, x=np.stack([self.wc @ h for h in shapes]),
+                       xd=np.stack([self.wd @ h for h in shapes]),
+                       weight=self.weight if weight is None else weight)
 
 
 def _sampling_variance(wc: sparse.csr_matrix, sigma: np.ndarray) -> np.ndarray:
@@ -134,18 +151,18 @@ def _sampling_variance(wc: sparse.csr_matrix, sigma: np.ndarray) -> np.ndarray:
 
 
 def _rows(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.ndarray,
-          sigma: np.ndarray, delay: float, held: bool, hold_s: float,
-          fvals: np.ndarray = F_GRID) -> _Rows:
+          sigma: np.ndarray, delay: float, held: bool, hold_s: float) -> _Rows:
+    """Rows on F_GRID (commands outside every window are dropped first)."""
     width = WINDOW_S
     y = _weights(t_rpm, starts, width) @ w
     d = _weights(t_rpm, starts, width, derivative=True) @ w
     # a snapshot is the command the loop held for hold_s from its time stamp: its centre
     shift = delay + (0.0 if held else 0.5 * hold_s)
+    i0 = max(int(np.searchsorted(t_cmd + shift, starts[0])) - 2, 0)
+    i1 = int(np.searchsorted(t_cmd + shift, starts[-1] + width)) + 2
+    t_cmd, sigma = t_cmd[i0:i1], sigma[i0:i1]
     wc = _weights(t_cmd, starts, width, shift=shift, held=held)
     wd = _weights(t_cmd, starts, width, shift=shift, derivative=True)
-    shapes = [_shape(sigma, float(f)) for f in fvals]
-    x = np.stack([wc @ h for h in shapes])
-    xd = np.stack([wd @ h for h in shapes])
     block = np.floor((starts - starts[0]) / BLOCK_S).astype(int)
     if held:
         weight = np.ones_like(y)
@@ -153,7 +170,8 @@ def _rows(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.ndarra
         var = _sampling_variance(wc, sigma)
         weight = 1.0 / (var + max(float(np.median(var)), 1e-12))
         weight /= weight.mean()
-    return _Rows(y, d, x, xd, block, weight)
+    empty = np.zeros((0, *y.shape))
+    return _Rows(y, d, empty, empty, block, weight, wc, wd, sigma).at(F_GRID)
 
 
 NS = 21   # per-window sums: X'X (16), X'v (4), v'v (1)
@@ -195,10 +213,10 @@ def _solve(s: np.ndarray, reverse: bool) -> tuple[np.ndarray, np.ndarray]:
     return theta, sse * c_r * c_r
 
 
-def _profile(theta: np.ndarray, sse: np.ndarray) -> np.ndarray:
-    """(C_r, w_b, f, lag) at the f minimising the residual (parabola through the grid minimum),
-    per leading index: theta (..., nf, 3), sse (..., nf) -> (..., 4)."""
-    k = np.clip(np.argmin(sse, axis=-1), 1, len(F_GRID) - 2)
+def _profile(theta: np.ndarray, sse: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """(C_r, w_b, f, lag) at the f minimising the residual (parabola through the minimum of the
+    uniform grid), per leading index: theta (..., nf, 4), sse (..., nf) -> (..., 4)."""
+    k = np.clip(np.argmin(sse, axis=-1), 1, len(grid) - 2)
     idx = np.indices(k.shape)
     s0 = sse[(*idx, k - 1)]
     s1 = sse[(*idx, k)]
@@ -206,8 +224,7 @@ def _profile(theta: np.ndarray, sse: np.ndarray) -> np.ndarray:
     den = s0 - 2 * s1 + s2
     off = np.where(den > 0, 0.5 * (s0 - s2) / np.where(den > 0, den, 1.0), 0.0)
     off = np.clip(off, -1.0, 1.0)
-    step = F_GRID[1] - F_GRID[0]
-    f = F_GRID[k] + off * step
+    f = grid[k] + off * (grid[1] - grid[0])
     lo = np.where(off < 0, k - 1, k)
     frac = np.where(off < 0, 1.0 + off, off)[..., None]
     th = (1 - frac) * theta[(*idx, lo)] + frac * theta[(*idx, lo + 1)]
@@ -215,13 +232,28 @@ def _profile(theta: np.ndarray, sse: np.ndarray) -> np.ndarray:
 
 
 HUBER_K = 1.5   # residuals beyond this many robust standard deviations are down-weighted
+LOCAL_SPAN = 0.1   # the bootstrap profiles f on +- this around the estimate (11 points)
+
+
+def _refine(rows: _Rows, reverse: bool, lo: float, hi: float) -> float:
+    """The f in [lo, hi] minimising the residual, rows evaluated at each trial f exactly (the
+    profile is too sharp for a parabola through a 0.1 grid: 4 % off in f on a 10-min log)."""
+    from scipy.optimize import minimize_scalar
+
+    def cost(f: float) -> float:
+        return float(_solve(_sums(rows.at(np.array([f])), reverse).sum(axis=1), reverse)[1][0])
+
+    if hi - lo < 1e-6:
+        return lo
+    return float(minimize_scalar(cost, bounds=(lo, hi), method='bounded',
+                                 options={'xatol': 1e-4}).x)
 
 
 def _estimate(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.ndarray,
               sigma: np.ndarray, delay: float, held: bool, hold_s: float, reverse: bool
-              ) -> tuple[np.ndarray, _Rows, np.ndarray]:
-    """(C_r, w_b, f, lag) profiled on F_GRID and refitted at the profiled f exactly; the grid
-    rows and their per-window sums (for the bootstrap).
+              ) -> tuple[np.ndarray, _Rows]:
+    """(C_r, w_b, f, lag, delay error) with f from the F_GRID profile refined exactly, and the
+    rows (final weights).
 
     Huber re-weighting (one pass): a window whose residual is many times the robust scatter
     holds a command excursion the snapshots missed (a derivative kick between two of them)
@@ -229,18 +261,36 @@ def _estimate(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.nd
     """
     rows = _rows(t_rpm, w, starts, t_cmd, sigma, delay, held, hold_s)
     for it in range(2):
-        s = _sums(rows, reverse)                          # (nf, m, NS)
-        est = _profile(*_solve(s.sum(axis=1), reverse))
-        at = _rows(t_rpm, w, starts, t_cmd, sigma, delay, held, hold_s, np.array([est[2]]))
-        at = _Rows(at.y, at.d, at.x, at.xd, at.block, rows.weight)
+        sse = _solve(_sums(rows, reverse).sum(axis=1), reverse)[1]
+        k = int(np.argmin(sse))
+        f = _refine(rows, reverse, float(F_GRID[max(k - 1, 0)]),
+                    float(F_GRID[min(k + 1, len(F_GRID) - 1)]))
+        at = rows.at(np.array([f]))
         theta = _solve(_sums(at, reverse).sum(axis=1), reverse)[0][0]
         if it == 1:
             break
         res = at.y - (theta[0] * (at.x[0] + theta[3] * at.xd[0]) + theta[1] + theta[2] * at.d)
         scale = 1.4826 * float(np.median(np.abs(res - np.median(res))))
         huber = np.minimum(1.0, HUBER_K * scale / np.maximum(np.abs(res), 1e-12))
-        rows = _Rows(rows.y, rows.d, rows.x, rows.xd, rows.block, rows.weight * huber)
-    return np.r_[theta[:2], est[2], theta[2], theta[3]], at, s
+        rows = replace(rows, weight=rows.weight * huber)
+    return np.r_[theta[:2], f, theta[2], theta[3]], rows
+
+
+def _bootstrap(rows: _Rows, grid: np.ndarray, reverse: bool, seed: int) -> np.ndarray:
+    """(N_BOOT, 4) replicates of (C_r, w_b, f, lag): blocks of windows resampled, f profiled
+    on `grid` in each."""
+    s = _sums(rows.at(grid), reverse)
+    blocks = np.unique(rows.block, return_inverse=True)[1]
+    nb = int(blocks.max()) + 1
+    per_block = np.zeros((s.shape[0], nb, NS))
+    np.add.at(per_block, (slice(None), blocks), s)
+    rng = np.random.default_rng(seed)
+    counts = rng.multinomial(nb, np.full(nb, 1.0 / nb), size=N_BOOT).astype(float)
+    boot = np.einsum('bk,fkc->bfc', counts, per_block)
+    try:
+        return _profile(*_solve(boot, reverse), grid)
+    except np.linalg.LinAlgError:
+        return np.full((N_BOOT, 4), np.nan)
 
 
 def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.ndarray,
@@ -270,7 +320,7 @@ def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.nda
         return None
     args = (t_rpm[finite], w[finite], starts)
     try:
-        est, rows, s = _estimate(*args, t_cmd, sigma, delay, held, hold_s, reverse)
+        est, rows = _estimate(*args, t_cmd, sigma, delay, held, hold_s, reverse)
         # a snapshot log: the even and the odd snapshots alone (each at half the rate, at
         # other phases of the loop) differ by about twice the error the sampling leaves
         halves = [] if held else [_estimate(*args, t_cmd[k::2], sigma[k::2], delay, held,
@@ -278,18 +328,13 @@ def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.nda
     except np.linalg.LinAlgError:
         return None
     sampling = np.abs(halves[0] - halves[1])[:4] / 2 if halves else np.zeros(4)
-    blocks = np.unique(rows.block, return_inverse=True)[1]
-    nb = int(blocks.max()) + 1
-    per_block = np.zeros((s.shape[0], nb, NS))
-    np.add.at(per_block, (slice(None), blocks), s)
-    rng = np.random.default_rng(seed)
-    counts = rng.multinomial(nb, np.full(nb, 1.0 / nb), size=N_BOOT).astype(float)
-    boot = np.einsum('bk,fkc->bfc', counts, per_block)
-    try:
-        reps = _profile(*_solve(boot, reverse))
-    except np.linalg.LinAlgError:
-        reps = np.full((N_BOOT, 4), np.nan)
+    local = np.linspace(max(est[2] - LOCAL_SPAN, 0.0), min(est[2] + LOCAL_SPAN, 1.0), 11)
+    reps = _bootstrap(rows, local, reverse, seed)
+    edge = np.mean((reps[:, 2] <= local[0] + 1e-9) | (reps[:, 2] >= local[-1] - 1e-9))
+    if edge > 0.05 and (local[0] > 0.0 or local[-1] < 1.0):   # wider than the local grid
+        reps = _bootstrap(rows, F_GRID, reverse, seed)
     se = np.hypot(np.nanstd(reps, axis=0, ddof=1), sampling)
+    rows = rows.at(np.array([est[2]]))
     xa = rows.x[0]
     res = rows.y - (est[0] * (xa + est[4] * rows.xd[0]) + est[1] + est[3] * rows.d)
     lo, hi = np.percentile(xa, [5, 95])
