@@ -52,6 +52,12 @@ def _assert_same(ours: UlogFile, ref: ULog) -> None:
         for name, ref_values in d.data.items():
             assert cols[name].dtype == ref_values.dtype, (d.name, name)
             np.testing.assert_array_equal(cols[name], ref_values, err_msg=f'{d.name}.{name}')
+        stamps = ours.timestamps(topic)  # gathered apart from the records
+        if topic.layout.timestamp_offset >= 0:
+            assert stamps.dtype == np.dtype('<u8')
+            np.testing.assert_array_equal(stamps, cols['timestamp'], err_msg=d.name)
+        else:
+            assert stamps is None
 
 
 @pytest.mark.fixture_logs
@@ -286,3 +292,23 @@ def test_resubscribed_id_and_data_before_its_subscription_match_pyulog() -> None
     assert {t.key: len(t.offsets) for t in ours.topics} == {'wide': 2, 'wide.1': 4}
     assert [what for _, what in ours.corruption] == [
         'data message for unsubscribed id 9', 'data message of wide has 12 bytes, expected 16..16']
+
+
+def test_mapped_and_memoryview_input_decode_as_bytes(tmp_path) -> None:
+    """The reader maps files above 256 MiB: the decoder reads an mmap (and a memoryview) as it
+    reads bytes."""
+    import mmap
+
+    data = (BUNDLED / 'sample.ulg').read_bytes()
+    path = tmp_path / 'x.ulg'
+    path.write_bytes(data)
+    with path.open('rb') as fh:
+        mapped = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+    ref = UlogFile(data)
+    for ours in (UlogFile(mapped), UlogFile(memoryview(data))):
+        assert ours.initial_parameters == ref.initial_parameters
+        assert [t.key for t in ours.topics] == [t.key for t in ref.topics]
+        for topic, ref_topic in zip(ours.topics, ref.topics, strict=True):
+            np.testing.assert_array_equal(topic.offsets, ref_topic.offsets)
+            for name, values in ref.columns(ref_topic).items():
+                np.testing.assert_array_equal(ours.columns(topic)[name], values)
