@@ -1,13 +1,14 @@
 """Report speed: a 10-minute simulated flight through `logtool report`, in process, warm.
 
 Usage: python bench/bench_report.py [--minutes M] [--keep DIR] [--no-profile] [--json OUT]
-       [--pstats FILE]
+       [--pstats FILE] [--stages N]
 Simulates the identification manoeuvre on the fx450 fixture airframe with logtool.sim (as
 bench_identify does), writes it as ULog with the owner's airframe file (mass and rotors only),
 then runs `logtool report LOG --airframe A.toml --json --md -q` in this process: a first run
-(imports, numba kernels), a timed warm run (wall and CPU), and a profiled run whose cProfile
-cumulative times give the per-stage table (stages nest: identification holds LS and EKF, the
-sections hold their figures). Pinned to one core where the OS allows. Target (issue 16):
+(imports, numba kernels), a timed warm run (wall and CPU), N warm runs with a CPU timer around
+each stage (no profiler: the per-stage table to quote), and a profiled run whose cProfile
+cumulative times give shares and call counts (cProfile inflates Python-heavy loops ~2.5x;
+stages nest: identification holds LS and EKF, the sections hold their figures). Pinned to one core where the OS allows. Target (issue 16):
 a 10-minute log's report in < 5 s warm.
 """
 
@@ -71,6 +72,72 @@ WATCH = (
     ('logtool/model/flightlog.py', 'channel'),
     ('matplotlib/figure.py', 'savefig'),
 )
+
+
+# unprofiled stages: (module, name looked up at the call, label); wrapped around one warm run
+TIMED = (
+    ('logtool.cli.report', 'load', 'import (open_log; topics decode lazily, part lands later)'),
+    ('reports.build', 'analyse', 'analyse (all)'),
+    ('logtool.analysis.analysis', 'flight_phases', '  flight phases'),
+    ('logtool.analysis.analysis', 'run_identification', '  identification'),
+    ('identification.airframe_id', 'build_signals', '    signals (grid, RPM delay)'),
+    ('identification.signals', 'rpm_imu_delay', '      RPM-to-IMU delay'),
+    ('identification.airframe_id', 'masks', '    masks'),
+    ('identification.airframe_id', 'least_squares_estimates', '    LS (least_squares_estimates)'),
+    ('identification.airframe_id', 'fit_motor', '      motor map (fit_motor)'),
+    ('identification.airframe_id', 'fit_thrust', '      thrust (fit_thrust)'),
+    ('identification.airframe_id', 'fit_yaw', '      yaw (fit_yaw)'),
+    ('identification.airframe_id', 'fit_roll_pitch', '      roll/pitch (fit_roll_pitch)'),
+    ('identification.airframe_id', 'fit_drag', '      drag (fit_drag)'),
+    ('identification.ekf', 'ekf_estimates', '    EKF (ekf_estimates)'),
+    ('logtool.analysis.analysis', 'detect', '  detectors'),
+    ('logtool.analysis.analysis', 'tracking_loops', '  loop tracking'),
+    ('logtool.analysis.analysis', 'noise_spectra', '  noise spectra'),
+    ('logtool.analysis.analysis', 'controller_settings', '  controller (tuning plan)'),
+    ('logtool.analysis.analysis', 'run_replays', '  replays + what-if'),
+    ('logtool.analysis.runs', 'run_what_if', '    what-if'),
+    ('logtool.cli.report', 'build_report', 'build_report (analyse + sections)'),
+    *((f'reports.sections.{name}', 'to_svg', 'figures (to_svg)')
+      for name in ('summary', 'tracking', 'noise', 'actuators', 'identification', 'replay',
+                   'replay_whatif')),
+    ('logtool.cli.report', 'render_html', 'render HTML'),
+    ('logtool.cli.report', 'render_markdown', 'render Markdown'),
+)
+
+
+def timed_stages(cli: list[str]) -> tuple[float, list[tuple[str, int, float]]]:
+    """One warm run with each TIMED function wrapped (CPU clock, no profiler): the report's
+    CPU seconds and (label, calls, CPU s) per stage; stages nest like STAGES."""
+    import importlib
+
+    spent: dict[str, list[float]] = {}
+    saved = []
+
+    def wrapper(func, label):
+        def timed(*args, **kwargs):
+            c0 = time.process_time()
+            try:
+                return func(*args, **kwargs)
+            finally:
+                spent.setdefault(label, []).append(time.process_time() - c0)
+        return timed
+
+    for module, name, label in TIMED:
+        try:
+            mod = importlib.import_module(module)
+        except ImportError:
+            continue
+        if hasattr(mod, name):
+            saved.append((mod, name, getattr(mod, name)))
+            setattr(mod, name, wrapper(getattr(mod, name), label))
+    try:
+        _, cpu = run_report(cli)
+    finally:
+        for mod, name, func in saved:
+            setattr(mod, name, func)
+    order = list(dict.fromkeys(label for _m, _n, label in TIMED))
+    return cpu, [(label, len(spent[label]), sum(spent[label])) for label in order
+                 if label in spent]
 
 
 def simulate_log(folder: Path, minutes: float) -> tuple[Path, Path]:
@@ -150,6 +217,9 @@ def main() -> int:
     parser.add_argument('--json', type=Path, default=None)
     parser.add_argument('--pstats', type=Path, default=None,
                         help='Also save the profile (pstats file) here.')
+    parser.add_argument('--stages', type=int, default=1, metavar='N',
+                        help='Warm runs with unprofiled per-stage CPU timers (the table takes '
+                             'each stage\'s minimum over them; 0: none).')
     args = parser.parse_args()
     if hasattr(os, 'sched_setaffinity'):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
@@ -167,6 +237,13 @@ def main() -> int:
         first = run_report(cli)
         warm = run_report(cli)
         html = (Path(tmp) / 'r.html').read_text(encoding='utf-8')
+        timed: dict[str, tuple[int, float]] = {}
+        timed_cpu = []
+        for _ in range(args.stages):
+            cpu, got = timed_stages(cli)
+            timed_cpu.append(cpu)
+            for label, calls, sec in got:
+                timed[label] = (calls, min(sec, timed.get(label, (0, sec))[1]))
         figures = html.count('<figure>')
         html_mib = len(html.encode()) / 2**20
         rows: list[tuple[str, int, float]] = []
@@ -187,6 +264,13 @@ def main() -> int:
           f'report: first run {first[0]:.2f} s wall / {first[1]:.2f} s CPU, warm '
           f'{warm[0]:.2f} s wall / {warm[1]:.2f} s CPU (target < {TARGET_S:g} s); '
           f'{figures} figures, HTML {html_mib:.2f} MiB')
+    if timed:
+        print(f'\nStages, unprofiled (CPU s, minimum of {args.stages} warm runs of '
+              f'{min(timed_cpu):.2f}-{max(timed_cpu):.2f} s CPU; nested):')
+        print(f'| {"stage":<58} | {"calls":>6} | {"CPU s":>7} |')
+        print(f'|{"-" * 60}|{"-" * 8}|{"-" * 9}|')
+        for label, (calls, sec) in timed.items():
+            print(f'| {label:<58} | {calls:>6} | {sec:>7.2f} |')
     if rows:
         print(f'\nStages (profiled warm run, {prof_cpu:.2f} s CPU under cProfile; nested):')
         print(f'| {"stage":<58} | {"calls":>6} | {"CPU s":>7} |')
@@ -202,6 +286,8 @@ def main() -> int:
             'minutes': args.minutes, 'log_mib': round(size, 2), 'first_wall_s': first[0],
             'first_cpu_s': first[1], 'warm_wall_s': warm[0], 'warm_cpu_s': warm[1],
             'figures': figures, 'html_mib': html_mib, 'target_s': TARGET_S,
+            'stages_unprofiled': [{'stage': k.strip(), 'calls': n, 'cpu_s': c}
+                                  for k, (n, c) in timed.items()],
             'stages': [{'stage': s.strip(), 'calls': n, 'cpu_s': c} for s, n, c in rows],
             'top': [{'function': w, 'calls': n, 'own_s': t, 'cum_s': c} for w, n, t, c in top]},
             indent=2))
