@@ -235,7 +235,7 @@ HUBER_K = 1.5   # residuals beyond this many robust standard deviations are down
 LOCAL_SPAN = 0.1   # the bootstrap profiles f on +- this around the estimate (11 points)
 
 
-def _refine(rows: _Rows, reverse: bool, lo: float, hi: float) -> float:
+def _refine(rows: _Rows, reverse: bool, lo: float, hi: float, tol: float) -> float:
     """The f in [lo, hi] minimising the residual, rows evaluated at each trial f exactly (the
     profile is too sharp for a parabola through a 0.1 grid: 4 % off in f on a 10-min log)."""
     from scipy.optimize import minimize_scalar
@@ -246,7 +246,7 @@ def _refine(rows: _Rows, reverse: bool, lo: float, hi: float) -> float:
     if hi - lo < 1e-6:
         return lo
     return float(minimize_scalar(cost, bounds=(lo, hi), method='bounded',
-                                 options={'xatol': 1e-4}).x)
+                                 options={'xatol': tol}).x)
 
 
 def _estimate(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.ndarray,
@@ -264,7 +264,7 @@ def _estimate(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.nd
         sse = _solve(_sums(rows, reverse).sum(axis=1), reverse)[1]
         k = int(np.argmin(sse))
         f = _refine(rows, reverse, float(F_GRID[max(k - 1, 0)]),
-                    float(F_GRID[min(k + 1, len(F_GRID) - 1)]))
+                    float(F_GRID[min(k + 1, len(F_GRID) - 1)]), 2e-3 if it == 0 else 2e-4)
         at = rows.at(np.array([f]))
         theta = _solve(_sums(at, reverse).sum(axis=1), reverse)[0][0]
         if it == 1:
