@@ -76,7 +76,13 @@ def fast_info(args: list[str]) -> bool:
     parsed = parse_info_args(args)
     if parsed is None:
         return False
-    run_info(*parsed)
+    try:
+        run_info(*parsed)
+    except BrokenPipeError:  # as click: output cut off by a closed pipe (`| head`) ends quietly
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no flush error at exit
+        raise SystemExit(1) from None
     return True
 
 
