@@ -78,11 +78,13 @@ def fast_info(args: list[str]) -> bool:
         return False
     try:
         run_info(*parsed)
-    except BrokenPipeError:  # as click: output cut off by a closed pipe (`| head`) ends quietly
+    except BrokenPipeError:  # as Typer: output cut off by a closed pipe (`| head`) ends quietly
         import os
 
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no flush error at exit
         raise SystemExit(1) from None
+    except KeyboardInterrupt:  # as Typer: Ctrl-C ends quietly, exit 130
+        raise SystemExit(130) from None
     return True
 
 
