@@ -17,7 +17,7 @@ Per control tick (dt), all three axes (roll, pitch, yaw; body FRD):
    roll/pitch first, then collective, yaw shed last) around the logged collective;
 5. observer update with the command really applied (cfo2_update, leso_update);
 6. plant: delay line (fractional delay, linear interpolation), first-order actuator lag,
-   omega' = b u_a + d, integrated in `div` forward-Euler sub-steps.
+   omega' = b u_a + lead u_a' + d, integrated in `div` forward-Euler sub-steps.
 
 Where `hold` is True (on the ground) the plant follows the logged rate and command, the
 integrators do not run and the controller state is reset, so each in-air window starts from
@@ -57,7 +57,8 @@ def fly_rate_loop(kind: int, dt: float, div: int, sp: np.ndarray, ang_sp: np.nda
                   i_factor: bool, yaw_fc: float, dfilt: np.ndarray, filter_rate_first: bool,
                   gap: np.ndarray, fap: np.ndarray, imax: np.ndarray, gpid: np.ndarray,
                   cp: np.ndarray, sfilt: np.ndarray, hold: np.ndarray, w_log: np.ndarray,
-                  u_log: np.ndarray, w_noise: np.ndarray, att_gain: np.ndarray) -> np.ndarray:
+                  u_log: np.ndarray, w_noise: np.ndarray, att_gain: np.ndarray,
+                  lead: np.ndarray | None = None) -> np.ndarray:
     """Fly len(sp) ticks of `kind`; returns (n, N_OUT).
 
     Args:
@@ -68,6 +69,8 @@ def fly_rate_loop(kind: int, dt: float, div: int, sp: np.ndarray, ang_sp: np.nda
             or empty; sfilt: INDI synchronous biquad (5,).
         hold: (n,) bool, plant and controller follow w_log / u_log (n, 3) there.
         w_noise: (n, 3) [rad/s] added to what the controller sees. att_gain: (3,) [1/s].
+        lead: (3,) [rad/s per unit] or None: omega' += lead * d/dt u_a (the rotors' reaction
+            torque, yaw), integrated exactly over each sub-step.
     """
     n = sp.shape[0]
     out = np.zeros((n, N_OUT))
@@ -212,7 +215,10 @@ def fly_rate_loop(kind: int, dt: float, div: int, sp: np.ndarray, ang_sp: np.nda
                 continue
             ang[a] += dt * (w[a] - w_log[k, a])
             for _ in range(div):
+                u0 = ua[a]
                 ua[a] += al * (ud - ua[a])
                 w[a] += hp * (b[a] * ua[a] + dist[k, a])
+                if lead is not None:
+                    w[a] += lead[a] * (ua[a] - u0)
                 th[a] += hp * w[a]
     return out

@@ -36,12 +36,15 @@ __all__ = ['KIND_ARDUPILOT', 'KIND_PX4', 'LoopController', 'PlantParams', 'fly',
 
 @dataclass(frozen=True, slots=True)
 class PlantParams:
-    """Per-axis plant (roll, pitch, yaw): b [rad/s^2 per unit], delay [s], tau [s], bias."""
+    """Per-axis plant (roll, pitch, yaw): b [rad/s^2 per unit], delay [s], tau [s], bias
+    [rad/s^2]; lead [rad/s per unit] the coefficient of d/dt lag(u) (yaw: the rotors' reaction
+    torque), None for none."""
 
     b: Float1D
     delay: Float1D
     tau: Float1D
     bias: Float1D
+    lead: Float1D | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -152,5 +155,6 @@ def fly(controller: LoopController, plant: PlantParams, t: Float1D, setpoint: Fl
         controller.filter_rate_first, z43 if px4 else gains, z33 if px4 else extra,
         np.asarray(controller.imax, np.float64), np.zeros(64), np.zeros((3, N_CP)),
         np.array([1.0, 0.0, 0.0, 1.0, 0.0]), hl, wl, ul, wn,
-        np.asarray(controller.att_gain, np.float64))
+        np.asarray(controller.att_gain, np.float64),
+        None if plant.lead is None else np.asarray(plant.lead, np.float64))
     return tl, out[:, :3], out[:, 6:9]

@@ -1,34 +1,42 @@
-"""Fit of one rate-loop axis: dw/dt = b * lag(u)(t - delay) + bias, in the rate domain.
+"""Fit of one rate-loop axis: dw/dt = b lag(u)(t - delay) [+ lead d/dt lag(u)(t - delay)] + bias.
 
 The command u (dimensionless torque) is taken as continuous (linear between its samples),
 passed through the first-order lag tau [s] (solved exactly, piece by piece) and delayed by
-`delay` [s]; its running integral C(t) = int lag(u)(s - delay) ds at the gyro times is exact
-for the model at any gyro rate. The fit is an output-error fit of the rate: w = b C + a
-constant + bias t, both sides band-passed (the constant and the ramp vanish in the band).
+`delay` [s]. Two error domains, both exact for the model at any gyro rate:
+- acceleration (equation error): (w_k+1 - w_k) / dt_k = b x_k + bias, x_k the interval mean
+  of lag(u)(t - d);
+- rate (output error): w_k = b C_k + const + bias t_k, C the running integral of lag(u)(t - d),
+  both running sums stitched across unused intervals (ground, saturation).
+The residual decides (logtool.tuning.fit_spectral): the domain where it is the whiter in the
+band. Where disturbance torques dominate it is white in the acceleration (the shared real logs:
+every roll and pitch fit); where gyro noise dominates it is white in the rate, and there the
+equation error is biased in closed loop: the noise the controller sees drives the command, so
+the regressor correlates with the differenced noise (relative bias of b -int Re(T) w^2 S_n /
+int |b X|^2, T the complementary sensitivity). The FX450 simulator's yaw (b 20, 0.004 rad/s
+gyro noise) gave b 11-15 that way, 19.9 with a noise-free gyro, 20.5 in the rate domain.
 
-Why the rate and not the differenced rate (equation error): in closed loop the gyro noise the
-controller sees drives the command, so the regressor is correlated with the differenced noise
-of the gyro; the relative equation-error bias of b is -int Re(T) w^2 S_n / int |b X|^2 over the band
-(T the complementary sensitivity, S_n the gyro noise spectrum), large on a low-authority axis
-(yaw: FX450 simulator, b 20, 11-15 fitted with 0.004 rad/s gyro noise, 19.9 without). In the
-rate domain the weight w^2 is gone and the noise is white, uncorrelated with the strictly
-causal model output: the same flight gives 19.5-21. Unused intervals (ground, saturation) are
-left out of both running sums (stitched across them), so no gap leaves a step in either.
+lead (yaw only, `fit_axis(lead=True)`): the rotors' reaction torque J_r dw_i/dt, which with
+the motor lag is lead d/dt lag(u), lead = n J_r C_r / J_zz on an n-rotor multirotor (spin-signed
+yaw mixing). It dominates the yaw above 2 c_M w_h / J_r (0.6-1.5 Hz on the simulator's random
+airframes), so a b-only model fits it as b +24..+150 % at tau 0. Kept only where the data show
+it: lead > LEAD_T standard errors (it is >= 0 physically; a negative one is the controller's
+own law, u ~ -K w, seen through the closed loop) and lead / b >= MIN_LEAD_S (design choice:
+below that the corner b / lead lies above 4 Hz, where b + lead s ~ b e^(s lead / b) trades with
+the delay; measured on J_r = 0 airframes: spurious 5-17 ms leads with delays 5-12 ms long; with
+rotor inertia 100-170 ms, the shared logs' two kept yaw leads 77 and 106 ms).
 
-Start: the (tau, delay) grid minimising the band-weighted output error. On more than
-GRID_MAX_SAMPLES samples it is searched in the frequency domain: Welch sums S_uu, S_uy,
-S_yy over whole in-use windows (uniform grid at the gyro rate) and the regressor's exact
-discrete transfer function from its impulse response, so no column is filtered per grid
-point; on fewer samples the time-domain grid (every column filtered) is cheap and is used.
-Then bounded Gauss-Newton refines (b, delay, tau) in the time domain, with Newey-West (HAC)
-standard errors because the residuals are correlated (lags over one period of the band's low
-edge).
+Start: the (tau, delay) grid minimising the band-weighted error. On more than
+GRID_MAX_SAMPLES samples it is searched in the frequency domain (fit_spectral); on fewer the
+time-domain grid (every column filtered, acceleration domain) is cheap and is used. Then
+bounded Gauss-Newton refines (b[, lead], delay, tau) in the time domain, with Newey-West (HAC)
+standard errors because the residuals are correlated (rate domain: lags over one period of the
+band's low edge).
 
 Both sides are band-passed (zero-phase 2nd-order Butterworth, HIGHPASS_HZ to LOWPASS_HZ, the
 same linear filter on each side, so the model is unchanged): below the band the command mostly
 answers slow disturbances (wind, trim drift, battery sag) that the model does not hold, and an
 unweighted fit there drives b towards zero; above it the gyro is mostly noise.
-The bias is then the mean of dw/dt - b x over the flight.
+The bias is then the mean of dw/dt - b x [- lead x'] over the flight.
 """
 
 from __future__ import annotations
@@ -54,6 +62,8 @@ GN_STEPS = 6                   # Gauss-Newton steps from the spectral start
 GN_TOL = np.array([5e-5, 2e-4])  # converged below these steps of delay, tau [s]
 GRID_MAX_SAMPLES = 1000        # up to this many samples: the time-domain grid (cheap)
 MIN_WINDOW = 32                # fewest samples in a window (else the time-domain grid)
+LEAD_T = 2.0                   # the reaction-torque lead is kept above this many std errors
+MIN_LEAD_S = 0.04              # and where lead / b [s] puts its corner below 4 Hz (see below)
 
 
 @dataclass(frozen=True, slots=True)
@@ -63,6 +73,8 @@ class AxisFit:
     domain: 'acceleration' (equation error: the residual is white in dw/dt, disturbance
     torques dominate) or 'rate' (output error: white in w, gyro noise dominates), whichever
     the band's residual spectrum supports; r2 is the band-passed R^2 in that domain.
+    lead [rad/s per unit]: coefficient of d/dt lag(u)(t - delay) (the rotors' reaction torque,
+    yaw), None where not fitted.
     """
 
     b: float
@@ -77,6 +89,8 @@ class AxisFit:
     n: int
     u_std: float
     domain: str = 'acceleration'
+    lead: float | None = None
+    lead_se: float | None = None
 
 
 @njit(cache=True)
@@ -137,6 +151,28 @@ class _Regressor:
         for j, d in enumerate(np.asarray(delays, np.float64)):
             c = _lag_cumulative(self.t, self.u, tau, self.t - float(d))
             out[1:, j] = np.cumsum(np.where(keep, np.diff(c), 0.0))
+        return out
+
+    def v(self, tau: float, delays: np.ndarray, keep: np.ndarray | None = None,
+          c_tau: np.ndarray | None = None) -> np.ndarray:
+        """lag(u)(t - d) at the gyro times (n, len(delays)), exact (tau v' = u - v: its
+        running integral is (C(0) - C(tau)) / tau); with keep, stitched like `c` (c_tau:
+        that `c(tau, delays, keep)`, reused)."""
+        tau = float(tau) if tau >= 1e-6 else 0.0
+        if keep is not None and tau > 0:
+            c_tau = self.c(tau, delays, keep) if c_tau is None else c_tau
+            return (self.c(0.0, delays, keep) - c_tau) / tau
+        out = np.empty((len(self.t), len(delays)))
+        for j, d in enumerate(np.asarray(delays, np.float64)):
+            q = self.t - float(d)
+            if tau > 0:
+                v = self.u[0] + (_lag_cumulative(self.t, self.u, 0.0, q)
+                                 - _lag_cumulative(self.t, self.u, tau, q)) / tau
+            else:
+                v = np.interp(q, self.t, self.u)
+            if keep is not None:
+                v = np.r_[0.0, np.cumsum(np.where(keep, np.diff(v), 0.0))]
+            out[:, j] = v
         return out
 
     def x(self, tau: float, delays: np.ndarray, m: int = 1) -> np.ndarray:
@@ -237,110 +273,13 @@ def _highpass(x: np.ndarray, rate_hz: float) -> np.ndarray:
     """The fit band (see fit_band), zero phase, along axis 0 (scipy's sosfiltfilt)."""
     sos = _band_sos(rate_hz)
     pad = 3 * (2 * len(sos) + 1 - min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum())))
-    if x.ndim == 1 and len(x) > pad:
-        return _sosfiltfilt(sos, _band_zi(rate_hz), np.ascontiguousarray(x, np.float64), pad)
+    if len(x) > pad and (x.ndim == 1 or x.shape[1] <= 4):       # the numba pass, per column
+        zi = _band_zi(rate_hz)
+        if x.ndim == 1:
+            return _sosfiltfilt(sos, zi, np.ascontiguousarray(x, np.float64), pad)
+        return np.column_stack([_sosfiltfilt(sos, zi, np.ascontiguousarray(x[:, j], np.float64),
+                                             pad) for j in range(x.shape[1])])
     return signal.sosfiltfilt(sos, x, axis=0)
-
-
-def _impulse_spectra(taus: np.ndarray, delays: np.ndarray, rate: float, nper: int,
-                     bins: np.ndarray) -> np.ndarray:
-    """K (len(taus), len(delays), len(bins)): the regressor's discrete transfer from u_k to
-    x_k on a uniform grid at `rate` (linear interpolation, lag, delay, interval mean), at the
-    Welch bins of an nper-sample window, from its impulse response."""
-    pre = 2
-    phase = np.exp(2j * np.pi * bins * pre / nper)        # the impulse sits at index `pre`
-    out = np.empty((len(taus), len(delays), len(bins)), complex)
-    for i, tau in enumerate(taus):
-        n_imp = int(np.ceil((delays.max() + 8.0 * max(float(tau), 0.0)) * rate)) + 2 * pre + 2
-        t_imp = (np.arange(n_imp) - pre) / rate
-        u_imp = np.zeros(n_imp)
-        u_imp[pre] = 1.0
-        h = _Regressor(t_imp, u_imp).x(float(tau), delays)      # (n_imp - 1, n_d)
-        q = -(-n_imp // nper)
-        out[i] = (np.fft.rfft(h, q * nper, axis=0)[q * bins] * phase[:, None]).T
-    return out
-
-
-def _spectra(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray, rate: float
-             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int, np.ndarray, np.ndarray,
-                        np.ndarray] | None:
-    """Welch sums over whole in-use windows on a uniform grid at `rate`: S_uu, S_uy, S_yy
-    of the command and the differenced rate, the window length, its bins, |H|^4 (H the fit
-    band, twice: filtfilt) and |D|^2 (D the differencing: rate = acceleration / D) there;
-    None when no window of MIN_WINDOW samples fits in the used intervals."""
-    n = int(np.floor((t[-1] - t[0]) * rate)) + 1
-    tg = t[0] + np.arange(n) / rate
-    okg = ok[np.clip(np.searchsorted(t, tg[:-1] + 0.5 / rate, 'right') - 1, 0, len(ok) - 1)]
-    edges = np.flatnonzero(np.diff(np.r_[0, okg.astype(np.int8), 0]))
-    runs = list(zip(edges[::2], edges[1::2], strict=True))
-    longest = max((e - s for s, e in runs), default=0)
-    nper = 1 << int(np.floor(np.log2(max(min(max(SPECTRUM_S * rate, 128), longest), 1))))
-    if nper < MIN_WINDOW:
-        return None
-    starts = np.concatenate([np.arange(s, e - nper + 1, nper // 2) for s, e in runs
-                             if e - s >= nper])
-    idx = starts[:, None] + np.arange(nper)[None, :]
-    yg = np.diff(np.interp(tg, t, w)) * rate
-    ug = np.interp(tg[:-1], t, u)
-    win = np.hanning(nper)
-    yw = yg[idx] - yg[idx].mean(axis=1, keepdims=True)
-    uw = ug[idx] - ug[idx].mean(axis=1, keepdims=True)
-    fy = np.fft.rfft(yw * win, axis=1)
-    fu = np.fft.rfft(uw * win, axis=1)
-    f = np.fft.rfftfreq(nper, 1.0 / rate)
-    _, hw = signal.sosfreqz(_band_sos(rate), worN=f, fs=rate)
-    h4 = np.abs(hw) ** 4
-    bins = np.flatnonzero((h4 > 1e-4 * h4.max()) & (f > 0))
-    d2 = np.abs((np.exp(2j * np.pi * f[bins] / rate) - 1.0) * rate) ** 2
-    return (np.sum(np.abs(fu[:, bins]) ** 2, axis=0),
-            np.sum(np.conj(fu[:, bins]) * fy[:, bins], axis=0),
-            np.sum(np.abs(fy[:, bins]) ** 2, axis=0), nper, bins, h4[bins], d2)
-
-
-def _spectral_start(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray,
-                    rate: float) -> tuple[float, float, str] | None:
-    """(tau, delay, domain) minimising the band-weighted error in the frequency domain: the
-    (TAUS_S, DELAYS_S) grid, then a finer grid around its best point, for the acceleration
-    error and for the rate error; the domain whose residual is the whiter one in the band
-    (the larger Whittle likelihood of a white residual in that domain) is chosen."""
-    sp = _spectra(t, w, u, ok, rate)
-    if sp is None:
-        return None
-    suu, suy, syy, nper, bins, h4, d2 = sp
-
-    def best(k: np.ndarray, taus: np.ndarray, delays: np.ndarray, wt: np.ndarray
-             ) -> tuple[float, float, float]:
-        sxy = (wt * np.real(np.conj(k) * suy)).sum(axis=2)
-        sxx = (wt * np.abs(k) ** 2 * suu).sum(axis=2)
-        sse = (wt * syy).sum() - sxy**2 / np.where(sxx > 0, sxx, np.inf)
-        i, j = np.unravel_index(int(np.argmin(sse)), sse.shape)
-        b = float(sxy[i, j] / sxx[i, j]) if sxx[i, j] > 0 else 0.0
-        return b, float(taus[i]), float(delays[j])
-
-    k_grid = _impulse_spectra(TAUS_S, DELAYS_S, rate, nper, bins)
-    band = h4 >= 0.25 * h4.max()                       # |H|^2 >= 1/2: the band itself
-    out = []
-    for domain, wt in (('acceleration', h4), ('rate', h4 / d2)):
-        _, tau0, d0 = best(k_grid, TAUS_S, DELAYS_S, wt)
-        step = float(DELAYS_S[1] - DELAYS_S[0])
-        delays = np.unique(np.clip(d0 + np.linspace(-step, step, 21), 0.0, DELAYS_S[-1]))
-        if tau0 > 0:
-            ratio = float(TAUS_S[2] / TAUS_S[1])
-            taus = tau0 * np.geomspace(1.0 / ratio, ratio, 11)
-            taus = taus[taus >= MIN_TAU_S] if tau0 >= MIN_TAU_S else np.array([tau0])
-        else:
-            taus = np.array([0.0, MIN_TAU_S, float(TAUS_S[1])])
-        taus = np.unique(taus)
-        b1, tau1, d1 = best(_impulse_spectra(taus, delays, rate, nper, bins), taus, delays, wt)
-        k = _impulse_spectra(np.array([tau1]), np.array([d1]), rate, nper, bins)[0, 0]
-        res = (syy - 2.0 * b1 * np.real(np.conj(k) * suy) + b1**2 * np.abs(k) ** 2 * suu)[band]
-        scale = np.ones(band.sum()) if domain == 'acceleration' else d2[band]
-        # -log-likelihood of a residual white in this domain (Whittle, variance profiled)
-        nll = band.sum() * np.log(max(float(np.mean(res / scale)), 1e-300)) \
-            + float(np.sum(np.log(scale)))
-        out.append((nll, tau1, d1, domain))
-    _, tau, d, domain = min(out)
-    return tau, d, domain
 
 
 def _time_grid_start(y: np.ndarray, columns: Callable[[float], np.ndarray]
@@ -361,31 +300,36 @@ def _time_grid_start(y: np.ndarray, columns: Callable[[float], np.ndarray]
 
 def _gauss_newton(xf: Callable[[np.ndarray], np.ndarray], y: np.ndarray, q: np.ndarray,
                   lo: np.ndarray, hi: np.ndarray
-                  ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-    """Bounded Gauss-Newton on (delay[, tau]) with b profiled out (linear: b = x'y / x'x),
-    forward-difference Jacobian and step halving. xf(q) is the fitted regressor.
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Bounded Gauss-Newton on (delay[, tau]) with the linear coefficients profiled out
+    (least squares on the columns of xf(q), (n, p)), forward-difference Jacobian and step
+    halving.
 
-    Returns b, q, the residual b x - y and the Jacobian in (b, delay[, tau]) at the result.
+    Returns the coefficients (p,), q, the residual X beta - y and the Jacobian in
+    (beta, delay[, tau]) at the result.
     """
-    def solve(q: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    def solve(q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         x = xf(q)
-        b = float(x @ y) / max(float(x @ x), 1e-300)
-        return b, x, b * x - y
+        g = x.T @ x
+        beta = np.linalg.solve(g, x.T @ y) if np.linalg.cond(g) < 1e12 else \
+            np.linalg.lstsq(x, y, rcond=None)[0]
+        return beta, x, x @ beta - y
 
-    def jacobian(q: np.ndarray, b: float, x: np.ndarray) -> np.ndarray:
+    def jacobian(q: np.ndarray, beta: np.ndarray, x: np.ndarray) -> np.ndarray:
         cols = [x]
         for i in range(len(q)):
             h = (2.5e-4, max(0.01 * q[-1], 1e-4))[i]
             qq = q.copy()
             qq[i] = q[i] + h if q[i] + h <= hi[i] else q[i] - h
-            cols.append(b * (xf(qq) - x) / (qq[i] - q[i]))
+            cols.append(((xf(qq) - x) @ beta / (qq[i] - q[i]))[:, None])
         return np.column_stack(cols)
 
-    b, x, r = solve(q)
+    beta, x, r = solve(q)
     sse = float(r @ r)
-    jac = jacobian(q, b, x)
+    jac = jacobian(q, beta, x)
+    p = x.shape[1]
     for _ in range(GN_STEPS):
-        dq = (np.linalg.pinv(jac.T @ jac) @ (-(jac.T @ r)))[1:]
+        dq = (np.linalg.pinv(jac.T @ jac) @ (-(jac.T @ r)))[p:]
         for lam in (1.0, 0.5, 0.25):
             qn = np.clip(q + lam * dq, lo, hi)
             bn, xn, rn = solve(qn)
@@ -394,18 +338,28 @@ def _gauss_newton(xf: Callable[[np.ndarray], np.ndarray], y: np.ndarray, q: np.n
         else:
             break
         small = np.all(np.abs(qn - q) < GN_TOL[:len(q)])
-        q, b, x, r, sse = qn, bn, xn, rn, float(rn @ rn)
-        jac = jacobian(q, b, x)
+        q, beta, x, r, sse = qn, bn, xn, rn, float(rn @ rn)
+        jac = jacobian(q, beta, x)
         if small:
             break
-    return b, q, r, jac
+    return beta, q, r, jac
 
 
-def fit_axis(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray) -> AxisFit | None:
+def _lead_shown(lead: float, lead_se: float, b: float) -> bool:
+    """The reaction-torque lead is kept (see the module docstring)."""
+    return bool(lead > LEAD_T * lead_se and lead >= MIN_LEAD_S * b)
+
+
+def fit_axis(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray,
+             lead: bool = False) -> AxisFit | None:
     """Fit one axis on gyro times t [s], rate w [rad/s], command u; ok (n-1,) intervals to use.
 
-    Returns None when fewer than 50 usable intervals remain or the data are not finite.
+    lead: also fit dw/dt += lead * d/dt lag(u)(t - delay) (yaw: the rotors' reaction torque),
+    kept where the data show it. Returns None when fewer than 50 usable intervals remain or
+    the data are not finite.
     """
+    from logtool.tuning.fit_spectral import spectral_start
+
     t = np.asarray(t, np.float64)
     w = np.asarray(w, np.float64)
     u = np.asarray(u, np.float64)
@@ -417,39 +371,63 @@ def fit_axis(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray) -> AxisFit | No
     ok = keep & ((bad[2 * edge:] - bad[:-2 * edge]) == 0)
     if ok.sum() < 50 or not (np.all(np.isfinite(w)) and np.all(np.isfinite(u))):
         return None
+    starts = spectral_start(t, w, u, ok, rate, lead) if len(t) > GRID_MAX_SAMPLES else None
+    if lead and starts is not None:                 # tried in the time domain where shown
+        beta = starts[True][3]
+        lead = bool(beta[1] > 0 and beta[1] >= MIN_LEAD_S * beta[0])
+    if lead:
+        f = _fit(t, w, u, keep, ok, rate, None if starts is None else starts[True][:3], True)
+        if f is None or (f.lead is not None and _lead_shown(f.lead, f.lead_se or 0.0, f.b)):
+            return f
+    return _fit(t, w, u, keep, ok, rate, None if starts is None else starts[False][:3], False)
+
+
+def _fit(t: Float1D, w: Float1D, u: Float1D, keep: np.ndarray, ok: np.ndarray, rate: float,
+         start: tuple[float, float, str] | None, lead: bool) -> AxisFit | None:
+    """fit_axis on one model from one start (None: the time-domain grid)."""
+    dt = np.diff(t)
     use = np.zeros(len(t), bool)                   # rate samples: both intervals in ok
     use[1:-1] = ok[1:] & ok[:-1]
     u_std = float(np.std(_highpass(u, rate)))
-    start = _spectral_start(t, w, u, ok, rate) if len(t) > GRID_MAX_SAMPLES else None
     tau, d, domain = start if start is not None else (0.0, 0.0, 'acceleration')
     reg = _Regressor(t, u)
     y_raw = np.diff(w) / np.where(dt > 0, dt, 1.0)
     if domain == 'rate':        # w = b C + const + bias t: running sums, stitched
         y = _highpass(np.r_[0.0, np.cumsum(np.where(keep, np.diff(w), 0.0))], rate)[use]
 
-        def columns(tau: float, delays: np.ndarray = DELAYS_S) -> np.ndarray:
-            return _highpass(reg.c(tau, delays, keep), rate)[use]
+        def columns(tau: float, delays: np.ndarray = DELAYS_S, p: int = 1) -> np.ndarray:
+            x = reg.c(tau, delays, keep)
+            if p == 2:      # running integral of v' = (u - v) / tau: v itself, stitched
+                x = np.column_stack([x, reg.v(tau, delays, keep, x)])
+            return _highpass(x, rate)[use]
     else:                       # dw/dt = b x + bias: interval means
         y = _highpass(y_raw, rate)[ok]
 
-        def columns(tau: float, delays: np.ndarray = DELAYS_S) -> np.ndarray:
-            return _highpass(reg.x(tau, delays), rate)[ok]
+        def columns(tau: float, delays: np.ndarray = DELAYS_S, p: int = 1) -> np.ndarray:
+            x = reg.x(tau, delays)
+            if p == 2:      # interval mean of v' = (u - v) / tau
+                x = np.column_stack([x, (reg.x(0.0, delays) - x) / tau if tau >= 1e-6 else
+                                     np.diff(reg.v(0.0, delays), axis=0) / dt[:, None]])
+            return _highpass(x, rate)[ok]
     if start is None:
         tau, d = _time_grid_start(y, columns)
     with_tau = tau >= MIN_TAU_S
     tau = tau if with_tau else 0.0
 
+    p = 2 if lead else 1
+
     def xf(q: np.ndarray) -> np.ndarray:
-        x = columns(float(q[1]) if with_tau else 0.0, np.array([max(q[0], 0.0)]))
-        return x[:, 0] if x.ndim == 2 else x
+        x = columns(float(q[1]) if with_tau else 0.0, np.array([max(q[0], 0.0)]), p)
+        return x if x.ndim == 2 else x[:, None]
 
     q0 = np.array([d, tau]) if with_tau else np.array([d])
-    x0 = xf(q0)
+    x0 = xf(q0)[:, 0]
     if not (np.isfinite(float(x0 @ x0)) and float(x0 @ x0) > 0):   # damaged data
         return None
     lo = np.array([0.0] + ([MIN_TAU_S] if with_tau else []))
     hi = np.array([DELAYS_S[-1] + 0.05] + ([0.3] if with_tau else []))
-    b, q, r, jac = _gauss_newton(xf, y, np.clip(q0, lo, hi), lo, hi)
+    beta, q, r, jac = _gauss_newton(xf, y, np.clip(q0, lo, hi), lo, hi)
+    b = float(beta[0])
     d = float(q[0])
     tau = float(q[1]) if with_tau else 0.0
     n = len(r)
@@ -460,12 +438,15 @@ def fit_axis(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray) -> AxisFit | No
     ss_tot = float(np.sum(y**2))
     r2 = 1.0 - float(np.sum(r**2)) / ss_tot if ss_tot > 0 else float('nan')
     # the bias: mean unexplained acceleration over the used intervals (unfiltered)
-    x_raw = reg.x(tau, np.array([d]))[:, 0]
-    e = (y_raw - b * x_raw)[ok]
+    e = y_raw - b * reg.x(tau, np.array([d]))[:, 0]
+    if lead:
+        e = e - float(beta[1]) * np.diff(reg.v(tau, np.array([d]))[:, 0]) / np.where(dt > 0, dt, 1)
+    e = e[ok]
     bias_se = float(np.std(e) * np.sqrt(lags / max(n, 1)))
     at_bound = d <= 1e-6 or d >= hi[0] - 1e-6
     return AxisFit(b=b, b_se=float(se[0]), delay_s=d,
-                   delay_se=None if at_bound else float(se[1]),
-                   tau_s=tau, tau_se=float(se[2]) if with_tau else None,
+                   delay_se=None if at_bound else float(se[p]),
+                   tau_s=tau, tau_se=float(se[p + 1]) if with_tau else None,
                    bias=float(np.mean(e)), bias_se=bias_se, r2=r2, n=n,
-                   u_std=u_std, domain=domain)
+                   u_std=u_std, domain=domain, lead=float(beta[1]) if lead else None,
+                   lead_se=float(se[1]) if lead else None)

@@ -1,7 +1,8 @@
 """Loop analysis of a rate controller on the identified plant: margins, crossover, noise gain,
 and the step response flown by the closed-loop kernel.
 
-Frequency response per axis: plant P(jw) = b e^(-jw delay) / (jw (1 + jw tau)); controller
+Frequency response per axis: plant P(jw) = (b + lead jw) e^(-jw delay) / (jw (1 + jw tau)) (lead:
+the rotors' reaction torque on yaw, 0 elsewhere); controller
 C(jw) = F_e(jw) (Kp + Ki / jw + Kd jw F_d(jw)) with the autopilot's filters: PX4's D term on the
 IMU_DGYRO_CUTOFF-filtered derivative (2nd-order Butterworth), ArduPilot's error filter FLTE and
 derivative filter FLTD (first order). Units: rad/s, normalised torque command.
@@ -66,7 +67,8 @@ def controller_response(ctrl: LoopController, axis: int, w: np.ndarray = W) -> n
 def plant_response(plant: PlantParams, axis: int, w: np.ndarray = W) -> np.ndarray:
     """P(jw) of one axis (rad/s per unit command)."""
     s = 1j * w
-    return (plant.b[axis] * np.exp(-s * plant.delay[axis])
+    lead = 0.0 if plant.lead is None else float(plant.lead[axis])
+    return ((plant.b[axis] + lead * s) * np.exp(-s * plant.delay[axis])
             / (s * (1.0 + s * plant.tau[axis])))
 
 

@@ -37,7 +37,9 @@ class AxisModel:
     None where not separately determined; r2 of the band-passed fit in its domain: 'acceleration'
     (equation error) or 'rate' (output error, chosen where the residual is white in the rate:
     gyro noise fed back through the controller would bias the equation error; see
-    logtool.tuning.fit).
+    logtool.tuning.fit). Yaw also: lead [rad/s per unit] (+ lead d/dt lag(u): the rotors'
+    reaction torque, n J_r C_r / J_zz on a multirotor), None where the data do not show it
+    (not fitted on roll and pitch, where that torque does not act).
     """
 
     axis: str
@@ -56,6 +58,8 @@ class AxisModel:
     reason: str | None
     delay_resolved: bool = True
     domain: str | None = None
+    lead: float | None = None
+    lead_se: float | None = None
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready (None for anything not finite)."""
@@ -114,7 +118,8 @@ class RateModel:
         return PlantParams(np.array([val(a, 'b', fallback_b) for a in axes]),
                            np.array([val(a, 'delay_s', 0.02) for a in axes]),
                            np.array([val(a, 'tau_s', 0.0) for a in axes]),
-                           np.array([val(a, 'bias', 0.0) for a in axes]))
+                           np.array([val(a, 'bias', 0.0) for a in axes]),
+                           np.array([val(a, 'lead', 0.0) for a in axes]))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready summary (no arrays)."""
@@ -147,13 +152,13 @@ def fit_axes(data: RateData) -> dict[str, AxisModel]:
             out[axis] = _not(axis, source, f'only {air_s:.1f} s in air and unsaturated '
                              f'(needs {MIN_AIR_S:g} s)')
             continue
-        f = fit_axis(data.t, data.gyro[:, j], data.command[:, j], ok)
+        f = fit_axis(data.t, data.gyro[:, j], data.command[:, j], ok, lead=axis == 'yaw')
         if f is None:
             out[axis] = _not(axis, source, 'too few usable samples')
             continue
         known = {'b': f.b, 'b_se': f.b_se, 'delay_s': f.delay_s, 'delay_se': f.delay_se,
                  'tau_s': f.tau_s, 'tau_se': f.tau_se, 'bias': f.bias, 'bias_se': f.bias_se,
-                 'r2': f.r2, 'domain': f.domain}
+                 'r2': f.r2, 'domain': f.domain, 'lead': f.lead, 'lead_se': f.lead_se}
         reason = None
         resolved = data.rate_hz >= MIN_RATE_HZ
         if not np.isfinite(f.r2) or f.r2 < R2_FLOOR:

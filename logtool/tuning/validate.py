@@ -36,7 +36,8 @@ def fitted_plant(model: RateModel) -> PlantParams:
     b = np.array([max(val('b', j, 0.0), 0.0) for j in range(3)])
     return PlantParams(b, np.array([val('delay_s', j, 0.02) for j in range(3)]),
                        np.array([val('tau_s', j, 0.0) for j in range(3)]),
-                       np.array([val('bias', j, 0.0) if b[j] > 0 else 0.0 for j in range(3)]))
+                       np.array([val('bias', j, 0.0) if b[j] > 0 else 0.0 for j in range(3)]),
+                       np.array([val('lead', j, 0.0) if b[j] > 0 else 0.0 for j in range(3)]))
 
 
 def disturbance(data: RateData, plant: PlantParams, cutoff_hz: float = DISTURBANCE_HZ,
@@ -50,8 +51,12 @@ def disturbance(data: RateData, plant: PlantParams, cutoff_hz: float = DISTURBAN
     for j in range(3):
         if plant.b[j] <= 0:
             continue
-        x = _Regressor(data.t, data.command[:, j]).x(float(plant.tau[j]),
-                                                       np.array([float(plant.delay[j])]))[:, 0]
+        reg = _Regressor(data.t, data.command[:, j])
+        tau_d = (float(plant.tau[j]), np.array([float(plant.delay[j])]))
+        x = reg.x(*tau_d)[:, 0]
+        if plant.lead is not None and plant.lead[j] != 0:      # + lead d/dt lag(u)
+            x = x + plant.lead[j] / plant.b[j] * np.diff(reg.v(*tau_d)[:, 0]) \
+                / np.where(dt > 0, dt, 1.0)
         e = np.diff(data.gyro[:, j]) / np.where(dt > 0, dt, 1.0) - plant.b[j] * x - plant.bias[j]
         e = np.where(air, e, 0.0)
         out[:-1, j] = np.where(air, signal.sosfiltfilt(sos, e), 0.0)

@@ -36,6 +36,12 @@ def true_b(frame) -> np.ndarray:
                      8.0 * frame.c_M * hover_speed(frame) * frame.C_r / frame.J_zz])
 
 
+def true_lead(frame) -> float:
+    """Yaw rate per unit Sigma_4 from the rotors' reaction torque J_r dw_i/dt [rad/s]: each
+    rotor's speed moves by C_r Sigma_4 with its spin sign, so 4 J_r C_r / J_zz (quad X)."""
+    return 4.0 * frame.J_r * frame.C_r / frame.J_zz
+
+
 def _open(path):
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', LogImportWarning)
@@ -47,8 +53,10 @@ def _open(path):
 def test_b_and_delay_match_the_simulator(seed: int, suffix: str, tmp_path) -> None:
     """b within 10 % and delay within 5 ms of truth on roll, pitch and yaw, PX4 (.ulg) and
     ArduPilot (.bin) logs of the 002 cascade; the lag within 30 % of T_m. Truth: the airframe's
-    hover effectiveness (`true_b`), not a fit. Measured yaw b -2..-7 %, delay +0.3..+2.4 ms
-    (seeds 1-6, both formats; the yaw fits pick the rate domain where gyro noise dominates)."""
+    hover effectiveness (`true_b`), not a fit (J_r = 0: no reaction lead, none fitted). Measured
+    yaw b -1..-7 %, delay +0.3..+2.4 ms (the yaw fits pick the rate domain where gyro noise
+    dominates; the 2-10 % low yaw b is the rotor speed: b ~ w, lower during the yaw excitation
+    than at hover)."""
     frame = random_airframe(seed, rotor_inertia=False)
     delay = float(np.random.default_rng(seed).uniform(0.0, 0.01))
     cfg = SimConfig(manoeuvre='identification', duration=40.0, seed=seed,
@@ -63,6 +71,25 @@ def test_b_and_delay_match_the_simulator(seed: int, suffix: str, tmp_path) -> No
         assert a.b == pytest.approx(true_b(frame)[j], rel=0.10), axis
         assert a.delay_s == pytest.approx(d_true, abs=0.005), axis
         assert a.tau_s == pytest.approx(frame.T_m, rel=0.3), axis
+
+
+@pytest.mark.parametrize(('seed', 'suffix'), [(1, '.ulg'), (1, '.bin'), (2, '.ulg'), (2, '.bin'),
+                                           (3, '.ulg'), (3, '.bin')])
+def test_yaw_with_rotor_inertia(seed: int, suffix: str, tmp_path) -> None:
+    """Rotors with inertia (the reaction torque J_r dw/dt dominates the yaw above 0.6-1.5 Hz on
+    these airframes, 2 c_M w_h / J_r): yaw b within 10 %, delay within 5 ms, the reaction lead
+    within 15 % of 4 J_r C_r / J_zz. Without the lead term the same fits gave b +24..+153 %
+    at tau 0. Measured b -8.3..-0.1 %, lead -2.5..+2.0 %, delay +0.0..+1.2 ms."""
+    frame = random_airframe(seed)
+    delay = float(np.random.default_rng(seed).uniform(0.0, 0.01))
+    cfg = SimConfig(manoeuvre='identification', duration=40.0, seed=seed,
+                    realism=Realism(motor_delay_s=delay))
+    path, _ = save_flight(simulate(frame, cfg), tmp_path / f'flight{suffix}')
+    yaw = rate_model(_open(path)).axes['yaw']
+    assert yaw.identifiable, yaw.reason
+    assert yaw.b == pytest.approx(true_b(frame)[2], rel=0.10)
+    assert yaw.delay_s == pytest.approx(delay + 0.5 / cfg.ctrl_rate_hz, abs=0.005)
+    assert yaw.lead is not None and yaw.lead == pytest.approx(true_lead(frame), rel=0.15)
 
 
 def _px4_params(gains, frame) -> dict[str, float]:
