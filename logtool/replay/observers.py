@@ -4,7 +4,8 @@ The LESO of 001 (eq. 33) and the 2nd-order CFO of 000 (section 1.7) run open loo
 body rates and on the command the airframe really received: the logged torque setpoint, delayed
 and lagged through the identified actuator (logtool.replay.plant). Per axis (FRD) the channel is
 omega' = b u_a + f, so their disturbance estimates f_hat [rad/s^2] are the angular acceleration
-the command does not explain. Divided by b it is an equivalent command [unit of the normalised
+the command does not explain (with a yaw reaction-torque lead, omega' = b u_a + lead u_a' + f:
+they run on omega - lead u_a). Divided by b it is an equivalent command [unit of the normalised
 torque setpoint]; times J [kg m^2] (when the inertia is known) a torque [N m].
 
 * the in-air mean is a trim: a CG offset (roll/pitch) or a yaw torque imbalance;
@@ -110,6 +111,8 @@ def unexplained_torque(t: Float1D, gyro: Float2D, u: Float2D, plant: RatePlant, 
     dt = float(np.median(np.diff(t)))
     w = min(2.0 * np.pi * bandwidth_hz, 0.2 * 2.0 * np.pi / (2.0 * dt))
     ua = applied_command(t, u, plant)
+    if plant.lead is not None:      # the reaction-torque lead: its rate is lead * u_a
+        gyro = np.asarray(gyro, np.float64) - ua * np.asarray(plant.lead, np.float64)
     angle = np.concatenate([np.zeros((1, 3)), np.cumsum(0.5 * (gyro[1:] + gyro[:-1]) * dt,
                                                          axis=0)])
     accel = np.empty_like(ua)

@@ -39,6 +39,8 @@ class RatePlant:
         inertia: (J_x, J_y, J_z) [kg m^2] when known, for torques in N m.
         source: Where the numbers come from.
         reasons: Per axis, why b is not determined (None where it is); None if not given.
+        lead: [rad/s per unit] omega' += lead d/dt u_a (the rotors' reaction torque, yaw;
+            logtool.tuning.fit), shape (3,); None for none.
     """
 
     b: Float1D
@@ -49,6 +51,7 @@ class RatePlant:
     inertia: Float1D | None = None
     source: str = ''
     reasons: tuple[str | None, ...] | None = None
+    lead: Float1D | None = None
 
     @classmethod
     def from_mapping(cls, m: Mapping[str, Any], *, source: str = 'given') -> RatePlant:
@@ -76,7 +79,7 @@ class RatePlant:
         `fitted`, the fitted b where there is one); its delay and lag are the fit's where
         finite, else 20 ms and 0.
         """
-        vals = {k: np.zeros(3) for k in ('b', 'delay', 'tau')}
+        vals = {k: np.zeros(3) for k in ('b', 'delay', 'tau', 'lead')}
         r2 = np.full(3, np.nan)
         reasons: list[str | None] = []
 
@@ -89,12 +92,14 @@ class RatePlant:
             vals['b'][j] = float(ax.b) if ok or (fitted and ax.b is not None) else np.nan
             vals['delay'][j] = num(ax.delay_s, 0.02)
             vals['tau'][j] = num(ax.tau_s, 0.0)
+            vals['lead'][j] = num(getattr(ax, 'lead', None), 0.0) if ok else 0.0
             r2[j] = num(ax.r2, np.nan)
             reasons.append(None if ok else (ax.reason or 'not identifiable'))
         return cls(vals['b'], vals['delay'], vals['tau'], 1.0, r2,
                    None if inertia is None else np.asarray(inertia, np.float64),
                    f'logtool.tuning rate model ({model.command_source}; gyro at '
-                   f'{model.rate_hz:.0f} Hz)', tuple(reasons))
+                   f'{model.rate_hz:.0f} Hz)', tuple(reasons),
+                   vals['lead'] if np.any(vals['lead'] != 0) else None)
 
     @property
     def lag(self) -> Float1D:
@@ -102,14 +107,16 @@ class RatePlant:
         return np.asarray(self.delay) + np.asarray(self.tau)
 
     def as_table(self) -> dict[str, dict[str, float | None]]:
-        """Per-axis numbers for JSON: b [rad/s^2/unit], delay_s, tau_s, r2."""
+        """Per-axis numbers for JSON: b [rad/s^2/unit], delay_s, tau_s, r2, lead [rad/s/unit]."""
         def num(v: float) -> float | None:
             return float(v) if np.isfinite(v) else None
 
         return {a: {'b': num(self.b[j]), 'delay_s': num(self.delay[j]),
                     'tau_s': num(self.tau[j]),
                     'r2': None if self.r2 is None or not np.isfinite(self.r2[j])
-                    else float(self.r2[j])} for j, a in enumerate(AXES)}
+                    else float(self.r2[j]),
+                    'lead': 0.0 if self.lead is None else num(self.lead[j])}
+                for j, a in enumerate(AXES)}
 
 
 def lag_delay(u: Float2D, dt: float, delay: Float1D, tau: Float1D) -> Float2D:

@@ -292,7 +292,8 @@ def fly(stack: str, inputs: ReplayInputs, plant: RatePlant, dist: Float2D, known
                         np.ascontiguousarray(g4), np.asarray(lim4, np.float64), i_factor,
                         float(yaw_fc), dfilt, rate_first, np.ascontiguousarray(gap),
                         np.ascontiguousarray(fap), np.asarray(imax, np.float64), gpid,
-                        tuned.cp, sfilt, np.zeros(n, np.bool_), z3, z3, z3, np.zeros(3))
+                        tuned.cp, sfilt, np.zeros(n, np.bool_), z3, z3, z3, np.zeros(3),
+                        None if plant.lead is None else np.asarray(plant.lead, np.float64))
     return out[:, 0:3], out[:, 3:6], out[:, 6:9], tuned.rule
 
 
