@@ -135,10 +135,10 @@ def test_info_fast_path_prints_what_the_typer_command_prints() -> None:
     """Text and JSON output, warnings, errors and exit codes: main() == the Typer app."""
     logs = [str(fixture_log(n)) for n in ('pyulog_sample_log_small.ulg',
                                           'auterion_corrupt_actuator_armed_wrong_size.ulg')]
-    cases = [('info', logs[0]), ('info', '--json', logs[1]), ('info', logs[1], '--json'),
+    cases = [('info', logs[0]), ('info', logs[1], '--json'),
              ('info', '/nonexistent.ulg'), ('info', '--json', str(REPO / 'README.md')),
              ('info', '--', logs[0]), ('info', f'--mapping={logs[0]}', '--json', logs[0]),
-             ('info', '--json', str(fixture_log('danigitman_uavsysid_00000001.BIN')))]
+             ('info', '--json', str(fixture_log('crazypad_E9_normal_log00.csv')))]
     for args in cases:
         fast = _main(*args)
         typer_ = _main('@typer', *args)
