@@ -152,12 +152,15 @@ def _attitude_rms(res) -> np.ndarray:
     return np.sqrt(np.mean(err**2, axis=0))
 
 
-@pytest.mark.parametrize(('factor', 'suffix'), [(0.5, '.ulg'), (2.0, '.ulg'), (0.5, '.bin'),
-                                                 (2.0, '.bin')])
-def test_proposed_gains_improve_a_bad_start(factor: float, suffix: str, tmp_path) -> None:
+@pytest.mark.parametrize(('factor', 'suffix', 'inertia'),
+                         [(0.5, '.ulg', False), (2.0, '.ulg', False), (0.5, '.bin', False),
+                          (2.0, '.bin', False), (0.5, '.ulg', True), (2.0, '.bin', True)])
+def test_proposed_gains_improve_a_bad_start(factor: float, suffix: str, inertia: bool,
+                                            tmp_path) -> None:
     """Half / double the good rate gains: the proposal flown again tracks the attitude setpoint
-    at least as well (RMS within 2 % or better on every axis) and stays stable."""
-    frame = random_airframe(5, rotor_inertia=False)
+    at least as well (RMS within 2 % or better on every axis) and stays stable; also with rotor
+    inertia (the yaw plant then carries the reaction-torque lead the proposals are designed on)."""
+    frame = random_airframe(5, rotor_inertia=inertia)
     good = default_gains(frame)
     r = good.rate
     bad = dataclasses.replace(good, rate=dataclasses.replace(
