@@ -316,8 +316,10 @@ def fit_motor(sig: FlightSignals, use: np.ndarray,
     Args:
         sig: Signals with `sigma` and `omega`.
         use: Boolean mask of usable samples.
-        unsaturated: Samples with every command inside the autopilot's output range (the
-            window-integral map uses only those: at a limit the log and the motor part).
+        unsaturated: Samples with every command inside the autopilot's output range; the
+            window-integral map uses only those (at a limit the logged command and what the
+            motor got part: saturated windows put a 10-min fx450 log's C_r +0.5 %, w_b -2.2 %
+            off).
     """
     if sig.sigma is None or sig.omega is None:
         why = 'the log has no rotor-speed (RPM) telemetry' if sig.omega is None else \
@@ -357,7 +359,8 @@ def fit_motor(sig: FlightSignals, use: np.ndarray,
     spread = float(np.std(smp.sigma[use]))
     curve = {'thrust_curve_factor': f, 'thrust_curve_factor_stderr': float(se[4]),
              'thrust_curve_model': 'w = C_r sqrt(f s^2 + (1 - f) s) + w_b (PX4 THR_MDL_FAC / '
-                                   'ArduPilot MOT_THST_EXPO form; f = 1 affine)'}
+                                   'ArduPilot MOT_THST_EXPO form; f = 1 affine)',
+             'motor_map_method': 'output_error'}
     if T_m < 0.5 * resolution or T_m <= TM_BOUNDS[0] * 1.01 or se[2] > 0.3 * T_m:
         est_t = not_identifiable(
             'T_m', f'fitted T_m = {T_m * 1e3:.1f} ms (stderr {se[2] * 1e3:.1f} ms) is not '
@@ -377,13 +380,18 @@ def fit_motor(sig: FlightSignals, use: np.ndarray,
     integral = _integral_map(sig, use if unsaturated is None else use & unsaturated, d)
     spread = float(np.std(smp.sigma[use]))
     if integral is not None:
-        # the output-error covariance assumes white residuals at the RPM samples; it holds
-        # neither the command sampling nor the thrust-curve trade-off that the window fit
-        # measures: the two fits' difference is a measured part of what it misses
-        se[:2] = np.hypot(se[:2], np.abs(np.array([C_r, w_b]) -
-                                         np.array([integral.C_r, integral.w_b])))
-    if integral is not None and (not oe_ok or _rel_var(integral.C_r, integral.w_b, integral.se)
-                                 < _rel_var(C_r, w_b, se)):
+        # the output-error covariance assumes white residuals at the RPM samples. From
+        # snapshots of a faster loop it holds neither the command sampling nor the thrust-curve
+        # trade-off the window fit measures: their difference is a measured part of its error.
+        # From a complete log it is the reference (every sample's dynamics, exact response);
+        # its stderr grows by the ratio of their difference to their combined error.
+        diff = np.abs(np.array([C_r - integral.C_r, w_b - integral.w_b]))
+        if snapshots:
+            se[:2] = np.hypot(se[:2], diff)
+        else:   # Birge ratio: the two disagree by more than their errors allow
+            se[:2] *= np.maximum(1.0, diff / np.hypot(se[:2], integral.se[:2]))
+    if integral is not None and (not oe_ok or (snapshots and _rel_var(
+            integral.C_r, integral.w_b, integral.se) < _rel_var(C_r, w_b, se))):
         return _integral_result(integral, est_t, d, resolution, segs, spread, r_mot, oe_ok,
                                 (C_r, w_b, se[:2]))
     if not oe_ok:
@@ -401,7 +409,10 @@ def fit_motor(sig: FlightSignals, use: np.ndarray,
             f'stderr includes the command log rate ({sampling[0]:.3g} rad/s on C_r)')
     if integral is not None:
         note += (f'; the window-integral fit gave C_r {integral.C_r:.5g} +- {integral.se[0]:.2g}, '
-                 f'w_b {integral.w_b:.4g} +- {integral.se[1]:.2g} (larger stated uncertainty)')
+                 f'w_b {integral.w_b:.4g} +- {integral.se[1]:.2g} ('
+                 + ('larger stated uncertainty)' if snapshots else
+                    'a check: with every command logged the output-error fit is the '
+                    'reference, their excess difference is in its stderr)'))
     est_c = estimated('C_r', C_r, se[0], fit=lin.quality, segments=segs,
                       condition=lin.quality.condition, note=note)
     est_w = estimated('w_b', w_b, se[1], fit=lin.quality, segments=segs,

@@ -67,6 +67,7 @@ def simulate(
                                          help='Output log: .ulg, .bin or .csv (+ mapping).')],
     manoeuvre: Annotated[str, typer.Option(
         '--manoeuvre', help='hover, takeoff_hover_land, ground_idle, vertical_steps, '
+        'collective_steps, '
         'attitude_doublets, '
         'rate_doublets, chirps, yaw_steps, velocity_steps, u_track, identification.',
     )] = 'identification',

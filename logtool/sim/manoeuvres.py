@@ -112,9 +112,9 @@ def _leg(t: Float1D, t0: float, ramp_in: float, cruise: float, ramp_out: float,
     return speed * np.minimum(up, down)
 
 
-def collective_steps(t: Float1D, *, altitude: float = 5.0, speed: float = 2.0,
-                     ramp_up: float = 0.8, ramp_down: float = 0.35,
-                     cruise: float = 0.4) -> Reference:
+def collective_steps(t: Float1D, *, altitude: float = 5.0, speed: float = 1.8,
+                     ramp_up: float = 1.0, ramp_down: float = 0.35,
+                     cruise: float = 0.3) -> Reference:
     """Climb at `speed` m/s and descend back, repeatedly, with feed-forward ramps (collective
     steps of a flight test).
 

@@ -23,6 +23,7 @@ from logtool.airframe import Airframe
 from logtool.sim import SensorConfig, SimConfig, save_flight, simulate
 from logtool.sim.random_frames import random_airframe, random_realism, random_wind
 
+SLOW_LOG_CASES = [('.ulg', s) for s in range(301, 307)] + [('.bin', s) for s in range(401, 407)]
 CASES = [('.ulg', s) for s in range(101, 109)] + [('.bin', s) for s in range(201, 209)]
 
 
@@ -52,3 +53,36 @@ def test_realism_sweep() -> None:
         assert all(e is not None for e in errs), f'{name} not identified in every case'
         a = np.abs(np.array(errs))
         assert np.mean(a <= within) >= share and a.max() <= worst, f'{name}: {np.round(a, 4)}'
+
+
+def motor_map_errors(suffix: str, seed: int) -> dict[str, tuple[float, float] | None]:
+    """Motor commands logged at 50 Hz (snapshots of the 250 Hz loop), RPM at 100 Hz, realism
+    and wind on: (relative error, error / stderr) of C_r and w_b, None where not identified."""
+    fr = random_airframe(seed)
+    cfg = SimConfig(manoeuvre='identification', duration=60.0, seed=seed, log_rate_hz=50.0,
+                    sensors=SensorConfig(esc_rate_hz=100.0), realism=random_realism(seed),
+                    disturbances=random_wind(seed))
+    with tempfile.TemporaryDirectory() as d:
+        path, _ = save_flight(simulate(fr, cfg), Path(d) / f'f{suffix}', groundtruth=False)
+        p = identify_airframe(open_log(path), Airframe(fr.name, fr.mass, fr.rotors,
+                                                       J_zz=fr.J_zz)).parameters
+    out: dict[str, tuple[float, float] | None] = {}
+    for k in ('C_r', 'w_b'):
+        true = getattr(fr, k)
+        out[k] = ((p[k].value / true - 1, (p[k].value - true) / p[k].stderr)
+                  if p[k].identifiable else None)
+    return out
+
+
+@pytest.mark.slow
+def test_motor_map_from_50_hz_command_logs() -> None:
+    """Window-integral motor map (identification.motor_integral). Measured on these 12:
+    C_r identified 12/12, within 1 % in 10/12 (max 2.4 %), |z| <= 1.4; w_b identified 8/12,
+    0.5-6 % off, |z| <= 1.2 (the thrust-curve factor trades off against it)."""
+    rows = [motor_map_errors(suffix, seed) for suffix, seed in SLOW_LOG_CASES]
+    c_r = [r['C_r'] for r in rows]
+    assert all(c is not None for c in c_r), 'C_r not identified from a 50 Hz command log'
+    err = np.abs([c[0] for c in c_r])  # type: ignore[index]
+    assert np.mean(err <= 0.01) >= 0.8 and err.max() <= 0.03, np.round(err, 4)
+    z = [abs(v[1]) for r in rows for v in r.values() if v is not None]
+    assert max(z) <= 3.0, np.round(z, 2)   # stated errors hold

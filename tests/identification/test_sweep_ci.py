@@ -4,7 +4,8 @@ One random airframe per format with every realism switch on (rotor inertia, thru
 spread, motor delay, 1 kHz IMU, wind with gust and turbulence, vibration, logging drawn in
 50-250 Hz), the 60 s identification flight. Every parameter is either not identifiable with a
 reason, or within 3x the issue-13 tolerance and 4 standard errors of the truth; the yaw and
-roll/pitch effectiveness are identified. The full sweep's table is in /work/coord/s9/ls_sweep.md.
+roll/pitch effectiveness and the motor gain C_r (also from 50 Hz command logs) are identified.
+The full sweep's table is in /work/coord/s9/ls_sweep.md.
 """
 
 from __future__ import annotations
@@ -18,10 +19,11 @@ from tests.conftest import REPO
 sys.path.insert(0, str(REPO / 'bench'))
 from sweep_identify import TOLERANCE, run_case, summarise
 
-MUST = ('c_T', 'c_M_over_J_zz', 'J_xx', 'J_yy', 'T_m')
+MUST = ('c_T', 'c_M_over_J_zz', 'J_xx', 'J_yy', 'T_m', 'C_r')
 
 
-@pytest.mark.parametrize(('suffix', 'seed'), [('.ulg', 1000), ('.bin', 2005)])
+# 1006 logs motor commands and RPM at 50 Hz: the motor map comes from the window integrals
+@pytest.mark.parametrize(('suffix', 'seed'), [('.ulg', 1000), ('.bin', 2005), ('.ulg', 1006)])
 def test_realism_case_is_identified_or_says_why(suffix: str, seed: int) -> None:
     case = run_case(suffix, seed)
     rows = case['rows']
