@@ -6,6 +6,7 @@ until a DataFrame is asked for. pyulog remains the reference the decoder is test
 
 from __future__ import annotations
 
+import itertools
 import mmap
 from collections.abc import Callable
 from pathlib import Path
@@ -27,8 +28,15 @@ from logtool.model.messages import (
     merge_message_arrays,
     message_arrays,
 )
-from logtool.model.pwm import px4_pwm_range
-from logtool.model.timebase import late_start, time_fence, time_outliers, to_seconds
+from logtool.model.pwm import PwmRange, px4_pwm_range
+from logtool.model.timebase import (
+    count_in,
+    joined,
+    late_start,
+    time_fence,
+    time_outliers_each,
+    to_seconds,
+)
 from logtool.model.topics import Topics
 
 _HEADER_SIZE: Final = 16
@@ -73,30 +81,27 @@ class UlogReader:
         if not ulog.topics:
             raise CorruptLogError(path, 'no data messages could be decoded')
         t0 = int(ulog.start_timestamp)
-        raw: dict[str, tuple[np.ndarray, Callable[[], dict[str, np.ndarray]]]] = {}
-        skipped = []
-        for topic in ulog.topics:
-            if topic.layout.timestamp_offset < 0:
-                skipped.append(ImportIssue('skipped_topic', 'its format has no uint64 timestamp '
-                                           'field, so its samples have no time', topic=topic.key))
-                continue
-            raw[topic.key] = (to_seconds(ulog.timestamps(topic), scale=1e-6, t0=t0),
-                              _loader(ulog, topic, t0))
-        if not raw:
+        kept = [topic for topic in ulog.topics if topic.layout.timestamp_offset >= 0]
+        skipped = [ImportIssue('skipped_topic', 'its format has no uint64 timestamp field, so '
+                               'its samples have no time', topic=topic.key)
+                   for topic in ulog.topics if topic.layout.timestamp_offset < 0]
+        if not kept:
             raise CorruptLogError(path, 'no topic has a uint64 timestamp field')
-        clock = _Clock(ulog, {k: v[0] for k, v in raw.items()})
+        clock = _Clock(ulog, {topic.key: t for topic, t in zip(kept, _seconds(
+            [ulog.timestamps(topic) for topic in kept], t0), strict=True)})
         issues = [*_damage(ulog, size, clock), *skipped]
-        raw = {k: (clock.times[k], v[1]) for k, v in raw.items()}
+        raw = {topic.key: (clock.times[topic.key], _loader(ulog, topic, t0)) for topic in kept}
         if clock.clamped:
             issues.append(clock.clamped)
         topics = Topics(raw, fence=clock.fence)
         params: dict[str, float | int | str] = dict(ulog.initial_parameters)
         vehicle, n_rotors = vehicle_from_mav_type(params.get('MAV_TYPE'))
         n_rotors = int(params['CA_ROTOR_COUNT']) if params.get('CA_ROTOR_COUNT') else n_rotors
-        channels = build_channels(topics, builtin_mapping('ulog'), n_motors=n_rotors,
-                                  pwm=px4_pwm_range(params), raw=True)
+        pwm = px4_pwm_range(params)
+        channels = build_channels(topics, builtin_mapping('ulog'), n_motors=n_rotors, pwm=pwm,
+                                  raw=True)
         if 'motor' not in channels:
-            motor = _motor_from_outputs(topics, params, n_rotors)
+            motor = _motor_from_outputs(topics, pwm, n_rotors)
             if motor is not None:
                 channels['motor'] = motor
         if 'rotor_speed' in channels:
@@ -128,6 +133,15 @@ class UlogReader:
                                  strict=True)]})
 
 
+def _seconds(stamps: list[np.ndarray], t0: int) -> list[np.ndarray]:
+    """Each topic's uint64 stamps [us] as s from the log start (timebase.to_seconds), converted
+    in one pass over all topics end to end (one conversion per topic costs more on small
+    topics); the topics' times are views of it."""
+    bounds = np.cumsum([0, *map(len, stamps)]).tolist()
+    t = to_seconds(np.concatenate(stamps), scale=1e-6, t0=t0)
+    return [t[a:b] for a, b in itertools.pairwise(bounds)]
+
+
 def _loader(ulog: UlogFile, topic: TopicIndex, t0: int) -> Callable[[], dict[str, np.ndarray]]:
     """A closure decoding one topic's columns (all but 'timestamp') on first access."""
     return lambda: _topic_columns(ulog.columns(topic), t0)
@@ -153,23 +167,27 @@ class _Clock:
         self.clamped: ImportIssue | None = None
         self._max: dict[str, np.ndarray] = {}  # running maximum of the kept times, per topic
         fence = time_fence(times.values())
-        ends = [float(t[-1]) for t in times.values() if len(t)]
+        every, bounds = joined(list(times.values()))
+        ends = every[bounds[1:][np.diff(bounds) > 0] - 1].tolist()
         self.fence = fence  # of the times as decoded (FlightLog's outlier check reuses it)
         if fence is None or not ends or late_start(fence.start, max(ends)):
             return
-        counts, earliest = {}, 0.0
-        for key, t in times.items():
-            early = t < 0.0
-            if not early.any():
-                continue
-            outliers = time_outliers(t, fence)
-            if outliers is not None:
-                early &= ~outliers
-            if early.any():
-                counts[key] = int(early.sum())
-                earliest = min(earliest, float(t[early].min()))
-                times[key] = np.where(early, 0.0, t)
+        # all topics at once: early samples, less the time outliers of the topics with some
+        early = every < 0.0
+        keys, where = list(times), bounds.tolist()
+        hit = np.flatnonzero(count_in(early, bounds)).tolist()
+        for i, out in zip(hit, time_outliers_each([times[keys[i]] for i in hit], fence),
+                          strict=True):
+            if out is not None:
+                early[where[i]:where[i + 1]] &= ~out
+        counts = {keys[i]: n for i, n in zip(hit, count_in(early, bounds)[hit].tolist(),
+                                             strict=True) if n}
         if counts:
+            earliest = float(every[early].min())
+            clamped = np.where(early, 0.0, every)
+            for i in hit:
+                if keys[i] in counts:
+                    times[keys[i]] = clamped[where[i]:where[i + 1]]
             listed = ', '.join(f'{k} {n}' for k, n in list(counts.items())[:5])
             more = ', ...' if len(counts) > 5 else ''
             self.clamped = ImportIssue(
@@ -185,9 +203,10 @@ class _Clock:
         best = np.zeros(len(query))
         if not len(query):
             return []
+        last = int(query.max())
         for topic in self._ulog.topics:
             t = self.times.get(topic.key)
-            if t is None or not len(t) or topic.offsets[0] > query.max():
+            if t is None or not len(t) or topic.offsets[0] > last:
                 continue
             i = np.searchsorted(topic.offsets, query, side='right')
             seen = i > 0
@@ -195,16 +214,16 @@ class _Clock:
         return best.tolist()
 
     def _running(self, key: str) -> np.ndarray:
-        run = self._max.get(key)
-        if run is None:
-            t = self.times[key]
-            ok = np.isfinite(t)
-            if self.fence is not None:
-                out = time_outliers(t, self.fence)
-                if out is not None:
-                    ok &= ~out
-            run = self._max[key] = np.maximum.accumulate(np.where(ok, t, 0.0))
-        return run
+        if not self._max:  # the topics' time outliers found at once (most topics have none)
+            outliers = (time_outliers_each(list(self.times.values()), self.fence)
+                        if self.fence is not None else [None] * len(self.times))
+            for (k, t), out in zip(self.times.items(), outliers, strict=True):
+                if out is None and (self.fence is not None or np.isfinite(t).all()):
+                    self._max[k] = np.maximum.accumulate(t)  # no outlier: every time finite
+                else:
+                    ok = np.isfinite(t) if out is None else np.isfinite(t) & ~out
+                    self._max[k] = np.maximum.accumulate(np.where(ok, t, 0.0))
+        return self._max[key]
 
 
 def _px4_version(info: dict[str, object]) -> str | None:
@@ -246,8 +265,8 @@ def _damage(ulog: UlogFile, size: int, clock: _Clock) -> list[ImportIssue]:
 UAVCAN_MAX: Final = 8191.0  # UAVCAN ESC raw command range 0..8191
 
 
-def _motor_from_outputs(topics: Topics, params: dict[str, float | int | str],
-                        n_rotors: int | None) -> RawChannel | None:
+def _motor_from_outputs(topics: Topics, pwm: PwmRange, n_rotors: int | None
+                        ) -> RawChannel | None:
     """Normalised motor commands from the busiest actuator_outputs instance (legacy PX4).
 
     Instances are main PWM, aux PWM or UAVCAN; the motors are on the instance whose first
@@ -256,8 +275,8 @@ def _motor_from_outputs(topics: Topics, params: dict[str, float | int | str],
     """
     n = n_rotors or 4
     best, best_spread = None, 0.0
+    cols = [f'output[{i}]' for i in range(n)]
     for key in topics:
-        cols = [f'output[{i}]' for i in range(n)]
         if key.split('.')[0] != 'actuator_outputs' or not set(cols) <= set(topics.columns(key)):
             continue
         values = np.column_stack([topics.column(key, c) for c in cols]).astype(np.float64)
@@ -270,7 +289,6 @@ def _motor_from_outputs(topics: Topics, params: dict[str, float | int | str],
     if np.nanmax(values) > 2500.0:
         norm = np.clip(values / UAVCAN_MAX, 0.0, 1.0)
     else:
-        pwm = px4_pwm_range(params)
         norm = np.column_stack([pwm.normalize(values[:, i], i) for i in range(n)])
     return channel_arrays('motor', t, {f'm{i + 1}': norm[:, i] for i in range(n)})
 

@@ -174,8 +174,9 @@ def make_channel(name: str, t: np.ndarray, columns: dict[str, np.ndarray]) -> pd
 class Channels(Mapping[str, 'pd.DataFrame']):
     """Canonical channel name -> DataFrame, each built on first access from its RawChannel.
 
-    Read-only. `times`, `values`, `labels` and `size` read a channel without building its
-    frame (and without importing pandas when it was given as a RawChannel).
+    Read-only. `times`, `array`, `labels` and `size` read a channel without building its
+    frame (and without importing pandas when it was given as a RawChannel); `values()` is the
+    Mapping's (the DataFrames).
     """
 
     __slots__ = ('_cache', '_held')
@@ -228,7 +229,7 @@ class Channels(Mapping[str, 'pd.DataFrame']):
         held = self._held[name]
         return held.labels if isinstance(held, RawChannel) else tuple(held.columns)
 
-    def values(self, name: str) -> np.ndarray:
+    def array(self, name: str) -> np.ndarray:
         """A channel's columns side by side, shape (n, k), without building its frame."""
         held = self._held[name]
         return held.values if isinstance(held, RawChannel) else held.to_numpy()

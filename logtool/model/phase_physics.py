@@ -51,7 +51,7 @@ def _on_grid(log: FlightLog, name: str, grid: np.ndarray) -> np.ndarray | None:
     """A channel's columns on the grid, (n, k), NaN outside its span; None if absent."""
     if not log.has(name):
         return None
-    t, values = log.channels.times(name), log.channels.values(name)
+    t, values = log.channels.times(name), log.channels.array(name)
     if np.all(t[1:] >= t[:-1]):  # a repeated time keeps its first sample
         first = np.r_[True, t[1:] != t[:-1]]
     else:

@@ -6,6 +6,7 @@ with these ranges and `logtool.model.limits` states the real output range on the
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -40,7 +41,7 @@ def px4_pwm_range(params: Params) -> PwmRange:
     """
     def value(name: str, fallback: float) -> float:
         v = params.get(name)
-        return float(v) if isinstance(v, int | float) and np.isfinite(v) and v > 0 else fallback
+        return float(v) if isinstance(v, int | float) and math.isfinite(v) and v > 0 else fallback
 
     default_lo = value('PWM_MAIN_MIN', value('PWM_MIN', 1000.0))
     default_hi = value('PWM_MAIN_MAX', value('PWM_MAX', 2000.0))

@@ -5,7 +5,7 @@ This is the only module that converts native timestamps and the only one that in
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Final
 
@@ -209,27 +209,29 @@ def time_fence(times: Iterable[np.ndarray], *, points: int = 200) -> TimeFence |
 
     Each topic enters with `points` samples at evenly spaced mid-ranks (its extremes left out),
     weighted by its sample count, so one damaged stamp per topic (or a few thousand in a
-    million) moves neither quantile.
+    million) moves neither quantile. All topics are handled at once (end to end in one array:
+    per-topic numpy calls cost more than the work for the hundred small topics of a log).
     """
-    pts, wts = [], []
-    for t in times:
-        n = len(t)
-        if n == 0:
-            continue
-        if n > 1 and not bool((t[1:] >= t[:-1]).all()):
-            t = np.sort(t[np.isfinite(t)])
-            n = len(t)
-        elif not (np.isfinite(t[0]) and np.isfinite(t[-1])):
-            t = t[np.isfinite(t)]
-            n = len(t)
-        if n == 0:
-            continue
-        m = min(n, points)
-        pts.append(t[((np.arange(m) + 0.5) * (n / m)).astype(np.int64)])  # mid-ranks
-        wts.append(np.full(m, n / m))
-    if not pts:
+    parts = [t for t in times if len(t)]
+    if not parts:
         return None
-    p, w = np.concatenate(pts), np.concatenate(wts)
+    t, bounds = joined(parts)
+    clean = in_order(t, bounds)
+    clean &= np.isfinite(t[bounds[:-1]]) & np.isfinite(t[bounds[1:] - 1])
+    if not clean.all():  # a topic out of order, or with a NaN or inf: its finite times sorted
+        parts = [p if ok else _sorted_finite(p) for p, ok in zip(parts, clean.tolist(),
+                                                                strict=True)]
+        parts = [p for p in parts if len(p)]
+        if not parts:
+            return None
+        t, bounds = joined(parts)
+    n = np.diff(bounds)
+    m = np.minimum(n, points)
+    step = n / m  # float64, as n / m of each topic
+    first = np.cumsum(m) - m  # where each topic's points begin
+    w = np.repeat(step, m)
+    rank = np.arange(int(m.sum())) - np.repeat(first, m)
+    p = t[((rank + 0.5) * w).astype(np.int64) + np.repeat(bounds[:-1], m)]  # mid-ranks
     order = np.argsort(p, kind='stable')
     cum = np.cumsum(w[order])
     idx = np.searchsorted(cum, np.asarray(BULK_QUANTILES) * cum[-1])
@@ -237,6 +239,61 @@ def time_fence(times: Iterable[np.ndarray], *, points: int = 200) -> TimeFence |
     width = FENCE_SPANS * (end - start) + FENCE_MARGIN_S
     return TimeFence(start, end, start - width, end + width,
                      start - max(10 * width, STALE_MAX_S))
+
+
+def _sorted_finite(t: np.ndarray) -> np.ndarray:
+    """A topic's finite times, sorted (the times as given where they are in order)."""
+    if len(t) > 1 and not bool((t[1:] >= t[:-1]).all()):
+        return np.sort(t[np.isfinite(t)])
+    return t[np.isfinite(t)]
+
+
+def joined(times: Sequence[np.ndarray]) -> tuple[Float1D, np.ndarray]:
+    """Several topics' times [s] end to end as float64, and where each begins and ends.
+
+    Returns:
+        (t, bounds): topic i is t[bounds[i]:bounds[i + 1]]; bounds has len(times) + 1 entries.
+    """
+    bounds = np.zeros(len(times) + 1, dtype=np.int64)
+    np.cumsum([len(t) for t in times], out=bounds[1:])
+    if not len(times):
+        return np.zeros(0), bounds
+    return np.concatenate(times, dtype=np.float64, casting='same_kind'), bounds
+
+
+def in_order(t: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """For each topic of `joined`'s (t, bounds): True where its times never decrease (so hold
+    no NaN; one sample or none is in order), shape (len(bounds) - 1,)."""
+    bad = np.zeros(len(t), dtype=np.int64)  # bad[j]: decreasing pairs among (0, 1)..(j-1, j)
+    if len(t) > 1:
+        np.cumsum(~(t[1:] >= t[:-1]), out=bad[1:])
+    lo, hi = bounds[:-1], bounds[1:]
+    last = np.maximum(hi - 1, lo)
+    return (bad[np.minimum(last, len(t) - 1)] - bad[np.minimum(lo, len(t) - 1)] == 0) | (hi == lo)
+
+
+def count_in(mask: np.ndarray, bounds: np.ndarray) -> np.ndarray:
+    """How many of each topic's samples `mask` (over `joined`'s t) selects, shape (k,)."""
+    c = np.zeros(len(mask) + 1, dtype=np.int64)
+    np.cumsum(mask, out=c[1:])
+    return c[bounds[1:]] - c[bounds[:-1]]
+
+
+def time_outliers_each(times: Sequence[np.ndarray],
+                       fence: TimeFence) -> list[np.ndarray | None]:
+    """`time_outliers` of each topic's times: the common case (in order and inside the fence:
+    None) found for all topics at once, the others checked one by one."""
+    parts = [np.asarray(t) for t in times]
+    t, bounds = joined(parts)
+    n = np.diff(bounds)
+    full = n > 0
+    ends = np.where(full, bounds[1:] - 1, 0)
+    starts = np.where(full, bounds[:-1], 0)
+    clean = ~full
+    if len(t):
+        clean |= (in_order(t, bounds) & (fence.lo <= t[starts]) & (t[ends] <= fence.hi))
+    return [None if ok else time_outliers(p, fence) for p, ok in zip(parts, clean.tolist(),
+                                                                     strict=True)]
 
 
 def time_outliers(t: np.ndarray, fence: TimeFence) -> np.ndarray | None:

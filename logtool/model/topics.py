@@ -15,7 +15,13 @@ import numpy as np
 from logtool.errors import ImportIssue
 from logtool.model.channels import Channels
 from logtool.model.messages import RawMessages
-from logtool.model.timebase import TimeFence, late_start, time_fence, time_outliers
+from logtool.model.timebase import (
+    TimeFence,
+    late_start,
+    time_fence,
+    time_outliers,
+    time_outliers_each,
+)
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -145,11 +151,9 @@ def drop_time_outliers(topics: Topics, channels: Channels,
     fence = topics.time_fence()
     if fence is None:
         return topics, channels, messages, [], {}
-    drop = {}
-    for key in topics:
-        mask = time_outliers(topics.times(key), fence)
-        if mask is not None:
-            drop[key] = mask
+    keys = list(topics)
+    drop = {key: mask for key, mask in zip(keys, time_outliers_each(
+        [topics.times(k) for k in keys], fence), strict=True) if mask is not None}
     issues = _outlier_issues(drop, topics, fence)
     if drop:
         topics = topics.without(drop)
