@@ -8,8 +8,9 @@ then runs `logtool report LOG --airframe A.toml --json --md -q` in this process:
 (imports, numba kernels), a timed warm run (wall and CPU), N warm runs with a CPU timer around
 each stage (no profiler: the per-stage table to quote), and a profiled run whose cProfile
 cumulative times give shares and call counts (cProfile inflates Python-heavy loops ~2.5x;
-stages nest: identification holds LS and EKF, the sections hold their figures). Pinned to one core where the OS allows. Target (issue 16):
-a 10-minute log's report in < 5 s warm.
+stages nest: identification holds LS and EKF, the sections hold their figures). Pinned to one
+core where the OS allows, BLAS on one thread. Target (issue 16): a 10-minute log's report in
+< 5 s warm.
 """
 
 from __future__ import annotations
