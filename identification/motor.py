@@ -169,6 +169,9 @@ def grid_commands(mot: pd.DataFrame, sig: FlightSignals) -> np.ndarray:
 SEARCH_VALUES = 20_000   # RPM values (samples x rotors) the nonlinear search runs on
 GRID_VALUES = 4_000      # ... and its coarse grid
 W_B_MAX_REL_SE = 0.1     # w_b beyond this relative standard error is not determined
+# relative error floor of (C_r, w_b) from complete command logs, measured on the simulated sweep
+# (250 Hz logs: C_r 0.02-0.06 %, w_b 0.1-0.7 % off at stated errors of 0.01 % / 0.1 %)
+COMPLETE_LOG_FLOOR = np.array([0.0005, 0.005])
 MIN_MAP_RATE_HZ = 120.0  # Hz: slower snapshots of a faster loop give no motor map (sweep)
 CURVE_GRID = (0.3, 0.6, 1.0)
 # the fitted factor may leave [0, 1] (PX4's range) so that its error is not cut at a bound
@@ -390,6 +393,7 @@ def fit_motor(sig: FlightSignals, use: np.ndarray,
             se[:2] = np.hypot(se[:2], diff)
         else:   # Birge ratio: the two disagree by more than their errors allow
             se[:2] *= np.maximum(1.0, diff / np.hypot(se[:2], integral.se[:2]))
+            se[:2] = np.hypot(se[:2], COMPLETE_LOG_FLOOR * np.abs([C_r, w_b]))
     if integral is not None and (not oe_ok or (snapshots and _rel_var(
             integral.C_r, integral.w_b, integral.se) < _rel_var(C_r, w_b, se))):
         return _integral_result(integral, est_t, d, resolution, segs, spread, r_mot, oe_ok,
@@ -448,7 +452,8 @@ def _w_b_undetermined(w_b: float, se: float, span: np.ndarray, f: float, f_se: f
     return not_identifiable(
         'w_b', f'w_b = {w_b:.4g} +- {se:.2g} rad/s (relative {se / abs(w_b):.0%}, need '
         f'<= {W_B_MAX_REL_SE:.0%}): w_b is the speed extrapolated to zero command, and with '
-        f'commands spanning {span[0]:.2f}-{span[1]:.2f} it trades off against the '
+        f'commands (through the curve) spanning {span[0]:.2f}-{span[1]:.2f} (5-95 %) it '
+        'trades off against the '
         f'thrust-curve factor ({f:.2f} +- {f_se:.2f}) and the command log rate ({r_mot:.0f} '
         'Hz); fly collective steps (quick climbs and descents) so the commands span more of '
         'their range', excitation=spread, fit=fit)  # type: ignore[arg-type]
