@@ -34,7 +34,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from logtool.errors import MappingError
-from logtool.model.channels import CHANNELS, RawChannel, channel_arrays, numbered
+from logtool.model.channels import (
+    CHANNELS,
+    RawChannel,
+    channel_arrays,
+    channel_block,
+    numbered,
+)
 from logtool.model.frames import euler_to_quat, quat_normalize, quat_to_euler
 from logtool.model.pwm import PwmRange
 from logtool.model.timebase import sample_rate
@@ -243,10 +249,10 @@ def build_channels(topics: Mapping[str, pd.DataFrame], mapping: Mapping_, *,
 def _build_one(name: str, topics: Topics, src: ChannelSource, *, n_motors: int | None,
                pwm: PwmRange | None) -> RawChannel | None:
     spec = CHANNELS[name]
-    available = set(topics.columns(src.topic))
+    available = topics.arrays(src.topic)
     if src.time is not None and src.time not in available:
         return None
-    t = (topics.column(src.topic, src.time).astype(np.float64) if src.time
+    t = (np.asarray(available[src.time]).astype(np.float64) if src.time
          else topics.times(src.topic))
     rules: dict[str, ColumnRule] = dict(src.columns)
     if src.pattern is not None:
@@ -260,31 +266,43 @@ def _build_one(name: str, topics: Topics, src: ChannelSource, *, n_motors: int |
         return None
     if spec.prefix == 'm' and n_motors is not None:
         rules = {k: rules[k] for k in numbered('m', n_motors) if k in rules}
-    values: dict[str, np.ndarray] = {}
-    for i, (col, rule) in enumerate(rules.items()):
-        if rule.value is not None:
-            values[col] = np.full(len(t), rule.value)
-            continue
-        raw = _as_float(topics.column(src.topic, rule.field))
-        v = raw * rule.scale + rule.offset
-        if src.normalize == 'pwm':
-            if pwm is None:
-                return None
-            v = pwm.normalize(v, i)
-        elif src.normalize == 'rc':
-            with np.errstate(invalid='ignore'):
-                v = np.where(v > 0, np.clip((v - 1500.0) / 500.0, -1.0, 1.0), np.nan)
-        values[col] = v
+    if src.normalize == 'pwm' and pwm is None and any(r.value is None for r in rules.values()):
+        return None
+    output = {k: i for i, k in enumerate(rules)}  # the output number of 'pwm' ranges
     if spec.columns:
-        values = {c: values[c] for c in spec.columns if c in values}
-        if list(values) != list(spec.columns):
+        rules = {c: rules[c] for c in spec.columns if c in rules}
+        if len(rules) != len(spec.columns):
             return None
-    if not any(np.isfinite(v).any() for v in values.values()):
+    # the columns side by side, scaled and normalised at once: raw * scale + offset
+    block = np.empty((len(t), len(rules)))
+    listed = list(rules.values())
+    fields = [j for j, r in enumerate(listed) if r.value is None]
+    for j in fields:
+        raw = np.asarray(available[listed[j].field])
+        block[:, j] = raw if raw.dtype.kind in 'biuf' else _as_float(raw)
+    part = block if len(fields) == len(rules) else block[:, fields]
+    rule_of = [listed[j] for j in fields]
+    scale = np.array([r.scale for r in rule_of])
+    if (scale != 1.0).any():
+        part *= scale
+    part += np.array([r.offset for r in rule_of])
+    if src.normalize == 'pwm':
+        labels = list(rules)
+        for k, j in enumerate(fields):
+            part[:, k] = pwm.normalize(part[:, k], output[labels[j]])
+    elif src.normalize == 'rc':
+        with np.errstate(invalid='ignore'):
+            part = np.where(part > 0, np.clip((part - 1500.0) / 500.0, -1.0, 1.0), np.nan)
+    if part is not block:
+        block[:, fields] = part
+    for j, rule in enumerate(listed):
+        if rule.value is not None:
+            block[:, j] = rule.value
+    if not np.isfinite(block).any():
         return None  # a channel that is all NaN is absent, not present
     if name in {'attitude', 'attitude_setpoint'}:
-        q = quat_normalize(np.column_stack([values[c] for c in 'wxyz']))
-        values = dict(zip('wxyz', q.T, strict=True))
-    return channel_arrays(name, t, values)
+        block = quat_normalize(block)
+    return channel_block(name, t, block, tuple(rules))
 
 
 def _rate(channel: Channel) -> float:

@@ -7,6 +7,7 @@ columns m1..mN / ch1..chN in the autopilot's motor and channel order.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from functools import cache
@@ -132,29 +133,50 @@ def channel_arrays(name: str, t: np.ndarray, columns: Mapping[str, np.ndarray]) 
     Returns:
         The channel sorted in time (stable), rows with a NaN time dropped.
     """
+    _check_labels(name, tuple(columns))
+    dtype = object if name == 'mode' else np.float64
+    values = (np.column_stack([np.asarray(v, dtype=dtype) for v in columns.values()])
+              if columns or name != 'mode' else np.empty((len(t), 0), dtype=dtype))
+    return _in_time_order(t, values, tuple(columns))
+
+
+def channel_block(name: str, t: np.ndarray, values: np.ndarray,
+                  labels: tuple[str, ...]) -> RawChannel:
+    """`channel_arrays` of columns already side by side: values shape (n, k) (float64, or
+    object for 'mode'), labels the k column names; `values` is kept, not copied, where the
+    times are finite and in order."""
+    _check_labels(name, labels)
+    return _in_time_order(t, values, labels)
+
+
+def _check_labels(name: str, labels: tuple[str, ...]) -> None:
     spec = CHANNELS.get(name)
     if spec is None:
         msg = f'unknown canonical channel {name!r}; known: {", ".join(CHANNELS)}'
         raise LogtoolError(msg)
-    if spec.columns and list(columns) != list(spec.columns):
-        msg = f'channel {name!r} needs columns {spec.columns}, got {tuple(columns)}'
+    if spec.columns and labels != spec.columns:
+        msg = f'channel {name!r} needs columns {spec.columns}, got {labels}'
         raise LogtoolError(msg)
-    if not spec.columns and list(columns) != numbered(spec.prefix, len(columns)):
-        msg = f'channel {name!r} needs columns {spec.prefix}1..{spec.prefix}N, got {tuple(columns)}'
+    if not spec.columns and list(labels) != numbered(spec.prefix, len(labels)):
+        msg = f'channel {name!r} needs columns {spec.prefix}1..{spec.prefix}N, got {labels}'
         raise LogtoolError(msg)
+
+
+def _in_time_order(t: np.ndarray, values: np.ndarray, labels: tuple[str, ...]) -> RawChannel:
+    """The rows with a finite time, sorted in time (stable)."""
     t = np.asarray(t, dtype=np.float64)
+    if not len(t) or (math.isfinite(t[0]) and math.isfinite(t[-1])
+                      and bool((t[1:] >= t[:-1]).all())):  # in order: no NaN inside
+        return RawChannel(t, values, labels)
     keep = np.isfinite(t)
     every = bool(keep.all())
     tk = t if every else t[keep]
-    dtype = object if name == 'mode' else np.float64
-    values = (np.column_stack([np.asarray(v, dtype=dtype) for v in columns.values()])
-              if columns or name != 'mode' else np.empty((len(t), 0), dtype=dtype))
     if not every:
         values = values[keep]
     if not np.all(tk[1:] >= tk[:-1]):
         order = np.argsort(tk, kind='stable')
         tk, values = tk[order], values[order]
-    return RawChannel(tk, values, tuple(columns))
+    return RawChannel(tk, values, labels)
 
 
 def make_channel(name: str, t: np.ndarray, columns: dict[str, np.ndarray]) -> pd.DataFrame:

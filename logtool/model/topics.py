@@ -7,6 +7,7 @@ materialised lazily and cached.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Iterator, Mapping
 from typing import TYPE_CHECKING, Final
 
@@ -86,8 +87,9 @@ class Topics(Mapping[str, 'pd.DataFrame']):
         return frame
 
     def __iter__(self) -> Iterator[str]:
-        yield from self._cache
-        yield from (k for k in self._raw if k not in self._cache)
+        if not self._cache:
+            return iter(self._raw)
+        return itertools.chain(self._cache, (k for k in self._raw if k not in self._cache))
 
     def __len__(self) -> int:
         return len(self._cache.keys() | self._raw.keys())
@@ -106,6 +108,13 @@ class Topics(Mapping[str, 'pd.DataFrame']):
         if key in self._raw:
             return list(self._load(key)[1])
         return list(self._cache[key].columns)
+
+    def arrays(self, key: str) -> Columns:
+        """Return a topic's columns (name -> values, read-only) without building its frame."""
+        if key in self._raw:
+            return self._load(key)[1]
+        frame = self._cache[key]
+        return {c: frame[c].to_numpy() for c in frame.columns}
 
     def column(self, key: str, name: str) -> np.ndarray:
         """Return one column's values without building the topic's frame."""
@@ -152,8 +161,9 @@ def drop_time_outliers(topics: Topics, channels: Channels,
     if fence is None:
         return topics, channels, messages, [], {}
     keys = list(topics)
-    drop = {key: mask for key, mask in zip(keys, time_outliers_each(
-        [topics.times(k) for k in keys], fence), strict=True) if mask is not None}
+    times = [topics.times(k) for k in keys]
+    drop = {key: mask for key, mask in zip(keys, time_outliers_each(times, fence), strict=True)
+            if mask is not None}
     issues = _outlier_issues(drop, topics, fence)
     if drop:
         topics = topics.without(drop)
@@ -163,7 +173,8 @@ def drop_time_outliers(topics: Topics, channels: Channels,
         mask = time_outliers(messages.t if raw else messages.index.to_numpy(), fence)
         if mask is not None:
             messages = messages.select(~mask) if raw else messages[~mask]
-    ends = [float(t[-1]) for t in map(topics.times, topics) if len(t)]
+        times = [topics.times(k) for k in topics]
+    ends = [float(t[-1]) for t in times if len(t)]
     if ends and late_start(fence.start, max(ends)):
         issues.append(ImportIssue('time_jump', f'the bulk of the samples begins at t = '
                                   f'{fence.start:.6g} s, far from the log\'s start (a damaged '
