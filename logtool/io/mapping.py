@@ -257,11 +257,10 @@ def _build_one(name: str, topics: Topics, src: ChannelSource, *, n_motors: int |
     rules: dict[str, ColumnRule] = dict(src.columns)
     if src.pattern is not None:
         limit = src.count or (n_motors if spec.prefix == 'm' else None) or 64
-        for i in range(limit):
-            fld = src.pattern.field.format(i=i, n=i + 1)
-            if fld not in available:
+        for label, rule in _numbered_rules(src.pattern, spec.prefix, limit):
+            if rule.field not in available:
                 break
-            rules[f'{spec.prefix}{i + 1}'] = ColumnRule(fld, src.pattern.scale, src.pattern.offset)
+            rules[label] = rule
     if not rules or any(r.value is None and r.field not in available for r in rules.values()):
         return None
     if spec.prefix == 'm' and n_motors is not None:
@@ -293,7 +292,9 @@ def _build_one(name: str, topics: Topics, src: ChannelSource, *, n_motors: int |
     elif src.normalize == 'rc':
         with np.errstate(invalid='ignore'):
             part = np.where(part > 0, np.clip((part - 1500.0) / 500.0, -1.0, 1.0), np.nan)
-    if part is not block:
+    if part is not block and len(fields) == len(listed):
+        block = part
+    elif part is not block:
         block[:, fields] = part
     for j, rule in enumerate(listed):
         if rule.value is not None:
@@ -303,6 +304,16 @@ def _build_one(name: str, topics: Topics, src: ChannelSource, *, n_motors: int |
     if name in {'attitude', 'attitude_setpoint'}:
         block = quat_normalize(block)
     return channel_block(name, t, block, tuple(rules))
+
+
+@cache
+def _numbered_rules(pattern: ColumnRule, prefix: str, limit: int
+                    ) -> tuple[tuple[str, ColumnRule], ...]:
+    """The columns a pattern names, (prefix1, rule of {i} = 0), (prefix2, ...), ... (once per
+    process: a mapping's sources are fixed)."""
+    return tuple((f'{prefix}{i + 1}', ColumnRule(pattern.field.format(i=i, n=i + 1),
+                                                 pattern.scale, pattern.offset))
+                 for i in range(limit))
 
 
 def _rate(channel: Channel) -> float:

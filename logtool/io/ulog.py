@@ -240,8 +240,15 @@ def _px4_version(info: dict[str, object]) -> str | None:
 def _topic_columns(fields: dict[str, np.ndarray], t0: int) -> dict[str, np.ndarray]:
     columns = dict(fields)
     del columns['timestamp']  # the topic's times (see _Clock)
-    if 'timestamp_sample' in columns:  # the sensor sampling time; 0 where the driver sets none
-        ts = columns['timestamp_sample']
+    ts = columns.get('timestamp_sample')  # the sensor sampling time; 0 where the driver sets none
+    if ts is not None and ts.dtype == np.uint64 and t0 < 2**63:  # to_seconds in place
+        s = ts.astype(np.int64)
+        s -= np.int64(t0)
+        seconds = s.astype(np.float64)
+        seconds *= 1e-6
+        seconds[ts == 0] = np.nan
+        columns['timestamp_sample'] = seconds
+    elif ts is not None:
         columns['timestamp_sample'] = np.where(ts > 0, to_seconds(ts, scale=1e-6, t0=t0), np.nan)
     return columns
 
