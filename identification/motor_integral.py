@@ -16,11 +16,13 @@ logs are snapshots of what the loop held for one tick, integrated as points.
 
 Errors in variables: a snapshot log misses what the loop did between snapshots, so <h>_j carries
 a sampling error, while <w>_j (a rotor speed smoothed by the motor lag, sampled by the ESC) is
-accurate. The regression then runs the other way, <h>_j on (<w>_j, 1, <w>'_j), so that error
-sits in the regressand and biases nothing; windows are weighted by the sampling variance their
-own snapshots show. f is profiled (residual over F_GRID, refined by a parabola). Standard errors
-come from a block bootstrap over windows (BLOCK_S blocks, f re-profiled in every replicate): the
-window-to-window scatter and the f-w_b trade-off are in them.
+accurate. The regression then runs the other way, <h>_j on (<w>_j, 1, <w>'_j, <h>'_j) (the
+last for a residual delay), so that error sits in the regressand and biases nothing; windows
+are weighted by the sampling variance their own snapshots show, with one Huber pass. f is
+profiled on F_GRID ([0, 1]) and refined by exact evaluations. Standard errors come from a block
+bootstrap over windows (BLOCK_S blocks, f re-profiled on a local grid in every replicate) and
+the even-vs-odd snapshot difference: the window-to-window scatter, the f-w_b trade-off and the
+snapshot phase are in them.
 """
 
 from __future__ import annotations
