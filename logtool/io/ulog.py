@@ -32,8 +32,8 @@ from logtool.model.pwm import PwmRange, px4_pwm_range
 from logtool.model.timebase import (
     count_in,
     joined,
+    joined_fence,
     late_start,
-    time_fence,
     time_outliers_each,
     to_seconds,
 )
@@ -166,8 +166,8 @@ class _Clock:
         self.times = times
         self.clamped: ImportIssue | None = None
         self._max: dict[str, np.ndarray] = {}  # running maximum of the kept times, per topic
-        fence = time_fence(times.values())
         every, bounds = joined(list(times.values()))
+        fence = joined_fence(every, bounds)
         ends = every[bounds[1:][np.diff(bounds) > 0] - 1].tolist()
         self.fence = fence  # of the times as decoded (FlightLog's outlier check reuses it)
         if fence is None or not ends or late_start(fence.start, max(ends)):

@@ -212,15 +212,21 @@ def time_fence(times: Iterable[np.ndarray], *, points: int = 200) -> TimeFence |
     million) moves neither quantile. All topics are handled at once (end to end in one array:
     per-topic numpy calls cost more than the work for the hundred small topics of a log).
     """
-    parts = [t for t in times if len(t)]
-    if not parts:
+    return joined_fence(*joined([t for t in times if len(t)]), points=points)
+
+
+def joined_fence(t: np.ndarray, bounds: np.ndarray, *, points: int = 200) -> TimeFence | None:
+    """`time_fence` of topics held end to end (`joined`'s (t, bounds))."""
+    full = np.diff(bounds) > 0
+    if not full.any():
         return None
-    t, bounds = joined(parts)
+    if not full.all():  # empty topics dropped (the others stay end to end)
+        bounds = np.concatenate([[0], bounds[1:][full]])
     clean = in_order(t, bounds)
     clean &= np.isfinite(t[bounds[:-1]]) & np.isfinite(t[bounds[1:] - 1])
     if not clean.all():  # a topic out of order, or with a NaN or inf: its finite times sorted
-        parts = [p if ok else _sorted_finite(p) for p, ok in zip(parts, clean.tolist(),
-                                                                strict=True)]
+        parts = [t[a:b] if ok else _sorted_finite(t[a:b]) for a, b, ok in zip(
+            bounds[:-1].tolist(), bounds[1:].tolist(), clean.tolist(), strict=True)]
         parts = [p for p in parts if len(p)]
         if not parts:
             return None
