@@ -29,6 +29,11 @@ from identification.thrust import analysis_cutoff
 MIN_SPEED = 1.0      # m/s, ground speed change on a body axis needed to see v|v|
 MIN_SPEED_Z = 2.0    # m/s, on body z: thrust and z drag separate only in fast climbs/descents
 MAX_REL_SE = 0.2   # relative standard error above which C_d is not determined (sweep)
+# z drag is ~0.2 % of the thrust beside it at 1.8 m/s: its error is accelerometer / RPM noise over
+# the few seconds of fast vertical flight (on random-23, 10 flights: z-scores -0.8..+2.3 at
+# 11-17 % stated error, so 1 in 10 misses 20 %); claimed only where its 95 % interval lies within
+# the 15 % drag target of the identification sweep
+MAX_REL_SE_Z = 0.075
 SEGMENT_S = 30.0     # s, wind held constant over each segment
 FIT_RATE_HZ = 10.0   # decimated rate of the nonlinear fit
 NAMES = ('C_d_x', 'C_d_y', 'C_d_z')
@@ -198,6 +203,14 @@ def fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEst
                 f'{ce:.2g} with the wind unknown per segment (speed through the air must change '
                 'within a segment: fly fast legs in opposite directions, not only hover)',
                 fit=lin.quality, excitation=spread[axis], condition=lin.quality.condition)
+            continue
+        if axis == 2 and ce > MAX_REL_SE_Z * c:
+            out[name] = not_identifiable(
+                name, f'z drag {c:.3g} +- {ce:.2g} ({ce / c:.0%}, need <= {MAX_REL_SE_Z:.1%}): '
+                'at climb speeds it is a fraction of a percent of the thrust, below the '
+                'accelerometer and RPM noise over the fast climbs and descents flown; fly '
+                'longer or faster vertical legs', fit=lin.quality, excitation=spread[axis],
+                condition=lin.quality.condition)
             continue
         out[name] = estimated(name, c, ce, fit=lin.quality, excitation=spread[axis],
                               segments=labels_for(use, sig, 'drag'),

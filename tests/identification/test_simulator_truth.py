@@ -70,8 +70,6 @@ def _check(params: dict, truth: dict[str, float], scale: float, *, sigma: bool, 
 # stated errors are too small on two airframes (measured: random-21 T_m -18 % at 5 % stderr,
 # random-22 c_T -0.23 % at 0.07 %); least squares meets its checks on all four
 EKF_OVERCONFIDENT = ('random-21', 'random-22')
-# and least-squares z drag is claimed 28 % off on one (random-23: 0.0118 vs 0.0092, tolerance 20 %)
-LS_Z_DRAG = ('random-23',)
 CASES = [('fx450', None, 100.0, 1, '.ulg'), ('random-21', 21, 50.0, 2, '.ulg'),
          ('random-22', 22, 200.0, 3, '.ulg'), ('random-23', 23, 100.0, 4, '.bin')]
 
@@ -90,13 +88,8 @@ def test_simulated_flight_truth(tmp_path: Path, label: str, draw: int | None, es
     truth = _truth(frame)
     # drag with the wind unknown per segment: separable only where the airspeed changes enough
     drag = ('C_d_x', 'C_d_y', 'C_d_z')
-    try:
-        _check(result.parameters, truth, 1.0, sigma=True, label=f'{label} ls', optional=drag)
-    except AssertionError as err:
-        if label not in LS_Z_DRAG or 'C_d_z' not in str(err):
-            raise
-        pytest.xfail(f'z drag claimed since the collective steps change body-z speed by 3.6 m/s '
-                     f'(identification/drag.py): {err}')
+    # z drag is claimed only at <= 7.5 % stated error (random-23: 0.0118 +- 9 % is not claimed)
+    _check(result.parameters, truth, 1.0, sigma=True, label=f'{label} ls', optional=drag)
     if result.ekf is not None:
         # the independent EKF claims what its posterior decides, never a wrong value; it
         # estimates but does not claim the motor map and drag (identification.ekf_verdicts)
