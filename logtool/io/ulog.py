@@ -6,7 +6,6 @@ until a DataFrame is asked for. pyulog remains the reference the decoder is test
 
 from __future__ import annotations
 
-import itertools
 import mmap
 from collections.abc import Callable
 from pathlib import Path
@@ -31,9 +30,8 @@ from logtool.model.messages import (
 from logtool.model.pwm import PwmRange, px4_pwm_range
 from logtool.model.timebase import (
     count_in,
-    joined,
-    joined_fence,
     late_start,
+    time_fence,
     time_outliers_each,
     to_seconds,
 )
@@ -87,8 +85,9 @@ class UlogReader:
                    for topic in ulog.topics if topic.layout.timestamp_offset < 0]
         if not kept:
             raise CorruptLogError(path, 'no topic has a uint64 timestamp field')
-        clock = _Clock(ulog, {topic.key: t for topic, t in zip(kept, _seconds(
-            [ulog.timestamps(topic) for topic in kept], t0), strict=True)})
+        every, bounds = _seconds([ulog.timestamps(topic) for topic in kept], t0)
+        clock = _Clock(ulog, {topic.key: every[a:b] for topic, a, b in zip(
+            kept, bounds[:-1].tolist(), bounds[1:].tolist(), strict=True)}, every, bounds)
         issues = [*_damage(ulog, size, clock), *skipped]
         raw = {topic.key: (clock.times[topic.key], _loader(ulog, topic, t0)) for topic in kept}
         if clock.clamped:
@@ -133,13 +132,13 @@ class UlogReader:
                                  strict=True)]})
 
 
-def _seconds(stamps: list[np.ndarray], t0: int) -> list[np.ndarray]:
-    """Each topic's uint64 stamps [us] as s from the log start (timebase.to_seconds), converted
-    in one pass over all topics end to end (one conversion per topic costs more on small
-    topics); the topics' times are views of it."""
-    bounds = np.cumsum([0, *map(len, stamps)]).tolist()
-    t = to_seconds(np.concatenate(stamps), scale=1e-6, t0=t0)
-    return [t[a:b] for a, b in itertools.pairwise(bounds)]
+def _seconds(stamps: list[np.ndarray], t0: int) -> tuple[np.ndarray, np.ndarray]:
+    """The topics' uint64 stamps [us] as s from the log start (timebase.to_seconds), end to
+    end, and where each topic begins and ends (timebase.joined's bounds): one conversion for
+    all topics (one per topic costs more on small topics); the topics' times are views."""
+    bounds = np.zeros(len(stamps) + 1, dtype=np.int64)
+    np.cumsum([len(s) for s in stamps], out=bounds[1:])
+    return to_seconds(np.concatenate(stamps), scale=1e-6, t0=t0), bounds
 
 
 def _loader(ulog: UlogFile, topic: TopicIndex, t0: int) -> Callable[[], dict[str, np.ndarray]]:
@@ -161,33 +160,35 @@ class _Clock:
     one damaged stamp can push far past the log's end; here only stamps the fence keeps count.
     """
 
-    def __init__(self, ulog: UlogFile, times: dict[str, np.ndarray]) -> None:
+    def __init__(self, ulog: UlogFile, times: dict[str, np.ndarray], every: np.ndarray,
+                 bounds: np.ndarray) -> None:
+        """Args: times: topic key -> times [s], views of `every`, the topics' times end to
+        end (topic i is every[bounds[i]:bounds[i + 1]], as timebase.joined)."""
         self._ulog = ulog
         self.times = times
         self.clamped: ImportIssue | None = None
         self._max: dict[str, np.ndarray] = {}  # running maximum of the kept times, per topic
-        every, bounds = joined(list(times.values()))
-        fence = joined_fence(every, bounds)
+        fence = time_fence(times.values())
         ends = every[bounds[1:][np.diff(bounds) > 0] - 1].tolist()
         self.fence = fence  # of the times as decoded (FlightLog's outlier check reuses it)
         if fence is None or not ends or late_start(fence.start, max(ends)):
             return
-        # all topics at once: early samples, less the time outliers of the topics with some
-        early = every < 0.0
-        keys, where = list(times), bounds.tolist()
-        hit = np.flatnonzero(count_in(early, bounds)).tolist()
+        # the topics with early samples found at once; those less their time outliers clamped
+        keys = list(times)
+        counts, earliest = {}, 0.0
+        hit = np.flatnonzero(count_in(every < 0.0, bounds)).tolist()
         for i, out in zip(hit, time_outliers_each([times[keys[i]] for i in hit], fence),
                           strict=True):
+            t = times[keys[i]]
+            early = t < 0.0
             if out is not None:
-                early[where[i]:where[i + 1]] &= ~out
-        counts = {keys[i]: n for i, n in zip(hit, count_in(early, bounds)[hit].tolist(),
-                                             strict=True) if n}
+                early &= ~out
+            n = int(early.sum())
+            if n:
+                counts[keys[i]] = n
+                earliest = min(earliest, float(t[early].min()))
+                times[keys[i]] = np.where(early, 0.0, t)
         if counts:
-            earliest = float(every[early].min())
-            clamped = np.where(early, 0.0, every)
-            for i in hit:
-                if keys[i] in counts:
-                    times[keys[i]] = clamped[where[i]:where[i + 1]]
             listed = ', '.join(f'{k} {n}' for k, n in list(counts.items())[:5])
             more = ', ...' if len(counts) > 5 else ''
             self.clamped = ImportIssue(
@@ -241,11 +242,8 @@ def _topic_columns(fields: dict[str, np.ndarray], t0: int) -> dict[str, np.ndarr
     columns = dict(fields)
     del columns['timestamp']  # the topic's times (see _Clock)
     ts = columns.get('timestamp_sample')  # the sensor sampling time; 0 where the driver sets none
-    if ts is not None and ts.dtype == np.uint64 and t0 < 2**63:  # to_seconds in place
-        s = ts.astype(np.int64)
-        s -= np.int64(t0)
-        seconds = s.astype(np.float64)
-        seconds *= 1e-6
+    if ts is not None and ts.dtype.kind == 'u':  # 0 (unset) -> NaN, as np.where(ts > 0, ...)
+        seconds = to_seconds(ts, scale=1e-6, t0=t0)
         seconds[ts == 0] = np.nan
         columns['timestamp_sample'] = seconds
     elif ts is not None:

@@ -24,6 +24,7 @@ FENCE_SPANS: Final = 0.5  # the fence lies this many bulk lengths beyond the bul
 GAP_PERIODS: Final = 20.0  # a gap of more median periods than this splits a topic's samples
 STALE_MAX_S: Final = 3 * 3600.0  # a topic's leading samples may be this much older than the bulk
 _INT64: Final = (-(2**63), 2**63 - 1)
+_JOIN_MAX: Final = 512  # topics up to this many samples are handled end to end, at once (a copy)
 
 
 def to_seconds(stamp: np.ndarray, *, scale: float, t0: float) -> Float1D:
@@ -42,8 +43,12 @@ def to_seconds(stamp: np.ndarray, *, scale: float, t0: float) -> Float1D:
     if s.dtype.kind in 'iu' and exact and _INT64[0] <= int(t0) <= _INT64[1]:
         # (np.issubdtype is slow for the thousands of topics of a log; integer arrays wrap
         # silently, only a 0-d one warns, and np.errstate costs more than a small conversion)
-        if s.ndim:
-            return (s.astype(np.int64) - np.int64(int(t0))).astype(np.float64) * scale
+        if s.ndim:  # in place on the copies: the same floats, half the temporary memory
+            d = s.astype(np.int64)
+            d -= np.int64(int(t0))
+            out = d.astype(np.float64)
+            out *= scale
+            return out
         with np.errstate(over='ignore'):
             return (s.astype(np.int64) - np.int64(int(t0))).astype(np.float64) * scale
     return (s.astype(np.float64) - float(t0)) * scale
@@ -209,35 +214,37 @@ def time_fence(times: Iterable[np.ndarray], *, points: int = 200) -> TimeFence |
 
     Each topic enters with `points` samples at evenly spaced mid-ranks (its extremes left out),
     weighted by its sample count, so one damaged stamp per topic (or a few thousand in a
-    million) moves neither quantile. All topics are handled at once (end to end in one array:
-    per-topic numpy calls cost more than the work for the hundred small topics of a log).
+    million) moves neither quantile. Small topics are handled at once, end to end (per-topic
+    numpy calls cost more than the work for the hundred small topics of a log).
     """
-    return joined_fence(*joined([t for t in times if len(t)]), points=points)
-
-
-def joined_fence(t: np.ndarray, bounds: np.ndarray, *, points: int = 200) -> TimeFence | None:
-    """`time_fence` of topics held end to end (`joined`'s (t, bounds))."""
-    full = np.diff(bounds) > 0
-    if not full.any():
+    parts = [t for t in times if len(t)]
+    clean = _clean(parts)
+    sizes = [len(t) for t in parts]
+    picked: list[np.ndarray | None] = [None] * len(parts)
+    for i, ok in enumerate(clean):
+        if not ok:  # out of order, or a NaN or inf: its finite times sorted (then let go)
+            finite = _sorted_finite(parts[i])
+            sizes[i] = len(finite)
+            picked[i] = _mid_ranks(finite, points) if len(finite) else None
+    listed = [i for i, k in enumerate(sizes) if k]
+    if not listed:
         return None
-    if not full.all():  # empty topics dropped (the others stay end to end)
-        bounds = np.concatenate([[0], bounds[1:][full]])
-    clean = in_order(t, bounds)
-    clean &= np.isfinite(t[bounds[:-1]]) & np.isfinite(t[bounds[1:] - 1])
-    if not clean.all():  # a topic out of order, or with a NaN or inf: its finite times sorted
-        parts = [t[a:b] if ok else _sorted_finite(t[a:b]) for a, b, ok in zip(
-            bounds[:-1].tolist(), bounds[1:].tolist(), clean.tolist(), strict=True)]
-        parts = [p for p in parts if len(p)]
-        if not parts:
-            return None
-        t, bounds = joined(parts)
-    n = np.diff(bounds)
+    small = [i for i in listed if clean[i] and sizes[i] <= _JOIN_MAX]
+    if small:  # the small topics' mid-ranks at once
+        t, bounds = joined([parts[i] for i in small])
+        ns = np.diff(bounds)
+        ms = np.minimum(ns, points)
+        first = np.cumsum(ms) - ms
+        rank = np.arange(int(ms.sum())) - np.repeat(first, ms)
+        p = t[((rank + 0.5) * np.repeat(ns / ms, ms)).astype(np.int64)
+              + np.repeat(bounds[:-1], ms)]
+        for i, a, b in zip(small, first.tolist(), (first + ms).tolist(), strict=True):
+            picked[i] = p[a:b]
+    n = np.array([sizes[i] for i in listed])
     m = np.minimum(n, points)
-    step = n / m  # float64, as n / m of each topic
-    first = np.cumsum(m) - m  # where each topic's points begin
-    w = np.repeat(step, m)
-    rank = np.arange(int(m.sum())) - np.repeat(first, m)
-    p = t[((rank + 0.5) * w).astype(np.int64) + np.repeat(bounds[:-1], m)]  # mid-ranks
+    p = np.concatenate([_mid_ranks(parts[i], points) if picked[i] is None else picked[i]
+                        for i in listed])
+    w = np.repeat(n / m, m)  # each topic's points weigh n / m (float64, as n / m)
     order = np.argsort(p, kind='stable')
     cum = np.cumsum(w[order])
     idx = np.searchsorted(cum, np.asarray(BULK_QUANTILES) * cum[-1])
@@ -245,6 +252,34 @@ def joined_fence(t: np.ndarray, bounds: np.ndarray, *, points: int = 200) -> Tim
     width = FENCE_SPANS * (end - start) + FENCE_MARGIN_S
     return TimeFence(start, end, start - width, end + width,
                      start - max(10 * width, STALE_MAX_S))
+
+
+def _clean(parts: list[np.ndarray], fence: TimeFence | None = None) -> list[bool]:
+    """Per topic: its times are in order and their ends finite (inside `fence` if given); the
+    small topics checked at once (end to end: a copy of at most _JOIN_MAX samples each)."""
+    lo, hi = (-np.inf, np.inf) if fence is None else (fence.lo, fence.hi)
+    out = [False] * len(parts)
+    small = [i for i, t in enumerate(parts) if 0 < len(t) <= _JOIN_MAX]
+    if small:
+        t, bounds = joined([parts[i] for i in small])
+        first, last = t[bounds[:-1]], t[bounds[1:] - 1]
+        ok = in_order(t, bounds) & np.isfinite(first) & np.isfinite(last)
+        if fence is not None:
+            ok &= (lo <= first) & (last <= hi)
+        for i, good in zip(small, ok.tolist(), strict=True):
+            out[i] = good
+    for i, t in enumerate(parts):
+        if len(t) > _JOIN_MAX:
+            out[i] = (bool(np.isfinite(t[0]) and np.isfinite(t[-1]) and lo <= t[0]
+                           and t[-1] <= hi) and bool((t[1:] >= t[:-1]).all()))
+    return out
+
+
+def _mid_ranks(t: np.ndarray, points: int) -> np.ndarray:
+    """`points` samples of a topic at evenly spaced mid-ranks (all of them if fewer)."""
+    n = len(t)
+    m = min(n, points)
+    return t[((np.arange(m) + 0.5) * (n / m)).astype(np.int64)]
 
 
 def _sorted_finite(t: np.ndarray) -> np.ndarray:
@@ -270,36 +305,28 @@ def joined(times: Sequence[np.ndarray]) -> tuple[Float1D, np.ndarray]:
 def in_order(t: np.ndarray, bounds: np.ndarray) -> np.ndarray:
     """For each topic of `joined`'s (t, bounds): True where its times never decrease (so hold
     no NaN; one sample or none is in order), shape (len(bounds) - 1,)."""
-    bad = np.zeros(len(t), dtype=np.int64)  # bad[j]: decreasing pairs among (0, 1)..(j-1, j)
-    if len(t) > 1:
-        np.cumsum(~(t[1:] >= t[:-1]), out=bad[1:])
-    lo, hi = bounds[:-1], bounds[1:]
-    last = np.maximum(hi - 1, lo)
-    return (bad[np.minimum(last, len(t) - 1)] - bad[np.minimum(lo, len(t) - 1)] == 0) | (hi == lo)
+    out = np.ones(len(bounds) - 1, dtype=bool)
+    if len(t) < 2:
+        return out
+    bad = np.greater_equal(t[1:], t[:-1])
+    bad = np.flatnonzero(np.logical_not(bad, out=bad))  # pair (j, j + 1) decreases or is NaN
+    topic = np.searchsorted(bounds, bad, side='right') - 1  # the topic holding sample j
+    out[topic[bad + 1 < bounds[topic + 1]]] = False  # both samples in that topic
+    return out
 
 
 def count_in(mask: np.ndarray, bounds: np.ndarray) -> np.ndarray:
     """How many of each topic's samples `mask` (over `joined`'s t) selects, shape (k,)."""
-    c = np.zeros(len(mask) + 1, dtype=np.int64)
-    np.cumsum(mask, out=c[1:])
-    return c[bounds[1:]] - c[bounds[:-1]]
+    return np.diff(np.searchsorted(np.flatnonzero(mask), bounds))
 
 
 def time_outliers_each(times: Sequence[np.ndarray],
                        fence: TimeFence) -> list[np.ndarray | None]:
     """`time_outliers` of each topic's times: the common case (in order and inside the fence:
-    None) found for all topics at once, the others checked one by one."""
+    None) found for the small topics at once, the others checked one by one."""
     parts = [np.asarray(t) for t in times]
-    t, bounds = joined(parts)
-    n = np.diff(bounds)
-    full = n > 0
-    ends = np.where(full, bounds[1:] - 1, 0)
-    starts = np.where(full, bounds[:-1], 0)
-    clean = ~full
-    if len(t):
-        clean |= (in_order(t, bounds) & (fence.lo <= t[starts]) & (t[ends] <= fence.hi))
-    return [None if ok else time_outliers(p, fence) for p, ok in zip(parts, clean.tolist(),
-                                                                     strict=True)]
+    return [None if not len(p) or ok else time_outliers(p, fence)
+            for p, ok in zip(parts, _clean(parts, fence), strict=True)]
 
 
 def time_outliers(t: np.ndarray, fence: TimeFence) -> np.ndarray | None:
