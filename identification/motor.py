@@ -13,11 +13,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy import optimize, signal
+from scipy import optimize
 
 from identification import least_squares
 from identification.estimate import ParameterEstimate, estimated, not_identifiable
 from identification.motor_integral import WINDOW_S, IntegralFit, fit_integral
+from identification.motor_kernel import interpolate_rows, lag_response
 from identification.segments import labels_for
 from identification.signals import FlightSignals
 from identification.telemetry import MIN_DYNAMIC_RATE_HZ
@@ -60,12 +61,11 @@ def _curve_slope(sigma: np.ndarray, f: float) -> np.ndarray:
     return np.where(h > 1e-9, (sigma * sigma - sigma) / (2.0 * np.maximum(h, 1e-9)), 0.0)
 
 
-def _response(sigma: np.ndarray, T_m: float, dt: float) -> np.ndarray:
-    """First-order response (ZOH-exact) of each column to `sigma`, starting in steady state."""
-    a = np.exp(-dt / T_m)
-    zi = signal.lfilter_zi([0.0, 1.0 - a], [1.0, -a])
-    return signal.lfilter([0.0, 1.0 - a], [1.0, -a], sigma, axis=0,
-                          zi=zi[:, None] * sigma[:1])[0]
+def _response(sigma: np.ndarray, T_m: float, dt: float, f: float = 1.0) -> np.ndarray:
+    """First-order response (ZOH-exact) of each column of thrust_curve(sigma, f), starting in
+    steady state (motor_kernel.lag_response: one compiled pass)."""
+    return lag_response(np.ascontiguousarray(sigma, dtype=np.float64), float(f),
+                        float(np.exp(-dt / T_m)))
 
 
 @dataclass(frozen=True)
@@ -94,7 +94,7 @@ class _Samples:
 
     def response(self, T_m: float, f: float = 1.0) -> np.ndarray:
         """First-order response to the commands through the thrust curve f, on the grid."""
-        return _response(thrust_curve(self.sigma, f), T_m, self.dt)
+        return _response(self.sigma, T_m, self.dt, f)
 
     def at(self, g: np.ndarray, delay: float) -> np.ndarray:
         """Grid signal g delayed by `delay` [s], interpolated to the RPM times, flattened.
@@ -102,10 +102,7 @@ class _Samples:
         A delay of the command is a shift of the (smooth, linear) response, so fractional
         delays cost one interpolation.
         """
-        pos = np.clip(self.pos - delay / self.dt, 0.0, len(g) - 1.000001)
-        i0 = pos.astype(int)
-        f = (pos - i0)[:, None]
-        return ((1 - f) * g[i0] + f * g[i0 + 1]).ravel()
+        return interpolate_rows(g, self.pos, delay / self.dt)
 
     def design(self, T_m: float, delay: float, f: float = 1.0) -> np.ndarray:
         return self.at(self.response(T_m, f), delay)
