@@ -50,6 +50,11 @@ NAMES = ('c_T', 'c_M', 'c_M_over_J_zz', 'C_r', 'w_b', 'T_m', 'J_xx', 'J_yy', 'J_
 MAX_EKF_SECONDS = 120.0   # in-air data the main pass runs over (the first segments)
 DELAYS_S = np.arange(0.0, 0.0405, 0.01)  # coarse grid of command-to-rotor delays [s]
 DELAY_WINDOW_S = 10.0
+# 1-sigma error of the EKF's own delay, in RPM sample intervals: its RPM likelihood over the delay
+# grid is not smooth between samples (random-21, 50 Hz RPM: -7009, -2078, -1919, -2055, -7564 at
+# 0, 5, 10, 15, 25 ms), so its curvature is no standard error; the maximum lands 10-15 ms from the
+# true ~0 ms at 50 Hz RPM (0.5-0.75 intervals), on it at 200 Hz
+DELAY_SD_INTERVALS = 0.5
 TUNE_WINDOW_S = 30.0
 CHI2_1_MEDIAN = 0.4549  # median of a chi-square variable with one degree of freedom
 Q_W_RANGE = (2e-4, 5e-3)  # per-step rotor-speed process std, fraction of the hover speed
@@ -279,6 +284,31 @@ def _drift(ck_x: np.ndarray, ck_p: np.ndarray) -> np.ndarray:
     return np.maximum(np.nan_to_num(ratio, nan=1.0), 1.0)
 
 
+def _delay_sensitivity(flt: _Filter, seg: np.ndarray, delay: float, sd: float, q: np.ndarray,
+                       r: np.ndarray, mult: np.ndarray) -> np.ndarray:
+    """Change of the parameter states for a delay error of sd [s] (central difference
+    of two more passes, one-sided at the grid's ends); its outer product joins the covariance.
+
+    The motor lag and the transport delay trade against each other (a ramp's response gives
+    their sum): on random-21 T_m moves -1.6 ms per ms of delay, and a posterior conditional
+    on the maximum-likelihood delay stated T_m -18 % off at 3.5 % and c_T -1.3 % off at 0.37 %.
+    Non-finite where a pass diverges.
+    """
+    if sd <= 0.0:
+        return np.zeros_like(mult)
+    lo = max(float(DELAYS_S[0]), delay - sd)
+    hi = min(float(DELAYS_S[-1]), delay + sd)
+    pts = [(d, flt.run(seg, d, (True, True, True), q, r)[0][flt.ip:flt.ib])
+           for d in (lo, hi) if abs(d - delay) > 1e-9]
+    if len(pts) == 2:
+        (d0, x0), (d1, x1) = pts
+    elif pts:
+        (d0, x0), (d1, x1) = (delay, mult), pts[0]
+    else:
+        return np.zeros_like(mult)
+    return (x1 - x0) / (d1 - d0) * sd
+
+
 def _colour(innov: np.ndarray, svar: np.ndarray) -> float:
     """Median over channels of the AR(1) variance factor (1 + rho) / (1 - rho) of the
     normalised innovations (correlated innovations carry less information)."""
@@ -328,7 +358,11 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe,
     mult = x[flt.ip:flt.ib]
     widen = np.sqrt(_drift(flt.ck_x, flt.ck_p) * _colour(innov, svar))
     cov = P[flt.ip:flt.ib, flt.ip:flt.ib] * np.outer(widen, widen)
+    t_rpm = sig.raw['rotor_speed'].index.to_numpy(dtype=np.float64)
+    delay_sd = DELAY_SD_INTERVALS * float(np.median(np.diff(t_rpm))) if len(t_rpm) > 1 else 0.0
+    sens = _delay_sensitivity(flt, seg, delay, delay_sd, q, r, mult)
+    cov = cov + np.outer(sens, sens)
     note = (f'independent EKF at {1 / g.dt:.0f} Hz over {count} updates from physical priors; '
-            f'command-to-rotor delay {delay * 1e3:.1f} ms (own maximum likelihood); thrust '
-            f'curve f = {mult[P_F]:.2f}')
+            f'command-to-rotor delay {delay * 1e3:.1f} +- {delay_sd * 1e3:.1f} ms (own maximum '
+            f'likelihood; its error is in the stated errors); thrust curve f = {mult[P_F]:.2f}')
     return verdicts(mult, cov, pri, frame, tuple(s.label for s in segments), note)

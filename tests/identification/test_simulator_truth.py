@@ -66,10 +66,6 @@ def _check(params: dict, truth: dict[str, float], scale: float, *, sigma: bool, 
             assert abs(err) <= 3 * est.stderr, f'{label} {name}: |{err:.3g}| > 3 x {est.stderr:.3g}'
 
 
-# since the identification flight flies collective steps (quick climbs and descents) the EKF's
-# stated errors are too small on two airframes (measured: random-21 T_m -18 % at 5 % stderr,
-# random-22 c_T -0.23 % at 0.07 %); least squares meets its checks on all four
-EKF_OVERCONFIDENT = ('random-21', 'random-22')
 CASES = [('fx450', None, 100.0, 1, '.ulg'), ('random-21', 21, 50.0, 2, '.ulg'),
          ('random-22', 22, 200.0, 3, '.ulg'), ('random-23', 23, 100.0, 4, '.bin')]
 
@@ -93,13 +89,10 @@ def test_simulated_flight_truth(tmp_path: Path, label: str, draw: int | None, es
     if result.ekf is not None:
         # the independent EKF claims what its posterior decides, never a wrong value; it
         # estimates but does not claim the motor map and drag (identification.ekf_verdicts)
-        try:
-            _check(result.ekf, truth, 2.0, sigma=True, label=f'{label} ekf',
-                   optional=(*drag, 'C_r', 'w_b', 'T_m'))
-        except AssertionError as err:
-            if label not in EKF_OVERCONFIDENT:
-                raise
-            pytest.xfail(f'EKF over-confident since the flight has collective steps: {err}')
+        # (its stated errors carry its own delay's error: random-21's 50 Hz RPM leaves T_m,
+        # which trades against the delay on the collective steps, not identifiable)
+        _check(result.ekf, truth, 2.0, sigma=True, label=f'{label} ekf',
+               optional=(*drag, 'C_r', 'w_b', 'T_m'))
         assert all(result.ekf[n].identifiable for n in ('c_T', 'J_xx', 'J_yy'))
         for name in ('C_r', 'w_b', *drag):   # not claimed, or not determined by the posterior
             assert not result.ekf[name].identifiable and result.ekf[name].reason
@@ -129,3 +122,16 @@ def test_simulated_flight_without_rpm_cannot_give_motor(tmp_path: Path) -> None:
         assert not est.identifiable and 'RPM' in est.reason
     assert result.throttle_map is not None
     assert result.throttle_map.th2s == pytest.approx(1 / (4 * frame.C_r**2 * frame.c_T), rel=0.1)
+
+
+def test_ekf_states_its_delay_error_with_slow_rpm(tmp_path: Path) -> None:
+    """50 Hz RPM: the EKF's own delay lands 10 ms late and T_m trades against it on the collective
+    steps; conditional on that delay T_m was stated -20.6 % off at 5 %. Its stated errors now
+    carry the delay's (half an RPM interval), so no value is claimed wrongly."""
+    frame = _full_airframe(21)
+    log = _fly(frame, tmp_path, seed=7, esc_hz=50.0, duration=60.0)
+    result = identify_airframe(log, _owner(frame), method='both')
+    assert result.ekf is not None
+    _check(result.ekf, _truth(frame), 2.0, sigma=True, label='random-21 seed 7 ekf',
+           optional=('C_d_x', 'C_d_y', 'C_d_z', 'C_r', 'w_b', 'T_m'))
+    assert '+- 10.0 ms' in result.ekf['c_T'].note
