@@ -93,7 +93,7 @@ class UlogReader:
         if clock.clamped:
             issues.append(clock.clamped)
         topics = Topics(raw, fence=clock.fence)
-        params: dict[str, float | int | str] = dict(ulog.initial_parameters)
+        params: dict[str, float | int | str] = ulog.initial_parameters  # FlightLog copies
         vehicle, n_rotors = vehicle_from_mav_type(params.get('MAV_TYPE'))
         n_rotors = int(params['CA_ROTOR_COUNT']) if params.get('CA_ROTOR_COUNT') else n_rotors
         pwm = px4_pwm_range(params)
