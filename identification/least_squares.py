@@ -113,8 +113,11 @@ def fit(A: np.ndarray, y: np.ndarray, names: Sequence[str], *,
     scale = np.linalg.norm(Aw, axis=0)
     scale[scale == 0] = 1.0
     As = Aw / scale
-    theta_s, *_ = np.linalg.lstsq(As, yw, rcond=None)
-    _, sv, vt = np.linalg.svd(As, full_matrices=False)
+    # one SVD gives the solution (as lstsq's, singular values below its default cut-off
+    # dropped) and the covariance
+    u, sv, vt = np.linalg.svd(As, full_matrices=False)
+    keep = sv > np.finfo(np.float64).eps * max(n, p) * sv[0]
+    theta_s = vt[keep].T @ ((u[:, keep].T @ yw) / sv[keep])
     condition = float(sv[0] / sv[-1]) if sv[-1] > sv[0] * 1e-15 else float('inf')
     theta = theta_s / scale
     resid_w = yw - Aw @ theta

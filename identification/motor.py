@@ -9,7 +9,7 @@ is fitted, on samples where the command has been constant for a while.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -68,6 +68,9 @@ def _response(sigma: np.ndarray, T_m: float, dt: float, f: float = 1.0) -> np.nd
                         float(np.exp(-dt / T_m)))
 
 
+MEMO_RESPONSES = 4   # grid responses kept per _Samples
+
+
 @dataclass(frozen=True)
 class _Samples:
     """RPM at its own timestamps (no interpolation error), restricted to usable samples."""
@@ -76,6 +79,9 @@ class _Samples:
     pos: np.ndarray     # fractional grid position of each RPM time, shape (k,)
     sigma: np.ndarray   # commands on the grid, NaN filled, shape (n, N)
     dt: float
+    # the last few grid responses by (T_m, f), shared by subsets of the same grid (a delay
+    # and a subset only change the interpolation; the search revisits its points)
+    memo: dict = field(default_factory=dict, compare=False, repr=False)
 
     @property
     def y(self) -> np.ndarray:
@@ -90,11 +96,18 @@ class _Samples:
 
     def subset(self, every: int) -> _Samples:
         """Every `every`-th RPM sample (the search runs on it; the final fit on all)."""
-        return _Samples(self.omega[::every], self.pos[::every], self.sigma, self.dt)
+        return _Samples(self.omega[::every], self.pos[::every], self.sigma, self.dt, self.memo)
 
     def response(self, T_m: float, f: float = 1.0) -> np.ndarray:
-        """First-order response to the commands through the thrust curve f, on the grid."""
-        return _response(self.sigma, T_m, self.dt, f)
+        """First-order response to the commands through the thrust curve f, on the grid
+        (read-only: it may be memoised)."""
+        key = (float(T_m), float(f))
+        g = self.memo.get(key)
+        if g is None:
+            if len(self.memo) >= MEMO_RESPONSES:
+                del self.memo[next(iter(self.memo))]
+            g = self.memo[key] = _response(self.sigma, T_m, self.dt, f)
+        return g
 
     def at(self, g: np.ndarray, delay: float) -> np.ndarray:
         """Grid signal g delayed by `delay` [s], interpolated to the RPM times, flattened.
@@ -252,7 +265,9 @@ def _gauss_newton(smp: _Samples, T_m: float, d: float, f: float, *, steps: int =
             break
         scale = np.linalg.norm(J, axis=0)
         scale[scale == 0] = 1.0
-        delta = np.linalg.lstsq(J / scale, y - (C_r * g + w_b), rcond=None)[0] / scale
+        Js = J / scale   # normal equations of the column-scaled Jacobian: 4 x 4, well
+        # enough conditioned for a step whose residual is then checked (lstsq: 10x the time)
+        delta = np.linalg.solve(Js.T @ Js, Js.T @ (y - (C_r * g + w_b))) / scale
         step = delta[2:]
         sse0 = float(np.sum((y - (C_r * g + w_b)) ** 2))
         for _ in range(6):
