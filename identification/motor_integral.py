@@ -32,6 +32,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 from scipy import sparse
 
+from identification.motor_kernel import curve_shape
+
 WINDOW_S = 0.5           # s per window
 BLOCK_S = 2.0            # s per bootstrap block
 N_BOOT = 200
@@ -66,7 +68,8 @@ class IntegralFit:
 
 
 def _shape(sigma: np.ndarray, f: float) -> np.ndarray:
-    """sqrt(f s^2 + (1 - f) s) = sqrt(s + f (s^2 - s)), clipped at 0 (motor.thrust_curve)."""
+    """sqrt(f s^2 + (1 - f) s) = sqrt(s + f (s^2 - s)), clipped at 0 (motor.thrust_curve;
+    motor_kernel.curve_shape is the same arithmetic in one pass)."""
     out = sigma * sigma
     out -= sigma
     out *= f
@@ -136,7 +139,7 @@ class _Rows:
 
     def at(self, fvals: np.ndarray, weight: np.ndarray | None = None) -> _Rows:
         """The rows at thrust-curve factors fvals (and optionally other window weights)."""
-        shapes = [_shape(self.sigma, float(f)) for f in fvals]
+        shapes = [curve_shape(self.sigma, float(f)) for f in fvals]
         return replace(self, x=np.stack([self.wc @ h for h in shapes]),
                        xd=np.stack([self.wd @ h for h in shapes]),
                        weight=self.weight if weight is None else weight)
@@ -173,6 +176,7 @@ def _rows(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.ndarra
         weight = 1.0 / (var + max(float(np.median(var)), 1e-12))
         weight /= weight.mean()
     empty = np.zeros((0, *y.shape))
+    sigma = np.ascontiguousarray(sigma, dtype=np.float64)
     return _Rows(y, d, empty, empty, block, weight, wc, wd, sigma).at(F_GRID)
 
 

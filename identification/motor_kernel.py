@@ -49,3 +49,14 @@ def interpolate_rows(g: np.ndarray, pos: np.ndarray, shift: float) -> np.ndarray
         for j in range(m):
             out[r * m + j] = (1 - fr) * g[i0, j] + fr * g[i0 + 1, j]
     return out
+
+
+@njit(cache=True)
+def curve_shape(sigma: np.ndarray, f: float) -> np.ndarray:
+    """sqrt(max((s^2 - s) f + s, 0)) elementwise (motor_integral._shape's rounding), one pass."""
+    flat = sigma.ravel()
+    out = np.empty(flat.size)
+    for i in range(flat.size):
+        s = flat[i]
+        out[i] = np.sqrt(max((s * s - s) * f + s, 0.0))
+    return out.reshape(sigma.shape)
