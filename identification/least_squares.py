@@ -109,7 +109,8 @@ def fit(A: np.ndarray, y: np.ndarray, names: Sequence[str], *,
         msg = 'least squares got non-finite regressors or regressand'
         raise IdentificationError(msg)
     sw = np.ones(n) if weights is None else np.sqrt(np.clip(weights, 0.0, None))
-    Aw, yw = A * sw[:, None], y * sw
+    # unweighted: the same numbers without the (n, p) products by 1
+    Aw, yw = (A, y) if weights is None else (A * sw[:, None], y * sw)
     scale = np.linalg.norm(Aw, axis=0)
     scale[scale == 0] = 1.0
     As = Aw / scale
@@ -121,7 +122,7 @@ def fit(A: np.ndarray, y: np.ndarray, names: Sequence[str], *,
     condition = float(sv[0] / sv[-1]) if sv[-1] > sv[0] * 1e-15 else float('inf')
     theta = theta_s / scale
     resid_w = yw - Aw @ theta
-    resid = y - A @ theta
+    resid = resid_w if weights is None else y - A @ theta
     tau, k_end = correlation_length(resid_w)
     n_eff = float(n / tau)
     dof = max(n_eff - p, 1.0)
@@ -140,7 +141,7 @@ def fit(A: np.ndarray, y: np.ndarray, names: Sequence[str], *,
         cov_s = cov_hac * np.outer(up, up)
         cov = cov_s / np.outer(scale, scale)
     ybar = np.average(y, weights=None if weights is None else sw**2)
-    ss_tot = float(np.sum(sw**2 * (y - ybar) ** 2))
+    ss_tot = float(np.sum((y - ybar) ** 2 if weights is None else sw**2 * (y - ybar) ** 2))
     ss_res = float(resid_w @ resid_w)
     r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else float('nan')
     rms = float(np.sqrt(np.mean(resid**2)))
