@@ -82,11 +82,21 @@ class _Samples:
     # the last few grid responses by (T_m, f), shared by subsets of the same grid (a delay
     # and a subset only change the interpolation; the search revisits its points)
     memo: dict = field(default_factory=dict, compare=False, repr=False)
+    centred: list = field(default_factory=list, compare=False, repr=False)  # (ym, yc, syy)
 
     @property
     def y(self) -> np.ndarray:
         """RPM samples flattened (rotor-major per sample), as `at` lays out the model."""
         return self.omega.ravel()
+
+    def y_centred(self) -> tuple[float, np.ndarray, float]:
+        """(mean of y, y - mean, sum of its squares), computed once."""
+        if not self.centred:
+            y = self.y
+            ym = float(y.mean())
+            yc = y - ym
+            self.centred.append((ym, yc, float(np.sum(yc * yc))))
+        return self.centred[0]
 
     def window(self, i0: int, i1: int, settle: int) -> _Samples:
         """Grid rows i0..i1 only (RPM samples from i0 + settle on, so the filter's start has
@@ -124,11 +134,11 @@ class _Samples:
 def _sse_of(smp: _Samples, g: np.ndarray) -> tuple[float, np.ndarray]:
     """Residual sum of squares of y ~ C_r g + w_b and (C_r, w_b), by the 2x2 normal equations
     in centred form (well conditioned; a fast inner loop of the T_m search)."""
-    y = smp.y
-    gm, ym = float(g.mean()), float(y.mean())
-    gc, yc = g - gm, y - ym
+    ym, yc, syy = smp.y_centred()
+    gm = float(g.mean())
+    gc = g - gm
     # elementwise sums, not BLAS dots: no thread spin-up per call in this inner loop
-    sxx, sxy, syy = float(np.sum(gc * gc)), float(np.sum(gc * yc)), float(np.sum(yc * yc))
+    sxx, sxy = float(np.sum(gc * gc)), float(np.sum(gc * yc))
     slope = sxy / sxx if sxx > 0 else 0.0
     return syy - slope * sxy, np.array([slope, ym - slope * gm])
 
