@@ -27,7 +27,7 @@ snapshot phase are in them.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from scipy import sparse
@@ -41,6 +41,7 @@ N_BOOT = 200
 # below s = (f - 1) / f, which lets a deep descent's low commands fake a second minimum
 F_GRID = np.round(np.arange(0.0, 1.001, 0.1), 3)
 MIN_WINDOWS = 20
+MEMO_FACTORS = 64   # thrust-curve factors whose window rows are kept
 
 
 @dataclass(frozen=True)
@@ -136,12 +137,26 @@ class _Rows:
     wc: sparse.csr_matrix    # command weights (windows x used command samples)
     wd: sparse.csr_matrix    # their time-derivative weights
     sigma: np.ndarray        # the used command samples
+    # [wc; wd] stacked (one product per f) and the (x, xd) of the factors met so far: they
+    # do not depend on the weights, so copies with other weights share them
+    cache: dict = field(default_factory=dict, compare=False, repr=False)
+
+    def _x_at(self, f: float) -> np.ndarray:
+        """[wc; wd] @ shape(sigma, f), shape (2 m, N), memoised per f."""
+        got = self.cache.get(f)
+        if got is None:
+            if 'wcd' not in self.cache:
+                self.cache['wcd'] = sparse.vstack([self.wc, self.wd], format='csr')
+            if len(self.cache) > MEMO_FACTORS:
+                del self.cache[next(k for k in self.cache if k != 'wcd')]
+            got = self.cache[f] = self.cache['wcd'] @ curve_shape(self.sigma, f)
+        return got
 
     def at(self, fvals: np.ndarray, weight: np.ndarray | None = None) -> _Rows:
         """The rows at thrust-curve factors fvals (and optionally other window weights)."""
-        shapes = [curve_shape(self.sigma, float(f)) for f in fvals]
-        return replace(self, x=np.stack([self.wc @ h for h in shapes]),
-                       xd=np.stack([self.wd @ h for h in shapes]),
+        m = self.y.shape[0]
+        both = np.stack([self._x_at(float(f)) for f in fvals])
+        return replace(self, x=both[:, :m], xd=both[:, m:],
                        weight=self.weight if weight is None else weight)
 
 
