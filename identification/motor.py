@@ -259,6 +259,31 @@ def _gauss_newton(smp: _Samples, T_m: float, d: float, f: float, *, steps: int =
     """Refine (C_r, w_b, T_m, delay) at the curve f on every sample; return (C_r, w_b, T_m,
     delay, f) and the linearised fit (HAC covariance) at the optimum. Each step is halved until
     the residual falls, so it never ends worse than it started."""
+    z, lin = _gauss_newton_steps(smp, T_m, d, f, steps=steps, covariance=True)
+    return z, lin  # type: ignore[return-value]
+
+
+def _gauss_newton_n_eff(smp: _Samples, T_m: float, d: float, f: float, *, steps: int = 2
+                        ) -> tuple[np.ndarray, float]:
+    """_gauss_newton with only the effective sample count of the linearised residual (what
+    the curve profile needs) instead of the whole covariance fit."""
+    z, n_eff = _gauss_newton_steps(smp, T_m, d, f, steps=steps, covariance=False)
+    return z, float(n_eff)  # type: ignore[arg-type]
+
+
+def _step(J: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Least-squares step J delta ~ r by the normal equations of the column-scaled J (4 x 4,
+    well enough conditioned for a step whose residual is then checked; lstsq: 10x the time)."""
+    scale = np.linalg.norm(J, axis=0)
+    scale[scale == 0] = 1.0
+    Js = J / scale
+    return np.linalg.solve(Js.T @ Js, Js.T @ r) / scale
+
+
+def _gauss_newton_steps(smp: _Samples, T_m: float, d: float, f: float, *, steps: int,
+                        covariance: bool) -> tuple[np.ndarray, least_squares.LsResult | float]:
+    """The Gauss-Newton iterations of _gauss_newton; at the optimum the covariance fit, or
+    (covariance False) the effective sample count of the linearised residual."""
     names = ('C_r', 'w_b', 'T_m', 'delay')
     _, (C_r, w_b) = _sse(smp, T_m, d, f)
     y = smp.y
@@ -270,14 +295,14 @@ def _gauss_newton(smp: _Samples, T_m: float, d: float, f: float, *, steps: int =
         gd = (smp.design(T_m, d + hd, f) - smp.design(T_m, d - hd, f)) / (2 * hd)
         J = np.c_[g, np.ones_like(g), C_r * dg, C_r * gd]
         theta = np.array([C_r, w_b, T_m, d])
+        if it == steps and not covariance:
+            r = y - (C_r * g + w_b)
+            lin = least_squares.effective_samples(r - J @ _step(J, r))
+            break
         if it == steps:   # the HAC covariance only at the optimum
             lin = least_squares.fit(J, y - (C_r * g + w_b) + J @ theta, names)
             break
-        scale = np.linalg.norm(J, axis=0)
-        scale[scale == 0] = 1.0
-        Js = J / scale   # normal equations of the column-scaled Jacobian: 4 x 4, well
-        # enough conditioned for a step whose residual is then checked (lstsq: 10x the time)
-        delta = np.linalg.solve(Js.T @ Js, Js.T @ (y - (C_r * g + w_b))) / scale
+        delta = _step(J, y - (C_r * g + w_b))
         step = delta[2:]
         sse0 = float(np.sum((y - (C_r * g + w_b)) ** 2))
         for _ in range(6):
@@ -373,8 +398,8 @@ def fit_motor(sig: FlightSignals, use: np.ndarray,
     # the residual delay left after the RPM-to-IMU alignment is estimated with T_m and the
     # curve, not absorbed into T_m
     T_m, d, f = _search(smp, sig.fs)
-    (C_r, w_b, T_m, d, f), lin = _gauss_newton(smp, T_m, d, f)
-    f, f_se, curve_se = _profile_curve(smp, T_m, d, f, lin.quality.n_eff)
+    (C_r, w_b, T_m, d, f), n_eff = _gauss_newton_n_eff(smp, T_m, d, f)
+    f, f_se, curve_se = _profile_curve(smp, T_m, d, f, n_eff)
     f, unmodelled = _material_curve(smp, T_m, d, f)
     (C_r, w_b, T_m, d, f), lin = _gauss_newton(smp, T_m, d, f, steps=0)
     sampling = _command_sampling_error(sig, smp, np.array([C_r, w_b, T_m]), (T_m, d, f))
@@ -545,8 +570,8 @@ def _command_sampling_error(sig: FlightSignals, smp: _Samples, fitted: np.ndarra
     if mot is None or len(mot) < 20 or commands_complete(mot, sig):
         return np.zeros(3)   # every command the ESC held is in the log
     smp_h = _Samples(smp.omega, smp.pos, grid_commands(mot.iloc[::2], sig), smp.dt)
-    got, lin = _gauss_newton(smp_h, *z0, steps=1)
-    f_h = _profile_curve(smp_h, got[2], got[3], got[4], lin.quality.n_eff)[0]
+    got, n_eff = _gauss_newton_n_eff(smp_h, *z0, steps=1)
+    f_h = _profile_curve(smp_h, got[2], got[3], got[4], n_eff)[0]
     got[:2] = _sse(smp_h, got[2], got[3], f_h)[1]
     return np.abs(got[:3] - fitted)
 
