@@ -59,7 +59,8 @@ def correlation_length(residual: np.ndarray, *, max_lag: int = 2000) -> tuple[fl
     n = len(r)
     if n < 8 or not np.any(r):
         return 1.0, 1
-    m = int(2 ** np.ceil(np.log2(2 * n)))
+    # zero padding to n + max_lag keeps the circular wrap out of the lags read
+    m = int(2 ** np.ceil(np.log2(n + min(n, max_lag))))
     spec = np.fft.rfft(r, m)
     acf = np.fft.irfft(spec * np.conj(spec), m)[: min(n, max_lag)]
     rho = acf / acf[0]
