@@ -213,8 +213,9 @@ def _sums(rows: _Rows, reverse: bool) -> np.ndarray:
     for j in range(nf):
         x, xd = rows.x[j], rows.xd[j]
         cols, v = ((y, one, d, xd), x) if reverse else ((x, one, d, xd), y)
-        xx = [np.sum(g * p * q, axis=1) for p in cols for q in cols]
-        xv = [np.sum(g * p * v, axis=1) for p in cols]
+        gp = [g * p for p in cols]   # g * p * q evaluates as (g * p) * q: the same numbers
+        xx = [np.sum(a * q, axis=1) for a in gp for q in cols]
+        xv = [np.sum(a * v, axis=1) for a in gp]
         out[j] = np.column_stack([*xx, *xv, np.sum(g * v * v, axis=1)])
     return out
 
