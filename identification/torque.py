@@ -32,7 +32,7 @@ from identification.estimate import (
     relative_stderr,
 )
 from identification.segments import labels_for
-from identification.signals import FlightSignals, lowpass
+from identification.signals import RPM_DELAY_RANGE_S, FlightSignals, lowpass, rpm_imu_delay
 from identification.thrust import analysis_cutoff
 
 MAX_REL_SE = 0.05     # relative standard error above which an estimate is not determined
@@ -63,16 +63,14 @@ def _vif(A: np.ndarray, j: int) -> float:
 
 
 def _axis_fit(sig: FlightSignals, use: np.ndarray, axis: int, regressors: dict[str, np.ndarray],
-              label: str, rpm_cols: tuple[str, ...] = (), *, own_shift: bool = False,
-              info: dict[str, float] | None = None
+              label: str, rpm_cols: tuple[str, ...] = (), *,
+              realign: tuple[float, float] | None = None
               ) -> tuple[least_squares.LsResult | None, str | None, float]:
     """Regress angular acceleration of `axis` on regressors (first: 'k') and 1.
 
     `rpm_cols` name the regressors built from the RPM stream: the RPM-to-IMU alignment's
-    uncertainty then enters their coefficients' standard errors (`_alignment_se`). With
-    `own_shift` this axis's own residual also locates the alignment (`_own_shift`; the shift
-    and its error go into `info`), and the alignment error taken is the global one combined
-    with the two determinations' difference.
+    uncertainty then enters their coefficients' standard errors (`_alignment_se`). `realign`
+    (shift, its standard error) [s] reads those columns `shift` later, with that error.
     Returns (fit, why_not, excitation RMS [rad/s^2]); each regressor is low-passed here.
     """
     fc = analysis_cutoff(sig, 'rotor_speed', 'gyro')
@@ -85,15 +83,10 @@ def _axis_fit(sig: FlightSignals, use: np.ndarray, axis: int, regressors: dict[s
         return None, f'only {use.sum() / sig.fs:.1f} s of usable in-air data with RPM', 0.0
     rms = float(np.std(acc[use]))
     full = {k: lowpass(x, sig.fs, fc) for k, x in regressors.items()}
-    shift_se, info_shift = None, 0.0
-    if own_shift and rpm_cols:
-        shift, own_se = _own_shift(sig, use, acc, full, rpm_cols)
-        info_shift = shift
-        if math.isfinite(own_se):
-            glob = sig.rpm_delay_se if math.isfinite(sig.rpm_delay_se) else 0.5 / sig.fs
-            shift_se = math.sqrt(glob**2 + shift**2 + own_se**2)
-        if info is not None:
-            info.update(shift_s=shift, shift_se_s=own_se)
+    shift_se = None
+    if realign is not None and rpm_cols:
+        shift, shift_se = realign
+        full = {k: _shifted(x, shift * sig.fs) if k in rpm_cols else x for k, x in full.items()}
     A = np.column_stack([*(x[use] for x in full.values()), np.ones(use.sum())])
     res = least_squares.fit(A, acc[use], (*regressors, 'bias'))
     if rpm_cols:
@@ -104,28 +97,20 @@ def _axis_fit(sig: FlightSignals, use: np.ndarray, axis: int, regressors: dict[s
     vif = _vif(A, 0)
     rel = ke / abs(k) if k else math.inf
     if k <= 0 or rel > MAX_REL_SE or vif > MAX_VIF:
-        why = (f'{label} axis not excited enough to determine the effectiveness: '
-               f'{k:.3g} +- {ke:.2g} (relative standard error {rel:.1%}, need <= '
-               f'{MAX_REL_SE:.0%}), variance inflation {vif:.3g}, R^2 '
-               f'{res.quality.r2:.2f}, angular-acceleration RMS {rms:.2f} rad/s^2; '
-               'fly doublets or chirps on this axis')
-        if shift_se is not None:
-            why += (f'; the error includes the RPM-to-IMU alignment, which the {label} residual '
-                    f'and the global alignment put {info_shift * 1e3:+.2f} ms apart (faster '
-                    'RPM telemetry or a known ESC delay narrows it)')
-        return None, why, rms
+        return None, (f'{label} axis not excited enough to determine the effectiveness: '
+                      f'{k:.3g} +- {ke:.2g} (relative standard error {rel:.1%}, need <= '
+                      f'{MAX_REL_SE:.0%}), variance inflation {vif:.3g}, R^2 '
+                      f'{res.quality.r2:.2f}, angular-acceleration RMS {rms:.2f} rad/s^2; '
+                      'fly doublets or chirps on this axis'), rms
     return res, None, rms
 
 
 ALIGN_FLOOR_S = 1.5e-4  # s, least alignment error assumed: 0.03-0.2 ms measured on the sweep
-# the yaw fit locates the RPM alignment itself within +-OWN_SHIFT_S of the global RPM-to-IMU one,
-# and their difference joins the alignment error: the global one is pulled by the collective
-# steps' body-z force (sweep case .ulg 1015: 8.86 ms for a true 10 ms, stated +- 0.1 ms, c_M/J_zz
-# -7.3 % off at 1.6 %; the yaw residual's minimum is at +1.15 ms, c_M/J_zz +0.2 % off there), but
-# the yaw minimum is no better in general (re-aligned on it, 1012 went -3.0 -> +7.1 %, 1018
-# -3.4 -> +6.3 %), so neither is taken as the truth
-OWN_SHIFT_S = 0.003
-OWN_SHIFT_STEP_S = 2.5e-4
+# the yaw fit reads the RPM at the alignment of roll and pitch alone: the global RPM-to-IMU
+# alignment also fits the body-z force, which the collective steps' vertical drag and wind pull
+# (sweep case .ulg 1015: 8.86 ms for a true 10 ms at +- 0.1 ms stated, 6.97 ms over the first
+# 12 s alone; roll and pitch alone 9.91 ms), and c_M/J_zz moves ~6.6 % per ms with it
+# (1015: -7.3 % off at 1.6 %)
 
 
 def _shifted(x: np.ndarray, samples: float) -> np.ndarray:
@@ -144,36 +129,17 @@ def _lstsq_resid(A: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return theta, y - A @ theta
 
 
-def _own_shift(sig: FlightSignals, use: np.ndarray, acc: np.ndarray,
-               full: dict[str, np.ndarray], rpm_cols: tuple[str, ...]) -> tuple[float, float]:
-    """Shift d [s] of the RPM columns (read at t + d) minimising this axis's residual, and its
-    standard error: SS(d) ~ SS_min + c (d - d0)^2 near the minimum gives var(d) = SS_min /
-    (n_eff c), n_eff the residual's effective sample count. (0, nan) where the minimum is at
-    the edge of +-OWN_SHIFT_S or the cost is not convex there: the global alignment stands.
-    """
-    y = acc[use]
-    ones = np.ones(use.sum())
-
-    def cost(d: float) -> tuple[float, np.ndarray]:
-        cols = [(_shifted(x, d * sig.fs) if k in rpm_cols else x)[use] for k, x in full.items()]
-        r = _lstsq_resid(np.column_stack([*cols, ones]), y)[1]
-        return float(r @ r), r
-
-    h = OWN_SHIFT_STEP_S
-    grid = np.arange(-OWN_SHIFT_S, OWN_SHIFT_S + 1e-12, h)
-    ss = np.array([cost(float(d))[0] for d in grid])
-    k = int(np.argmin(ss))
-    if k in (0, len(grid) - 1):
-        return 0.0, math.nan
-    c0, c1, c2 = ss[k - 1:k + 2]
-    denom = c0 - 2 * c1 + c2
-    if denom <= 0:
-        return 0.0, math.nan
-    d = float(grid[k] + 0.5 * (c0 - c2) / denom * h)
-    ss_min, r = cost(d)
-    curv = denom / (2 * h * h)
-    n_eff = max(least_squares.effective_samples(r), 1.0)
-    return d, float(math.sqrt(ss_min / (n_eff * curv)))
+def _attitude_alignment(sig: FlightSignals) -> tuple[float, float] | None:
+    """(shift, stderr) [s] from the global RPM-to-IMU alignment to the one of roll and pitch
+    alone (`signals.rpm_imu_delay` with the body-z force left out); None where that one is not
+    determined or the global one was not made."""
+    rs, rate = sig.raw.get('rotor_speed'), sig.rates.get('rotor_speed', 0.0)
+    if rs is None or rate < 10.0 or not math.isfinite(sig.rpm_delay_se):
+        return None
+    d, se = rpm_imu_delay(sig.t, sig.fs, sig.gyro, np.zeros_like(sig.accel), rs, rate)
+    if not math.isfinite(se) or not RPM_DELAY_RANGE_S[0] < d < RPM_DELAY_RANGE_S[1]:
+        return None
+    return d - sig.rpm_delay, se
 
 
 def _alignment_se(sig: FlightSignals, use: np.ndarray, acc: np.ndarray,
@@ -222,9 +188,8 @@ def fit_yaw(sig: FlightSignals, use: np.ndarray, spin: np.ndarray, J_zz: float |
     regs = {'k': np.nan_to_num(sig.omega2) @ spin,   # low-passed in _axis_fit, so d/dt first
             'j_r': np.gradient(np.nan_to_num(sig.omega) @ spin, 1.0 / sig.fs),
             'cross': sig.match_rpm(g[:, 0] * g[:, 1])}
-    info: dict[str, float] = {}
-    res, why, rms = _axis_fit(sig, use, 2, regs, 'yaw', rpm_cols=('k', 'j_r'), own_shift=True,
-                              info=info)
+    realign = _attitude_alignment(sig)
+    res, why, rms = _axis_fit(sig, use, 2, regs, 'yaw', rpm_cols=('k', 'j_r'), realign=realign)
     if res is None:
         out = {'c_M_over_J_zz': not_identifiable('c_M_over_J_zz', why, excitation=rms)}
         for n in names[1:]:
@@ -234,11 +199,9 @@ def fit_yaw(sig: FlightSignals, use: np.ndarray, spin: np.ndarray, J_zz: float |
     jr, jre = res['j_r']
     segs = labels_for(use, sig, 'yaw')
     kw = {'fit': res.quality, 'segments': segs}
-    shift, shift_se = info.get('shift_s', 0.0), info.get('shift_se_s', math.nan)
-    align = (f'the yaw residual puts the RPM alignment {shift * 1e3:+.2f} +- '
-             f'{shift_se * 1e3:.2f} ms from the global one; the difference is in the stated error'
-             if math.isfinite(shift_se) else
-             'the yaw residual has no own minimum of the RPM alignment near the global one')
+    align = (f'RPM read at the roll/pitch alignment, {realign[0] * 1e3:+.2f} +- '
+             f'{realign[1] * 1e3:.2f} ms from the global one' if realign is not None else
+             'RPM at the global RPM-to-IMU alignment')
     ratio = estimated('c_M_over_J_zz', k, ke, condition=res.quality.condition, excitation=rms,
                       note=align, **kw)
     ratio.extra['provenance'] = 'identified'
