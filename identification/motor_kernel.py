@@ -21,16 +21,16 @@ def lag_response(sigma: np.ndarray, f: float, a: float) -> np.ndarray:
     out = np.empty((n, m))
     b1 = 1.0 - a
     g1 = 1.0 - f
-    for j in range(m):
-        z = 0.0
-        for i in range(n):
+    z = np.empty(m)   # the rotors' recursions side by side (independent chains, row order)
+    for i in range(n):
+        for j in range(m):
             s = sigma[i, j]
             h = s if f == 1.0 else np.sqrt(max(f * s * s + g1 * s, 0.0))
             if i == 0:
-                z = h
-            y = z
+                z[j] = h
+            y = z[j]
             out[i, j] = y
-            z = h * b1 - y * (-a)
+            z[j] = h * b1 - y * (-a)
     return out
 
 
