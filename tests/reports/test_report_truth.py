@@ -35,6 +35,11 @@ def test_identified_values_match_the_truth(report_of_simulated_flight) -> None:
     expected['c_M_over_J_zz'] = truth.c_M / truth.J_zz
     for name, tol in TOL.items():
         est = params[name]
+        if name.startswith('C_d_') and not est['identifiable']:
+            # drag is claimed only where its 95 % interval fits the drag tolerance
+            # (identification.drag); otherwise the report must say why
+            assert est['value'] is None and est['reason'], name
+            continue
         assert est['identifiable'], f'{name}: {est["reason"]}'
         assert est['value'] == pytest.approx(expected[name], rel=tol), name
         assert abs(est['value'] - expected[name]) <= 3 * est['stderr'], name
