@@ -41,6 +41,10 @@ HEADER_SIZE: Final = 16
 _U16: Final = struct.Struct('<H')
 _U64: Final = struct.Struct('<Q')
 _KNOWN: Final = frozenset(b'ALCOSIMPQ')  # handled in the data section (R, F, B are not)
+# formats signature (the FORMAT payloads in file order) -> the layouts laid out so far and the
+# plausible data-message sizes: logs of one firmware share them (a few entries kept)
+_SHARED: dict[tuple[bytes, ...], tuple[dict[str, Layout], list[np.ndarray]]] = {}
+_SHARED_MAX: Final = 16
 __all__ = ['MAGIC', 'Dropout', 'LoggedMessage', 'TopicIndex', 'UlogFile',
            'UnknownIncompatibleFlagError']
 
@@ -107,6 +111,7 @@ class UlogFile(Definitions):
         self.default_parameters: dict[int, dict[str, int | float]] = {}
         self.changed_parameters: list[tuple[int, str, int | float]] = []
         self.formats: dict[str, list] = {}
+        self._format_payloads: list[bytes] = []
         self.logged_messages: list[LoggedMessage] = []
         self.logged_messages_tagged: dict[int, list[LoggedMessage]] = {}
         self.dropouts: list[Dropout] = []
@@ -122,6 +127,7 @@ class UlogFile(Definitions):
         self._chained: list[np.ndarray] = []  # header offsets of the data messages walked over
         self._single: list[int] = []  # ... and of those the walk met one by one
         self._sizes_ok: np.ndarray | None = None  # bool[65536]: plausible data message sizes
+        self._sizes_slot: list[np.ndarray] = []  # where it is kept for files of these formats
         self._retired: list[TopicIndex] = []
         self._events: list[tuple[int, str, object]] = []  # (file offset, key, value)
         self._missing_ids: set[int] = set()
@@ -131,6 +137,7 @@ class UlogFile(Definitions):
         self._cache: dict[str, dict[str, np.ndarray]] = {}
         self._stamps: dict[int, np.ndarray] = {}  # id(topic) -> its uint64 timestamps
         pos = self._read_definitions(HEADER_SIZE)
+        self._share_layouts()
         if self.incompat_flags[0] & 1 and self.appended_offsets:
             for offset in self.appended_offsets:  # as pyulog: read up to each, then jump there
                 self._read_data(pos, read_until=offset)
@@ -178,6 +185,18 @@ class UlogFile(Definitions):
         return gather(self._buf, topic.offsets + off, 8).view('<u8').ravel()
 
     # -- walk ----------------------------------------------------------------------------------
+
+    def _share_layouts(self) -> None:
+        """Use the layouts and data sizes of earlier files with the same FORMAT messages (the
+        layouts depend on nothing else): laid out once per firmware in a process."""
+        key = tuple(self._format_payloads)
+        self._format_payloads = []
+        shared = _SHARED.get(key)
+        if shared is None:
+            if len(_SHARED) >= _SHARED_MAX:
+                _SHARED.pop(next(iter(_SHARED)))
+            shared = _SHARED[key] = ({}, [])
+        self._layouts, self._sizes_slot = shared
 
     def _assign(self) -> None:
         """Split the walk's data messages into topics; stamp last_timestamp, dropouts, params.
@@ -298,8 +317,11 @@ class UlogFile(Definitions):
         n = len(self._buf)
         stop = min(n, read_until)
         if self._sizes_ok is None:
-            self._sizes_ok = np.zeros(1 << 16, dtype=bool)
-            self._sizes_ok[[s + 2 for s in record_sizes(self.formats) if s + 2 < 1 << 16]] = True
+            if not self._sizes_slot:
+                sizes_ok = np.zeros(1 << 16, dtype=bool)
+                sizes_ok[[s + 2 for s in record_sizes(self.formats) if s + 2 < 1 << 16]] = True
+                self._sizes_slot.append(sizes_ok)
+            self._sizes_ok = self._sizes_slot[0]
         runs: DataRuns = data_runs(np.frombuffer(self._buf, dtype=np.uint8), pos, stop,
                                    self._sizes_ok, self._obj)
         chains: list[tuple[int, int, int]] = []

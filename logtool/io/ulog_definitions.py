@@ -37,6 +37,7 @@ class Definitions:
     initial_parameters: dict[str, int | float]
     default_parameters: dict[int, dict[str, int | float]]
     formats: dict[str, list]
+    _format_payloads: list[bytes]  # the FORMAT messages in file order (they define `formats`)
     _events: list[tuple[int, str, object]]
 
     def _corrupt(self, offset: int, what: str) -> None:
@@ -73,8 +74,10 @@ class Definitions:
 
     def _definition(self, typ: int, payload: bytes, pos: int) -> None:
         if typ == 70:  # 'F'
+            payload = bytes(payload)  # (hashable: a bytearray file's slices are not)
             name, fields = parse_format(payload)
             self.formats[name] = fields
+            self._format_payloads.append(payload)
         elif typ == 66:  # 'B'
             # (pyulog only prints a warning when it is not the first message)
             offsets = list(struct.unpack_from('<3Q', payload, 16))  # short: corrupt, as pyulog

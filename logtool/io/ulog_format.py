@@ -40,8 +40,24 @@ def text(raw: bytes) -> str:
     return raw.decode('utf-8', 'ignore')
 
 
+_PARSED: dict[bytes, tuple[str, tuple[Field, ...]]] = {}  # format payload -> parse_format
+_PARSED_MAX: Final = 8192  # entries kept (a process reading logs of many firmware versions)
+
+
 def parse_format(payload: bytes) -> tuple[str, list[Field]]:
-    """Parse a FORMAT message 'name:type field;type[n] field;...'."""
+    """Parse a FORMAT message 'name:type field;type[n] field;...' (each distinct payload once
+    per process: a log's formats are those of its firmware, shared by its other logs)."""
+    known = _PARSED.get(payload)
+    if known is not None:
+        return known[0], list(known[1])
+    name, fields = _parse_format(payload)
+    if len(_PARSED) >= _PARSED_MAX:
+        _PARSED.clear()
+    _PARSED[bytes(payload)] = (name, tuple(fields))
+    return name, fields
+
+
+def _parse_format(payload: bytes) -> tuple[str, list[Field]]:
     name, _, body = text(payload).partition(':')
     fields = []
     for item in body.split(';'):
