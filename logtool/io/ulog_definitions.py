@@ -7,10 +7,13 @@ from __future__ import annotations
 import struct
 from typing import Final
 
+import numpy as np
+
 from logtool.io.ulog_format import TYPES, parse_format, parse_info
 
 MAX_PLAUSIBLE: Final = 10000  # pyulog: an unknown message larger than this is corruption
 HEADER: Final = struct.Struct('<HB')  # message size, type
+_BATCH: Final = 16  # parameter messages in a row parsed at once (fewer: one by one)
 _DEFINITION_TYPES: Final = frozenset(b'IMFPQB')
 _DATA_SECTION_START: Final = frozenset(b'ALC')
 _PARAM_TYPES: Final = {name: struct.Struct('<' + code).unpack  # PX4 parameters: int32, float
@@ -46,23 +49,25 @@ class Definitions:
     def _read_definitions(self, pos: int) -> int:
         """Parse the definitions section; return the offset of the first data-section message."""
         raw, n = self._raw, len(self._buf)
-        header, params = HEADER.unpack_from, self.initial_parameters
+        header = HEADER.unpack_from
+        run: list[int] = []  # offsets of the parameter messages met since the last other one
         while pos + 3 <= n:
             size, typ = header(raw, pos)
             end = pos + 3 + size
             if end > n:
                 end = n
+            if typ == 80:  # 'P' (hundreds, back to back): parsed together before the next
+                run.append(pos)
+                pos = end
+                continue
+            if run:
+                self._parameters(run)
+                run = []
             if typ in _DATA_SECTION_START:
                 return pos
             payload = raw[pos + 3:end]
             try:
-                if typ == 80:  # 'P' (hundreds): the common numeric case inline, as in _info
-                    key_len = payload[0]
-                    parts = payload[1:1 + key_len].decode('utf-8', 'ignore').split(' ')
-                    unpack = _PARAM_TYPES.get(parts[0])
-                    params[parts[1]] = (unpack(payload[1 + key_len:])[0] if unpack
-                                        else parse_info(payload)[2])
-                elif typ in _DEFINITION_TYPES:
+                if typ in _DEFINITION_TYPES:
                     self._definition(typ, payload, pos)
                 elif typ == 0 or size == 0 or size > MAX_PLAUSIBLE:
                     self._corrupt(pos, 'corrupt message header in the definitions')
@@ -70,7 +75,54 @@ class Definitions:
             except (IndexError, ValueError, KeyError, OverflowError, struct.error):
                 self._corrupt(pos, 'undecodable definition message')
             pos = end
+        if run:
+            self._parameters(run)
         return pos
+
+    def _parameters(self, run: list[int]) -> None:
+        """Parse the initial-parameter messages at offsets `run` (increasing), in file order.
+
+        The common case (an int32_t or float value of 4 bytes) is read for all at once: the
+        keys decoded together, the values through one int32 and one float32 view; any other
+        message the slow way, in its place (the same values, order and damage records).
+        """
+        raw, n, params = self._raw, len(self._buf), self.initial_parameters
+        fast: list[tuple[str, int | float] | None] = [None] * len(run)
+        if len(run) >= _BATCH:
+            arr = np.frombuffer(self._buf, dtype=np.uint8)
+            at = np.array(run, dtype=np.int64)
+            end = np.minimum(at + 3 + (arr[at].astype(np.int64) | arr[at + 1].astype(np.int64)
+                                       << 8), n)
+            key_len = arr[np.minimum(at + 3, n - 1)].astype(np.int64)
+            key_end = at + 4 + key_len
+            ok = (end > at + 3) & (end - key_end == 4)
+            idx = np.flatnonzero(ok)
+            value_at = key_end[idx]
+            values = np.ndarray((max(n - 3, 0),), dtype=np.dtype((np.void, 4)), buffer=self._buf,
+                                strides=(1,))[value_at] if len(idx) else np.zeros(0, 'V4')
+            ints = values.view('<i4').ravel().tolist()
+            floats = values.view('<f4').ravel().tolist()
+            starts = (at[idx] + 4).tolist()
+            keys = b'\n'.join([raw[a:b] for a, b in zip(starts, value_at.tolist(), strict=True)]
+                              ).decode('utf-8', 'ignore').split('\n')
+            if len(keys) == len(idx):  # (else a key holds a newline: all the slow way)
+                for i, type_key, iv, fv in zip(idx.tolist(), keys, ints, floats, strict=True):
+                    type_str, _, rest = type_key.partition(' ')
+                    if _ and (type_str == 'int32_t' or type_str == 'float'):
+                        fast[i] = (rest.split(' ', 1)[0], iv if type_str == 'int32_t' else fv)
+        for pos, got in zip(run, fast, strict=True):
+            if got is not None:
+                params[got[0]] = got[1]
+                continue
+            payload = raw[pos + 3:min(pos + 3 + (raw[pos] | raw[pos + 1] << 8), n)]
+            try:  # as _info
+                key_len = payload[0]
+                parts = payload[1:1 + key_len].decode('utf-8', 'ignore').split(' ')
+                unpack = _PARAM_TYPES.get(parts[0])
+                params[parts[1]] = (unpack(payload[1 + key_len:])[0] if unpack
+                                    else parse_info(payload)[2])
+            except (IndexError, ValueError, KeyError, OverflowError, struct.error):
+                self._corrupt(pos, 'undecodable definition message')
 
     def _definition(self, typ: int, payload: bytes, pos: int) -> None:
         if typ == 70:  # 'F'
