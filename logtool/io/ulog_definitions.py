@@ -149,16 +149,19 @@ class Definitions:
             type_str, key, value = parse_info(payload)
             self.info[key] = value
             self.info_types[key] = type_str
-        elif typ == 77:  # 'M'
-            continued = payload[0]
-            type_str, key, value = parse_info(payload[1:])
-            if key in self.info_multiple:
-                if continued:
-                    self.info_multiple[key][-1].append(value)
-                else:
-                    self.info_multiple[key].append([value])
-            else:
+        elif typ == 77:  # 'M' (hundreds: console output, perf counters): strings inline
+            key_len = payload[1]
+            type_key = payload[2:2 + key_len].decode('utf-8', 'ignore').split(' ')
+            key = type_key[1]  # IndexError: corrupt (as parse_info)
+            value = (payload[2 + key_len:].decode('utf-8', 'ignore')
+                     if type_key[0].startswith('char[') else parse_info(payload[1:])[2])
+            lists = self.info_multiple.get(key)
+            if lists is None:
                 self.info_multiple[key] = [[value]]
+            elif payload[0]:  # continued
+                lists[-1].append(value)
+            else:
+                lists.append([value])
         elif typ == 80:  # 'P' (hundreds per log): the common numeric case inline
             key_len = payload[0]
             parts = payload[1:1 + key_len].decode('utf-8', 'ignore').split(' ')
