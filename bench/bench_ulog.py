@@ -12,7 +12,8 @@ to pyulog. All in this process except px4-ulog:
 - open_log: `logtool.open_log` plus every topic's times and columns (canonical channels,
   messages and events included);
 - baseline (optional): the decoder of git revision --baseline (its ulog_decoder.py and the
-  ulog_*.py modules beside it, loaded under another name), as `decoder`: before/after pairs;
+  ulog_*.py modules beside it, loaded under another name), as `decoder`, and open_log with
+  that decoder in place of this one (`base open`): before/after pairs;
 - px4-ulog (optional): the Rust crate's `full_parser::read_file`, best of --repeat in its own
   process, from a binary built as below and given with --px4-ulog:
     cargo new px4rs && cd px4rs && cargo add px4-ulog
@@ -99,6 +100,7 @@ def main() -> None:
     from pyulog import ULog
 
     from logtool import LogImportWarning, open_log
+    from logtool.io import ulog as reader
     from logtool.io.ulog_decoder import UlogFile
 
     files = args.files or [*sorted(SHARED.glob('*.ulg')), REPO / 'fixtures' / 'sample.ulg']
@@ -120,17 +122,22 @@ def main() -> None:
             for topic in ulog.topics:
                 ulog.columns(topic)
 
-        def ours(path: Path = path) -> None:
-            with warnings.catch_warnings():
-                warnings.simplefilter('ignore', LogImportWarning)
-                log = open_log(path)
-            for key in log.topics:
-                log.topics.times(key)
-                log.topics.columns(key)
+        def ours(path: Path = path, cls: type = UlogFile) -> None:
+            reader.UlogFile = cls
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter('ignore', LogImportWarning)
+                    log = open_log(path)
+                for key in log.topics:
+                    log.topics.times(key)
+                    log.topics.columns(key)
+            finally:
+                reader.UlogFile = UlogFile
 
         cases = [ref, decoder, ours]
         if old is not None:
             cases.append(lambda data=data: decoder(data, old))
+            cases.append(lambda path=path: ours(path, old))
         times, ratios = paired(cases, args.repeat)
         (t_ref, t_dec, t_ours), (_, r_dec, r_ours) = times[:3], ratios[:3]
         row = {'file': path.name, 'size_mb': len(data) / 1e6, 'pyulog_s': t_ref,
@@ -139,8 +146,9 @@ def main() -> None:
         line = (f'{path.name[:50]:50s} {len(data) / 1e6:5.2f} {t_ref:7.3f} {t_dec:7.3f} '
                 f'{r_dec:5.2f} {t_ours:8.3f} {r_ours:5.2f}')
         if old is not None:
-            row |= {'baseline_s': times[3], 'baseline_ratio': ratios[3]}
-            line += f' {times[3]:8.3f} {ratios[3]:5.2f}'
+            row |= {'baseline_s': times[3], 'baseline_ratio': ratios[3],
+                    'baseline_open_log_s': times[4], 'baseline_open_log_ratio': ratios[4]}
+            line += f' {times[3]:8.3f} {ratios[3]:5.2f} {times[4]:9.3f} {ratios[4]:5.2f}'
         if path.name in rust:
             row['px4_ulog_s'] = rust[path.name]
             line += f' {rust[path.name]:8.3f} {t_dec / rust[path.name]:6.1f}'
@@ -153,9 +161,13 @@ def main() -> None:
           + (f' (baseline {args.baseline}: median {statistics.median(base):.2f}x, range '
              f'{min(base):.2f}-{max(base):.2f}x)' if base else ''))
     ratios = [r['open_log_ratio'] for r in rows]
+    base = [r['baseline_open_log_ratio'] for r in rows if 'baseline_open_log_ratio' in r]
     print(f'open_log / pyulog: median {statistics.median(ratios):.2f}x, range '
           f'{min(ratios):.2f}-{max(ratios):.2f}x; <= 0.5x on {sum(r <= 0.5 for r in ratios)} of '
-          f'{len(ratios)} logs (target: all)')
+          f'{len(ratios)} logs (target: all)'
+          + (f' (baseline {args.baseline}: median {statistics.median(base):.2f}x, range '
+             f'{min(base):.2f}-{max(base):.2f}x; <= 0.5x on {sum(r <= 0.5 for r in base)})'
+             if base else ''))
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))
 
