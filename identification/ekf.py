@@ -319,7 +319,8 @@ def _colour(innov: np.ndarray, svar: np.ndarray) -> float:
             continue
         z = innov[ok, j] / np.sqrt(svar[ok, j])
         z = z - z.mean()
-        rho = float(np.clip(z[1:] @ z[:-1] / (z @ z), 0.0, 0.95)) if z @ z > 0 else 0.0
+        zz = float(np.sum(z * z))   # np.sum, not BLAS dot: 3-8 ms per call on a busy machine
+        rho = float(np.clip(np.sum(z[1:] * z[:-1]) / zz, 0.0, 0.95)) if zz > 0 else 0.0
         out.append((1 + rho) / (1 - rho))
     return float(np.median(out)) if out else 1.0
 

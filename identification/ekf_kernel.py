@@ -85,27 +85,32 @@ def _scalar(x: np.ndarray, P: np.ndarray, hidx: np.ndarray, hval: np.ndarray, nh
 
 @njit(cache=True)
 def _sparse_propagate(P: np.ndarray, F: np.ndarray, fcols: np.ndarray, fcnt: np.ndarray,
-                      q: np.ndarray, tmp: np.ndarray) -> None:
+                      q: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> None:
     """P <- F P F^T + diag(q), F the identity except its first len(fcnt) rows, whose non-zero
-    columns are fcols[i, :fcnt[i]]."""
+    columns are fcols[i, :fcnt[i]]; rows (nr, n) and cols (n, nr) are work buffers (only the
+    first nr rows and columns of P change)."""
     n = P.shape[0]
     nr = fcnt.shape[0]
-    tmp[:, :] = P
-    for i in range(nr):   # tmp = F P
+    for i in range(nr):   # F P: its first nr rows
         for j in range(n):
             acc = 0.0
             for c in range(fcnt[i]):
                 k = fcols[i, c]
                 acc += F[i, k] * P[k, j]
-            tmp[i, j] = acc
-    P[:, :] = tmp
-    for i in range(nr):   # P = tmp F^T
+            rows[i, j] = acc
+    for i in range(nr):
         for j in range(n):
+            P[i, j] = rows[i, j]
+    for j in range(n):    # (F P) F^T: its first nr columns
+        for i in range(nr):
             acc = 0.0
             for c in range(fcnt[i]):
                 k = fcols[i, c]
-                acc += tmp[j, k] * F[i, k]
-            P[j, i] = acc
+                acc += P[j, k] * F[i, k]
+            cols[j, i] = acc
+    for j in range(n):
+        for i in range(nr):
+            P[j, i] = cols[j, i]
     for i in range(n):
         P[i, i] += q[i]
 
@@ -121,6 +126,18 @@ def _values(x: np.ndarray, ip: int, nom: np.ndarray, islog: np.ndarray, th: np.n
         else:
             th[j] = nom[j] * x[ip + j]
             dv[j] = nom[j]
+
+
+@njit(cache=True)
+def _value(x: np.ndarray, ip: int, nom: np.ndarray, islog: np.ndarray, th: np.ndarray,
+           dv: np.ndarray, j: int) -> None:
+    """Parameter j's value th[j] and derivative dv[j] (as `_values`, one parameter)."""
+    if islog[j]:
+        th[j] = nom[j] * math.exp(x[ip + j])
+        dv[j] = th[j]
+    else:
+        th[j] = nom[j] * x[ip + j]
+        dv[j] = nom[j]
 
 
 @njit(cache=True)
@@ -187,8 +204,9 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
     dt, m, jzz_file, r_w0, r_p0 = consts[0], consts[1], consts[2], consts[3], consts[4]
     s_h = consts[5]
     F = np.zeros((dim, dim))
-    tmp = np.zeros((dim, dim))
     fcols, fcnt = _structure(n, ip, idd)
+    rows = np.zeros((n + 3, dim))
+    cols = np.zeros((dim, n + 3))
     Ph = np.zeros(dim)
     hidx = np.zeros(dim, dtype=np.int64)
     hval = np.zeros(dim)
@@ -301,7 +319,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
             x[n] = p + dt * pd
             x[n + 1] = qq + dt * qd
             x[n + 2] = ell + dt * ld
-            _sparse_propagate(P, F, fcols, fcnt, q, tmp)
+            _sparse_propagate(P, F, fcols, fcnt, q, rows, cols)
             kk = k + 1
             # gyro
             if use[0]:
@@ -314,7 +332,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
                     h = x[n + j]
                     nh = 1
                     if j == 2:   # r = L + j_z sum(s_i w_i)
-                        _values(x, ip, nom, islog, th, dv)
+                        _value(x, ip, nom, islog, th, dv, P_JZ)
                         wsum = 0.0
                         for i in range(n):
                             wsum += geo[i, 2] * x[i]
@@ -338,7 +356,8 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
                     z = acc[kk, j]
                     if not math.isfinite(z):
                         continue
-                    _values(x, ip, nom, islog, th, dv)
+                    _value(x, ip, nom, islog, th, dv, P_CDX + j)
+                    _value(x, ip, nom, islog, th, dv, P_CT)
                     cd, c_t = th[P_CDX + j], th[P_CT]
                     va = vb[kk, j] - (rot[kk, 0, j] * x[iv] + rot[kk, 1, j] * x[iv + 1])
                     h = -cd * va * abs(va) / m + x[ib + j]
@@ -375,7 +394,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
                         count += 1
             # rotor speeds, predicted tau [s] past the step along the motor dynamics
             if use[2] and math.isfinite(rpm[kk, 0]):
-                _values(x, ip, nom, islog, th, dv)
+                _value(x, ip, nom, islog, th, dv, P_A)
                 a_now = th[P_A]
                 for i in range(n):
                     z = rpm[kk, i]
