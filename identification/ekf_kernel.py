@@ -85,32 +85,38 @@ def _scalar(x: np.ndarray, P: np.ndarray, hidx: np.ndarray, hval: np.ndarray, nh
 
 @njit(cache=True)
 def _sparse_propagate(P: np.ndarray, F: np.ndarray, fcols: np.ndarray, fcnt: np.ndarray,
-                      q: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> None:
-    """P <- F P F^T + diag(q), F the identity except its first len(fcnt) rows, whose non-zero
-    columns are fcols[i, :fcnt[i]]; rows (nr, n) and cols (n, nr) are work buffers (only the
-    first nr rows and columns of P change)."""
+                      q: np.ndarray, rows: np.ndarray, blk: np.ndarray) -> None:
+    """P <- F P F^T + diag(q) for a symmetric P, F the identity except its first nr =
+    len(fcnt) rows, whose non-zero columns are fcols[i, :fcnt[i]]; rows (nr, n) and blk
+    (nr, nr) are work buffers.
+
+    Only the first nr rows and columns change: rows = F[:nr] P; the new P[:nr, :nr] is
+    rows F[:nr]^T; the rest of the first nr rows is rows' (P[nr:, nr:] is unchanged), and
+    by symmetry the first nr columns are their transpose.
+    """
     n = P.shape[0]
     nr = fcnt.shape[0]
-    for i in range(nr):   # F P: its first nr rows
+    for i in range(nr):   # rows = F[:nr] P, as row combinations (contiguous)
         for j in range(n):
+            rows[i, j] = 0.0
+        for c in range(fcnt[i]):
+            k = fcols[i, c]
+            f = F[i, k]
+            for j in range(n):
+                rows[i, j] += f * P[k, j]
+    for j in range(nr):   # blk = rows F[:nr]^T
+        for i in range(nr):
             acc = 0.0
             for c in range(fcnt[i]):
                 k = fcols[i, c]
-                acc += F[i, k] * P[k, j]
-            rows[i, j] = acc
+                acc += rows[j, k] * F[i, k]
+            blk[j, i] = acc
     for i in range(nr):
-        for j in range(n):
+        for j in range(nr, n):
             P[i, j] = rows[i, j]
-    for j in range(n):    # (F P) F^T: its first nr columns
-        for i in range(nr):
-            acc = 0.0
-            for c in range(fcnt[i]):
-                k = fcols[i, c]
-                acc += P[j, k] * F[i, k]
-            cols[j, i] = acc
-    for j in range(n):
-        for i in range(nr):
-            P[j, i] = cols[j, i]
+            P[j, i] = rows[i, j]
+        for j in range(nr):
+            P[j, i] = blk[j, i]
     for i in range(n):
         P[i, i] += q[i]
 
@@ -206,7 +212,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
     F = np.zeros((dim, dim))
     fcols, fcnt = _structure(n, ip, idd)
     rows = np.zeros((n + 3, dim))
-    cols = np.zeros((dim, n + 3))
+    blk = np.zeros((n + 3, n + 3))
     Ph = np.zeros(dim)
     hidx = np.zeros(dim, dtype=np.int64)
     hval = np.zeros(dim)
@@ -319,7 +325,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
             x[n] = p + dt * pd
             x[n + 1] = qq + dt * qd
             x[n + 2] = ell + dt * ld
-            _sparse_propagate(P, F, fcols, fcnt, q, rows, cols)
+            _sparse_propagate(P, F, fcols, fcnt, q, rows, blk)
             kk = k + 1
             # gyro
             if use[0]:
