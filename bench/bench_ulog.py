@@ -1,7 +1,7 @@
 """ULog decoding speed, in process: logtool's decoder and open_log vs pyulog (and px4-ulog).
 
-Usage: python bench/bench_ulog.py [--repeat N] [--baseline REV] [--px4-ulog BIN] [--json OUT]
-                                  [FILES...]
+Usage: python bench/bench_ulog.py [--repeat N] [--cold] [--baseline REV] [--px4-ulog BIN]
+                                  [--json OUT] [FILES...]
 Default files: every .ulg in ../shared/fixtures/logs/ and the bundled sample. Times are CPU
 times of this process (time.process_time: steadier than wall time on a shared machine), after
 one warm-up, as paired runs: each repetition runs the three cases in turn (rotating which goes
@@ -19,6 +19,9 @@ to pyulog. All in this process except px4-ulog:
     cargo new px4rs && cd px4rs && cargo add px4-ulog
     src/main.rs: for each path (args[2..]) print "<path> <best seconds of args[1] runs>" of
     `px4_ulog::full_parser::read_file(path)`; cargo build --release
+--cold clears the decoder's process-wide format caches (parsed FORMAT messages, layouts and
+data sizes shared by logs of one firmware) before each logtool call, as a first load in a fresh
+process meets them.
 Target (issue 16): open_log <= 0.5x pyulog on every shared ULog.
 """
 
@@ -60,6 +63,15 @@ def paired(fns: list[Callable[[], object]], repeat: int) -> tuple[list[float], l
     return [med(ts) for ts in times], ratios
 
 
+def clear_caches(module: object) -> None:
+    """Empty the process-wide format caches of a decoder module (and its ulog_format)."""
+    for mod in (module, sys.modules.get(module.__name__.replace('ulog_decoder', 'ulog_format'))):
+        for name in ('_SHARED', '_PARSED'):
+            cache = getattr(mod, name, None)
+            if isinstance(cache, dict):
+                cache.clear()
+
+
 def baseline_decoder(rev: str) -> type:
     """`UlogFile` of the decoder at git revision `rev`, loaded as package `ulog_baseline`."""
     listed = subprocess.run(['git', '-C', str(REPO), 'ls-tree', '--name-only', rev,
@@ -95,6 +107,8 @@ def main() -> None:
     parser.add_argument('--repeat', type=int, default=5)
     parser.add_argument('--px4-ulog', type=Path, help='px4-ulog timing binary (see above)')
     parser.add_argument('--baseline', help='git revision whose decoder to time beside')
+    parser.add_argument('--cold', action='store_true',
+                        help='clear the format caches before each logtool call')
     parser.add_argument('--json', type=Path)
     args = parser.parse_args()
     from pyulog import ULog
@@ -118,12 +132,16 @@ def main() -> None:
                 ULog(str(path))
 
         def decoder(data: bytes = data, cls: type = UlogFile) -> None:
+            if args.cold:
+                clear_caches(sys.modules[cls.__module__])
             ulog = cls(data)
             for topic in ulog.topics:
                 ulog.columns(topic)
 
         def ours(path: Path = path, cls: type = UlogFile) -> None:
             reader.UlogFile = cls
+            if args.cold:
+                clear_caches(sys.modules[cls.__module__])
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter('ignore', LogImportWarning)

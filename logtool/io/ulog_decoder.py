@@ -133,6 +133,7 @@ class UlogFile(Definitions):
         self._missing_ids: set[int] = set()
         self._late: list[tuple[int, str]] = []  # corruption found after the walk
         self._layouts: dict[str, Layout] = {}
+        self._measured: dict[str, tuple[int, int]] = {}  # format -> (bytes, fields)
         self._has_sync = True
         self._cache: dict[str, dict[str, np.ndarray]] = {}
         self._stamps: dict[int, np.ndarray] = {}  # id(topic) -> its uint64 timestamps
@@ -147,7 +148,7 @@ class UlogFile(Definitions):
         self.stream_end = min(self._read_data(pos, read_until=1 << 62), len(self._buf))
         self._assign()
         self.topics: list[TopicIndex] = sorted(
-            (s for s in self._subs.values() if len(s.offsets) and s.layout.dtype.itemsize),
+            (s for s in self._subs.values() if len(s.offsets) and s.layout.max_size),
             key=lambda s: (s.name, s.multi_id))
 
     @classmethod
@@ -230,7 +231,7 @@ class UlogFile(Definitions):
         del ids
         # per topic, and a last entry for owner -1 (no subscription): nothing is valid there
         start = np.array([t.start for t in topics] + [0], dtype=np.int64)
-        width = np.array([t.layout.dtype.itemsize + 2 for t in topics] + [-1], dtype=np.int32)
+        width = np.array([t.layout.max_size + 2 for t in topics] + [-1], dtype=np.int32)
         stamp_at = np.array([t.layout.timestamp_offset for t in topics] + [-1], dtype=np.int32)
         valid = sizes == width[owner]
         valid &= pos > start[owner]
@@ -363,7 +364,7 @@ class UlogFile(Definitions):
         msg_id = self._buf[pos + 3] | self._buf[pos + 4] << 8
         if sub is not None:
             self._corrupt(pos, f'data message of {sub.name} has {size - 2} bytes, expected '
-                          f'{sub.layout.dtype.itemsize}..{sub.layout.max_size}')
+                          f'{sub.layout.max_size}..{sub.layout.max_size}')
         elif msg_id not in self._missing_ids:
             self._missing_ids.add(msg_id)
             self._corrupt(pos, f'data message for unsubscribed id {msg_id}')
@@ -393,7 +394,7 @@ class UlogFile(Definitions):
             name = text(payload[3:])
             lay = self._layouts.get(name)
             if lay is None:  # instances of one topic share their layout
-                lay = self._layouts[name] = layout(name, self.formats)
+                lay = self._layouts[name] = layout(name, self.formats, self._measured)
             topic = TopicIndex(name, multi_id, msg_id, lay, start=pos)
             old = self._subs.get(msg_id)
             if old is not None:

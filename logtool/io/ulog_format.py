@@ -8,7 +8,6 @@ data message longer than the record is corrupt), `bool` and `char` decode as int
 from __future__ import annotations
 
 import struct
-from dataclasses import dataclass
 from typing import Final
 
 import numpy as np
@@ -77,27 +76,123 @@ def _parse_format(payload: bytes) -> tuple[str, list[Field]]:
     return name, fields
 
 
-@dataclass(frozen=True)
 class Layout:
-    """The record of one logged topic.
+    """The record of one logged topic: its size and time base at once, its fields on first use.
 
     Attributes:
-        names: Flattened field names, in record order.
-        types: ULog type name per field.
-        dtype: Packed little-endian numpy dtype of one record (trailing padding dropped).
-        max_size: Largest accepted payload [bytes] (the record's size, as pyulog).
+        name: The topic's format name.
+        max_size: Record size = largest accepted payload [bytes] (trailing padding dropped, as
+            pyulog: longer payloads are corrupt).
         timestamp_offset: Byte offset of the uint64 'timestamp' field, or -1 if there is none.
+        names: Flattened field names, in record order (built on first use).
+        types: ULog type name per field (built on first use).
+        dtype: Packed little-endian numpy dtype of one record (built on first use).
     """
 
-    names: tuple[str, ...]
-    types: tuple[str, ...]
-    dtype: np.dtype
-    max_size: int
-    timestamp_offset: int
+    __slots__ = ('_fields', '_formats', 'max_size', 'name', 'timestamp_offset')
+
+    def __init__(self, name: str, formats: dict[str, list[Field]], max_size: int,
+                 timestamp_offset: int,
+                 fields: tuple[tuple[str, ...], tuple[str, ...], np.dtype] | None = None) -> None:
+        self.name, self._formats = name, formats
+        self.max_size, self.timestamp_offset = max_size, timestamp_offset
+        self._fields = fields
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return self._built()[0]
+
+    @property
+    def types(self) -> tuple[str, ...]:
+        return self._built()[1]
+
+    @property
+    def dtype(self) -> np.dtype:
+        return self._built()[2]
+
+    def _built(self) -> tuple[tuple[str, ...], tuple[str, ...], np.dtype]:
+        if self._fields is None:
+            self._fields = _flattened(self.name, self._formats)[:3]
+        return self._fields
 
 
-def layout(name: str, formats: dict[str, list[Field]]) -> Layout:
-    """Flatten topic `name` (nested types, arrays) into a record layout.
+class _Unsure(Exception):
+    """The quick measure of a format cannot vouch that flattening it succeeds."""
+
+
+_SURE_DEPTH: Final = 32  # nesting depth the quick measure vouches for (cycles go deeper)
+
+
+def layout(name: str, formats: dict[str, list[Field]],
+           measured: dict[str, tuple[int, int]] | None = None) -> Layout:
+    """Lay out topic `name` (nested types, arrays flattened): its size and timestamp offset now,
+    from sizes measured per format (`measured`: type -> (bytes, fields), kept by the caller
+    across topics), and its field names and dtype on first use. Where the quick measure cannot
+    vouch for the flattening (odd field names, deep nesting, a missing format, a huge record),
+    the topic is flattened at once, so that the same formats fail here as before.
+
+    Raises:
+        KeyError: a format is missing.
+        FormatError: the type nests itself, or the record is absurdly large, or names repeat.
+    """
+    try:
+        return _quick(name, formats, {} if measured is None else measured)
+    except _Unsure:
+        names, types, dtype, max_size, ts_offset = _flattened(name, formats)
+        return Layout(name, formats, max_size, ts_offset, (names, types, dtype))
+
+
+def _quick(name: str, formats: dict[str, list[Field]],
+           measured: dict[str, tuple[int, int]]) -> Layout:
+    fields = formats.get(name)
+    if fields is None:
+        raise _Unsure
+    _measure(name, formats, measured, 0)  # all nested formats sure
+    size, offsets, ts_offset = 0, [], -1
+    for type_fmt, n, field in fields:
+        offsets.append(size)
+        if field == 'timestamp' and not n:
+            ts_offset = size if type_fmt == 'uint64_t' else -1
+        size += (n or 1) * (_NBYTES[type_fmt] if type_fmt in TYPES else measured[type_fmt][0])
+    for (type_fmt, _, field), offset in zip(reversed(fields), reversed(offsets), strict=True):
+        # trailing padding (and fields of empty types) are not kept
+        if not (field.startswith('_padding')
+                or (type_fmt not in TYPES and not measured[type_fmt][1])):
+            break
+        size = offset
+    return Layout(name, formats, size, ts_offset)
+
+
+def _measure(type_name: str, formats: dict[str, list[Field]],
+             measured: dict[str, tuple[int, int]], depth: int) -> tuple[int, int]:
+    """(bytes, flattened fields) of a format, when its flattening surely succeeds: every
+    nested format exists, nesting is shallow, field names are distinct, non-empty and have no
+    '.' or '[' (so flattened names cannot repeat), and the field count is far from the limit."""
+    known = measured.get(type_name)
+    if known is not None:
+        return known
+    fields = formats.get(type_name)
+    if fields is None or depth > _SURE_DEPTH:
+        raise _Unsure
+    names = {field for _, _, field in fields}
+    if len(names) != len(fields) or any(not f or '.' in f or '[' in f for f in names):
+        raise _Unsure
+    nbytes = count = 0
+    for type_fmt, n, _ in fields:
+        if type_fmt in TYPES:
+            b, c = _NBYTES[type_fmt], 1
+        else:
+            b, c = _measure(type_fmt, formats, measured, depth + 1)
+        nbytes, count = nbytes + (n or 1) * b, count + (n or 1) * c
+    if count > MAX_FIELDS // 2:
+        raise _Unsure
+    measured[type_name] = (nbytes, count)
+    return nbytes, count
+
+
+def _flattened(name: str, formats: dict[str, list[Field]]
+               ) -> tuple[tuple[str, ...], tuple[str, ...], np.dtype, int, int]:
+    """Flatten topic `name`: (names, types, dtype, max_size, timestamp_offset).
 
     Raises:
         KeyError: a format is missing.
@@ -142,7 +237,7 @@ def layout(name: str, formats: dict[str, list[Field]]) -> Layout:
         dtype = np.dtype({'names': names, 'formats': [_DTYPES[t] for t in types]})
     except ValueError as err:  # repeated field names
         raise FormatError(str(err)) from err
-    return Layout(tuple(names), tuple(types), dtype, max_size, ts_offset)
+    return tuple(names), tuple(types), dtype, max_size, ts_offset
 
 
 def record_sizes(formats: dict[str, list[Field]]) -> set[int]:
