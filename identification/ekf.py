@@ -172,8 +172,9 @@ class _Filter:
         for k0, k1 in seg:
             need[k0:k1] = True
         sigma = commands_at(self.sig, g.t, delay, g.dt, need)
-        innov = np.full((len(g.t), 8), np.nan)
-        svar = np.full((len(g.t), 8), np.nan)
+        rows = int(seg[:, 1].max()) if len(seg) else 0   # steps past seg's end stay unwritten
+        innov = np.full((rows, 8), np.nan)
+        svar = np.full((rows, 8), np.nan)
         # checkpoints at each sixth of the second half of the steps run (`_drift`; the first
         # half holds the convergence from the priors)
         steps = np.concatenate([np.arange(k0 + 1, k1) for k0, k1 in seg])
@@ -212,10 +213,10 @@ def _delay(flt: _Filter, seg: np.ndarray) -> float:
 
     def score(d: float) -> float:
         *_, innov, svar = flt.run(win, d, (True, False, True))
-        y, s = innov[late, :3], svar[late, :3]
+        y, s = innov[late[:len(innov)], :3], svar[late[:len(innov)], :3]
         ok = np.isfinite(y)
         return (-0.5 * float(np.sum(np.log(s[ok]) + y[ok] ** 2 / s[ok]))
-                + float(np.nansum(innov[late, 7])))
+                + float(np.nansum(innov[late[:len(innov)], 7])))
 
     # coarse grid, then its best point's neighbours at half the spacing, then a parabola
     step = DELAYS_S[1] - DELAYS_S[0]
