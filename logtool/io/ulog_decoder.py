@@ -32,7 +32,7 @@ from logtool.io.ulog_definitions import (
     Definitions,
     UnknownIncompatibleFlagError,
 )
-from logtool.io.ulog_format import FormatError, Layout, layout, record_sizes, text
+from logtool.io.ulog_format import FormatError, Layout, layout, record_shapes, text
 from logtool.io.ulog_scan import DataRuns, data_runs, find, gather
 
 MAGIC: Final = b'ULog\x01\x12\x35'
@@ -127,13 +127,13 @@ class UlogFile(Definitions):
         self._chained: list[np.ndarray] = []  # header offsets of the data messages walked over
         self._single: list[int] = []  # ... and of those the walk met one by one
         self._sizes_ok: np.ndarray | None = None  # bool[65536]: plausible data message sizes
-        self._sizes_slot: list[np.ndarray] = []  # where it is kept for files of these formats
+        self._shapes: dict[str, tuple[int, int]] = {}  # format -> layout's size, stamp offset
+        self._sizes_slot: list = []  # where both are kept for files of these formats
         self._retired: list[TopicIndex] = []
         self._events: list[tuple[int, str, object]] = []  # (file offset, key, value)
         self._missing_ids: set[int] = set()
         self._late: list[tuple[int, str]] = []  # corruption found after the walk
         self._layouts: dict[str, Layout] = {}
-        self._measured: dict[str, tuple[int, int]] = {}  # format -> (bytes, fields)
         self._has_sync = True
         self._cache: dict[str, dict[str, np.ndarray]] = {}
         self._stamps: dict[int, np.ndarray] = {}  # id(topic) -> its uint64 timestamps
@@ -323,9 +323,10 @@ class UlogFile(Definitions):
         if self._sizes_ok is None:
             if not self._sizes_slot:
                 sizes_ok = np.zeros(1 << 16, dtype=bool)
-                sizes_ok[[s + 2 for s in record_sizes(self.formats) if s + 2 < 1 << 16]] = True
-                self._sizes_slot.append(sizes_ok)
-            self._sizes_ok = self._sizes_slot[0]
+                sizes, shapes = record_shapes(self.formats)
+                sizes_ok[[s + 2 for s in sizes if s + 2 < 1 << 16]] = True
+                self._sizes_slot += [sizes_ok, shapes]
+            self._sizes_ok, self._shapes = self._sizes_slot
         runs: DataRuns = data_runs(np.frombuffer(self._buf, dtype=np.uint8), pos, stop,
                                    self._sizes_ok, self._obj)
         chains: list[tuple[int, int, int]] = []
@@ -393,8 +394,8 @@ class UlogFile(Definitions):
             multi_id, msg_id = payload[0], _U16.unpack_from(payload, 1)[0]
             name = text(payload[3:])
             lay = self._layouts.get(name)
-            if lay is None:  # instances of one topic share their layout
-                lay = self._layouts[name] = layout(name, self.formats, self._measured)
+            if lay is None:  # instances of one topic share their layout (fields built on use)
+                lay = self._layouts[name] = layout(name, self.formats, self._shapes.get(name))
             topic = TopicIndex(name, multi_id, msg_id, lay, start=pos)
             old = self._subs.get(msg_id)
             if old is not None:

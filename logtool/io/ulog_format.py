@@ -116,78 +116,23 @@ class Layout:
         return self._fields
 
 
-class _Unsure(Exception):
-    """The quick measure of a format cannot vouch that flattening it succeeds."""
-
-
-_SURE_DEPTH: Final = 32  # nesting depth the quick measure vouches for (cycles go deeper)
+_SURE_DEPTH: Final = 32  # nesting levels a sure shape may have
 
 
 def layout(name: str, formats: dict[str, list[Field]],
-           measured: dict[str, tuple[int, int]] | None = None) -> Layout:
-    """Lay out topic `name` (nested types, arrays flattened): its size and timestamp offset now,
-    from sizes measured per format (`measured`: type -> (bytes, fields), kept by the caller
-    across topics), and its field names and dtype on first use. Where the quick measure cannot
-    vouch for the flattening (odd field names, deep nesting, a missing format, a huge record),
-    the topic is flattened at once, so that the same formats fail here as before.
+           shape: tuple[int, int] | None = None) -> Layout:
+    """Lay out topic `name` (nested types, arrays flattened). With its `shape` (record size,
+    timestamp offset: `record_shapes`, given only where flattening surely succeeds) the field
+    names and dtype are built on first use; without, the topic is flattened at once.
 
     Raises:
         KeyError: a format is missing.
         FormatError: the type nests itself, or the record is absurdly large, or names repeat.
     """
-    try:
-        return _quick(name, formats, {} if measured is None else measured)
-    except _Unsure:
-        names, types, dtype, max_size, ts_offset = _flattened(name, formats)
-        return Layout(name, formats, max_size, ts_offset, (names, types, dtype))
-
-
-def _quick(name: str, formats: dict[str, list[Field]],
-           measured: dict[str, tuple[int, int]]) -> Layout:
-    fields = formats.get(name)
-    if fields is None:
-        raise _Unsure
-    _measure(name, formats, measured, 0)  # all nested formats sure
-    size, offsets, ts_offset = 0, [], -1
-    for type_fmt, n, field in fields:
-        offsets.append(size)
-        if field == 'timestamp' and not n:
-            ts_offset = size if type_fmt == 'uint64_t' else -1
-        size += (n or 1) * (_NBYTES[type_fmt] if type_fmt in TYPES else measured[type_fmt][0])
-    for (type_fmt, _, field), offset in zip(reversed(fields), reversed(offsets), strict=True):
-        # trailing padding (and fields of empty types) are not kept
-        if not (field.startswith('_padding')
-                or (type_fmt not in TYPES and not measured[type_fmt][1])):
-            break
-        size = offset
-    return Layout(name, formats, size, ts_offset)
-
-
-def _measure(type_name: str, formats: dict[str, list[Field]],
-             measured: dict[str, tuple[int, int]], depth: int) -> tuple[int, int]:
-    """(bytes, flattened fields) of a format, when its flattening surely succeeds: every
-    nested format exists, nesting is shallow, field names are distinct, non-empty and have no
-    '.' or '[' (so flattened names cannot repeat), and the field count is far from the limit."""
-    known = measured.get(type_name)
-    if known is not None:
-        return known
-    fields = formats.get(type_name)
-    if fields is None or depth > _SURE_DEPTH:
-        raise _Unsure
-    names = {field for _, _, field in fields}
-    if len(names) != len(fields) or any(not f or '.' in f or '[' in f for f in names):
-        raise _Unsure
-    nbytes = count = 0
-    for type_fmt, n, _ in fields:
-        if type_fmt in TYPES:
-            b, c = _NBYTES[type_fmt], 1
-        else:
-            b, c = _measure(type_fmt, formats, measured, depth + 1)
-        nbytes, count = nbytes + (n or 1) * b, count + (n or 1) * c
-    if count > MAX_FIELDS // 2:
-        raise _Unsure
-    measured[type_name] = (nbytes, count)
-    return nbytes, count
+    if shape is not None:
+        return Layout(name, formats, shape[0], shape[1])
+    names, types, dtype, max_size, ts_offset = _flattened(name, formats)
+    return Layout(name, formats, max_size, ts_offset, (names, types, dtype))
 
 
 def _flattened(name: str, formats: dict[str, list[Field]]
@@ -240,31 +185,56 @@ def _flattened(name: str, formats: dict[str, list[Field]]
     return tuple(names), tuple(types), dtype, max_size, ts_offset
 
 
-def record_sizes(formats: dict[str, list[Field]]) -> set[int]:
-    """Record sizes [bytes] of every format laid out as a topic (`layout(...).max_size`), for
-    the formats that can be laid out (others cannot be subscribed); cheap: no field names, and
-    a superset where `layout` would refuse a record for its field count."""
+def record_shapes(formats: dict[str, list[Field]]
+                  ) -> tuple[set[int], dict[str, tuple[int, int]]]:
+    """Record sizes [bytes] of every format laid out as a topic (`layout(...).max_size`), and
+    the (size, timestamp offset) of those whose flattening surely succeeds (`layout`'s shape).
+
+    The sizes cover the formats that can be laid out (others cannot be subscribed); cheap: no
+    field names, and a superset where `layout` would refuse a record for its field count or
+    repeated names. A shape is sure where every nested format exists and none nests itself,
+    field names are distinct, non-empty and free of '.' and '[' (so flattened names cannot
+    repeat) and the field count is far from the limit; the other formats are flattened when
+    subscribed, failing there as they would.
+    """
     nbytes = dict(_NBYTES)  # type -> record bytes
     count = dict.fromkeys(TYPES, 1)  # type -> flattened fields
+    unsure: set[str] = set()  # nested formats that cannot vouch for their flattening
+    height = dict.fromkeys(TYPES, 0)  # type -> nesting levels below it
+
+    def odd(fields: list[Field]) -> bool:
+        names = [f for _, _, f in fields]
+        joined = ';'.join(names)
+        return (len(set(names)) != len(names) or '.' in joined or '[' in joined
+                or '' in names)
 
     def measure(type_name: str, stack: tuple[str, ...]) -> None:
         if type_name in stack:
             raise FormatError(type_name)
-        c = b = 0
-        for t, n, _ in formats[type_name]:
+        c = b = h = 0
+        fields = formats[type_name]
+        bad = odd(fields)
+        for t, n, _ in fields:
             if t not in nbytes:
                 measure(t, (*stack, type_name))
-            c, b = c + (n or 1) * count[t], b + (n or 1) * nbytes[t]
-        count[type_name], nbytes[type_name] = c, b
+            bad = bad or t in unsure
+            c, b, h = c + (n or 1) * count[t], b + (n or 1) * nbytes[t], max(h, height[t] + 1)
+        count[type_name], nbytes[type_name], height[type_name] = c, b, h
+        if bad or h >= _SURE_DEPTH:  # (deeper: flattening could overflow the stack)
+            unsure.add(type_name)
 
-    sizes = set()
+    sizes, shapes = set(), {}
     for name, fields in formats.items():
         try:
-            size = 0
-            for t, n, _ in fields:
+            size, fields_n, ts_offset, bad = 0, 0, -1, odd(fields)
+            for t, n, f in fields:
                 if t not in nbytes:
                     measure(t, (name,))
+                if f == 'timestamp' and not n:  # (a sure shape has one such field at most)
+                    ts_offset = size if t == 'uint64_t' else -1
                 size += (n or 1) * nbytes[t]
+                fields_n += (n or 1) * count[t]
+                bad = bad or t in unsure
         except (KeyError, FormatError, RecursionError):
             continue
         for t, n, f in reversed(fields):  # trailing padding (and empty types) are not kept
@@ -272,7 +242,9 @@ def record_sizes(formats: dict[str, list[Field]]) -> set[int]:
                 break
             size -= (n or 1) * nbytes[t]
         sizes.add(size)
-    return sizes
+        if not bad and fields_n <= MAX_FIELDS // 2:
+            shapes[name] = (size, ts_offset)
+    return sizes, shapes
 
 
 def parse_info(payload: bytes) -> tuple[str, str, object]:
