@@ -128,8 +128,8 @@ def commands_at(sig: FlightSignals, t: np.ndarray, delay: float, dt: float,
         else:
             k = np.searchsorted(tr[ok], ts + 1e-6, side='right') - 1
             v = vals[ok, j][np.clip(k, 0, ok.sum() - 1)]
-        out[sel, j] = v.reshape(len(sel), SUB_SAMPLES).mean(axis=1)
-    return np.clip(out, 0.0, 1.0)
+        out[sel, j] = np.clip(v.reshape(len(sel), SUB_SAMPLES).mean(axis=1), 0.0, 1.0)
+    return out
 
 
 def mean_arm(frame: Airframe) -> float:
