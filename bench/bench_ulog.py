@@ -19,9 +19,9 @@ to pyulog. All in this process except px4-ulog:
     cargo new px4rs && cd px4rs && cargo add px4-ulog
     src/main.rs: for each path (args[2..]) print "<path> <best seconds of args[1] runs>" of
     `px4_ulog::full_parser::read_file(path)`; cargo build --release
---cold clears the decoder's process-wide format caches (parsed FORMAT messages, layouts and
-data sizes shared by logs of one firmware) before each logtool call, as a first load in a fresh
-process meets them.
+--cold adds `cold open` (and `base cold` with --baseline): open_log after clearing the decoder's
+process-wide format caches (parsed FORMAT messages, layouts and data sizes shared by logs of one
+firmware; untimed), as a first load in a fresh process meets them.
 Target (issue 16): open_log <= 0.5x pyulog on every shared ULog.
 """
 
@@ -45,15 +45,20 @@ SHARED = REPO.parent / 'shared' / 'fixtures' / 'logs'
 sys.path.insert(0, str(REPO))
 
 
-def paired(fns: list[Callable[[], object]], repeat: int) -> tuple[list[float], list[float]]:
+def paired(fns: list[Callable[[], object]], repeat: int,
+           before: list[Callable[[], object] | None] | None = None
+           ) -> tuple[list[float], list[float]]:
     """Median CPU time [s] of each function and median ratio of each to the first, over
-    `repeat` rounds that run them all in turn (the first to run rotates), after one warm-up."""
+    `repeat` rounds that run them all in turn (the first to run rotates), after one warm-up;
+    `before[i]` (untimed) runs before each call of function i."""
     for fn in fns:
         fn()
     times: list[list[float]] = [[] for _ in fns]
     for r in range(repeat):
         for j in range(len(fns)):
             i = (j + r) % len(fns)
+            if before and before[i] is not None:
+                before[i]()
             start = time.process_time()
             fns[i]()
             times[i].append(time.process_time() - start)
@@ -121,7 +126,9 @@ def main() -> None:
     rust = px4_ulog_times(args.px4_ulog, files, args.repeat)
     old = baseline_decoder(args.baseline) if args.baseline else None
     print(f'{"file":50s} {"MB":>5s} {"pyulog":>7s} {"decoder":>7s} {"x":>5s} {"open_log":>8s} '
-          f'{"x":>5s}' + (f' {"baseline":>8s} {"x":>5s}' if old else '')
+          f'{"x":>5s}' + (f' {"baseline":>8s} {"x":>5s} {"base open":>9s} {"x":>5s}' if old else '')
+          + (f' {"cold open":>8s} {"x":>5s}' if args.cold else '')
+          + (f' {"base cold":>9s} {"x":>5s}' if args.cold and old else '')
           + (f' {"px4-ulog":>8s} {"dec/rs":>6s}' if rust else ''))
     rows = []
     for path in files:
@@ -132,16 +139,12 @@ def main() -> None:
                 ULog(str(path))
 
         def decoder(data: bytes = data, cls: type = UlogFile) -> None:
-            if args.cold:
-                clear_caches(sys.modules[cls.__module__])
             ulog = cls(data)
             for topic in ulog.topics:
                 ulog.columns(topic)
 
         def ours(path: Path = path, cls: type = UlogFile) -> None:
             reader.UlogFile = cls
-            if args.cold:
-                clear_caches(sys.modules[cls.__module__])
             try:
                 with warnings.catch_warnings():
                     warnings.simplefilter('ignore', LogImportWarning)
@@ -156,7 +159,15 @@ def main() -> None:
         if old is not None:
             cases.append(lambda data=data: decoder(data, old))
             cases.append(lambda path=path: ours(path, old))
-        times, ratios = paired(cases, args.repeat)
+        before: list[Callable[[], object] | None] = [None] * len(cases)
+        if args.cold:  # open_log again after clearing the caches (untimed: a first load has
+            # nothing to free), and the baseline's
+            cases.append(ours)
+            before.append(lambda: clear_caches(sys.modules[UlogFile.__module__]))
+            if old is not None:
+                cases.append(lambda path=path: ours(path, old))
+                before.append(lambda: clear_caches(sys.modules[old.__module__]))
+        times, ratios = paired(cases, args.repeat, before)
         (t_ref, t_dec, t_ours), (_, r_dec, r_ours) = times[:3], ratios[:3]
         row = {'file': path.name, 'size_mb': len(data) / 1e6, 'pyulog_s': t_ref,
                'decoder_s': t_dec, 'open_log_s': t_ours, 'decoder_ratio': r_dec,
@@ -167,6 +178,14 @@ def main() -> None:
             row |= {'baseline_s': times[3], 'baseline_ratio': ratios[3],
                     'baseline_open_log_s': times[4], 'baseline_open_log_ratio': ratios[4]}
             line += f' {times[3]:8.3f} {ratios[3]:5.2f} {times[4]:9.3f} {ratios[4]:5.2f}'
+        if args.cold:
+            k = 5 if old is not None else 3
+            row |= {'cold_open_log_s': times[k], 'cold_open_log_ratio': ratios[k]}
+            line += f' {times[k]:8.3f} {ratios[k]:5.2f}'
+            if old is not None:
+                row |= {'baseline_cold_open_log_s': times[6],
+                        'baseline_cold_open_log_ratio': ratios[6]}
+                line += f' {times[6]:9.3f} {ratios[6]:5.2f}'
         if path.name in rust:
             row['px4_ulog_s'] = rust[path.name]
             line += f' {rust[path.name]:8.3f} {t_dec / rust[path.name]:6.1f}'
@@ -186,6 +205,13 @@ def main() -> None:
           + (f' (baseline {args.baseline}: median {statistics.median(base):.2f}x, range '
              f'{min(base):.2f}-{max(base):.2f}x; <= 0.5x on {sum(r <= 0.5 for r in base)})'
              if base else ''))
+    for col, label in (('cold_open_log_ratio', 'cold open_log'),
+                       ('baseline_cold_open_log_ratio', f'baseline {args.baseline} cold open_log')):
+        cold = [r[col] for r in rows if col in r]
+        if cold:
+            print(f'{label} / pyulog: median {statistics.median(cold):.2f}x, range '
+                  f'{min(cold):.2f}-{max(cold):.2f}x; <= 0.5x on {sum(r <= 0.5 for r in cold)} '
+                  f'of {len(cold)} logs')
     if args.json:
         args.json.write_text(json.dumps(rows, indent=2))
 
