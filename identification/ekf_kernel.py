@@ -47,7 +47,7 @@ def layout(n: int) -> tuple[int, int, int, int, int]:
     return ip, ip + N_PARAM, ip + N_PARAM + 3, ip + N_PARAM + 5, n + 3 + N_EXTRA
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def _sym_update(P: np.ndarray, Ph: np.ndarray, s: float) -> None:
     """P -= Ph Ph^T / s (a scalar measurement's covariance update), in place."""
     n = P.shape[0]
@@ -59,7 +59,7 @@ def _sym_update(P: np.ndarray, Ph: np.ndarray, s: float) -> None:
             P[i, j] -= ki * Ph[j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def _scalar(x: np.ndarray, P: np.ndarray, hidx: np.ndarray, hval: np.ndarray, nh: int,
             y: float, r: float, Ph: np.ndarray, gate: float) -> tuple[float, bool]:
     """One scalar update with a sparse H (nh entries); return (innovation variance, used).
@@ -83,7 +83,7 @@ def _scalar(x: np.ndarray, P: np.ndarray, hidx: np.ndarray, hval: np.ndarray, nh
     return s, True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def _sparse_propagate(P: np.ndarray, F: np.ndarray, fcols: np.ndarray, fcnt: np.ndarray,
                       q: np.ndarray, rows: np.ndarray, blk: np.ndarray) -> None:
     """P <- F P F^T + diag(q) for a symmetric P, F the identity except its first nr =
@@ -121,7 +121,7 @@ def _sparse_propagate(P: np.ndarray, F: np.ndarray, fcols: np.ndarray, fcnt: np.
         P[i, i] += q[i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def _values(x: np.ndarray, ip: int, nom: np.ndarray, islog: np.ndarray, th: np.ndarray,
             dv: np.ndarray) -> None:
     """Parameter values th and their derivatives dv with respect to the states, in place."""
@@ -134,7 +134,7 @@ def _values(x: np.ndarray, ip: int, nom: np.ndarray, islog: np.ndarray, th: np.n
             dv[j] = nom[j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def _value(x: np.ndarray, ip: int, nom: np.ndarray, islog: np.ndarray, th: np.ndarray,
            dv: np.ndarray, j: int) -> None:
     """Parameter j's value th[j] and derivative dv[j] (as `_values`, one parameter)."""
@@ -146,7 +146,7 @@ def _value(x: np.ndarray, ip: int, nom: np.ndarray, islog: np.ndarray, th: np.nd
         dv[j] = nom[j]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def _structure(n: int, ip: int, idd: int) -> tuple[np.ndarray, np.ndarray]:
     """Non-zero columns of the Jacobian's fast-state rows (rotor speeds, then p, q, r)."""
     fcols = np.zeros((n + 3, n + 12), dtype=np.int64)
@@ -170,7 +170,7 @@ def _structure(n: int, ip: int, idd: int) -> tuple[np.ndarray, np.ndarray]:
     return fcols, fcnt
 
 
-@njit(cache=True)
+@njit(cache=True, error_model='numpy')
 def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.ndarray,
         consts: np.ndarray, sigma: np.ndarray, gyro: np.ndarray, acc: np.ndarray,
         vb: np.ndarray, rot: np.ndarray, rpm: np.ndarray, tau: np.ndarray,
