@@ -116,6 +116,14 @@ class Layout:
         return self._fields
 
 
+_INDICES: Final = tuple(f'[{i}]' for i in range(256))  # array element suffixes
+
+
+def _indices(size: int) -> tuple[str, ...] | list[str]:
+    """'[0]', '[1]', ... '[size - 1]' (the common sizes formatted once)."""
+    return _INDICES[:size] if size <= len(_INDICES) else [f'[{i}]' for i in range(size)]
+
+
 _SURE_DEPTH: Final = 32  # nesting levels a sure shape may have
 
 
@@ -156,14 +164,15 @@ def _flattened(name: str, formats: dict[str, list[Field]]
                 raise FormatError(msg)
             if type_fmt in TYPES:
                 if size > 0:
-                    names.extend([f'{prefix}{field}[{i}]' for i in range(size)])
+                    base = prefix + field
+                    names.extend([base + i for i in _indices(size)])
                     types.extend([type_fmt] * size)
                 else:
                     names.append(prefix + field)
                     types.append(type_fmt)
             elif size > 0:
-                for i in range(size):
-                    flatten(f'{prefix}{field}[{i}].', type_fmt, (*stack, type_name))
+                for i in _indices(size):
+                    flatten(f'{prefix}{field}{i}.', type_fmt, (*stack, type_name))
             else:
                 flatten(f'{prefix}{field}.', type_fmt, (*stack, type_name))
 
