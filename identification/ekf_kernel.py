@@ -126,12 +126,7 @@ def _values(x: np.ndarray, ip: int, nom: np.ndarray, islog: np.ndarray, th: np.n
             dv: np.ndarray) -> None:
     """Parameter values th and their derivatives dv with respect to the states, in place."""
     for j in range(N_PARAM):
-        if islog[j]:
-            th[j] = nom[j] * math.exp(x[ip + j])
-            dv[j] = th[j]
-        else:
-            th[j] = nom[j] * x[ip + j]
-            dv[j] = nom[j]
+        _value(x, ip, nom, islog, th, dv, j)
 
 
 @njit(cache=True, error_model='numpy')
