@@ -44,7 +44,8 @@ class Definitions:
     _events: list[tuple[int, str, object]]
 
     def _corrupt(self, offset: int, what: str) -> None:
-        raise NotImplementedError
+        """Record a damaged message at byte `offset` (the decoder, UlogFile, implements it)."""
+        raise NotImplementedError  # abstract: UlogFile overrides it
 
     def _read_definitions(self, pos: int) -> int:
         """Parse the definitions section; return the offset of the first data-section message."""
