@@ -15,7 +15,7 @@ import numpy as np
 from scipy import optimize
 
 from identification import least_squares
-from identification.motor import TM_BOUNDS, _fill, _response
+from identification.motor_response import TM_BOUNDS, fill_commands, response
 from identification.signals import FlightSignals, finite_median, lowpass, row_mean
 
 NOT_IDENTIFIABLE_WITHOUT_RPM = ('c_T', 'C_r', 'w_b', 'T_m', 'c_M', 'c_M_over_J_zz', 'J_xx',
@@ -69,14 +69,14 @@ def fit_throttle_map(sig: FlightSignals, use: np.ndarray, hover: np.ndarray,
     if sig.sigma is None or use.sum() < 3 * sig.fs:
         return None
     fc = min(5.0, 0.3 * sig.rates.get('motor', sig.fs))
-    sigma = _fill(sig.sigma)
+    sigma = fill_commands(sig.sigma)
     y = -mass * lowpass(np.nan_to_num(sig.accel[:, 2]), sig.fs, fc)[use]
     n_rot = float(sigma.shape[1])
 
     def design(T_m: float) -> np.ndarray:
         # rotor speed follows the command through the first-order lag, so the quadratic map
         # in the lagged command is exact (000 eq. 3-27)
-        s = _response(sigma, T_m, 1.0 / sig.fs)
+        s = response(sigma, T_m, 1.0 / sig.fs)
         cols = [lowpass(np.sum(s**2, axis=1), sig.fs, fc), lowpass(np.sum(s, axis=1), sig.fs, fc),
                 np.full(sig.n, n_rot)]
         return np.column_stack(cols)[use]
