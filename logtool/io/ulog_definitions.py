@@ -5,6 +5,7 @@ and parameter messages met later in the data section: `UlogFile`'s parsing of th
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from typing import Final
 
 import numpy as np
@@ -43,9 +44,8 @@ class Definitions:
     _format_payloads: list[bytes]  # the FORMAT messages in file order (they define `formats`)
     _events: list[tuple[int, str, object]]
 
-    def _corrupt(self, offset: int, what: str) -> None:
-        """Record a damaged message at byte `offset` (the decoder, UlogFile, implements it)."""
-        raise NotImplementedError  # abstract: UlogFile overrides it
+    # records a damaged message at byte offset (what, text); UlogFile defines it
+    _corrupt: Callable[[int, str], None]
 
     def _read_definitions(self, pos: int) -> int:
         """Parse the definitions section; return the offset of the first data-section message."""
