@@ -48,6 +48,8 @@ class FlightSignals:
             IMU_GYRO_RATEMAX, ArduPilot SCHED_LOOP_RATE), None when not logged: a motor log
             slower than it holds snapshots of a faster command.
         rpm_delay_se: Standard error [s] of `rpm_delay` (inf when not estimated).
+        rpm_delay_attitude: (delay, standard error) [s] of the RPM stream from the roll and
+            pitch equations alone ((0, inf) when not estimated).
     """
 
     t: np.ndarray
@@ -65,6 +67,7 @@ class FlightSignals:
     omega2: np.ndarray | None = None
     loop_rate_hz: float | None = None
     rpm_delay_se: float = math.inf
+    rpm_delay_attitude: tuple[float, float] = (0.0, math.inf)
 
     @property
     def n(self) -> int:
@@ -154,6 +157,13 @@ RPM_DELAY_RANGE_S = (-0.03, 0.1)
 
 def rpm_imu_delay(t: np.ndarray, fs: float, gyro: np.ndarray, accel: np.ndarray,
                   rs: pd.DataFrame, rate: float) -> tuple[float, float]:
+    """Delay [s] of the RPM stream behind the IMU from all three equations (`rpm_imu_delays`)."""
+    return rpm_imu_delays(t, fs, gyro, accel, rs, rate)[0]
+
+
+def rpm_imu_delays(t: np.ndarray, fs: float, gyro: np.ndarray, accel: np.ndarray,
+                   rs: pd.DataFrame, rate: float
+                   ) -> tuple[tuple[float, float], tuple[float, float]]:
     """Delay [s] of the RPM stream behind the IMU, from the rigid-body equations.
 
     Roll and pitch acceleration and the body-z specific force are each linear in the rotors'
@@ -163,15 +173,18 @@ def rpm_imu_delay(t: np.ndarray, fs: float, gyro: np.ndarray, accel: np.ndarray,
     (attitude) excitation and is not pulled by drag, wind or vibration. Both sides pass the same
     zero-phase low-pass and the search runs on a grid decimated to 4x that cut-off.
 
-    Returns (delay, standard error) [s]; the error from the cost's curvature, where the cost
-    rises by its own value over the effective sample count. (0, inf) when nothing aligns.
+    Returns ((delay, standard error) of the three equations, the same of roll and pitch alone)
+    [s], one grid of per-equation costs serving both; each error from the cost's curvature,
+    where the cost rises by its own value over the effective sample count. (0, inf) when
+    nothing aligns.
     """
+    none = (0.0, math.inf)
     fc = float(min(15.0, 0.3 * rate, 0.45 * fs))
     w2 = rs.to_numpy(dtype=np.float64) ** 2
     tr = rs.index.to_numpy(dtype=np.float64)
     okr = np.all(np.isfinite(w2), axis=1)
     if okr.sum() < 20:
-        return 0.0, math.inf
+        return none, none
     tr, w2 = tr[okr], lowpass(w2[okr], rate, fc)
     tgt = np.column_stack([derivative(np.nan_to_num(gyro[:, 0]), fs, fc),
                            derivative(np.nan_to_num(gyro[:, 1]), fs, fc),
@@ -183,7 +196,7 @@ def rpm_imu_delay(t: np.ndarray, fs: float, gyro: np.ndarray, accel: np.ndarray,
     use = (total > 0.25 * np.percentile(total, 95)) & (ts > tr[0] + hi) & (ts < tr[-1] + lo)
     use &= np.all(np.isfinite(ys), axis=1)
     if use.sum() < 50:
-        return 0.0, math.inf
+        return none, none
     ys = ys[use] - ys[use].mean(axis=0)
     ss = np.sum(ys**2, axis=0)
     tu = ts[use]
@@ -203,31 +216,34 @@ def rpm_imu_delay(t: np.ndarray, fs: float, gyro: np.ndarray, accel: np.ndarray,
 
     h = 0.002
     grid = np.arange(lo, hi + 1e-9, h)
-    costs = np.array([float(np.sum(axis_costs(d))) for d in grid])
-    k = int(np.argmin(costs))
-    if k in (0, len(grid) - 1):
-        return 0.0, math.inf   # no interior minimum: nothing to align on
-    c0, c1, c2 = costs[k - 1:k + 2]
-    denom = c0 - 2 * c1 + c2
-    frac = 0.5 * (c0 - c2) / denom if denom > 0 else 0.0
-    d_opt = float(grid[k] + frac * h)
-    if denom <= 0:
-        return d_opt, math.inf
-    fine = d_opt + np.linspace(-0.5, 0.5, 5) * h   # curvature where the error is decided
-    per_axis = np.array([axis_costs(d) for d in fine])   # (5, 3)
-    fits = [np.polyfit(fine - d_opt, per_axis[:, a], 2) for a in range(3)]
-    curv = np.array([f_[0] for f_ in fits])             # cost_a ~ c_a + curv_a (d - d_a)^2
-    r = resid(d_opt)
-    info = 0.0
-    for a in range(3):
-        if curv[a] > 0:   # each axis: 1 sigma where its cost rises by c_a / n_eff_a
-            n_eff = max(least_squares.effective_samples(r[:, a]), 1.0)
-            info += curv[a] * n_eff / max(float(np.sum(r[:, a] ** 2)), 1e-300)
-    total = np.sum(per_axis, axis=1)
-    c2, c1, _ = np.polyfit(fine - d_opt, total, 2)
-    if c2 > 0:
-        d_opt = float(d_opt - c1 / (2 * c2))
-    return d_opt, float(1.0 / np.sqrt(info)) if info > 0 else math.inf
+    grid_costs = np.array([axis_costs(d) for d in grid])   # (n_grid, 3)
+
+    def solve(axes: list[int]) -> tuple[float, float]:
+        costs = grid_costs[:, axes].sum(axis=1)
+        k = int(np.argmin(costs))
+        if k in (0, len(grid) - 1):
+            return none   # no interior minimum: nothing to align on
+        c0, c1, c2 = costs[k - 1:k + 2]
+        denom = c0 - 2 * c1 + c2
+        frac = 0.5 * (c0 - c2) / denom if denom > 0 else 0.0
+        d_opt = float(grid[k] + frac * h)
+        if denom <= 0:
+            return d_opt, math.inf
+        fine = d_opt + np.linspace(-0.5, 0.5, 5) * h   # curvature where the error is decided
+        per_axis = np.array([axis_costs(d) for d in fine])[:, axes]
+        curv = [np.polyfit(fine - d_opt, per_axis[:, i], 2)[0] for i in range(len(axes))]
+        r = resid(d_opt)
+        info = 0.0
+        for i, a in enumerate(axes):
+            if curv[i] > 0:   # each axis: 1 sigma where its cost rises by c_a / n_eff_a
+                n_eff = max(least_squares.effective_samples(r[:, a]), 1.0)
+                info += curv[i] * n_eff / max(float(np.sum(r[:, a] ** 2)), 1e-300)
+        c2, c1, _ = np.polyfit(fine - d_opt, per_axis.sum(axis=1), 2)
+        if c2 > 0:
+            d_opt = float(d_opt - c1 / (2 * c2))
+        return d_opt, float(1.0 / np.sqrt(info)) if info > 0 else math.inf
+
+    return solve([0, 1, 2]), solve([0, 1])
 
 
 @njit(cache=True)
@@ -328,6 +344,7 @@ def build_signals(log: FlightLog, n_rotors: int, *, align_rpm: bool = True) -> F
         # zero-order hold; 1 us tolerance so a command stamped on a grid time is not missed
         sigma = resample(mot, t + 1e-6, method='previous').to_numpy(dtype=np.float64)
     rpm_delay, rpm_delay_se = 0.0, math.inf
+    attitude_delay = (0.0, math.inf)
     if log.has('rotor_speed'):
         rs = _numbered(log.channel('rotor_speed'), n_rotors)
         rates['rotor_speed'] = _frame_rate(rs)
@@ -335,8 +352,8 @@ def build_signals(log: FlightLog, n_rotors: int, *, align_rpm: bool = True) -> F
         omega = resample(rs, t).to_numpy()
         ok = np.all(np.isfinite(omega), axis=1) & np.all(np.isfinite(accel), axis=1)
         if align_rpm and ok.sum() > 10 * fs and rates['rotor_speed'] >= 10.0:
-            rpm_delay, rpm_delay_se = rpm_imu_delay(t, fs, gyro, accel, rs,
-                                                    rates['rotor_speed'])
+            (rpm_delay, rpm_delay_se), attitude_delay = rpm_imu_delays(
+                t, fs, gyro, accel, rs, rates['rotor_speed'])
             if abs(rpm_delay) > 0.05 / fs:
                 omega = resample(rs.set_axis(rs.index - rpm_delay, axis=0), t).to_numpy()
             else:
@@ -347,7 +364,7 @@ def build_signals(log: FlightLog, n_rotors: int, *, align_rpm: bool = True) -> F
     else:
         omega2 = None
     return FlightSignals(t, fs, gyro, accel, R, vel, vb, sigma, omega, rates, rpm_delay, raw,
-                         omega2, loop_rate(log), rpm_delay_se)
+                         omega2, loop_rate(log), rpm_delay_se, attitude_delay)
 
 
 LOOP_RATE_PARAMETERS = ('IMU_GYRO_RATEMAX', 'SCHED_LOOP_RATE')

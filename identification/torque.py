@@ -32,7 +32,7 @@ from identification.estimate import (
     relative_stderr,
 )
 from identification.segments import labels_for
-from identification.signals import RPM_DELAY_RANGE_S, FlightSignals, lowpass, rpm_imu_delay
+from identification.signals import RPM_DELAY_RANGE_S, FlightSignals, lowpass
 from identification.thrust import analysis_cutoff
 
 MAX_REL_SE = 0.05     # relative standard error above which an estimate is not determined
@@ -131,12 +131,11 @@ def _lstsq_resid(A: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _attitude_alignment(sig: FlightSignals) -> tuple[float, float] | None:
     """(shift, stderr) [s] from the global RPM-to-IMU alignment to the one of roll and pitch
-    alone (`signals.rpm_imu_delay` with the body-z force left out); None where that one is not
-    determined or the global one was not made."""
-    rs, rate = sig.raw.get('rotor_speed'), sig.rates.get('rotor_speed', 0.0)
-    if rs is None or rate < 10.0 or not math.isfinite(sig.rpm_delay_se):
+    alone (`signals.rpm_imu_delays`); None where that one is not determined or the global one
+    was not made."""
+    if not math.isfinite(sig.rpm_delay_se):
         return None
-    d, se = rpm_imu_delay(sig.t, sig.fs, sig.gyro, np.zeros_like(sig.accel), rs, rate)
+    d, se = sig.rpm_delay_attitude
     if not math.isfinite(se) or not RPM_DELAY_RANGE_S[0] < d < RPM_DELAY_RANGE_S[1]:
         return None
     return d - sig.rpm_delay, se
