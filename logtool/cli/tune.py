@@ -29,7 +29,7 @@ def tune(
                                  param_hint='-o')
     with cli_errors():
         from logtool.cli.inspect import load
-        from logtool.sim.output import json_safe
+        from logtool.jsonutil import json_safe
         from logtool.tuning.params_file import write_parm, write_qgc
         from logtool.tuning.plan import tuning_plan
         from reports.sections.noise import gyro_peaks

@@ -9,23 +9,48 @@ random_frames.py draws airframes for tests.
 World NED, body FRD, quaternions w-x-y-z, SI units, time [s] from the start of the flight.
 """
 
-from logtool.sim.disturbances import Disturbances
-from logtool.sim.ducted_fan import hover_fan_speed, simulate_ducted_fan
-from logtool.sim.faults import FaultError, Faults, MotorFailure, RotorLoss, parse_fault
-from logtool.sim.flight import FlightResult, SimConfig, default_gains, simulate
-from logtool.sim.manoeuvres import MANOEUVRES, ManoeuvreError, Reference, make_reference
-from logtool.sim.output import OutputFormatError, save_flight
-from logtool.sim.random_frames import (
-    FAULT_KINDS,
-    random_airframe,
-    random_fault,
-    random_realism,
-    random_wind,
-)
-from logtool.sim.realism import Realism, RealismError
-from logtool.sim.sensors import SensorConfig
-from logtool.sim.tiltrotor import Nozzles, simulate_tiltrotor
-from logtool.sim.tiltrotor_flight import TiltrotorFlight, fly_tiltrotor
+from __future__ import annotations
+
+from typing import Final
+
+from logtool._lazy import lazy_getattr
+
+# Imported on first access: `from logtool.sim.output import ...` (or the report's closed loops)
+# must not load the whole simulator.
+_LAZY: Final = {
+    'Disturbances': '.disturbances',
+    'FAULT_KINDS': '.random_frames',
+    'FaultError': '.faults',
+    'Faults': '.faults',
+    'FlightResult': '.flight',
+    'MANOEUVRES': '.manoeuvres',
+    'ManoeuvreError': '.manoeuvres',
+    'MotorFailure': '.faults',
+    'Nozzles': '.tiltrotor',
+    'OutputFormatError': '.output',
+    'Realism': '.realism',
+    'RealismError': '.realism',
+    'Reference': '.manoeuvres',
+    'RotorLoss': '.faults',
+    'SensorConfig': '.sensors',
+    'SimConfig': '.flight',
+    'TiltrotorFlight': '.tiltrotor_flight',
+    'default_gains': '.flight',
+    'fly_tiltrotor': '.tiltrotor_flight',
+    'hover_fan_speed': '.ducted_fan',
+    'make_reference': '.manoeuvres',
+    'parse_fault': '.faults',
+    'random_airframe': '.random_frames',
+    'random_fault': '.random_frames',
+    'random_realism': '.random_frames',
+    'random_wind': '.random_frames',
+    'save_flight': '.output',
+    'simulate': '.flight',
+    'simulate_ducted_fan': '.ducted_fan',
+    'simulate_tiltrotor': '.tiltrotor',
+}
+
+__getattr__ = lazy_getattr(__name__, _LAZY)
 
 __all__ = [
     'FAULT_KINDS',

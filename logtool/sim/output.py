@@ -3,16 +3,14 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
-from typing import Any, Final
-
-import numpy as np
+from typing import Final
 
 from logtool.errors import LogtoolError
 from logtool.io.write_dataflash import ardupilot_parameters, write_dataflash
 from logtool.io.write_tabular import write_tabular
 from logtool.io.write_ulog import px4_parameters, write_ulog
+from logtool.jsonutil import json_safe
 from logtool.sim.flight import FlightResult
 from logtool.sim.rotors import hover_throttle
 
@@ -22,19 +20,6 @@ _PX4_LOG_LEVEL_INFO: Final = 54
 
 class OutputFormatError(LogtoolError, ValueError):
     """The output file extension names no format the simulator writes."""
-
-
-def json_safe(value: Any) -> Any:
-    """Return value with every non-finite float (inf step time, NaN) replaced by None."""
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, dict):
-        return {k: json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [json_safe(v) for v in value]
-    if isinstance(value, np.generic):
-        return json_safe(value.item())
-    return value
 
 
 def save_flight(result: FlightResult, path: Path | str, *, groundtruth: bool = True,

@@ -21,8 +21,8 @@ from logtool.analysis.model_control import (
     seed_crossover,
     seed_settings,
 )
+from logtool.jsonutil import json_safe
 from logtool.model import FlightLog
-from logtool.sim.output import json_safe
 from logtool.tuning.plan import TuningPlan
 from logtool.tuning.ranges import RANGES
 from logtool.tuning.recommend import ATT_RATIO
