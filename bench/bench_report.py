@@ -1,7 +1,7 @@
 """Report speed: a 10-minute simulated flight through `logtool report`, in process, warm.
 
 Usage: python bench/bench_report.py [--minutes M] [--keep DIR] [--no-profile] [--json OUT]
-       [--pstats FILE] [--stages N]
+       [--pstats FILE] [--stages N] [--process N]
 Simulates the identification manoeuvre on the fx450 fixture airframe with logtool.sim (as
 bench_identify does), writes it as ULog with the owner's airframe file (mass and rotors only),
 then runs `logtool report LOG --airframe A.toml --json --md -q` in this process: a first run
@@ -9,8 +9,10 @@ then runs `logtool report LOG --airframe A.toml --json --md -q` in this process:
 each stage (no profiler: the per-stage table to quote), and a profiled run whose cProfile
 cumulative times give shares and call counts (cProfile inflates Python-heavy loops ~2.5x;
 stages nest: identification holds LS and EKF, the sections hold their figures). Pinned to one
-core where the OS allows, BLAS on one thread. Target (issue 16): a 10-minute log's report in
-< 5 s warm.
+core where the OS allows, BLAS on one thread. Then the same command as N whole processes
+(`python -m logtool report ...`, warm bytecode and numba caches; median wall and CPU): what a user
+waits for, start-up (imports, numba's first dispatch, cached kernels) included. Target (issue 16):
+a 10-minute log's report in < 5 s warm.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import cProfile
 import json
 import os
 import pstats
+import statistics
 import sys
 import tempfile
 import time
@@ -172,6 +175,26 @@ def run_report(args: list[str]) -> tuple[float, float]:
     return wall, cpu
 
 
+def run_processes(args: list[str], n: int) -> list[tuple[float, float]]:
+    """Run `python -m logtool ARGS` n times as whole processes; (wall, CPU of the child) s."""
+    import subprocess
+
+    out = []
+    for _ in range(n):
+        r0 = os.times()
+        w0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, '-m', 'logtool', *args], capture_output=True,
+                              text=True, check=False, cwd=REPO)
+        wall = time.perf_counter() - w0
+        r1 = os.times()
+        if proc.returncode != 0:
+            msg = f'logtool report failed ({proc.returncode}): {proc.stderr[-2000:]}'
+            raise SystemExit(msg)
+        out.append((wall, (r1.children_user - r0.children_user)
+                    + (r1.children_system - r0.children_system)))
+    return out
+
+
 def stage_table(stats: pstats.Stats) -> list[tuple[str, int, float]]:
     """(label, calls, cumulative s) per stage present in the profile."""
     wanted = {(suffix, name) for _label, suffix, name in STAGES} | set(WATCH)
@@ -221,6 +244,8 @@ def main() -> int:
     parser.add_argument('--stages', type=int, default=1, metavar='N',
                         help='Warm runs with unprofiled per-stage CPU timers (the table takes '
                              'each stage\'s minimum over them; 0: none).')
+    parser.add_argument('--process', type=int, default=3, metavar='N',
+                        help='Whole-process runs of the same command (median; 0: none).')
     args = parser.parse_args()
     if hasattr(os, 'sched_setaffinity'):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
@@ -245,6 +270,7 @@ def main() -> int:
             timed_cpu.append(cpu)
             for label, calls, sec in got:
                 timed[label] = (calls, min(sec, timed.get(label, (0, sec))[1]))
+        procs = run_processes(cli, args.process) if args.process > 0 else []
         figures = html.count('<figure>')
         html_mib = len(html.encode()) / 2**20
         rows: list[tuple[str, int, float]] = []
@@ -265,6 +291,11 @@ def main() -> int:
           f'report: first run {first[0]:.2f} s wall / {first[1]:.2f} s CPU, warm '
           f'{warm[0]:.2f} s wall / {warm[1]:.2f} s CPU (target < {TARGET_S:g} s); '
           f'{figures} figures, HTML {html_mib:.2f} MiB')
+    proc_wall = statistics.median(w for w, _ in procs) if procs else float('nan')
+    if procs:
+        print(f'whole process (python -m logtool report ..., warm caches), median of {len(procs)}: '
+              f'{proc_wall:.2f} s wall / {statistics.median(c for _, c in procs):.2f} s CPU '
+              f'(runs {", ".join(f"{w:.2f}" for w, _ in procs)} s; target < {TARGET_S:g} s)')
     if timed:
         print(f'\nStages, unprofiled (CPU s, minimum of {args.stages} warm runs of '
               f'{min(timed_cpu):.2f}-{max(timed_cpu):.2f} s CPU; nested):')
@@ -287,12 +318,13 @@ def main() -> int:
             'minutes': args.minutes, 'log_mib': round(size, 2), 'first_wall_s': first[0],
             'first_cpu_s': first[1], 'warm_wall_s': warm[0], 'warm_cpu_s': warm[1],
             'figures': figures, 'html_mib': html_mib, 'target_s': TARGET_S,
+            'process_wall_s': [w for w, _ in procs], 'process_cpu_s': [c for _, c in procs],
             'stages_unprofiled': [{'stage': k.strip(), 'calls': n, 'cpu_s': c}
                                   for k, (n, c) in timed.items()],
             'stages': [{'stage': s.strip(), 'calls': n, 'cpu_s': c} for s, n, c in rows],
             'top': [{'function': w, 'calls': n, 'own_s': t, 'cum_s': c} for w, n, t, c in top]},
             indent=2))
-    return 0 if warm[0] < TARGET_S else 1
+    return 0 if warm[0] < TARGET_S and not proc_wall >= TARGET_S else 1
 
 
 if __name__ == '__main__':
