@@ -17,7 +17,17 @@ first whose topic and fields are present wins::
     time = "timestamp_sample"       # optional: a column [s] to use instead of the index
     prefer = "rate"                 # optional: among candidates saying so, the fastest wins
 
-value = raw * scale + offset, then `normalize`. Fields named in a source must all exist.
+    [[velocity]]
+    topic = "vehicle_local_position"
+    x = "vx"
+    y = "vy"
+    z = "vz"
+    valid = { x = "v_xy_valid", y = "v_xy_valid", z = "v_z_valid" }   # optional flags
+
+value = raw * scale + offset, then `normalize`. Fields named in a source must all exist, except
+the `valid` flags: where a column's flag field is in the topic, the samples it marks 0 (the
+autopilot's own "not valid") become NaN; a topic without the flag (older firmware) is used as
+it is.
 A constant column is `{ value = 0.0 }`; `{ value = nan }` marks a column the log does not have.
 """
 
@@ -50,7 +60,8 @@ if TYPE_CHECKING:
     import pandas as pd
 
     Channel = RawChannel | pd.DataFrame
-_SOURCE_KEYS = {'topic', 'pattern', 'normalize', 'time', 'count', 'scale', 'offset', 'prefer'}
+_SOURCE_KEYS = {'topic', 'pattern', 'normalize', 'time', 'count', 'scale', 'offset', 'prefer',
+                'valid'}
 
 
 @dataclass(frozen=True, slots=True)
@@ -74,6 +85,7 @@ class ChannelSource:
     time: str | None = None
     count: int | None = None
     prefer_rate: bool = False
+    valid: Mapping[str, str] = field(default_factory=dict)  # column -> flag field (0: invalid)
 
 
 Mapping_ = dict[str, list[ChannelSource]]
@@ -188,8 +200,16 @@ def _parse_source(channel: str, src: Any, *, origin: str) -> ChannelSource:
     if prefer not in {None, 'rate'}:
         msg = f"{where}: prefer must be 'rate', got {prefer!r}"
         raise MappingError(msg)
+    valid = src.get('valid', {})
+    if not isinstance(valid, dict) or not all(isinstance(v, str) for v in valid.values()):
+        msg = f'{where}.valid: expected {{ COLUMN = "flag field", ... }}, got {valid!r}'
+        raise MappingError(msg)
+    if set(valid) - set(columns):
+        msg = (f'{where}.valid: columns {sorted(set(valid) - set(columns))} are not columns of '
+               f'this source ({sorted(columns)})')
+        raise MappingError(msg)
     return ChannelSource(src['topic'], columns, pattern, normalize, src.get('time'),
-                         src.get('count'), prefer == 'rate')
+                         src.get('count'), prefer == 'rate', valid)
 
 
 @cache
@@ -299,6 +319,10 @@ def _build_one(name: str, topics: Topics, src: ChannelSource, *, n_motors: int |
     for j, rule in enumerate(listed):
         if rule.value is not None:
             block[:, j] = rule.value
+    for j, label in enumerate(rules):
+        flag = src.valid.get(label)
+        if flag is not None and flag in available:
+            block[np.asarray(available[flag]) == 0, j] = np.nan
     if not np.isfinite(block).any():
         return None  # a channel that is all NaN is absent, not present
     if name in {'attitude', 'attitude_setpoint'}:

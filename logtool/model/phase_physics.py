@@ -182,8 +182,11 @@ def hover_segments(log: FlightLog, in_air: Intervals) -> Intervals:
         ok &= _rolling(np.linalg.norm(gyro, axis=1), 'mean') < HOVER_RATE_MAX
         tests += 1
     vel = _on_grid(log, 'velocity', grid)
-    if vel is not None:
-        ok &= _rolling(np.linalg.norm(vel, axis=1), 'mean') < HOVER_SPEED_MAX
+    if vel is not None and np.isfinite(vel).any():
+        # the components the estimator marked valid at some time (the importer NaNs the rest):
+        # without a horizontal velocity estimate (no GPS or flow) the vertical speed alone
+        used = np.isfinite(vel).any(axis=0)
+        ok &= _rolling(np.linalg.norm(vel[:, used], axis=1), 'mean') < HOVER_SPEED_MAX
         tests += 1
     thrust = thrust_proxy(log, grid)
     if thrust is not None:
