@@ -1,8 +1,16 @@
 """The DataFlash message walk: where each `A3 95 <type>` message starts, as pymavlink finds them.
 
-One numba pass replays pymavlink's DFReader_binary header walk (skip a byte where no known
-header starts, drop an FMT whose format is unknown, stop at a message cut short) and records each
-message's byte position and type; shared by the ArduPilot .bin and PX4 sdlog2 .px4log readers.
+pymavlink's DFReader_binary walks the file header by header: at a known header (`A3 95`, a type
+some FMT record before it defined) it takes the message and jumps its length; anywhere else it
+skips a byte and resyncs at the next 0xA3; an FMT whose format it cannot read is dropped (3
+bytes skipped), and a message cut short ends the walk. This module gives the same messages
+without a per-byte loop: every `A3 95` pair is a candidate, each candidate's successor is the
+first candidate at or after its end (which also covers a resync over garbage), the walk from
+the file start is followed by pointer doubling, and the byte accounting (skipped bytes,
+regions) is read off the walk's steps. The FMT table a candidate sees is the FMT records before
+it; they are taken from every readable FMT candidate first, and an FMT candidate the walk
+passes over (inside another message) is dropped and the walk redone from before it, which
+is rare. Shared by the ArduPilot .bin and PX4 sdlog2 .px4log readers.
 """
 
 from __future__ import annotations
@@ -16,7 +24,13 @@ import numpy as np
 from logtool.errors import CorruptLogError, ImportIssue
 from logtool.io.ardupilot import FMT_TYPE, FORMAT_DTYPES
 
+FMT_LENGTH: Final = 89  # bytes of an FMT message, header included
+_MSG, _SKIP, _CUT, _CUT_UNREADABLE = 0, 1, 2, 3  # what the walk does at a known header
+_UNREADABLE_TAIL: Final = 528  # pymavlink needs this many bytes to step over a bad length
+_CHUNK: Final = 1 << 20  # bytes searched for header pairs at a time
 
+
+@cache
 def _char_sizes() -> np.ndarray:
     sizes = np.zeros(256, dtype=np.int64)
     for code, (base, count) in FORMAT_DTYPES.items():
@@ -27,14 +41,11 @@ def _char_sizes() -> np.ndarray:
 def scan(buf: np.ndarray, path: Path) -> tuple[np.ndarray, np.ndarray, list[ImportIssue]]:
     """Find message starts and types; report skipped bytes and a cut-off tail as issues.
 
-    The index (9 bytes per message) grows with the messages found, so a file padded with
-    zeros or garbage costs no index memory.
-
     Raises:
         CorruptLogError: no message starts where a DataFlash log must (garbage from byte 0).
     """
-    pos, types, m, end, status, skipped, regions, first_skip = _walk(buf)
-    if m == 0 or not np.any(types[:m] == FMT_TYPE):
+    pos, types, m, end, status, skipped, regions, first_skip = walk(buf)
+    if m == 0 or not np.any(types == FMT_TYPE):
         raise CorruptLogError(path, 'no DataFlash message (A3 95 header with a known FMT type) '
                               'found', offset=0)
     issues = []  # t: index of the message before the damage, made a time by assemble()
@@ -49,105 +60,184 @@ def scan(buf: np.ndarray, path: Path) -> tuple[np.ndarray, np.ndarray, list[Impo
     return pos, types, issues
 
 
-_INDEX_START: Final = 1 << 16  # messages; the index then grows by half each time it fills
+def walk(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, int, int, int, int, int]:
+    """Run the header walk.
 
-
-def _walk(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, int, int, int, int, int]:
-    """Run the header walk, growing the index (numpy buffers) while messages keep coming.
-
-    Returns (positions, types, count, end, status, skipped bytes, skipped regions, first skip).
+    Returns (message positions int64, types uint8, count, end byte, status (1: cut inside a
+    message, 2: cut where a bad length cannot be stepped over), skipped bytes, skipped regions,
+    first skipped byte or -1).
     """
-    length = np.zeros(256, dtype=np.int64)
-    good = np.zeros(256, dtype=np.bool_)
-    length[FMT_TYPE], good[FMT_TYPE] = 89, True
-    state = np.array([0, 0, 0, 0, -1, 0, 0, 0], dtype=np.int64)  # see the kernel
-    pos = np.empty(min(_INDEX_START, len(buf) // 3 + 1), dtype=np.int64)
-    types = np.empty(len(pos), dtype=np.uint8)
-    kernel, sizes = _scan_kernel(), _char_sizes()
+    n = len(buf)
+    heads = _header_pairs(buf)
+    kinds = buf[heads + 2] if len(heads) else np.empty(0, dtype=np.uint8)
+    fmts = _FmtCandidates(buf, heads[kinds == FMT_TYPE], n)
+    alive = fmts.valid.copy()
+    nodes: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    start = 0
     while True:
-        kernel(buf, sizes, length, good, pos, types, state)
-        if not state[7]:
+        at, what, step = _follow(heads, kinds, fmts, alive, start, n)
+        moved = alive & (fmts.ftype != FMT_TYPE)  # the FMT records that change the table
+        taken = at[what == _MSG]
+        last = at[-1] if len(at) else -1
+        passed = fmts.pos[moved & (fmts.pos >= start) & (fmts.pos < last)]
+        i = np.minimum(np.searchsorted(taken, passed), max(len(taken) - 1, 0))
+        passed = passed[taken[i] != passed] if len(taken) else passed
+        if not len(passed):
+            nodes.append((at, what, step))
             break
-        grown = len(pos) + len(pos) // 2 + 16
-        pos = np.concatenate([pos, np.empty(grown - len(pos), dtype=np.int64)])
-        types = np.concatenate([types, np.empty(grown - len(types), dtype=np.uint8)])
-    m = int(state[1])
-    return (pos[:m].copy(), types[:m].copy(), m, int(state[0]), int(state[6]), int(state[2]),
-            int(state[3]), int(state[4]))
+        # the walk is exact before the first FMT it passes over; redo it from there without it
+        keep = at < passed[0]
+        nodes.append((at[keep], what[keep], step[keep]))
+        alive[np.searchsorted(fmts.pos, passed[0])] = False
+        start = int(at[keep][-1] + step[keep][-1]) if keep.any() else start
+    at, what, step = (np.concatenate(p) for p in zip(*nodes, strict=True))
+    return _account(buf, at, what, step, n)
 
 
-@cache
-def _scan_kernel():
-    """Compile (once, cached on disk) the sequential header walk of pymavlink's DFReader.
+def _index_dtype(n: int) -> type[np.integer]:
+    """int32 positions where the file allows (half the index memory), else int64."""
+    return np.int32 if n < 2**31 - 1024 else np.int64
 
-    Resumable: `state` holds [byte position, messages found, bytes skipped, regions skipped,
-    first skipped byte, inside a skipped region, status (1/2: cut inside a message), index
-    full]; `length`/`good` are the FMT table. When the index is full the walk stops before the
-    message it cannot record, and continues from there once called with a larger index.
+
+def _header_pairs(buf: np.ndarray) -> np.ndarray:
+    """Positions p <= n - 3 of every `A3 95` byte pair, ascending."""
+    n = len(buf)
+    dtype = _index_dtype(n)
+    found = [np.empty(0, dtype=dtype)]
+    for a in range(0, max(n - 2, 0), _CHUNK):
+        b = min(a + _CHUNK, n - 2)
+        seg = buf[a:b + 1]
+        hit = np.flatnonzero(seg[:-1] == 0xA3)
+        hit = hit[seg[hit + 1] == 0x95]
+        found.append((hit + a).astype(dtype))
+    return np.concatenate(found)
+
+
+class _FmtCandidates:
+    """Every `A3 95 80` candidate that fits in the file, with what it would define.
+
+    Attributes: pos (ascending), valid (pymavlink can read its format characters), ftype,
+    length (of the defined type's messages [bytes]; 0: undefined, flen < 3), good (the
+    format's body size equals the length less the header).
     """
-    from numba import njit
 
-    @njit(cache=True, nogil=True)
-    def walk(buf: np.ndarray, sizes: np.ndarray, length: np.ndarray, good: np.ndarray,
-             out_pos: np.ndarray, out_type: np.ndarray, state: np.ndarray) -> None:
-        n = buf.shape[0]
-        cap = out_pos.shape[0]
-        pos, m, skipped, regions, first_skip = state[0], state[1], state[2], state[3], state[4]
-        in_gap = state[5] != 0
-        status = full = 0
-        while n - pos >= 3:
-            t = buf[pos + 2]
-            if buf[pos] == 0xA3 and buf[pos + 1] == 0x95 and length[t] > 0:
-                if m == cap:
-                    full = 1
-                    break
-                size = length[t]
-                if n - pos < size:
-                    status = 1  # cut inside the last message
-                    break
-                if not good[t]:  # FMT length disagrees with its format: body unreadable
-                    if n - pos - 3 < 528:
-                        status = 2
-                        break
-                    pos += 3
-                    skipped += 3
-                    continue
-                if t == 0x80:
-                    body_size = 0
-                    valid = True
-                    for k in range(16):
-                        c = buf[pos + 9 + k]
-                        if c == 0:
-                            break
-                        if sizes[c] == 0:
-                            valid = False
-                            break
-                        body_size += sizes[c]
-                    if not valid:  # pymavlink drops this FMT and resyncs after its header
-                        pos += 3
-                        skipped += 3
-                        continue
-                    ftype, flen = buf[pos + 3], buf[pos + 4]
-                    if ftype != 0x80:
-                        length[ftype] = flen if flen >= 3 else 0
-                        good[ftype] = body_size == flen - 3
-                out_pos[m] = pos
-                out_type[m] = t
-                m += 1
-                pos += size
-                in_gap = False
-            else:
-                if not in_gap:
-                    regions += 1
-                    in_gap = True
-                    if first_skip < 0:
-                        first_skip = pos
-                start = pos
-                pos += 1
-                while pos < n - 2 and buf[pos] != 0xA3:  # fast over zero padding and garbage
-                    pos += 1
-                skipped += pos - start
-        state[0], state[1], state[2], state[3], state[4] = pos, m, skipped, regions, first_skip
-        state[5], state[6], state[7] = 1 if in_gap else 0, status, full
+    def __init__(self, buf: np.ndarray, pos: np.ndarray, n: int) -> None:
+        self.pos = pos[pos <= n - FMT_LENGTH]
+        k = len(self.pos)
+        if k:
+            chars = np.lib.stride_tricks.sliding_window_view(buf, 16)[self.pos + 9]
+            sizes = _char_sizes()[chars]
+            before = np.cumsum(chars == 0, axis=1) == 0  # the characters before the first NUL
+            self.valid = ~np.any(before & (sizes == 0), axis=1)
+            body = np.sum(np.where(before, sizes, 0), axis=1)
+            self.ftype = buf[self.pos + 3].astype(np.int64)
+            flen = buf[self.pos + 4].astype(np.int64)
+        else:
+            self.valid = np.zeros(0, dtype=np.bool_)
+            body = self.ftype = flen = np.zeros(0, dtype=np.int64)
+        self.length = np.where(flen >= 3, flen, 0)
+        self.good = body == flen - 3
 
-    return walk
+
+def _follow(heads: np.ndarray, kinds: np.ndarray, fmts: _FmtCandidates, alive: np.ndarray,
+            start: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The walk from byte `start` with the FMT table of the `alive` candidates: (position,
+    what (_MSG, _SKIP, _CUT, _CUT_UNREADABLE), step [bytes]) of each known header it meets."""
+    first = int(np.searchsorted(heads, start))
+    heads, kinds = heads[first:], kinds[first:]
+    length, good = _table(heads, kinds, fmts, alive)
+    known = length > 0
+    at, length, good, kinds = heads[known], length[known], good[known], kinds[known]
+    del known
+    what = np.zeros(len(at), dtype=np.int8)  # _MSG
+    cut = n - at < length
+    bad = ~cut & ~good
+    what[bad] = np.where(at[bad] > n - 3 - _UNREADABLE_TAIL, _CUT_UNREADABLE, _SKIP)
+    fmt = np.flatnonzero(~cut & good & (kinds == FMT_TYPE))
+    if len(fmt):  # an FMT whose format pymavlink cannot read is dropped
+        readable = fmts.valid[np.searchsorted(fmts.pos, at[fmt])]
+        what[fmt[~readable]] = _SKIP
+    what[cut] = _CUT
+    del cut, bad, fmt, good, kinds
+    step = np.where(what == _MSG, length, np.where(what == _SKIP, 3, 0)).astype(np.int16)
+    del length
+    count = len(at)
+    succ = np.searchsorted(at, at + step).astype(at.dtype)  # next known header at/after it
+    succ[what >= _CUT] = count
+    chain = _chain(succ, count)
+    del succ
+    return at[chain], what[chain], step[chain]
+
+
+def _table(heads: np.ndarray, kinds: np.ndarray, fmts: _FmtCandidates, alive: np.ndarray,
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """(length, good) of each header's type from the last alive FMT before it (FMT: 89)."""
+    use = np.flatnonzero(alive & (fmts.ftype != FMT_TYPE))
+    ftype = fmts.ftype[use]
+    counts = np.bincount(ftype, minlength=256)
+    once = counts == 1  # most types: one definition, looked up from 256-entry tables
+    since = np.full(256, np.iinfo(heads.dtype).max, dtype=heads.dtype)
+    size = np.zeros(256, dtype=np.int16)
+    ok = np.zeros(256, dtype=np.bool_)
+    single = use[once[ftype]]
+    since[fmts.ftype[single]] = fmts.pos[single]
+    size[fmts.ftype[single]] = fmts.length[single]
+    ok[fmts.ftype[single]] = fmts.good[single]
+    since[FMT_TYPE], size[FMT_TYPE], ok[FMT_TYPE] = -1, FMT_LENGTH, True
+    after = heads > since[kinds]
+    length = np.where(after, size[kinds], 0).astype(np.int16)
+    good = after & ok[kinds]
+    for t in np.flatnonzero(counts > 1).tolist():  # redefined types: the last one before
+        defs = use[ftype == t]
+        sel = np.flatnonzero(kinds == t)
+        i = np.searchsorted(fmts.pos[defs], heads[sel]) - 1
+        hit = i >= 0
+        length[sel] = np.where(hit, fmts.length[defs][i], 0)
+        good[sel] = hit & fmts.good[defs][i]
+    return length, good
+
+
+def _chain(succ: np.ndarray, count: int) -> np.ndarray:
+    """Indices of the walk from node 0 along `succ` (count = the end), by pointer doubling:
+    after k rounds `nodes` holds the first 2**k steps and `jump` is succ applied 2**k times."""
+    if not count:
+        return np.empty(0, dtype=succ.dtype)
+    jump = np.append(succ, succ.dtype.type(count))
+    nodes = np.zeros(1, dtype=succ.dtype)
+    while True:
+        nxt = jump[nodes]
+        done = nxt[-1] == count
+        nodes = np.concatenate([nodes, nxt[nxt < count]])
+        if done:
+            return nodes
+        jump = jump[jump]
+
+
+def _account(buf: np.ndarray, at: np.ndarray, what: np.ndarray, step: np.ndarray, n: int,
+             ) -> tuple[np.ndarray, np.ndarray, int, int, int, int, int, int]:
+    """The walk's result from the headers it met: messages, end, status and skipped bytes."""
+    msg = what == _MSG
+    pos = at[msg].astype(np.int64)
+    types = buf[pos + 2] if len(pos) else np.empty(0, dtype=np.uint8)
+    if not len(at):
+        end = n - 2 if n >= 3 else 0
+        return pos, types, 0, end, 0, end, int(end > 0), 0 if end else -1
+    ends = at + step
+    status = 0
+    if what[-1] >= _CUT:
+        status, end, tail = int(what[-1]) - 1, int(at[-1]), 0
+    else:
+        last = int(ends[-1])
+        end = n - 2 if last <= n - 3 else last
+        tail = end - last
+    # gap k lies before header k (gap 0 from byte 0); the last one after the last header
+    gaps = np.concatenate([[at[0]], at[1:] - ends[:-1], [tail]])
+    hit = np.flatnonzero(gaps > 0)
+    if len(hit):
+        seen = np.concatenate([[0], np.cumsum(msg, dtype=np.int32)])[hit]  # taken before gap k
+        regions = 1 + int(np.count_nonzero(seen[1:] > seen[:-1]))
+        first_skip = 0 if hit[0] == 0 else int(ends[hit[0] - 1])
+    else:
+        regions, first_skip = 0, -1
+    skipped = int(gaps.sum(dtype=np.int64)) + 3 * int(np.count_nonzero(what == _SKIP))
+    return pos, types, len(pos), end, status, skipped, regions, first_skip

@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 from pymavlink import DFReader
 
 from logtool.errors import CorruptLogError, LogImportWarning, LogReadError, UnsupportedFormatError
-from logtool.io import dataflash_scan, open_log, sniff_format
+from logtool.io import open_log, sniff_format
 from logtool.io.ardupilot import COPTER_MODES, esc_rotor_speed
 from logtool.io.ardupilot_events import EVENT_IDS, EVENTS, decode_errors, decode_events
 from logtool.io.dataflash import DataflashReader, decode_types
@@ -512,17 +512,6 @@ def test_zero_padding_costs_no_memory(tmp_path: Path) -> None:
     assert counts_by_type(log) == counts_by_type(DataflashReader().read(plain))
     zeros = next(i for i in log.issues if i.kind == 'corrupt')
     assert zeros.detail.startswith(f'{(64 << 20) - cut - 2} bytes in 1 region')
-
-
-@pytest.mark.fixture_logs
-def test_a_small_growing_index_finds_the_same_messages(monkeypatch: pytest.MonkeyPatch) -> None:
-    buf = np.frombuffer(fixture_log(TEXT_SOURCE).read_bytes(), np.uint8)
-    whole = scan(buf, Path(TEXT_SOURCE))
-    monkeypatch.setattr(dataflash_scan, '_INDEX_START', 7)
-    grown = scan(buf, Path(TEXT_SOURCE))
-    np.testing.assert_array_equal(grown[0], whole[0])
-    np.testing.assert_array_equal(grown[1], whole[1])
-    assert grown[2] == whole[2]
 
 
 def test_repeated_time_column_is_no_traceback(tmp_path: Path) -> None:

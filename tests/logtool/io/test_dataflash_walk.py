@@ -1,0 +1,127 @@
+"""The vectorised DataFlash header walk equals the sequential one it replaced (pymavlink's
+DFReader_binary semantics), message by message, on every shared DataFlash-framed log and on
+damaged variants of them."""
+
+from __future__ import annotations
+
+import random
+
+import numpy as np
+import pytest
+
+from logtool.io.ardupilot import FMT_TYPE, FORMAT_DTYPES
+from logtool.io.dataflash_scan import walk
+from tests.conftest import fixture_log, fixture_logs
+from tests.logtool.io.fuzzlib import OPS, mutate
+
+LOGS = fixture_logs('.bin', '.px4log')
+_SIZES = {ord(c): np.dtype(base).itemsize * max(count, 1)
+          for c, (base, count) in FORMAT_DTYPES.items()}
+
+
+def sequential_walk(data: bytes) -> tuple[list[int], list[int], int, int, int, int, int, int]:
+    """The walk as logtool ran it before (a numba kernel, here plain Python): header by header,
+    a byte skipped where no known header starts (then on to the next 0xA3), an FMT with an
+    unknown format character dropped (3 bytes skipped), a bad length stepped over by 3 bytes
+    where 528 bytes remain, and a message cut short ending the walk.
+
+    Returns (positions, types, count, end, status, skipped, regions, first skipped byte)."""
+    n = len(data)
+    length = [0] * 256
+    good = [False] * 256
+    length[FMT_TYPE], good[FMT_TYPE] = 89, True
+    pos = m = skipped = regions = status = 0
+    first_skip = -1
+    in_gap = False
+    out_pos: list[int] = []
+    out_type: list[int] = []
+    while n - pos >= 3:
+        t = data[pos + 2]
+        if data[pos] == 0xA3 and data[pos + 1] == 0x95 and length[t] > 0:
+            size = length[t]
+            if n - pos < size:
+                status = 1
+                break
+            if not good[t]:
+                if n - pos - 3 < 528:
+                    status = 2
+                    break
+                pos += 3
+                skipped += 3
+                continue
+            if t == FMT_TYPE:
+                body, valid = 0, True
+                for c in data[pos + 9:pos + 25]:
+                    if c == 0:
+                        break
+                    if c not in _SIZES:
+                        valid = False
+                        break
+                    body += _SIZES[c]
+                if not valid:
+                    pos += 3
+                    skipped += 3
+                    continue
+                ftype, flen = data[pos + 3], data[pos + 4]
+                if ftype != FMT_TYPE:
+                    length[ftype] = flen if flen >= 3 else 0
+                    good[ftype] = body == flen - 3
+            out_pos.append(pos)
+            out_type.append(t)
+            m += 1
+            pos += size
+            in_gap = False
+        else:
+            if not in_gap:
+                regions += 1
+                in_gap = True
+                if first_skip < 0:
+                    first_skip = pos
+            nxt = data.find(b'\xa3', pos + 1, n - 2)
+            nxt = n - 2 if nxt < 0 else nxt
+            skipped += nxt - pos
+            pos = nxt
+    return out_pos, out_type, m, pos, status, skipped, regions, first_skip
+
+
+def assert_same_walk(data: bytes, label: object) -> None:
+    got = walk(np.frombuffer(data, dtype=np.uint8))
+    ref = sequential_walk(data)
+    assert tuple(got[2:]) == tuple(ref[2:]), label
+    np.testing.assert_array_equal(got[0], np.array(ref[0], dtype=np.int64), err_msg=str(label))
+    np.testing.assert_array_equal(got[1], np.array(ref[1], dtype=np.uint8), err_msg=str(label))
+
+
+def _headers(data: bytes, rng: random.Random) -> bytes:
+    """Fake headers written over random places: FMT candidates inside message bodies."""
+    out = bytearray(data)
+    for _ in range(rng.randint(1, 20)):
+        at = rng.randrange(max(len(out) - 100, 1))
+        out[at:at + 3] = rng.choice([b'\xa3\x95\x80', b'\xa3\x95' + bytes([rng.randrange(256)])])
+    return bytes(out)
+
+
+@pytest.mark.fixture_logs
+@pytest.mark.parametrize('name', LOGS or ['(no shared DataFlash logs)'])
+def test_walk_equals_the_sequential_walk_on_shared_and_damaged_logs(name: str) -> None:
+    data = fixture_log(name).read_bytes()
+    assert_same_walk(data, name)
+    kind = 'px4log' if name.endswith('.px4log') else 'dataflash'
+    for seed in range(3):
+        rng = random.Random(seed)
+        for op in OPS:
+            assert_same_walk(mutate(data, kind, rng, op)[1], (name, op, seed))
+        assert_same_walk(_headers(data, rng), (name, 'headers', seed))
+        assert_same_walk(data[:rng.randrange(len(data))], (name, 'cut', seed))
+
+
+def test_walk_equals_the_sequential_walk_on_small_and_random_inputs() -> None:
+    fmt = b'\xa3\x95\x80' + bytes([0x80, 89]) + b'FMT\0' + b'BBnNZ'.ljust(16, b'\0')
+    for blob in (b'', b'\xa3', b'\xa3\x95', b'\xa3\x95\x80', b'\xa3\x95\x80' + bytes(86),
+                 bytes(5), b'\xa3\x95\x80' + b'\x00\xff' * 40, fmt.ljust(89, b'\0') * 3):
+        assert_same_walk(blob, blob[:12])
+    rng = random.Random(1)
+    alphabet = [0xA3, 0x95, 0x80, 0, 3, 89, ord('B'), ord('f'), *range(256)]
+    for i in range(300):
+        blob = bytes(rng.choice(alphabet) for _ in range(rng.randrange(1, 600)))
+        assert_same_walk(blob, ('random', i))
