@@ -11,7 +11,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from identification.ekf_kernel import (
     N_PARAM,
@@ -31,6 +30,7 @@ from identification.ekf_kernel import (
 from identification.segments import Masks
 from identification.signals import FlightSignals, finite_median, row_mean
 from logtool.airframe import Airframe
+from logtool.dsp import welch
 
 G = 9.80665
 SLOW_COMMANDS = 3.0      # commands logged slower than every 3rd EKF step are interpolated
@@ -78,7 +78,7 @@ def white_noise_std(x: np.ndarray, fs: float) -> float:
     v = v[np.isfinite(v)]
     if len(v) < 256:
         return float(np.std(np.diff(v)) / math.sqrt(2.0)) if len(v) > 2 else 1.0
-    f, pxx = signal.welch(v - v.mean(), fs=fs, nperseg=min(1024, len(v) // 4))
+    f, pxx = welch(v - v.mean(), fs=fs, nperseg=min(1024, len(v) // 4))
     band = (f >= NOISE_BAND[0] * fs) & (f <= NOISE_BAND[1] * fs)
     floor = float(np.median(pxx[band])) if band.any() else float(np.median(pxx))
     return math.sqrt(max(floor * fs / 2.0, 1e-12))

@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 from numba import njit
-from scipy import signal
 
 from identification import least_squares
 from identification.least_squares import IdentificationError
+from logtool import dsp as signal  # scipy.signal's names and numbers, without scipy.signal
 from logtool.model import FlightLog
 from logtool.model.frames import quat_to_dcm
 from logtool.model.timebase import resample, sample_rate, uniform_grid

@@ -13,9 +13,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import signal
 
 from identification.signals import FlightSignals, finite_median
+from logtool.dsp import welch
 from logtool.model.timebase import resample
 
 PX4_SITL_RPM_SCALE = 6000.0 * 2.0 * np.pi / 60.0  # rad/s per unit command (6000 rpm magic number)
@@ -126,7 +126,7 @@ def pole_count(sig: FlightSignals, hover: np.ndarray) -> Finding | None:
                        'count) cannot be checked against the vibration spectrum')
     x = np.nan_to_num(sig.accel[hover])
     x -= x.mean(axis=0)
-    f, p = signal.welch(x, fs=sig.fs, axis=0, nperseg=min(len(x), int(4 * sig.fs)))
+    f, p = welch(x, fs=sig.fs, axis=0, nperseg=min(len(x), int(4 * sig.fs)))
     p = p.sum(axis=1)
     band = f > 0.5 * f_rotor
     if not band.any():

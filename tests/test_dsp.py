@@ -297,6 +297,30 @@ def test_fit_highpass_is_dsp_sosfiltfilt() -> None:
         close(_highpass(x[:, 0], rate), signal.sosfiltfilt(_band_sos(rate), x[:, 0]))
 
 
+@pytest.mark.parametrize('shape, axis', [((300,), -1), ((300, 3), 0), ((3, 300), -1),
+                                         ((3, 300), 1), ((2, 300, 3), 1)])
+def test_filters_bitwise_with_scipys_memory_layout(shape: tuple[int, ...], axis: int) -> None:
+    """The filters agree with scipy to the last bit and return its memory layout (strides),
+    so reductions over their outputs sum in scipy's order and analyses reproduce exactly."""
+    rng = np.random.default_rng(11)
+    x = rng.normal(size=shape)
+    sos = signal.butter(4, [0.1, 0.3], 'band', output='sos')
+    b, a = signal.butter(2, 0.2)
+    zs = list(shape)
+    zs[axis] = 2
+    zi = rng.normal(size=zs)
+    pairs = [(dsp.sosfiltfilt(sos, x, axis=axis), signal.sosfiltfilt(sos, x, axis=axis)),
+             (dsp.filtfilt(b, a, x, axis=axis), signal.filtfilt(b, a, x, axis=axis)),
+             (dsp.sosfilt(sos, x, axis=axis), signal.sosfilt(sos, x, axis=axis)),
+             (dsp.lfilter(b, a, x, axis=axis), signal.lfilter(b, a, x, axis=axis)),
+             *zip(dsp.lfilter(b, a, x, axis=axis, zi=zi), signal.lfilter(b, a, x, axis=axis, zi=zi),
+                  strict=True),
+             (dsp.detrend(x, axis=axis), signal.detrend(x, axis=axis))]
+    for ours, ref in pairs:
+        assert ours.strides == ref.strides
+        np.testing.assert_array_equal(ours, ref)
+
+
 def _modules_after(code: str) -> set[str]:
     proc = subprocess.run([sys.executable, '-c', code + '\nimport sys\nprint("\\n@@" + '
                            '" ".join(sorted(m for m in sys.modules if m.startswith(("scipy", '

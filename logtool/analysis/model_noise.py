@@ -113,12 +113,12 @@ def spectrum(values: np.ndarray, rate: float,
     scipy.signal.welch's estimate (periodic Hann window, half-overlapping segments, each
     detrended linearly, density scaling, one-sided, mean), to 1e-14, with every segment
     transformed at once (scipy's detrends segment by segment in Python)."""
-    from scipy import signal
+    from logtool.dsp import get_window
 
     nper = nper or int(min(len(values), max(256, 2 ** int(np.log2(rate)))))
     x = np.asarray(values, dtype=np.float64)
     x2 = x if x.ndim == 2 else x[:, None]
-    win = signal.get_window('hann', nper)
+    win = get_window('hann', nper)
     segs = np.lib.stride_tricks.sliding_window_view(x2, nper, axis=0)[::nper - nper // 2]
     spec = np.fft.rfft(detrend_linear(segs) * win, axis=-1)        # (segments, k, m)
     psd = (spec.real**2 + spec.imag**2).mean(axis=0).T / (rate * float(win @ win))
@@ -163,14 +163,14 @@ def spectrum_in_air(values: np.ndarray, rate: float,
 def dominant_peaks(f: np.ndarray, psd: np.ndarray, *, f_min: float = 10.0,
                    limit: int = 3) -> list[dict[str, float]]:
     """The strongest spectral peaks above f_min [Hz]: centre, -3 dB width [Hz], height [dB]."""
-    from scipy import signal
+    from logtool.dsp import find_peaks
 
     total = psd.sum(axis=1)
     band = f >= f_min
     if band.sum() < 5:
         return []
     db = 10 * np.log10(total[band] + 1e-20)
-    idx, props = signal.find_peaks(db, prominence=PEAK_PROMINENCE_DB, width=1, rel_height=0.5)
+    idx, props = find_peaks(db, prominence=PEAK_PROMINENCE_DB, width=1, rel_height=0.5)
     df = float(f[1] - f[0])
     order = np.argsort(props['prominences'])[::-1][:limit]
     return [{'f_hz': float(f[band][idx[i]]), 'width_hz': float(props['widths'][i] * df),
@@ -210,11 +210,10 @@ def _in_air_spectrum(log: FlightLog, name: str, u: tuple[np.ndarray, np.ndarray,
 
 
 def _spectrogram(log: FlightLog, t: np.ndarray, values: np.ndarray, rate: float) -> Spectrogram:
-    from scipy import signal
+    from logtool.dsp import spectrogram
 
     nper = int(min(256, len(t) // 4))
-    f, tt, sxx = signal.spectrogram(values.sum(axis=1), fs=rate, nperseg=nper,
-                                    noverlap=nper // 2)
+    f, tt, sxx = spectrogram(values.sum(axis=1), fs=rate, nperseg=nper, noverlap=nper // 2)
     throttle = resample(log.channel('motor'), t[0] + tt).mean(axis=1).to_numpy()
     return Spectrogram(t[0] + tt, f, 10 * np.log10(sxx + 1e-20), throttle)
 

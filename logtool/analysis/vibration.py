@@ -97,12 +97,12 @@ def _compute_level(fl: Flight, until: float | None) -> tuple[float, float] | Non
     rate = median_rate(t)
     if not np.isfinite(rate) or rate < MIN_RATE_HZ:
         return None
-    from scipy import signal
+    from logtool.dsp import butter, sosfiltfilt
 
     x = acc[['x', 'y', 'z']].to_numpy(dtype=float)
     x = np.where(np.isfinite(x), x, 0.0)
-    sos = signal.butter(2, HIGH_PASS_HZ, 'highpass', fs=rate, output='sos')
-    hp = signal.sosfiltfilt(sos, x, axis=0)
+    sos = butter(2, HIGH_PASS_HZ, 'highpass', fs=rate, output='sos')
+    hp = sosfiltfilt(sos, x, axis=0)
     air = _air(fl, t, until)
     if air.sum() < rate:
         return None

@@ -299,7 +299,7 @@ class ArdupilotRateController:
             As `run`, plus 'hf' (n, 3): the aliased part's contribution, 'hf_error' (n, 3): the
             aliased error itself (zero on the other axes) and 'hf_gain' (1, 3).
         """
-        from scipy.signal import butter, lfilter, lfilter_zi
+        from logtool.dsp import butter, lfilter, lfilter_zi
 
         t = np.asarray(t, dtype=np.float64)
         target = np.asarray(target, np.float64)

@@ -7,25 +7,43 @@ The per-sample loops run in logtool.dsp.kernels (numba), imported on first use.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 
-def _columns(x: np.ndarray, axis: int) -> tuple[np.ndarray, Callable[[np.ndarray], np.ndarray]]:
-    """x as a C-contiguous float64 (n, m) array with `axis` first, and the map back."""
+def _columns(x: np.ndarray, axis: int) -> tuple[np.ndarray, tuple[int, ...]]:
+    """x as a C-contiguous float64 (n, m) array with `axis` first, and the other axes' shape."""
     x = np.asarray(x, dtype=np.float64)
     if x.ndim == 0:
         raise ValueError('x must be at least 1-D')
     moved = np.moveaxis(x, axis, 0)
-    shape = moved.shape
-    cols = np.ascontiguousarray(moved.reshape(shape[0], -1))
+    return np.ascontiguousarray(moved.reshape(moved.shape[0], -1)), moved.shape[1:]
 
-    def back(y: np.ndarray) -> np.ndarray:
-        return np.moveaxis(y.reshape((y.shape[0], *shape[1:])), 0, axis)
 
-    return cols, back
+# The outputs keep the memory layout scipy's own give them (C order for lfilter, the filtered
+# axis contiguous for sosfilt, reversed views for the filtfilts), so that later reductions
+# over them sum in the same order and whole analyses reproduce to the last bit.
+
+def _c_order(y: np.ndarray, rest: tuple[int, ...], axis: int) -> np.ndarray:
+    """(n, m) columns back to x's shape, C-contiguous (scipy's lfilter output)."""
+    return np.ascontiguousarray(np.moveaxis(y.reshape((y.shape[0], *rest)), 0, axis))
+
+
+def _axis_last(y: np.ndarray, rest: tuple[int, ...], axis: int) -> np.ndarray:
+    """(n, m) columns back to x's shape, the filtered axis contiguous (scipy's sosfilt)."""
+    return np.moveaxis(np.ascontiguousarray(y.T).reshape((*rest, y.shape[0])), -1, axis)
+
+
+def _reversed_core(y: np.ndarray, axis: int, edge: int) -> np.ndarray:
+    """y reversed along axis with `edge` samples cut from each end (views, as scipy's)."""
+    cut = [slice(None)] * y.ndim
+    cut[axis] = slice(None, None, -1)
+    y = y[tuple(cut)]
+    if edge > 0:
+        cut[axis] = slice(edge, -edge)
+        y = y[tuple(cut)]
+    return y
 
 
 def _normalised(b: Any, a: Any) -> tuple[np.ndarray, np.ndarray]:
@@ -46,21 +64,17 @@ def lfilter(b: Any, a: Any, x: Any, axis: int = -1, zi: Any = None) -> Any:
     """scipy.signal.lfilter: y, or (y, zf) when the initial state zi is given (shape of x
     with max(len(a), len(b)) - 1 along axis; singleton axes broadcast)."""
     bn, an = _normalised(b, a)
-    cols, back = _columns(x, axis)
+    cols, rest = _columns(x, axis)
     order = len(bn) - 1
     from logtool.dsp.kernels import lfilter_cols
 
     if zi is None:
-        y = lfilter_cols(bn, an, cols, np.zeros((order, cols.shape[1])))
-        return back(y)
-    x = np.asarray(x)
-    want = list(x.shape)
+        return _c_order(lfilter_cols(bn, an, cols, np.zeros((order, cols.shape[1]))), rest, axis)
+    want = list(np.shape(x))
     want[axis] = order
-    z_in = np.broadcast_to(np.asarray(zi, dtype=np.float64), want)
-    z, z_back = _columns(z_in, axis)
-    z = z.copy()
+    z = _columns(np.broadcast_to(np.asarray(zi, dtype=np.float64), want), axis)[0].copy()
     y = lfilter_cols(bn, an, cols, z)
-    return back(y), z_back(z)
+    return _c_order(y, rest, axis), _c_order(z, rest, axis)
 
 
 def lfilter_zi(b: Any, a: Any) -> np.ndarray:
@@ -105,14 +119,14 @@ def filtfilt(b: Any, a: Any, x: Any, axis: int = -1) -> np.ndarray:
     edge = 3 * max(np.size(a), np.size(b))
     _check_padlen(x, axis, edge)
     zi = lfilter_zi(b, a)
-    cols, back = _columns(x, axis)
+    cols, rest = _columns(x, axis)
     from logtool.dsp.kernels import lfilter_cols
 
     ext = _odd_ext(cols, edge) if edge > 0 else cols
     y = lfilter_cols(bn, an, ext, zi[:, None] * ext[:1])
     y = np.ascontiguousarray(y[::-1])
-    y = lfilter_cols(bn, an, y, zi[:, None] * y[:1])[::-1]
-    return back(np.ascontiguousarray(y[edge:len(y) - edge]))
+    y = lfilter_cols(bn, an, y, zi[:, None] * y[:1])
+    return _reversed_core(_c_order(y, rest, axis), axis, edge)
 
 
 def _validate_sos(sos: Any) -> np.ndarray:
@@ -129,11 +143,12 @@ def sosfilt(sos: Any, x: Any, axis: int = -1, zi: Any = None) -> Any:
     is given (2 in place of x's axis)."""
     sos = _validate_sos(sos)
     x = np.asarray(x, dtype=np.float64)
-    cols, back = _columns(x, axis)
+    cols, rest = _columns(x, axis)
     from logtool.dsp.kernels import sosfilt_cols
 
     if zi is None:
-        return back(sosfilt_cols(sos, cols, np.zeros((len(sos), 2, cols.shape[1]))))
+        return _axis_last(sosfilt_cols(sos, cols, np.zeros((len(sos), 2, cols.shape[1]))), rest,
+                          axis)
     want = (len(sos), *tuple(2 if i == axis % x.ndim else s for i, s in enumerate(x.shape)))
     zi = np.asarray(zi, dtype=np.float64)
     if zi.shape != want:
@@ -141,7 +156,8 @@ def sosfilt(sos: Any, x: Any, axis: int = -1, zi: Any = None) -> Any:
     moved = np.moveaxis(zi, axis % x.ndim + 1, 1)
     z = np.array(moved.reshape(len(sos), 2, -1), dtype=np.float64, order='C')  # a copy
     y = sosfilt_cols(sos, cols, z)
-    return back(y), np.moveaxis(z.reshape(moved.shape), 1, axis % x.ndim + 1)
+    zf = np.ascontiguousarray(z.transpose(2, 0, 1)).reshape((*rest, len(sos), 2))
+    return _axis_last(y, rest, axis), np.moveaxis(zf, (-2, -1), (0, axis % x.ndim + 1))
 
 
 def sosfilt_zi(sos: Any) -> np.ndarray:
@@ -173,7 +189,8 @@ def sosfiltfilt(sos: Any, x: Any, axis: int = -1) -> np.ndarray:
         raise ValueError('x must be at least 1-D')
     pad = sos_padlen(sos)
     _check_padlen(x, axis, pad)
-    cols, back = _columns(x, axis)
+    cols, rest = _columns(x, axis)
     from logtool.dsp.kernels import sosfiltfilt_cols
 
-    return back(sosfiltfilt_cols(sos, sosfilt_zi(sos), cols, pad))
+    y = sosfiltfilt_cols(sos, sosfilt_zi(sos), cols, pad)
+    return _reversed_core(_axis_last(y, rest, axis), axis, pad)

@@ -59,7 +59,8 @@ def sosfilt_cols(sos: np.ndarray, x: np.ndarray, z: np.ndarray) -> np.ndarray:
 def sosfiltfilt_cols(sos: np.ndarray, zi: np.ndarray, x: np.ndarray, pad: int) -> np.ndarray:
     """scipy.signal.sosfiltfilt (padtype 'odd') along axis 0 of x (n, m), n > pad: odd
     extension by pad samples each end, a forward and a backward pass each started at the
-    sosfilt_zi state zi (S, 2) times the first sample it sees. Returns y (n, m)."""
+    sosfilt_zi state zi (S, 2) times the first sample it sees. Returns the backward pass
+    (n + 2 pad, m) in its own (reversed) time order: the result is its [::-1][pad:pad + n]."""
     n, m = x.shape
     ext = np.empty((n + 2 * pad, m))
     for k in range(pad):
@@ -78,8 +79,7 @@ def sosfiltfilt_cols(sos: np.ndarray, zi: np.ndarray, x: np.ndarray, pad: int) -
         for j in range(m):
             z[s, 0, j] = zi[s, 0] * back[0, j]
             z[s, 1, j] = zi[s, 1] * back[0, j]
-    y = sosfilt_cols(sos, back, z)
-    return np.ascontiguousarray(y[::-1][pad:pad + n])
+    return sosfilt_cols(sos, back, z)
 
 
 @njit(cache=True)

@@ -61,31 +61,33 @@ def get_window(window: str | tuple[str, float], nx: int, fftbins: bool = True) -
 
 def detrend(data: Any, axis: int = -1, type: str = 'linear') -> np.ndarray:
     """scipy.signal.detrend without breakpoints: the mean ('constant') or the least-squares
-    line ('linear') removed along axis (closed form, not a lstsq per column)."""
+    line ('linear', scipy's design matrix and LAPACK least squares) removed along axis."""
     if type not in ('linear', 'l', 'constant', 'c'):
         raise ValueError("Trend type must be 'linear' or 'constant'.")
-    d = np.asarray(data, dtype=np.float64)
-    d = d - np.mean(d, axis, keepdims=True)
+    data = np.asarray(data, dtype=np.float64)
     if type in ('constant', 'c'):
-        return d
-    n = d.shape[axis]
-    t = np.arange(n, dtype=np.float64) - 0.5 * (n - 1)
-    dm = np.moveaxis(d, axis, -1)
-    tt = float(t @ t)
-    slope = (dm @ t) / tt if tt > 0 else np.zeros(dm.shape[:-1])
-    return np.moveaxis(dm - slope[..., None] * t, -1, axis)
+        return data - np.mean(data, axis, keepdims=True)
+    moved = np.moveaxis(data, axis, 0)
+    n = moved.shape[0]
+    d = moved.reshape(n, -1).copy()
+    a = np.ones((n, 2))
+    a[:, 0] = np.arange(1, n + 1, dtype=np.float64) / n
+    coef = np.linalg.lstsq(a, d, rcond=None)[0]
+    return np.moveaxis((d - a @ coef).reshape(moved.shape), 0, axis)
 
 
-def _segments(x: np.ndarray, nperseg: int, noverlap: int, window: Any, fs: float
-              ) -> np.ndarray:
-    """One-sided density periodograms (..., segment, frequency) of the mean-detrended,
-    windowed segments along the last axis (DC and an even length's Nyquist bin not doubled)."""
-    win = get_window(window, nperseg)
+def _segments(x: np.ndarray, nperseg: int, noverlap: int) -> np.ndarray:
+    """The mean-detrended segments (..., segment, sample) of x along its last axis, x kept in
+    the memory order scipy's np.pad gives it (so the means are summed in scipy's order)."""
+    x = np.asfortranarray(x) if x.flags.fnc else np.ascontiguousarray(x)
     segs = np.lib.stride_tricks.sliding_window_view(x, nperseg, axis=-1)
     segs = segs[..., ::nperseg - noverlap, :]
-    spec = np.fft.rfft(win * (segs - segs.mean(axis=-1, keepdims=True)), axis=-1)
-    p = (spec.real**2 + spec.imag**2) * (1.0 / (fs * (win * win).sum()))
-    p[..., 1:-1 if nperseg % 2 == 0 else None] *= 2
+    return segs - segs.mean(axis=-1, keepdims=True)
+
+
+def _one_sided(p: np.ndarray, nfft: int) -> np.ndarray:
+    """Double the bins of a one-sided spectrum (last axis) but DC and an even nfft's Nyquist."""
+    p[..., 1:-1 if nfft % 2 == 0 else None] *= 2
     return p
 
 
@@ -109,7 +111,11 @@ def welch(x: Any, fs: float = 1.0, nperseg: int | None = None, axis: int = -1
         return np.empty(x.shape), np.empty(x.shape)
     xm = np.moveaxis(x, axis, -1)
     nper = _nperseg(nperseg, xm.shape[-1])
-    p = _segments(xm, nper, nper // 2, 'hann', fs).mean(axis=-2)
+    win = get_window('hann', nper)
+    win = win * (1 / np.sqrt(sum(win.real**2 + win.imag**2) / (1 / fs)))  # scipy's ShortTimeFFT
+    spec = np.fft.rfft(_segments(xm, nper, nper // 2) * win, axis=-1)
+    p = _one_sided(spec.real**2 + spec.imag**2, nper)
+    p = np.ascontiguousarray(np.swapaxes(p, -1, -2)).mean(axis=-1)   # scipy's summation order
     return np.fft.rfftfreq(nper, 1 / fs), np.moveaxis(p, -1, axis)
 
 
@@ -125,7 +131,10 @@ def spectrogram(x: Any, fs: float = 1.0, nperseg: int | None = None,
     nover = nper // 8 if noverlap is None else int(noverlap)
     if nover >= nper:
         raise ValueError('noverlap must be less than nperseg.')
-    p = _segments(x, nper, nover, ('tukey_periodic', 0.25), fs)
+    win = get_window(('tukey_periodic', 0.25), nper)
+    spec = np.fft.rfft(win * _segments(x, nper, nover), axis=-1)
+    p = (np.conjugate(spec) * spec).real * (1.0 / (fs * (win * win).sum()))
+    p = _one_sided(p, nper)
     t = np.arange(nper / 2, x.shape[-1] - nper / 2 + 1, nper - nover) / float(fs)
     return np.fft.rfftfreq(nper, 1 / fs), t, p.T
 

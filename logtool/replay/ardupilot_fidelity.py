@@ -120,7 +120,7 @@ def attitude_error_integral(log: FlightLog, t: Float1D, target: Float2D,
 
 def _aliased_floor(err: Float1D, fs: float) -> float:
     """One-sided PSD [(rad/s)^2/Hz] of err in the upper half of the log's band (median)."""
-    from scipy.signal import welch
+    from logtool.dsp import welch
 
     f, p = welch(err, fs=fs, nperseg=min(128, len(err)))
     band = p[f >= 0.25 * fs]
@@ -141,7 +141,7 @@ def estimate_slow_states(params: ArdupilotRateParams, out: dict[str, Float2D], l
         The predicted output (n, 3) and the JSON block (per-axis r2, estimated and modelled
         aliased gain with its range, noise variances, method).
     """
-    from scipy.signal import butter, lfilter
+    from logtool.dsp import butter, lfilter
 
     n = len(active)
     hf = out.get('hf', np.zeros((n, 3)))

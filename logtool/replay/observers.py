@@ -69,7 +69,7 @@ class UnexplainedTorque:
 
     def spectrum(self, axis: int) -> tuple[Float1D, Float1D]:
         """Welch PSD of the in-air accel on one axis: frequency [Hz], PSD [(rad/s^2)^2/Hz]."""
-        from scipy.signal import welch
+        from logtool.dsp import welch
 
         x = self.accel[self.active, axis]
         x = x - x.mean()

@@ -121,7 +121,7 @@ class RatePlant:
 
 def lag_delay(u: Float2D, dt: float, delay: Float1D, tau: Float1D) -> Float2D:
     """Columns of u delayed by delay [s] (whole samples) and lagged by tau [s] (exact ZOH)."""
-    from scipy.signal import lfilter
+    from logtool.dsp import lfilter
 
     u = np.asarray(u, dtype=np.float64)
     out = np.empty_like(u)

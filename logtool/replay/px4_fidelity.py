@@ -34,9 +34,8 @@ MIN_AVERAGED: Final = 1.2  # raw samples per logged gyro value: the loop's own o
 
 def _d_noise_gain(cutoff_hz: float, loop_hz: float) -> float:
     """sqrt(sum (h[k] - h[k-1])^2) of the D path's impulse response (1 without a filter)."""
-    from scipy.signal import lfilter
-
     from logtool.control.indi import butter2
+    from logtool.dsp import lfilter
 
     if not 0 < cutoff_hz < 0.5 * loop_hz:
         return float(np.sqrt(2.0))
@@ -127,7 +126,7 @@ def decimated_legacy(ctl: Any, w: Float2D, sp: Float2D, t: Float1D, gain: Float1
     passed on); the error content above it (vibration the log aliases, sampled at other
     instants than the output's) adds gain x that error.
     """
-    from scipy.signal import butter, lfilter, lfilter_zi
+    from logtool.dsp import butter, lfilter, lfilter_zi
 
     t = np.asarray(t, np.float64)
     fs = 1.0 / float(np.median(np.diff(t)))

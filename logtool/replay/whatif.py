@@ -376,7 +376,7 @@ def what_if(log: FlightLog, stacks: Sequence[str] | None = None, *,
 
 
 def _lowpass(x: Float2D, fc: float, fs: float) -> Float2D:
-    from scipy.signal import butter, filtfilt
+    from logtool.dsp import butter, filtfilt
 
     if len(x) < 30 or fc >= 0.45 * fs:
         return np.array(x)

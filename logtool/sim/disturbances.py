@@ -5,9 +5,9 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy.signal import lfilter
 
 from logtool._typing import Float1D, Float2D
+from logtool.dsp import lfilter
 
 Vec3 = tuple[float, float, float]
 

@@ -37,7 +37,7 @@ PHASE_WALK: Final = 2.5  # rad / sqrt(s)
 
 def _lowpass(x: Float2D, fc: float, fs: float) -> Float2D:
     """First-order low-pass (ArduPilot LowPassFilter) along axis 0, started at x[0]."""
-    from scipy.signal import lfilter
+    from logtool.dsp import lfilter
     a = 1.0 - np.exp(-2.0 * np.pi * fc / fs)
     y, _ = lfilter([a], [1.0, a - 1.0], x, axis=0, zi=(1.0 - a) * x[:1])
     return y

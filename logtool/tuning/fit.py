@@ -47,9 +47,10 @@ from functools import lru_cache
 
 import numpy as np
 from numba import njit
-from scipy import signal
 
 from logtool._typing import Float1D
+from logtool.dsp import butter, next_fast_len, sos_padlen, sosfilt_zi, sosfiltfilt
+from logtool.dsp.kernels import sosfiltfilt_cols
 
 DELAYS_S = np.arange(0.0, 0.1501, 0.0025)
 TAUS_S = np.concatenate([[0.0], np.geomspace(0.004, 0.25, 24)])
@@ -200,12 +201,10 @@ def newey_west(jac: np.ndarray, resid: np.ndarray, lags: int) -> np.ndarray:
         gt = np.ascontiguousarray(g.T)
         c = np.stack([gt[:, lag:] @ gt[:, :n - lag].T for lag in range(lags + 1)])
     else:
-        from scipy.fft import irfft, next_fast_len, rfft
-
         nfft = next_fast_len(n + lags + 1, real=True)
-        f = rfft(g, nfft, axis=0)
+        f = np.fft.rfft(g, nfft, axis=0)
         # c[l, i, j] = sum_k g[k + l, i] g[k, j]
-        c = irfft(f[:, :, None] * np.conj(f[:, None, :]), nfft, axis=0)[:lags + 1]
+        c = np.fft.irfft(f[:, :, None] * np.conj(f[:, None, :]), nfft, axis=0)[:lags + 1]
     s = c[0] + np.einsum('l,lij->ij', w, c[1:] + np.transpose(c[1:], (0, 2, 1)))
     inv = np.linalg.pinv(jac.T @ jac)
     return inv @ s @ inv
@@ -228,58 +227,25 @@ def fit_band(rate_hz: float) -> tuple[float, float, bool]:
 def _band_sos(rate_hz: float) -> np.ndarray:
     lo, hi, low_pass = fit_band(rate_hz)
     if not low_pass:
-        return signal.butter(2, lo, 'highpass', fs=rate_hz, output='sos')
-    return signal.butter(2, [lo, hi], 'bandpass', fs=rate_hz, output='sos')
+        return butter(2, lo, 'highpass', fs=rate_hz, output='sos')
+    return butter(2, [lo, hi], 'bandpass', fs=rate_hz, output='sos')
 
 
 @lru_cache(maxsize=16)
 def _band_zi(rate_hz: float) -> np.ndarray:
-    return signal.sosfilt_zi(_band_sos(rate_hz))
-
-
-@njit(cache=True)
-def _sos_pass(sos: np.ndarray, zi: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """One causal pass of the biquad cascade (direct form II transposed, as scipy's sosfilt),
-    its state started at zi * x[0]."""
-    y = x.copy()
-    x0 = x[0]
-    for s in range(sos.shape[0]):
-        b0, b1, b2, a1, a2 = sos[s, 0], sos[s, 1], sos[s, 2], sos[s, 4], sos[s, 5]
-        z0, z1 = zi[s, 0] * x0, zi[s, 1] * x0
-        for k in range(y.shape[0]):
-            xk = y[k]
-            yk = b0 * xk + z0
-            z0 = b1 * xk - a1 * yk + z1
-            z1 = b2 * xk - a2 * yk
-            y[k] = yk
-    return y
-
-
-@njit(cache=True)
-def _sosfiltfilt(sos: np.ndarray, zi: np.ndarray, x: np.ndarray, pad: int) -> np.ndarray:
-    """scipy.signal.sosfiltfilt of a 1-D x (odd extension by pad samples, sosfilt_zi states)."""
-    n = x.shape[0]
-    ext = np.empty(n + 2 * pad)
-    for k in range(pad):
-        ext[k] = 2.0 * x[0] - x[pad - k]
-        ext[n + pad + k] = 2.0 * x[n - 1] - x[n - 2 - k]
-    ext[pad:pad + n] = x
-    y = _sos_pass(sos, zi, ext)[::-1].copy()
-    y = _sos_pass(sos, zi, y)[::-1]
-    return y[pad:pad + n].copy()
+    return sosfilt_zi(_band_sos(rate_hz))
 
 
 def _highpass(x: np.ndarray, rate_hz: float) -> np.ndarray:
-    """The fit band (see fit_band), zero phase, along axis 0 (scipy's sosfiltfilt)."""
+    """The fit band (see fit_band), zero phase, along axis 0 (scipy's sosfiltfilt: the
+    logtool.dsp kernel with the band's sosfilt_zi cached; C-contiguous up to 4 columns)."""
     sos = _band_sos(rate_hz)
-    pad = 3 * (2 * len(sos) + 1 - min(int((sos[:, 2] == 0).sum()), int((sos[:, 5] == 0).sum())))
-    if len(x) > pad and (x.ndim == 1 or x.shape[1] <= 4):       # the numba pass, per column
-        zi = _band_zi(rate_hz)
-        if x.ndim == 1:
-            return _sosfiltfilt(sos, zi, np.ascontiguousarray(x, np.float64), pad)
-        return np.column_stack([_sosfiltfilt(sos, zi, np.ascontiguousarray(x[:, j], np.float64),
-                                             pad) for j in range(x.shape[1])])
-    return signal.sosfiltfilt(sos, x, axis=0)
+    pad = sos_padlen(sos)
+    if len(x) <= pad or (x.ndim == 2 and x.shape[1] > 4):   # too short: scipy's ValueError
+        return sosfiltfilt(sos, x, axis=0)
+    x2 = np.ascontiguousarray(x, np.float64)
+    y = sosfiltfilt_cols(sos, _band_zi(rate_hz), x2.reshape(len(x2), -1), pad)
+    return np.ascontiguousarray(y[::-1][pad:pad + len(x2)]).reshape(x2.shape)
 
 
 def _time_grid_start(y: np.ndarray, columns: Callable[[float], np.ndarray]

@@ -11,9 +11,9 @@ K the lagged regressor's (exact: tau v' = u - v).
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 from logtool._typing import Float1D
+from logtool.dsp import sosfreqz
 from logtool.tuning.fit import (
     DELAYS_S,
     MIN_LEAD_S,
@@ -74,7 +74,7 @@ def spectra(t: Float1D, w: Float1D, u: Float1D, ok: np.ndarray, rate: float
     fy = np.fft.rfft(yw * win, axis=1)
     fu = np.fft.rfft(uw * win, axis=1)
     f = np.fft.rfftfreq(nper, 1.0 / rate)
-    _, hw = signal.sosfreqz(_band_sos(rate), worN=f, fs=rate)
+    _, hw = sosfreqz(_band_sos(rate), worN=f, fs=rate)
     h4 = np.abs(hw) ** 4
     bins = np.flatnonzero((h4 > 1e-4 * h4.max()) & (f > 0))
     d2 = np.abs((np.exp(2j * np.pi * f[bins] / rate) - 1.0) * rate) ** 2

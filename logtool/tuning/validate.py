@@ -14,8 +14,8 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from scipy import signal
 
+from logtool.dsp import butter, sosfiltfilt
 from logtool.model import FlightLog, resample
 from logtool.replay.metrics import none_if_nan, r2
 from logtool.tuning.closed_loop import LoopController, PlantParams, fly, loop_rate_hz
@@ -47,7 +47,7 @@ def disturbance(data: RateData, plant: PlantParams, cutoff_hz: float = DISTURBAN
     air = data.in_air[1:] & data.in_air[:-1]
     dt = np.diff(data.t)
     fc = min(cutoff_hz, 0.4 * data.rate_hz)
-    sos = signal.butter(2, fc, 'low', fs=data.rate_hz, output='sos')
+    sos = butter(2, fc, 'low', fs=data.rate_hz, output='sos')
     for j in range(3):
         if plant.b[j] <= 0:
             continue
@@ -59,7 +59,7 @@ def disturbance(data: RateData, plant: PlantParams, cutoff_hz: float = DISTURBAN
                 / np.where(dt > 0, dt, 1.0)
         e = np.diff(data.gyro[:, j]) / np.where(dt > 0, dt, 1.0) - plant.b[j] * x - plant.bias[j]
         e = np.where(air, e, 0.0)
-        out[:-1, j] = np.where(air, signal.sosfiltfilt(sos, e), 0.0)
+        out[:-1, j] = np.where(air, sosfiltfilt(sos, e), 0.0)
     return out
 
 
