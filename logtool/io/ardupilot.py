@@ -10,10 +10,9 @@ import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Final
+from typing import TYPE_CHECKING, Final
 
 import numpy as np
-import pandas as pd
 
 from logtool.io.mapping import (
     Mapping_,
@@ -23,8 +22,16 @@ from logtool.io.mapping import (
     parse_mapping,
 )
 from logtool.io.vehicle import ARDUPILOT_FRAME_CLASSES, vehicle_from_mav_type
-from logtool.model import SourceInfo, make_channel, resample
+from logtool.model.channels import RawChannel, channel_arrays
+from logtool.model.flightlog import SourceInfo
 from logtool.model.pwm import PwmRange, ardupilot_pwm_range
+from logtool.model.timebase import interp_linear
+from logtool.model.topics import Topics
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    Channel = RawChannel | pd.DataFrame
 
 # DataFlash format character -> (numpy dtype, sub-array length); pymavlink FORMAT_TO_STRUCT.
 FORMAT_DTYPES: Final[dict[str, tuple[str, int]]] = {
@@ -302,43 +309,43 @@ def mapping_table(name: str, user: Path | None) -> Mapping_:
     return table
 
 
-def dataflash_channels(topics: Mapping[str, pd.DataFrame], params: Mapping[str, float],
-                       lines: list[str], *, fmt: str, path: Path, mapping: Path | None,
-                       ) -> tuple[dict[str, pd.DataFrame], SourceInfo]:
-    """Build the canonical channels and SourceInfo of a DataFlash log (binary or text).
+def dataflash_channels(topics: Topics, params: Mapping[str, float], lines: list[str], *,
+                       fmt: str, path: Path, mapping: Path | None,
+                       ) -> tuple[dict[str, RawChannel], SourceInfo]:
+    """Build the canonical channels (numpy arrays) and SourceInfo of a DataFlash log.
 
     Args:
-        topics: DataFlash topics ('IMU', 'ATT', 'RCOU', 'ESC', 'ESC.1', ...), index t [s].
+        topics: DataFlash topics ('IMU', 'ATT', 'RCOU', 'ESC', 'ESC.1', ...), times t [s].
         params: Parameters from PARM.
         lines: MSG text lines in log order.
         fmt: Format name for SourceInfo.
         path: The log file.
         mapping: Optional user mapping TOML overriding the packaged dataflash.toml.
     """
-    ver = topics.get('VER')
-    fws = ver['FWS'].iloc[0] if ver is not None and 'FWS' in ver and len(ver) else None
+    fws = (topics.column('VER', 'FWS')[0] if 'VER' in topics and 'FWS' in topics.columns('VER')
+           and len(topics.times('VER')) else None)
     head = ([fws] if isinstance(fws, str) and fws.strip() else []) + lines[:200]
     family = family_from_text(head)
     vehicle, n_motors = frame_from(params, head, family)
     pwm = ardupilot_pwm_range(params, quadplane=vehicle == 'vtol')
     with np.errstate(over='ignore', invalid='ignore', divide='ignore'):  # damaged values: inf/NaN
         channels = build_channels(topics, mapping_table('dataflash', mapping), n_motors=n_motors,
-                                  pwm=pwm)
-        set_motors(channels, topics.get('RCOU'), 'C{n}', params, n_motors, pwm)
+                                  pwm=pwm, raw=True)
+        set_motors(channels, topics, 'RCOU', 'C{n}', params, n_motors, pwm)
         speed = esc_rotor_speed(topics, n_motors)
         if speed is not None:
             channels['rotor_speed'] = speed
         if 'position' not in channels and 'POS' in topics:
-            pos = position_from_geodetic(topics['POS'], 'Lat', 'Lng', 'Alt')
+            pos = position_from_geodetic(topics, 'POS', 'Lat', 'Lng', 'Alt')
             if pos is not None:
                 channels['position'] = pos
         wrap_yaw(channels)
-    mode = topics.get('MODE')
-    if mode is not None and len(mode):
-        col = 'ModeNum' if 'ModeNum' in mode else 'Mode' if 'Mode' in mode else None
+    if 'MODE' in topics and len(topics.times('MODE')):
+        names = topics.columns('MODE')
+        col = 'ModeNum' if 'ModeNum' in names else 'Mode' if 'Mode' in names else None
         if col is not None:
-            channels['mode'] = make_channel('mode', mode.index.to_numpy(), {
-                'mode': mode_names(mode[col].to_numpy(), family)})
+            channels['mode'] = channel_arrays('mode', topics.times('MODE'), {
+                'mode': mode_names(topics.column('MODE', col), family)})
     sitl = is_sitl(params, topics)
     source = SourceInfo(format=fmt, path=str(path), autopilot='ardupilot', vehicle=vehicle,
                         sitl=sitl, software=fws.strip() if isinstance(fws, str) and fws.strip()
@@ -347,70 +354,81 @@ def dataflash_channels(topics: Mapping[str, pd.DataFrame], params: Mapping[str, 
     return channels, source
 
 
-def set_motors(channels: dict[str, pd.DataFrame], outputs: pd.DataFrame | None, pattern: str,
-               params: Mapping[str, float | int | str], n_motors: int | None,
+def _as_topics(topics: Mapping[str, pd.DataFrame]) -> Topics:
+    return topics if isinstance(topics, Topics) else Topics(frames=topics)
+
+
+def set_motors(channels: dict[str, Channel], topics: Mapping[str, pd.DataFrame], key: str,
+               pattern: str, params: Mapping[str, float | int | str], n_motors: int | None,
                pwm: PwmRange) -> None:
     """Set the 'motor' channel from the outputs SERVOn_FUNCTION assigns to Motor1..N [0, 1].
 
+    `topics[key]` holds the outputs (columns `pattern` with {n} the 1-based output number).
     Without a known motor count the channel is dropped (RCOU also carries servos and RC
     pass-through). With outputs 1..N in order, the mapping table's channel is kept.
     """
-    if not n_motors or outputs is None or not len(outputs):
+    topics = _as_topics(topics)
+    if not n_motors or key not in topics or not len(topics.times(key)):
         channels.pop('motor', None)
         return
     outs = motor_outputs(params, n_motors)
     if outs == list(range(1, n_motors + 1)) and 'motor' in channels:
         return
     cols = [pattern.format(n=o) for o in outs]
-    if not cols or any(c not in outputs for c in cols):
+    present = topics.columns(key)
+    if not cols or any(c not in present for c in cols):
         channels.pop('motor', None)
         return
-    values = {f'm{k + 1}': pwm.normalize(outputs[c].to_numpy(np.float64), k)
+    values = {f'm{k + 1}': pwm.normalize(np.asarray(topics.column(key, c), dtype=np.float64), k)
               for k, c in enumerate(cols)}
-    channels['motor'] = make_channel('motor', outputs.index.to_numpy(), values)
+    channels['motor'] = channel_arrays('motor', topics.times(key), values)
 
 
 def esc_rotor_speed(topics: Mapping[str, pd.DataFrame], n_motors: int | None,
-                    ) -> pd.DataFrame | None:
+                    ) -> RawChannel | None:
     """Rotor speed [rad/s] from ESC RPM, one column per ESC instance (mN = instance N-1).
 
     Instances are put on the time base of the first one (linear interpolation); None when
     there is no ESC telemetry or every RPM is zero (SITL without an ESC model).
     """
+    topics = _as_topics(topics)
     keys = [k for k in ('ESC', *(f'ESC.{i}' for i in range(1, 16))) if k in topics]
     if not keys:  # Copter 3.x wrote ESC1..ESC8 as separate messages
         keys = [f'ESC{i}' for i in range(1, 9) if f'ESC{i}' in topics]
         numbers = [int(k[3:]) for k in keys]
     else:
         numbers = [1 if k == 'ESC' else int(k.split('.')[1]) + 1 for k in keys]
-    frames = [topics[k] for k in keys if 'RPM' in topics[k] and len(topics[k])]
-    if not frames or len(frames) != len(keys):
+    found = [k for k in keys if 'RPM' in topics.columns(k) and len(topics.times(k))]
+    if not found or len(found) != len(keys):
         return None
     if n_motors:
         keep = [i for i, n in enumerate(numbers) if n <= n_motors]
-        frames, numbers = [frames[i] for i in keep], [numbers[i] for i in keep]
-    if not frames:
+        found, numbers = [found[i] for i in keep], [numbers[i] for i in keep]
+    if not found:
         return None
-    base = frames[0].index.to_numpy()
-    rpm = {n: (f['RPM'].to_numpy(np.float64) if f is frames[0] else
-               resample(f[['RPM']].astype(np.float64), base)['RPM'].to_numpy())
-           for n, f in zip(numbers, frames, strict=True)}
+    base = topics.times(found[0])
+    rpm = {n: (np.asarray(topics.column(k, 'RPM'), dtype=np.float64) if k == found[0] else
+               interp_linear(np.asarray(topics.times(k), dtype=np.float64),
+                             np.asarray(topics.column(k, 'RPM'), dtype=np.float64), base))
+           for n, k in zip(numbers, found, strict=True)}
     top = max(numbers)
     values = {f'm{n}': rpm.get(n, np.full(len(base), np.nan)) * RPM_TO_RAD_S
               for n in range(1, top + 1)}
     stacked = np.column_stack(list(values.values()))
     if not np.any(np.nan_to_num(stacked) != 0):
         return None
-    return make_channel('rotor_speed', base, values)
+    return channel_arrays('rotor_speed', base, values)
 
 
-def position_from_geodetic(frame: pd.DataFrame, lat: str, lon: str, alt: str,
-                           ) -> pd.DataFrame | None:
-    """Local NED position [m] from latitude/longitude [deg] and altitude [m], flat earth at the
-    first fix."""
-    if any(c not in frame for c in (lat, lon, alt)):
+def position_from_geodetic(topics: Mapping[str, pd.DataFrame], key: str, lat: str, lon: str,
+                           alt: str) -> RawChannel | None:
+    """Local NED position [m] from latitude/longitude [deg] and altitude [m] of `topics[key]`,
+    flat earth at the first fix."""
+    topics = _as_topics(topics)
+    present = topics.columns(key)
+    if any(c not in present for c in (lat, lon, alt)):
         return None
-    la, lo, al = (frame[c].to_numpy(np.float64) for c in (lat, lon, alt))
+    la, lo, al = (np.asarray(topics.column(key, c), dtype=np.float64) for c in (lat, lon, alt))
     fix = np.flatnonzero((la != 0) | (lo != 0))
     if not len(fix):
         return None
@@ -419,16 +437,22 @@ def position_from_geodetic(frame: pd.DataFrame, lat: str, lon: str, alt: str,
     x = (la - la0) * k
     y = (lo - lo0) * k * math.cos(math.radians(la0))
     z = -(al - al0)
-    t = frame.index.to_numpy()
-    return make_channel('position', t[fix], {'x': x[fix], 'y': y[fix], 'z': z[fix]})
+    t = topics.times(key)
+    return channel_arrays('position', t[fix], {'x': x[fix], 'y': y[fix], 'z': z[fix]})
 
 
-def wrap_yaw(channels: dict[str, pd.DataFrame]) -> None:
-    """Wrap Euler yaw (ArduPilot logs 0..360 deg) to [-pi, pi) [rad]."""
+def wrap_yaw(channels: dict[str, Channel]) -> None:
+    """Wrap Euler yaw (ArduPilot logs 0..360 deg) to [-pi, pi) [rad] (a RawChannel stays one,
+    a frame stays a frame)."""
     for name in ('euler', 'euler_setpoint'):
-        frame = channels.get(name)
-        if frame is not None:
-            yaw = np.mod(frame['yaw'].to_numpy() + math.pi, 2.0 * math.pi) - math.pi
-            channels[name] = make_channel(name, frame.index.to_numpy(), {
-                'roll': frame['roll'].to_numpy(), 'pitch': frame['pitch'].to_numpy(),
-                'yaw': yaw})
+        held = channels.get(name)
+        if held is None:
+            continue
+        if isinstance(held, RawChannel):
+            t, column = held.t, held.column
+        else:
+            t, column = held.index.to_numpy(), lambda c, f=held: f[c].to_numpy()
+        yaw = np.mod(column('yaw') + math.pi, 2.0 * math.pi) - math.pi
+        built = channel_arrays(name, t, {'roll': column('roll'), 'pitch': column('pitch'),
+                                         'yaw': yaw})
+        channels[name] = built if isinstance(held, RawChannel) else built.frame()

@@ -10,12 +10,15 @@ primary core.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import Final
+from typing import TYPE_CHECKING, Final
 
 import numpy as np
-import pandas as pd
 
-from logtool.model import make_messages, merge_messages
+from logtool.model.messages import RawMessages, merge_message_arrays, message_arrays
+from logtool.model.topics import Topics
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 EVENTS: Final[dict[int, str]] = {
     7: 'AP_STATE', 8: 'SYSTEM_TIME_SET', 9: 'INIT_SIMPLE_BEARING', 10: 'ARMED', 11: 'DISARMED',
@@ -101,11 +104,18 @@ def _error_severity(subsystem: str, code: int) -> str:
 
 def decode_events(ev: pd.DataFrame | None) -> pd.DataFrame:
     """Return the EV records as a frame indexed by t [s]: `id` (int) and `name` (LogEvent)."""
+    import pandas as pd
+
     if ev is None or 'Id' not in ev or not len(ev):
         return pd.DataFrame({c: [] for c in _COLUMNS}, index=pd.Index([], name='t', dtype=float))
-    ids = _int_values(ev['Id'].to_numpy())
-    names = np.array([EVENTS.get(i, f'EVENT_{i}') for i in ids.tolist()], dtype=object)
+    ids, names = _event_names(ev['Id'].to_numpy())
     return pd.DataFrame({'id': ids, 'name': names}, index=pd.Index(ev.index.to_numpy(), name='t'))
+
+
+def _event_names(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(ids, LogEvent names) of an EV Id column."""
+    ids = _int_values(values)
+    return ids, np.array([EVENTS.get(i, f'EVENT_{i}') for i in ids.tolist()], dtype=object)
 
 
 def decode_errors(err: pd.DataFrame | None, modes: Mapping[int, str] | None = None,
@@ -116,10 +126,19 @@ def decode_errors(err: pd.DataFrame | None, modes: Mapping[int, str] | None = No
     LogErrorCode words), severity (a messages severity) and text ('FAILSAFE_RADIO:
     FAILSAFE_OCCURRED'). `modes` names the flight-mode numbers of FLIGHT_MODE errors.
     """
+    import pandas as pd
+
     if err is None or 'Subsys' not in err or 'ECode' not in err or not len(err):
         return pd.DataFrame({c: [] for c in _ERROR_COLUMNS},
                             index=pd.Index([], name='t', dtype=float))
-    sub, code = _int_values(err['Subsys'].to_numpy()), _int_values(err['ECode'].to_numpy())
+    columns = _error_columns(err['Subsys'].to_numpy(), err['ECode'].to_numpy(), modes)
+    return pd.DataFrame(columns, index=pd.Index(err.index.to_numpy(), name='t'))
+
+
+def _error_columns(subsys: np.ndarray, ecode: np.ndarray, modes: Mapping[int, str] | None,
+                   ) -> dict[str, np.ndarray]:
+    """The columns of decode_errors (_ERROR_COLUMNS) from the ERR Subsys and ECode values."""
+    sub, code = _int_values(subsys), _int_values(ecode)
     pairs = {(s, c) for s, c in zip(sub.tolist(), code.tolist(), strict=True)}
     words = {}
     for s, c in pairs:  # a handful of distinct pairs per log
@@ -130,38 +149,46 @@ def decode_errors(err: pd.DataFrame | None, modes: Mapping[int, str] | None = No
     columns = {'subsystem': sub, 'code': code}
     for k, name in enumerate(_ERROR_COLUMNS[2:]):
         columns[name] = np.array([r[k] for r in rows], dtype=object)
-    return pd.DataFrame(columns, index=pd.Index(err.index.to_numpy(), name='t'))
+    return columns
 
 
 def _int_values(values: np.ndarray) -> np.ndarray:
     """Integers of an id column; damaged (non-finite or text) values become -1."""
     if values.dtype.kind in 'iu':
         return values.astype(np.int64)
+    import pandas as pd  # only a damaged column that is not integers
+
     v = pd.to_numeric(pd.Series(values), errors='coerce').to_numpy(np.float64)
     ok = np.isfinite(v) & (np.abs(v) < 2**31)
     return np.where(ok, v, -1).astype(np.int64)
 
 
-def dataflash_messages(topics: Mapping[str, pd.DataFrame],
-                       modes: Mapping[int, str] | None = None,
-                       ) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
-    """Return (messages, events, errors) of a DataFlash log.
+def _has(topics: Topics, key: str, *columns: str) -> bool:
+    """True if topic `key` has samples and all of `columns`."""
+    return (key in topics and len(topics.times(key)) > 0
+            and all(c in topics.columns(key) for c in columns))
+
+
+def dataflash_messages(topics: Topics, modes: Mapping[int, str] | None = None) -> RawMessages:
+    """Return the `messages` of a DataFlash log (numpy arrays).
 
     messages merges MSG text (severity 'info': DataFlash MSG records none), ERR (decoded, see
     decode_errors) and EV (text = the LogEvent name) with sources 'MSG', 'ERR', 'EV'; one row per
-    record, so the counts equal pymavlink's counts of those records.
+    record, so the counts equal pymavlink's counts of those records. The decoded EV and ERR
+    rows as frames are `decode_events(topics.get('EV'))` and `decode_errors(topics.get('ERR'),
+    modes)`.
     """
-    events, errors = decode_events(topics.get('EV')), decode_errors(topics.get('ERR'), modes)
     parts = []
-    msg = topics.get('MSG')
-    if msg is not None and 'Message' in msg:
-        parts.append(make_messages(msg.index.to_numpy(), 'info', 'MSG',
-                                   msg['Message'].to_numpy(dtype=object)))
-    if len(errors):
-        parts.append(make_messages(errors.index.to_numpy(), errors['severity'].to_numpy(),
-                                   'ERR', errors['text'].to_numpy()))
-    if len(events):
-        severity = [_EVENT_SEVERITY.get(n, 'info') for n in events['name'].tolist()]
-        parts.append(make_messages(events.index.to_numpy(), severity, 'EV',
-                                   events['name'].to_numpy()))
-    return merge_messages(*parts), events, errors
+    if 'MSG' in topics and 'Message' in topics.columns('MSG'):
+        parts.append(message_arrays(topics.times('MSG'), 'info', 'MSG', np.asarray(
+            topics.column('MSG', 'Message'), dtype=object)))
+    if _has(topics, 'ERR', 'Subsys', 'ECode'):
+        errors = _error_columns(topics.column('ERR', 'Subsys'), topics.column('ERR', 'ECode'),
+                                modes)
+        parts.append(message_arrays(topics.times('ERR'), errors['severity'], 'ERR',
+                                    errors['text']))
+    if _has(topics, 'EV', 'Id'):
+        _, names = _event_names(topics.column('EV', 'Id'))
+        severity = [_EVENT_SEVERITY.get(n, 'info') for n in names.tolist()]
+        parts.append(message_arrays(topics.times('EV'), severity, 'EV', names))
+    return merge_message_arrays(*parts)

@@ -9,14 +9,14 @@ multipliers).
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, replace
 from datetime import UTC, datetime, timedelta
-from functools import cache
+from functools import partial
 from pathlib import Path
-from typing import ClassVar, Final
+from typing import TYPE_CHECKING, Any, ClassVar, Final
 
 import numpy as np
-import pandas as pd
 
 from logtool.errors import CorruptLogError, ImportIssue
 from logtool.io.ardupilot import (
@@ -32,11 +32,15 @@ from logtool.io.ardupilot import (
     null_term,
     quiet_nans,
 )
-from logtool.io.ardupilot_events import dataflash_messages
+from logtool.io.ardupilot_events import dataflash_messages, decode_errors, decode_events
 from logtool.io.dataflash_scan import scan
 from logtool.io.filemap import map_file
 from logtool.io.protocol import LogFormat
-from logtool.model import FlightLog
+from logtool.model.flightlog import FlightLog
+from logtool.model.topics import Topics
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 MAGIC: Final = b'\xa3\x95'
 _FMT_DTYPE: Final = np.dtype([('Type', 'u1'), ('Length', 'u1'), ('Name', 'S4'),
@@ -112,24 +116,10 @@ def _definitions(buf: np.ndarray, fmt_pos: np.ndarray,
 
 def _pack(buf: np.ndarray, starts: np.ndarray, width: int) -> np.ndarray:
     """Return the `width` bytes at each of `starts`, packed back to back (n * width bytes)."""
-    out = np.empty(len(starts) * width, dtype=np.uint8)
-    _pack_kernel()(buf, starts, width, out)
-    return out
-
-
-@cache
-def _pack_kernel():
-    from numba import njit
-
-    @njit(cache=True, nogil=True)
-    def pack(buf: np.ndarray, starts: np.ndarray, width: int, out: np.ndarray) -> None:
-        for k in range(starts.shape[0]):
-            s = starts[k]
-            o = k * width
-            for j in range(width):
-                out[o + j] = buf[s + j]
-
-    return pack
+    if not len(starts) or not width:
+        return np.empty(0, dtype=np.uint8)
+    rows = np.lib.stride_tricks.sliding_window_view(buf, width)[starts]  # one copy
+    return np.asarray(rows).reshape(-1)
 
 
 def _decode_bodies(buf: np.ndarray, starts: np.ndarray, fmt: DfFormat) -> dict[str, np.ndarray]:
@@ -193,20 +183,52 @@ def assemble(path: Path, fmt: LogFormat, decoded: list[DecodedType], n_messages:
     fmts = formats(decoded)
     topics, instances = build_topics(decoded, t_msg)
     del t_msg
-    params, changes, defaults = parameters(topics.get('PARM'))
-    msg = topics.get('MSG')
-    lines = list(msg['Message']) if msg is not None and 'Message' in msg else []
+    params, changes, defaults = parameters(topics)
+    lines = (topics.column('MSG', 'Message').tolist()
+             if 'MSG' in topics and 'Message' in topics.columns('MSG') else [])
     channels, source = dataflash_channels(topics, params, lines, fmt=fmt.value, path=path,
                                           mapping=mapping)
-    source = replace(source, start_time=_start_time(topics.get('GPS')))
-    messages, events, errors = dataflash_messages(topics, MODES.get(
-        family_from_text(([source.software] if source.software else []) + lines[:200]) or '',
-        {}))
+    source = replace(source, start_time=_start_time(topics))
+    modes = MODES.get(family_from_text(([source.software] if source.software else [])
+                                       + lines[:200]) or '', {})
+    messages = dataflash_messages(topics, modes)
+    metadata = LazyMetadata({'parameter_changes': changes, 'parameter_defaults': defaults,
+                             'formats': fmts, 'instance_fields': instances},
+                            {'events': partial(_topic_frame, decode_events, topics, 'EV'),
+                             'errors': partial(_topic_frame, decode_errors, topics, 'ERR',
+                                               modes)})
     return FlightLog(source=source, topics=topics, parameters=params, channels=channels,
-                     messages=messages, issues=tuple(issues),
-                     metadata={'parameter_changes': changes, 'parameter_defaults': defaults,
-                               'formats': fmts, 'instance_fields': instances,
-                               'events': events, 'errors': errors})
+                     messages=messages, issues=tuple(issues), metadata=metadata)
+
+
+def _topic_frame(decode: Callable[..., pd.DataFrame], topics: Topics, key: str,
+                 *args: Any) -> pd.DataFrame:
+    return decode(topics.get(key), *args)
+
+
+class LazyMetadata(Mapping[str, Any]):
+    """FlightLog metadata whose deferred entries (pandas frames: the decoded EV and ERR rows)
+    are computed on first access, so that `info` builds none of them."""
+
+    __slots__ = ('_deferred', '_keys', '_values')
+
+    def __init__(self, values: dict[str, Any], deferred: dict[str, Callable[[], Any]]) -> None:
+        self._values, self._deferred = dict(values), dict(deferred)
+        self._keys = [*values, *deferred]
+
+    def __getitem__(self, key: str) -> Any:
+        if key in self._deferred:
+            self._values[key] = self._deferred.pop(key)()
+        return self._values[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._keys)
+
+    def __len__(self) -> int:
+        return len(self._keys)
+
+    def __contains__(self, key: object) -> bool:
+        return key in self._values or key in self._deferred
 
 
 def formats(decoded: list[DecodedType]) -> dict[str, tuple[str, tuple[str, ...]]]:
@@ -220,19 +242,19 @@ def issue_times(issues: list[ImportIssue], t_msg: np.ndarray) -> list[ImportIssu
             for i in issues]
 
 
-def build_topics(decoded: list[DecodedType], t_msg: np.ndarray,
-                 ) -> tuple[dict[str, pd.DataFrame], dict[str, str]]:
+def build_topics(decoded: list[DecodedType], t_msg: np.ndarray) -> tuple[Topics, dict[str, str]]:
     """Return (topics by 'NAME' / 'NAME.N', name -> instance column) with t [s] per message.
 
-    The decoded data moves into the topics: `decoded` is emptied (call `formats` first), so
-    instances split off a type do not keep a second copy of it alive.
+    The topics hold numpy columns (a DataFrame is built on first access). The decoded data moves
+    into them: `decoded` is emptied (call `formats` first), so instances split off a type do
+    not keep a second copy of it alive.
 
     Args:
         decoded: The decoded message types.
         t_msg: Time [s] of every message in stream order, shape (n_messages,).
     """
     instances = _instance_fields(decoded)
-    parts: dict[str, list[tuple[np.ndarray, pd.DataFrame]]] = {}
+    parts: dict[str, list[tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]]] = {}
     decoded.reverse()
     while decoded:
         d = decoded.pop()
@@ -245,11 +267,10 @@ def build_topics(decoded: list[DecodedType], t_msg: np.ndarray,
                 part[name] = values if rows is None else values[rows]
             del values
         for part, (key, rows) in zip(cols, split, strict=True):
-            frame = pd.DataFrame(part, index=pd.Index(t if rows is None else t[rows], name='t'),
-                                 copy=False)
-            parts.setdefault(key, []).append((d.index if rows is None else d.index[rows], frame))
+            parts.setdefault(key, []).append((d.index if rows is None else d.index[rows],
+                                              t if rows is None else t[rows], part))
         del d, t, cols
-    return {key: _join(p) for key, p in parts.items()}, instances
+    return Topics({key: _join(p) for key, p in parts.items()}), instances
 
 
 def _clock(decoded: list[DecodedType], n: int) -> np.ndarray | None:
@@ -274,30 +295,24 @@ def fill_seconds(stamp: np.ndarray, scale: float, *, monotone: bool = False,
 
     A message without a stamp takes the one before it (the first stamp before any);
     `monotone` also holds the clock where it steps back. Returns a float64 view of `stamp`'s
-    memory (no second array of the message count), or None if there is no stamp.
+    memory, or None if there is no stamp.
     """
-    valid = np.flatnonzero(stamp >= 0)
-    if not len(valid):
+    valid = stamp >= 0
+    first = int(np.argmax(valid))
+    if not valid[first]:
         return None
+    t0 = int(stamp[first])
+    if monotone:  # the largest stamp so far
+        held = np.maximum.accumulate(np.where(valid, stamp, t0))
+    else:  # the latest stamp so far
+        at = np.where(valid, np.arange(len(stamp)), first)
+        held = stamp[np.maximum.accumulate(at, out=at)]
+        del at
+    del valid
+    held -= t0
     out = stamp.view(np.float64)
-    _fill_kernel()(stamp, out, int(stamp[valid[0]]), scale, monotone)
+    np.multiply(held, scale, out=out)
     return out
-
-
-@cache
-def _fill_kernel():
-    from numba import njit
-
-    @njit(cache=True, nogil=True)
-    def fill(stamp: np.ndarray, out: np.ndarray, t0: int, scale: float, monotone: bool) -> None:
-        last = t0
-        for i in range(stamp.shape[0]):
-            s = stamp[i]  # read before out[i], which shares its 8 bytes, is written
-            if s >= 0 and not (monotone and s < last):
-                last = s
-            out[i] = (last - t0) * scale
-
-    return fill
 
 
 def _instance_fields(decoded: list[DecodedType]) -> dict[str, str]:
@@ -338,46 +353,65 @@ def _instances(d: DecodedType, field: str | None) -> list[tuple[str, np.ndarray 
     return out
 
 
-def _join(parts: list[tuple[np.ndarray, pd.DataFrame]]) -> pd.DataFrame:
-    """Concatenate the parts of one topic (several FMT definitions) in stream order."""
+def _join(parts: list[tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]],
+          ) -> tuple[np.ndarray, dict[str, np.ndarray] | Callable[[], dict[str, np.ndarray]]]:
+    """(t, columns) of one topic from its parts (several FMT definitions), in stream order.
+
+    Parts with the same columns and dtypes are joined here; others as pandas.concat joins them
+    (the union of the columns, missing values NaN), on first access of the columns.
+    """
     if len(parts) == 1:
-        return parts[0][1]
-    order = np.argsort(np.concatenate([idx for idx, _ in parts]), kind='stable')
-    return pd.concat([frame for _, frame in parts]).iloc[order]
+        return parts[0][1], parts[0][2]
+    order = np.argsort(np.concatenate([idx for idx, _, _ in parts]), kind='stable')
+    t = np.concatenate([times for _, times, _ in parts])[order]
+    layout = [(c, v.dtype) for c, v in parts[0][2].items()]
+    if all([(c, v.dtype) for c, v in p[2].items()] == layout for p in parts[1:]):
+        return t, {c: np.concatenate([p[2][c] for p in parts])[order] for c, _ in layout}
+    return t, partial(_concat_columns, parts, order)
 
 
-def parameters(parm: pd.DataFrame | None,
-                ) -> tuple[dict[str, float], list[tuple[float, str, float]], dict[str, float]]:
+def _concat_columns(parts: list[tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]],
+                    order: np.ndarray) -> dict[str, np.ndarray]:
+    import pandas as pd
+
+    frame = pd.concat([pd.DataFrame(cols, index=pd.Index(t, name='t'), copy=False)
+                       for _, t, cols in parts]).iloc[order]
+    return {c: frame[c].to_numpy() for c in frame.columns}
+
+
+def parameters(topics: Topics,
+               ) -> tuple[dict[str, float], list[tuple[float, str, float]], dict[str, float]]:
     """Return (first value per PARM name, later changes as (t, name, value), defaults)."""
-    if parm is None or 'Name' not in parm or 'Value' not in parm:
+    present = topics.columns('PARM') if 'PARM' in topics else ()
+    if 'Name' not in present or 'Value' not in present:
         return {}, [], {}
-    names = parm['Name'].to_numpy(dtype=object)
-    values = parm['Value'].to_numpy(dtype=np.float64)
+    names = np.asarray(topics.column('PARM', 'Name'), dtype=object)
+    values = np.asarray(topics.column('PARM', 'Value'), dtype=np.float64)
     _, first, code = np.unique(names, return_index=True, return_inverse=True)
     params = {names[i]: float(values[i]) for i in np.sort(first)}
     order = np.lexsort((np.arange(len(names)), code.ravel()))
     same = code.ravel()[order][1:] == code.ravel()[order][:-1]
     moved = same & (values[order][1:] != values[order][:-1]) & ~(
         np.isnan(values[order][1:]) & np.isnan(values[order][:-1]))
-    t = parm.index.to_numpy()
+    t = topics.times('PARM')
     changes = sorted((float(t[i]), str(names[i]), float(values[i])) for i in order[1:][moved])
     defaults = {}
-    if 'Default' in parm:
-        dflt = parm['Default'].to_numpy(dtype=np.float64)
+    if 'Default' in present:
+        dflt = np.asarray(topics.column('PARM', 'Default'), dtype=np.float64)
         defaults = {names[i]: float(dflt[i]) for i in np.sort(first)}
     return params, changes, defaults
 
 
-def _start_time(gps: pd.DataFrame | None) -> datetime | None:
+def _start_time(topics: Topics) -> datetime | None:
     """Return the UTC time of t = 0 from the first GPS fix with a week number (GWk, GMS)."""
-    if gps is None or 'GWk' not in gps or 'GMS' not in gps:
+    if 'GPS' not in topics or not {'GWk', 'GMS'} <= set(topics.columns('GPS')):
         return None
-    week = gps['GWk'].to_numpy()
+    week = topics.column('GPS', 'GWk')
     ok = np.flatnonzero((week > 0) & (week < 10000))
     if not len(ok):
         return None
     i = ok[0]
-    gps_s = float(week[i]) * 604800.0 + float(gps['GMS'].to_numpy()[i]) * 1e-3
+    gps_s = float(week[i]) * 604800.0 + float(topics.column('GPS', 'GMS')[i]) * 1e-3
     utc = _GPS_EPOCH + timedelta(seconds=gps_s)
     leap = 18 if utc.year >= 2017 else 17 if utc >= datetime(2015, 7, 1, tzinfo=UTC) else 16
-    return utc - timedelta(seconds=leap + float(gps.index[i]))
+    return utc - timedelta(seconds=leap + float(topics.times('GPS')[i]))

@@ -13,10 +13,9 @@ from __future__ import annotations
 import re
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
-from typing import ClassVar, Final
+from typing import TYPE_CHECKING, ClassVar, Final
 
 import numpy as np
-import pandas as pd
 
 from logtool.errors import CorruptLogError, ImportIssue
 from logtool.io.ardupilot import mapping_table, param_int, position_from_geodetic
@@ -38,6 +37,10 @@ from logtool.io.ulog import NAV_STATES
 from logtool.io.vehicle import vehicle_from_mav_type
 from logtool.model import FlightLog, SourceInfo, empty_messages, make_channel
 from logtool.model.pwm import px4_pwm_range
+from logtool.model.topics import Topics
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 SNIFF_BYTES: Final = 1 << 16  # the FMT records come first: 65 of them fill about 6 kB
 _FMT_RE: Final = re.compile(rb'\xa3\x95\x80(.)(.)(.{4})(.{16})(.{64})', re.DOTALL)
@@ -99,9 +102,11 @@ class Px4logReader:
         t_msg, clock_issues = _clock(path, decoded, n)
         issues = issue_times(issues, t_msg) + clock_issues
         fmts = formats(decoded)
-        topics, instances = build_topics(decoded, t_msg)
+        raw, instances = build_topics(decoded, t_msg)
         del t_msg
-        params, changes, _ = parameters(topics.get('PARM'))
+        topics = {k: raw[k] for k in raw}  # frames, in message-type order
+        del raw
+        params, changes, _ = parameters(Topics(frames=topics))
         vehicle, n_motors = vehicle_from_mav_type(param_int(params, 'MAV_TYPE'))
         with np.errstate(over='ignore', invalid='ignore', divide='ignore'):  # damaged values
             channels = build_channels(topics, mapping_table('px4log', mapping),
@@ -109,7 +114,7 @@ class Px4logReader:
             if n_motors is None:  # OUT0 also drives servos: motors only for a known frame
                 channels.pop('motor', None)
             if 'position' not in channels and 'GPOS' in topics:
-                gpos = position_from_geodetic(topics['GPOS'], 'Lat', 'Lon', 'Alt')
+                gpos = position_from_geodetic(topics, 'GPOS', 'Lat', 'Lon', 'Alt')
                 if gpos is not None:
                     channels['position'] = gpos
         mode = _mode_changes(topics.get('STAT'))

@@ -316,7 +316,7 @@ def _flight_log(path: Path, topics: dict[str, pd.DataFrame], counts: dict[str, i
         channels = build_channels(topics, mapping_table('tlog', mapping), n_motors=n_motors,
                                   pwm=pwm)
         if autopilot == 3:
-            set_motors(channels, topics.get('SERVO_OUTPUT_RAW'), 'servo{n}_raw', params,
+            set_motors(channels, topics, 'SERVO_OUTPUT_RAW', 'servo{n}_raw', params,
                        n_motors, pwm)
         _battery_unknowns(channels, topics.get('SYS_STATUS'))
         speed = _esc_rpm(topics)

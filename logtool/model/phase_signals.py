@@ -196,12 +196,12 @@ def _event_stream(log: FlightLog, topic: str, name: str,
 
 def _arming_texts(log: FlightLog) -> tuple[np.ndarray, np.ndarray]:
     """(t, armed) of ArduPilot's MSG texts 'Arming motors' / 'Disarming motors' (AP_Arming)."""
-    msg = log.topics.get('MSG', None)
-    if msg is None or 'Message' not in msg:
+    if 'MSG' not in log.topics or 'Message' not in log.topics.columns('MSG'):
         return np.empty(0), np.empty(0, dtype=bool)
-    text = msg['Message'].astype(str).str.strip().to_numpy()
+    text = np.array([str(x).strip() for x in log.topics.column('MSG', 'Message').tolist()],
+                    dtype=object)  # no DataFrame: `info` builds none
     keep = np.isin(text, list(ARMING_TEXTS))
-    t = msg.index.to_numpy(np.float64)[keep]
+    t = np.asarray(log.topics.times('MSG'), dtype=np.float64)[keep]
     return t, np.array([ARMING_TEXTS[x] for x in text[keep]], dtype=bool)
 
 

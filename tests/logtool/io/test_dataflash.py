@@ -250,8 +250,10 @@ def test_rotor_speed_from_esc_instances() -> None:
     esc = {f'ESC{"" if i == 0 else f".{i}"}': pd.DataFrame(
         {'RPM': np.full(5, 600.0 * (i + 1))}, index=pd.Index(t + 0.01 * i, name='t'))
         for i in range(4)}
-    speed = esc_rotor_speed(esc, 4)
-    assert speed is not None and list(speed.columns) == ['m1', 'm2', 'm3', 'm4']
+    raw = esc_rotor_speed(esc, 4)
+    assert raw is not None
+    speed = raw.frame()
+    assert list(speed.columns) == ['m1', 'm2', 'm3', 'm4']
     np.testing.assert_allclose(speed['m3'].iloc[1:].to_numpy(), 1800 * 2 * np.pi / 60)
     zero = {k: f.assign(RPM=0.0) for k, f in esc.items()}
     assert esc_rotor_speed(zero, 4) is None
