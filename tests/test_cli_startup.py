@@ -120,6 +120,16 @@ def test_info_json_of_a_ulog_is_the_summary_without_heavy_imports(name: str) -> 
     """`logtool info --json` on every shared ULog: the library's summary, JSON-safe, and none
     of pandas, Typer (pydantic, click), scipy, matplotlib or numba imported; rich only to print
     an import warning."""
+    _assert_lean_info(name)
+
+
+@pytest.mark.parametrize('name', fixture_logs('.bin'))
+def test_info_json_of_a_dataflash_log_is_the_summary_without_heavy_imports(name: str) -> None:
+    """The same on every shared ArduPilot DataFlash .bin log."""
+    _assert_lean_info(name)
+
+
+def _assert_lean_info(name: str) -> None:
     path = fixture_log(name)
     code, out, err, modules = _main('info', '--json', str(path))
     assert code == 0
