@@ -203,7 +203,11 @@ def assemble(path: Path, fmt: LogFormat, decoded: list[DecodedType], n_messages:
 
 def _topic_frame(decode: Callable[..., pd.DataFrame], topics: Topics, key: str,
                  *args: Any) -> pd.DataFrame:
-    return decode(topics.get(key), *args)
+    """`decode` of topic `key`'s frame, built aside (the log's Topics caches no frame, which
+    would move the topic to the front of its iteration order)."""
+    if key not in topics:
+        return decode(None, *args)
+    return decode(Topics({key: (topics.times(key), topics.arrays(key))})[key], *args)
 
 
 class LazyMetadata(Mapping[str, Any]):

@@ -52,6 +52,7 @@ def assert_logs_equal(new: FlightLog | str, old: FlightLog | str, label: object)
     if isinstance(old, str) or isinstance(new, str):
         assert new == old, label
         return
+    assert new.summary() == old.summary(), label  # first: before any frame is built
     assert new.source == old.source, label
     assert dict(new.parameters) == dict(old.parameters), label
     assert new.issues == old.issues, label
@@ -71,7 +72,7 @@ def assert_logs_equal(new: FlightLog | str, old: FlightLog | str, label: object)
             assert dict(sorted(a.items())) == dict(sorted(b.items())), label
         else:
             assert a == b, f'{label} metadata {key}'
-    assert new.summary() == old.summary(), label
+    assert list(new.topics) == list(old.topics), label  # still in the order of their types
 
 
 def _variants(data: bytes) -> list[tuple[object, bytes]]:
