@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import ClassVar, Final
 
 import numpy as np
-import pandas as pd
 
 from logtool.errors import CorruptLogError, ImportIssue
 from logtool.io.ardupilot import FLOAT_CODES, FORMAT_DTYPES, INTEGER_CODES, STRING_CODES, DfFormat
@@ -234,6 +233,8 @@ def _parse_float(raw: np.ndarray) -> np.ndarray:
 
 
 def _coerce(raw: np.ndarray) -> np.ndarray:
+    import pandas as pd  # only for columns with unparsable (damaged) cells
+
     text = np.char.decode(raw, 'latin-1')
     return pd.to_numeric(pd.Series(text), errors='coerce').to_numpy(dtype=np.float64)
 
