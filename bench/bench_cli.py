@@ -18,7 +18,8 @@ is `logtool info --json` on the ULog and on the DataFlash log with no bytecode a
 install, then the same command warm. The padded case is `logtool info --json` on
 the ULog followed by 1 GB of zeros (issue 15: imports in under 5 s).
 Targets (issue 16): `--help` < 0.5 s; ULog `info --json` <= 1.0x ulog_info on a 4 MB ULog;
-peak RSS of `info` < 100 MB on the largest shared ULog.
+peak RSS of `info` < 100 MB on the largest shared ULog; DataFlash `info --json` <= 1.0x
+`mavlogdump.py -q` with peak RSS < 100 MB on the shared .bin logs (--dataflash FILE).
 """
 
 from __future__ import annotations
