@@ -28,6 +28,7 @@ FMT_LENGTH: Final = 89  # bytes of an FMT message, header included
 _MSG, _SKIP, _CUT, _CUT_UNREADABLE = 0, 1, 2, 3  # what the walk does at a known header
 _UNREADABLE_TAIL: Final = 528  # pymavlink needs this many bytes to step over a bad length
 _CHUNK: Final = 1 << 20  # bytes searched for header pairs at a time
+_PRUNE_ROUNDS: Final = 16  # rounds of dropping unreached headers before pointer doubling
 
 
 @cache
@@ -162,8 +163,14 @@ def _follow(heads: np.ndarray, kinds: np.ndarray, fmts: _FmtCandidates, alive: n
     step = np.where(what == _MSG, length, np.where(what == _SKIP, 3, 0)).astype(np.int16)
     del length
     count = len(at)
-    succ = np.searchsorted(at, at + step).astype(at.dtype)  # next known header at/after it
+    succ = np.arange(1, count + 1, dtype=at.dtype)  # mostly the next header: it ends there
+    target = at + step
+    far = np.flatnonzero(at[1:] != target[:-1])  # else the first known header after its end
+    succ[far] = np.searchsorted(at, target[far])
+    if count:
+        succ[-1] = count
     succ[what >= _CUT] = count
+    del target, far
     chain = _chain(succ, count)
     del succ
     return at[chain], what[chain], step[chain]
@@ -187,21 +194,41 @@ def _table(heads: np.ndarray, kinds: np.ndarray, fmts: _FmtCandidates, alive: np
     after = heads > since[kinds]
     length = np.where(after, size[kinds], 0).astype(np.int16)
     good = after & ok[kinds]
-    for t in np.flatnonzero(counts > 1).tolist():  # redefined types: the last one before
-        defs = use[ftype == t]
-        sel = np.flatnonzero(kinds == t)
-        i = np.searchsorted(fmts.pos[defs], heads[sel]) - 1
+    again = counts > 1
+    if again.any():  # redefined types: the last definition before the header, by (type, pos)
+        defs = use[again[ftype]]
+        span = int(heads[-1]) + 1
+        key = fmts.ftype[defs] * span + fmts.pos[defs]
+        order = np.argsort(key, kind='stable')
+        key, defs = key[order], defs[order]
+        sel = np.flatnonzero(again[kinds])
+        i = np.searchsorted(key, kinds[sel].astype(np.int64) * span + heads[sel]) - 1
         hit = i >= 0
-        length[sel] = np.where(hit, fmts.length[defs][i], 0)
-        good[sel] = hit & fmts.good[defs][i]
+        hit[hit] = fmts.ftype[defs[i[hit]]] == kinds[sel][hit]
+        length[sel] = np.where(hit, fmts.length[defs[i]], 0)
+        good[sel] = hit & fmts.good[defs[i]]
     return length, good
 
 
 def _chain(succ: np.ndarray, count: int) -> np.ndarray:
-    """Indices of the walk from node 0 along `succ` (count = the end), by pointer doubling:
-    after k rounds `nodes` holds the first 2**k steps and `jump` is succ applied 2**k times."""
+    """Indices of the walk from node 0 along `succ` (count = the end; succ[i] > i).
+
+    Nodes no kept node leads to are dropped until none is left (what remains is reached from
+    node 0); the few headers off the walk (A3 95 inside a message) rejoin it within a step or
+    two. Where they do not, pointer doubling: after k rounds `nodes` holds the first 2**k steps
+    and `jump` is succ applied 2**k times.
+    """
     if not count:
         return np.empty(0, dtype=succ.dtype)
+    kept = np.ones(count, dtype=np.bool_)
+    for _ in range(_PRUNE_ROUNDS):
+        fed = np.bincount(succ[kept], minlength=count + 1)[:count] > 0
+        fed[0] = True
+        drop = kept & ~fed
+        if not drop.any():
+            return np.flatnonzero(kept).astype(succ.dtype)
+        kept &= fed
+    del kept
     jump = np.append(succ, succ.dtype.type(count))
     nodes = np.zeros(1, dtype=succ.dtype)
     while True:

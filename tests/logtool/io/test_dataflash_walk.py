@@ -106,6 +106,7 @@ def _headers(data: bytes, rng: random.Random) -> bytes:
 def test_walk_equals_the_sequential_walk_on_shared_and_damaged_logs(name: str) -> None:
     data = fixture_log(name).read_bytes()
     assert_same_walk(data, name)
+    assert_same_walk(data * 2, (name, 'twice over'))  # every type defined twice
     kind = 'px4log' if name.endswith('.px4log') else 'dataflash'
     for seed in range(3):
         rng = random.Random(seed)
@@ -120,6 +121,9 @@ def test_walk_equals_the_sequential_walk_on_small_and_random_inputs() -> None:
     for blob in (b'', b'\xa3', b'\xa3\x95', b'\xa3\x95\x80', b'\xa3\x95\x80' + bytes(86),
                  bytes(5), b'\xa3\x95\x80' + b'\x00\xff' * 40, fmt.ljust(89, b'\0') * 3):
         assert_same_walk(blob, blob[:12])
+    # bodies that hold headers: a second chain beside the walk that never rejoins it
+    pair = b'\xa3\x95\x80' + bytes([5, 6]) + b'PAIR' + b'BBB'.ljust(16, b'\0') + bytes(64)
+    assert_same_walk(fmt.ljust(89, b'\0') + pair + b'\xa3\x95\x05' * 200, 'parallel chain')
     rng = random.Random(1)
     alphabet = [0xA3, 0x95, 0x80, 0, 3, 89, ord('B'), ord('f'), *range(256)]
     for i in range(300):
