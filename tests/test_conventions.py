@@ -51,9 +51,12 @@ def test_control_is_pure_numerics() -> None:
 
 def test_nothing_imports_the_cli() -> None:
     for path in REPO.glob('*/**/*.py'):
-        # tests and bench/ drive the CLI as users do; the library itself never imports it
+        # tests and bench/ drive the CLI as users do, and logtool/__main__.py is its entry
+        # point (python -m logtool); the library itself never imports it
         if 'cli' in path.parts or path.parts[len(REPO.parts)] in {'tests', 'bench', '.venv',
                                                                    '.ci-venv'}:
+            continue
+        if path == REPO / 'logtool' / '__main__.py':
             continue
         assert not {n for n in imports(path) if n.startswith('logtool.cli')}, path
 
