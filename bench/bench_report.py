@@ -71,8 +71,8 @@ WATCH = (
     ('logtool/replay/plant.py', 'identify_rate_plant'),
     ('logtool/model/timebase.py', 'resample'), ('logtool/model/timebase.py', 'align'),
     ('logtool/model/timebase.py', 'uniform_grid'),
-    ('scipy/signal/_spectral_py.py', 'welch'),
-    ('scipy/signal/_spectral_py.py', 'spectrogram'),
+    ('logtool/dsp/spectral.py', 'welch'),
+    ('logtool/dsp/spectral.py', 'spectrogram'),
     ('logtool/model/flightlog.py', 'channel'),
     ('matplotlib/figure.py', 'savefig'),
 )
