@@ -123,9 +123,9 @@ def test_info_json_of_a_ulog_is_the_summary_without_heavy_imports(name: str) -> 
     _assert_lean_info(name)
 
 
-@pytest.mark.parametrize('name', fixture_logs('.bin'))
+@pytest.mark.parametrize('name', fixture_logs('.bin', '.px4log'))
 def test_info_json_of_a_dataflash_log_is_the_summary_without_heavy_imports(name: str) -> None:
-    """The same on every shared ArduPilot DataFlash .bin log."""
+    """The same on every shared DataFlash-framed log (ArduPilot .bin, PX4 sdlog2 .px4log)."""
     _assert_lean_info(name)
 
 

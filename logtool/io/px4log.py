@@ -13,7 +13,7 @@ from __future__ import annotations
 import re
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
-from typing import TYPE_CHECKING, ClassVar, Final
+from typing import ClassVar, Final
 
 import numpy as np
 
@@ -35,12 +35,11 @@ from logtool.io.mapping import build_channels
 from logtool.io.protocol import LogFormat
 from logtool.io.ulog import NAV_STATES
 from logtool.io.vehicle import vehicle_from_mav_type
-from logtool.model import FlightLog, SourceInfo, empty_messages, make_channel
+from logtool.model.channels import RawChannel, channel_arrays
+from logtool.model.flightlog import FlightLog, SourceInfo
+from logtool.model.messages import message_arrays
 from logtool.model.pwm import px4_pwm_range
 from logtool.model.topics import Topics
-
-if TYPE_CHECKING:
-    import pandas as pd
 
 SNIFF_BYTES: Final = 1 << 16  # the FMT records come first: 65 of them fill about 6 kB
 _FMT_RE: Final = re.compile(rb'\xa3\x95\x80(.)(.)(.{4})(.{16})(.{64})', re.DOTALL)
@@ -102,33 +101,30 @@ class Px4logReader:
         t_msg, clock_issues = _clock(path, decoded, n)
         issues = issue_times(issues, t_msg) + clock_issues
         fmts = formats(decoded)
-        raw, instances = build_topics(decoded, t_msg)
+        topics, instances = build_topics(decoded, t_msg)
         del t_msg
-        topics = {k: raw[k] for k in raw}  # frames, in message-type order
-        del raw
-        params, changes, _ = parameters(Topics(frames=topics))
+        params, changes, _ = parameters(topics)
         vehicle, n_motors = vehicle_from_mav_type(param_int(params, 'MAV_TYPE'))
         with np.errstate(over='ignore', invalid='ignore', divide='ignore'):  # damaged values
             channels = build_channels(topics, mapping_table('px4log', mapping),
-                                      n_motors=n_motors, pwm=px4_pwm_range(params))
+                                      n_motors=n_motors, pwm=px4_pwm_range(params), raw=True)
             if n_motors is None:  # OUT0 also drives servos: motors only for a known frame
                 channels.pop('motor', None)
             if 'position' not in channels and 'GPOS' in topics:
                 gpos = position_from_geodetic(topics, 'GPOS', 'Lat', 'Lon', 'Alt')
                 if gpos is not None:
                     channels['position'] = gpos
-        mode = _mode_changes(topics.get('STAT'))
+        mode = _mode_changes(topics)
         if mode is not None:
             channels['mode'] = mode
-        ver = topics.get('VER')
-        arch = _first_text(ver, 'Arch')
-        git = _first_text(ver, 'FwGit')
+        arch = _first_text(topics, 'VER', 'Arch')
+        git = _first_text(topics, 'VER', 'FwGit')
         source = SourceInfo(format=self.format.value, path=str(path), autopilot='px4',
                             vehicle=vehicle, sitl=None if arch is None else 'SITL' in arch.upper(),
-                            start_time=_start_time(topics.get('GPS')),
+                            start_time=_start_time(topics),
                             software=f'PX4 {git}' if git else None, hardware=arch)
         return FlightLog(source=source, topics=topics, parameters=params, channels=channels,
-                         messages=empty_messages(), issues=tuple(issues),
+                         messages=message_arrays([], [], [], []), issues=tuple(issues),
                          metadata={'parameter_changes': changes, 'formats': fmts,
                                    'instance_fields': instances})
 
@@ -176,32 +172,36 @@ def _clock(path: Path, decoded: list[DecodedType], n: int,
     return t, issues
 
 
-def _mode_changes(stat: pd.DataFrame | None) -> pd.DataFrame | None:
+def _has(topics: Topics, key: str, column: str) -> bool:
+    return key in topics and column in topics.columns(key) and len(topics.times(key)) > 0
+
+
+def _mode_changes(topics: Topics) -> RawChannel | None:
     """Return the flight mode from STAT.NavState (vehicle_status.nav_state), one row per change."""
-    if stat is None or 'NavState' not in stat or not len(stat):
+    if not _has(topics, 'STAT', 'NavState'):
         return None
-    nav = stat['NavState'].to_numpy().astype(np.int64)
+    nav = np.asarray(topics.column('STAT', 'NavState')).astype(np.int64)
     change = np.r_[True, nav[1:] != nav[:-1]]
     names = [NAV_STATES_SDLOG2.get(int(v), f'NAV_STATE_{int(v)}') for v in nav[change]]
-    return make_channel('mode', stat.index.to_numpy()[change],
-                        {'mode': np.array(names, dtype=object)})
+    return channel_arrays('mode', topics.times('STAT')[change],
+                          {'mode': np.array(names, dtype=object)})
 
 
-def _first_text(frame: pd.DataFrame | None, column: str) -> str | None:
-    if frame is None or column not in frame or not len(frame):
+def _first_text(topics: Topics, key: str, column: str) -> str | None:
+    if not _has(topics, key, column):
         return None
-    value = frame[column].iloc[0]
+    value = topics.column(key, column)[0]
     return value.strip() if isinstance(value, str) and value.strip() else None
 
 
-def _start_time(gps: pd.DataFrame | None) -> datetime | None:
+def _start_time(topics: Topics) -> datetime | None:
     """Return the UTC time of t = 0 from the first GPS record with a GPSTime [us UTC]."""
-    if gps is None or 'GPSTime' not in gps:
+    if 'GPS' not in topics or 'GPSTime' not in topics.columns('GPS'):
         return None
-    stamp = gps['GPSTime'].to_numpy()
+    stamp = topics.column('GPS', 'GPSTime')
     ok = np.flatnonzero((stamp > 946_684_800_000_000) & (stamp < 4_102_444_800_000_000))
     if not len(ok):
         return None
     i = ok[0]
     utc = datetime(1970, 1, 1, tzinfo=UTC) + timedelta(microseconds=int(stamp[i]))
-    return utc - timedelta(seconds=float(gps.index[i]))
+    return utc - timedelta(seconds=float(topics.times('GPS')[i]))
