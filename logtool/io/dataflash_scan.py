@@ -29,6 +29,8 @@ _MSG, _SKIP, _CUT, _CUT_UNREADABLE = 0, 1, 2, 3  # what the walk does at a known
 _UNREADABLE_TAIL: Final = 528  # pymavlink needs this many bytes to step over a bad length
 _CHUNK: Final = 1 << 20  # bytes searched for header pairs at a time
 _PRUNE_ROUNDS: Final = 16  # rounds of dropping unreached headers before pointer doubling
+_WINDOW: Final = 1 << 18  # header pairs walked at a time
+_RETRY_WINDOW: Final = 1 << 12  # ... after an FMT candidate the walk passed over
 
 
 @cache
@@ -73,26 +75,44 @@ def walk(buf: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, int, int, int, i
     kinds = buf[heads + 2] if len(heads) else np.empty(0, dtype=np.uint8)
     fmts = _FmtCandidates(buf, heads[kinds == FMT_TYPE], n)
     alive = fmts.valid.copy()
+    moved = fmts.ftype != FMT_TYPE  # the FMT records that change the table
     nodes: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-    start = 0
+    start, settled, window = 0, -1, _WINDOW  # settled: the last header known to be exact
     while True:
-        at, what, step = _follow(heads, kinds, fmts, alive, start, n)
-        moved = alive & (fmts.ftype != FMT_TYPE)  # the FMT records that change the table
-        taken = at[what == _MSG]
-        last = at[-1] if len(at) else -1
-        passed = fmts.pos[moved & (fmts.pos >= start) & (fmts.pos < last)]
-        i = np.minimum(np.searchsorted(taken, passed), max(len(taken) - 1, 0))
-        passed = passed[taken[i] != passed] if len(taken) else passed
-        if not len(passed):
-            nodes.append((at, what, step))
+        first = int(np.searchsorted(heads, start))
+        stop = min(first + window, len(heads))
+        at, what, step = _follow(heads[first:stop], kinds[first:stop], fmts, alive, n)
+        last = int(at[-1]) if len(at) else -1
+        check = alive & moved & (fmts.pos > settled) & (fmts.pos < max(last, start))
+        passed = _not_in(fmts.pos[check], at[what == _MSG])
+        if len(passed):  # exact before the first FMT it passes over: redo from there without
+            keep = at < passed[0]  # it (and the others inside the same message)
+            if keep.any():
+                settled = int(at[keep][-1])
+                start = settled + int(step[keep][-1])
+            inside = np.flatnonzero(alive & moved & (fmts.pos > settled) & (fmts.pos < start))
+            alive[inside if len(inside) else np.searchsorted(fmts.pos, passed[0])] = False
+            nodes.append((at[keep], what[keep], step[keep]))
+            window = _RETRY_WINDOW
+            continue
+        nodes.append((at, what, step))
+        if stop == len(heads) or (len(at) and what[-1] >= _CUT):
             break
-        # the walk is exact before the first FMT it passes over; redo it from there without it
-        keep = at < passed[0]
-        nodes.append((at[keep], what[keep], step[keep]))
-        alive[np.searchsorted(fmts.pos, passed[0])] = False
-        start = int(at[keep][-1] + step[keep][-1]) if keep.any() else start
+        if len(at):  # on from the end of the window's last message
+            settled, start = last, last + int(step[-1])
+        else:
+            start = int(heads[stop])
+        window = min(2 * window, _WINDOW)
     at, what, step = (np.concatenate(p) for p in zip(*nodes, strict=True))
     return _account(buf, at, what, step, n)
+
+
+def _not_in(values: np.ndarray, sorted_: np.ndarray) -> np.ndarray:
+    """The `values` not in the ascending array `sorted_`."""
+    if not len(sorted_) or not len(values):
+        return values
+    i = np.minimum(np.searchsorted(sorted_, values), len(sorted_) - 1)
+    return values[sorted_[i] != values]
 
 
 def _index_dtype(n: int) -> type[np.integer]:
@@ -141,11 +161,10 @@ class _FmtCandidates:
 
 
 def _follow(heads: np.ndarray, kinds: np.ndarray, fmts: _FmtCandidates, alive: np.ndarray,
-            start: int, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """The walk from byte `start` with the FMT table of the `alive` candidates: (position,
-    what (_MSG, _SKIP, _CUT, _CUT_UNREADABLE), step [bytes]) of each known header it meets."""
-    first = int(np.searchsorted(heads, start))
-    heads, kinds = heads[first:], kinds[first:]
+            n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The walk over `heads` (a run of the header pairs, the walk entering at the first known
+    one) with the FMT table of the `alive` candidates: (position, what (_MSG, _SKIP, _CUT,
+    _CUT_UNREADABLE), step [bytes]) of each known header it meets, until it leaves the run."""
     length, good = _table(heads, kinds, fmts, alive)
     known = length > 0
     at, length, good, kinds = heads[known], length[known], good[known], kinds[known]
@@ -197,7 +216,7 @@ def _table(heads: np.ndarray, kinds: np.ndarray, fmts: _FmtCandidates, alive: np
     again = counts > 1
     if again.any():  # redefined types: the last definition before the header, by (type, pos)
         defs = use[again[ftype]]
-        span = int(heads[-1]) + 1
+        span = max(int(heads[-1]), int(fmts.pos[-1])) + 1  # keys of one type stay apart
         key = fmts.ftype[defs] * span + fmts.pos[defs]
         order = np.argsort(key, kind='stable')
         key, defs = key[order], defs[order]

@@ -9,6 +9,7 @@ import random
 import numpy as np
 import pytest
 
+from logtool.io import dataflash_scan
 from logtool.io.ardupilot import FMT_TYPE, FORMAT_DTYPES
 from logtool.io.dataflash_scan import walk
 from tests.conftest import fixture_log, fixture_logs
@@ -101,6 +102,16 @@ def _headers(data: bytes, rng: random.Random) -> bytes:
     return bytes(out)
 
 
+def _fake_fmts(data: bytes, rng: random.Random, count: int) -> bytes:
+    """Readable FMT records (random type and length) written over random places."""
+    out = bytearray(data)
+    for _ in range(count):
+        at = rng.randrange(max(len(out) - 100, 1))
+        out[at:at + 25] = (b'\xa3\x95\x80' + bytes([rng.randrange(256), rng.randrange(3, 200)])
+                           + b'ABCD' + bytes(16))
+    return bytes(out)
+
+
 @pytest.mark.fixture_logs
 @pytest.mark.parametrize('name', LOGS or ['(no shared DataFlash logs)'])
 def test_walk_equals_the_sequential_walk_on_shared_and_damaged_logs(name: str) -> None:
@@ -113,6 +124,7 @@ def test_walk_equals_the_sequential_walk_on_shared_and_damaged_logs(name: str) -
         for op in OPS:
             assert_same_walk(mutate(data, kind, rng, op)[1], (name, op, seed))
         assert_same_walk(_headers(data, rng), (name, 'headers', seed))
+        assert_same_walk(_fake_fmts(data, rng, 10 ** (seed + 1)), (name, 'fake FMTs', seed))
         assert_same_walk(data[:rng.randrange(len(data))], (name, 'cut', seed))
 
 
@@ -129,3 +141,15 @@ def test_walk_equals_the_sequential_walk_on_small_and_random_inputs() -> None:
     for i in range(300):
         blob = bytes(rng.choice(alphabet) for _ in range(rng.randrange(1, 600)))
         assert_same_walk(blob, ('random', i))
+
+
+@pytest.mark.fixture_logs
+def test_walk_in_small_windows_is_the_same(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Walked a few hundred header pairs at a time (window boundaries everywhere)."""
+    data = fixture_log(LOGS[0]).read_bytes() if LOGS else b''
+    monkeypatch.setattr(dataflash_scan, '_WINDOW', 300)
+    monkeypatch.setattr(dataflash_scan, '_RETRY_WINDOW', 7)
+    rng = random.Random(5)
+    for label, variant in (('as shared', data), ('headers', _headers(data, rng)),
+                           ('fake FMTs', _fake_fmts(data, rng, 50))):
+        assert_same_walk(variant, (LOGS[0], label))
