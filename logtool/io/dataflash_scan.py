@@ -214,7 +214,7 @@ def _table(heads: np.ndarray, kinds: np.ndarray, fmts: _FmtCandidates, alive: np
     length = np.where(after, size[kinds], 0).astype(np.int16)
     good = after & ok[kinds]
     again = counts > 1
-    if again.any():  # redefined types: the last definition before the header, by (type, pos)
+    if again.any() and len(heads):  # redefined types: the last definition before, by (type, pos)
         defs = use[again[ftype]]
         span = max(int(heads[-1]), int(fmts.pos[-1])) + 1  # keys of one type stay apart
         key = fmts.ftype[defs] * span + fmts.pos[defs]

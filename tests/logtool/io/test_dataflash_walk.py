@@ -153,3 +153,45 @@ def test_walk_in_small_windows_is_the_same(monkeypatch: pytest.MonkeyPatch) -> N
     for label, variant in (('as shared', data), ('headers', _headers(data, rng)),
                            ('fake FMTs', _fake_fmts(data, rng, 50))):
         assert_same_walk(variant, (LOGS[0], label))
+
+
+def _random_log(rng: random.Random) -> bytes:
+    """FMT records (some with bad lengths or unknown format characters), messages whose
+    bodies hold header bytes, garbage and fake FMTs, maybe cut."""
+    codes = 'BbHhIifQqnNZa'
+
+    def fmt(t: int, length: int, form: str) -> bytes:
+        return (b'\xa3\x95\x80' + bytes([t, length]) + b'NAME' + form.encode().ljust(16, b'\0')
+                + bytes(64))
+
+    def noise(k: int) -> bytes:
+        return bytes(rng.choice([0xA3, 0x95, 0x80, 0, rng.randrange(256)]) for _ in range(k))
+
+    out, lengths = bytearray(fmt(FMT_TYPE, 89, 'BBnNZ')), {}
+    for _ in range(rng.randrange(1, 120)):
+        r = rng.random()
+        if r < 0.1 or not lengths:
+            t = rng.randrange(256)
+            form = ''.join(rng.choice(codes) for _ in range(rng.randrange(5)))
+            body = sum(_SIZES[ord(c)] for c in form)
+            length = min(body + 3 if rng.random() < 0.9 else rng.randrange(40), 255)
+            out += fmt(t, length, form)
+            lengths[t] = length
+        elif r < 0.8:
+            t = rng.choice(list(lengths))
+            out += b'\xa3\x95' + bytes([t]) + noise(max(lengths[t] - 3, 0))
+        elif r < 0.9:
+            out += noise(rng.randrange(1, 30))
+        else:
+            out += fmt(rng.randrange(256), rng.randrange(60),
+                       ''.join(rng.choice(codes + 'xyz') for _ in range(rng.randrange(4))))
+    return bytes(out[:rng.randrange(len(out))] if rng.random() < 0.5 else out)
+
+
+def test_walk_equals_the_sequential_walk_on_random_logs(monkeypatch: pytest.MonkeyPatch) -> None:
+    for case in range(600):
+        rng = random.Random(case)
+        window, retry = ((5, 2), (50, 3), (1 << 18, 1 << 12))[case % 3]  # window edges
+        monkeypatch.setattr(dataflash_scan, '_WINDOW', window)
+        monkeypatch.setattr(dataflash_scan, '_RETRY_WINDOW', retry)
+        assert_same_walk(_random_log(rng), ('random log', case))
