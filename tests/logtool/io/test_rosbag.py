@@ -453,7 +453,9 @@ def _write_ros2_bag(path: Path) -> None:
                     accelerometer_m_s2=np.array([0.0, 0.0, -9.81], f32))),
                 (px4['vehicle_local_position'], _message(
                     store, 'px4_msgs/msg/VehicleLocalPosition', timestamp=boot_us,
-                    timestamp_sample=boot_us, x=1.0, y=2.0, z=-3.0 - k * 0.01, vz=-1.0)),
+                    timestamp_sample=boot_us, x=1.0, y=2.0, z=-3.0 - k * 0.01, vz=-1.0,
+                    # the estimator's validity flags, as a PX4 with a position fix sets them
+                    xy_valid=True, z_valid=True, v_xy_valid=True, v_z_valid=True)),
                 (px4['vehicle_rates_setpoint'], _message(
                     store, 'px4_msgs/msg/VehicleRatesSetpoint', timestamp=boot_us, roll=0.5,
                     pitch=-0.5, yaw=0.25, thrust_body=np.array([0, 0, -0.6], f32))),
