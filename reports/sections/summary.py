@@ -19,15 +19,31 @@ WARNING_RANK = severity_rank('warning')
 MAX_MESSAGES = 60  # rows of the messages table (warnings and above always come first)
 
 
-def channel_quality(log: FlightLog, name: str) -> dict[str, float]:
-    """Rate [Hz], longest gap [s] and the number of gaps of a canonical channel."""
-    t = log.channel(name).index.to_numpy()
+def channel_quality(log: FlightLog, name: str) -> dict[str, object]:
+    """Rate [Hz], longest gap [s], the number of gaps of a canonical channel, and the share of
+    each column's samples that are not finite (NaN where the autopilot flagged the estimate
+    not valid, or the source has no value), for the columns that have any."""
+    frame = log.channel(name)
+    t = frame.index.to_numpy()
     dt = np.diff(t)
     rate = median_rate(t)
+    values = frame.to_numpy(dtype=np.float64)
+    bad = (~np.isfinite(values)).mean(axis=0) if len(values) else np.zeros(values.shape[1])
+    invalid = {str(c): float(b) for c, b in zip(frame.columns, bad, strict=True) if b > 0}
     if len(dt) == 0:
-        return {'rate_hz': rate, 'max_gap_s': float('nan'), 'gaps': 0, 'samples': len(t)}
+        return {'rate_hz': rate, 'max_gap_s': float('nan'), 'gaps': 0, 'samples': len(t),
+                'not_finite': invalid}
     gaps = int(np.sum(dt > GAP_FACTOR / rate)) if np.isfinite(rate) else 0
-    return {'rate_hz': rate, 'max_gap_s': float(dt.max()), 'gaps': gaps, 'samples': len(t)}
+    return {'rate_hz': rate, 'max_gap_s': float(dt.max()), 'gaps': gaps, 'samples': len(t),
+            'not_finite': invalid}
+
+
+def _not_finite_text(shares: dict[str, float]) -> str:
+    """'x, y 100 %; z 2 %' from column -> share of samples not finite; '-' for none."""
+    groups: dict[str, list[str]] = {}
+    for col, share in shares.items():
+        groups.setdefault(f'{100 * share:.0f} %' if share >= 0.005 else '< 1 %', []).append(col)
+    return '; '.join(f'{", ".join(cols)} {pct}' for pct, cols in groups.items()) or '-'
 
 
 def build(log: FlightLog) -> tuple[Section, list[Finding]]:
@@ -48,11 +64,12 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
     quality = {}
     for name in KEY_CHANNELS:
         if not log.has(name):
-            rows.append((name, 'absent', '-', '-'))
+            rows.append((name, 'absent', '-', '-', '-'))
             continue
         q = channel_quality(log, name)
         quality[name] = q
-        rows.append((name, f'{q["rate_hz"]:.1f}', str(q['gaps']), f'{q["max_gap_s"]:.3f}'))
+        rows.append((name, f'{q["rate_hz"]:.1f}', str(q['gaps']), f'{q["max_gap_s"]:.3f}',
+                     _not_finite_text(q['not_finite'])))
     where = scope(log)
     paragraphs = [_flight_sentence(log) if where.usable and not where.whole_log else where.note]
     if (mapping := missing_channels(log, '')):
@@ -86,8 +103,10 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
         tables.append(Table(('t [s]', 'severity', 'source', 'message'), tuple(messages[:shown]),
                             f"The autopilot's messages, warnings and above first ({shown} of "
                             f'{len(log.messages)}).'))
-    tables.append(Table(('channel', 'rate [Hz]', 'gaps', 'longest gap [s]'), tuple(rows),
-                        'Data quality of the channels the analysis uses.'))
+    tables.append(Table(('channel', 'rate [Hz]', 'gaps', 'longest gap [s]', 'not valid'),
+                        tuple(rows), 'Data quality of the channels the analysis uses; "not '
+                        'valid": the share of samples without a value, where the autopilot '
+                        'flagged its estimate not valid or the source has none.'))
     ph = log.phases
     flight = {**ph.summary(), 'armed': [list(s) for s in ph.armed], 'takeoffs': list(ph.takeoffs),
               'landings': list(ph.landings), 'hover_s': round(sum(b - a for a, b in ph.hover), 3),
