@@ -101,6 +101,19 @@ def test_takeoff_landing_and_hover_on_the_hover_log() -> None:
     assert all(b - a >= 2.0 for a, b in phases.hover)
 
 
+@pytest.mark.parametrize(('name', 'after'), [
+    # ArduCopter 3.4: in the air from 3.5 s while the throttle spools up 0.09 -> 0.30 by 15 s
+    ('beastayyg_ap344_pixhawk_log_0036_mechanical_failure.bin', 16.0),
+    # PX4 STAB, no GPS: take-off detected at 5.2 s, the throttle ramps 0.26 -> 0.65 to 18 s
+    ('auterion_quadrotor_local.ulg', 18.0),
+])
+def test_hover_is_not_the_spool_up_before_lift_off(name: str, after: float) -> None:
+    # steady over 1 s and slow, but at half the hover thrust: not a hover
+    phases = _open(name).phases
+    assert phases.hover and phases.hover[0][0] >= after
+    assert iv.total(phases.hover) > 10.0
+
+
 def test_tabular_landed_column() -> None:
     # data-driven-dynamics export: PX4's landed flag resampled, 0 throughout (all in the air)
     phases = _open('ddd_quadrotor_model_sitl_iris.csv').phases
