@@ -29,7 +29,7 @@ HOVER_RATE_MAX: Final = 0.15    # body-rate norm [rad/s], 1 s mean
 HOVER_SPEED_MAX: Final = 0.5    # speed [m/s], 1 s mean
 HOVER_THRUST_STD_MAX: Final = 0.03  # thrust standard deviation [1] over 1 s
 HOVER_MIN_S: Final = 2.0        # shortest steady-hover segment [s]
-HOVER_THRUST_LEVEL: Final = 0.15  # thrust (1 s mean) within 15 % of its in-air median
+HOVER_THRUST_LEVEL: Final = 0.15  # thrust (1 s mean) within 15 % of the steady samples' median
 WINGED: Final = frozenset({'vtol', 'fixed_wing'})
 AIRBORNE_THRUST: Final = 0.2    # steady thrust [1] at or above this is hover, below: ground idle
 
@@ -192,13 +192,16 @@ def hover_segments(log: FlightLog, in_air: Intervals) -> Intervals:
     thrust = thrust_proxy(log, grid)
     if thrust is not None:
         ok &= _rolling(thrust[0], 'std') < HOVER_THRUST_STD_MAX
-        # the thrust balancing the weight: near its in-air median, not a slow spool-up before
-        # lift-off (steady over 1 s, but at half the hover thrust)
-        air = iv.mask(in_air, grid) & np.isfinite(thrust[0])
-        if air.any():
-            level = float(np.median(thrust[0][air]))
+        # the thrust balancing the weight: near the median of the samples steady so far, not a
+        # slow spool-up before lift-off (steady over 1 s, but at half the hover thrust); the
+        # median of the steady samples, not of the whole flight, which a fault's saturated
+        # commands would pull
+        mean = _rolling(thrust[0], 'mean')
+        cand = ok & np.isfinite(mean)
+        if cand.any():
+            level = float(np.median(mean[cand]))
             with np.errstate(invalid='ignore'):
-                ok &= np.abs(_rolling(thrust[0], 'mean') - level) < HOVER_THRUST_LEVEL * level
+                ok &= np.abs(mean - level) < HOVER_THRUST_LEVEL * level
     if not tests:
         return ()
     steady = iv.intersect(iv.runs(grid, ok, in_air[-1][1]), in_air)
