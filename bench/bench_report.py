@@ -85,7 +85,7 @@ TIMED = (
     ('logtool.analysis.analysis', 'flight_phases', '  flight phases'),
     ('logtool.analysis.analysis', 'run_identification', '  identification'),
     ('identification.airframe_id', 'build_signals', '    signals (grid, RPM delay)'),
-    ('identification.signals', 'rpm_imu_delay', '      RPM-to-IMU delay'),
+    ('identification.signals', 'rpm_imu_delays', '      RPM-to-IMU delay'),
     ('identification.airframe_id', 'masks', '    masks'),
     ('identification.airframe_id', 'least_squares_estimates', '    LS (least_squares_estimates)'),
     ('identification.airframe_id', 'fit_motor', '      motor map (fit_motor)'),

@@ -41,7 +41,7 @@ class FlightSignals:
         omega: Rotor speeds [rad/s], shape (n, N), or None (after removing `rpm_delay`).
         rates: Native rate [Hz] of each source stream.
         rpm_delay: Delay [s] of the RPM stream behind the IMU that was removed (0 if not
-            estimated), from `rpm_imu_delay`.
+            estimated), from `rpm_imu_delays`.
         raw: Native frames of 'motor' and 'rotor_speed' (for telemetry checks).
         omega2: Squared rotor speeds, squared at the native samples, then resampled.
         loop_rate_hz: The controller's loop rate from the log's parameters (PX4
@@ -153,12 +153,6 @@ def estimate_delay(x: np.ndarray, y: np.ndarray, fs: float, *, max_lag_s: float 
 
 
 RPM_DELAY_RANGE_S = (-0.03, 0.1)
-
-
-def rpm_imu_delay(t: np.ndarray, fs: float, gyro: np.ndarray, accel: np.ndarray,
-                  rs: pd.DataFrame, rate: float) -> tuple[float, float]:
-    """Delay [s] of the RPM stream behind the IMU from all three equations (`rpm_imu_delays`)."""
-    return rpm_imu_delays(t, fs, gyro, accel, rs, rate)[0]
 
 
 def rpm_imu_delays(t: np.ndarray, fs: float, gyro: np.ndarray, accel: np.ndarray,
