@@ -33,6 +33,7 @@ import numpy as np
 from scipy import sparse
 
 from identification.motor_kernel import curve_shape
+from logtool.optim import minimize_bounded
 
 WINDOW_S = 0.5           # s per window
 BLOCK_S = 2.0            # s per bootstrap block
@@ -260,15 +261,13 @@ LOCAL_SPAN = 0.1   # the bootstrap profiles f on +- this around the estimate (11
 def _refine(rows: _Rows, reverse: bool, lo: float, hi: float, tol: float) -> float:
     """The f in [lo, hi] minimising the residual, rows evaluated at each trial f exactly (the
     profile is too sharp for a parabola through a 0.1 grid: 4 % off in f on a 10-min log)."""
-    from scipy.optimize import minimize_scalar
 
     def cost(f: float) -> float:
         return float(_solve(_sums(rows.at(np.array([f])), reverse).sum(axis=1), reverse)[1][0])
 
     if hi - lo < 1e-6:
         return lo
-    return float(minimize_scalar(cost, bounds=(lo, hi), method='bounded',
-                                 options={'xatol': tol}).x)
+    return minimize_bounded(cost, (lo, hi), xatol=tol).x
 
 
 def _estimate(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.ndarray,

@@ -10,10 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import optimize
 
 from identification import least_squares
 from identification.motor_kernel import interpolate_rows, lag_response
+from logtool.optim import nelder_mead
 
 TM_BOUNDS = (0.003, 0.5)  # s
 MAX_DELAY_S = 0.06
@@ -191,9 +191,7 @@ def search(smp: Samples, fs: float) -> tuple[float, float, float]:
 
     x0 = np.array([np.log(best[1]), best[2] / dt, best[3]])
     simplex = x0 + np.array([[0, 0, 0], [0.2, 0, 0], [0, 1.0, 0], [0, 0, -0.1]])
-    res = optimize.minimize(cost, x0=x0, method='Nelder-Mead',
-                            options={'initial_simplex': simplex, 'xatol': 2e-3, 'fatol': 1e-7,
-                                     'maxfev': 300})
+    res = nelder_mead(cost, x0, initial_simplex=simplex, xatol=2e-3, fatol=1e-7, maxfev=300)
     return (float(np.clip(np.exp(res.x[0]), *TM_BOUNDS)), float(res.x[1]) * dt,
             float(np.clip(res.x[2], *CURVE_BOUNDS)))
 

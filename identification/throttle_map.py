@@ -12,11 +12,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import optimize
 
 from identification import least_squares
 from identification.motor_response import TM_BOUNDS, fill_commands, response
 from identification.signals import FlightSignals, finite_median, lowpass, row_mean
+from logtool.optim import minimize_bounded
 
 NOT_IDENTIFIABLE_WITHOUT_RPM = ('c_T', 'C_r', 'w_b', 'T_m', 'c_M', 'c_M_over_J_zz', 'J_xx',
                                 'J_yy', 'J_zz', 'C_d_z')
@@ -87,8 +87,7 @@ def fit_throttle_map(sig: FlightSignals, use: np.ndarray, hover: np.ndarray,
         r = y - A @ theta
         return float(r @ r)
 
-    opt = optimize.minimize_scalar(sse, bounds=np.log(TM_BOUNDS), method='bounded',
-                                   options={'xatol': 1e-3})
+    opt = minimize_bounded(sse, tuple(np.log(TM_BOUNDS)), xatol=1e-3)
     lag = float(np.exp(opt.x))
     A = design(lag)
     res = least_squares.fit(A, y, ('k2', 'k1', 'k0'))

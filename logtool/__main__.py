@@ -1,5 +1,5 @@
 """`python -m logtool ARGS`: the same as the `logtool` console script."""
 
-from logtool.cli import main
+from logtool.cli import entry
 
-main()
+entry()

@@ -33,6 +33,7 @@ from logtool.analysis.runs import (
     run_identification,
     run_replays,
 )
+from logtool.background import in_background
 from logtool.model import FlightLog
 
 Progress = Callable[[str], None]
@@ -179,23 +180,31 @@ def analyse(log: FlightLog, *, airframe: Airframe | Path | str | None = None,
     step('Flight phases')
     phases = phases if phases is not None else flight_phases(log)
     frame, why = owner_airframe(log, airframe, mass)
-    result = None
+    pending = None
     if identify and frame is not None:
         step('Identification')
-        result = run_identification(log, frame)
+        # the longest stage, in a child process where one may run beside this one
+        # (logtool.background): the noise spectra and the tuning plan do not need its model
+        pending = in_background(run_identification, log, frame)
+    spectra = plan = None
+    if replay:
+        step('Noise spectra')
+        spectra = noise_spectra(log)
+        step('Controller')
+        from logtool.tuning.plan import tuning_plan
+
+        plan = tuning_plan(log, spectra.gyro_peaks())
+    result = pending.result() if pending is not None else None
     model, sources = model_airframe(frame, result)
     step('Findings')
     fl = Flight(log, phases, airframe=model)
     found, data = detect(fl)
     found += estimate_disagreement(result)
-    runs = spectra = control = loops = None
+    runs = control = loops = None
     if replay:
         step('Tracking')
         loops = tracking_loops(log, grid=fl.loop_grid)
-        step('Noise spectra')
-        spectra = noise_spectra(log)
-        step('Controller')
-        control = controller_settings(log, spectra.gyro_peaks(), model, sources)
+        control = controller_settings(log, frame=model, sources=sources, plan=plan)
         step('Replay')
         runs = run_replays(log, model)
     if result is not None and not isinstance(result, str):

@@ -63,13 +63,13 @@ class ControllerSettings:
 
 def seed_crossover(delay: float, tau: float) -> float:
     """w [rad/s] where atan(w tau) + w delay = pi/4 (the seed controllers' rule)."""
-    from scipy import optimize
+    from logtool.optim import brentq
 
     f = lambda w: math.atan(w * tau) + w * delay - PHASE_BUDGET  # noqa: E731
     hi = 1.0
     while f(hi) < 0 and hi < 1e4:
         hi *= 2
-    return float(optimize.brentq(f, 1e-6, hi)) if f(hi) > 0 else hi
+    return brentq(f, 1e-6, hi) if f(hi) > 0 else hi
 
 
 def seed_settings(plan: Any) -> dict[str, dict[str, float]]:
@@ -138,12 +138,15 @@ def indi_effectiveness(frame: Airframe, J: np.ndarray, w_h: float) -> np.ndarray
 
 def controller_settings(log: FlightLog, peaks: Sequence[Mapping[str, float]] | None = None,
                         frame: Airframe | None = None,
-                        sources: Mapping[str, str] | None = None) -> ControllerSettings:
+                        sources: Mapping[str, str] | None = None, *,
+                        plan: Any = None) -> ControllerSettings:
     """The flight's tuning plan (with the gyro noise peaks `peaks`, as `logtool tune` uses
-    them), the seed controllers and the airframe constants of `frame`."""
-    from logtool.tuning.plan import tuning_plan
+    them; or `plan`, that plan computed already), the seed controllers and the airframe
+    constants of `frame`."""
+    if plan is None:
+        from logtool.tuning.plan import tuning_plan
 
-    plan = tuning_plan(log, peaks)
+        plan = tuning_plan(log, peaks)
     sources = dict(sources or {})
     return ControllerSettings(plan, seed_settings(plan), crossover(plan),
                               airframe_constants(frame, sources), sources)

@@ -17,7 +17,7 @@ from logtool._lazy import lazy_getattr
 if TYPE_CHECKING:
     from logtool.cli._app import LazyGroup, app
 
-__all__ = ['COMMANDS', 'LazyGroup', 'app', 'main']
+__all__ = ['COMMANDS', 'LazyGroup', 'app', 'entry', 'main']
 
 # Commands: ONE LINE PER COMMAND, 'name': 'module:function'. The function is a normal Typer
 # command (options as Annotated parameters, help from its docstring) in its own module of
@@ -50,3 +50,48 @@ def main() -> None:
     from logtool.cli._app import app
 
     app()
+
+
+def entry() -> None:
+    """The console script (and `python -m logtool`): `main`, then leave without the
+    interpreter's teardown. Freeing a report's objects and numba's compiled code module by
+    module takes ~0.5 s after the work is done; the output is flushed first, and a process
+    with a thread or child process still running exits the normal way.
+
+    BLAS runs on one thread unless the environment says otherwise: logtool's matrices are
+    narrow (samples x at most a few dozen), where OpenBLAS's threads gain nothing and spin
+    between calls on the CPU that the background identification (logtool.background) needs."""
+    import os
+
+    for var in ('OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS', 'OMP_NUM_THREADS'):
+        os.environ.setdefault(var, '1')
+    try:
+        main()
+        code: object = 0
+    except SystemExit as exc:
+        code = exc.code
+    if not _alone():
+        sys.exit(code)
+    if code is not None and not isinstance(code, int):
+        print(code, file=sys.stderr)
+        code = 1
+    import logging
+
+    logging.shutdown()
+    try:
+        sys.stdout.flush()
+        sys.stderr.flush()
+    except (OSError, ValueError):
+        code = code or 1
+    os._exit(code or 0)
+
+
+def _alone() -> bool:
+    """True when only the main thread runs and no child process is left to join."""
+    import threading
+
+    if any(t.is_alive() and not t.daemon for t in threading.enumerate()
+           if t is not threading.main_thread()):
+        return False
+    mp = sys.modules.get('multiprocessing')
+    return mp is None or not mp.active_children()

@@ -1,0 +1,106 @@
+"""Run one function beside the caller's work, in a forked process, where that is safe.
+
+`analyse` identifies the airframe (the longest stage) while it computes the stages that do not
+need the identified model. On Linux with more than one usable CPU and no other thread running,
+the function runs in a child process forked from this one: it sees the same objects without
+copying them, and its result comes back pickled through a pipe. Anywhere else (one CPU, macOS,
+Windows, a process with threads, LOGTOOL_JOBS=1) it runs in this process when its result is
+asked for, so the result is the same either way; a child that dies without a result is
+replaced by that serial run.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import signal
+import sys
+import threading
+from collections.abc import Callable
+from typing import Generic, TypeVar
+
+T = TypeVar('T')
+
+JOBS_ENV = 'LOGTOOL_JOBS'   # '1': never fork
+
+
+class Pending(Generic[T]):
+    """A result being computed (`result()` waits for it, once)."""
+
+    def __init__(self, func: Callable[..., T], args: tuple, pid: int | None = None,
+                 fd: int | None = None) -> None:
+        self._func, self._args, self._pid, self._fd = func, args, pid, fd
+
+    def result(self) -> T:
+        """The function's return value; its exception is raised here."""
+        if self._pid is None:
+            return self._func(*self._args)
+        with os.fdopen(self._fd, 'rb') as pipe:
+            data = pipe.read()
+        os.waitpid(self._pid, 0)
+        self._pid = None
+        if not data:   # the child died (killed, out of memory): compute it here
+            return self._func(*self._args)
+        ok, value = pickle.loads(data)
+        if ok:
+            return value
+        raise value
+
+    def __del__(self) -> None:
+        if self._pid is not None:   # never asked for: stop the child, reap it
+            try:
+                os.kill(self._pid, signal.SIGKILL)
+                os.waitpid(self._pid, 0)
+                os.close(self._fd)
+            except OSError:
+                pass
+
+
+def can_fork() -> bool:
+    """True where a forked child may run beside this process: Linux, at least two usable
+    CPUs, only the main thread running (a lock held by another thread would stay held in the
+    child) and LOGTOOL_JOBS not set to 1."""
+    if sys.platform != 'linux' or os.environ.get(JOBS_ENV, '').strip() == '1':
+        return False
+    if len(os.sched_getaffinity(0)) < 2:
+        return False
+    return threading.active_count() == 1
+
+
+def in_background(func: Callable[..., T], *args: object) -> Pending[T]:
+    """Start func(*args) in a forked child where can_fork(); else defer it to result()."""
+    if not can_fork():
+        return Pending(func, args)
+    for stream in (sys.stdout, sys.stderr):   # nothing buffered is written twice
+        stream.flush()
+    try:
+        read, write = os.pipe()
+    except OSError:
+        return Pending(func, args)
+    try:
+        pid = os.fork()
+    except OSError:   # no memory or process slot for a child
+        os.close(read)
+        os.close(write)
+        return Pending(func, args)
+    if pid == 0:   # the child: compute, send, leave without the parent's teardown
+        code = 0
+        try:
+            os.close(read)
+            try:
+                payload = pickle.dumps((True, func(*args)), protocol=pickle.HIGHEST_PROTOCOL)
+            except BaseException as err:
+                try:
+                    payload = pickle.dumps((False, err), protocol=pickle.HIGHEST_PROTOCOL)
+                except Exception:
+                    payload = pickle.dumps((False, RuntimeError(f'{type(err).__name__}: {err}')))
+            with os.fdopen(write, 'wb') as pipe:
+                pipe.write(payload)
+            for stream in (sys.stdout, sys.stderr):
+                stream.flush()
+        except BaseException:
+            code = 1
+        finally:
+            os._exit(code)
+    os.close(write)
+    return Pending(func, args, pid, read)
