@@ -32,6 +32,7 @@ from logtool.analysis.runs import (
     owner_airframe,
     run_identification,
     run_replays,
+    run_what_if,
 )
 from logtool.background import in_background
 from logtool.model import FlightLog
@@ -184,9 +185,11 @@ def analyse(log: FlightLog, *, airframe: Airframe | Path | str | None = None,
     if identify and frame is not None:
         step('Identification')
         # the longest stage, in a child process where one may run beside this one
-        # (logtool.background): the noise spectra and the tuning plan do not need its model
+        # (logtool.background): the spectra, the tuning plan, the loop tracking and the
+        # what-if flights do not need its model
         pending = in_background(run_identification, log, frame)
-    spectra = plan = None
+    spectra = plan = loops = flown = None
+    grids: dict[str, Any] = {}   # the loop grids, shared by the loop tracking and detectors
     if replay:
         step('Noise spectra')
         spectra = noise_spectra(log)
@@ -194,19 +197,19 @@ def analyse(log: FlightLog, *, airframe: Airframe | Path | str | None = None,
         from logtool.tuning.plan import tuning_plan
 
         plan = tuning_plan(log, spectra.gyro_peaks())
+        step('Tracking')
+        loops = tracking_loops(log, grid=Flight(log, phases, cache=grids).loop_grid)
+        step('Replay')
+        flown = run_what_if(log)
     result = pending.result() if pending is not None else None
     model, sources = model_airframe(frame, result)
     step('Findings')
-    fl = Flight(log, phases, airframe=model)
-    found, data = detect(fl)
-    found += estimate_disagreement(result)
-    runs = control = loops = None
+    found, data = detect(Flight(log, phases, airframe=model, cache=grids))
+    runs = control = None
     if replay:
-        step('Tracking')
-        loops = tracking_loops(log, grid=fl.loop_grid)
         control = controller_settings(log, frame=model, sources=sources, plan=plan)
-        step('Replay')
-        runs = run_replays(log, model)
+        runs = run_replays(log, model, what_if=flown)
+    found += estimate_disagreement(result)
     if result is not None and not isinstance(result, str):
         found += [Finding('identification', 'should_change' if f.blocks_rpm else 'info',
                           f'Fix the telemetry before identifying: {f.code}' if f.blocks_rpm

@@ -90,23 +90,32 @@ class ReplayRuns:
         return out
 
 
-def run_what_if(log: FlightLog, airframe: Airframe | None) -> tuple[Any, str | None]:
+def run_what_if(log: FlightLog, airframe: Airframe | None = None) -> tuple[Any, str | None]:
     """The what-if flights (logtool.replay.what_if) over the first WHAT_IF_MAX_S, with the
     airframe's inertia (the unexplained torque in N m) where known; or the reason they fail."""
     from logtool.replay import what_if
+    from logtool.replay.whatif import with_inertia
 
-    inertia = None
-    if airframe is not None and not airframe.missing(('J_xx', 'J_yy', 'J_zz')):
-        inertia = np.array([airframe.J_xx, airframe.J_yy, airframe.J_zz], dtype=np.float64)
     try:
-        return what_if(log, max_duration=WHAT_IF_MAX_S, inertia=inertia), None
+        flown = what_if(log, max_duration=WHAT_IF_MAX_S)
     except LogtoolError as err:
         return None, str(err)
+    return with_inertia(flown, inertia_of(airframe)), None
 
 
-def run_replays(log: FlightLog, airframe: Airframe | None) -> ReplayRuns:
+def inertia_of(airframe: Airframe | None) -> np.ndarray | None:
+    """(J_xx, J_yy, J_zz) [kg m^2] of the airframe, None where it lacks one."""
+    if airframe is None or airframe.missing(('J_xx', 'J_yy', 'J_zz')):
+        return None
+    return np.array([airframe.J_xx, airframe.J_yy, airframe.J_zz], dtype=np.float64)
+
+
+def run_replays(log: FlightLog, airframe: Airframe | None,
+                what_if: tuple[Any, str | None] | None = None) -> ReplayRuns:
     """Open-loop replay of the autopilot's rate controller, the closed-loop stacks on the
-    airframe model and the what-if flights on the identified rate-loop plant."""
+    airframe model and the what-if flights on the identified rate-loop plant (`what_if`:
+    run_what_if's answer computed already without an airframe; the airframe's inertia is put
+    in here)."""
     from logtool.replay import run_closed_loop, run_open_loop
 
     stack = {'px4': 'px4', 'ardupilot': 'ardupilot'}.get(log.source.autopilot or '')
@@ -134,5 +143,11 @@ def run_replays(log: FlightLog, airframe: Airframe | None) -> ReplayRuns:
                 closed[name] = run_closed_loop(log, name, airframe, max_duration=CLOSED_LOOP_MAX_S)
             except LogtoolError as err:
                 notes.append(f'Closed loop {name}: {err}.')
-    w, w_why = run_what_if(log, airframe)
+    if what_if is None:
+        w, w_why = run_what_if(log, airframe)
+    else:
+        from logtool.replay.whatif import with_inertia
+
+        w, w_why = what_if
+        w = None if w is None else with_inertia(w, inertia_of(airframe))
     return ReplayRuns(result, why, closed, tuple(notes), w, w_why)

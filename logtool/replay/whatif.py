@@ -375,6 +375,17 @@ def what_if(log: FlightLog, stacks: Sequence[str] | None = None, *,
     return WhatIf(t, sp, gyro, cmd, active, plant, dist, as_flown, flights, tuple(notes))
 
 
+def with_inertia(w: WhatIf, inertia: Float1D | None) -> WhatIf:
+    """The same flights with the airframe's inertia (J_x, J_y, J_z) [kg m^2]: the plant's
+    inertia and the unexplained torque in N m. Nothing flown depends on it, so the flights can
+    be computed before the inertia is identified."""
+    if inertia is None:
+        return w
+    J = np.asarray(inertia, dtype=np.float64)
+    return replace(w, plant=replace(w.plant, inertia=J),
+                   disturbance=replace(w.disturbance, torque=w.disturbance.accel * J))
+
+
 def _lowpass(x: Float2D, fc: float, fs: float) -> Float2D:
     from logtool.dsp import butter, filtfilt
 
