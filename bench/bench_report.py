@@ -9,10 +9,12 @@ then runs `logtool report LOG --airframe A.toml --json --md -q` in this process:
 each stage (no profiler: the per-stage table to quote), and a profiled run whose cProfile
 cumulative times give shares and call counts (cProfile inflates Python-heavy loops ~2.5x;
 stages nest: identification holds LS and EKF, the sections hold their figures). Pinned to one
-core where the OS allows, BLAS on one thread. Then the same command as N whole processes
-(`python -m logtool report ...`, warm bytecode and numba caches; median wall and CPU): what a user
-waits for, start-up (imports, numba's first dispatch, cached kernels) included. Target (issue 16):
-a 10-minute log's report in < 5 s warm.
+core where the OS allows (so the identification runs in this process, not in a child beside
+it), BLAS on one thread. Then the same command as N whole processes (`python -m logtool report
+...`, warm bytecode and numba caches; median wall and CPU) on all the CPUs this bench was given
+(the identification in a child beside the rest, logtool.background) and, alternately, on one:
+what a user waits for, start-up (imports, numba's first dispatch, cached kernels) included.
+Target (issue 16): a 10-minute log's report in < 5 s warm.
 """
 
 from __future__ import annotations
@@ -97,9 +99,10 @@ TIMED = (
     ('logtool.analysis.analysis', 'detect', '  detectors'),
     ('logtool.analysis.analysis', 'tracking_loops', '  loop tracking'),
     ('logtool.analysis.analysis', 'noise_spectra', '  noise spectra'),
-    ('logtool.analysis.analysis', 'controller_settings', '  controller (tuning plan)'),
-    ('logtool.analysis.analysis', 'run_replays', '  replays + what-if'),
-    ('logtool.analysis.runs', 'run_what_if', '    what-if'),
+    ('logtool.tuning.plan', 'tuning_plan', '  tuning plan'),
+    ('logtool.analysis.analysis', 'controller_settings', '  controller settings'),
+    ('logtool.analysis.analysis', 'run_what_if', '  what-if'),
+    ('logtool.analysis.analysis', 'run_replays', '  replays (open and closed loop)'),
     ('logtool.cli.report', 'build_report', 'build_report (analyse + sections)'),
     *((f'reports.sections.{name}', 'to_svg', 'figures (to_svg)')
       for name in ('summary', 'tracking', 'noise', 'actuators', 'identification', 'replay',
@@ -175,23 +178,29 @@ def run_report(args: list[str]) -> tuple[float, float]:
     return wall, cpu
 
 
-def run_processes(args: list[str], n: int) -> list[tuple[float, float]]:
-    """Run `python -m logtool ARGS` n times as whole processes; (wall, CPU of the child) s."""
+def run_processes(args: list[str], n: int, cpus: set[int]
+                  ) -> dict[str, list[tuple[float, float]]]:
+    """Run `python -m logtool ARGS` n times as whole processes on the CPUs `cpus` (the
+    identification runs in a child beside the rest where there are two) and, alternately,
+    on one of them; {'all'|'one': [(wall, CPU of the child and its children) s]}."""
     import subprocess
 
-    out = []
+    out: dict[str, list[tuple[float, float]]] = {'all': [], 'one': []}
     for _ in range(n):
-        r0 = os.times()
-        w0 = time.perf_counter()
-        proc = subprocess.run([sys.executable, '-m', 'logtool', *args], capture_output=True,
-                              text=True, check=False, cwd=REPO)
-        wall = time.perf_counter() - w0
-        r1 = os.times()
-        if proc.returncode != 0:
-            msg = f'logtool report failed ({proc.returncode}): {proc.stderr[-2000:]}'
-            raise SystemExit(msg)
-        out.append((wall, (r1.children_user - r0.children_user)
-                    + (r1.children_system - r0.children_system)))
+        for key, use in (('all', cpus), ('one', {min(cpus)})):
+            r0 = os.times()
+            w0 = time.perf_counter()
+            proc = subprocess.run([sys.executable, '-m', 'logtool', *args], capture_output=True,
+                                  text=True, check=False, cwd=REPO,
+                                  preexec_fn=(lambda use=use: os.sched_setaffinity(0, use))
+                                  if hasattr(os, 'sched_setaffinity') else None)
+            wall = time.perf_counter() - w0
+            r1 = os.times()
+            if proc.returncode != 0:
+                msg = f'logtool report failed ({proc.returncode}): {proc.stderr[-2000:]}'
+                raise SystemExit(msg)
+            out[key].append((wall, (r1.children_user - r0.children_user)
+                             + (r1.children_system - r0.children_system)))
     return out
 
 
@@ -247,8 +256,9 @@ def main() -> int:
     parser.add_argument('--process', type=int, default=3, metavar='N',
                         help='Whole-process runs of the same command (median; 0: none).')
     args = parser.parse_args()
+    cpus = set(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity') else {0}
     if hasattr(os, 'sched_setaffinity'):
-        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+        os.sched_setaffinity(0, {min(cpus)})
     for var in ('OMP_NUM_THREADS', 'OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS'):
         os.environ.setdefault(var, '1')
     with tempfile.TemporaryDirectory() as tmp:
@@ -270,7 +280,7 @@ def main() -> int:
             timed_cpu.append(cpu)
             for label, calls, sec in got:
                 timed[label] = (calls, min(sec, timed.get(label, (0, sec))[1]))
-        procs = run_processes(cli, args.process) if args.process > 0 else []
+        procs = run_processes(cli, args.process, cpus) if args.process > 0 else {}
         figures = html.count('<figure>')
         html_mib = len(html.encode()) / 2**20
         rows: list[tuple[str, int, float]] = []
@@ -291,11 +301,14 @@ def main() -> int:
           f'report: first run {first[0]:.2f} s wall / {first[1]:.2f} s CPU, warm '
           f'{warm[0]:.2f} s wall / {warm[1]:.2f} s CPU (target < {TARGET_S:g} s); '
           f'{figures} figures, HTML {html_mib:.2f} MiB')
-    proc_wall = statistics.median(w for w, _ in procs) if procs else float('nan')
-    if procs:
-        print(f'whole process (python -m logtool report ..., warm caches), median of {len(procs)}: '
-              f'{proc_wall:.2f} s wall / {statistics.median(c for _, c in procs):.2f} s CPU '
-              f'(runs {", ".join(f"{w:.2f}" for w, _ in procs)} s; target < {TARGET_S:g} s)')
+    proc_wall = statistics.median(w for w, _ in procs['all']) if procs else float('nan')
+    for key, what in (('all', f'{len(cpus)} CPU'), ('one', '1 CPU')):
+        if procs:
+            runs = procs[key]
+            print(f'whole process (python -m logtool report ..., warm caches) on {what}, median '
+                  f'of {len(runs)}: {statistics.median(w for w, _ in runs):.2f} s wall / '
+                  f'{statistics.median(c for _, c in runs):.2f} s CPU (runs '
+                  f'{", ".join(f"{w:.2f}" for w, _ in runs)} s; target < {TARGET_S:g} s)')
     if timed:
         print(f'\nStages, unprofiled (CPU s, minimum of {args.stages} warm runs of '
               f'{min(timed_cpu):.2f}-{max(timed_cpu):.2f} s CPU; nested):')
@@ -318,7 +331,10 @@ def main() -> int:
             'minutes': args.minutes, 'log_mib': round(size, 2), 'first_wall_s': first[0],
             'first_cpu_s': first[1], 'warm_wall_s': warm[0], 'warm_cpu_s': warm[1],
             'figures': figures, 'html_mib': html_mib, 'target_s': TARGET_S,
-            'process_wall_s': [w for w, _ in procs], 'process_cpu_s': [c for _, c in procs],
+            'process_cpus': len(cpus),
+            'process_wall_s': [w for w, _ in procs.get('all', [])],
+            'process_cpu_s': [c for _, c in procs.get('all', [])],
+            'process_one_cpu_wall_s': [w for w, _ in procs.get('one', [])],
             'stages_unprofiled': [{'stage': k.strip(), 'calls': n, 'cpu_s': c}
                                   for k, (n, c) in timed.items()],
             'stages': [{'stage': s.strip(), 'calls': n, 'cpu_s': c} for s, n, c in rows],

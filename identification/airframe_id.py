@@ -9,6 +9,7 @@ pole count, slow logging) -> motor map and T_m -> c_T -> c_M/J_zz, J_xx, J_yy ->
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -159,16 +160,21 @@ def identify_airframe(log: FlightLog, airframe: Airframe, *, method: str = 'ls',
         rpm_block = blocking[0].detail
         sig = _without_rpm(sig)
         m = masks(sig)
+    pending = None
+    if method in ('ekf', 'both'):
+        # the EKF reads none of the least-squares results: it runs beside them, in a child
+        # process where one may (logtool.background)
+        from identification.ekf import ekf_estimates
+        from logtool.background import in_background
+
+        pending = in_background(partial(ekf_estimates, rate_hz=ekf_rate_hz), sig, m, airframe)
     ls, tmap, cmd_delay, hover_check = least_squares_estimates(sig, m, airframe, rpm_block)
     if rpm_block:
         for name, est in ls.items():
             if not est.identifiable and est.reason and rpm_block not in est.reason and \
                     'RPM' in est.reason:
                 ls[name] = not_identifiable(name, f'{rpm_block}; {est.reason}')
-    ekf = None
-    if method in ('ekf', 'both'):
-        from identification.ekf import ekf_estimates
-        ekf = ekf_estimates(sig, m, airframe, ls, rate_hz=ekf_rate_hz, rpm_delay=cmd_delay)
+    ekf = pending.result() if pending is not None else None
     primary = ekf if method == 'ekf' and ekf is not None else ls
     hover_sigma = (finite_median(row_mean(sig.sigma[m.hover]))
                    if sig.sigma is not None and m.hover.any() else None)

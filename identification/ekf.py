@@ -16,7 +16,6 @@ horizontal wind (drag acts on the air-relative velocity). The recursion is numba
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -326,17 +325,15 @@ def _colour(innov: np.ndarray, svar: np.ndarray) -> float:
     return float(np.median(out)) if out else 1.0
 
 
-def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe,
-                  ls: Mapping[str, ParameterEstimate] | None = None, *,
-                  rate_hz: float = 250.0, max_seconds: float = MAX_EKF_SECONDS,
-                  rpm_delay: float = 0.0) -> dict[str, ParameterEstimate]:
+def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe, *,
+                  rate_hz: float = 250.0, max_seconds: float = MAX_EKF_SECONDS
+                  ) -> dict[str, ParameterEstimate]:
     """Run the independent EKF over the in-air segments; return estimates keyed like LS.
 
-    `ls` and `rpm_delay` (the least-squares results and its command-to-RPM delay) are accepted
-    for the caller's signature and not read: the EKF's priors, noise, delay and verdicts are
-    its own. It runs over at most `max_seconds` of in-air data (the first segments).
+    It takes nothing from least squares: its priors, noise, delay and verdicts are its own
+    (identify_airframe runs it beside the least-squares fits). It runs over at most
+    `max_seconds` of in-air data (the first segments).
     """
-    del ls, rpm_delay
     if sig.omega is None or sig.sigma is None or 'rotor_speed' not in sig.raw \
             or 'motor' not in sig.raw:
         why = 'the EKF needs rotor-speed (RPM) telemetry and motor commands'

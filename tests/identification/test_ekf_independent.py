@@ -14,7 +14,6 @@ import pytest
 from identification import identify_airframe
 from identification.ekf import ekf_estimates
 from identification.ekf_setup import commands_at, white_noise_std
-from identification.estimate import estimated
 from identification.segments import masks
 from identification.signals import build_signals
 from tests.identification.id_synthetic import FX450, synthetic_flight
@@ -49,14 +48,14 @@ def test_ekf_recovers_truth_from_priors(flight) -> None:
 
 
 def test_ekf_reads_nothing_from_least_squares(flight) -> None:
+    """identify_airframe runs the EKF beside the least-squares fits (in a child process where
+    one may): its estimates are ekf_estimates' on the same signals, which take no LS input."""
     frame = FX450.airframe(known=('J_zz',))
     sig = build_signals(flight, 4)
-    m = masks(sig)
-    wrong = {k: estimated(k, 123.0, 1.0) for k in ('c_T', 'C_r', 'w_b', 'T_m', 'J_xx')}
-    a = ekf_estimates(sig, m, frame, None)
-    b = ekf_estimates(sig, m, frame, wrong, rpm_delay=0.05)
-    for name, est in a.items():
-        assert est.value == b[name].value and est.reason == b[name].reason, name
+    alone = ekf_estimates(sig, masks(sig), frame)
+    beside = identify_airframe(flight, frame, method='both').ekf
+    for name, est in alone.items():
+        assert est.value == beside[name].value and est.reason == beside[name].reason, name
 
 
 def test_hover_only_verdicts_from_the_posterior() -> None:
