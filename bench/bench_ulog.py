@@ -14,11 +14,10 @@ to pyulog. All in this process except px4-ulog:
 - baseline (optional): the decoder of git revision --baseline (its ulog_decoder.py and the
   ulog_*.py modules beside it, loaded under another name), as `decoder`, and open_log with
   that decoder in place of this one (`base open`): before/after pairs;
-- px4-ulog (optional): the Rust crate's `full_parser::read_file`, best of --repeat in its own
-  process, from a binary built as below and given with --px4-ulog:
-    cargo new px4rs && cd px4rs && cargo add px4-ulog
-    src/main.rs: for each path (args[2..]) print "<path> <best seconds of args[1] runs>" of
-    `px4_ulog::full_parser::read_file(path)`; cargo build --release
+- px4-ulog (optional): the Rust crate's `full_parser::read_file` (px4-ulog 0.6.1), best of
+  --repeat in its own process, from the binary in bench/px4ulog/:
+    cargo build --release --manifest-path bench/px4ulog/Cargo.toml
+    python bench/bench_ulog.py --px4-ulog bench/px4ulog/target/release/px4ulog_bench
 --cold adds `cold open` (and `base cold` with --baseline): open_log after clearing the decoder's
 process-wide format caches (parsed FORMAT messages, layouts and data sizes shared by logs of one
 firmware; untimed), as a first load in a fresh process meets them.
