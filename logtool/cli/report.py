@@ -30,15 +30,18 @@ def report(
 ) -> None:
     """Write a self-contained HTML tuning report for LOG."""
     out = out or Path(f'{log.name}.report.html')
+    # redrawn at each stage, not by rich's refresh thread: the analysis forks its background
+    # work only where no other thread runs (logtool.background)
     with cli_errors(), Progress(SpinnerColumn(), TextColumn('{task.description}'),
-                                TimeElapsedColumn(), console=err_console,
+                                TimeElapsedColumn(), console=err_console, auto_refresh=False,
                                 disable=quiet, transient=True) as bar:
         check_options({'mass': mass})
         task = bar.add_task('Importing', total=None)
         flight = load(log, mapping)
         result = build_report(flight, airframe=airframe, mass=mass,
-                              progress=lambda stage: bar.update(task, description=stage))
-        bar.update(task, description='Rendering')
+                              progress=lambda stage: bar.update(task, description=stage,
+                                                                refresh=True))
+        bar.update(task, description='Rendering', refresh=True)
         out.parent.mkdir(parents=True, exist_ok=True)
         for path in (out, out.with_suffix('.json'), out.with_suffix('.md')):
             check_output(path)
