@@ -1,90 +1,117 @@
 """logtool.background: a forked child gives the serial result, its exception, or the serial
-run when it dies; the console entry point leaves with the command's exit code."""
+run when it dies; the console entry point leaves with the command's exit code.
+
+The forking cases run in a fresh interpreter: this one may hold other threads by then (Dask's,
+from the fleet tests), and in_background never forks beside a thread."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
+import textwrap
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from logtool import background
 from logtool.background import can_fork, in_background
 
 REPO = Path(__file__).resolve().parents[1]
-forks = pytest.mark.skipif(not can_fork(), reason='this process may not fork a child here')
+ENV = {**os.environ, 'PYTHONPATH': str(REPO)}
+ENV.pop(background.JOBS_ENV, None)
 
 
-def _work(n: int) -> dict[str, object]:
-    rng = np.random.default_rng(n)
-    return {'pid': os.getpid(), 'x': rng.normal(size=1000).cumsum(), 'n': n}
+def _fresh(code: str, prelude: str = '') -> dict:
+    """Run prelude + code in a fresh interpreter (it prints one JSON line last); that JSON."""
+    if sys.platform != 'linux' or len(os.sched_getaffinity(0)) < 2:
+        pytest.skip('forks only on Linux with two usable CPUs')
+    proc = subprocess.run([sys.executable, '-c', prelude + textwrap.dedent(code)],
+                          capture_output=True, text=True, cwd=REPO, env=ENV, timeout=600,
+                          check=False)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
-def _fails(msg: str) -> None:
+WORK = '''
+import json, os
+import numpy as np
+from logtool.background import can_fork, in_background
+
+def work(n):
+    return {'pid': os.getpid(), 'x': np.random.default_rng(n).normal(size=1000).cumsum()}
+
+def fails(msg):
     raise ValueError(msg)
 
-
-def _dies() -> int:
+def dies():
     os._exit(3)
+'''
 
 
-@forks
 def test_a_forked_result_is_the_serial_one() -> None:
-    got = in_background(_work, 7).result()
-    want = _work(7)
-    assert got['pid'] != os.getpid()   # it ran in a child
-    np.testing.assert_array_equal(got['x'], want['x'])
-    assert got['n'] == 7
+    got = _fresh(prelude=WORK, code='''
+    a, b = in_background(work, 7).result(), work(7)
+    print(json.dumps({'fork': can_fork(), 'child': a['pid'] != os.getpid(),
+                      'same': bool((a['x'] == b['x']).all())}))
+    ''')
+    assert got == {'fork': True, 'child': True, 'same': True}
 
 
-@forks
 def test_the_childs_exception_is_raised_in_the_parent() -> None:
-    pending = in_background(_fails, 'no rotor speed')
-    with pytest.raises(ValueError, match='no rotor speed'):
-        pending.result()
+    got = _fresh(prelude=WORK, code='''
+    try:
+        in_background(fails, 'no rotor speed').result()
+        said = None
+    except ValueError as err:
+        said = str(err)
+    print(json.dumps({'said': said}))
+    ''')
+    assert got == {'said': 'no rotor speed'}
 
 
-@forks
 def test_a_child_that_dies_is_replaced_by_the_serial_run() -> None:
-    calls = []
-
-    def dies_in_child() -> int:
-        if calls == []:
-            calls.append('parent')
-        return 5
-
-    pending = in_background(_dies)
-    pending._func = dies_in_child   # what the parent runs when the child left no result
-    assert pending.result() == 5
-    assert calls == ['parent']
+    got = _fresh(prelude=WORK, code='''
+    pending = in_background(dies)
+    pending._func = lambda: 5   # what this process runs when the child left no result
+    print(json.dumps({'got': pending.result()}))
+    ''')
+    assert got == {'got': 5}
 
 
-@forks
-def test_a_flights_analysis_is_the_same_forked_and_serial(monkeypatch) -> None:
-    """The sample flight (identification in a child) against LOGTOOL_JOBS=1 (all here)."""
+def test_a_flights_analysis_is_the_same_forked_and_serial() -> None:
+    """The sample flight (identification, and within it the EKF, in children) against
+    LOGTOOL_JOBS=1 (all in one process)."""
+    got = _fresh('''
+    import json, os
     from logtool.analysis import analyse
+    from logtool.background import can_fork
     from logtool.io import open_log
 
-    sample = REPO / 'fixtures' / 'sample.ulg'
-    airframe = REPO / 'fixtures' / 'airframes' / 'fx450.toml'
-    forked = analyse(open_log(sample), airframe=airframe).to_dict()
-    monkeypatch.setenv(background.JOBS_ENV, '1')
-    serial = analyse(open_log(sample), airframe=airframe).to_dict()
-    assert forked['identification'] is not None
-    assert forked == serial
+    def run():
+        return analyse(open_log('fixtures/sample.ulg'),
+                       airframe='fixtures/airframes/fx450.toml').to_dict()
+
+    forks = can_fork()
+    forked = run()
+    os.environ['LOGTOOL_JOBS'] = '1'
+    serial = run()
+    print(json.dumps({'fork': forks, 'same': forked == serial,
+                      'identified': isinstance(forked['identification'], dict)
+                      and 'error' not in forked['identification']}))
+    ''')
+    assert got == {'fork': True, 'same': True, 'identified': True}
 
 
 def test_logtool_jobs_1_runs_it_in_this_process(monkeypatch) -> None:
     monkeypatch.setenv(background.JOBS_ENV, '1')
     assert not can_fork()
-    assert in_background(_work, 3).result()['pid'] == os.getpid()
+    assert in_background(os.getpid).result() == os.getpid()
 
 
 def test_an_unasked_child_is_stopped_and_reaped() -> None:
-    pending = in_background(_work, 1)
+    pending = in_background(os.getpid)
     pid = pending._pid
     del pending
     if pid is not None:
@@ -97,8 +124,7 @@ def test_an_unasked_child_is_stopped_and_reaped() -> None:
 def test_the_console_entry_exits_with_the_commands_code(args: list[str], code: int,
                                                         tmp_path: Path) -> None:
     proc = subprocess.run([sys.executable, '-m', 'logtool', *args], capture_output=True,
-                          text=True, cwd=tmp_path, timeout=120, check=False,
-                          env={**os.environ, 'PYTHONPATH': str(REPO)})
+                          text=True, cwd=tmp_path, timeout=120, check=False, env=ENV)
     assert proc.returncode == code, proc.stderr
     if code == 0:
         assert proc.stdout.startswith('logtool ')
