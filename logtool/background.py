@@ -1,12 +1,12 @@
 """Run one function beside the caller's work, in a forked process, where that is safe.
 
 `analyse` identifies the airframe (the longest stage) while it computes the stages that do not
-need the identified model. On Linux with more than one usable CPU and no other thread running,
-the function runs in a child process forked from this one: it sees the same objects without
-copying them, and its result comes back pickled through a pipe. Anywhere else (one CPU, macOS,
-Windows, a process with threads, LOGTOOL_JOBS=1) it runs in this process when its result is
-asked for, so the result is the same either way; a child that dies without a result is
-replaced by that serial run.
+need the identified model. On Linux with more than one usable CPU, BLAS on one thread and no
+other thread running, the function runs in a child process forked from this one: it sees the
+same objects without copying them, and its result comes back pickled through a pipe. Anywhere
+else (one CPU, macOS, Windows, BLAS on several threads, a process with threads,
+LOGTOOL_JOBS=1) it runs in this process when its result is asked for, so the result is the
+same either way; a child that dies without a result is replaced by that serial run.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from typing import Generic, TypeVar
 T = TypeVar('T')
 
 JOBS_ENV = 'LOGTOOL_JOBS'   # '1': never fork
+BLAS_ENV = ('OPENBLAS_NUM_THREADS', 'OMP_NUM_THREADS', 'MKL_NUM_THREADS')
 
 
 class Pending(Generic[T]):
@@ -58,9 +59,14 @@ class Pending(Generic[T]):
 
 def can_fork() -> bool:
     """True where a forked child may run beside this process: Linux, at least two usable
-    CPUs, only the main thread running (a lock held by another thread would stay held in the
-    child) and LOGTOOL_JOBS not set to 1."""
+    CPUs, BLAS on one thread (OPENBLAS_NUM_THREADS, OMP_NUM_THREADS or MKL_NUM_THREADS set to
+    1 before numpy loads, as the console script does: OpenBLAS's threads spin between calls,
+    and two processes' threads on two CPUs made the identification tests 10-50 % slower than
+    one process), only the main thread running (a lock held by another thread would stay
+    held in the child) and LOGTOOL_JOBS not set to 1."""
     if sys.platform != 'linux' or os.environ.get(JOBS_ENV, '').strip() == '1':
+        return False
+    if not any(os.environ.get(var, '').strip() == '1' for var in BLAS_ENV):
         return False
     if len(os.sched_getaffinity(0)) < 2:
         return False

@@ -19,7 +19,7 @@ from logtool import background
 from logtool.background import can_fork, in_background
 
 REPO = Path(__file__).resolve().parents[1]
-ENV = {**os.environ, 'PYTHONPATH': str(REPO)}
+ENV = {**os.environ, 'PYTHONPATH': str(REPO), 'OPENBLAS_NUM_THREADS': '1'}
 ENV.pop(background.JOBS_ENV, None)
 
 
@@ -102,6 +102,13 @@ def test_a_flights_analysis_is_the_same_forked_and_serial() -> None:
                       and 'error' not in forked['identification']}))
     ''')
     assert got == {'fork': True, 'same': True, 'identified': True}
+
+
+def test_blas_on_several_threads_keeps_it_in_this_process(monkeypatch) -> None:
+    for var in background.BLAS_ENV:
+        monkeypatch.delenv(var, raising=False)
+    assert not can_fork()
+    assert in_background(os.getpid).result() == os.getpid()
 
 
 def test_logtool_jobs_1_runs_it_in_this_process(monkeypatch) -> None:
