@@ -6,7 +6,8 @@ other thread running, the function runs in a child process forked from this one:
 same objects without copying them, and its result comes back pickled through a pipe. Anywhere
 else (one CPU, macOS, Windows, BLAS on several threads, a process with threads,
 LOGTOOL_JOBS=1) it runs in this process when its result is asked for, so the result is the
-same either way; a child that dies without a result is replaced by that serial run.
+same either way; a child that raises, or dies, without a result is replaced by that serial
+run (which raises the exception here, with its traceback).
 """
 
 from __future__ import annotations
@@ -33,19 +34,19 @@ class Pending(Generic[T]):
         self._func, self._args, self._pid, self._fd = func, args, pid, fd
 
     def result(self) -> T:
-        """The function's return value; its exception is raised here."""
+        """The function's return value. Where the child raised (or its result would not
+        pickle, or it died), the function runs here: its exception, with its traceback, is
+        raised in this process."""
         if self._pid is None:
             return self._func(*self._args)
         with os.fdopen(self._fd, 'rb') as pipe:
             data = pipe.read()
-        os.waitpid(self._pid, 0)
+        _, status = os.waitpid(self._pid, 0)
         self._pid = None
-        if not data:   # the child died (killed, out of memory): compute it here
+        if not data or os.waitstatus_to_exitcode(status) != 0:
+            # the child raised, could not send its whole result or died: run it here
             return self._func(*self._args)
-        ok, value = pickle.loads(data)
-        if ok:
-            return value
-        raise value
+        return pickle.loads(data)
 
     def __del__(self) -> None:
         if self._pid is not None:   # never asked for: stop the child, reap it
@@ -90,22 +91,17 @@ def in_background(func: Callable[..., T], *args: object) -> Pending[T]:
         os.close(write)
         return Pending(func, args)
     if pid == 0:   # the child: compute, send, leave without the parent's teardown
-        code = 0
+        code = 1
         try:
             os.close(read)
-            try:
-                payload = pickle.dumps((True, func(*args)), protocol=pickle.HIGHEST_PROTOCOL)
-            except BaseException as err:
-                try:
-                    payload = pickle.dumps((False, err), protocol=pickle.HIGHEST_PROTOCOL)
-                except Exception:
-                    payload = pickle.dumps((False, RuntimeError(f'{type(err).__name__}: {err}')))
+            payload = pickle.dumps(func(*args), protocol=pickle.HIGHEST_PROTOCOL)
             with os.fdopen(write, 'wb') as pipe:
                 pipe.write(payload)
             for stream in (sys.stdout, sys.stderr):
                 stream.flush()
-        except BaseException:
-            code = 1
+            code = 0
+        except BaseException:   # no data: the parent runs it and raises it there
+            pass
         finally:
             os._exit(code)
     os.close(write)

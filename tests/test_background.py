@@ -60,6 +60,7 @@ def test_a_forked_result_is_the_serial_one() -> None:
 
 
 def test_the_childs_exception_is_raised_in_the_parent() -> None:
+    """The function raised in the child: it runs again here and raises with its traceback."""
     got = _fresh(prelude=WORK, code='''
     try:
         in_background(fails, 'no rotor speed').result()

@@ -63,7 +63,9 @@ def entry() -> None:
     between calls on the CPU that the background identification (logtool.background) needs."""
     import os
 
-    for var in ('OPENBLAS_NUM_THREADS', 'MKL_NUM_THREADS', 'OMP_NUM_THREADS'):
+    from logtool.background import BLAS_ENV
+
+    for var in BLAS_ENV:
         os.environ.setdefault(var, '1')
     try:
         main()
