@@ -38,6 +38,12 @@ from identification.thrust import analysis_cutoff
 MAX_REL_SE = 0.05     # relative standard error above which an estimate is not determined
 MAX_REL_SE_JR = 0.4   # J_r is a small term: 40 % still informs
 MAX_VIF = 1e3         # variance inflation of the effectiveness column (collinearity)
+# RPM telemetry at or below this rate [Hz] (samples 17 ms or more apart, about the motor lag)
+# fits yaw between its samples (_yaw_between_samples): the derivative of the interpolated speed
+# misstates the rotor acceleration there. LS sweep, 20 + 20 random airframes: the 50 Hz ESC cases'
+# c_M/J_zz errors went from -7.4, -3.6, +3.1, -2.3 % to +0.4, +0.6, -0.2, +0.8 %; at 100-200 Hz
+# the grid fit is the more precise (0.35-0.76 % against 0.63-1.42 % stated)
+SLOW_RPM_HZ = 60.0
 MIN_SAMPLES_S = 3.0
 # one-sigma relative uncertainty of an owner's inertia when the file gives none ([uncertainty])
 DEFAULT_FILE_REL_SE = 0.05
@@ -189,6 +195,12 @@ def fit_yaw(sig: FlightSignals, use: np.ndarray, spin: np.ndarray, J_zz: float |
             'cross': sig.match_rpm(g[:, 0] * g[:, 1])}
     realign = _attitude_alignment(sig)
     res, why, rms = _axis_fit(sig, use, 2, regs, 'yaw', rpm_cols=('k', 'j_r'), realign=realign)
+    form = 'the yaw equation on the grid'
+    if sig.rates.get('rotor_speed', math.inf) <= SLOW_RPM_HZ:
+        between = _yaw_between_samples(sig, use, spin, realign)
+        if between is not None and between['k'][0] > 0 and \
+                between['k'][1] <= MAX_REL_SE * between['k'][0]:
+            res, why, form = between, None, 'the yaw equation between the RPM samples'
     if res is None:
         out = {'c_M_over_J_zz': not_identifiable('c_M_over_J_zz', why, excitation=rms)}
         for n in names[1:]:
@@ -198,9 +210,9 @@ def fit_yaw(sig: FlightSignals, use: np.ndarray, spin: np.ndarray, J_zz: float |
     jr, jre = res['j_r']
     segs = labels_for(use, sig, 'yaw')
     kw = {'fit': res.quality, 'segments': segs}
-    align = (f'RPM read at the roll/pitch alignment, {realign[0] * 1e3:+.2f} +- '
-             f'{realign[1] * 1e3:.2f} ms from the global one' if realign is not None else
-             'RPM at the global RPM-to-IMU alignment')
+    align = form + '; ' + (f'RPM read at the roll/pitch alignment, {realign[0] * 1e3:+.2f} +- '
+                           f'{realign[1] * 1e3:.2f} ms from the global one'
+                           if realign is not None else 'RPM at the global RPM-to-IMU alignment')
     ratio = estimated('c_M_over_J_zz', k, ke, condition=res.quality.condition, excitation=rms,
                       note=align, **kw)
     ratio.extra['provenance'] = 'identified'
@@ -239,6 +251,60 @@ def fit_yaw(sig: FlightSignals, use: np.ndarray, spin: np.ndarray, J_zz: float |
         out['J_zz'] = not_identifiable('J_zz', 'yaw dynamics determine only c_M/J_zz; give c_M '
                                        'in the airframe file to get J_zz')
     return out
+
+
+def _yaw_between_samples(sig: FlightSignals, use: np.ndarray, spin: np.ndarray,
+                         realign: tuple[float, float] | None
+                         ) -> least_squares.LsResult | None:
+    """The yaw equation averaged over each interval between two RPM samples (k, k + 1):
+
+        (r_k+1 - r_k) / dt = c_M/J_zz mean(sum s w^2) + J_r/J_zz (sum s w_k+1 - sum s w_k) / dt
+                             + c mean(p q) + bias,
+
+    the means by the trapezoid rule, r and p q from the gyro at the sample times. The rotor-
+    acceleration term is exact here (no derivative of an interpolated speed), and no low-pass
+    stands between the two sides. For RPM telemetry slower than the grid; None without it or
+    with too few intervals in `use`. The RPM-to-IMU alignment's error enters the standard errors
+    as in `_alignment_se` (refits half a standard error earlier and later)."""
+    raw = sig.raw.get('rotor_speed')
+    if raw is None or sig.omega is None:
+        return None
+    shift, shift_se = realign if realign is not None else (0.0, sig.rpm_delay_se)
+    w = raw.to_numpy(dtype=np.float64)
+    t_raw = raw.index.to_numpy(dtype=np.float64) - sig.rpm_delay - shift
+    gz, pq = sig.gyro[:, 2], sig.gyro[:, 0] * sig.gyro[:, 1]
+
+    def system(offset: float) -> tuple[np.ndarray, np.ndarray] | None:
+        tr = t_raw - offset
+        ok = (tr >= sig.t[0]) & (tr <= sig.t[-1]) & np.all(np.isfinite(w), axis=1)
+        tr, wk = tr[ok], w[ok]
+        if len(tr) < 3:
+            return None
+        s2, s1 = (wk**2) @ spin, wk @ spin
+        r, x = np.interp(tr, sig.t, gz), np.interp(tr, sig.t, pq)
+        inside = np.interp(tr, sig.t, use.astype(np.float64)) > 0.999
+        dt = np.diff(tr)
+        good = inside[1:] & inside[:-1] & (dt > 0) & (dt < 3 * np.median(dt))
+        if good.sum() < MIN_SAMPLES_S * sig.rates.get('rotor_speed', sig.fs):
+            return None
+        y = np.diff(r)[good] / dt[good]
+        A = np.column_stack([(0.5 * (s2[1:] + s2[:-1]))[good], (np.diff(s1) / dt)[good],
+                             (0.5 * (x[1:] + x[:-1]))[good], np.ones(good.sum())])
+        return A, y
+
+    got = system(0.0)
+    if got is None:
+        return None
+    res = least_squares.fit(*got, ('k', 'j_r', 'cross', 'bias'))
+    if not math.isfinite(shift_se):
+        shift_se = 0.5 / sig.fs
+    delta = max(shift_se, ALIGN_FLOOR_S)
+    early, late = system(-delta), system(delta)
+    if early is None or late is None:
+        return None
+    extra = np.abs(_lstsq_resid(*late)[0] - _lstsq_resid(*early)[0]) / 2.0
+    return least_squares.LsResult(res.theta, res.cov + np.diag(extra**2), res.names,
+                                  res.quality, res.residual)
 
 
 def fit_roll_pitch(sig: FlightSignals, use: np.ndarray, pos: np.ndarray, spin: np.ndarray,

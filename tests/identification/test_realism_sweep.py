@@ -86,3 +86,26 @@ def test_motor_map_from_50_hz_command_logs() -> None:
     assert np.mean(err <= 0.01) >= 0.7 and err.max() <= 0.05, np.round(err, 4)
     z = [abs(v[1]) for r in rows for v in r.values() if v is not None]
     assert max(z) <= 3.0, np.round(z, 2)   # stated errors hold
+
+
+def test_yaw_from_50_hz_esc_telemetry_is_fitted_between_the_samples() -> None:
+    """ESC rotor speeds at 50 Hz (samples 20 ms apart, about the motor lag), motor commands at
+    100 Hz, realism and wind on: c_M/J_zz comes from the yaw equation between the RPM samples
+    (torque._yaw_between_samples) and lands within 1.5 % on 4 random airframes; the grid fit
+    was 3-7 % off on such cases of bench/sweep_identify.py (.ulg 1009, 1016, 1018)."""
+    for seed in (1009, 1016, 1018, 1010):
+        fr = random_airframe(seed)
+        cfg = SimConfig(manoeuvre='identification', duration=60.0, seed=seed,
+                        log_rate_hz=100.0,
+                        sensors=SensorConfig(imu_rate_hz=250.0, esc_rate_hz=50.0),
+                        realism=random_realism(seed), disturbances=random_wind(seed))
+        with tempfile.TemporaryDirectory() as d:
+            path, _ = save_flight(simulate(fr, cfg), Path(d) / 'f.ulg', groundtruth=False)
+            res = identify_airframe(open_log(path), Airframe(fr.name, fr.mass, fr.rotors,
+                                                             J_zz=fr.J_zz))
+        est = res.parameters['c_M_over_J_zz']
+        assert est.identifiable, f'{seed}: {est.reason}'
+        assert 'between the RPM samples' in (est.note or ''), est.note
+        err = est.value / (fr.c_M / fr.J_zz) - 1
+        assert abs(err) <= 0.015, f'{seed}: {err:+.2%}'
+        assert abs(err) <= 3 * est.stderr / est.value, f'{seed}: {err:+.2%} vs {est.stderr:.3g}'
