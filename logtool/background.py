@@ -12,6 +12,7 @@ run (which raises the exception here, with its traceback).
 
 from __future__ import annotations
 
+import contextlib
 import os
 import pickle
 import signal
@@ -50,12 +51,10 @@ class Pending(Generic[T]):
 
     def __del__(self) -> None:
         if self._pid is not None:   # never asked for: stop the child, reap it
-            try:
+            with contextlib.suppress(OSError):   # already gone
                 os.kill(self._pid, signal.SIGKILL)
                 os.waitpid(self._pid, 0)
                 os.close(self._fd)
-            except OSError:
-                pass
 
 
 def can_fork() -> bool:
@@ -100,9 +99,7 @@ def in_background(func: Callable[..., T], *args: object) -> Pending[T]:
             for stream in (sys.stdout, sys.stderr):
                 stream.flush()
             code = 0
-        except BaseException:   # no data: the parent runs it and raises it there
-            pass
-        finally:
-            os._exit(code)
+        finally:   # without data (it raised, or the result did not pickle) the parent
+            os._exit(code)   # runs the function itself and raises there
     os.close(write)
     return Pending(func, args, pid, read)

@@ -141,7 +141,7 @@ def nelder_mead(func: Callable[[np.ndarray], float], x0: np.ndarray, *,
     calls = [0]
 
     class _Spent(Exception):
-        pass
+        """maxfev function calls are spent (scipy's _MaxFuncCallError)."""
 
     def f(x: np.ndarray) -> float:
         if calls[0] >= maxfev:
@@ -154,7 +154,7 @@ def nelder_mead(func: Callable[[np.ndarray], float], x0: np.ndarray, *,
     try:
         for k in range(n + 1):
             fsim[k] = f(sim[k])
-    except _Spent:
+    except _Spent:   # the budget ran out on the first simplex: sort what was evaluated
         pass
     finally:
         ind = np.argsort(fsim)
@@ -201,7 +201,7 @@ def nelder_mead(func: Callable[[np.ndarray], float], x0: np.ndarray, *,
                     sim[j] = sim[0] + sigma * (sim[j] - sim[0])
                     fsim[j] = f(sim[j])
             iterations += 1
-        except _Spent:
+        except _Spent:   # the budget ran out mid-step: the loop condition ends it
             pass
         ind = np.argsort(fsim)
         sim = np.take(sim, ind, 0)
