@@ -1,7 +1,7 @@
 """Least-squares identification sweep over random airframes with the realism switched on.
 
 Usage: nice -n 10 python bench/sweep_identify.py [--n 20] [--duration 60] [--jobs 2]
-       [--method ls] [--out /work/coord/s9/ls_sweep.md] [--json OUT]
+       [--method ls] [--thr-mdl-fac F] [--out /work/coord/s9/ls_sweep.md] [--json OUT]
 
 Per format (ULog and DataFlash) `--n` random quad-X airframes (logtool.sim.random_frames) fly the
 60 s identification manoeuvre with rotor inertia, thrust curve, c_T spread, motor delay, 1 kHz
@@ -33,8 +33,12 @@ FORMATS = ('.ulg', '.bin')
 SEED_BASE = {'.ulg': 1000, '.bin': 2000}
 
 
-def case_settings(suffix: str, seed: int, duration: float) -> tuple[Any, Any]:
-    """Return (airframe, SimConfig) of one sweep case: every realism switch on, rates drawn."""
+def case_settings(suffix: str, seed: int, duration: float,
+                  thr_mdl_fac: float | None = None) -> tuple[Any, Any]:
+    """Return (airframe, SimConfig) of one sweep case: every realism switch on, rates drawn
+    (`thr_mdl_fac`: a fixed motor thrust curve instead of the drawn one)."""
+    from dataclasses import replace
+
     from logtool.sim import SensorConfig, SimConfig
     from logtool.sim.faults import Faults
     from logtool.sim.random_frames import random_airframe, random_realism, random_wind
@@ -45,8 +49,11 @@ def case_settings(suffix: str, seed: int, duration: float) -> tuple[Any, Any]:
     esc_rate = float(rng.choice([50.0, 100.0, 200.0]))
     imu_rate = float(rng.choice([125.0, 250.0]))
     sensors = SensorConfig(imu_rate_hz=imu_rate, esc_rate_hz=esc_rate)
+    realism = random_realism(seed)
+    if thr_mdl_fac is not None:
+        realism = replace(realism, thr_mdl_fac=thr_mdl_fac)
     cfg = SimConfig(manoeuvre='identification', duration=duration, seed=seed,
-                    log_rate_hz=log_rate, sensors=sensors, realism=random_realism(seed),
+                    log_rate_hz=log_rate, sensors=sensors, realism=realism,
                     disturbances=random_wind(seed),
                     faults=Faults(vibration_g=float(rng.uniform(0.5, 2.0))))
     return frame, cfg
@@ -62,14 +69,14 @@ def truth_of(frame: Any, result: Any) -> dict[str, float]:
 
 
 def run_case(suffix: str, seed: int, duration: float = 60.0,
-             method: str = 'ls') -> dict[str, Any]:
+             method: str = 'ls', thr_mdl_fac: float | None = None) -> dict[str, Any]:
     """Simulate, save, open and identify one case; return its settings and per-parameter rows."""
     from identification import identify_airframe
     from logtool import open_log
     from logtool.airframe import Airframe
     from logtool.sim import save_flight, simulate
 
-    frame, cfg = case_settings(suffix, seed, duration)
+    frame, cfg = case_settings(suffix, seed, duration, thr_mdl_fac)
     result = simulate(frame, cfg)
     with tempfile.TemporaryDirectory() as d:
         path, _ = save_flight(result, Path(d) / f'f{suffix}', groundtruth=False)
@@ -90,7 +97,7 @@ def run_case(suffix: str, seed: int, duration: float = 60.0,
             'thr_mdl_fac': cfg.realism.thr_mdl_fac, 'rows': rows}
 
 
-def _one(args: tuple[str, int, float, str]) -> dict[str, Any]:
+def _one(args: tuple[str, int, float, str, float | None]) -> dict[str, Any]:
     try:
         return run_case(*args)
     except Exception as err:  # a failed case is a row of the table
@@ -123,9 +130,10 @@ def markdown(summary: list[dict[str, Any]], cases: list[dict[str, Any]], args: A
     def pct(x: float | None) -> str:
         return '-' if x is None else f'{100 * x:.2f} %'
 
+    curve = '0.5-1' if args.thr_mdl_fac is None else f'{args.thr_mdl_fac:g}'
     lines = [f'# LS identification sweep ({args.n} airframes per format, {args.duration:g} s '
              f'identification flight, method {args.method})', '',
-             'Realism on in every case: rotor inertia, thrust curve (THR_MDL_FAC 0.5-1), c_T '
+             f'Realism on in every case: rotor inertia, thrust curve (THR_MDL_FAC {curve}), c_T '
              'spread 1-4 %, motor delay 0-10 ms, 1 kHz raw IMU, wind up to 4 m/s with gust and '
              'turbulence, blade-pass vibration 0.5-2 g; motor/rate logging drawn from 50, 100, '
              '125, 250 Hz, ESC RPM 50/100/200 Hz, IMU 125/250 Hz. Owner file: mass, rotors, J_zz.',
@@ -151,8 +159,10 @@ def main() -> int:
     parser.add_argument('--method', default='ls', choices=('ls', 'ekf', 'both'))
     parser.add_argument('--out', type=Path, default=None)
     parser.add_argument('--json', type=Path, default=None)
+    parser.add_argument('--thr-mdl-fac', type=float, default=None,
+                        help='fixed motor thrust curve (1: affine speed map) instead of 0.5-1')
     args = parser.parse_args()
-    jobs = [(s, SEED_BASE[s] + i, args.duration, args.method) for s in FORMATS
+    jobs = [(s, SEED_BASE[s] + i, args.duration, args.method, args.thr_mdl_fac) for s in FORMATS
             for i in range(args.n)]
     if args.jobs > 1:
         from multiprocessing import get_context

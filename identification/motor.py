@@ -264,19 +264,44 @@ def _integral_result(fit: IntegralFit, est_t: ParameterEstimate, d: float, resol
              f'{oe[1]:.4g} +- {oe[2][1]:.2g} (larger stated uncertainty)' if oe_ok else
              f'; commands logged at {r_mot:.0f} Hz are snapshots of a faster loop, which '
              'biases the output-error fit')
+    test = fit.curve
+    affine = test is not None and not test.significant
+    shape = (f'affine map, w = C_r s + w_b: the thrust curve\'s bend is not significant (the '
+             f'best factor f = {test.f_free:.3f} lowers the residual by {test.delta_sse:.3g} '
+             f'against a 95 % threshold of {test.threshold:.3g}); C_r and w_b are the affine '
+             f'map\'s. A bend down to f = {test.f_low:.2f} is not excluded: with it C_r '
+             f'would lie in {test.c_r_range[0]:.5g}-{test.c_r_range[1]:.5g} and w_b in '
+             f'{test.w_b_range[0]:.4g}-{test.w_b_range[1]:.4g} rad/s, and the stderr covers '
+             'that' if affine and test is not None else
+             f'thrust-curve factor f = {fit.f:.3f} +- {se[2]:.3f}')
     note = (f'window-integral fit ({fit.n_windows} window-rotor rows of {WINDOW_S:g} s, '
             f'{"command means regressed on speed means" if fit.reverse else "least squares"}, '
-            f'block-bootstrap stderr), thrust-curve factor f = {fit.f:.3f} +- {se[2]:.3f}, '
+            f'block-bootstrap stderr), {shape}, '
             f'effective lag {fit.lag * 1e3:.1f} ms' + other)
     curve = {'thrust_curve_factor': fit.f, 'thrust_curve_factor_stderr': float(se[2]),
              'thrust_curve_model': 'w = C_r sqrt(f s^2 + (1 - f) s) + w_b (PX4 THR_MDL_FAC / '
                                    'ArduPilot MOT_THST_EXPO form; f = 1 affine)',
-             'motor_map_method': 'window_integral'}
+             'motor_map_method': 'window_integral',
+             'motor_map_model': 'affine' if affine else 'thrust_curve'}
+    if affine and test is not None:
+        curve.update(thrust_curve_factor_lowest=test.f_low,
+                     C_r_range_with_bend=list(test.c_r_range),
+                     w_b_range_with_bend=list(test.w_b_range))
     est_c = estimated('C_r', fit.C_r, float(se[0]), segments=segs, note=note)
     est_w = estimated('w_b', fit.w_b, float(se[1]), segments=segs, note=note)
     est_c.extra.update(curve)
     est_w.extra.update(curve)
-    if se[1] > W_B_MAX_REL_SE * abs(fit.w_b):
+    if se[1] > W_B_MAX_REL_SE * abs(fit.w_b) and affine and test is not None:
+        est_w = not_identifiable(
+            'w_b', f'the affine map gives w_b = {fit.w_b:.4g} rad/s, but a thrust-curve bend '
+            f'down to f = {test.f_low:.2f} is not excluded by the data (commands spanning '
+            f'{fit.span[0]:.2f}-{fit.span[1]:.2f}, 5-95 %), and with it the speed extrapolated '
+            f'to zero command would be {test.w_b_range[0]:.4g}-{test.w_b_range[1]:.4g} rad/s '
+            f'(+- {se[1]:.2g}, need <= {W_B_MAX_REL_SE:.0%}); fly collective steps down to '
+            'low throttle (quick descents) so the commands reach where the bend shows',
+            excitation=spread)
+        est_w.extra.update(curve)
+    elif se[1] > W_B_MAX_REL_SE * abs(fit.w_b):
         est_w = _w_b_undetermined(fit.w_b, float(se[1]), np.array(fit.span), fit.f,
                                   float(se[2]), r_mot, spread, None)
     return MotorFit(est_c, est_w, est_t, d, resolution, fit.f, float(se[2]))

@@ -27,6 +27,7 @@ snapshot phase are in them.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -56,6 +57,9 @@ class IntegralFit:
         n_windows: Window-rotor rows used; rms: weighted residual RMS [rad/s];
         span: 5th / 95th percentile of the window-mean command shapes; reverse: the command
         means were the regressand (snapshot log) rather than the regressor (complete log).
+        curve: The test of the bend against the affine map; where it is not significant, f is 1,
+        (C_r, w_b) are those of the affine map and their se covers, at 95 %, what the bend the
+        data cannot exclude would make of them (se of f 0).
     """
 
     C_r: float
@@ -67,6 +71,7 @@ class IntegralFit:
     rms: float
     span: tuple[float, float]
     reverse: bool
+    curve: CurveTest | None = None
 
 
 def _shape(sigma: np.ndarray, f: float) -> np.ndarray:
@@ -138,6 +143,8 @@ class _Rows:
     wc: sparse.csr_matrix    # command weights (windows x used command samples)
     wd: sparse.csr_matrix    # their time-derivative weights
     sigma: np.ndarray        # the used command samples
+    sbar: np.ndarray | None = None   # (m, N) window-mean command (snapshot logs)
+    fvals: np.ndarray | None = None  # the factors of x and xd
     # [wc; wd] stacked (one product per f) and the (x, xd) of the factors met so far: they
     # do not depend on the weights, so copies with other weights share them
     cache: dict = field(default_factory=dict, compare=False, repr=False)
@@ -157,7 +164,7 @@ class _Rows:
         """The rows at thrust-curve factors fvals (and optionally other window weights)."""
         m = self.y.shape[0]
         both = np.stack([self._x_at(float(f)) for f in fvals])
-        return replace(self, x=both[:, :m], xd=both[:, m:],
+        return replace(self, x=both[:, :m], xd=both[:, m:], fvals=np.asarray(fvals, float),
                        weight=self.weight if weight is None else weight)
 
 
@@ -193,7 +200,16 @@ def _rows(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.ndarra
         weight /= weight.mean()
     empty = np.zeros((0, *y.shape))
     sigma = np.ascontiguousarray(sigma, dtype=np.float64)
-    return _Rows(y, d, empty, empty, block, weight, wc, wd, sigma).at(F_GRID)
+    sbar = None if held else wc @ sigma
+    return _Rows(y, d, empty, empty, block, weight, wc, wd, sigma, sbar).at(F_GRID)
+
+
+def _slope(s: np.ndarray, f: float) -> np.ndarray:
+    """d h_f / d s = (2 f s + 1 - f) / (2 h_f(s)) of the thrust-curve shape (1 at f = 1)."""
+    if f == 1.0:
+        return np.ones_like(s)
+    h = _shape(s, f)
+    return (2.0 * f * s + 1.0 - f) / (2.0 * np.maximum(h, 1e-3))
 
 
 NS = 21   # per-window sums: X'X (16), X'v (4), v'v (1)
@@ -205,14 +221,22 @@ def _sums(rows: _Rows, reverse: bool) -> np.ndarray:
     Forward: regressors X = (x, 1, d, xd), regressand y. Reverse: X = (y, 1, d, xd),
     regressand x. xd carries a residual command-to-speed delay delta to first order:
     <h(. - d - delta)> = <h(. - d)> + delta <h>' .
+
+    Reverse (snapshot logs): the regressand's error is the commands' sampling error through the
+    curve's slope, h_f'(s) e_s; each window is divided by that slope at its mean command, so
+    the residual is in command units at every f. Unscaled, a bend that lowers the slope where
+    the commands are noisiest would lower the residual without fitting better (on simulated
+    affine motors the profile then found f = 0.85-0.9 and C_r 3-5 % high).
     """
     y, d = rows.y, rows.d
     nf = rows.x.shape[0]
     out = np.empty((nf, y.shape[0], NS))
     one = np.ones_like(y)
-    g = rows.weight
     for j in range(nf):
         x, xd = rows.x[j], rows.xd[j]
+        g = rows.weight
+        if reverse and rows.sbar is not None and rows.fvals is not None:
+            g = g / _slope(rows.sbar, float(rows.fvals[j])) ** 2
         cols, v = ((y, one, d, xd), x) if reverse else ((x, one, d, xd), y)
         gp = [g * p for p in cols]   # g * p * q evaluates as (g * p) * q: the same numbers
         xx = [np.sum(a * q, axis=1) for a in gp for q in cols]
@@ -222,18 +246,18 @@ def _sums(rows: _Rows, reverse: bool) -> np.ndarray:
 
 
 def _solve(s: np.ndarray, reverse: bool) -> tuple[np.ndarray, np.ndarray]:
-    """(theta = (C_r, w_b, lag, delta) (..., nf, 4), residual sum of squares in (rad/s)^2
-    (..., nf)) from summed cross products."""
+    """(theta = (C_r, w_b, lag, delta) (..., nf, 4), weighted residual sum of squares
+    (..., nf): (rad/s)^2 forward, command units squared reverse) from summed cross products."""
     xx = s[..., 0:16].reshape(*s.shape[:-1], 4, 4)
     xv = s[..., 16:20]
     beta = np.linalg.solve(xx, xv[..., None])[..., 0]
     sse = s[..., 20] - np.einsum('...i,...i', beta, xv)
     if not reverse:   # y = C_r x + w_b + lag d + C_r delta xd
         return np.concatenate([beta[..., :3], beta[..., 3:] / beta[..., :1]], axis=-1), sse
-    # x = (y - w_b - lag d) / C_r - delta xd
+    # x = (y - w_b - lag d) / C_r - delta xd; the residual stays in command units
     c_r = 1.0 / beta[..., 0]
     theta = np.stack([c_r, -beta[..., 1] * c_r, -beta[..., 2] * c_r, -beta[..., 3]], axis=-1)
-    return theta, sse * c_r * c_r
+    return theta, sse
 
 
 def _profile(theta: np.ndarray, sse: np.ndarray, grid: np.ndarray) -> np.ndarray:
@@ -271,10 +295,10 @@ def _refine(rows: _Rows, reverse: bool, lo: float, hi: float, tol: float) -> flo
 
 
 def _estimate(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.ndarray,
-              sigma: np.ndarray, delay: float, held: bool, hold_s: float, reverse: bool
-              ) -> tuple[np.ndarray, _Rows]:
-    """(C_r, w_b, f, lag, delay error) with f from the F_GRID profile refined exactly, and the
-    rows (final weights).
+              sigma: np.ndarray, delay: float, held: bool, hold_s: float, reverse: bool,
+              f_fixed: float | None = None) -> tuple[np.ndarray, _Rows]:
+    """(C_r, w_b, f, lag, delay error) with f from the F_GRID profile refined exactly (or
+    `f_fixed`), and the rows (final weights).
 
     Huber re-weighting (one pass): a window whose residual is many times the robust scatter
     holds a command excursion the snapshots missed (a derivative kick between two of them)
@@ -282,10 +306,13 @@ def _estimate(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.nd
     """
     rows = _rows(t_rpm, w, starts, t_cmd, sigma, delay, held, hold_s)
     for it in range(2):
-        sse = _solve(_sums(rows, reverse).sum(axis=1), reverse)[1]
-        k = int(np.argmin(sse))
-        f = _refine(rows, reverse, float(F_GRID[max(k - 1, 0)]),
-                    float(F_GRID[min(k + 1, len(F_GRID) - 1)]), 2e-3 if it == 0 else 2e-4)
+        if f_fixed is None:
+            sse = _solve(_sums(rows, reverse).sum(axis=1), reverse)[1]
+            k = int(np.argmin(sse))
+            f = _refine(rows, reverse, float(F_GRID[max(k - 1, 0)]),
+                        float(F_GRID[min(k + 1, len(F_GRID) - 1)]), 2e-3 if it == 0 else 2e-4)
+        else:
+            f = f_fixed
         at = rows.at(np.array([f]))
         theta = _solve(_sums(at, reverse).sum(axis=1), reverse)[0][0]
         if it == 1:
@@ -297,21 +324,87 @@ def _estimate(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.nd
     return np.r_[theta[:2], f, theta[2], theta[3]], rows
 
 
-def _bootstrap(rows: _Rows, grid: np.ndarray, reverse: bool, seed: int) -> np.ndarray:
-    """(N_BOOT, 4) replicates of (C_r, w_b, f, lag): blocks of windows resampled, f profiled
-    on `grid` in each."""
-    s = _sums(rows.at(grid), reverse)
-    blocks = np.unique(rows.block, return_inverse=True)[1]
+def _boot_sums(s: np.ndarray, block: np.ndarray, seed: int) -> np.ndarray:
+    """(N_BOOT, nf, NS) summed cross products of block-bootstrap replicates: blocks of windows
+    resampled (s: per-window sums (nf, m, NS))."""
+    blocks = np.unique(block, return_inverse=True)[1]
     nb = int(blocks.max()) + 1
     per_block = np.zeros((s.shape[0], nb, NS))
     np.add.at(per_block, (slice(None), blocks), s)
     rng = np.random.default_rng(seed)
     counts = rng.multinomial(nb, np.full(nb, 1.0 / nb), size=N_BOOT).astype(float)
-    boot = np.einsum('bk,fkc->bfc', counts, per_block)
+    return np.einsum('bk,fkc->bfc', counts, per_block)
+
+
+def _bootstrap(rows: _Rows, grid: np.ndarray, reverse: bool, seed: int) -> np.ndarray:
+    """(N_BOOT, 4) replicates of (C_r, w_b, f, lag): blocks of windows resampled, f profiled
+    on `grid` in each (held at grid[0] for a one-point grid)."""
+    boot = _boot_sums(_sums(rows.at(grid), reverse), rows.block, seed)
     try:
+        if len(grid) == 1:
+            th = _solve(boot, reverse)[0][:, 0]
+            return np.column_stack([th[:, :2], np.full(len(th), grid[0]), th[:, 2]])
         return _profile(*_solve(boot, reverse), grid)
     except np.linalg.LinAlgError:
         return np.full((N_BOOT, 4), np.nan)
+
+
+CHI2_1_95 = 3.841   # 95 % point of a chi-square variable with one degree of freedom
+RANGE_SPAN = 0.3    # the plausible factors are looked for down to f_free - this
+
+
+@dataclass(frozen=True)
+class CurveTest:
+    """Does the thrust curve bend the map significantly against the affine one (f = 1)?
+
+    Near f = 1 the curve's first-order effect, d h / d f = (s - 1) / 2, is itself affine in
+    the command, so over a flight's command range f trades off against C_r and w_b; only the
+    bend beyond affine tells them apart, and the residual's fall from f = 1 to the free f is
+    tested against its noise (likelihood ratio, chi-square with one degree of freedom).
+
+    Attributes:
+        significant: The free f fits better than f = 1 by more than the 95 % threshold.
+        f_free: The profiled f; delta_sse: residual sum of squares at f = 1 minus at f_free
+        (_solve's units); threshold: CHI2_1_95 times the effective residual variance;
+        inflation: block-bootstrap over white-noise variance of C_r at f_free (overlapping
+        windows and slow model errors make the window residuals correlated).
+        f_low, c_r_range, w_b_range: the lowest f whose residual is within the threshold of the
+        best, and C_r, w_b [rad/s] over the factors from there to 1 (what the bend the data
+        cannot exclude would make of them).
+    """
+
+    significant: bool
+    f_free: float
+    delta_sse: float
+    threshold: float
+    inflation: float
+    f_low: float = 1.0
+    c_r_range: tuple[float, float] = (math.nan, math.nan)
+    w_b_range: tuple[float, float] = (math.nan, math.nan)
+
+
+def curve_test(rows: _Rows, reverse: bool, f: float, seed: int) -> CurveTest:
+    """Likelihood-ratio test of the profiled thrust-curve factor f against f = 1."""
+    s = _sums(rows.at(np.array([f, 1.0])), reverse)
+    total = s.sum(axis=1)
+    theta, sse = _solve(total, reverse)
+    dof = max(rows.y.size - 5, 1)
+    c_r = theta[0, 0]
+    # white-noise variance of C_r at f: the coefficients' covariance (reverse: C_r = 1 / b0)
+    b0_var = sse[0] / dof \
+        * np.linalg.inv(total[0, :16].reshape(4, 4))[0, 0]
+    white = b0_var * c_r ** 4 if reverse else b0_var
+    boot = _solve(_boot_sums(s[:1], rows.block, seed), reverse)[0][:, 0, 0]
+    inflation = max(1.0, float(np.var(boot, ddof=1) / white)) if white > 0 else 1.0
+    threshold = CHI2_1_95 * inflation * float(sse[0]) / dof
+    delta = float(sse[1] - sse[0])
+    grid = np.linspace(max(f - RANGE_SPAN, 0.0), 1.0, 16)
+    th, sse_g = _solve(_sums(rows.at(grid), reverse).sum(axis=1), reverse)
+    near = sse_g - min(float(sse[0]), float(sse_g.min())) <= threshold
+    near[np.argmax(near):] = True   # from the lowest plausible factor up to 1
+    return CurveTest(delta > threshold, f, delta, threshold, inflation, float(grid[near][0]),
+                     (float(th[near, 0].min()), float(th[near, 0].max())),
+                     (float(th[near, 1].min()), float(th[near, 1].max())))
 
 
 def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.ndarray,
@@ -342,23 +435,33 @@ def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.nda
     args = (t_rpm[finite], w[finite], starts)
     try:
         est, rows = _estimate(*args, t_cmd, sigma, delay, held, hold_s, reverse)
+        test = curve_test(rows, reverse, float(est[2]), seed)
+        f_fixed = None if test.significant else 1.0
+        if f_fixed is not None:   # the affine map explains the windows as well: f = 1
+            est, rows = _estimate(*args, t_cmd, sigma, delay, held, hold_s, reverse, f_fixed)
         # a snapshot log: the even and the odd snapshots alone (each at half the rate, at
         # other phases of the loop) differ by about twice the error the sampling leaves
         halves = [] if held else [_estimate(*args, t_cmd[k::2], sigma[k::2], delay, held,
-                                            hold_s, reverse)[0] for k in (0, 1)]
+                                            hold_s, reverse, f_fixed)[0] for k in (0, 1)]
     except np.linalg.LinAlgError:
         return None
     sampling = np.abs(halves[0] - halves[1])[:4] / 2 if halves else np.zeros(4)
-    local = np.linspace(max(est[2] - LOCAL_SPAN, 0.0), min(est[2] + LOCAL_SPAN, 1.0), 11)
-    reps = _bootstrap(rows, local, reverse, seed)
-    edge = np.mean((reps[:, 2] <= local[0] + 1e-9) | (reps[:, 2] >= local[-1] - 1e-9))
-    if edge > 0.05 and (local[0] > 0.0 or local[-1] < 1.0):   # wider than the local grid
-        reps = _bootstrap(rows, F_GRID, reverse, seed)
+    if f_fixed is not None:
+        reps = _bootstrap(rows, np.array([f_fixed]), reverse, seed)
+    else:
+        local = np.linspace(max(est[2] - LOCAL_SPAN, 0.0), min(est[2] + LOCAL_SPAN, 1.0), 11)
+        reps = _bootstrap(rows, local, reverse, seed)
+        edge = np.mean((reps[:, 2] <= local[0] + 1e-9) | (reps[:, 2] >= local[-1] - 1e-9))
+        if edge > 0.05 and (local[0] > 0.0 or local[-1] < 1.0):   # wider than the local grid
+            reps = _bootstrap(rows, F_GRID, reverse, seed)
     se = np.hypot(np.nanstd(reps, axis=0, ddof=1), sampling)
+    if f_fixed is not None:   # the bend the data cannot exclude is in the stated error
+        for i, (lo, hi) in enumerate((test.c_r_range, test.w_b_range)):
+            se[i] = np.hypot(se[i], max(abs(est[i] - lo), abs(hi - est[i])) / 1.96)
     rows = rows.at(np.array([est[2]]))
     xa = rows.x[0]
     res = rows.y - (est[0] * (xa + est[4] * rows.xd[0]) + est[1] + est[3] * rows.d)
     lo, hi = np.percentile(xa, [5, 95])
     return IntegralFit(float(est[0]), float(est[1]), float(est[2]), float(est[3]), se,
                        int(rows.y.size), float(np.sqrt(np.mean(res * res))),
-                       (float(lo), float(hi)), reverse)
+                       (float(lo), float(hi)), reverse, test)

@@ -12,7 +12,9 @@ with vibration and 50-250 Hz logging, both formats, 20 + 20 airframes, is bench/
 from __future__ import annotations
 
 import tempfile
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -55,18 +57,23 @@ def test_realism_sweep() -> None:
         assert np.mean(a <= within) >= share and a.max() <= worst, f'{name}: {np.round(a, 4)}'
 
 
-def motor_map_errors(suffix: str, seed: int) -> dict[str, tuple[float, float] | None]:
-    """Motor commands logged at 50 Hz (snapshots of the 250 Hz loop), RPM at 100 Hz, realism
-    and wind on: (relative error, error / stderr) of C_r and w_b, None where not identified."""
+def motor_map_fit(suffix: str, seed: int, *, log_rate_hz: float = 50.0,
+                  thr_mdl_fac: float | None = None) -> dict[str, Any]:
+    """Motor commands logged at `log_rate_hz` (snapshots of the 250 Hz loop), RPM at 100 Hz,
+    realism and wind on (the drawn thrust curve, or `thr_mdl_fac`): (relative error,
+    error / stderr) of C_r and w_b, None where not identified, and C_r's extra."""
     fr = random_airframe(seed)
-    cfg = SimConfig(manoeuvre='identification', duration=60.0, seed=seed, log_rate_hz=50.0,
-                    sensors=SensorConfig(esc_rate_hz=100.0), realism=random_realism(seed),
-                    disturbances=random_wind(seed))
+    realism = random_realism(seed)
+    if thr_mdl_fac is not None:
+        realism = replace(realism, thr_mdl_fac=thr_mdl_fac)
+    cfg = SimConfig(manoeuvre='identification', duration=60.0, seed=seed,
+                    log_rate_hz=log_rate_hz, sensors=SensorConfig(esc_rate_hz=100.0),
+                    realism=realism, disturbances=random_wind(seed))
     with tempfile.TemporaryDirectory() as d:
         path, _ = save_flight(simulate(fr, cfg), Path(d) / f'f{suffix}', groundtruth=False)
         p = identify_airframe(open_log(path), Airframe(fr.name, fr.mass, fr.rotors,
                                                        J_zz=fr.J_zz)).parameters
-    out: dict[str, tuple[float, float] | None] = {}
+    out: dict[str, Any] = {'extra': p['C_r'].extra}
     for k in ('C_r', 'w_b'):
         true = getattr(fr, k)
         out[k] = ((p[k].value / true - 1, (p[k].value - true) / p[k].stderr)
@@ -74,11 +81,20 @@ def motor_map_errors(suffix: str, seed: int) -> dict[str, tuple[float, float] | 
     return out
 
 
+def motor_map_errors(suffix: str, seed: int) -> dict[str, tuple[float, float] | None]:
+    """motor_map_fit's C_r and w_b rows at 50 Hz command logs and the drawn thrust curve."""
+    got = motor_map_fit(suffix, seed)
+    return {k: got[k] for k in ('C_r', 'w_b')}
+
+
 @pytest.mark.slow
 def test_motor_map_from_50_hz_command_logs() -> None:
     """Window-integral motor map (identification.motor_integral). Measured on these 12:
-    C_r identified 12/12, within 1 % in 9/12 (max 4.5 %), |z| <= 2.1; w_b identified 7/12,
-    2-11 % off, |z| <= 1.6 (the thrust-curve factor trades off against it)."""
+    C_r identified 12/12, within 1 % in 10/12 (max 2.8 %), |z| <= 1.1; w_b identified 8/12,
+    0.2-8 % off, |z| <= 1.5 (the thrust-curve factor trades off against it; on 2 of them the
+    bend is not significant and the affine map is given, its stderr covering the bend).
+    Before the curve-slope scaling and the bend test: within 1 % in 9/12 (max 4.5 %),
+    |z| <= 2.1; w_b 7/12, 2-11 % off."""
     rows = [motor_map_errors(suffix, seed) for suffix, seed in SLOW_LOG_CASES]
     c_r = [r['C_r'] for r in rows]
     assert all(c is not None for c in c_r), 'C_r not identified from a 50 Hz command log'
@@ -86,6 +102,25 @@ def test_motor_map_from_50_hz_command_logs() -> None:
     assert np.mean(err <= 0.01) >= 0.7 and err.max() <= 0.05, np.round(err, 4)
     z = [abs(v[1]) for r in rows for v in r.values() if v is not None]
     assert max(z) <= 3.0, np.round(z, 2)   # stated errors hold
+
+
+AFFINE_CASES = [('.ulg', 1014), ('.ulg', 1005), ('.bin', 2006), ('.bin', 2013)]
+
+
+@pytest.mark.slow
+def test_affine_motor_from_command_snapshots_is_not_bent() -> None:
+    """An affine motor (thrust-curve factor 1) with the commands logged at 100 Hz, snapshots
+    of the 250 Hz loop: the window-integral map finds no significant bend and gives the affine
+    map. Before each window was scaled by the curve's slope (motor_integral._sums), the sampling
+    noise favoured f = 0.88-0.90 on these cases (bench/sweep_identify.py --thr-mdl-fac 1) and
+    C_r came out 3-5 % high; measured now: within 0.05 %."""
+    for suffix, seed in AFFINE_CASES:
+        got = motor_map_fit(suffix, seed, log_rate_hz=100.0, thr_mdl_fac=1.0)
+        assert got['extra']['motor_map_model'] == 'affine', (suffix, seed, got['extra'])
+        err, z = got['C_r']
+        assert abs(err) <= 0.005 and abs(z) <= 3.0, (suffix, seed, got)
+        if got['w_b'] is not None:
+            assert abs(got['w_b'][0]) <= 0.01 and abs(got['w_b'][1]) <= 3.0, (suffix, seed, got)
 
 
 def test_yaw_from_50_hz_esc_telemetry_is_fitted_between_the_samples() -> None:
