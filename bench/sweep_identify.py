@@ -1,10 +1,12 @@
 """Least-squares identification sweep over random airframes with the realism switched on.
 
-Usage: nice -n 10 python bench/sweep_identify.py [--n 20] [--duration 60] [--jobs 2]
-       [--method ls] [--thr-mdl-fac F] [--out /work/coord/s9/ls_sweep.md] [--json OUT]
+Usage: nice -n 10 python bench/sweep_identify.py [--n 20] [--duration 66] [--jobs 2]
+       [--method ls] [--thr-mdl-fac F] [--manoeuvre M] [--out TABLE.md] [--json OUT]
 
 Per format (ULog and DataFlash) `--n` random quad-X airframes (logtool.sim.random_frames) fly the
-60 s identification manoeuvre with rotor inertia, thrust curve, c_T spread, motor delay, 1 kHz
+identification flight as flown (3 s armed idle on the ground, a 3 s climb, the 60 s
+identification sequence; `--manoeuvre identification` starts it hovering, as before December
+2026) with rotor inertia, thrust curve, c_T spread, motor delay, 1 kHz
 IMU, wind with gusts and turbulence, blade-pass vibration and logging drawn in 50-250 Hz. Each
 case reports, per parameter, the relative error against the truth the simulator used and whether
 the 95 % interval (1.96 stderr) covers it; the table gives median / p90 / max |error|, the share
@@ -34,7 +36,8 @@ SEED_BASE = {'.ulg': 1000, '.bin': 2000}
 
 
 def case_settings(suffix: str, seed: int, duration: float,
-                  thr_mdl_fac: float | None = None) -> tuple[Any, Any]:
+                  thr_mdl_fac: float | None = None,
+                  manoeuvre: str = 'identification_takeoff') -> tuple[Any, Any]:
     """Return (airframe, SimConfig) of one sweep case: every realism switch on, rates drawn
     (`thr_mdl_fac`: a fixed motor thrust curve instead of the drawn one)."""
     from dataclasses import replace
@@ -52,7 +55,7 @@ def case_settings(suffix: str, seed: int, duration: float,
     realism = random_realism(seed)
     if thr_mdl_fac is not None:
         realism = replace(realism, thr_mdl_fac=thr_mdl_fac)
-    cfg = SimConfig(manoeuvre='identification', duration=duration, seed=seed,
+    cfg = SimConfig(manoeuvre=manoeuvre, duration=duration, seed=seed,
                     log_rate_hz=log_rate, sensors=sensors, realism=realism,
                     disturbances=random_wind(seed),
                     faults=Faults(vibration_g=float(rng.uniform(0.5, 2.0))))
@@ -68,15 +71,16 @@ def truth_of(frame: Any, result: Any) -> dict[str, float]:
             'C_d_z': frame.C_d_z}
 
 
-def run_case(suffix: str, seed: int, duration: float = 60.0,
-             method: str = 'ls', thr_mdl_fac: float | None = None) -> dict[str, Any]:
+def run_case(suffix: str, seed: int, duration: float = 66.0, method: str = 'ls',
+             thr_mdl_fac: float | None = None,
+             manoeuvre: str = 'identification_takeoff') -> dict[str, Any]:
     """Simulate, save, open and identify one case; return its settings and per-parameter rows."""
     from identification import identify_airframe
     from logtool import open_log
     from logtool.airframe import Airframe
     from logtool.sim import save_flight, simulate
 
-    frame, cfg = case_settings(suffix, seed, duration, thr_mdl_fac)
+    frame, cfg = case_settings(suffix, seed, duration, thr_mdl_fac, manoeuvre)
     result = simulate(frame, cfg)
     with tempfile.TemporaryDirectory() as d:
         path, _ = save_flight(result, Path(d) / f'f{suffix}', groundtruth=False)
@@ -97,7 +101,7 @@ def run_case(suffix: str, seed: int, duration: float = 60.0,
             'thr_mdl_fac': cfg.realism.thr_mdl_fac, 'rows': rows}
 
 
-def _one(args: tuple[str, int, float, str, float | None]) -> dict[str, Any]:
+def _one(args: tuple[str, int, float, str, float | None, str]) -> dict[str, Any]:
     try:
         return run_case(*args)
     except Exception as err:  # a failed case is a row of the table
@@ -132,7 +136,7 @@ def markdown(summary: list[dict[str, Any]], cases: list[dict[str, Any]], args: A
 
     curve = '0.5-1' if args.thr_mdl_fac is None else f'{args.thr_mdl_fac:g}'
     lines = [f'# LS identification sweep ({args.n} airframes per format, {args.duration:g} s '
-             f'identification flight, method {args.method})', '',
+             f'{args.manoeuvre} flight, method {args.method})', '',
              f'Realism on in every case: rotor inertia, thrust curve (THR_MDL_FAC {curve}), c_T '
              'spread 1-4 %, motor delay 0-10 ms, 1 kHz raw IMU, wind up to 4 m/s with gust and '
              'turbulence, blade-pass vibration 0.5-2 g; motor/rate logging drawn from 50, 100, '
@@ -154,7 +158,10 @@ def main() -> int:
     """Run the sweep and write the Markdown table (and optionally the raw JSON)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--n', type=int, default=20)
-    parser.add_argument('--duration', type=float, default=60.0)
+    parser.add_argument('--duration', type=float, default=66.0)
+    parser.add_argument('--manoeuvre', default='identification_takeoff',
+                        help='identification_takeoff (3 s armed idle on the ground, a 3 s climb, '
+                             'the sequence) or identification (starts hovering)')
     parser.add_argument('--jobs', type=int, default=2)
     parser.add_argument('--method', default='ls', choices=('ls', 'ekf', 'both'))
     parser.add_argument('--out', type=Path, default=None)
@@ -162,8 +169,8 @@ def main() -> int:
     parser.add_argument('--thr-mdl-fac', type=float, default=None,
                         help='fixed motor thrust curve (1: affine speed map) instead of 0.5-1')
     args = parser.parse_args()
-    jobs = [(s, SEED_BASE[s] + i, args.duration, args.method, args.thr_mdl_fac) for s in FORMATS
-            for i in range(args.n)]
+    jobs = [(s, SEED_BASE[s] + i, args.duration, args.method, args.thr_mdl_fac, args.manoeuvre)
+            for s in FORMATS for i in range(args.n)]
     if args.jobs > 1:
         from multiprocessing import get_context
         with get_context('spawn').Pool(args.jobs) as pool:

@@ -103,7 +103,9 @@ def least_squares_estimates(sig: FlightSignals, m: Masks, frame: Airframe,
     spin = np.array([float(r.spin) for r in frame.rotors])
     axis_z = _spin_axis_z(frame)
     base = m.in_air & m.rpm
-    motor = fit_motor(sig, base, m.unsaturated)
+    # the motor map holds on the ground too: the armed idle and the take-off give it the low
+    # commands where a thrust curve bends (at idle the command is what the ESC gets)
+    motor = fit_motor(sig, base | m.ground_spin, m.unsaturated | m.ground_spin)
     out.update(C_r=motor.C_r, w_b=motor.w_b, T_m=motor.T_m)
     use = base  # measured rotor speeds stay valid when a command saturates
     c_T, hover_check = fit_thrust(sig, use, frame.mass, axis_z)
@@ -143,7 +145,9 @@ def identify_airframe(log: FlightLog, airframe: Airframe, *, method: str = 'ls',
     if not log.has('gyro') and all(log.has(c) for c in ('attitude', 'velocity', 'rotor_speed')):
         return _odometry_result(log, airframe, method)
     sig = build_signals(log, airframe.n_rotors)
-    m = masks(sig)
+    # the ground time with the rotors spinning, by the autopilot's own arming and land detector
+    phases = (log.phases.armed, log.phases.in_air) if log.phases.known else ((), ())
+    m = masks(sig, *phases)
     if not m.in_air.any():
         msg = 'no in-air data found (motor commands never rise above idle)'
         raise IdentificationError(msg)
@@ -159,7 +163,7 @@ def identify_airframe(log: FlightLog, airframe: Airframe, *, method: str = 'ls',
     if blocking:
         rpm_block = blocking[0].detail
         sig = _without_rpm(sig)
-        m = masks(sig)
+        m = masks(sig, *phases)
     pending = None
     if method in ('ekf', 'both'):
         # the EKF reads none of the least-squares results: it runs beside them, in a child

@@ -131,7 +131,7 @@ def fit_motor(sig: FlightSignals, use: np.ndarray,
     sampling = _command_sampling_error(sig, smp, np.array([C_r, w_b, T_m]), (T_m, d, f))
     se = np.r_[np.hypot(lin.stderr[:3], sampling), lin.stderr[3], f_se]
     se[:2] = np.hypot(np.hypot(se[:2], curve_se), unmodelled)
-    segs = labels_for(use, sig, 'in_air+rpm')
+    segs = labels_for(use, sig, 'armed+rpm')
     spread = float(np.std(smp.sigma[use]))
     curve = {'thrust_curve_factor': f, 'thrust_curve_factor_stderr': float(se[4]),
              'thrust_curve_model': 'w = C_r sqrt(f s^2 + (1 - f) s) + w_b (PX4 THR_MDL_FAC / '

@@ -398,7 +398,9 @@ def curve_test(rows: _Rows, reverse: bool, f: float, seed: int) -> CurveTest:
     inflation = max(1.0, float(np.var(boot, ddof=1) / white)) if white > 0 else 1.0
     threshold = CHI2_1_95 * inflation * float(sse[0]) / dof
     delta = float(sse[1] - sse[0])
-    grid = np.linspace(max(f - RANGE_SPAN, 0.0), 1.0, 16)
+    # the factors tried: the best, a coarse grid down RANGE_SPAN and a fine one near the best
+    grid = np.unique(np.r_[f, np.linspace(max(f - RANGE_SPAN, 0.0), 1.0, 31),
+                           np.linspace(max(f - 0.1 * RANGE_SPAN, 0.0), 1.0, 21)])
     th, sse_g = _solve(_sums(rows.at(grid), reverse).sum(axis=1), reverse)
     near = sse_g - min(float(sse[0]), float(sse_g.min())) <= threshold
     near[np.argmax(near):] = True   # from the lowest plausible factor up to 1

@@ -22,6 +22,8 @@ VERTICAL_SPEED = 0.3      # m/s, |v_z| above this counts as a vertical manoeuvre
 THRUST_GATE_SPEED = 2.0   # m/s, thrust fits only where |body v_z| is below this (induced flow)
 TRIM_S = 1.0              # s trimmed from each end of an in-air run (take-off and landing)
 MAX_DIP_S = 2.0           # s: a shorter throttle dip between in-air runs (a punched descent)
+ARM_SETTLE_S = 1.0        # s after arming before the idle counts (ESC start-up, spool-up)
+DISARM_MARGIN_S = 0.5     # s before disarming that no longer count (the ESCs stop)
                           # is flight, not a landing and a take-off
 EXCITED_ACCEL = 2.0       # rad/s^2, 1 s RMS angular acceleration of a doublet/chirp segment
 
@@ -58,6 +60,10 @@ class Masks:
         thrust_ok: In air with |body v_z| below THRUST_GATE_SPEED.
         excited: In air during attitude manoeuvres (doublets, chirps): 1 s RMS of the angular
             acceleration above EXCITED_ACCEL.
+        ground_spin: Armed (the autopilot's armed intervals, ARM_SETTLE_S after arming to
+            DISARM_MARGIN_S before disarming) with every rotor spinning, on the ground by its
+            land detector: the idle, the take-off run and the landing, where the motor map
+            holds as in flight.
     """
 
     in_air: np.ndarray
@@ -67,6 +73,7 @@ class Masks:
     vertical: np.ndarray
     thrust_ok: np.ndarray
     excited: np.ndarray
+    ground_spin: np.ndarray
 
 
 def runs(mask: np.ndarray, t: np.ndarray, kind: str, *, min_s: float = 0.5) -> list[Segment]:
@@ -115,8 +122,10 @@ def in_air_mask(sig: FlightSignals) -> np.ndarray:
     return _trim(air, n_trim, int(sig.fs))
 
 
-def masks(sig: FlightSignals) -> Masks:
-    """Compute every segment mask for `sig`."""
+def masks(sig: FlightSignals, armed: tuple[tuple[float, float], ...] = (),
+          flying: tuple[tuple[float, float], ...] = ()) -> Masks:
+    """Compute every segment mask for `sig` (`armed`, `flying`: the autopilot's armed and
+    in-air intervals [s], for `ground_spin`)."""
     air = in_air_mask(sig)
     if sig.sigma is not None:
         sat = np.any((sig.sigma <= SATURATION[0]) | (sig.sigma >= SATURATION[1]), axis=1)
@@ -148,7 +157,13 @@ def masks(sig: FlightSignals) -> Masks:
     k = max(1, int(sig.fs))
     power = np.convolve(np.sum(acc**2, axis=1), np.ones(k) / k, mode='same')
     excited = air & (np.sqrt(power) > EXCITED_ACCEL)
-    return Masks(air, unsat, rpm, hover, vertical, thrust_ok, excited)
+    spin = np.zeros(sig.n, dtype=bool)
+    for t0, t1 in armed:
+        spin |= (sig.t >= t0 + ARM_SETTLE_S) & (sig.t <= t1 - DISARM_MARGIN_S)
+    for t0, t1 in flying:
+        spin &= (sig.t < t0) | (sig.t > t1)
+    spin &= rpm & ~air
+    return Masks(air, unsat, rpm, hover, vertical, thrust_ok, excited, spin)
 
 
 def segment_list(sig: FlightSignals, m: Masks) -> list[Segment]:

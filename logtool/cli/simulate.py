@@ -69,7 +69,8 @@ def simulate(
         '--manoeuvre', help='hover, takeoff_hover_land, ground_idle, vertical_steps, '
         'collective_steps, '
         'attitude_doublets, '
-        'rate_doublets, chirps, yaw_steps, velocity_steps, u_track, identification.',
+        'rate_doublets, chirps, yaw_steps, velocity_steps, u_track, identification, '
+        'identification_takeoff.',
     )] = 'identification',
     duration: Annotated[float, typer.Option('--duration', help='Flight time [s].')] = 60.0,
     seed: Annotated[int, typer.Option('--seed', help='Random seed.')] = 0,

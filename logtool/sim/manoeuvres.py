@@ -277,6 +277,27 @@ def identification(t: Float1D, *, altitude: float = 5.0) -> Reference:
     return Reference(t, ref, nav)
 
 
+def identification_takeoff(t: Float1D, *, altitude: float = 5.0, idle: float = 3.0,
+                           climb: float = 3.0) -> Reference:
+    """An identification flight as flown: armed on the ground at idle for `idle` s, a climb to
+    `altitude` in `climb` s, then the identification sequence (`identification`). The idle and
+    the take-off give the motor map the low commands where a thrust curve bends."""
+    if t[-1] - t[0] < idle + climb + 1.0:
+        msg = f'identification_takeoff needs more than {idle + climb + 1:g} s'
+        raise ManoeuvreError(msg)
+    ref = _empty(t, altitude)
+    t_up = t[0] + idle
+    up, v_up, a_up = _smooth_step(t, t_up, climb)
+    early = t < t_up + climb
+    ref[early, R_POS + 2] = -altitude * up[early]
+    ref[early, R_VFF + 2] = -altitude * v_up[early]
+    ref[early, R_AFF + 2] = -altitude * a_up[early]
+    ref[t < t_up, R_POS + 2] = GROUND_SETPOINT
+    late = ~early
+    ref[late] = identification(t[late], altitude=altitude).ref
+    return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8), on_ground=True)
+
+
 def _segment(name: str, tau: Float1D, altitude: float) -> Reference:
     if name == 'velocity_x':
         return velocity_steps(tau, altitude=altitude, speed=6.0, ramp=2.5, cruise=1.5, axis=0)
@@ -302,6 +323,7 @@ MANOEUVRES: Final[dict[str, Callable[..., Reference]]] = {
     'velocity_steps': velocity_steps,
     'u_track': u_track,
     'identification': identification,
+    'identification_takeoff': identification_takeoff,
     'takeoff_hover_land': takeoff_hover_land,
     'ground_idle': ground_idle,
 }

@@ -58,22 +58,24 @@ def test_realism_sweep() -> None:
 
 
 def motor_map_fit(suffix: str, seed: int, *, log_rate_hz: float = 50.0,
-                  thr_mdl_fac: float | None = None) -> dict[str, Any]:
+                  thr_mdl_fac: float | None = None,
+                  manoeuvre: str = 'identification') -> dict[str, Any]:
     """Motor commands logged at `log_rate_hz` (snapshots of the 250 Hz loop), RPM at 100 Hz,
     realism and wind on (the drawn thrust curve, or `thr_mdl_fac`): (relative error,
-    error / stderr) of C_r and w_b, None where not identified, and C_r's extra."""
+    error / stderr) of C_r and w_b, None where not identified, C_r's extra and segments."""
     fr = random_airframe(seed)
     realism = random_realism(seed)
     if thr_mdl_fac is not None:
         realism = replace(realism, thr_mdl_fac=thr_mdl_fac)
-    cfg = SimConfig(manoeuvre='identification', duration=60.0, seed=seed,
+    duration = 66.0 if manoeuvre == 'identification_takeoff' else 60.0
+    cfg = SimConfig(manoeuvre=manoeuvre, duration=duration, seed=seed,
                     log_rate_hz=log_rate_hz, sensors=SensorConfig(esc_rate_hz=100.0),
                     realism=realism, disturbances=random_wind(seed))
     with tempfile.TemporaryDirectory() as d:
         path, _ = save_flight(simulate(fr, cfg), Path(d) / f'f{suffix}', groundtruth=False)
         p = identify_airframe(open_log(path), Airframe(fr.name, fr.mass, fr.rotors,
                                                        J_zz=fr.J_zz)).parameters
-    out: dict[str, Any] = {'extra': p['C_r'].extra}
+    out: dict[str, Any] = {'extra': p['C_r'].extra, 'segments': p['C_r'].segments}
     for k in ('C_r', 'w_b'):
         true = getattr(fr, k)
         out[k] = ((p[k].value / true - 1, (p[k].value - true) / p[k].stderr)
@@ -121,6 +123,32 @@ def test_affine_motor_from_command_snapshots_is_not_bent() -> None:
         assert abs(err) <= 0.005 and abs(z) <= 3.0, (suffix, seed, got)
         if got['w_b'] is not None:
             assert abs(got['w_b'][0]) <= 0.01 and abs(got['w_b'][1]) <= 3.0, (suffix, seed, got)
+
+
+# (suffix, seed, thrust-curve factor, the bend is told from affine)
+BENT_CASES = [('.ulg', 1010, 0.94, True), ('.ulg', 1002, 0.94, True),
+              ('.bin', 2012, 0.93, True), ('.bin', 2008, 0.98, True),
+              ('.ulg', 1002, 0.97, False), ('.bin', 2003, 0.99, False)]
+
+
+@pytest.mark.slow
+def test_motor_map_uses_the_armed_idle_on_the_ground() -> None:
+    """Thrust curves just short of affine (f 0.93-0.99), commands logged at 100 Hz, flown as a
+    real identification flight (3 s armed idle on the ground, a climb, the sequence): the map
+    takes the idle and the take-off (segment 'armed+rpm' from 1 s after arming). Where it tells
+    the bend (4 of these 6), C_r lands within 0.2 % and w_b within 1 %; started in the air the
+    same four had C_r 0.3-2.7 % off, w_b identified on one (1.5 % off), two taken for affine
+    (measured December 2026). Where it does not (f 0.97,
+    0.99: C_r 1.3 / 0.5 %, w_b 8.5 / 4.4 % off) the stated errors still cover it."""
+    for suffix, seed, f, told in BENT_CASES:
+        got = motor_map_fit(suffix, seed, log_rate_hz=100.0, thr_mdl_fac=f,
+                            manoeuvre='identification_takeoff')
+        assert got['segments'] and got['segments'][0].startswith('armed+rpm 1.'), got['segments']
+        assert (got['extra']['motor_map_model'] == 'thrust_curve') == told, (suffix, seed, got)
+        for k, tol in (('C_r', 0.002), ('w_b', 0.01)):
+            assert got[k] is not None, (suffix, seed, k)
+            err, z = got[k]
+            assert abs(z) <= 3.0 and (abs(err) <= tol or not told), (suffix, seed, k, got)
 
 
 def test_yaw_from_50_hz_esc_telemetry_is_fitted_between_the_samples() -> None:

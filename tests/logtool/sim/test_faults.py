@@ -306,6 +306,27 @@ def test_takeoff_hover_land_has_one_takeoff_one_landing_and_idles_on_the_ground(
     assert ph.hover and max(b - a for a, b in ph.hover) > 10.0
 
 
+def test_identification_takeoff_idles_then_flies_the_sequence(tmp_path):
+    from identification.segments import masks
+    from identification.signals import build_signals
+    from logtool.io import open_log
+    result = simulate(FX450, SimConfig(manoeuvre='identification_takeoff', duration=30.0,
+                                       seed=4))
+    t = result.reference.t
+    assert result.state[0, 2] == 0.0 and result.state[:, 2].min() < -4.5
+    assert result.sigma[(t > 1.5) & (t < 3.0)].max() < 0.1             # armed idle
+    log = open_log(save_flight(result, tmp_path / 'f.ulg')[0])
+    assert len(log.phases.takeoffs) == 1 and 3.0 < log.phases.takeoffs[0] < 6.0
+    sig = build_signals(log, 4)
+    m = masks(sig, log.phases.armed, log.phases.in_air)
+    spin = sig.t[m.ground_spin]
+    # from 1 s after arming (ESC start-up) to the take-off, never while flying
+    assert spin.min() == pytest.approx(1.0, abs=0.02)
+    assert log.phases.takeoffs[0] - 1.0 < spin.max() <= log.phases.takeoffs[0]
+    assert not (m.ground_spin & m.in_air).any()
+    assert not masks(sig).ground_spin.any()                          # no armed intervals
+
+
 def test_cli_help_lists_every_manoeuvre():
     from logtool.sim.manoeuvres import MANOEUVRES
     res = runner.invoke(app, ['simulate', '--help'], terminal_width=200)
