@@ -109,12 +109,16 @@ def _one(args: tuple[str, int, float, str, float | None, str]) -> dict[str, Any]
                 'rows': {}}
 
 
-def summarise(cases: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per format and parameter: n, identified, median / p90 / max |error|, within, coverage."""
+EKF_TOLERANCE_SCALE = 1.5   # issue 13: the EKF within 1.5x the least-squares tolerances
+
+
+def summarise(cases: list[dict[str, Any]], scale: float = 1.0) -> list[dict[str, Any]]:
+    """Per format and parameter: n, identified, median / p90 / max |error|, within (the
+    tolerance times `scale`), coverage."""
     out = []
     for suffix in FORMATS:
         sub = [c for c in cases if c['format'] == suffix]
-        for name, tol in TOLERANCE.items():
+        for name, tol in ((k, v * scale) for k, v in TOLERANCE.items()):
             got = [c['rows'][name] for c in sub if c['rows'].get(name, {}).get('identified')]
             a = np.abs([g['error'] for g in got])
             z = np.abs([g['z'] for g in got])
@@ -177,7 +181,7 @@ def main() -> int:
             cases = pool.map(_one, jobs, chunksize=1)
     else:
         cases = [_one(j) for j in jobs]
-    summary = summarise(cases)
+    summary = summarise(cases, EKF_TOLERANCE_SCALE if args.method == 'ekf' else 1.0)
     text = markdown(summary, cases, args)
     print(text)
     if args.out:

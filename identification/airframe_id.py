@@ -20,7 +20,7 @@ from identification.estimate import PARAMETERS, ParameterEstimate, not_identifia
 from identification.least_squares import IdentificationError
 from identification.motor import fit_motor
 from identification.outputs import derived_constants, jsonable
-from identification.segments import Masks, Segment, masks, segment_list
+from identification.segments import TRIM_S, Masks, Segment, in_air_mask, masks, segment_list
 from identification.signals import FlightSignals, build_signals, finite_median, row_mean
 from identification.telemetry import Finding, logging_rates, pole_count, rpm_echo
 from identification.throttle_map import NOT_IDENTIFIABLE_WITHOUT_RPM, ThrottleMap, fit_throttle_map
@@ -149,7 +149,11 @@ def identify_airframe(log: FlightLog, airframe: Airframe, *, method: str = 'ls',
     phases = (log.phases.armed, log.phases.in_air) if log.phases.known else ((), ())
     m = masks(sig, *phases)
     if not m.in_air.any():
-        msg = 'no in-air data found (motor commands never rise above idle)'
+        flown = ', '.join(f'{b - a:.1f} s' for a, b in phases[1])
+        msg = ('no in-air data found: ' + (
+            f'the land detector reports only {flown} in the air, and each run loses '
+            f'{TRIM_S:g} s at both ends (take-off and landing)' if flown and in_air_mask(sig).any()
+            else 'the motor commands never rise above idle'))
         raise IdentificationError(msg)
     findings = logging_rates(sig)
     echo = rpm_echo(sig, m.in_air)

@@ -47,6 +47,8 @@ from logtool.airframe import Airframe
 NAMES = ('c_T', 'c_M', 'c_M_over_J_zz', 'C_r', 'w_b', 'T_m', 'J_xx', 'J_yy', 'J_zz', 'C_d_x',
          'C_d_y', 'C_d_z', 'J_r_over_J_zz', 'J_r')
 MAX_EKF_SECONDS = 120.0   # in-air data the main pass runs over (the first segments)
+LEVEL_START_S = 1.0       # s of level flight the filter starts in (after a take-off's climb)
+CLIMB_SPEED = 1.0         # m/s, vertical speed above which the vehicle is not yet level
 DELAYS_S = np.arange(0.0, 0.0405, 0.01)  # coarse grid of command-to-rotor delays [s]
 DELAY_WINDOW_S = 10.0
 # 1-sigma error of the EKF's own delay, in RPM sample intervals: its RPM likelihood over the delay
@@ -77,6 +79,7 @@ class _Grid:
     tau: np.ndarray
     air: np.ndarray
     drag: bool
+    climb: np.ndarray
 
 
 def _grid(sig: FlightSignals, m: Masks, rate_hz: float) -> _Grid:
@@ -96,13 +99,23 @@ def _grid(sig: FlightSignals, m: Masks, rate_hz: float) -> _Grid:
     rpm[k[ok]] = raw.to_numpy(dtype=np.float64)[ok]
     tau[k[ok]] = t_rpm[ok] - t[k[ok]]
     air = m.in_air[idx] & m.rpm[idx]
-    return _Grid(t, dt, sig.gyro[idx], sig.accel[idx], vb, rot, rpm, tau, air, drag)
+    climb = np.zeros(len(idx), dtype=bool) if sig.vel_ned is None else \
+        np.abs(np.nan_to_num(sig.vel_ned[idx, 2])) > CLIMB_SPEED
+    return _Grid(t, dt, sig.gyro[idx], sig.accel[idx], vb, rot, rpm, tau, air, drag, climb)
 
 
 def _segments(g: _Grid, seconds: float) -> tuple[np.ndarray, list[Segment]]:
-    """Step ranges of the first in-air runs (>= 2 s) adding up to at most `seconds`."""
+    """Step ranges of the first in-air runs (>= 2 s) adding up to at most `seconds`, from
+    where the vehicle first flies level (vertical speed within CLIMB_SPEED for LEVEL_START_S)
+    on: a filter started in a take-off's climb converged elsewhere (random
+    airframe 1006 of bench/sweep_identify.py from the ground: c_T and J_xx 27-36 % high, z 6-8;
+    started after the climb, 0.8-2.7 %)."""
+    start = g.t[0]
+    for h in runs(g.air & ~g.climb, g.t, 'level', min_s=LEVEL_START_S):
+        start = h.t0
+        break
     out, segs, budget = [], [], seconds
-    for seg in runs(g.air, g.t, 'ekf', min_s=2.0):
+    for seg in runs(g.air & (g.t >= start), g.t, 'ekf', min_s=2.0):
         if budget <= 2.0:
             break
         t1 = min(seg.t1, seg.t0 + budget)

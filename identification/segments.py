@@ -61,9 +61,9 @@ class Masks:
         excited: In air during attitude manoeuvres (doublets, chirps): 1 s RMS of the angular
             acceleration above EXCITED_ACCEL.
         ground_spin: Armed (the autopilot's armed intervals, ARM_SETTLE_S after arming to
-            DISARM_MARGIN_S before disarming) with every rotor spinning, on the ground by its
-            land detector: the idle, the take-off run and the landing, where the motor map
-            holds as in flight.
+            DISARM_MARGIN_S before disarming) with every rotor spinning, outside `in_air`: the
+            idle on the ground, the take-off and the landing, where the motor map holds as in
+            flight (the rigid-body fits leave them out).
     """
 
     in_air: np.ndarray
@@ -125,8 +125,14 @@ def in_air_mask(sig: FlightSignals) -> np.ndarray:
 def masks(sig: FlightSignals, armed: tuple[tuple[float, float], ...] = (),
           flying: tuple[tuple[float, float], ...] = ()) -> Masks:
     """Compute every segment mask for `sig` (`armed`, `flying`: the autopilot's armed and
-    in-air intervals [s], for `ground_spin`)."""
+    in-air intervals [s]; in air is then also inside `flying`, TRIM_S from its ends: a
+    vehicle still on the ground while the throttle rises reads 1 g whatever its thrust)."""
     air = in_air_mask(sig)
+    if flying:
+        inside = np.zeros(sig.n, dtype=bool)
+        for t0, t1 in flying:
+            inside |= (sig.t >= t0 + TRIM_S) & (sig.t <= t1 - TRIM_S)
+        air &= inside
     if sig.sigma is not None:
         sat = np.any((sig.sigma <= SATURATION[0]) | (sig.sigma >= SATURATION[1]), axis=1)
         # widen by 0.2 s: the rotor is still catching up after a saturation ends
@@ -160,8 +166,6 @@ def masks(sig: FlightSignals, armed: tuple[tuple[float, float], ...] = (),
     spin = np.zeros(sig.n, dtype=bool)
     for t0, t1 in armed:
         spin |= (sig.t >= t0 + ARM_SETTLE_S) & (sig.t <= t1 - DISARM_MARGIN_S)
-    for t0, t1 in flying:
-        spin &= (sig.t < t0) | (sig.t > t1)
     spin &= rpm & ~air
     return Masks(air, unsat, rpm, hover, vertical, thrust_ok, excited, spin)
 

@@ -320,9 +320,14 @@ def test_identification_takeoff_idles_then_flies_the_sequence(tmp_path):
     sig = build_signals(log, 4)
     m = masks(sig, log.phases.armed, log.phases.in_air)
     spin = sig.t[m.ground_spin]
-    # from 1 s after arming (ESC start-up) to the take-off, never while flying
+    # from 1 s after arming (ESC start-up) through the take-off up to the in-air data (which
+    # begins 1 s after the land detector's take-off)
+    air = sig.t[m.in_air]
     assert spin.min() == pytest.approx(1.0, abs=0.02)
-    assert log.phases.takeoffs[0] - 1.0 < spin.max() <= log.phases.takeoffs[0]
+    assert air[0] == pytest.approx(log.phases.takeoffs[0] + 1.0, abs=0.02)
+    before = spin[spin < air[0]]
+    assert before.max() == pytest.approx(air[0], abs=0.02)
+    assert len(before) == pytest.approx((air[0] - 1.0) * sig.fs, abs=2)   # no gap
     assert not (m.ground_spin & m.in_air).any()
     assert not masks(sig).ground_spin.any()                          # no armed intervals
 
