@@ -65,3 +65,26 @@ def test_geometry_from_px4_parameters() -> None:
     assert frame.n_rotors == 4
     assert [r.direction for r in frame.rotors] == ['ccw', 'ccw', 'cw', 'cw']
     assert frame.rotors[0].x == pytest.approx(0.1515) and frame.rotors[0].y == pytest.approx(0.245)
+
+
+def test_ground_hop_is_refused_with_the_land_detectors_reason() -> None:
+    """roboto_test: armed 8 s, two hops the land detector calls in air (1.7 s, 1.0 s); after
+    the 1 s trimmed from each end nothing is left to identify, and the error says why."""
+    from identification.least_squares import IdentificationError
+    log = open_log(fixture_log('roboto_test.ulg'))
+    with pytest.raises(IdentificationError, match=r'land detector reports only 1\.7 s, 1\.0 s'):
+        identify_airframe(log, _quad_x(1.5, 0.125))
+
+
+def test_auterion_motor_map_takes_the_idle_after_landing() -> None:
+    """auterion_esc_status: after the landing (42.9 s) the commands sit at 0.3 with the rotors at
+    140 rad/s until disarming (43.9 s); the map takes that idle (its steady run ends after the
+    landing) and passes through it within 1 % (0.2 % measured; 1.2 % before the armed time on
+    the ground was used, C_r 433 +- 13, w_b 12 +- 7 against 439 +- 5, 8 +- 2 now)."""
+    log = open_log(fixture_log('auterion_esc_status_log.ulg'))
+    p = identify_airframe(log, _quad_x(1.5, 0.125)).parameters
+    assert p['C_r'].identifiable and p['w_b'].identifiable
+    # the steady-segment map (RPM at 3.2 Hz) has a steady run that ends after the landing
+    ends = [float(s.split('-')[-1].split()[0]) for s in p['C_r'].segments]
+    assert max(ends) > 43.0
+    assert p['C_r'].value * 0.3 + p['w_b'].value == pytest.approx(140.2, rel=0.01)
