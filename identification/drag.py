@@ -21,7 +21,12 @@ import numpy as np
 from scipy import sparse
 
 from identification import least_squares
-from identification.estimate import ParameterEstimate, estimated, not_identifiable
+from identification.estimate import (
+    ParameterEstimate,
+    estimated,
+    not_identifiable,
+    relative_stderr,
+)
 from identification.segments import labels_for
 from identification.signals import FlightSignals, lowpass
 from identification.thrust import analysis_cutoff
@@ -37,6 +42,7 @@ MAX_REL_SE_Z = 0.075
 SEGMENT_S = 30.0     # s, wind held constant over each segment
 FIT_RATE_HZ = 10.0   # decimated rate of the nonlinear fit
 NAMES = ('C_d_x', 'C_d_y', 'C_d_z')
+G = 9.80665          # m/s^2
 
 
 def _segments(ok: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -92,15 +98,40 @@ def _levenberg_marquardt(resid: Callable[[np.ndarray], np.ndarray],
 
 def fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEstimate,
              spin_axis_z: np.ndarray) -> dict[str, ParameterEstimate]:
-    """Fit C_d_x, C_d_y, C_d_z and the wind per segment on the samples `use` (in air)."""
+    """Fit C_d_x, C_d_y, C_d_z and the wind per segment on the samples `use` (in air), once
+    with the accelerometer's specific force and once with the specific force the navigation
+    velocity's derivative gives, R^T (v' - g); per axis the one with the smaller relative
+    stderr is kept (`specific_force_source` in extra). A blade-pass vibration aliased into the
+    band by the IMU's sampling is an in-band accelerometer error that no filter removes; the
+    velocity does not carry it (simulated random airframes with 0.5-2 g aliased vibration:
+    C_d from the accelerometer not separable from the wind, from the velocity 2-9 % off)."""
     if sig.v_body is None or sig.vel_ned is None or sig.R is None:
         why = 'the log has no velocity and attitude to form the body velocity'
         return {k: not_identifiable(k, why) for k in NAMES}
+    acc = _fit_drag(sig, use, mass, c_T, spin_axis_z, np.nan_to_num(sig.accel),
+                    'the accelerometer')
+    dv = np.gradient(np.nan_to_num(sig.vel_ned), 1.0 / sig.fs, axis=0)
+    dv[:, 2] -= G
+    nav = _fit_drag(sig, use, mass, c_T, spin_axis_z,
+                    np.nan_to_num(np.einsum('nji,nj->ni', sig.R, dv)),
+                    "the navigation velocity's derivative")
+    out = {}
+    for name in NAMES:
+        a, v = acc[name], nav[name]
+        out[name] = v if v.identifiable and (not a.identifiable or relative_stderr(v)
+                                             < relative_stderr(a)) else a
+    return out
+
+
+def _fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEstimate,
+              spin_axis_z: np.ndarray, force: np.ndarray, source: str
+              ) -> dict[str, ParameterEstimate]:
+    """fit_drag on one specific force [m/s^2, body FRD] on the grid, named by `source`."""
     fc = min(analysis_cutoff(sig, 'velocity', 'accel', 'attitude', cap=5.0), 5.0)
     have_z = sig.omega is not None and c_T.identifiable
     step = max(1, int(sig.fs / FIT_RATE_HZ))
     vel = lowpass(np.nan_to_num(sig.vel_ned), sig.fs, fc)[::step]
-    f = lowpass(np.nan_to_num(sig.accel), sig.fs, fc)[::step]
+    f = lowpass(force, sig.fs, fc)[::step]
     R = sig.R[::step]
     s2 = (lowpass(np.nan_to_num(sig.omega2) @ spin_axis_z, sig.fs, fc)[::step] if have_z
           else np.zeros(len(f)))
@@ -215,6 +246,8 @@ def fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEst
         out[name] = estimated(name, c, ce, fit=lin.quality, excitation=spread[axis],
                               segments=labels_for(use, sig, 'drag'),
                               condition=lin.quality.condition,
-                              note=f'relative airspeed: {wind_note}')
+                              note=f'relative airspeed, specific force from {source}: '
+                                   f'{wind_note}')
         out[name].extra['wind_ned_m_s'] = [np.round(w, 3).tolist() for w in winds]
+        out[name].extra['specific_force_source'] = source
     return out

@@ -172,3 +172,35 @@ def test_yaw_from_50_hz_esc_telemetry_is_fitted_between_the_samples() -> None:
         err = est.value / (fr.c_M / fr.J_zz) - 1
         assert abs(err) <= 0.015, f'{seed}: {err:+.2%}'
         assert abs(err) <= 3 * est.stderr / est.value, f'{seed}: {err:+.2%} vs {est.stderr:.3g}'
+
+
+@pytest.mark.slow
+def test_drag_from_the_navigation_velocity_when_vibration_aliases() -> None:
+    """Blade-pass vibration of 1.5 g on a 1 kHz IMU logged at 250 Hz by picking samples (the
+    alias sweeps through the drag band), wind with gusts and turbulence: the accelerometer
+    cannot tell drag from the wind; the navigation velocity's derivative can, so C_d_x comes
+    from it, within 15 % and 3 stated errors (measured: 8.5 % and 0.2 % off)."""
+    from identification.drag import _fit_drag
+    from identification.segments import masks
+    from identification.signals import build_signals
+    from logtool.sim.faults import Faults
+    for suffix, seed in (('.ulg', 1002), ('.bin', 2000)):
+        fr = random_airframe(seed)
+        cfg = SimConfig(manoeuvre='identification_takeoff', duration=66.0, seed=seed,
+                        log_rate_hz=125.0, sensors=SensorConfig(imu_rate_hz=250.0),
+                        realism=random_realism(seed), disturbances=random_wind(seed),
+                        faults=Faults(vibration_g=1.5))
+        with tempfile.TemporaryDirectory() as d:
+            path, _ = save_flight(simulate(fr, cfg), Path(d) / f'f{suffix}', groundtruth=False)
+            log = open_log(path)
+            res = identify_airframe(log, Airframe(fr.name, fr.mass, fr.rotors, J_zz=fr.J_zz))
+        est = res.parameters['C_d_x']
+        assert est.identifiable, est.reason
+        assert est.extra['specific_force_source'] == "the navigation velocity's derivative"
+        assert abs(est.value / fr.C_d_x - 1) <= 0.15, est.value / fr.C_d_x - 1
+        assert abs(est.value - fr.C_d_x) <= 3 * est.stderr
+        sig = build_signals(log, 4)
+        m = masks(sig, log.phases.armed, log.phases.in_air)
+        acc = _fit_drag(sig, m.in_air & m.rpm, fr.mass, res.parameters['c_T'], np.ones(4),
+                        np.nan_to_num(sig.accel), 'the accelerometer')['C_d_x']
+        assert not acc.identifiable or acc.stderr > est.stderr
