@@ -18,11 +18,14 @@ Errors in variables: a snapshot log misses what the loop did between snapshots, 
 a sampling error, while <w>_j (a rotor speed smoothed by the motor lag, sampled by the ESC) is
 accurate. The regression then runs the other way, <h>_j on (<w>_j, 1, <w>'_j, <h>'_j) (the
 last for a residual delay), so that error sits in the regressand and biases nothing; windows
-are weighted by the sampling variance their own snapshots show, with one Huber pass. f is
-profiled on F_GRID ([0, 1]) and refined by exact evaluations. Standard errors come from a block
-bootstrap over windows (BLOCK_S blocks, f re-profiled on a local grid in every replicate) and
-the even-vs-odd snapshot difference: the window-to-window scatter, the f-w_b trade-off and the
-snapshot phase are in them.
+are weighted by the sampling variance their own snapshots show and divided by the curve's
+slope at their mean command (the residual in command units at every f), with one Huber pass.
+f is profiled on F_GRID ([0, 1]) and refined by exact evaluations, then tested against the
+affine map (`curve_test`): where the bend is not significant the affine map is given, with
+what the bend the data cannot exclude would make of C_r and w_b in their errors. Standard
+errors come from a block bootstrap over windows (BLOCK_S blocks, f re-profiled on a local grid
+in every replicate) and the even-vs-odd snapshot difference: the window-to-window scatter, the
+f-w_b trade-off and the snapshot phase are in them.
 """
 
 from __future__ import annotations
