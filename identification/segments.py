@@ -22,9 +22,9 @@ VERTICAL_SPEED = 0.3      # m/s, |v_z| above this counts as a vertical manoeuvre
 THRUST_GATE_SPEED = 2.0   # m/s, thrust fits only where |body v_z| is below this (induced flow)
 TRIM_S = 1.0              # s trimmed from each end of an in-air run (take-off and landing)
 MAX_DIP_S = 2.0           # s: a shorter throttle dip between in-air runs (a punched descent)
+                          # is flight, not a landing and a take-off
 ARM_SETTLE_S = 1.0        # s after arming before the idle counts (ESC start-up, spool-up)
 DISARM_MARGIN_S = 0.5     # s before disarming that no longer count (the ESCs stop)
-                          # is flight, not a landing and a take-off
 EXCITED_ACCEL = 2.0       # rad/s^2, 1 s RMS angular acceleration of a doublet/chirp segment
 
 
