@@ -28,7 +28,7 @@ from identification.estimate import (
     relative_stderr,
 )
 from identification.segments import labels_for
-from identification.signals import FlightSignals, lowpass
+from identification.signals import FlightSignals, lowpass, nav_specific_force
 from identification.thrust import analysis_cutoff
 
 MIN_SPEED = 1.0      # m/s, ground speed change on a body axis needed to see v|v|
@@ -42,7 +42,6 @@ MAX_REL_SE_Z = 0.075
 SEGMENT_S = 30.0     # s, wind held constant over each segment
 FIT_RATE_HZ = 10.0   # decimated rate of the nonlinear fit
 NAMES = ('C_d_x', 'C_d_y', 'C_d_z')
-G = 9.80665          # m/s^2
 
 
 def _segments(ok: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -110,10 +109,7 @@ def fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEst
         return {k: not_identifiable(k, why) for k in NAMES}
     acc = _fit_drag(sig, use, mass, c_T, spin_axis_z, np.nan_to_num(sig.accel),
                     'the accelerometer')
-    dv = np.gradient(np.nan_to_num(sig.vel_ned), 1.0 / sig.fs, axis=0)
-    dv[:, 2] -= G
-    nav = _fit_drag(sig, use, mass, c_T, spin_axis_z,
-                    np.nan_to_num(np.einsum('nji,nj->ni', sig.R, dv)),
+    nav = _fit_drag(sig, use, mass, c_T, spin_axis_z, nav_specific_force(sig),
                     "the navigation velocity's derivative")
     out = {}
     for name in NAMES:

@@ -23,6 +23,7 @@ from logtool.model.frames import quat_to_dcm
 from logtool.model.timebase import resample, sample_rate, uniform_grid
 
 MAX_GRID_HZ = 250.0
+G = 9.80665  # m/s^2
 
 
 @dataclass(frozen=True)
@@ -120,6 +121,15 @@ def lowpass(x: np.ndarray, fs: float, fc: float, *, order: int = 4) -> np.ndarra
 def derivative(x: np.ndarray, fs: float, fc: float) -> np.ndarray:
     """Return d/dt of x after the zero-phase low-pass at fc [Hz] (central differences)."""
     return np.gradient(lowpass(x, fs, fc), 1.0 / fs, axis=0)
+
+
+def nav_specific_force(sig: FlightSignals) -> np.ndarray:
+    """Specific force [m/s^2, body FRD] from the navigation velocity, R^T (v' - g e_3) (NED),
+    shape (n, 3), 0 where velocity or attitude is missing: what the accelerometer would read
+    without its own errors (vibration aliased into the band by its sampling among them)."""
+    dv = np.gradient(np.nan_to_num(sig.vel_ned), 1.0 / sig.fs, axis=0)
+    dv[:, 2] -= G
+    return np.nan_to_num(np.einsum('nji,nj->ni', sig.R, dv))
 
 
 def estimate_delay(x: np.ndarray, y: np.ndarray, fs: float, *, max_lag_s: float = 0.2,

@@ -11,9 +11,15 @@ from __future__ import annotations
 import numpy as np
 
 from identification import least_squares
-from identification.estimate import ParameterEstimate, estimated, fit_rejection, not_identifiable
+from identification.estimate import (
+    ParameterEstimate,
+    estimated,
+    fit_rejection,
+    not_identifiable,
+    relative_stderr,
+)
 from identification.segments import THRUST_GATE_SPEED, labels_for
-from identification.signals import FlightSignals, lowpass
+from identification.signals import FlightSignals, lowpass, nav_specific_force
 
 G = 9.80665
 MIN_SAMPLES_S = 3.0
@@ -30,19 +36,40 @@ def fit_thrust(sig: FlightSignals, use: np.ndarray, mass: float,
                spin_axis_z: np.ndarray) -> tuple[ParameterEstimate, dict[str, float]]:
     """Fit c_T; return the estimate and hover-check numbers.
 
+    The body-z specific force comes from the accelerometer and, in a second fit, from the
+    navigation velocity's derivative (`nav_specific_force`); the one with the smaller relative
+    stderr is kept (`specific_force_source` in extra): a blade-pass vibration aliased into the
+    band by the IMU's sampling is an accelerometer error that no filter removes.
+
     Args:
         sig: Signals with `omega`.
         use: Usable samples (in air, unsaturated, RPM present).
         mass: Vehicle mass [kg].
         spin_axis_z: -(body z component of each rotor's thrust axis), shape (N,) (1 for flat).
     """
+    acc = _fit_thrust(sig, use, mass, spin_axis_z, np.nan_to_num(sig.accel[:, 2]),
+                      ('rotor_speed', 'accel'), 'the accelerometer')
+    if sig.vel_ned is None or sig.R is None or not acc[0].identifiable:
+        return acc
+    nav = _fit_thrust(sig, use, mass, spin_axis_z, nav_specific_force(sig)[:, 2],
+                      ('rotor_speed', 'velocity', 'attitude'),
+                      "the navigation velocity's derivative")
+    return nav if nav[0].identifiable and relative_stderr(nav[0]) < relative_stderr(acc[0]) \
+        else acc
+
+
+def _fit_thrust(sig: FlightSignals, use: np.ndarray, mass: float, spin_axis_z: np.ndarray,
+                force_z: np.ndarray, streams: tuple[str, ...], source: str
+                ) -> tuple[ParameterEstimate, dict[str, float]]:
+    """fit_thrust on one body-z specific force [m/s^2] on the grid (from `source`, low-passed
+    for the rates of `streams`)."""
     check: dict[str, float] = {}
     if sig.omega is None:
         return not_identifiable('c_T', 'the log has no usable rotor-speed (RPM) telemetry; '
                                 'only the combined throttle-to-thrust map is identifiable'), check
-    fc = analysis_cutoff(sig, 'rotor_speed', 'accel')
+    fc = analysis_cutoff(sig, *streams)
     s2 = lowpass(np.nan_to_num(sig.omega2) @ spin_axis_z, sig.fs, fc)
-    fz = lowpass(sig.match_rpm(np.nan_to_num(sig.accel[:, 2])), sig.fs, fc)
+    fz = lowpass(sig.match_rpm(force_z), sig.fs, fc)
     cols, names = [s2], ['c_T']
     if sig.v_body is not None:
         w = np.nan_to_num(sig.v_body[:, 2])
@@ -82,6 +109,9 @@ def fit_thrust(sig: FlightSignals, use: np.ndarray, mass: float,
     if c <= 0 or ce > 0.1 * abs(c):
         return not_identifiable('c_T', f'thrust regression gives c_T = {c:.3g} +- {ce:.2g}',
                                 condition=res.quality.condition, fit=res.quality), check
-    return estimated('c_T', c, ce, fit=res.quality, segments=segs, condition=res.quality.condition,
-                     note=f'vertical dynamics, |v_z| < {THRUST_GATE_SPEED} m/s; {bias_note}; '
-                          f'hover check m g / sum w^2 = {check["c_T_hover"]:.4g}'), check
+    est = estimated('c_T', c, ce, fit=res.quality, segments=segs, condition=res.quality.condition,
+                    note=f'vertical dynamics, |v_z| < {THRUST_GATE_SPEED} m/s, specific force '
+                         f'from {source}; {bias_note}; '
+                         f'hover check m g / sum w^2 = {check["c_T_hover"]:.4g}')
+    est.extra['specific_force_source'] = source
+    return est, check

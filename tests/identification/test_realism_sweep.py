@@ -179,7 +179,10 @@ def test_drag_from_the_navigation_velocity_when_vibration_aliases() -> None:
     """Blade-pass vibration of 1.5 g on a 1 kHz IMU logged at 250 Hz by picking samples (the
     alias sweeps through the drag band), wind with gusts and turbulence: the accelerometer
     cannot tell drag from the wind; the navigation velocity's derivative can, so C_d_x comes
-    from it, within 15 % and 3 stated errors (measured: 8.5 % and 0.2 % off)."""
+    from it, within 15 % and 3 stated errors (measured: 8.5 % and 0.2 % off). c_T, from
+    whichever specific force states the smaller error, lands within 1 % of the rotors' mean.
+    The simulator's navigation velocity is the truth plus white noise: a real navigation
+    filter's carries some of the IMU's errors, so these are the best case."""
     from identification.drag import _fit_drag
     from identification.segments import masks
     from identification.signals import build_signals
@@ -190,10 +193,15 @@ def test_drag_from_the_navigation_velocity_when_vibration_aliases() -> None:
                         log_rate_hz=125.0, sensors=SensorConfig(imu_rate_hz=250.0),
                         realism=random_realism(seed), disturbances=random_wind(seed),
                         faults=Faults(vibration_g=1.5))
+        result = simulate(fr, cfg)
         with tempfile.TemporaryDirectory() as d:
-            path, _ = save_flight(simulate(fr, cfg), Path(d) / f'f{suffix}', groundtruth=False)
+            path, _ = save_flight(result, Path(d) / f'f{suffix}', groundtruth=False)
             log = open_log(path)
             res = identify_airframe(log, Airframe(fr.name, fr.mass, fr.rotors, J_zz=fr.J_zz))
+        c_t = res.parameters['c_T']
+        true_c_t = float(np.mean([r['c_T'] for r in result.truth['rotors']]))
+        assert abs(c_t.value / true_c_t - 1) <= 0.01 and abs(c_t.value - true_c_t) <= 3 * \
+            c_t.stderr, (c_t.value / true_c_t - 1, c_t.extra)
         est = res.parameters['C_d_x']
         assert est.identifiable, est.reason
         assert est.extra['specific_force_source'] == "the navigation velocity's derivative"
