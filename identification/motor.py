@@ -83,6 +83,9 @@ W_B_MAX_REL_SE = 0.1     # w_b beyond this relative standard error is not determ
 # (250 Hz logs: C_r 0.02-0.06 %, w_b 0.1-0.7 % off at stated errors of 0.01 % / 0.1 %)
 COMPLETE_LOG_FLOOR = np.array([0.0005, 0.005])
 MIN_MAP_RATE_HZ = 120.0  # Hz: slower snapshots of a faster loop give no motor map (sweep)
+# relative error floor of T_m: the first-order motor model's own error (simulated sweep: fits
+# stating 0.01-0.05 % missed by 0.04-1.1 %, 2 of 19 ULog cases outside 1.96 stated errors)
+T_M_REL_FLOOR = 0.005
 
 
 def fit_motor(sig: FlightSignals, use: np.ndarray,
@@ -130,6 +133,7 @@ def fit_motor(sig: FlightSignals, use: np.ndarray,
     (C_r, w_b, T_m, d, f), lin = gauss_newton(smp, T_m, d, f, steps=0)
     sampling = _command_sampling_error(sig, smp, np.array([C_r, w_b, T_m]), (T_m, d, f))
     se = np.r_[np.hypot(lin.stderr[:3], sampling), lin.stderr[3], f_se]
+    se[2] = max(se[2], T_M_REL_FLOOR * T_m)
     se[:2] = np.hypot(np.hypot(se[:2], curve_se), unmodelled)
     segs = labels_for(use, sig, 'armed+rpm')
     spread = float(np.std(smp.sigma[use]))
