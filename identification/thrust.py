@@ -49,13 +49,14 @@ def fit_thrust(sig: FlightSignals, use: np.ndarray, mass: float,
     """
     acc = _fit_thrust(sig, use, mass, spin_axis_z, np.nan_to_num(sig.accel[:, 2]),
                       ('rotor_speed', 'accel'), 'the accelerometer')
-    if sig.vel_ned is None or sig.R is None or not acc[0].identifiable:
+    if sig.vel_ned is None or sig.R is None:
         return acc
     nav = _fit_thrust(sig, use, mass, spin_axis_z, nav_specific_force(sig)[:, 2],
                       ('rotor_speed', 'velocity', 'attitude'),
                       "the navigation velocity's derivative")
-    return nav if nav[0].identifiable and relative_stderr(nav[0]) < relative_stderr(acc[0]) \
-        else acc
+    better = nav[0].identifiable and (not acc[0].identifiable
+                                      or relative_stderr(nav[0]) < relative_stderr(acc[0]))
+    return nav if better else acc
 
 
 def _fit_thrust(sig: FlightSignals, use: np.ndarray, mass: float, spin_axis_z: np.ndarray,
