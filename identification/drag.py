@@ -107,7 +107,7 @@ def fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEst
     if sig.v_body is None or sig.vel_ned is None or sig.R is None:
         why = 'the log has no velocity and attitude to form the body velocity'
         return {k: not_identifiable(k, why) for k in NAMES}
-    acc = _fit_drag(sig, use, mass, c_T, spin_axis_z, np.nan_to_num(sig.accel),
+    acc = _fit_drag(sig, use, mass, c_T, spin_axis_z, sig.accel,
                     'the accelerometer')
     nav = _fit_drag(sig, use, mass, c_T, spin_axis_z, nav_specific_force(sig),
                     "the navigation velocity's derivative")
@@ -122,16 +122,18 @@ def fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEst
 def _fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEstimate,
               spin_axis_z: np.ndarray, force: np.ndarray, source: str
               ) -> dict[str, ParameterEstimate]:
-    """fit_drag on one specific force [m/s^2, body FRD] on the grid, named by `source`."""
+    """fit_drag on one specific force [m/s^2, body FRD] on the grid, NaN where missing, named
+    by `source`."""
     fc = min(analysis_cutoff(sig, 'velocity', 'accel', 'attitude', cap=5.0), 5.0)
     have_z = sig.omega is not None and c_T.identifiable
     step = max(1, int(sig.fs / FIT_RATE_HZ))
     vel = lowpass(np.nan_to_num(sig.vel_ned), sig.fs, fc)[::step]
-    f = lowpass(force, sig.fs, fc)[::step]
+    f = lowpass(np.nan_to_num(force), sig.fs, fc)[::step]
     R = sig.R[::step]
     s2 = (lowpass(np.nan_to_num(sig.omega2) @ spin_axis_z, sig.fs, fc)[::step] if have_z
           else np.zeros(len(f)))
-    ok = (use & np.all(np.isfinite(sig.v_body), axis=1))[::step]
+    finite = np.all(np.isfinite(sig.v_body), axis=1) & np.all(np.isfinite(force), axis=1)
+    ok = (use & finite)[::step]
     ok &= np.all(np.isfinite(R.reshape(len(R), -1)), axis=1)
     t = sig.t[::step]
     seg = _segments(ok, t)

@@ -125,11 +125,11 @@ def derivative(x: np.ndarray, fs: float, fc: float) -> np.ndarray:
 
 def nav_specific_force(sig: FlightSignals) -> np.ndarray:
     """Specific force [m/s^2, body FRD] from the navigation velocity, R^T (v' - g e_3) (NED),
-    shape (n, 3), 0 where velocity or attitude is missing: what the accelerometer would read
+    shape (n, 3), NaN where velocity or attitude is missing: what the accelerometer would read
     without its own errors (vibration aliased into the band by its sampling among them)."""
-    dv = np.gradient(np.nan_to_num(sig.vel_ned), 1.0 / sig.fs, axis=0)
+    dv = np.gradient(sig.vel_ned, 1.0 / sig.fs, axis=0)
     dv[:, 2] -= G
-    return np.nan_to_num(np.einsum('nji,nj->ni', sig.R, dv))
+    return np.einsum('nji,nj->ni', sig.R, dv)
 
 
 def estimate_delay(x: np.ndarray, y: np.ndarray, fs: float, *, max_lag_s: float = 0.2,

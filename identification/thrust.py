@@ -47,7 +47,7 @@ def fit_thrust(sig: FlightSignals, use: np.ndarray, mass: float,
         mass: Vehicle mass [kg].
         spin_axis_z: -(body z component of each rotor's thrust axis), shape (N,) (1 for flat).
     """
-    acc = _fit_thrust(sig, use, mass, spin_axis_z, np.nan_to_num(sig.accel[:, 2]),
+    acc = _fit_thrust(sig, use, mass, spin_axis_z, sig.accel[:, 2],
                       ('rotor_speed', 'accel'), 'the accelerometer')
     if sig.vel_ned is None or sig.R is None:
         return acc
@@ -62,21 +62,21 @@ def fit_thrust(sig: FlightSignals, use: np.ndarray, mass: float,
 def _fit_thrust(sig: FlightSignals, use: np.ndarray, mass: float, spin_axis_z: np.ndarray,
                 force_z: np.ndarray, streams: tuple[str, ...], source: str
                 ) -> tuple[ParameterEstimate, dict[str, float]]:
-    """fit_thrust on one body-z specific force [m/s^2] on the grid (from `source`, low-passed
-    for the rates of `streams`)."""
+    """fit_thrust on one body-z specific force [m/s^2] on the grid, NaN where missing (from
+    `source`, low-passed for the rates of `streams`)."""
     check: dict[str, float] = {}
     if sig.omega is None:
         return not_identifiable('c_T', 'the log has no usable rotor-speed (RPM) telemetry; '
                                 'only the combined throttle-to-thrust map is identifiable'), check
     fc = analysis_cutoff(sig, *streams)
     s2 = lowpass(np.nan_to_num(sig.omega2) @ spin_axis_z, sig.fs, fc)
-    fz = lowpass(sig.match_rpm(force_z), sig.fs, fc)
+    fz = lowpass(sig.match_rpm(np.nan_to_num(force_z)), sig.fs, fc)
     cols, names = [s2], ['c_T']
     if sig.v_body is not None:
         w = np.nan_to_num(sig.v_body[:, 2])
         cols.append(lowpass(sig.match_rpm(w * np.abs(w)), sig.fs, fc))
         names.append('C_d_z')
-    gate = use & np.isfinite(sig.accel[:, 2])
+    gate = use & np.isfinite(force_z)
     if sig.v_body is not None:
         gate &= np.abs(np.nan_to_num(sig.v_body[:, 2])) < THRUST_GATE_SPEED
     if gate.sum() < MIN_SAMPLES_S * sig.fs:
