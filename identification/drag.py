@@ -24,8 +24,8 @@ from identification import least_squares
 from identification.estimate import (
     ParameterEstimate,
     estimated,
+    more_precise,
     not_identifiable,
-    relative_stderr,
 )
 from identification.segments import labels_for
 from identification.signals import FlightSignals, lowpass, nav_specific_force
@@ -111,12 +111,7 @@ def fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEst
                     'the accelerometer')
     nav = _fit_drag(sig, use, mass, c_T, spin_axis_z, nav_specific_force(sig),
                     "the navigation velocity's derivative")
-    out = {}
-    for name in NAMES:
-        a, v = acc[name], nav[name]
-        out[name] = v if v.identifiable and (not a.identifiable or relative_stderr(v)
-                                             < relative_stderr(a)) else a
-    return out
+    return {name: more_precise(acc[name], nav[name]) for name in NAMES}
 
 
 def _fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEstimate,

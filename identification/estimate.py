@@ -193,6 +193,12 @@ def relative_stderr(est: ParameterEstimate) -> float:
     return abs(est.stderr / est.value)
 
 
+def more_precise(a: ParameterEstimate, b: ParameterEstimate) -> ParameterEstimate:
+    """Return b where its relative stderr is smaller than a's (a not identifiable counts as
+    infinite), else a: the choice between two fits of one parameter on different data."""
+    return b if relative_stderr(b) < relative_stderr(a) else a
+
+
 def _check_name(name: str) -> None:
     if name not in PARAMETERS:
         msg = f'unknown parameter {name!r}; known: {", ".join(PARAMETERS)}'

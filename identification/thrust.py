@@ -15,13 +15,12 @@ from identification.estimate import (
     ParameterEstimate,
     estimated,
     fit_rejection,
+    more_precise,
     not_identifiable,
-    relative_stderr,
 )
 from identification.segments import THRUST_GATE_SPEED, labels_for
-from identification.signals import FlightSignals, lowpass, nav_specific_force
+from identification.signals import FlightSignals, G, lowpass, nav_specific_force
 
-G = 9.80665
 MIN_SAMPLES_S = 3.0
 ACCEL_BIAS_ALLOWANCE = 0.05  # m/s^2, typical residual accelerometer bias after calibration
 
@@ -54,9 +53,7 @@ def fit_thrust(sig: FlightSignals, use: np.ndarray, mass: float,
     nav = _fit_thrust(sig, use, mass, spin_axis_z, nav_specific_force(sig)[:, 2],
                       ('rotor_speed', 'velocity', 'attitude'),
                       "the navigation velocity's derivative")
-    better = nav[0].identifiable and (not acc[0].identifiable
-                                      or relative_stderr(nav[0]) < relative_stderr(acc[0]))
-    return nav if better else acc
+    return nav if more_precise(acc[0], nav[0]) is nav[0] else acc
 
 
 def _fit_thrust(sig: FlightSignals, use: np.ndarray, mass: float, spin_axis_z: np.ndarray,
