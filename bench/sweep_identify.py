@@ -1,10 +1,10 @@
 """Least-squares identification sweep over random airframes with the realism switched on.
 
-Usage: nice -n 10 python bench/sweep_identify.py [--n 20] [--duration 66] [--jobs 2]
+Usage: nice -n 10 python bench/sweep_identify.py [--n 20] [--duration 79] [--jobs 2]
        [--method ls] [--thr-mdl-fac F] [--manoeuvre M] [--out TABLE.md] [--json OUT]
 
 Per format (ULog and DataFlash) `--n` random quad-X airframes (logtool.sim.random_frames) fly the
-identification flight as flown (3 s armed idle on the ground, a 3 s climb, the 60 s
+identification flight as flown (3 s armed idle on the ground, a 3 s climb, the 73 s
 identification sequence; `--manoeuvre identification` starts it hovering, as before December
 2026) with rotor inertia, thrust curve, c_T spread, motor delay, 1 kHz
 IMU, wind with gusts and turbulence, blade-pass vibration and logging drawn in 50-250 Hz. Each
@@ -71,7 +71,7 @@ def truth_of(frame: Any, result: Any) -> dict[str, float]:
             'C_d_z': frame.C_d_z}
 
 
-def run_case(suffix: str, seed: int, duration: float = 66.0, method: str = 'ls',
+def run_case(suffix: str, seed: int, duration: float = 79.0, method: str = 'ls',
              thr_mdl_fac: float | None = None,
              manoeuvre: str = 'identification_takeoff') -> dict[str, Any]:
     """Simulate, save, open and identify one case; return its settings and per-parameter rows."""
@@ -162,7 +162,7 @@ def main() -> int:
     """Run the sweep and write the Markdown table (and optionally the raw JSON)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--n', type=int, default=20)
-    parser.add_argument('--duration', type=float, default=66.0)
+    parser.add_argument('--duration', type=float, default=79.0)
     parser.add_argument('--manoeuvre', default='identification_takeoff',
                         help='identification_takeoff (3 s armed idle on the ground, a 3 s climb, '
                              'the sequence) or identification (starts hovering)')

@@ -253,16 +253,19 @@ def ground_idle(t: Float1D, *, altitude: float = 5.0) -> Reference:
     return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8), on_ground=True)
 
 
-# (name, nominal duration [s]) of the identification sequence; 60 s in all
+# (name, nominal duration [s]) of the identification sequence; 73 s in all. The last leg flies east
+# as fast as the north leg (6 m/s): drag grows with the square of the airspeed, and at 4 m/s alone
+# C_d_y was separable from the wind in 13 of 40 random airframes (at 6 m/s: 38 of 40)
 _ID_SEQUENCE: Final = (('hover', 3.0), ('collective_steps', 6.0), ('velocity_x', 13.0),
                        ('attitude_doublets', 6.0), ('chirps', 15.0), ('yaw_steps', 4.0),
-                       ('rate_doublets', 3.0), ('velocity_y', 10.0))
+                       ('rate_doublets', 3.0), ('velocity_y', 10.0), ('velocity_y_fast', 13.0))
 
 
 def identification(t: Float1D, *, altitude: float = 5.0) -> Reference:
     """Rich excitation: hover, collective steps, fast forward flight, doublets, chirps, yaw steps.
 
-    The 60 s sequence (`_ID_SEQUENCE`) repeats when the flight is longer and is cut when shorter.
+    The 73 s sequence (`_ID_SEQUENCE`) repeats when the flight is longer and is cut when shorter
+    (a 60 s flight ends after the first, 4 m/s, east leg).
     """
     ref = _empty(t, altitude)
     nav = np.full(len(t), NAV_POSCTL, dtype=np.uint8)
@@ -303,6 +306,8 @@ def _segment(name: str, tau: Float1D, altitude: float) -> Reference:
         return velocity_steps(tau, altitude=altitude, speed=6.0, ramp=2.5, cruise=1.5, axis=0)
     if name == 'velocity_y':
         return velocity_steps(tau, altitude=altitude, speed=4.0, ramp=2.0, cruise=1.0, axis=1)
+    if name == 'velocity_y_fast':
+        return velocity_steps(tau, altitude=altitude, speed=6.0, ramp=2.5, cruise=1.5, axis=1)
     if name == 'vertical_steps':
         return vertical_steps(tau, altitude=altitude, step=1.5, period=3.0)
     if name == 'attitude_doublets':

@@ -212,3 +212,29 @@ def test_drag_from_the_navigation_velocity_when_vibration_aliases() -> None:
         acc = _fit_drag(sig, m.in_air & m.rpm, fr.mass, res.parameters['c_T'], np.ones(4),
                         np.nan_to_num(sig.accel), 'the accelerometer')['C_d_x']
         assert not acc.identifiable or acc.stderr > est.stderr
+
+
+@pytest.mark.parametrize(('suffix', 'seed'), [('.ulg', 1003), ('.bin', 2000)])
+def test_sideways_drag_from_the_fast_east_leg(suffix: str, seed: int) -> None:
+    """The identification sequence's last leg flies east at 6 m/s, as fast as the north leg:
+    with only the 4 m/s east leg (a 66 s flight) C_d_y is not separable from the wind in
+    these two cases; with the fast leg (79 s) it is within 15 % and 3 stated errors
+    (wind, gust, turbulence and 1 g aliased vibration on)."""
+    from logtool.sim.faults import Faults
+    fr = random_airframe(seed)
+    got = {}
+    for duration in (66.0, 79.0):
+        cfg = SimConfig(manoeuvre='identification_takeoff', duration=duration, seed=seed,
+                        log_rate_hz=125.0, sensors=SensorConfig(imu_rate_hz=250.0),
+                        realism=random_realism(seed), disturbances=random_wind(seed),
+                        faults=Faults(vibration_g=1.0))
+        with tempfile.TemporaryDirectory() as d:
+            path, _ = save_flight(simulate(fr, cfg), Path(d) / f'f{suffix}', groundtruth=False)
+            res = identify_airframe(open_log(path), Airframe(fr.name, fr.mass, fr.rotors,
+                                                             J_zz=fr.J_zz))
+        got[duration] = res.parameters['C_d_y']
+    assert not got[66.0].identifiable, got[66.0].value
+    est = got[79.0]
+    assert est.identifiable, est.reason
+    assert abs(est.value / fr.C_d_y - 1) <= 0.15, est.value / fr.C_d_y - 1
+    assert abs(est.value - fr.C_d_y) <= 3 * est.stderr
