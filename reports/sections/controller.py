@@ -46,9 +46,11 @@ def _model_table(plan: TuningPlan) -> Table:
                      f'{_fmt(a.tau_s, 1e3, ".1f")} ± {_fmt(a.tau_se, 1e3, ".1f")}',
                      _fmt(a.r2, spec='.2f'), _fmt(v.get('r2'), spec='.2f'),
                      _fmt(v.get('r2_setpoint_only'), spec='.2f'),
+                     _fmt(v.get('aliased_share'), 100.0, '.0f'),
                      'yes' if a.identifiable else 'no', a.reason or ''))
     return Table(('axis', 'b [rad/s² per unit]', 'delay [ms]', 'lag [ms]', 'fit R²',
-                  'closed-loop R²', 'R² setpoint only', 'identified', 'note'), tuple(rows),
+                  'closed-loop R²', 'R² setpoint only', 'aliased vibration [%]', 'identified',
+                  'note'), tuple(rows),
                  'Rate-loop model dω/dt = b·lag(u)(t − delay) + bias, from '
                  f'{plan.model.command_source}.')  # type: ignore[union-attr]
 
@@ -148,7 +150,9 @@ def build(log: FlightLog, frame: Airframe | None = None,
         f'(R² target {(plan.validation or {}).get("target_r2", 0.8):g} on roll and pitch before '
         'any gain is changed).',
         'Design rules (choices): ' + ' '.join(f'({i + 1}) {r}' for i, r in enumerate(rec.rules)),
-        *rec.notes, *air_text]
+        *rec.notes,
+        *(n for n in (plan.validation or {}).get('notes', ()) if n.startswith('aliased_share')),
+        *air_text]
     if seeds:
         paragraphs.append('Seed controllers: ω_c from atan(ω_c τ) + ω_c d = 45° on each axis\'s '
                           f'identified delay and lag; angle loops at ω_c/{ATT_RATIO:g}.')

@@ -59,15 +59,20 @@ def test_closed_loop_validation_auterion() -> None:
     assert axes['roll']['r2'] >= 0.8 and axes['pitch']['r2'] >= 0.8
     assert axes['pitch']['r2_setpoint_only'] >= 0.7    # without the slow disturbance too
     assert plan.validation['passed']
+    # the 50 Hz rate log is the raw gyro's below 19 Hz (measured 0.7 / 0.8 % aliased)
+    assert axes['roll']['aliased_share'] < 0.05 and axes['pitch']['aliased_share'] < 0.05
 
 
-@pytest.mark.xfail(reason='fsyrh coaxial octocopter: 48 % (roll) / 34 % (pitch) of the in-air '
-                   'rate variance is not coherent with the setpoint (above 5 Hz coherence < '
-                   '0.05): the answer to disturbance torques the log does not hold (no ESC '
-                   'RPM, actuator_motors at 10 Hz); the logged torque setpoint explains only '
-                   '36 / 31 % of the band-passed angular acceleration. Time-domain R^2 '
-                   '0.28 / 0.49; no b or delay lifts it above 0.34 / 0.53 (b x0.5-3, delay '
-                   '16-45 ms)', strict=True)
+@pytest.mark.xfail(reason='fsyrh coaxial octocopter: 40 % (roll) / 28 % (pitch) of the logged '
+                   'rates\' in-air variance is vibration aliased by the 47 Hz rate log (the 200 Hz '
+                   'raw gyro has 80 / 59 % of its variance at 50-100 Hz, which the 40 Hz '
+                   'IMU_GYRO_CUTOFF passes in part; below 19 Hz it holds only 60 / 72 % of the '
+                   'logged rates), so no rate-loop model can reach R^2 0.8 on the logged rates. '
+                   'Against that raw gyro below 10 Hz the model reaches 0.41 / 0.64 without the '
+                   'disturbance, at most 0.49 / 0.65 over b x0.5-2 and delay -8..+10 ms: the rest '
+                   'is disturbance torque the log does not hold (no ESC RPM, actuator_motors at '
+                   '10 Hz; the logged torque setpoint is aliased the same way). Time-domain R^2 '
+                   '0.28 / 0.49', strict=True)
 def test_closed_loop_validation_fsyrh() -> None:
     plan = tuning_plan(_open('fsyrh_log_61_2024-2-6.ulg'))
     axes = plan.validation['axes']
@@ -92,6 +97,10 @@ def test_fsyrh_says_how_much_the_setpoint_explains() -> None:
     for axis in ('roll', 'pitch'):
         share = plan.validation['axes'][axis]['setpoint_coherent_share']
         assert share is not None and 0.0 < share < 0.8
+    # measured 40 / 28 % of the logged rates' variance is aliased vibration
+    assert plan.validation['axes']['roll']['aliased_share'] > 0.3
+    assert plan.validation['axes']['pitch']['aliased_share'] > 0.2
+    assert any('cannot reach the target' in n for n in plan.validation['notes'])
     assert not plan.validation['passed']
     assert all(not p.changed for p in plan.recommendation.proposals if 'RATE_' in p.name)
 
