@@ -332,6 +332,10 @@ def what_if(log: FlightLog, stacks: Sequence[str] | None = None, *,
         plant = replace(plant, b=b)
     notes.append(f'plant: {plant.source}')
     gyro, cmd = inputs['gyro'], inputs['torque_setpoint']
+    rebuilt = _rebuilt(log, t)
+    if rebuilt is not None:
+        gyro, cmd, why = rebuilt
+        notes.append(why)
     dist = unexplained_torque(t, gyro, cmd, plant, active=active)
     known = _lowpass(dist.command, KNOWN_HZ, 1.0 / dt)
     sp = inputs['rate_setpoint']
@@ -373,6 +377,27 @@ def what_if(log: FlightLog, stacks: Sequence[str] | None = None, *,
                              f'{DIVERGED_RAD_S:g} rad/s): its metrics are null')
         flights[name] = Flight(name, rule, omega, u, u_app, metrics)
     return WhatIf(t, sp, gyro, cmd, active, plant, dist, as_flown, flights, tuple(notes))
+
+
+def _rebuilt(log: FlightLog, t: Float1D) -> tuple[Float2D, Float2D, str] | None:
+    """The tuning data's rates and command on t where logtool.tuning.alias rebuilt them without
+    the aliasing of the rate log (else None): the observers, the metrics and the model's
+    validation then read the same signals."""
+    from logtool.tuning.data import TuningDataError
+    from logtool.tuning.plan import tuning_model
+
+    try:
+        data = tuning_model(log).data
+    except TuningDataError:
+        return None
+    if data is None or data.logged_gyro is None:
+        return None
+    def on_t(x: Float2D) -> Float2D:
+        return np.column_stack([np.interp(t, data.t, x[:, j]) for j in range(3)])
+    return (on_t(data.gyro), on_t(data.command),
+            f'rates and torque command rebuilt without the aliasing of the rate log '
+            f'(logtool.tuning.alias; rates: {data.rates_source}; command: '
+            f'{data.command_source})')
 
 
 def with_inertia(w: WhatIf, inertia: Float1D | None) -> WhatIf:

@@ -37,6 +37,10 @@ class RateData:
         collective: Collective thrust command in [0, 1] (n,) or None. voltage: [V] or None.
         accel_z: Body z specific force [m/s^2] (n,) or None. rate_hz: median gyro rate [Hz].
         in_air_source, limits_source: Which signals defined the flight and the output range.
+        aliased_share: Per axis, the share of the logged rates' in-air variance that is
+            vibration aliased by their sampling (logtool.tuning.alias), None where unknown.
+        rates_source: Which data `gyro` came from. logged_gyro: the logged rates where `gyro`
+            and `command` were rebuilt without aliasing (logtool.tuning.alias.unaliased).
     """
 
     t: Float1D
@@ -52,6 +56,9 @@ class RateData:
     rate_hz: float
     in_air_source: str
     limits_source: str
+    aliased_share: tuple[float | None, ...] = (None, None, None)
+    rates_source: str = 'logged rates (gyro channel)'
+    logged_gyro: Float2D | None = None
 
 
 def in_air_mask(log: FlightLog, t: Float1D) -> tuple[np.ndarray, str]:
@@ -168,8 +175,11 @@ def rate_data(log: FlightLog) -> RateData:
         v = resample(log.channel('battery')[['voltage']], t).to_numpy()[:, 0]
         voltage = v if np.isfinite(v).mean() > 0.5 and np.nanmedian(v) > 1.0 else None
     accel_z = (resample(log.channel('accel'), t).to_numpy()[:, 2] if log.has('accel') else None)
-    return RateData(t, gyro, setpoint, command, source, in_air, at_limit, collective, voltage,
-                    accel_z, median_rate(t), air_src, lim_src)
+    from logtool.tuning.alias import unaliased
+
+    return unaliased(log, RateData(t, gyro, setpoint, command, source, in_air, at_limit,
+                                   collective, voltage, accel_z, median_rate(t), air_src,
+                                   lim_src))
 
 
 def _origin(log: FlightLog) -> str:

@@ -7,10 +7,8 @@ dw/dt - b lag(u)(t - delay) - bias below DISTURBANCE_HZ (wind, trim drift; the f
 only what lies above that frequency, so the loop dynamics there come from the model alone).
 R^2 is reported with and without that disturbance.
 
-Where the raw gyro is logged at least twice as fast as the rates, `aliased_share` says how much
-of the logged rates' variance is vibration folded into their band by their own sampling (a
-50 Hz snapshot of a rate filtered at 40 Hz keeps 50-100 Hz vibration, which lands anywhere in
-0-25 Hz): no rate-loop model reproduces that part.
+Where the rate log aliases vibration, the rates and the command it is compared on are those
+logtool.tuning.alias rebuilt from the raw gyro (`aliased_share`, `r2_logged_rates` per axis).
 """
 
 from __future__ import annotations
@@ -20,21 +18,18 @@ from typing import Any
 
 import numpy as np
 
-from logtool.dsp import butter, sosfilt, sosfiltfilt
+from logtool.dsp import butter, sosfiltfilt
 from logtool.model import FlightLog, resample
-from logtool.model.timebase import median_rate
 from logtool.replay.metrics import none_if_nan, r2
+from logtool.tuning.alias import ALIAS_BAND, ALIAS_MAX
 from logtool.tuning.closed_loop import LoopController, PlantParams, fly, loop_rate_hz
 from logtool.tuning.data import RateData, flight_parameters, rate_data
-from logtool.tuning.filters import gyro_filters
 from logtool.tuning.fit import HIGHPASS_HZ, _Regressor
 from logtool.tuning.plant import AXES, RateModel
 
 DISTURBANCE_HZ = HIGHPASS_HZ
 SPECTRUM_S = 4.0         # Welch window of the coherence and setpoint-response figures [s]
 R2_TARGET = 0.8          # the validation a model must pass to be tuned on (roll and pitch)
-ALIAS_BAND = 0.4         # fraction of the rate log's sample rate kept of the raw gyro
-RAW_FASTER = 2.0         # the raw gyro must be logged at least this much faster than the rates
 
 
 def fitted_plant(model: RateModel) -> PlantParams:
@@ -152,44 +147,6 @@ def setpoint_figures(data: RateData, setpoint: np.ndarray, sim: np.ndarray,
     return share, resp
 
 
-def aliased_share(log: FlightLog, data: RateData, params: Mapping[str, Any],
-                  autopilot: str) -> list[float | None]:
-    """Per axis, the share of the logged rates' in-air variance that the raw gyro does not hold
-    below ALIAS_BAND of the rate log's sample rate: vibration above the rates' Nyquist
-    frequency that their sampling folds into their band. The raw gyro (logged at least
-    RAW_FASTER times as fast) goes through the autopilot's rate low-pass (causal, as flown) and
-    a zero-phase low-pass at ALIAS_BAND x the rate log's rate, and is compared with the logged
-    rates at their own samples; None per axis without such a raw gyro."""
-    none: list[float | None] = [None, None, None]
-    if not log.has('gyro_raw') or not data.in_air.any():
-        return none
-    raw = log.channel('gyro_raw')[['x', 'y', 'z']]
-    tr = raw.index.to_numpy(np.float64)
-    vals = raw.to_numpy(np.float64)
-    ok = np.all(np.isfinite(vals), axis=1)
-    tr, vals = tr[ok], vals[ok]
-    if len(tr) < 100:
-        return none
-    fs = median_rate(tr)
-    if not fs >= RAW_FASTER * data.rate_hz:
-        return none
-    for f in gyro_filters(params, autopilot):
-        if f.kind == 'lowpass2' and f.applies_to == 'rates' and f.freq_hz \
-                and f.freq_hz < 0.45 * fs:
-            vals = sosfilt(butter(2, f.freq_hz, 'low', fs=fs, output='sos'), vals, axis=0)
-    vals = sosfiltfilt(butter(4, ALIAS_BAND * data.rate_hz, 'low', fs=fs, output='sos'), vals,
-                       axis=0)
-    m = data.in_air & (data.t >= tr[0]) & (data.t <= tr[-1])
-    out = none.copy()
-    for j in range(3):
-        y = data.gyro[m, j]
-        var = float(np.var(y)) if len(y) > 10 else 0.0
-        if var > 0:
-            clean = np.interp(data.t[m], tr, vals[:, j])
-            out[j] = float(np.clip(np.mean((y - clean) ** 2) / var, 0.0, 1.0))
-    return out
-
-
 def _finite(x: float | None) -> float | None:
     return None if x is None else none_if_nan(x)
 
@@ -201,7 +158,9 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
     Keys: 'controller', 'rate_hz', 'disturbance_hz', 'target_r2', 'axes' {AXIS: {'r2',
     'r2_setpoint_only', 'rms_error', 'identified', 'diverged' (the simulated loop ran away:
     the model or the replayed controller is wrong there), 'setpoint_coherent_share',
-    'r2_setpoint_response' (setpoint_figures)}}, 'passed' (r2 of roll and pitch >= target),
+    'r2_setpoint_response' (setpoint_figures), 'aliased_share' (RateData), 'r2_logged_rates'
+    (against the logged rates where they were rebuilt without their aliasing, else None)}},
+    'passed' (r2 of roll and pitch >= target),
     'passed_setpoint_response' (r2_setpoint_response of roll and pitch >= target),
     'notes'; or 'error' with the reason when the loop cannot be flown.
     """
@@ -214,8 +173,8 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
     m = data.in_air
     sp_on = np.nan_to_num(resample(log.channel('rate_setpoint')[['x', 'y', 'z']], data.t,
                                    method='previous').to_numpy())
-    params = {**flight_parameters(log)[0], **(overrides or {})}
-    alias = aliased_share(log, data, params, model.autopilot)
+    alias = data.aliased_share
+    logged = data.logged_gyro
     axes = {}
     for j, ax in enumerate(AXES):
         sim = np.interp(data.t, full['t'], full['rate'][:, j])
@@ -231,6 +190,8 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
                         np.abs(data.gyro[m, j])) + 1.0),
                     'setpoint_coherent_share': share,
                     'aliased_share': _finite(alias[j]),
+                    'r2_logged_rates': None if logged is None else none_if_nan(
+                        r2(logged[m, j], sim[m])),
                     'r2_setpoint_response': _finite(resp)}
     passed = all((axes[a]['r2'] or -np.inf) >= R2_TARGET for a in ('roll', 'pitch'))
     passed_sr = all((axes[a]['r2_setpoint_response'] or -np.inf) >= R2_TARGET
@@ -251,9 +212,16 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
         notes.append(f'aliased_share: the share of the logged rates\' variance that the raw '
                      f'gyro below {ALIAS_BAND * data.rate_hz:.0f} Hz does not hold (vibration '
                      f'folded in by the {data.rate_hz:.0f} Hz rate log); roll/pitch up to '
-                     f'{worst:.0%}' + (', so r2 cannot reach the target: log the rates faster '
-                                      '(PX4 SDLOG_PROFILE high rate, ArduPilot fast RATE)'
-                                      if worst > 1.0 - R2_TARGET else ''))
+                     f'{worst:.0%}')
+    if logged is not None:
+        notes.append(f'above {ALIAS_MAX:.0%} the rates and the command were rebuilt without '
+                     f'the aliasing (rates: {data.rates_source}; command: '
+                     f'{data.command_source}): r2 is against those rates, r2_logged_rates '
+                     'against the aliased logged ones')
+    elif worst is not None and worst > 1.0 - R2_TARGET:
+        notes.append('the aliased share alone keeps r2 below the target and the signals could '
+                     f'not be rebuilt ({data.rates_source}): log the rates faster (PX4 '
+                     'SDLOG_PROFILE high rate, ArduPilot fast RATE)')
     if not m.any():
         notes.append('no in-air samples: nothing to compare')
     return {'controller': full['controller'], 'rate_hz': full['rate_hz'],

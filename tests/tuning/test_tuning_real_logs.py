@@ -59,24 +59,28 @@ def test_closed_loop_validation_auterion() -> None:
     assert axes['roll']['r2'] >= 0.8 and axes['pitch']['r2'] >= 0.8
     assert axes['pitch']['r2_setpoint_only'] >= 0.7    # without the slow disturbance too
     assert plan.validation['passed']
-    # the 50 Hz rate log is the raw gyro's below 19 Hz (measured 0.7 / 0.8 % aliased)
+    # the 50 Hz rate log is the raw gyro's below 19 Hz (measured 0.7 / 0.8 % aliased): the
+    # logged signals are used as they are
     assert axes['roll']['aliased_share'] < 0.05 and axes['pitch']['aliased_share'] < 0.05
+    assert axes['roll']['r2_logged_rates'] is None
 
 
-@pytest.mark.xfail(reason='fsyrh coaxial octocopter: 40 % (roll) / 28 % (pitch) of the logged '
-                   'rates\' in-air variance is vibration aliased by the 47 Hz rate log (the 200 Hz '
-                   'raw gyro has 80 / 59 % of its variance at 50-100 Hz, which the 40 Hz '
-                   'IMU_GYRO_CUTOFF passes in part; below 19 Hz it holds only 60 / 72 % of the '
-                   'logged rates), so no rate-loop model can reach R^2 0.8 on the logged rates. '
-                   'Against that raw gyro below 10 Hz the model reaches 0.41 / 0.64 without the '
-                   'disturbance, at most 0.49 / 0.65 over b x0.5-2 and delay -8..+10 ms: the rest '
-                   'is disturbance torque the log does not hold (no ESC RPM, actuator_motors at '
-                   '10 Hz; the logged torque setpoint is aliased the same way). Time-domain R^2 '
-                   '0.28 / 0.49', strict=True)
 def test_closed_loop_validation_fsyrh() -> None:
+    """fsyrh logs its rates at 47 Hz; its 200 Hz raw gyro has 80 / 59 % (roll / pitch) of its
+    variance at 50-100 Hz, which the 40 Hz IMU_GYRO_CUTOFF passes in part, so 40 / 28 % of the
+    logged rates' variance is that vibration folded in by their sampling (the logged torque
+    setpoint is aliased the same way). The rates and the command are rebuilt from the raw gyro
+    (logtool.tuning.alias); on them the model validates (measured 0.82 / 0.88; against the
+    aliased logged rates 0.53 / 0.66, which no rate-loop model can reach 0.8 on)."""
     plan = tuning_plan(_open('fsyrh_log_61_2024-2-6.ulg'))
     axes = plan.validation['axes']
     assert axes['roll']['r2'] >= 0.8 and axes['pitch']['r2'] >= 0.8
+    assert plan.validation['passed']
+    assert axes['roll']['aliased_share'] > 0.3 and axes['pitch']['aliased_share'] > 0.2
+    for ax in ('roll', 'pitch'):
+        assert axes[ax]['r2_logged_rates'] < axes[ax]['r2'] - 0.1
+        assert 'raw gyro' in plan.model.axes[ax].source
+    assert any('rebuilt without the aliasing' in n for n in plan.validation['notes'])
 
 
 @pytest.mark.parametrize(('name', 'floor'), [('auterion_quadrotor_local.ulg', (0.85, 0.9)),
@@ -96,13 +100,9 @@ def test_fsyrh_says_how_much_the_setpoint_explains() -> None:
     plan = tuning_plan(_open('fsyrh_log_61_2024-2-6.ulg'))
     for axis in ('roll', 'pitch'):
         share = plan.validation['axes'][axis]['setpoint_coherent_share']
-        assert share is not None and 0.0 < share < 0.8
-    # measured 40 / 28 % of the logged rates' variance is aliased vibration
-    assert plan.validation['axes']['roll']['aliased_share'] > 0.3
-    assert plan.validation['axes']['pitch']['aliased_share'] > 0.2
-    assert any('cannot reach the target' in n for n in plan.validation['notes'])
-    assert not plan.validation['passed']
-    assert all(not p.changed for p in plan.recommendation.proposals if 'RATE_' in p.name)
+        assert share is not None and 0.0 < share < 0.9
+    rules = [p.rule for p in plan.recommendation.proposals if 'RATE_P' in p.name]
+    assert rules and all('margin' in r for r in rules)
 
 
 def _check_file(log, names: dict[str, float]) -> None:

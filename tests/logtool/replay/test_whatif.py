@@ -207,3 +207,24 @@ def test_what_if_flies_the_tuning_model() -> None:
         assert w.plant.delay[j] == model.axes[axis].delay_s
     assert w.plant.reasons[2] is not None                  # yaw below the model's floor
     assert w.flights['px4'].metrics['yaw']['rate_r2'] is None
+
+
+@pytest.mark.fixture_logs
+@pytest.mark.parametrize('name', ['auterion_quadrotor_local.ulg', 'fsyrh_log_61_2024-2-6.ulg'])
+def test_autopilot_on_the_model_reproduces_the_rates_of_modern_px4_logs(name: str) -> None:
+    """PX4's own controller with the log's gains, flown on the identified plant with the
+    reconstructed disturbance: R^2 >= 0.8 on roll and pitch against the rates (measured
+    auterion 0.92 / 0.93; fsyrh 0.93 / 0.95 on the rates rebuilt without the aliasing of its
+    47 Hz rate log, logtool.tuning.alias, which the notes say)."""
+    import warnings
+
+    from tests.conftest import fixture_log
+
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        log = open_log(fixture_log(name))
+    w = what_if(log, ['autopilot'])
+    for axis in ('roll', 'pitch'):
+        assert w.flights['px4'].metrics[axis]['rate_r2'] >= 0.8, axis
+    rebuilt = any('rebuilt without the aliasing' in n for n in w.notes)
+    assert rebuilt == name.startswith('fsyrh')
