@@ -27,6 +27,17 @@ def _vector(text: str, option: str, axes: str = 'north,east,down') -> tuple[floa
     return values  # type: ignore[return-value]
 
 
+def _pair(text: str, option: str, what: str) -> tuple[float, float]:
+    try:
+        values = tuple(float(v) for v in text.split(','))
+    except ValueError:
+        values = ()
+    if len(values) != 2:
+        msg = f'{option} takes two comma-separated numbers ({what}), got {text!r}'
+        raise typer.BadParameter(msg)
+    return values  # type: ignore[return-value]
+
+
 def _gust(text: str) -> dict[str, Any]:
     m = re.fullmatch(r'([^@]+)@([0-9.eE+-]+):([0-9.eE+-]+)', text.strip())
     try:
@@ -110,6 +121,9 @@ def simulate(
         '--vibration', help='Accelerometer vibration at the blade-pass frequency [g].')] = None,
     vibration_gyro: Annotated[float | None, typer.Option(
         '--vibration-gyro', help='Gyro vibration at the blade-pass frequency [rad/s].')] = None,
+    frame_resonance: Annotated[str | None, typer.Option(
+        '--frame-resonance', help='Frame resonance HZ,RAD_S that every gyro reading carries, '
+        "the rate controller's included.")] = None,
     accel_range: Annotated[float | None, typer.Option(
         '--accel-range', help='Accelerometer full scale, clipping beyond [g] (16).')] = None,
     battery_sag: Annotated[bool | None, typer.Option(
@@ -170,6 +184,8 @@ def simulate(
                 faults, cg_offset=None if cg_offset is None else _vector(
                     cg_offset, '--cg-offset', 'x,y,z in m, body FRD'),
                 added_mass=added_mass, vibration_g=vibration, vibration_gyro=vibration_gyro,
+                frame_resonance=None if frame_resonance is None else _pair(
+                    frame_resonance, '--frame-resonance', 'HZ,RAD_S'),
                 accel_range_g=accel_range, battery_sag=battery_sag,
                 esc_compensated=esc_compensated)
             if fault:

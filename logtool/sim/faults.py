@@ -89,6 +89,10 @@ class Faults:
             rotor speed squared (an imbalance force); the sum over rotors has RMS ~ amplitude /
             sqrt 2.
         vibration_gyro: Gyro vibration amplitude [rad/s] at hover, same frequencies.
+        frame_resonance: (frequency [Hz], amplitude [rad/s]) of a frame resonance every gyro
+            reading carries, the rate controller's included (it passes the gyro filters): three
+            tones at 0.8, 1 and 1.25 x the frequency with wandering phases (logtool.sim.imu.
+            resonance); (0, 0) = none. The rate log samples it as the controller saw it.
         accel_range_g: Accelerometer full scale [g]: raw samples beyond it clip (and are
             counted, as ArduPilot's VIBE.Clip and PX4's sensor_accel.clip_counter do).
         battery_sag: Motors slowed by the sagging pack voltage V / V_ref (ESC not
@@ -103,13 +107,14 @@ class Faults:
     added_mass: float = 0.0
     vibration_g: float = 0.0
     vibration_gyro: float = 0.0
+    frame_resonance: tuple[float, float] = (0.0, 0.0)
     accel_range_g: float = 16.0
     battery_sag: bool = False
     esc_compensated: bool = False
 
     def __post_init__(self) -> None:
         # lists are accepted; store tuples so that equal settings compare and hash equal
-        for name in ('rotor_loss', 'motor_failure', 'cg_offset'):
+        for name in ('rotor_loss', 'motor_failure', 'cg_offset', 'frame_resonance'):
             object.__setattr__(self, name, tuple(getattr(self, name)))
         checks = ((len(self.cg_offset) == 3 and all(math.isfinite(v) and abs(v) < 1.0
                                                     for v in self.cg_offset),
@@ -118,6 +123,10 @@ class Faults:
                   (0.0 <= self.vibration_g < 100.0, f'vibration {self.vibration_g} g must be >= 0'),
                   (0.0 <= self.vibration_gyro < 100.0,
                    f'gyro vibration {self.vibration_gyro} rad/s must be >= 0'),
+                  (len(self.frame_resonance) == 2 and 0.0 <= self.frame_resonance[0] < 1000.0
+                   and 0.0 <= self.frame_resonance[1] < 100.0,
+                   f'frame resonance {self.frame_resonance} must be (Hz in [0, 1000), rad/s in '
+                   '[0, 100))'),
                   (1.0 <= self.accel_range_g <= 100.0,
                    f'accelerometer range {self.accel_range_g} g must be in [1, 100]'))
         for ok, msg in checks:
@@ -151,6 +160,8 @@ class Faults:
                               for f in self.motor_failure],
             'cg_offset_m_frd': list(self.cg_offset), 'added_mass_kg': self.added_mass,
             'vibration_g': self.vibration_g, 'vibration_gyro_rad_s': self.vibration_gyro,
+            'frame_resonance_hz': self.frame_resonance[0],
+            'frame_resonance_rad_s': self.frame_resonance[1],
             'accel_range_g': self.accel_range_g, 'battery_sag': self.battery_sag,
             'esc_compensated': self.esc_compensated}
 

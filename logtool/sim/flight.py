@@ -35,7 +35,7 @@ from logtool.control.pid import (
     VelocityGains,
     init_state,
 )
-from logtool.sim import sensors
+from logtool.sim import imu, sensors
 from logtool.sim.disturbances import Disturbances
 from logtool.sim.faults import Faults
 from logtool.sim.kernel import (
@@ -263,8 +263,10 @@ def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None =
     speed_cmd = np.empty((n_steps + 1, plant.n_rotors))
     battery = np.empty((n_steps + 1, 3))
     crash = np.full(1, -1, dtype=np.int64)
+    # a frame resonance reaches the controller's gyro as it reaches the logged IMU
+    n_gyro = np.ascontiguousarray(noise['gyro'] + imu.resonance(t_ctrl, config))
     closed_loop(x0, dt, div, n_ticks, prm, r_pos, plant.r_axis, plant.r_spin,
-                plant.C_r, plant.w_b, packed, cstate, reference.ref, noise['gyro'],
+                plant.C_r, plant.w_b, packed, cstate, reference.ref, n_gyro,
                 noise['att'], noise['pos'], noise['vel'], mix.as_array(), mix_m, wind, f_ext,
                 tau_ext, motor, opts, bat, xs, fs, ctrl, sigma, sig, sat, meas, speed_cmd,
                 battery, crash)

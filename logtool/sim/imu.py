@@ -92,6 +92,32 @@ def _blade_pass(t_raw: Float1D, t: Float1D, rotor_speed: Float2D, w_hover: float
     return out
 
 
+RESONANCE_TONES: Final = (0.8, 1.0, 1.25)   # x the frame resonance frequency
+RESONANCE_GRID_HZ: Final = 4000.0           # grid of the tones' wandering phases
+
+
+def resonance(t: Float1D, config: SimConfig) -> Float2D:
+    """Gyro signal of the frame resonance (Faults.frame_resonance) at times t [s], (n, 3)
+    [rad/s]: per axis GYRO_AXIS_WEIGHT x amplitude / sqrt 3 x the sum of sin(2 pi k f t + phase)
+    over k in RESONANCE_TONES, each phase random-walking (PHASE_WALK) on one fixed grid, so
+    that the controller's ticks and the raw IMU samples read one signal."""
+    freq, amp = config.faults.frame_resonance
+    out = np.zeros((len(t), 3))
+    if freq <= 0.0 or amp <= 0.0 or not len(t):
+        return out
+    rng = np.random.default_rng([config.seed, 4])
+    grid = np.arange(0.0, max(float(t[-1]), config.duration) + 0.01, 1.0 / RESONANCE_GRID_HZ)
+    walk = np.cumsum(rng.normal(0.0, PHASE_WALK / np.sqrt(RESONANCE_GRID_HZ),
+                                (len(grid), len(RESONANCE_TONES), 3)), axis=0)
+    start = rng.uniform(0.0, 2.0 * np.pi, (len(RESONANCE_TONES), 3))
+    for k, mult in enumerate(RESONANCE_TONES):
+        for a in range(3):
+            phase = np.interp(t, grid, walk[:, k, a]) + start[k, a]
+            out[:, a] += GYRO_AXIS_WEIGHT[a] * amp / np.sqrt(len(RESONANCE_TONES)) \
+                * np.sin(2.0 * np.pi * mult * freq * t + phase)
+    return out
+
+
 def imu_streams(t: Float1D, xs: Float2D, fs: Float2D, w_hover: float, config: SimConfig,
                 rng: np.random.Generator) -> tuple[dict[str, Float1D], Float2D,
                                                    dict[str, Float1D], dict[str, Any]]:
@@ -99,7 +125,7 @@ def imu_streams(t: Float1D, xs: Float2D, fs: Float2D, w_hover: float, config: Si
     cfg, faults, realism = config.sensors, config.faults, config.realism
     limit = faults.accel_range_g * GRAVITY
     raw = faults.vibration_g > 0 or faults.vibration_gyro > 0 \
-        or realism.imu_sample_rate_hz is not None
+        or faults.frame_resonance[1] > 0 or realism.imu_sample_rate_hz is not None
     if not raw:
         idx = sensors.sample_indices(len(t) - 1, config.physics_rate_hz, cfg.imu_rate_hz)
         stream, bias = sensors.imu(t, xs[:, 10:13], fs, idx, cfg, rng)
@@ -129,6 +155,7 @@ def imu_streams(t: Float1D, xs: Float2D, fs: Float2D, w_hover: float, config: Si
     if faults.vibration_gyro > 0:
         omega += _blade_pass(t_raw, t, speeds, w_hover, realism.blades, faults.vibration_gyro,
                              GYRO_AXIS_WEIGHT, phases[1], vib_rng)
+    omega += resonance(t_raw, config)
     clipped = np.abs(acc) >= limit
     acc = np.clip(acc, -limit, limit)
     idx = sensors.sample_indices(len(t_raw), raw_hz, min(cfg.imu_rate_hz, raw_hz))

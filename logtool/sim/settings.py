@@ -6,6 +6,7 @@
     added_mass = 0.2             # kg
     vibration_g = 2.0            # g at the blade-pass frequency
     vibration_gyro = 0.0         # rad/s
+    frame_resonance = [70.0, 0.3]  # Hz, rad/s: a frame resonance the rate controller's gyro sees
     accel_range_g = 16.0
     battery_sag = true
     esc_compensated = false
@@ -32,7 +33,7 @@ from logtool.sim.faults import FaultError, Faults, with_faults
 from logtool.sim.realism import Realism
 
 _FAULT_KEYS: Final = ('cg_offset', 'added_mass', 'vibration_g', 'vibration_gyro',
-                      'accel_range_g', 'battery_sag', 'esc_compensated')
+                      'frame_resonance', 'accel_range_g', 'battery_sag', 'esc_compensated')
 _REALISM_KEYS: Final = tuple(f.name for f in dataclasses.fields(Realism))
 _BOOL_KEYS: Final = ('battery_sag', 'esc_compensated', 'imu_average', 'ground')
 KEYS: Final = ('faults', *_FAULT_KEYS, *_REALISM_KEYS)
@@ -49,6 +50,12 @@ def _value(key: str, value: Any) -> Any:
         if not isinstance(value, list) or len(value) != 3 \
                 or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value):
             msg = f'{where} must be three numbers [x, y, z] in m (body FRD), got {value!r}'
+            raise FaultError(msg)
+        return tuple(float(v) for v in value)
+    if key == 'frame_resonance':
+        if not isinstance(value, list) or len(value) != 2 \
+                or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value):
+            msg = f'{where} must be two numbers [Hz, rad/s], got {value!r}'
             raise FaultError(msg)
         return tuple(float(v) for v in value)
     if key == 'blades':

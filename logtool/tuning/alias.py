@@ -53,10 +53,13 @@ def _rate_lowpass_hz(params: Mapping[str, Any], autopilot: str) -> float:
                  if f.kind == 'lowpass2' and f.applies_to == 'rates' and f.freq_hz), 0.0)
 
 
-def raw_rates(log: FlightLog, rate_hz: float, params: Mapping[str, Any],
+def raw_rates(log: FlightLog, data: RateData, params: Mapping[str, Any],
               autopilot: str) -> RawRates | None:
-    """The raw gyro filtered for comparison with rates logged at rate_hz [Hz]; None where it is
-    not logged at least RAW_FASTER times as fast."""
+    """The raw gyro filtered for comparison with the rates of `data`; None where it is not
+    logged at least RAW_FASTER times as fast. The logged rates are bias-corrected (PX4's
+    vehicle_angular_velocity by the estimator's gyro bias) and the raw gyro is not: their mean
+    in-air difference is added to it."""
+    rate_hz = data.rate_hz
     if not log.has('gyro_raw'):
         return None
     raw = log.channel('gyro_raw')[['x', 'y', 'z']]
@@ -75,7 +78,12 @@ def raw_rates(log: FlightLog, rate_hz: float, params: Mapping[str, Any],
         vals = sosfilt(butter(2, fc, 'low', fs=fs, output='sos'), vals, axis=0)
         note += f' through the {fc:g} Hz rate low-pass'
     band = sosfiltfilt(butter(4, ALIAS_BAND * rate_hz, 'low', fs=fs, output='sos'), vals, axis=0)
-    return RawRates(t, vals, band, note + f', zero-phase low-pass at {ALIAS_BAND * rate_hz:.0f} Hz')
+    diff = data.gyro - np.column_stack([np.interp(data.t, t, band[:, j]) for j in range(3)])
+    use = data.in_air if data.in_air.sum() > 10 else np.ones(len(diff), bool)
+    bias = diff[use].mean(axis=0)
+    return RawRates(t, vals + bias, band + bias,
+                    note + f', zero-phase low-pass at {ALIAS_BAND * rate_hz:.0f} Hz, plus the '
+                    'mean in-air difference of the logged rates (the bias the estimator removed)')
 
 
 def aliased_share(data: RateData, raw: RawRates) -> tuple[float | None, ...]:
@@ -106,8 +114,9 @@ def _replayed_command(log: FlightLog, data: RateData, raw: RawRates,
         return None, str(err)
     if p.generation == 'legacy':
         return None, 'PX4 before v1.10: its rate loop read other rates than the raw gyro'
-    sp = np.nan_to_num(resample(log.channel('rate_setpoint')[['x', 'y', 'z']], raw.t,
-                                method='previous').to_numpy())
+    # the setpoint's snapshots interpolated: held, they would lag it by half a log interval
+    sp = np.nan_to_num(resample(log.channel('rate_setpoint')[['x', 'y', 'z']], raw.t)
+                       .to_numpy())
     integ = topic_on(log, 'rate_ctrl_status',
                      ['rollspeed_integ', 'pitchspeed_integ', 'yawspeed_integ'], raw.t)
     idx = np.clip(np.searchsorted(data.t, raw.t), 0, len(data.t) - 1)
@@ -129,7 +138,7 @@ def unaliased(log: FlightLog, data: RateData) -> RateData:
     ALIAS_MAX on roll or pitch and the rate law can be replayed (see the module text)."""
     autopilot = str(log.source.autopilot or '').lower()
     params = flight_parameters(log)[0]
-    raw = raw_rates(log, data.rate_hz, params, autopilot)
+    raw = raw_rates(log, data, params, autopilot)
     if raw is None:
         return data
     share = aliased_share(data, raw)

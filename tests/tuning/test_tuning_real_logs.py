@@ -70,8 +70,8 @@ def test_closed_loop_validation_fsyrh() -> None:
     variance at 50-100 Hz, which the 40 Hz IMU_GYRO_CUTOFF passes in part, so 40 / 28 % of the
     logged rates' variance is that vibration folded in by their sampling (the logged torque
     setpoint is aliased the same way). The rates and the command are rebuilt from the raw gyro
-    (logtool.tuning.alias); on them the model validates (measured 0.82 / 0.88; against the
-    aliased logged rates 0.53 / 0.66, which no rate-loop model can reach 0.8 on)."""
+    (logtool.tuning.alias); on them the model validates (measured 0.83 / 0.89; against the
+    aliased logged rates 0.54 / 0.66, which no rate-loop model can reach 0.8 on)."""
     plan = tuning_plan(_open('fsyrh_log_61_2024-2-6.ulg'))
     axes = plan.validation['axes']
     assert axes['roll']['r2'] >= 0.8 and axes['pitch']['r2'] >= 0.8

@@ -214,7 +214,7 @@ def test_what_if_flies_the_tuning_model() -> None:
 def test_autopilot_on_the_model_reproduces_the_rates_of_modern_px4_logs(name: str) -> None:
     """PX4's own controller with the log's gains, flown on the identified plant with the
     reconstructed disturbance: R^2 >= 0.8 on roll and pitch against the rates (measured
-    auterion 0.92 / 0.93; fsyrh 0.93 / 0.95 on the rates rebuilt without the aliasing of its
+    auterion 0.92 / 0.93; fsyrh 0.92 / 0.94 on the rates rebuilt without the aliasing of its
     47 Hz rate log, logtool.tuning.alias, which the notes say)."""
     import warnings
 
