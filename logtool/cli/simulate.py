@@ -16,26 +16,20 @@ import typer
 from logtool.cli._common import cli_errors, err_console
 
 
+def _numbers(text: str, option: str, n: int, what: str) -> tuple[float, ...]:
+    try:
+        values = tuple(float(v) for v in text.split(','))
+    except ValueError:
+        values = ()
+    if len(values) != n:
+        msg = f'{option} takes {"two" if n == 2 else "three"} comma-separated numbers ({what}), ' \
+              f'got {text!r}'
+        raise typer.BadParameter(msg)
+    return values
+
+
 def _vector(text: str, option: str, axes: str = 'north,east,down') -> tuple[float, float, float]:
-    try:
-        values = tuple(float(v) for v in text.split(','))
-    except ValueError:
-        values = ()
-    if len(values) != 3:
-        msg = f'{option} takes three comma-separated numbers ({axes}), got {text!r}'
-        raise typer.BadParameter(msg)
-    return values  # type: ignore[return-value]
-
-
-def _pair(text: str, option: str, what: str) -> tuple[float, float]:
-    try:
-        values = tuple(float(v) for v in text.split(','))
-    except ValueError:
-        values = ()
-    if len(values) != 2:
-        msg = f'{option} takes two comma-separated numbers ({what}), got {text!r}'
-        raise typer.BadParameter(msg)
-    return values  # type: ignore[return-value]
+    return _numbers(text, option, 3, axes)  # type: ignore[return-value]
 
 
 def _gust(text: str) -> dict[str, Any]:
@@ -184,8 +178,8 @@ def simulate(
                 faults, cg_offset=None if cg_offset is None else _vector(
                     cg_offset, '--cg-offset', 'x,y,z in m, body FRD'),
                 added_mass=added_mass, vibration_g=vibration, vibration_gyro=vibration_gyro,
-                frame_resonance=None if frame_resonance is None else _pair(
-                    frame_resonance, '--frame-resonance', 'HZ,RAD_S'),
+                frame_resonance=None if frame_resonance is None else _numbers(
+                    frame_resonance, '--frame-resonance', 2, 'HZ,RAD_S'),
                 accel_range_g=accel_range, battery_sag=battery_sag,
                 esc_compensated=esc_compensated)
             if fault:

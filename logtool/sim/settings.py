@@ -36,6 +36,8 @@ _FAULT_KEYS: Final = ('cg_offset', 'added_mass', 'vibration_g', 'vibration_gyro'
                       'frame_resonance', 'accel_range_g', 'battery_sag', 'esc_compensated')
 _REALISM_KEYS: Final = tuple(f.name for f in dataclasses.fields(Realism))
 _BOOL_KEYS: Final = ('battery_sag', 'esc_compensated', 'imu_average', 'ground')
+_LIST_KEYS: Final = {'cg_offset': (3, 'three numbers [x, y, z] in m (body FRD)'),
+                     'frame_resonance': (2, 'two numbers [Hz, rad/s]')}
 KEYS: Final = ('faults', *_FAULT_KEYS, *_REALISM_KEYS)
 
 
@@ -46,16 +48,11 @@ def _value(key: str, value: Any) -> Any:
             msg = f'{where} must be true or false, got {value!r}'
             raise FaultError(msg)
         return value
-    if key == 'cg_offset':
-        if not isinstance(value, list) or len(value) != 3 \
+    if key in _LIST_KEYS:
+        n, what = _LIST_KEYS[key]
+        if not isinstance(value, list) or len(value) != n \
                 or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value):
-            msg = f'{where} must be three numbers [x, y, z] in m (body FRD), got {value!r}'
-            raise FaultError(msg)
-        return tuple(float(v) for v in value)
-    if key == 'frame_resonance':
-        if not isinstance(value, list) or len(value) != 2 \
-                or not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value):
-            msg = f'{where} must be two numbers [Hz, rad/s], got {value!r}'
+            msg = f'{where} must be {what}, got {value!r}'
             raise FaultError(msg)
         return tuple(float(v) for v in value)
     if key == 'blades':
