@@ -144,7 +144,8 @@ def fit_axes(data: RateData) -> dict[str, AxisModel]:
     ok = use[1:] & use[:-1]
     dt = np.diff(data.t)
     air_s = float(np.sum(dt[ok]))
-    source = (f'{data.command_source}; gyro at {data.rate_hz:.0f} Hz; in air from '
+    rates = '' if data.logged_gyro is None else f'; rates: {data.rates_source}'
+    source = (f'{data.command_source}; gyro at {data.rate_hz:.0f} Hz{rates}; in air from '
               f'{data.in_air_source}; saturation against {data.limits_source}')
     out = {}
     for j, axis in enumerate(AXES):
@@ -165,7 +166,10 @@ def fit_axes(data: RateData) -> dict[str, AxisModel]:
             lo, hi, _ = fit_band(data.rate_hz)
             reason = (f'fit R² {f.r2:.2f} below the floor {R2_FLOOR:g} (fit band '
                       f'{lo:.2g}-{hi:.2g} Hz): too little excitation or the command '
-                      'does not explain the rates')
+                      'does not explain the rates' + ('' if resolved else
+                      f'; logged at {data.rate_hz:.0f} Hz, the rates and the command alias '
+                      f'everything above {data.rate_hz / 2:.0f} Hz (the loop\'s own dynamics, '
+                      'vibration): log them faster'))
         elif f.b <= 0:
             reason = (f'b = {f.b:.3g} has the wrong sign: the command and the rate disagree '
                       '(axis or sign convention of the logged command)')
