@@ -147,6 +147,27 @@ def setpoint_figures(data: RateData, setpoint: np.ndarray, sim: np.ndarray,
     return share, resp
 
 
+def _as_flown_stability(log: FlightLog, model: RateModel,
+                        overrides: Mapping[str, float] | None) -> list[dict[str, float] | None]:
+    """Per axis, the phase [deg] and gain [dB] margins of the controller as flown (+ overrides)
+    on the identified plant (logtool.tuning.loop.margins), None where not determined."""
+    from logtool.tuning.loop import margins
+
+    params = {**flight_parameters(log)[0], **(overrides or {})}
+    try:
+        ctrl = LoopController.from_parameters(params, model.autopilot)
+    except ValueError:
+        return [None, None, None]
+    plant = fitted_plant(model)
+    out: list[dict[str, float] | None] = []
+    for j in range(3):
+        _, pm, gm, _ = margins(ctrl, plant, j) if plant.b[j] > 0 else (None, None, None, None)
+        out.append(None if pm is None or gm is None else
+                   {'phase_margin_deg': float(pm),
+                    'gain_margin_db': float(gm) if np.isfinite(gm) else None})
+    return out
+
+
 def _finite(x: float | None) -> float | None:
     return None if x is None else none_if_nan(x)
 
@@ -175,6 +196,7 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
                                    method='previous').to_numpy())
     alias = data.aliased_share
     logged = data.logged_gyro
+    stable = _as_flown_stability(log, model, overrides)
     axes = {}
     for j, ax in enumerate(AXES):
         sim = np.interp(data.t, full['t'], full['rate'][:, j])
@@ -190,6 +212,7 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
                         np.abs(data.gyro[m, j])) + 1.0),
                     'setpoint_coherent_share': share,
                     'aliased_share': _finite(alias[j]),
+                    'as_flown_margins': stable[j],
                     'r2_logged_rates': None if logged is None else none_if_nan(
                         r2(logged[m, j], sim[m])),
                     'r2_setpoint_response': _finite(resp)}
@@ -222,6 +245,17 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
         notes.append('the aliased share alone keeps r2 below the target and the signals could '
                      f'not be rebuilt ({data.rates_source}): log the rates faster (PX4 '
                      'SDLOG_PROFILE high rate, ArduPilot fast RATE)')
+    bad = [f'{ax} (phase margin {st["phase_margin_deg"]:.0f} deg, gain margin '
+           f'{st["gain_margin_db"]:.1f} dB)' if st['gain_margin_db'] is not None else
+           f'{ax} (phase margin {st["phase_margin_deg"]:.0f} deg)'
+           for ax, st in zip(AXES, stable, strict=True)
+           if st is not None and model.axes[ax].identifiable
+           and (st['phase_margin_deg'] < 0.0 or (st['gain_margin_db'] or 0.0) < 0.0)]
+    if bad:
+        notes.append('the controller as flown is unstable on the identified plant on '
+                     + ', '.join(bad) + ', though the vehicle flew: the plant contradicts '
+                     'the flight there (too little excitation, or a delay or gain the log '
+                     'cannot resolve), and it is not tuned on')
     if not m.any():
         notes.append('no in-air samples: nothing to compare')
     return {'controller': full['controller'], 'rate_hz': full['rate_hz'],

@@ -185,3 +185,18 @@ def test_noise_section_states_active_filters(name: str, monkeypatch: pytest.Monk
     for f in active:
         assert f.text in text
     assert section.data['active_filters']
+
+
+def test_a_plant_on_which_the_flown_controller_is_unstable_is_named() -> None:
+    """pyulog_sample_px4_events (SITL, 11 s of hover, rates below 0.03 rad/s): the pitch plant
+    fitted (b 283 +- 65 rad/s^2, delay 16 ms) makes the as-flown loop unstable (measured phase
+    margin -24 deg, gain margin -0.6 dB) though the vehicle flew; the validation says so and
+    proposes nothing on pitch. auterion's loop as flown: margins 52 deg / 5-6 dB, no note."""
+    plan = tuning_plan(_open('pyulog_sample_px4_events.ulg'))
+    pitch = plan.validation['axes']['pitch']['as_flown_margins']
+    assert pitch['phase_margin_deg'] < 0
+    assert any('unstable on the identified plant on pitch' in n for n in plan.validation['notes'])
+    assert all(not p.changed for p in plan.recommendation.proposals if 'PITCHRATE' in p.name)
+    good = tuning_plan(_open('auterion_quadrotor_local.ulg')).validation
+    assert good['axes']['roll']['as_flown_margins']['phase_margin_deg'] > 45
+    assert not any('unstable' in n for n in good['notes'])
