@@ -115,11 +115,13 @@ def pole_count(sig: FlightSignals, hover: np.ndarray) -> Finding | None:
     f_rotor = finite_median(sig.omega[hover]) / (2 * np.pi)
     if not f_rotor > 0:
         return None
-    imu_rate = max(sig.rates.get('gyro', 0.0), sig.rates.get('accel', 0.0))
-    fs = min(sig.fs, imu_rate)
+    # the spectrum is the accelerometer's: its own log rate bounds what it shows and folds it
+    # (a faster gyro log does not; on the grid above the accelerometer's Nyquist there are only
+    # the resampling's images)
+    fs = min(sig.fs, sig.rates.get('accel') or sig.fs)
     if fs < POLE_CHECK_RATE * f_rotor:
         return Finding('pole_count_unchecked',
-                       f'the IMU rate {fs:.0f} Hz (on the analysis grid) is below '
+                       f'the accelerometer rate {fs:.0f} Hz (on the analysis grid) is below '
                        f'{POLE_CHECK_RATE:g}x the rotor frequency {f_rotor:.0f} Hz: its Nyquist '
                        f'{0.5 * fs:.0f} Hz must reach {0.5 * POLE_CHECK_RATE:g}x the rotor line '
                        'to see a pole-count error of up to ~35 %, so the RPM scale (motor pole '
