@@ -238,3 +238,28 @@ def test_sideways_drag_from_the_fast_east_leg(suffix: str, seed: int) -> None:
     assert est.identifiable, est.reason
     assert abs(est.value / fr.C_d_y - 1) <= 0.15, est.value / fr.C_d_y - 1
     assert abs(est.value - fr.C_d_y) <= 3 * est.stderr
+
+
+def test_blade_pass_folded_by_a_slow_accelerometer_is_no_pole_count_error() -> None:
+    """Accelerometer at 125 Hz (picked from a 1 kHz IMU) beside a 250 Hz gyro log, rotor line
+    85 Hz: the 170 Hz blade pass folds to ~45 Hz, 0.51x the rotor line. The check reads the
+    accelerometer's own rate, which cannot show an 85 Hz line (pole_count_unchecked), and the
+    RPM-based values stay (the check had read the gyro's 250 Hz and blocked them all)."""
+    from identification.segments import masks
+    from identification.signals import build_signals
+    from identification.telemetry import pole_count
+    from logtool.sim.faults import Faults
+    seed = 1019
+    fr = random_airframe(seed)
+    cfg = SimConfig(manoeuvre='identification_takeoff', duration=40.0, seed=seed,
+                    log_rate_hz=250.0, sensors=SensorConfig(imu_rate_hz=125.0, esc_rate_hz=100.0),
+                    realism=random_realism(seed), disturbances=random_wind(seed),
+                    faults=Faults(vibration_g=1.5))
+    with tempfile.TemporaryDirectory() as d:
+        path, _ = save_flight(simulate(fr, cfg), Path(d) / 'f.ulg', groundtruth=False)
+        log = open_log(path)
+        sig = build_signals(log, 4)
+        finding = pole_count(sig, masks(sig, log.phases.armed, log.phases.in_air).hover)
+        assert finding is not None and finding.code == 'pole_count_unchecked', finding
+        res = identify_airframe(log, Airframe(fr.name, fr.mass, fr.rotors, J_zz=fr.J_zz))
+    assert res.parameters['c_T'].identifiable, res.parameters['c_T'].reason
