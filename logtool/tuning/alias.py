@@ -32,6 +32,7 @@ from logtool.tuning.data import RateData, flight_parameters
 
 ALIAS_BAND = 0.4    # fraction of the rate log's sample rate kept of the raw gyro
 RAW_FASTER = 2.0    # the raw gyro must be logged at least this much faster than the rates
+RAW_COVER_MIN = 0.99  # share of the in-air samples the raw gyro must cover to rebuild from it
 ALIAS_MAX = 0.1     # design choice: aliased share (roll or pitch) above which the data are rebuilt
 
 
@@ -79,7 +80,8 @@ def raw_rates(log: FlightLog, data: RateData, params: Mapping[str, Any],
         note += f' through the {fc:g} Hz rate low-pass'
     band = sosfiltfilt(butter(4, ALIAS_BAND * rate_hz, 'low', fs=fs, output='sos'), vals, axis=0)
     diff = data.gyro - np.column_stack([np.interp(data.t, t, band[:, j]) for j in range(3)])
-    use = data.in_air if data.in_air.sum() > 10 else np.ones(len(diff), bool)
+    inside = (data.t >= t[0]) & (data.t <= t[-1])
+    use = data.in_air & inside if (data.in_air & inside).sum() > 10 else inside
     bias = diff[use].mean(axis=0)
     return RawRates(t, vals + bias, band + bias,
                     note + f', zero-phase low-pass at {ALIAS_BAND * rate_hz:.0f} Hz, plus the '
@@ -98,6 +100,17 @@ def aliased_share(data: RateData, raw: RawRates) -> tuple[float | None, ...]:
             clean = np.interp(data.t[m], raw.t, raw.band[:, j])
             out[j] = float(np.clip(np.mean((y - clean) ** 2) / var, 0.0, 1.0))
     return tuple(out)
+
+
+def _covered(data: RateData, raw: RawRates) -> float:
+    """Share of the in-air samples of `data` with a raw gyro sample within two of its
+    intervals (a rebuild interpolates across nothing longer)."""
+    t = data.t[data.in_air] if data.in_air.any() else data.t
+    if not len(t):
+        return 0.0
+    k = np.clip(np.searchsorted(raw.t, t), 1, len(raw.t) - 1)
+    gap = np.minimum(np.abs(raw.t[k] - t), np.abs(t - raw.t[k - 1]))
+    return float(np.mean(gap <= 2.0 / median_rate(raw.t)))
 
 
 def _replayed_command(log: FlightLog, data: RateData, raw: RawRates,
@@ -146,6 +159,11 @@ def unaliased(log: FlightLog, data: RateData) -> RateData:
     worst = max((s for s in share[:2] if s is not None), default=0.0)
     if worst <= ALIAS_MAX:
         return data
+    covered = _covered(data, raw)
+    if covered < RAW_COVER_MIN:
+        return replace(data, rates_source=f'{data.rates_source}; not rebuilt: the raw gyro '
+                       f'covers {covered:.0%} of the in-air samples (needs '
+                       f'{RAW_COVER_MIN:.0%})')
     if autopilot == 'px4':
         cmd, how = _replayed_command(log, data, raw, params)
     else:

@@ -200,3 +200,18 @@ def test_a_plant_on_which_the_flown_controller_is_unstable_is_named() -> None:
     good = tuning_plan(_open('auterion_quadrotor_local.ulg')).validation
     assert good['axes']['roll']['as_flown_margins']['phase_margin_deg'] > 45
     assert not any('unstable' in n for n in good['notes'])
+
+
+def test_a_raw_gyro_that_covers_part_of_the_flight_is_not_rebuilt_from() -> None:
+    """fsyrh with its raw gyro cut at 30 s (of 2-77 s in the air) and a 1 s hole: the rates
+    are not rebuilt (interpolating 47 s would invent them), the data say why, and the share is
+    measured where the raw gyro is."""
+    log = _open('fsyrh_log_61_2024-2-6.ulg')
+    raw = log.channel('gyro_raw')
+    raw = raw[raw.index < 30.0].copy()
+    raw.iloc[100:300] = np.nan
+    plan = tuning_plan(log.with_channels(gyro_raw=raw))
+    data = plan.model.data
+    assert data.logged_gyro is None
+    assert 'not rebuilt: the raw gyro covers 37%' in data.rates_source
+    assert data.aliased_share[0] is not None and data.aliased_share[0] > 0.3
