@@ -93,7 +93,7 @@ def _blade_pass(t_raw: Float1D, t: Float1D, rotor_speed: Float2D, w_hover: float
 
 
 RESONANCE_TONES: Final = (0.8, 1.0, 1.25)   # x the frame resonance frequency
-RESONANCE_GRID_HZ: Final = 4000.0           # grid of the tones' wandering phases
+RESONANCE_GRID_HZ: Final = 200.0            # grid of the tones' wandering phases (slow)
 
 
 def resonance(t: Float1D, config: SimConfig) -> Float2D:

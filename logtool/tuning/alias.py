@@ -3,17 +3,19 @@
 A rate logged as 50 Hz snapshots of a loop-rate signal low-passed at, say, 40 Hz keeps the
 50-100 Hz vibration that filter passes, and the sampling folds it anywhere into 0-25 Hz. No
 rate-loop model reproduces that part of the logged rates, and in the logged torque command (the
-controller's answer to the same vibration, sampled the same way) it is noise in the regressor,
-which biases the fitted effectiveness b toward zero.
+controller's answer to the same vibration, sampled the same way) it is noise in the regressor:
+the fitted effectiveness b is biased (simulated 70 Hz resonances: +1..+32 %).
 
 Where the raw gyro is logged at least RAW_FASTER times as fast as the rates, `aliased_share`
-measures that part per axis. Where it exceeds ALIAS_MAX on roll or pitch and the autopilot's rate
-law can be replayed (PX4 v1.10+), `unaliased` rebuilds the signals on the same clock:
+measures that part per axis. Where it exceeds ALIAS_MAX on roll or pitch, the raw gyro covers
+RAW_COVER_MIN of the in-air samples and the autopilot's rate law can be replayed (PX4 v1.10+),
+`unaliased` rebuilds the signals on the same clock:
 - rates: the raw gyro through the autopilot's rate low-pass (causal, as flown), then a zero-phase
-  low-pass at ALIAS_BAND of the rate log's sample rate;
-- command: PX4's rate law with the gains in force (logtool.control.px4_rate) replayed on the
-  low-passed raw gyro at the raw gyro's rate, its integrator from rate_ctrl_status where logged,
-  then the same zero-phase low-pass.
+  low-pass at ALIAS_BAND of the rate log's sample rate, plus the mean in-air difference to the
+  logged rates (the gyro bias the estimator removed from them);
+- command: PX4's rate law with the gains in force (logtool.control.px4_rate) replayed on those
+  rates before the zero-phase low-pass, at the raw gyro's rate, the setpoint's snapshots
+  interpolated, its integrator from rate_ctrl_status where logged, then the same low-pass.
 Body FRD, rad/s; the command is dimensionless as the autopilot's.
 """
 

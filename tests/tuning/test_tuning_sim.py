@@ -192,9 +192,9 @@ def test_a_rate_log_that_aliases_a_frame_resonance_is_rebuilt(tmp_path) -> None:
     and the 250 Hz IMU; the rates and the torque are logged at 50 Hz, so the resonance folds
     into their band. The aliased share is measured (62 / 49 % roll / pitch; < 1 % without the
     resonance), the rates and the command are rebuilt from the IMU (logtool.tuning.alias), and
-    on them b is within 10 % of truth (measured +0.6 / +3.9 %; the aliased log gave +32 /
-    +29 %) and the closed loop validates (R^2 0.99; 0.31 / 0.44 against the aliased rates).
-    Seeds 1, 3, 6 at 0.2 and 0.4 rad/s gave rebuilt b -19..+16 %, aliased +1..+32 %: the
+    on them b is within 10 % of truth (measured +3.9 / +4.6 %; the aliased log gave +30 /
+    +27 %) and the closed loop validates (R^2 0.98; 0.28 / 0.46 against the aliased rates).
+    Seeds 1, 3, 6 at 0.2 and 0.4 rad/s gave rebuilt b -5..+16 %, aliased +1..+30 %: the
     simulator's rate law (002: D on the error, first-order D filter) is not PX4's, which the
     rebuilt command replays."""
     from logtool.sim.faults import Faults
