@@ -4,7 +4,7 @@ A rate logged as 50 Hz snapshots of a loop-rate signal low-passed at, say, 40 Hz
 50-100 Hz vibration that filter passes, and the sampling folds it anywhere into 0-25 Hz. No
 rate-loop model reproduces that part of the logged rates, and in the logged torque command (the
 controller's answer to the same vibration, sampled the same way) it is noise in the regressor:
-the fitted effectiveness b is biased (simulated 70 Hz resonances: +1..+32 %).
+the fitted effectiveness b is biased (simulated 70 Hz resonances: +1..+30 %).
 
 Where the raw gyro is logged at least RAW_FASTER times as fast as the rates, `aliased_share`
 measures that part per axis. Where it exceeds ALIAS_MAX on roll or pitch, the raw gyro covers
