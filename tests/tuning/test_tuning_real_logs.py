@@ -188,7 +188,7 @@ def test_noise_section_states_active_filters(name: str, monkeypatch: pytest.Monk
 
 
 def test_a_plant_on_which_the_flown_controller_is_unstable_is_named() -> None:
-    """pyulog_sample_px4_events (SITL, 11 s of hover, rates below 0.03 rad/s): the pitch plant
+    """pyulog_sample_px4_events (SITL, 11 s of hover, rate std < 0.01 rad/s): the pitch plant
     fitted (b 283 +- 65 rad/s^2, delay 16 ms) makes the as-flown loop unstable (measured phase
     margin -24 deg, gain margin -0.6 dB) though the vehicle flew; the validation says so and
     proposes nothing on pitch. auterion's loop as flown: margins 52 deg / 5-6 dB, no note."""
