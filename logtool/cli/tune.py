@@ -81,7 +81,8 @@ def _print(plan: object, out: Path | None) -> None:
         mark = '[bold]' if p.changed else ''
         table.add_row(p.name, f'{p.current:.4g}', f'{mark}{p.proposed:.4g}', escape(p.rule))
     console.print(table)
-    for note in rec.notes:
+    for note in (*rec.notes, *(n for n in val.get('notes', ())
+                               if 'alias' in n or 'unstable on the identified plant' in n)):
         console.print(f'[dim]note:[/] {escape(note)}')
     if out is not None:
         console.print(f'wrote {out}')

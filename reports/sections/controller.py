@@ -151,7 +151,8 @@ def build(log: FlightLog, frame: Airframe | None = None,
         'any gain is changed).',
         'Design rules (choices): ' + ' '.join(f'({i + 1}) {r}' for i, r in enumerate(rec.rules)),
         *rec.notes,
-        *(n for n in (plan.validation or {}).get('notes', ()) if 'alias' in n),
+        *(n for n in (plan.validation or {}).get('notes', ())
+          if 'alias' in n or 'unstable on the identified plant' in n),
         *air_text]
     if seeds:
         paragraphs.append('Seed controllers: ω_c from atan(ω_c τ) + ω_c d = 45° on each axis\'s '
