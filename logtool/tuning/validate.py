@@ -32,6 +32,13 @@ SPECTRUM_S = 4.0         # Welch window of the coherence and setpoint-response f
 R2_TARGET = 0.8          # the validation a model must pass to be tuned on (roll and pitch)
 
 
+def modelled(data: RateData) -> np.ndarray:
+    """Samples the rate-loop model describes: in the air with no motor at its limit (the fit's
+    samples). Elsewhere the validation's loop follows the logged rate and command, no
+    disturbance is reconstructed, and nothing is scored."""
+    return data.in_air & ~data.saturated
+
+
 def fitted_plant(model: RateModel) -> PlantParams:
     """Plant from every axis's fit (identified or not; b <= 0 or absent -> 0)."""
     def val(name: str, j: int, default: float) -> float:
@@ -48,7 +55,8 @@ def disturbance(data: RateData, plant: PlantParams, cutoff_hz: float = DISTURBAN
                 ) -> np.ndarray:
     """Unexplained angular acceleration [rad/s^2] below cutoff_hz, row k over [t_k, t_k+1)."""
     out = np.zeros((len(data.t), 3))
-    air = data.in_air[1:] & data.in_air[:-1]
+    ok = modelled(data)
+    air = ok[1:] & ok[:-1]
     dt = np.diff(data.t)
     fc = min(cutoff_hz, 0.4 * data.rate_hz)
     sos = butter(2, fc, 'low', fs=data.rate_hz, output='sos')
@@ -92,7 +100,7 @@ def simulate_log(log: FlightLog, model: RateModel, overrides: Mapping[str, float
     dist = disturbance(data, plant) if with_disturbance else None
     tl, w, u = fly(ctrl, plant, data.t, np.nan_to_num(resample(sp_frame, data.t,
                                                                    method='previous').to_numpy()),
-                   data.gyro, data.command, ~data.in_air, hz, disturbance=dist,
+                   data.gyro, data.command, ~modelled(data), hz, disturbance=dist,
                    setpoint_source=(t_sp, np.nan_to_num(sp_frame.to_numpy())))
     return {'t': tl, 'rate': w, 'command': u, 'controller': ctrl.name, 'rate_hz': hz}
 
@@ -191,7 +199,7 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
         bare = simulate_log(log, model, overrides, with_disturbance=False)
     except ValueError as err:
         return {'error': str(err), 'axes': {}, 'passed': False}
-    m = data.in_air
+    m = modelled(data)
     sp_on = np.nan_to_num(resample(log.channel('rate_setpoint')[['x', 'y', 'z']], data.t,
                                    method='previous').to_numpy())
     alias = data.aliased_share

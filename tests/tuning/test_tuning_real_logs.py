@@ -70,7 +70,7 @@ def test_closed_loop_validation_fsyrh() -> None:
     variance at 50-100 Hz, which the 40 Hz IMU_GYRO_CUTOFF passes in part, so 40 / 28 % of the
     logged rates' variance is that vibration folded in by their sampling (the logged torque
     setpoint is aliased the same way). The rates and the command are rebuilt from the raw gyro
-    (logtool.tuning.alias); on them the model validates (measured 0.83 / 0.89; against the
+    (logtool.tuning.alias); on them the model validates (measured 0.83 / 0.90; against the
     aliased logged rates 0.54 / 0.66, which no rate-loop model can reach 0.8 on)."""
     plan = tuning_plan(_open('fsyrh_log_61_2024-2-6.ulg'))
     axes = plan.validation['axes']
@@ -101,8 +101,9 @@ def test_fsyrh_says_how_much_the_setpoint_explains() -> None:
     for axis in ('roll', 'pitch'):
         share = plan.validation['axes'][axis]['setpoint_coherent_share']
         assert share is not None and 0.0 < share < 0.9
-    rules = [p.rule for p in plan.recommendation.proposals if 'RATE_P' in p.name]
-    assert rules and all('margin' in r for r in rules)
+    rules = [p.rule for p in plan.recommendation.proposals
+             if p.name in ('MC_ROLLRATE_P', 'MC_PITCHRATE_P')]
+    assert len(rules) == 2 and all('margin' in r for r in rules)
 
 
 def _check_file(log, names: dict[str, float]) -> None:
@@ -215,3 +216,15 @@ def test_a_raw_gyro_that_covers_part_of_the_flight_is_not_rebuilt_from() -> None
     assert data.logged_gyro is None
     assert 'not rebuilt: the raw gyro covers 37%' in data.rates_source
     assert data.aliased_share[0] is not None and data.aliased_share[0] > 0.3
+
+
+def test_motors_at_their_limits_are_held_and_not_scored() -> None:
+    """px4plot_sample ends in a tip-over: from 58 s a motor is at its limit 29-100 % of the
+    time while the flight phases still say in air until 66 s. The validation's loop follows
+    the logged rates there and scores only the modelled samples (in air, no motor at a limit),
+    as the fit does: R^2 -293 / -624 (the reconstructed disturbance of the tip-over flown as
+    torque) -> measured 0.24 / 0.01."""
+    val = tuning_plan(_open('px4plot_sample.px4log')).validation
+    for axis in ('roll', 'pitch'):
+        assert val['axes'][axis]['r2'] > -0.5, axis
+        assert not val['axes'][axis]['diverged']
