@@ -71,7 +71,7 @@ def test_closed_loop_validation_fsyrh() -> None:
     logged rates' variance is that vibration folded in by their sampling (the logged torque
     setpoint is aliased the same way). The rates and the command are rebuilt from the raw gyro
     (logtool.tuning.alias); on them the model validates (measured 0.83 / 0.90; against the
-    aliased logged rates 0.54 / 0.66, which no rate-loop model can reach 0.8 on)."""
+    aliased logged rates 0.52 / 0.70, which no rate-loop model can reach 0.8 on)."""
     plan = tuning_plan(_open('fsyrh_log_61_2024-2-6.ulg'))
     axes = plan.validation['axes']
     assert axes['roll']['r2'] >= 0.8 and axes['pitch']['r2'] >= 0.8
