@@ -383,6 +383,7 @@ def _rebuilt(log: FlightLog, t: Float1D) -> tuple[Float2D, Float2D, str] | None:
     """The tuning data's rates and command on t where logtool.tuning.alias rebuilt them without
     the aliasing of the rate log (else None): the observers, the metrics and the model's
     validation then read the same signals."""
+    from logtool.tuning.alias import on_times
     from logtool.tuning.data import TuningDataError
     from logtool.tuning.plan import tuning_model
 
@@ -392,9 +393,7 @@ def _rebuilt(log: FlightLog, t: Float1D) -> tuple[Float2D, Float2D, str] | None:
         return None
     if data is None or data.logged_gyro is None:
         return None
-    def on_t(x: Float2D) -> Float2D:
-        return np.column_stack([np.interp(t, data.t, x[:, j]) for j in range(3)])
-    return (on_t(data.gyro), on_t(data.command),
+    return (on_times(t, data.t, data.gyro), on_times(t, data.t, data.command),
             f'rates and torque command rebuilt without the aliasing of the rate log '
             f'(logtool.tuning.alias; rates: {data.rates_source}; command: '
             f'{data.command_source})')

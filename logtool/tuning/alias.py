@@ -49,6 +49,11 @@ class RawRates:
     note: str
 
 
+def on_times(t: Float1D, t_src: Float1D, x: Float2D) -> Float2D:
+    """The columns of x (sampled at t_src [s]) linearly interpolated at t [s]."""
+    return np.column_stack([np.interp(t, t_src, x[:, j]) for j in range(x.shape[1])])
+
+
 def _rate_lowpass_hz(params: Mapping[str, Any], autopilot: str) -> float:
     from logtool.tuning.filters import gyro_filters
 
@@ -81,7 +86,7 @@ def raw_rates(log: FlightLog, data: RateData, params: Mapping[str, Any],
         vals = sosfilt(butter(2, fc, 'low', fs=fs, output='sos'), vals, axis=0)
         note += f' through the {fc:g} Hz rate low-pass'
     band = sosfiltfilt(butter(4, ALIAS_BAND * rate_hz, 'low', fs=fs, output='sos'), vals, axis=0)
-    diff = data.gyro - np.column_stack([np.interp(data.t, t, band[:, j]) for j in range(3)])
+    diff = data.gyro - on_times(data.t, t, band)
     inside = (data.t >= t[0]) & (data.t <= t[-1])
     use = data.in_air & inside if (data.in_air & inside).sum() > 10 else inside
     bias = diff[use].mean(axis=0)
@@ -140,7 +145,7 @@ def _replayed_command(log: FlightLog, data: RateData, raw: RawRates,
     fs = median_rate(raw.t)
     tq = sosfiltfilt(butter(4, ALIAS_BAND * data.rate_hz, 'low', fs=fs, output='sos'),
                      out['torque'], axis=0)
-    cmd = np.column_stack([np.interp(data.t, raw.t, tq[:, j]) for j in range(3)])
+    cmd = on_times(data.t, raw.t, tq)
     how = ('integrator from rate_ctrl_status' if integ is not None
            else 'integrator replayed (rate_ctrl_status not logged)')
     return cmd, (f'PX4 rate law ({p.generation}, the gains in force) replayed on the raw gyro '
@@ -172,7 +177,7 @@ def unaliased(log: FlightLog, data: RateData) -> RateData:
         cmd, how = None, f'only PX4\'s rate law is replayed here ({autopilot or "unknown"})'
     if cmd is None:
         return replace(data, rates_source=f'{data.rates_source}; not rebuilt: {how}')
-    gyro = np.column_stack([np.interp(data.t, raw.t, raw.band[:, j]) for j in range(3)])
+    gyro = on_times(data.t, raw.t, raw.band)
     return replace(
         data, gyro=gyro, command=cmd, logged_gyro=data.gyro,
         rates_source=f'{raw.note} ({worst:.0%} of the logged rates\' variance was vibration '

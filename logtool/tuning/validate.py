@@ -75,6 +75,18 @@ def disturbance(data: RateData, plant: PlantParams, cutoff_hz: float = DISTURBAN
     return out
 
 
+def as_flown(log: FlightLog, model: RateModel, overrides: Mapping[str, float] | None = None
+             ) -> tuple[dict[str, Any], LoopController]:
+    """The parameters in force during the flight window (+ overrides) and the autopilot's rate
+    controller they give.
+
+    Raises:
+        ValueError: The parameters hold no rate gains of the model's autopilot.
+    """
+    params = {**flight_parameters(log)[0], **(overrides or {})}
+    return params, LoopController.from_parameters(params, model.autopilot)
+
+
 def simulate_log(log: FlightLog, model: RateModel, overrides: Mapping[str, float] | None = None,
                  *, with_disturbance: bool = True, plant: PlantParams | None = None,
                  ) -> dict[str, Any]:
@@ -91,8 +103,7 @@ def simulate_log(log: FlightLog, model: RateModel, overrides: Mapping[str, float
     if not log.has('rate_setpoint'):
         msg = 'the log has no rate setpoint to drive the closed loop'
         raise ValueError(msg)
-    params = {**flight_parameters(log)[0], **(overrides or {})}
-    ctrl = LoopController.from_parameters(params, model.autopilot)
+    params, ctrl = as_flown(log, model, overrides)
     plant = plant or fitted_plant(model)
     hz = loop_rate_hz(params, model.autopilot, data.rate_hz)
     sp_frame = log.channel('rate_setpoint')[['x', 'y', 'z']]
@@ -161,9 +172,8 @@ def _as_flown_stability(log: FlightLog, model: RateModel,
     on the identified plant (logtool.tuning.loop.margins), None where not determined."""
     from logtool.tuning.loop import margins
 
-    params = {**flight_parameters(log)[0], **(overrides or {})}
     try:
-        ctrl = LoopController.from_parameters(params, model.autopilot)
+        ctrl = as_flown(log, model, overrides)[1]
     except ValueError:
         return [None, None, None]
     plant = fitted_plant(model)
