@@ -27,7 +27,13 @@ from logtool.control.px4_rate import (
 from logtool.errors import LogtoolError
 from logtool.model.flightlog import FlightLog
 from logtool.model.timebase import sample_rate
-from logtool.replay.inputs import ReplayInputError, ReplayInputs, topic_at_samples, topic_on
+from logtool.replay.inputs import (
+    ReplayInputError,
+    ReplayInputs,
+    from_topic,
+    topic_at_samples,
+    topic_on,
+)
 from logtool.replay.model_stacks import replay_indi, replay_ladrc, replay_mcc, replay_pid
 from logtool.replay.result import AxisReplay, ReplayResult
 from logtool.replay.whatif import in_air
@@ -116,7 +122,10 @@ def replay_px4(log: FlightLog, gains: Gains | None = None) -> ReplayResult:
     thrust = (np.linalg.norm(inputs['thrust_setpoint'], axis=1)
               if inputs.has('thrust_setpoint') else None)
     lpf = None
-    if params.generation == 'legacy' and 'control_state' in log.topics:
+    if params.generation == 'legacy' and from_topic(log, 'gyro', 'rate_ctrl_status'):
+        notes.append('rates from rate_ctrl_status: the ones the rate loop ran on, as it '
+                     'logged them (no filter applied)')
+    elif params.generation == 'legacy' and 'control_state' in log.topics:
         lpf = CONTROL_STATE_LPF_HZ
         notes.append('legacy control_state rates: gyro low-passed at 30/30/20 Hz as ekf2 did')
     elif params.generation == 'legacy' and 'IMU_GYRO_CUTOFF' in inputs.parameters:

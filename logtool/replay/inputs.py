@@ -157,6 +157,16 @@ class ReplayInputs:
                             self.autopilot, (*self.notes, note))
 
 
+def from_topic(log: FlightLog, channel: str, topic: str) -> bool:
+    """True if the canonical `channel` was built from `topic` (same sample times): which of
+    its mapping candidates the importer chose."""
+    if topic not in log.topics or not log.has(channel):
+        return False
+    a = log.channel(channel).index.to_numpy(dtype=np.float64)
+    b = log.topics.times(topic)
+    return len(a) == len(b) and len(a) > 0 and bool(np.allclose(a[[0, -1]], b[[0, -1]]))
+
+
 def topic_on(log: FlightLog, topic: str, fields: Sequence[str], t: Float1D, *,
              time_field: str | None = None, method: str = 'linear') -> np.ndarray | None:
     """Resample source-topic fields onto t; None if the topic or a field is absent.

@@ -18,6 +18,7 @@ from logtool._typing import Float1D, Float2D
 from logtool.errors import LogtoolError
 from logtool.model import FlightLog, median_rate, resample
 from logtool.model.limits import output_limits, saturated
+from logtool.tuning.slow_command import SLOW_HZ, replayed_command
 
 
 class TuningDataError(LogtoolError):
@@ -156,6 +157,18 @@ def rate_data(log: FlightLog) -> RateData:
     gyro = np.nan_to_num(resample(gyro_frame, t).to_numpy())
     setpoint = (np.nan_to_num(resample(log.channel('rate_setpoint'), t, method='previous')
                               .to_numpy()[:, :3]) if log.has('rate_setpoint') else None)
+    rates_source = 'logged rates (gyro channel)'
+    cmd_hz = median_rate(t_cmd)
+    if cmd_hz < SLOW_HZ and log.has('torque_setpoint') and log.has('rate_setpoint'):
+        # snapshots that alias the loop's dynamics: rebuilt on the rates' clock where the
+        # autopilot's law, replayed, reproduces them (logtool.tuning.slow_command)
+        rebuilt = replayed_command(log, cmd_hz)
+        if isinstance(rebuilt, str):
+            source += f' at {cmd_hz:.1f} Hz; not rebuilt faster: {rebuilt}'
+        else:
+            t, gyro, setpoint, command = (rebuilt.t, rebuilt.gyro, rebuilt.setpoint,
+                                          rebuilt.command)
+            source, rates_source = rebuilt.source, 'the rates the replayed rate law ran on'
     in_air, air_src = in_air_mask(log, t)
     at_limit = np.zeros(len(t), bool)
     lim_src = 'no motor commands logged'
@@ -179,7 +192,7 @@ def rate_data(log: FlightLog) -> RateData:
 
     return unaliased(log, RateData(t, gyro, setpoint, command, source, in_air, at_limit,
                                    collective, voltage, accel_z, median_rate(t), air_src,
-                                   lim_src))
+                                   lim_src, rates_source=rates_source))
 
 
 def _origin(log: FlightLog) -> str:

@@ -228,3 +228,35 @@ def test_motors_at_their_limits_are_held_and_not_scored() -> None:
     for axis in ('roll', 'pitch'):
         assert val['axes'][axis]['r2'] > -0.5, axis
         assert not val['axes'][axis]['diverged']
+
+
+@pytest.mark.parametrize(('name', 'rate'), [('auterion_esc_status_log.ulg', 28.0),
+                                            ('toopazo_firefly_octocoax_log_78_2019-5-30.ulg',
+                                             200.0)])
+def test_a_command_logged_at_10_hz_is_rebuilt_where_the_rate_law_reproduces_it(
+        name: str, rate: float) -> None:
+    """PX4 v1.7-1.9 hardware logged actuator_controls_0 at ~10 Hz, too slow for a rate-loop fit
+    (auterion_esc_status fit R^2 0.00 / 0.01 on it, not identified), but the rates the loop
+    ran on faster: rate_ctrl_status at 28 Hz (auterion), sensor_combined at 250 Hz (toopazo).
+    PX4's rate law replayed on them reproduces the snapshots (measured R^2 0.76 / 0.97 and
+    0.97 / 0.97) and rebuilds the command on the rates' clock (logtool.tuning.slow_command):
+    identified on roll and pitch, closed-loop validation measured 0.97 / 0.98 and 0.93 / 0.96
+    (toopazo 0.85 / 0.84 on the 10 Hz snapshots)."""
+    plan = tuning_plan(_open(name))
+    assert plan.model is not None and plan.model.rate_hz > rate
+    for axis in ('roll', 'pitch'):
+        a = plan.model.axes[axis]
+        assert a.identifiable, a.reason
+        assert 'replayed on the rates' in a.source and 'reproduces at R^2' in a.source
+        assert plan.validation['axes'][axis]['r2'] >= 0.8
+
+
+def test_a_10_hz_command_the_rate_law_cannot_reproduce_is_not_rebuilt() -> None:
+    """stifael (PX4 v1.7 SITL): the loop ran on 400 Hz raw gyro samples that sensor_combined
+    averages, so the replay reproduces the 10 Hz snapshots at R^2 0.07 / 0.20, under the raw
+    samples' D-noise ceiling 0.10 / 0.44: the command stays the logged one, and the reason
+    says so."""
+    plan = tuning_plan(_open('stifael_14_19_29.ulg'))
+    src = plan.model.data.command_source
+    assert 'not rebuilt faster' in src and 'caps it at' in src
+    assert plan.model.rate_hz < 12

@@ -222,3 +222,29 @@ def test_a_rate_log_that_aliases_a_frame_resonance_is_rebuilt(tmp_path) -> None:
     for j, axis in enumerate(('roll', 'pitch')):
         assert model.axes[axis].b == pytest.approx(true_b(frame)[j], rel=0.10), axis
         assert val['axes'][axis]['r2'] >= 0.9 > val['axes'][axis]['r2_logged_rates']
+
+
+@pytest.mark.parametrize('seed', [1, 3])
+def test_a_command_logged_at_10_hz_is_rebuilt_by_the_rate_law(seed: int, tmp_path) -> None:
+    """Rates and setpoints at 250 Hz, the torque command kept only every 25th sample (10 Hz,
+    PX4's default profile before v1.10). With the command rebuilt by PX4's rate law on the
+    250 Hz rates (logtool.tuning.slow_command), checked against the snapshots, b is within 5 %
+    of truth (measured +1.3 / +1.4 % and +1.5 / +1.4 %; at the full 250 Hz -0.2 / +0.1 %).
+    The flight is flown without D: the simulator's D (002: on the error, first-order filter) is
+    not PX4's, and with it the replay reproduces the snapshots at R^2 0.77-0.87 and b comes out
+    14-16 % low (seeds 1, 3), the error a D law the replay does not know would leave."""
+    frame = random_airframe(seed, rotor_inertia=False)
+    gains = default_gains(frame)
+    gains = dataclasses.replace(gains, rate=dataclasses.replace(gains.rate, kd=(0.0, 0.0, 0.0)))
+    cfg = SimConfig(manoeuvre='identification', duration=40.0, seed=seed, log_rate_hz=250.0)
+    path, _ = save_flight(simulate(frame, cfg, gains=gains), tmp_path / 'flight.ulg')
+    log = _open(path)
+    log = dataclasses.replace(log, parameters={**log.parameters, **_px4_params(gains, frame)})
+    slow = {'vehicle_torque_setpoint': log.topics['vehicle_torque_setpoint'].iloc[::25]}
+    log = log.with_topics(**slow).with_channels(
+        torque_setpoint=log.channel('torque_setpoint').iloc[::25])
+    model = rate_model(log)
+    assert model.data.rate_hz > 200 and 'replayed on the rates' in model.data.command_source
+    for j, axis in enumerate(('roll', 'pitch')):
+        assert model.axes[axis].identifiable, model.axes[axis].reason
+        assert model.axes[axis].b == pytest.approx(true_b(frame)[j], rel=0.05), axis

@@ -38,12 +38,19 @@ def _open(path: Path) -> FlightLog | LogReadError:
 @SETTINGS
 @given(fraction=st.floats(0.0, 1.0, exclude_max=True))
 def test_cut_anywhere(tmp_path_factory, name: str, fraction: float) -> None:
+    """A cut file imports what it holds and says it was damaged, unless the cut falls on a
+    record boundary (DataFlash at 16 % of rrc_sitl: byte 177267 ends a record): that shorter
+    file is a valid log, and the file one byte shorter must then be flagged."""
     data = fixture_log(name).read_bytes()
     path = tmp_path_factory.mktemp('cut') / Path(name).name
-    path.write_bytes(data[: int(len(data) * fraction)])
+    cut = int(len(data) * fraction)
+    path.write_bytes(data[:cut])
     result = _open(path)
-    if isinstance(result, FlightLog) and fraction < 0.98:
-        assert result.issues, 'a cut file must say it was damaged'
+    if isinstance(result, FlightLog) and fraction < 0.98 and not result.issues:
+        path.write_bytes(data[:cut - 1])
+        shorter = _open(path)
+        assert not isinstance(shorter, FlightLog) or shorter.issues, (
+            'a cut file must say it was damaged')
 
 
 @pytest.mark.fixture_logs

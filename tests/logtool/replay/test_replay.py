@@ -67,12 +67,25 @@ def test_px4_113_derivative_from_vehicle_angular_acceleration() -> None:
 
 
 @pytest.mark.fixture_logs
-def test_px4_19_hardware_gyro_logged_at_10hz() -> None:
-    """v1.9 hardware (auterion_esc_status_log): sensor_combined at 8.6 Hz (unfiltered
-    integrals, vibration-dominated) for a ~300 Hz loop that read a 20 Hz-filtered gyro: the
-    error above 0.5 Hz gets the loop's in-phase gain (~0): R^2 0.07/0.79/0.59 (was -7.4/0.24/
-    -1.4 with the law on the raw samples)."""
+def test_px4_19_hardware_replays_on_the_rates_rate_ctrl_status_logged() -> None:
+    """v1.9 hardware (auterion_esc_status_log): rate_ctrl_status logs the rates the loop ran on
+    at 28 Hz (the canonical gyro, faster than sensor_combined's 8.6 Hz): replayed on them
+    without a filter, R^2 0.76 / 0.97 / 0.88 against actuator_controls_0 at its own samples."""
     res = run_open_loop(open_log(fixture_log('auterion_esc_status_log.ulg')), 'px4')
+    m = res.metrics()
+    assert any(n.startswith('rates from rate_ctrl_status') for n in res.notes)
+    assert m['roll']['fidelity_r2'] >= 0.7 and m['pitch']['fidelity_r2'] >= 0.9, m
+    assert m['yaw']['fidelity_r2'] >= 0.8, m
+
+
+@pytest.mark.fixture_logs
+def test_px4_19_hardware_gyro_logged_at_10hz() -> None:
+    """The same log with only sensor_combined as the gyro: 8.6 Hz unfiltered integrals,
+    vibration-dominated, for a ~300 Hz loop that read a 20 Hz-filtered gyro: the error above
+    0.5 Hz gets the loop's in-phase gain (~0): R^2 0.07/0.79/0.59 (was -7.4/0.24/-1.4 with the
+    law on the raw samples)."""
+    log = open_log(fixture_log('auterion_esc_status_log.ulg'))
+    res = run_open_loop(log.with_channels(gyro=log.channel('gyro_raw')), 'px4')
     m = res.metrics()
     assert any('below twice IMU_GYRO_CUTOFF' in n for n in res.notes)
     assert m['roll']['fidelity_r2'] >= 0.0 and m['pitch']['fidelity_r2'] >= 0.7, m
