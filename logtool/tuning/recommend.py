@@ -6,7 +6,8 @@ Design rules (choices, stated as such):
   plant with the autopilot's own D/error filters; within that, the largest P (highest
   crossover: with the identified delay d and lag tau, the crossover lands near
   (90 - PM - lag phase) / d). I keeps the flown I/P ratio; D cancels the identified lag
-  (D/P = tau) on roll and pitch where the lag is resolved, else keeps the flown D/P;
+  (D/P = tau) on roll and pitch where the lag is resolved, else keeps the flown D/P (zero stays
+  zero); every candidate is judged with the values the limits below would fly;
 - angle loop: P_angle = crossover / ATT_RATIO (outer loop 4x slower than the rate loop);
 - no parameter moves by more than MAX_FACTOR (x or /) in one flight, or outside its documented
   range (logtool.tuning.ranges), or by less than DEADBAND (5 %); a zero gain stays zero; no
@@ -19,7 +20,7 @@ Design rules (choices, stated as such):
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
@@ -94,7 +95,8 @@ def rules() -> tuple[str, ...]:
     return (f'rate loop: the largest P with phase margin >= {PM_TARGET_DEG:g} deg and gain '
             f'margin >= {GM_TARGET_DB:g} dB on the identified plant with the autopilot\'s own '
             'filters; I keeps the flown I/P; D/P = the identified lag on roll and pitch where it '
-            'is resolved, else as flown',
+            'is resolved, else as flown (a zero D stays zero); each P judged with the values '
+            'the limits below let it fly',
             f'angle loop: angle P = rate crossover / {ATT_RATIO:g}',
             f'no parameter moves by more than x/÷{MAX_FACTOR:g} per flight or outside its '
             f'documented range; changes under {100 * DEADBAND:.0f} % are not proposed; a zero '
@@ -122,14 +124,20 @@ def _keep(params: Mapping[str, Any], name: str, rule: str, axis: str | None = No
 
 
 def _design_axis(ctrl: LoopController, model: RateModel, j: int, saturated: bool,
-                 ) -> tuple[np.ndarray | None, str]:
-    """Effective gains (P, I, D) meeting the margins with the largest P, or None and why."""
+                 applied: Callable[[np.ndarray], np.ndarray]) -> tuple[np.ndarray | None, str]:
+    """Effective gains (P, I, D) meeting the margins with the largest P, or None and why.
+
+    Each candidate is judged as it would be flown: `applied` maps the designed (P, I, D) to
+    the values the proposal rules allow (factor per flight, range, 4 digits, a zero gain
+    stays zero), so a D the rules keep at zero is not counted on for phase."""
     plant = fitted_plant(model)
     kp0, ki0, kd0 = (float(ctrl.gains[i, j]) for i in range(3))
     if kp0 <= 0:
         return None, 'the flown P is zero: no ratio to scale from'
     ax = model.axes[AXES[j]]
-    if j < 2 and ax.delay_resolved and (ax.tau_s or 0) > 0.004:
+    if kd0 <= 0:
+        rd, d_rule = 0.0, 'D zero as flown (it stays zero)'
+    elif j < 2 and ax.delay_resolved and (ax.tau_s or 0) > 0.004:
         rd, d_rule = float(ax.tau_s), f'D/P = identified lag {1000 * float(ax.tau_s):.0f} ms'
     else:
         rd, d_rule = kd0 / kp0, 'D/P as flown'
@@ -138,7 +146,7 @@ def _design_axis(ctrl: LoopController, model: RateModel, j: int, saturated: bool
         if saturated and kp > kp0:
             break
         g = ctrl.gains.copy()
-        g[0, j], g[1, j], g[2, j] = kp, kp * ki0 / kp0, kp * rd
+        g[:3, j] = applied(np.array([kp, kp * ki0 / kp0, kp * rd]))
         wc, pm, gm, _ = margins(replace(ctrl, gains=g), plant, j)
         if wc is None or pm is None:
             continue
@@ -200,7 +208,17 @@ def recommend(params: Mapping[str, Any], model: RateModel, *,
         pre, ang = names[axis]
         k = param_float(params, pre + 'K', 1.0) if ap == 'px4' and pre + 'K' in params else 1.0
         blocked = _axis_blocked(model, axis, validation)
-        design, why = (None, blocked) if blocked else _design_axis(ctrl, model, j, sat)
+
+        def applied(g3: np.ndarray, pre: str = pre, k: float = k, j: int = j) -> np.ndarray:
+            """Designed effective (P, I, D) -> as the rules below would fly them."""
+            out = ctrl.gains[:3, j].copy()
+            for i, term in enumerate(('P', 'I', 'D')):
+                cur = param_float(params, pre + term, 0.0)
+                if pre + term in params and cur > 0:
+                    out[i] = _limit(pre + term, cur, float(g3[i]) / k) * k
+            return out
+
+        design, why = (None, blocked) if blocked else _design_axis(ctrl, model, j, sat, applied)
         for i, term in enumerate(('P', 'I', 'D')):
             name = pre + term
             if name not in params:

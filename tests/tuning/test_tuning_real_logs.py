@@ -260,3 +260,24 @@ def test_a_10_hz_command_the_rate_law_cannot_reproduce_is_not_rebuilt() -> None:
     src = plan.model.data.command_source
     assert 'not rebuilt faster' in src and 'caps it at' in src
     assert plan.model.rate_hz < 12
+
+
+@pytest.mark.parametrize('name', fixture_logs('.ulg', '.bin', '.px4log', '.tlog'))
+def test_proposed_rate_gains_meet_the_stated_margins_as_they_would_be_flown(name: str) -> None:
+    """Where the rule says the design met the margins, the predicted figures of the values
+    proposed (after the factor, range and zero-stays-zero rules) meet them too. toopazo flies
+    with D = 0: the design used to count on D/P = the 77 ms lag, then kept D at zero, and
+    proposed P x2 at a predicted phase margin of 30 deg; judged as flown it is P 0.18 -> 0.146
+    at 45 deg."""
+    plan = tuning_plan(_open(name))
+    rec = plan.recommendation
+    if rec is None:
+        pytest.skip(plan.error or 'no recommendation')
+    for axis, fig in rec.predicted.items():
+        rules = [p.rule for p in rec.proposals if p.axis == axis and p.changed
+                 and p.name.endswith(('RATE_P', '_RLL_P', '_PIT_P', '_YAW_P'))]
+        if not rules or not rules[0].startswith('largest P'):
+            continue
+        new = fig['proposed']
+        assert new is not None and new.phase_margin_deg >= 44.5, (axis, new)
+        assert new.gain_margin_db is None or new.gain_margin_db >= 5.9, (axis, new)
