@@ -62,6 +62,8 @@ def _print(plan: object, out: Path | None) -> None:
     from rich.markup import escape
     from rich.table import Table
 
+    from logtool.tuning.validate import highlighted_notes
+
     console = Console()
     rec = plan.recommendation  # type: ignore[attr-defined]
     model = plan.model  # type: ignore[attr-defined]
@@ -81,8 +83,7 @@ def _print(plan: object, out: Path | None) -> None:
         mark = '[bold]' if p.changed else ''
         table.add_row(p.name, f'{p.current:.4g}', f'{mark}{p.proposed:.4g}', escape(p.rule))
     console.print(table)
-    for note in (*rec.notes, *(n for n in val.get('notes', ())
-                               if 'alias' in n or 'unstable on the identified plant' in n)):
+    for note in (*rec.notes, *highlighted_notes(val)):
         console.print(f'[dim]note:[/] {escape(note)}')
     if out is not None:
         console.print(f'wrote {out}')

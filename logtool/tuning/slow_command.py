@@ -24,6 +24,7 @@ from logtool.model import FlightLog, median_rate
 SLOW_HZ = 20.0        # a command logged below this aliases the rate loop's dynamics
 REPLAY_FASTER = 2.0   # the rates and setpoint must be logged this much faster than the command
 REPLAY_R2_MIN = 0.7   # design choice: the replay must reproduce the logged command this well
+REBUILT = 'PX4 rate law (the gains in force) replayed on the rates'  # a rebuilt command's source
 
 
 @dataclass(frozen=True, slots=True)
@@ -76,6 +77,6 @@ def replayed_command(log: FlightLog, command_hz: float) -> ReplayedCommand | str
                                                              'sensor_combined', 'legacy')))
     return ReplayedCommand(
         t, setpoint - errors, setpoint, command,
-        f'PX4 rate law (the gains in force) replayed on the rates at {gyro_hz:.0f} Hz, the '
+        f'{REBUILT} at {gyro_hz:.0f} Hz, the '
         f'logged command being {command_hz:.1f} Hz snapshots that it reproduces at R^2 '
         f'{said} (roll / pitch / yaw){"; " + how if how else ""}')

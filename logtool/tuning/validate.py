@@ -26,6 +26,7 @@ from logtool.tuning.closed_loop import LoopController, PlantParams, fly, loop_ra
 from logtool.tuning.data import RateData, flight_parameters, rate_data
 from logtool.tuning.fit import HIGHPASS_HZ, _Regressor
 from logtool.tuning.plant import AXES, RateModel
+from logtool.tuning.slow_command import REBUILT
 
 DISTURBANCE_HZ = HIGHPASS_HZ
 SPECTRUM_S = 4.0         # Welch window of the coherence and setpoint-response figures [s]
@@ -263,6 +264,9 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
         notes.append('the aliased share alone keeps r2 below the target and the signals could '
                      f'not be rebuilt ({data.rates_source}): log the rates faster (PX4 '
                      'SDLOG_PROFILE high rate, ArduPilot fast RATE)')
+    if data.command_source.startswith(REBUILT):
+        notes.append(f'signals rebuilt: the torque command was logged too slowly for the rate '
+                     f'loop; {data.command_source}')
     bad = [f'{ax} (phase margin {st["phase_margin_deg"]:.0f} deg, gain margin '
            f'{st["gain_margin_db"]:.1f} dB)' if st['gain_margin_db'] is not None else
            f'{ax} (phase margin {st["phase_margin_deg"]:.0f} deg)'
@@ -279,3 +283,10 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
     return {'controller': full['controller'], 'rate_hz': full['rate_hz'],
             'disturbance_hz': DISTURBANCE_HZ, 'target_r2': R2_TARGET, 'axes': axes,
             'passed': passed, 'passed_setpoint_response': passed_sr, 'notes': notes}
+
+
+def highlighted_notes(validation: Mapping[str, Any] | None) -> list[str]:
+    """The validation notes a reader of `tune` and the report must see: signals rebuilt (an
+    aliasing or too slow log) and a plant the flown controller is unstable on."""
+    keys = ('alias', 'signals rebuilt', 'unstable on the identified plant')
+    return [n for n in (validation or {}).get('notes', ()) if any(k in n for k in keys)]

@@ -26,6 +26,7 @@ from logtool.model import FlightLog
 from logtool.tuning.plan import TuningPlan
 from logtool.tuning.ranges import RANGES
 from logtool.tuning.recommend import ATT_RATIO
+from logtool.tuning.validate import highlighted_notes
 from reports.airborne import missing_channels
 from reports.model import Section, Table
 
@@ -151,8 +152,7 @@ def build(log: FlightLog, frame: Airframe | None = None,
         'any gain is changed).',
         'Design rules (choices): ' + ' '.join(f'({i + 1}) {r}' for i, r in enumerate(rec.rules)),
         *rec.notes,
-        *(n for n in (plan.validation or {}).get('notes', ())
-          if 'alias' in n or 'unstable on the identified plant' in n),
+        *highlighted_notes(plan.validation),
         *air_text]
     if seeds:
         paragraphs.append('Seed controllers: ω_c from atan(ω_c τ) + ω_c d = 45° on each axis\'s '

@@ -16,6 +16,7 @@ from logtool.tuning.filters import gyro_filters
 from logtool.tuning.params_file import parse_parm, parse_qgc
 from logtool.tuning.plan import TuningPlan, tuning_plan
 from logtool.tuning.ranges import RANGES
+from logtool.tuning.validate import highlighted_notes
 from tests.conftest import fixture_log, fixture_logs
 
 MODERN_PX4 = ('auterion_quadrotor_local.ulg', 'fsyrh_log_61_2024-2-6.ulg')
@@ -249,6 +250,7 @@ def test_a_command_logged_at_10_hz_is_rebuilt_where_the_rate_law_reproduces_it(
         assert a.identifiable, a.reason
         assert 'replayed on the rates' in a.source and 'reproduces at R^2' in a.source
         assert plan.validation['axes'][axis]['r2'] >= 0.8
+    assert any(n.startswith('signals rebuilt') for n in highlighted_notes(plan.validation))
 
 
 def test_a_10_hz_command_the_rate_law_cannot_reproduce_is_not_rebuilt() -> None:
