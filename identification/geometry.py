@@ -1,8 +1,12 @@
 """Airframe geometry from the log's parameters when no airframe file is given.
 
-PX4: CA_ROTOR_COUNT and CA_ROTORn_PX/PY/PZ [m, FRD], spin from the sign of CA_ROTORn_KM
-(+ = CCW seen from above). ArduPilot: FRAME_CLASS/FRAME_TYPE give the motor angles and spins
-(quad X and +), but no arm length, which must then be given.
+PX4 v1.13+: CA_ROTOR_COUNT and CA_ROTORn_PX/PY/PZ [m, FRD], spin from the sign of CA_ROTORn_KM
+(+ = CCW seen from above). PX4 before (a mixer file chosen by the airframe's start script):
+SYS_AUTOSTART's airframe group, 4000-4999 "Quadrotor x" (mixer quad_x: motor 1 front right
+CCW, 2 rear left CCW, 3 front left CW, 4 rear right CW) and 5000-5999 "Quadrotor +" (quad_plus:
+1 right, 2 left CCW; 3 front, 4 rear CW), the groups of PX4's ROMFS init.d/airframes.
+ArduPilot: FRAME_CLASS/FRAME_TYPE give the motor angles and spins (quad X and +). Neither
+older PX4 nor ArduPilot logs hold the arm length, which must then be given.
 """
 
 from __future__ import annotations
@@ -18,6 +22,14 @@ from logtool.errors import LogtoolError
 ARDUPILOT_FRAMES: Final[dict[tuple[int, int], tuple[tuple[float, int], ...]]] = {
     (1, 1): ((45.0, 1), (-135.0, 1), (-45.0, -1), (135.0, -1)),   # quad X
     (1, 0): ((90.0, 1), (-90.0, 1), (0.0, -1), (180.0, -1)),      # quad +
+}
+
+
+# PX4 SYS_AUTOSTART airframe group -> the same angles and spins (the quad_x / quad_plus mixers
+# number and spin their motors as ArduPilot's quad X / + do)
+PX4_GROUPS: Final[dict[range, tuple[tuple[float, int], ...]]] = {
+    range(4000, 5000): ARDUPILOT_FRAMES[(1, 1)],
+    range(5000, 6000): ARDUPILOT_FRAMES[(1, 0)],
 }
 
 
@@ -49,12 +61,21 @@ def rotors_from_log(parameters: Mapping[str, float | int | str], *,
         if layout is None:
             return None, [f'rotor geometry for ArduPilot FRAME_CLASS/FRAME_TYPE {key} '
                           '(only quad X and + are known)']
-        if arm_length is None:
-            return None, ['the arm length (ArduPilot logs carry motor angles, not distances)']
-        return tuple(Rotor(arm_length * math.cos(math.radians(a)),
-                           arm_length * math.sin(math.radians(a)), 0.0,
-                           'ccw' if s > 0 else 'cw') for a, s in layout), []
-    return None, ['rotor geometry (no PX4 CA_ROTOR* or ArduPilot FRAME_CLASS parameters)']
+        what = 'ArduPilot logs carry motor angles'
+    elif 'SYS_AUTOSTART' in parameters and 'MC_ROLLRATE_P' in parameters:
+        autostart = int(float(parameters['SYS_AUTOSTART']))
+        layout = next((v for k, v in PX4_GROUPS.items() if autostart in k), None)
+        if layout is None:
+            return None, [f'rotor geometry for PX4 airframe SYS_AUTOSTART {autostart} (no '
+                          'CA_ROTOR* parameters; only the quad X and + groups are known)']
+        what = 'PX4 logs before v1.13 carry the airframe group'
+    else:
+        return None, ['rotor geometry (no PX4 CA_ROTOR* or ArduPilot FRAME_CLASS parameters)']
+    if arm_length is None:
+        return None, [f'the arm length ({what}, not distances)']
+    return tuple(Rotor(arm_length * math.cos(math.radians(a)),
+                       arm_length * math.sin(math.radians(a)), 0.0,
+                       'ccw' if s > 0 else 'cw') for a, s in layout), []
 
 
 def airframe_from_log(parameters: Mapping[str, float | int | str], *, mass: float | None,

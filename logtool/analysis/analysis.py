@@ -245,7 +245,7 @@ def detect(fl: Flight) -> tuple[list[Finding], dict[str, Any]]:
     critical = fail + flight.crash(fl, causes=causes)
     until = min((f.t[0] for f in critical if f.t), default=None)
     found += critical
-    found += rotor.weak_rotor(fl) if until is None else []
+    found += rotor.weak_rotor(fl, until=until)
     found += motors.saturation(fl, until=until)
     found += vibration.vibration(fl, until=until)
     found += power.power(fl, until=until)
@@ -293,7 +293,7 @@ def _actuators(fl: Flight, until: float | None) -> dict[str, Any]:
         return {}
     air = fl.motor_in_air & (fl.motor_t < until if until is not None else True)
     u = fl.unit[air] if air.any() else fl.unit[:0]
-    got = rotor.hover_trim(fl)
+    got = rotor.hover_trim(fl, until=until)
     out: dict[str, Any] = {
         'limits': {'floor': fl.limits.floor.tolist(), 'ceiling': fl.limits.ceiling.tolist(),
                    'source': fl.limits.source},

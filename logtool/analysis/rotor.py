@@ -48,6 +48,8 @@ MIN_HOVER_S = 5.0      # steady hover needed for a trim [s]
 WEAK_COSINE = 0.9      # trim direction must match one rotor's signature this closely
 WEAK_MIN_EXTRA = 0.025  # extra command of the weak rotor, fraction of the hover command
 TRIM_NOTE = 0.03       # a CG or yaw trim above 3 % of the collective is worth a look
+TRIM_CHANGE = 0.15     # a roll/pitch trim above 15 % of the collective should change: the
+                       # controller flies with that share of its authority used up
 BIN_S = 0.5            # share averaged over bins of this length [s] for the change-point
 MIN_SIDE_S = 2.5       # steady hover needed on each side of a change-point [s]
 STEP_SIGMA = 4.0       # a share step must exceed this many bin scatters
@@ -91,14 +93,17 @@ def rotor_signatures(rotors) -> np.ndarray:
     return np.linalg.solve(A.T @ A, A.T).T
 
 
-def steady(fl: Flight) -> tuple[np.ndarray, str]:
+def steady(fl: Flight, until: float | None = None) -> tuple[np.ndarray, str]:
     """Mask on the motor times of the samples the trim is measured on, and its name: the
     steady hover when there are MIN_HOVER_S of it, else steady level flight (module docstring);
-    finite commands only."""
-    if 'steady' in fl.cache:
-        return fl.cache['steady']
+    finite commands only; up to LEVEL_EDGE_S before `until` [s] (a loss of control), if given."""
+    key = ('steady', until)
+    if key in fl.cache:
+        return fl.cache[key]
     t = fl.motor_t
     finite = np.all(np.isfinite(fl.motor), axis=1)
+    if until is not None:
+        finite &= t < until - LEVEL_EDGE_S
     hover = fl.phases.hover_mask(t) & finite
     got = hover, 'steady hover'
     if sum(b - a for a, b in sustained(t, hover, 1.0)) < MIN_HOVER_S and fl.log.has('velocity'):
@@ -119,17 +124,17 @@ def steady(fl: Flight) -> tuple[np.ndarray, str]:
         ok &= np.abs(collective / level - 1.0) < LEVEL_COLLECTIVE
         got = ok, (f'steady level flight (under {MIN_HOVER_S:g} s of hover; '
                            f'|vertical speed| < {LEVEL_VZ:g} m/s, horizontal < {LEVEL_VH:g} m/s)')
-    fl.cache['steady'] = got
+    fl.cache[key] = got
     return got
 
 
-def share_onset(fl: Flight) -> tuple[int, float] | None:
+def share_onset(fl: Flight, until: float | None = None) -> tuple[int, float] | None:
     """(motor index 0-based, onset time [s]) of the largest step up in one rotor's share of
-    the collective over the steady hover, or None when no share steps."""
+    the collective over the steady hover (before `until`), or None when no share steps."""
     if not fl.has_motors or fl.motor.shape[1] < 4:
         return None
     t, m = fl.motor_t, fl.motor
-    hover, _ = steady(fl)
+    hover, _ = steady(fl, until)
     if hover.sum() < 10:
         return None
     collective = np.mean(m, axis=1)
@@ -166,15 +171,15 @@ def share_onset(fl: Flight) -> tuple[int, float] | None:
     return i, onset
 
 
-def hover_trim(fl: Flight, since: float | None = None,
+def hover_trim(fl: Flight, since: float | None = None, until: float | None = None,
                ) -> tuple[np.ndarray, np.ndarray, float, tuple[float, float]] | None:
     """(mean commands, trim coefficients, seconds, span) over the steady hover, or the steady
     level flight without enough hover (`steady`), from `since` [s] on, if given (then
-    MIN_SIDE_S is enough)."""
+    MIN_SIDE_S is enough), and before a loss of control at `until` [s], if given."""
     if not fl.has_motors or fl.rotors is None or not fl.live.all():
         return None
     t = fl.motor_t
-    hover = steady(fl)[0].copy()
+    hover = steady(fl, until)[0].copy()
     if since is not None:
         hover &= t >= since
     spans = sustained(t, hover, 1.0)
@@ -188,13 +193,14 @@ def hover_trim(fl: Flight, since: float | None = None,
     return mean, coef, seconds, (spans[0][0], spans[-1][1])
 
 
-def weak_rotor(fl: Flight) -> list[Finding]:
-    """weak_rotor, or else cg_offset / yaw_trim findings from the steady trim."""
-    got = hover_trim(fl)
+def weak_rotor(fl: Flight, until: float | None = None) -> list[Finding]:
+    """weak_rotor, or else cg_offset / yaw_trim findings from the steady trim (before a loss
+    of control or failure at `until` [s], if given: the trim the vehicle flew with up to it)."""
+    got = hover_trim(fl, until=until)
     if got is None:
         return []
-    onset = share_onset(fl)
-    after = hover_trim(fl, since=onset[1]) if onset is not None else None
+    onset = share_onset(fl, until)
+    after = hover_trim(fl, since=onset[1], until=until) if onset is not None else None
     if after is not None:
         got = after
     else:
@@ -214,7 +220,7 @@ def weak_rotor(fl: Flight) -> list[Finding]:
     s_h = c - d * g[i, 0]
     share = ', '.join(f'{k} {100 * v / c:+.1f} %' for k, v in zip(('roll', 'pitch', 'yaw'), trim,
                                                                   strict=True))
-    basis = steady(fl)[1]
+    basis = steady(fl, until)[1]
     base = (f'{seconds:.0f} s of {basis}: mean commands '
             + ', '.join(f'm{k + 1} {m:.3f}' for k, m in enumerate(mean))
             + f'; trim over the rotor layout {share} of the collective {c:.3f}')
@@ -263,10 +269,16 @@ def weak_rotor(fl: Flight) -> list[Finding]:
         side = {('roll', True): 'left', ('roll', False): 'right',
                 ('pitch', True): 'forward', ('pitch', False): 'aft'}[(axis, trim[0 if axis ==
                                                                          'roll' else 1] > 0)]
+        large = rp_trim >= TRIM_CHANGE
+        more = (f'; a trim of {100 * TRIM_CHANGE:.0f} % or more leaves the {axis} loop that '
+                'much less authority, and is more than a CG offset usually makes: check also '
+                'the ESC calibration and the propellers of the rotors on the other side'
+                if large else '')
         findings.append(Finding(
-            'cg_offset', 'worth_a_look', f'Move the centre of gravity: it sits {side} of the '
-            'rotor centre', f'{base}; the roll/pitch trim is {100 * rp_trim:.1f} % of the '
-            f'collective and no single rotor explains it{near}', span(*where), axis=axis,
+            'cg_offset', 'should_change' if large else 'worth_a_look',
+            f'Move the centre of gravity: it sits {side} of the rotor centre',
+            f'{base}; the roll/pitch trim is {100 * rp_trim:.1f} % of the collective and no '
+            f'single rotor explains it{near}{more}', span(*where), axis=axis,
             confidence=0.7, section='actuators', plot='motor'))
         near = ''
     if abs(trim[2]) / c >= TRIM_NOTE:

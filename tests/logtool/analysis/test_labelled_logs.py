@@ -39,8 +39,9 @@ LABELS: dict[str, tuple[set[str] | str, set[str]]] = {
     'frrs_motor_failure_label_trap.ulg': (set(), FAULTS),
     'fsyrh_log_61_2024-2-6.ulg': (set(), FAULTS),
     'imrclab_cf21_thrust_stand_stock_prop.csv': (set(), FAULTS | TUNING),
-    # pitches to 80 deg, 5.6 g impact, then lies still at 52 deg tilt to the end
-    'px4plot_sample.px4log': ({'crash'}, {'motor_failure'}),
+    # pitches to 80 deg, 5.6 g impact, then lies still at 52 deg tilt to the end; before it the
+    # rear motors 2, 4 fly at 0.76 of their range, the front 1, 3 at 0.16-0.24
+    'px4plot_sample.px4log': ({'crash', 'cg_offset'}, {'motor_failure'}),
     'px4tools_19_56_46.ulg': (NEVER_FLEW, set()),
     'pyulog_sample.ulg': (NEVER_FLEW, set()),          # arming_state never leaves INIT
     'pyulog_sample_appended_multiple.ulg': (NEVER_FLEW, set()),
@@ -180,3 +181,19 @@ def test_crazypad_single_flights_say_what_one_flight_can_tell() -> None:
     cg = next(f for f in cut.findings if f.code == 'cg_offset')
     assert 'steady level flight' in cg.evidence and 'best single rotor, 3' in cg.evidence
     assert 'logtool compare' in cg.evidence
+
+
+@pytest.mark.fixture_logs
+def test_a_crash_after_flying_on_a_large_pitch_trim_says_so() -> None:
+    """px4plot (PX4 sdlog2, SYS_AUTOSTART 4050: quad_x): for 50 s before it pitches over, the
+    rear motors fly at 0.76 of their range and the front ones at 0.16-0.24, a pitch trim of 58 %
+    of the collective (the rate integrator at its limit, the attitude 6 deg short of its
+    setpoint). The trim is measured on the flight before the loss of control and said as a
+    change to make."""
+    log = open_log(fixture_log('px4plot_sample.px4log'))
+    a = analyse(log, identify=False, replay=False)
+    crash = next(f for f in a.findings if f.code == 'crash')
+    cg = next(f for f in a.findings if f.code == 'cg_offset')
+    assert cg.severity == 'should_change' and cg.axis == 'pitch' and 'aft' in cg.title
+    assert cg.t is not None and crash.t is not None and cg.t[1] < crash.t[0]
+    assert 'pitch -58' in cg.evidence
