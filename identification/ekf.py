@@ -22,10 +22,14 @@ import numpy as np
 
 from identification.ekf_kernel import (
     N_PARAM,
+    P_BX,
+    P_BY,
     P_CDX,
     P_CDY,
     P_CDZ,
     P_F,
+    P_JZ,
+    P_KZ,
     layout,
     run,
 )
@@ -322,10 +326,14 @@ def _delay_sensitivity(flt: _Filter, seg: np.ndarray, delay: float, sd: float, q
     return (x1 - x0) / (d1 - d0) * sd
 
 
-def _colour(innov: np.ndarray, svar: np.ndarray) -> float:
-    """Median over channels of the AR(1) variance factor (1 + rho) / (1 - rho) of the
-    normalised innovations (correlated innovations carry less information)."""
-    out = []
+def _colour(innov: np.ndarray, svar: np.ndarray) -> np.ndarray:
+    """Variance factor per parameter from the AR(1) factor (1 + rho) / (1 - rho) of the
+    normalised innovations (correlated innovations carry less information): the median over
+    the channels, and for the body-rate parameters the factor of their own gyro axis where it
+    is larger (J_xx: x; J_yy: y; c_M/J_zz and J_r/J_zz: z). On the sweep's worst c_M/J_zz cases
+    (-7..-17 % at z -2.2..-3.9) the yaw gyro's factor is 2.8-7.2 against a median of 1.2-1.7;
+    model error in yaw shows there, not in the other channels."""
+    per = np.full(7, np.nan)
     for j in range(7):
         ok = np.isfinite(innov[:, j])
         if ok.sum() < 100:
@@ -334,8 +342,13 @@ def _colour(innov: np.ndarray, svar: np.ndarray) -> float:
         z = z - z.mean()
         zz = float(np.sum(z * z))   # np.sum, not BLAS dot: 3-8 ms per call on a busy machine
         rho = float(np.clip(np.sum(z[1:] * z[:-1]) / zz, 0.0, 0.95)) if zz > 0 else 0.0
-        out.append((1 + rho) / (1 - rho))
-    return float(np.median(out)) if out else 1.0
+        per[j] = (1 + rho) / (1 - rho)
+    median = float(np.nanmedian(per)) if np.isfinite(per).any() else 1.0
+    out = np.full(N_PARAM, median)
+    for param, axis in ((P_BX, 0), (P_BY, 1), (P_KZ, 2), (P_JZ, 2)):
+        if np.isfinite(per[axis]):
+            out[param] = max(median, float(per[axis]))
+    return out
 
 
 def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe, *,
