@@ -43,7 +43,8 @@ class FlightSignals:
         rates: Native rate [Hz] of each source stream.
         rpm_delay: Delay [s] of the RPM stream behind the IMU that was removed (0 if not
             estimated), from `rpm_imu_delays`.
-        raw: Native frames of 'motor' and 'rotor_speed' (for telemetry checks).
+        raw: Native frames of 'motor' and 'rotor_speed' (for telemetry checks), and the gyro's
+            sample times (a frame without columns).
         omega2: Squared rotor speeds, squared at the native samples, then resampled.
         loop_rate_hz: The controller's loop rate from the log's parameters (PX4
             IMU_GYRO_RATEMAX, ArduPilot SCHED_LOOP_RATE), None when not logged: a motor log
@@ -82,10 +83,21 @@ class FlightSignals:
         fast side of a regression through the same operator keeps the two consistent, so a
         torque from 50 Hz RPM and an angular acceleration from a 250 Hz gyro see the same filter.
         """
-        raw = self.raw.get('rotor_speed')
-        if raw is None or self.omega is None or self.rates.get('rotor_speed', 0) >= 0.9 * self.fs:
+        if self.omega is None:
             return x
-        tr = raw.index.to_numpy(dtype=np.float64) - self.rpm_delay
+        return self.match_stream('rotor_speed', x)
+
+    def match_stream(self, name: str, x: np.ndarray) -> np.ndarray:
+        """Pass a grid signal through the sample-and-interpolate operator of stream `name`
+        ('rotor_speed' read `rpm_delay` earlier, 'gyro'); x itself where that stream is not
+        kept or is logged at about the grid rate. A gyro logged at 50 Hz beside a 125 Hz
+        accelerometer (the grid) is such a stream: the regressors of its angular acceleration
+        need its operator too (sweep case .ulg 1012: J_xx / J_yy +0.9 % at z +3.4 without)."""
+        raw = self.raw.get(name)
+        if raw is None or self.rates.get(name, 0) >= 0.9 * self.fs:
+            return x
+        tr = raw.index.to_numpy(dtype=np.float64) - (self.rpm_delay if name == 'rotor_speed'
+                                                     else 0.0)
         tr = tr[(tr >= self.t[0]) & (tr <= self.t[-1])]
         x2 = x if x.ndim == 2 else x[:, None]
         out = np.column_stack([np.interp(self.t, tr, np.interp(tr, self.t, x2[:, j]))
@@ -328,7 +340,7 @@ def build_signals(log: FlightLog, n_rotors: int, *, align_rpm: bool = True) -> F
     gyro = resample(gyro_f, t).to_numpy()
     accel = resample(accel_f, t).to_numpy()
     R = vel = vb = sigma = omega = None
-    raw: dict[str, pd.DataFrame] = {}
+    raw: dict[str, pd.DataFrame] = {'gyro': gyro_f.iloc[:, :0]}   # its sample times
     if log.has('attitude'):
         att = log.channel('attitude')
         rates['attitude'] = _frame_rate(att)

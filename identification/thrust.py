@@ -23,6 +23,10 @@ from identification.signals import FlightSignals, G, lowpass, nav_specific_force
 
 MIN_SAMPLES_S = 3.0
 ACCEL_BIAS_ALLOWANCE = 0.05  # m/s^2, typical residual accelerometer bias after calibration
+# m/s^2, 1 sigma: the navigation velocity's derivative has no accelerometer bias, but the fit
+# takes standard gravity G for the unknown local one (9.780 at the equator to 9.832 at the
+# poles, -0.003 per 1000 m of altitude): +-0.026 over the latitudes, 0.015 as a uniform spread
+GRAVITY_ALLOWANCE = 0.015
 
 
 def analysis_cutoff(sig: FlightSignals, *streams: str, cap: float = 15.0) -> float:
@@ -47,20 +51,23 @@ def fit_thrust(sig: FlightSignals, use: np.ndarray, mass: float,
         spin_axis_z: -(body z component of each rotor's thrust axis), shape (N,) (1 for flat).
     """
     acc = _fit_thrust(sig, use, mass, spin_axis_z, sig.accel[:, 2],
-                      ('rotor_speed', 'accel'), 'the accelerometer')
+                      ('rotor_speed', 'accel'), 'the accelerometer',
+                      (ACCEL_BIAS_ALLOWANCE, 'accelerometer bias'))
     if sig.vel_ned is None or sig.R is None:
         return acc
     nav = _fit_thrust(sig, use, mass, spin_axis_z, nav_specific_force(sig)[:, 2],
                       ('rotor_speed', 'velocity', 'attitude'),
-                      "the navigation velocity's derivative")
+                      "the navigation velocity's derivative",
+                      (GRAVITY_ALLOWANCE, 'local gravity against the standard G (1 sigma)'))
     return nav if more_precise(acc[0], nav[0]) is nav[0] else acc
 
 
 def _fit_thrust(sig: FlightSignals, use: np.ndarray, mass: float, spin_axis_z: np.ndarray,
-                force_z: np.ndarray, streams: tuple[str, ...], source: str
-                ) -> tuple[ParameterEstimate, dict[str, float]]:
+                force_z: np.ndarray, streams: tuple[str, ...], source: str,
+                allowance: tuple[float, str]) -> tuple[ParameterEstimate, dict[str, float]]:
     """fit_thrust on one body-z specific force [m/s^2] on the grid, NaN where missing (from
-    `source`, low-passed for the rates of `streams`)."""
+    `source`, low-passed for the rates of `streams`); `allowance`: the constant error [m/s^2]
+    of that force, and what it is, in the error where it cannot be fitted."""
     check: dict[str, float] = {}
     if sig.omega is None:
         return not_identifiable('c_T', 'the log has no usable rotor-speed (RPM) telemetry; '
@@ -93,10 +100,10 @@ def _fit_thrust(sig: FlightSignals, use: np.ndarray, mass: float, spin_axis_z: n
     else:
         res = least_squares.fit(A, y, names)
         c, ce = res['c_T']
-        rel_bias = ACCEL_BIAS_ALLOWANCE / max(float(np.mean(np.abs(fz[gate]))), 1e-6)
+        rel_bias = allowance[0] / max(float(np.mean(np.abs(fz[gate]))), 1e-6)
         ce = float(np.hypot(ce, rel_bias * c))
-        bias_note = (f'thrust barely varies: accelerometer bias not separable, '
-                     f'+-{ACCEL_BIAS_ALLOWANCE} m/s^2 allowed in the error')
+        bias_note = (f'thrust barely varies: a constant force error is not separable, '
+                     f'+-{allowance[0]} m/s^2 ({allowance[1]}) allowed in the error')
     segs = labels_for(gate, sig, 'thrust')
     hover_s2 = float(np.median(s2[gate]))
     check = {'c_T_hover': mass * G / hover_s2, 'hover_sum_w2': hover_s2}

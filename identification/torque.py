@@ -70,13 +70,16 @@ def _vif(A: np.ndarray, j: int) -> float:
 
 def _axis_fit(sig: FlightSignals, use: np.ndarray, axis: int, regressors: dict[str, np.ndarray],
               label: str, rpm_cols: tuple[str, ...] = (), *,
-              realign: tuple[float, float] | None = None
+              realign: tuple[float, float] | None = None, gyro_matched: tuple[str, ...] = ()
               ) -> tuple[least_squares.LsResult | None, str | None, float]:
     """Regress angular acceleration of `axis` on regressors (first: 'k') and 1.
 
     `rpm_cols` name the regressors built from the RPM stream: the RPM-to-IMU alignment's
     uncertainty then enters their coefficients' standard errors (`_alignment_se`). `realign`
     (shift, its standard error) [s] reads those columns `shift` later, with that error.
+    `gyro_matched` regressors pass the gyro stream's sample-and-interpolate operator (roll
+    and pitch: LS sweep, ULog, J_xx / J_yy 95 % coverage 85 / 90 -> 95 / 100 %; on yaw it moved
+    c_M/J_zz the wrong way, -3.2 -> -5.9 % on case 1012, and is not applied).
     Returns (fit, why_not, excitation RMS [rad/s^2]); each regressor is low-passed here.
     """
     fc = analysis_cutoff(sig, 'rotor_speed', 'gyro')
@@ -88,7 +91,10 @@ def _axis_fit(sig: FlightSignals, use: np.ndarray, axis: int, regressors: dict[s
     if use.sum() < MIN_SAMPLES_S * sig.fs:
         return None, f'only {use.sum() / sig.fs:.1f} s of usable in-air data with RPM', 0.0
     rms = float(np.std(acc[use]))
-    full = {k: lowpass(x, sig.fs, fc) for k, x in regressors.items()}
+    # the angular acceleration passed the gyro stream's own sample-and-interpolate operator
+    # (a gyro logged slower than the grid): the `gyro_matched` regressors pass it too
+    full = {k: lowpass(sig.match_stream('gyro', x) if k in gyro_matched else x, sig.fs, fc)
+            for k, x in regressors.items()}
     shift_se = None
     if realign is not None and rpm_cols:
         shift, shift_se = realign
@@ -327,7 +333,8 @@ def fit_roll_pitch(sig: FlightSignals, use: np.ndarray, pos: np.ndarray, spin: n
     for axis, (name, label) in enumerate(zip(names, ('roll', 'pitch'), strict=True)):
         regs = {'k': torques[axis], 'cross': sig.match_rpm(crosses[axis]),
                 'gyroscopic': gyros[axis]}
-        res, why, rms = _axis_fit(sig, use, axis, regs, label)
+        res, why, rms = _axis_fit(sig, use, axis, regs, label,
+                                  gyro_matched=('k', 'gyroscopic'))
         if res is None:
             out[name] = not_identifiable(name, why, excitation=rms)
             continue
