@@ -37,3 +37,14 @@ def test_realism_case_is_identified_or_says_why(suffix: str, seed: int) -> None:
         assert abs(row['z']) <= 4.0, f'{name}: {row["z"]:+.1f} standard errors off ({case})'
     table = summarise([case])
     assert {r['parameter'] for r in table} == set(TOLERANCE)
+
+
+def test_inertia_from_a_gyro_logged_slower_than_the_grid() -> None:
+    """Sweep case .ulg 1012 logs its rates at 50 Hz beside a 125 Hz IMU (the grid): the
+    angular acceleration then carries the gyro stream's sample-and-interpolate low-pass, and
+    the torque regressors must pass it too (identification.signals.match_stream). Measured
+    J_xx / J_yy +0.38 / +0.32 % at z +1.4 / +1.3 (+0.92 / +0.91 % at z +3.4 / +3.5 without)."""
+    rows = run_case('.ulg', 1012)['rows']
+    for name in ('J_xx', 'J_yy'):
+        assert rows[name]['identified'], rows[name]
+        assert abs(rows[name]['error']) < 0.006 and abs(rows[name]['z']) < 2.0, rows[name]
