@@ -17,6 +17,7 @@ term is not counted twice (erratum E003-15).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,11 +32,20 @@ def butter2(cutoff_hz: float, fs_hz: float) -> Float1D:
     if not 0 < cutoff_hz < fs_hz / 2:
         msg = f'cutoff {cutoff_hz} Hz must lie in (0, fs/2 = {fs_hz / 2}) Hz'
         raise ValueError(msg)
-    k = np.tan(np.pi * cutoff_hz / fs_hz)
-    norm = 1.0 / (1.0 + np.sqrt(2.0) * k + k * k)
+    out = np.empty(5)
+    butter2_into(cutoff_hz, fs_hz, out)
+    return out
+
+
+@njit(cache=True)
+def butter2_into(cutoff_hz: float, fs_hz: float, out: np.ndarray) -> None:
+    """`butter2` into out (5,) without the range check (numba kernels)."""
+    k = math.tan(math.pi * cutoff_hz / fs_hz)
+    norm = 1.0 / (1.0 + math.sqrt(2.0) * k + k * k)
     b0 = k * k * norm
-    return np.array([b0, 2 * b0, b0, 2.0 * (k * k - 1.0) * norm,
-                     (1.0 - np.sqrt(2.0) * k + k * k) * norm])
+    out[0], out[1], out[2] = b0, 2.0 * b0, b0
+    out[3] = 2.0 * (k * k - 1.0) * norm
+    out[4] = (1.0 - math.sqrt(2.0) * k + k * k) * norm
 
 
 @njit(cache=True)

@@ -30,6 +30,8 @@ import numpy as np
 from numba import njit
 
 from logtool._typing import Float1D
+from logtool.control.indi import biquad, butter2_into
+from logtool.control.px4_rate import P4_STATE, px4_rate_step
 
 # packed gain vector layout
 G_KP_H, G_KP_Z = 0, 1
@@ -40,10 +42,14 @@ G_RKP, G_RKI, G_RKD = 21, 24, 27   # 3 values each
 G_A9, G_A10 = 30, 31
 G_RIMAX = 32         # 3 values [N m]
 G_DCUT_V, G_DCUT_R = 35, 36
-N_GAINS: Final = 37
-# state layout
+G_LAW = 37           # rate law: 0 = 002 eq. 5.5, 1 = PX4's RateControl (RateGains.law)
+N_GAINS: Final = 38
+# state layout (S_P4..: the PX4 law's integrator state, D filter coefficients and states, and
+# the previous rate)
 S_VI, S_VE, S_VD, S_RI, S_RE, S_RD, S_INIT = 0, 3, 6, 9, 12, 15, 18
-N_STATE: Final = 19
+S_P4, S_P4C, S_P4F, S_P4W = 19, 19 + P4_STATE, 24 + P4_STATE, 30 + P4_STATE
+N_STATE: Final = 33 + P4_STATE
+RATE_LAWS: Final = ('002', 'px4')
 # reference vector layout for `cascade_step`
 R_POS, R_VFF, R_MASK, R_YAW, R_ATT_ADD, R_RATE_ADD, R_AFF = 0, 3, 6, 9, 10, 13, 16
 N_REF: Final = 19
@@ -112,6 +118,11 @@ class RateGains:
         a9: Rate-error saturation [rad/s]; a10: torque saturation [N m].
         i_max: Integrator authority [N m] per axis.
         d_cutoff_hz: Derivative low-pass cut-off [Hz].
+        law: '002' (eq. 5.5: D on the saturated error, first-order D filter, saturated
+            output) or 'px4' (PX4 v1.12+ RateControl, logtool.control.px4_rate: D on the
+            measured rate's derivative through a 2nd-order low-pass at d_cutoff_hz, the
+            integrator's i_factor, no error or output saturation; the same P, I, D and
+            i_max in N m units), the law a simulated PX4 flight flies.
     """
 
     kp: tuple[float, float, float]
@@ -121,6 +132,12 @@ class RateGains:
     a10: float = 1.0
     i_max: tuple[float, float, float] = (0.2, 0.2, 0.1)
     d_cutoff_hz: float = 30.0
+    law: str = '002'
+
+    def __post_init__(self) -> None:
+        if self.law not in RATE_LAWS:
+            msg = f'RateGains.law must be one of {RATE_LAWS}, got {self.law!r}'
+            raise ValueError(msg)
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,6 +162,7 @@ class CascadeGains:
         g[G_A9], g[G_A10] = r.a9, r.a10
         g[G_RIMAX:G_RIMAX + 3] = r.i_max
         g[G_DCUT_V], g[G_DCUT_R] = v.d_cutoff_hz, r.d_cutoff_hz
+        g[G_LAW] = float(RATE_LAWS.index(r.law))
         return g
 
     def to_dict(self) -> dict[str, dict[str, object]]:
@@ -255,6 +273,9 @@ def rate_step(g: np.ndarray, s: np.ndarray, omega: np.ndarray, rate_sp: np.ndarr
         omega: Measured body rates [rad/s]; rate_sp: their setpoint [rad/s].
         dt: Controller period [s].
     """
+    if g[G_LAW] == 1.0:
+        _px4_rate(g, s, omega, rate_sp, dt, tau)
+        return
     e = np.empty(3)
     for i in range(3):
         e[i] = omega[i] - rate_sp[i]
@@ -271,6 +292,40 @@ def rate_step(g: np.ndarray, s: np.ndarray, omega: np.ndarray, rate_sp: np.ndarr
             s[S_RI + i] = min(max(s[S_RI + i] + e[i] * dt, -lim), lim)
         tau[i] = -(g[G_RKP + i] * e[i] + ki * s[S_RI + i] + g[G_RKD + i] * s[S_RD + i])
     sat_gd(tau, g[G_A10])
+
+
+@njit(cache=True, nogil=True)
+def _px4_rate(g: np.ndarray, s: np.ndarray, omega: np.ndarray, rate_sp: np.ndarray, dt: float,
+              tau: np.ndarray) -> None:
+    """PX4 v1.12+ RateControl (px4_rate_step) with the packed gains in N m units: the rate
+    derivative differenced, then low-passed at G_DCUT_R (2nd order; off at or above Nyquist)."""
+    if s[S_INIT] == 0.0:
+        fs = 1.0 / dt
+        fc = g[G_DCUT_R]
+        if 0.0 < fc < 0.5 * fs:
+            butter2_into(fc, fs, s[S_P4C:S_P4C + 5])
+        else:
+            s[S_P4C:S_P4C + 5] = 0.0
+            s[S_P4C] = 1.0   # pass-through
+        s[S_P4:S_P4 + P4_STATE] = 0.0
+        s[S_P4F:S_P4F + 6] = 0.0
+        for i in range(3):
+            s[S_P4W + i] = omega[i]
+    gains = np.empty((4, 3))
+    lim = np.empty(3)
+    wdot = np.empty(3)
+    for i in range(3):
+        gains[0, i], gains[1, i], gains[2, i], gains[3, i] = (g[G_RKP + i], g[G_RKI + i],
+                                                              g[G_RKD + i], 0.0)
+        lim[i] = g[G_RIMAX + i]
+        d = (omega[i] - s[S_P4W + i]) / dt
+        s[S_P4W + i] = omega[i]
+        wdot[i] = biquad(d, s[S_P4C:S_P4C + 5], s[S_P4F + 2 * i:S_P4F + 2 * i + 2])
+    out = np.empty(12)
+    px4_rate_step(s[S_P4:S_P4 + P4_STATE], omega, rate_sp, wdot, dt, False, wdot, False, gains,
+                  lim, True, 0.0, out)
+    for i in range(3):
+        tau[i] = out[i]
 
 
 @njit(cache=True, nogil=True)

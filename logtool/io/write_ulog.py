@@ -177,7 +177,9 @@ def px4_topics(streams: Streams, *, n_motors: int, pwm_min: float = 1000.0,
                          ('vehicle_angular_velocity_groundtruth', 'truth_rates')):
         if stream in streams:
             s = streams[stream]
-            add(name, stream, [*stamped, ('float', 'xyz', 3), ('float', 'xyz_derivative', 3)],
+            # no xyz_derivative: the simulated controller's D input is not logged (written as
+            # zeros it read as a logged D input of 0, and a PX4 replay left the D term out)
+            add(name, stream, [*stamped, ('float', 'xyz', 3)],
                 {'timestamp_sample': _us(s['t']), 'xyz': _xyz(s)})
     for name, stream in (('vehicle_attitude', 'attitude'),
                          ('vehicle_attitude_groundtruth', 'truth_attitude')):

@@ -190,26 +190,27 @@ def test_proposed_gains_improve_a_bad_start(factor: float, suffix: str, inertia:
 def test_a_rate_log_that_aliases_a_frame_resonance_is_rebuilt(tmp_path) -> None:
     """A 70 Hz frame resonance of 0.4 rad/s (three tones 56-88 Hz) reaches the controller's gyro
     and the 250 Hz IMU; the rates and the torque are logged at 50 Hz, so the resonance folds
-    into their band. The aliased share is measured (62 / 49 % roll / pitch; < 1 % without the
+    into their band. The aliased share is measured (59 / 46 % roll / pitch; < 1 % without the
     resonance), the rates and the command are rebuilt from the IMU (logtool.tuning.alias), and
-    on them b is within 10 % of truth (measured +3.9 / +4.6 %; the aliased log gave +30 /
-    +27 %) and the closed loop validates (R^2 0.98; 0.28 / 0.46 against the aliased rates).
-    Seeds 1, 3, 6 at 0.2 and 0.4 rad/s gave rebuilt b -5..+16 %, aliased +1..+30 %: the
-    simulator's rate law (002: D on the error, first-order D filter) is not PX4's, which the
-    rebuilt command replays."""
+    on them b is within 10 % of truth (measured +1.2 / +1.1 %) and the closed loop validates
+    (R^2 0.97 / 0.98; 0.40 / 0.53 against the aliased rates). The flight is flown by PX4's
+    rate law (RateGains law='px4'), which the rebuilt command replays: seeds 1, 3, 6 gave
+    rebuilt b -4.0..+1.2 %; flown by the 002 law (D on the error) -5.3..+11.8 %."""
     from logtool.sim.faults import Faults
     from logtool.sim.sensors import SensorConfig
 
     frame = random_airframe(1, rotor_inertia=False)
     delay = float(np.random.default_rng(1).uniform(0.0, 0.01))
-    named = _px4_params(default_gains(frame), frame)
+    gains = default_gains(frame)
+    gains = dataclasses.replace(gains, rate=dataclasses.replace(gains.rate, law='px4'))
+    named = _px4_params(gains, frame)
     got = {}
     for amp in (0.0, 0.4):
         cfg = SimConfig(manoeuvre='identification', duration=40.0, seed=1, log_rate_hz=50.0,
                         sensors=SensorConfig(imu_rate_hz=250.0),
                         realism=Realism(motor_delay_s=delay),
                         faults=Faults(frame_resonance=(70.0, amp)))
-        path, _ = save_flight(simulate(frame, cfg), tmp_path / f'flight{amp}.ulg')
+        path, _ = save_flight(simulate(frame, cfg, gains=gains), tmp_path / f'flight{amp}.ulg')
         log = _open(path)
         log = dataclasses.replace(log, parameters={**log.parameters, **named})
         model = rate_model(log)
@@ -224,18 +225,17 @@ def test_a_rate_log_that_aliases_a_frame_resonance_is_rebuilt(tmp_path) -> None:
         assert val['axes'][axis]['r2'] >= 0.9 > val['axes'][axis]['r2_logged_rates']
 
 
-@pytest.mark.parametrize('seed', [1, 3])
+@pytest.mark.parametrize('seed', [1, 3, 6])
 def test_a_command_logged_at_10_hz_is_rebuilt_by_the_rate_law(seed: int, tmp_path) -> None:
     """Rates and setpoints at 250 Hz, the torque command kept only every 25th sample (10 Hz,
-    PX4's default profile before v1.10). With the command rebuilt by PX4's rate law on the
-    250 Hz rates (logtool.tuning.slow_command), checked against the snapshots, b is within 5 %
-    of truth (measured +1.3 / +1.4 % and +1.5 / +1.4 %; at the full 250 Hz -0.2 / +0.1 %).
-    The flight is flown without D: the simulator's D (002: on the error, first-order filter) is
-    not PX4's, and with it the replay reproduces the snapshots at R^2 0.77-0.87 and b comes out
-    14-16 % low (seeds 1, 3), the error a D law the replay does not know would leave."""
+    PX4's default profile before v1.10), the flight flown by PX4's rate law (RateGains
+    law='px4'). The command rebuilt by PX4's rate law on the 250 Hz rates
+    (logtool.tuning.slow_command) reproduces the snapshots at R^2 1.00 and b is within 2 % of
+    truth (measured -0.6..+0.2 %). Flown by the 002 law instead (D on the error, first-order
+    filter), the replay reproduces them at R^2 0.78-0.90 and b comes out -1.4..+9.6 % off."""
     frame = random_airframe(seed, rotor_inertia=False)
     gains = default_gains(frame)
-    gains = dataclasses.replace(gains, rate=dataclasses.replace(gains.rate, kd=(0.0, 0.0, 0.0)))
+    gains = dataclasses.replace(gains, rate=dataclasses.replace(gains.rate, law='px4'))
     cfg = SimConfig(manoeuvre='identification', duration=40.0, seed=seed, log_rate_hz=250.0)
     path, _ = save_flight(simulate(frame, cfg, gains=gains), tmp_path / 'flight.ulg')
     log = _open(path)
@@ -244,7 +244,7 @@ def test_a_command_logged_at_10_hz_is_rebuilt_by_the_rate_law(seed: int, tmp_pat
     log = log.with_topics(**slow).with_channels(
         torque_setpoint=log.channel('torque_setpoint').iloc[::25])
     model = rate_model(log)
-    assert model.data.rate_hz > 200 and 'replayed on the rates' in model.data.command_source
+    assert model.data.rate_hz > 200 and 'reproduces at R^2 1.00 / 1.00' in model.data.command_source
     for j, axis in enumerate(('roll', 'pitch')):
         assert model.axes[axis].identifiable, model.axes[axis].reason
-        assert model.axes[axis].b == pytest.approx(true_b(frame)[j], rel=0.05), axis
+        assert model.axes[axis].b == pytest.approx(true_b(frame)[j], rel=0.02), axis

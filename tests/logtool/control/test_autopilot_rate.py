@@ -179,3 +179,10 @@ def test_ardupilot_limit_lets_the_integrator_only_shrink() -> None:
     out = ctrl.run(np.column_stack([np.full(n, 2.0), np.zeros((n, 2))]), target, t,
                    limit=np.ones((n, 3), bool))
     assert np.all(out['i'][:, 0] == 0.0)                           # from 0 it cannot start
+
+
+def test_rate_gains_name_their_law() -> None:
+    from logtool.control.pid import RateGains
+
+    with pytest.raises(ValueError, match="law must be one of"):
+        RateGains(kp=(1, 1, 1), ki=(0, 0, 0), kd=(0, 0, 0), law='pid')
