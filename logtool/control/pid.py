@@ -11,7 +11,8 @@ Equations (002, corrected readings of the digest §3.4/§3.6 and errata E002-04/
   when `tilt_compensation` (an addition to 002 that PX4 also makes), then clamped to
   [f_min, f_max] with the sat_gd form of E002-04 (not the symmetric (4.22), E002-09);
 * attitude P (5.2): w_d = -K_theta (theta - theta_d) + w_ff (yaw error wrapped to [-pi, pi]);
-* rate PID (5.5): e_w = sat_gd(w - w_d, a9), tau_d = sat_gd(-K_wp e - K_wi int e - K_wd de/dt, a10).
+* rate PID (5.5): e_w = sat_gd(w - w_d, a9), tau_d = sat_gd(-K_wp e - K_wi int e - K_wd de/dt, a10);
+  or, with RateGains law='px4', PX4's RateControl on the same gains (logtool.control.px4_rate).
 
 Integrators act on the saturated errors (002 §3.8) and are clamped; derivatives are first-order
 low-pass filtered. The kernels are numba functions on float arrays, so a replay or simulation loop
@@ -47,8 +48,11 @@ N_GAINS: Final = 38
 # state layout (S_P4..: the PX4 law's integrator state, D filter coefficients and states, and
 # the previous rate)
 S_VI, S_VE, S_VD, S_RI, S_RE, S_RD, S_INIT = 0, 3, 6, 9, 12, 15, 18
-S_P4, S_P4C, S_P4F, S_P4W = 19, 19 + P4_STATE, 24 + P4_STATE, 30 + P4_STATE
-N_STATE: Final = 33 + P4_STATE
+S_P4 = 19                 # P4_STATE values: px4_rate_step's state
+S_P4C = S_P4 + P4_STATE   # 5: the D filter's biquad coefficients
+S_P4F = S_P4C + 5         # 6: its two states per axis
+S_P4W = S_P4F + 6         # 3: the previous rate
+N_STATE: Final = S_P4W + 3
 RATE_LAWS: Final = ('002', 'px4')
 # reference vector layout for `cascade_step`
 R_POS, R_VFF, R_MASK, R_YAW, R_ATT_ADD, R_RATE_ADD, R_AFF = 0, 3, 6, 9, 10, 13, 16
