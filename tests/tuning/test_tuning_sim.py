@@ -51,17 +51,21 @@ def _open(path):
 @pytest.mark.parametrize(('seed', 'suffix'), [(1, '.ulg'), (2, '.bin'), (3, '.ulg'), (4, '.bin'),
                                            (6, '.ulg'), (6, '.bin')])
 def test_b_and_delay_match_the_simulator(seed: int, suffix: str, tmp_path) -> None:
-    """b within 10 % and delay within 5 ms of truth on roll, pitch and yaw, PX4 (.ulg) and
-    ArduPilot (.bin) logs of the 002 cascade; the lag within 30 % of T_m. Truth: the airframe's
-    hover effectiveness (`true_b`), not a fit (J_r = 0: no reaction lead, none fitted). Measured
-    yaw b -1..-7 %, delay +0.3..+2.4 ms (the yaw fits pick the rate domain where gyro noise
-    dominates; the 2-10 % low yaw b is the rotor speed: b ~ w, lower during the yaw excitation
-    than at hover)."""
+    """b within 10 % and delay within 5 ms of truth on roll, pitch and yaw, PX4 (.ulg, flown by
+    PX4's rate law) and ArduPilot (.bin, the 002 cascade's rate PID: D on the error, as AC_PID)
+    logs; the lag within 30 % of T_m. Truth: the airframe's hover effectiveness (`true_b`), not
+    a fit (J_r = 0: no reaction lead, none fitted). Measured roll/pitch b -0.3..+0.5 %, delay
+    -0.6..+0.6 ms; yaw b -0.9..-6.7 %, delay +0.4..+2.5 ms (the yaw fits pick the rate domain
+    where gyro noise dominates; the low yaw b is the rotor speed: b ~ w, lower during the yaw
+    excitation than at hover)."""
     frame = random_airframe(seed, rotor_inertia=False)
     delay = float(np.random.default_rng(seed).uniform(0.0, 0.01))
     cfg = SimConfig(manoeuvre='identification', duration=40.0, seed=seed,
                     realism=Realism(motor_delay_s=delay))
-    path, _ = save_flight(simulate(frame, cfg), tmp_path / f'flight{suffix}')
+    gains = default_gains(frame)   # the 002 law: D on the error, like ArduPilot's AC_PID
+    if suffix == '.ulg':           # a PX4 log is flown by PX4's law
+        gains = dataclasses.replace(gains, rate=dataclasses.replace(gains.rate, law='px4'))
+    path, _ = save_flight(simulate(frame, cfg, gains=gains), tmp_path / f'flight{suffix}')
     model = rate_model(_open(path))
     # the controller's output is held over its tick: on average half a tick of dead time
     d_true = delay + 0.5 / cfg.ctrl_rate_hz
