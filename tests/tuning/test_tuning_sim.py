@@ -163,9 +163,12 @@ def test_proposed_gains_improve_a_bad_start(factor: float, suffix: str, inertia:
                                             tmp_path) -> None:
     """Half / double the good rate gains: the proposal flown again tracks the attitude setpoint
     at least as well (RMS within 2 % or better on every axis) and stays stable; also with rotor
-    inertia (the yaw plant then carries the reaction-torque lead the proposals are designed on)."""
+    inertia (the yaw plant then carries the reaction-torque lead the proposals are designed on).
+    The PX4 cases fly PX4's rate law, the one the proposals are designed for."""
     frame = random_airframe(5, rotor_inertia=inertia)
     good = default_gains(frame)
+    if suffix == '.ulg':   # a PX4 log is flown by PX4's law (.bin: 002's, D on the error)
+        good = dataclasses.replace(good, rate=dataclasses.replace(good.rate, law='px4'))
     r = good.rate
     bad = dataclasses.replace(good, rate=dataclasses.replace(
         r, kp=tuple(factor * np.array(r.kp)), ki=tuple(factor * np.array(r.ki)),
