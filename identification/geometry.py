@@ -72,7 +72,7 @@ def rotors_from_log(parameters: Mapping[str, float | int | str], *,
     else:
         return None, ['rotor geometry (no PX4 CA_ROTOR* or ArduPilot FRAME_CLASS parameters)']
     if arm_length is None:
-        return None, [f'the arm length ({what}, not distances)']
+        return None, [f'the arm length ({what}, not distances: --arm-length M)']
     return tuple(Rotor(arm_length * math.cos(math.radians(a)),
                        arm_length * math.sin(math.radians(a)), 0.0,
                        'ccw' if s > 0 else 'cw') for a, s in layout), []

@@ -41,7 +41,8 @@ def identify(
     mass: Annotated[float | None, typer.Option(
         '--mass', help='Mass [kg] when no --airframe is given (geometry from the log).')] = None,
     arm_length: Annotated[float | None, typer.Option(
-        '--arm-length', help='Arm length [m] for ArduPilot logs without --airframe.')] = None,
+        '--arm-length',
+        help='Arm length [m] for ArduPilot and pre-v1.13 PX4 logs without --airframe.')] = None,
     as_json: JsonFlag = False,
     out: Annotated[Path | None, typer.Option(
         '-o', '--out', help='Write the identified airframe TOML here.')] = None,
