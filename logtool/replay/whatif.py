@@ -380,23 +380,21 @@ def what_if(log: FlightLog, stacks: Sequence[str] | None = None, *,
 
 
 def _rebuilt(log: FlightLog, t: Float1D) -> tuple[Float2D, Float2D, str] | None:
-    """The tuning data's rates and command on t where logtool.tuning.alias rebuilt them without
-    the aliasing of the rate log (else None): the observers, the metrics and the model's
+    """The tuning data's rates and command on t where they were rebuilt instead of the logged
+    ones (logtool.tuning.data.rebuilt; else None): the observers, the metrics and the model's
     validation then read the same signals."""
     from logtool.tuning.alias import on_times
-    from logtool.tuning.data import TuningDataError
+    from logtool.tuning.data import TuningDataError, rebuilt
     from logtool.tuning.plan import tuning_model
 
     try:
         data = tuning_model(log).data
     except TuningDataError:
         return None
-    if data is None or data.logged_gyro is None:
+    how = None if data is None else rebuilt(data)
+    if how is None:
         return None
-    return (on_times(t, data.t, data.gyro), on_times(t, data.t, data.command),
-            f'rates and torque command rebuilt without the aliasing of the rate log '
-            f'(logtool.tuning.alias; rates: {data.rates_source}; command: '
-            f'{data.command_source})')
+    return on_times(t, data.t, data.gyro), on_times(t, data.t, data.command), how
 
 
 def with_inertia(w: WhatIf, inertia: Float1D | None) -> WhatIf:

@@ -18,7 +18,7 @@ from logtool._typing import Float1D, Float2D
 from logtool.errors import LogtoolError
 from logtool.model import FlightLog, median_rate, resample
 from logtool.model.limits import output_limits, saturated
-from logtool.tuning.slow_command import SLOW_HZ, replayed_command
+from logtool.tuning.slow_command import REBUILT, SLOW_HZ, replayed_command
 
 
 class TuningDataError(LogtoolError):
@@ -60,6 +60,20 @@ class RateData:
     aliased_share: tuple[float | None, ...] = (None, None, None)
     rates_source: str = 'logged rates (gyro channel)'
     logged_gyro: Float2D | None = None
+
+
+def rebuilt(data: RateData) -> str | None:
+    """How `data`'s rates and command were rebuilt instead of the logged ones (without the
+    aliasing of the rate log, logtool.tuning.alias; a command logged too slowly, replayed by
+    the rate law, logtool.tuning.slow_command), or None where they are the logged ones."""
+    if data.logged_gyro is not None:
+        return (f'rates and torque command rebuilt without the aliasing of the rate log '
+                f'(logtool.tuning.alias; rates: {data.rates_source}; command: '
+                f'{data.command_source})')
+    if data.command_source.startswith(REBUILT):
+        return (f'torque command logged too slowly for the rate loop, rebuilt by the rate law '
+                f'(logtool.tuning.slow_command): {data.command_source}')
+    return None
 
 
 def in_air_mask(log: FlightLog, t: Float1D) -> tuple[np.ndarray, str]:

@@ -23,10 +23,9 @@ from logtool.model import FlightLog, resample
 from logtool.replay.metrics import none_if_nan, r2
 from logtool.tuning.alias import ALIAS_BAND, ALIAS_MAX
 from logtool.tuning.closed_loop import LoopController, PlantParams, fly, loop_rate_hz
-from logtool.tuning.data import RateData, flight_parameters, rate_data
+from logtool.tuning.data import RateData, flight_parameters, rate_data, rebuilt
 from logtool.tuning.fit import HIGHPASS_HZ, _Regressor
 from logtool.tuning.plant import AXES, RateModel
-from logtool.tuning.slow_command import REBUILT
 
 DISTURBANCE_HZ = HIGHPASS_HZ
 SPECTRUM_S = 4.0         # Welch window of the coherence and setpoint-response figures [s]
@@ -264,9 +263,8 @@ def validate_closed_loop(log: FlightLog, model: RateModel,
         notes.append('the aliased share alone keeps r2 below the target and the signals could '
                      f'not be rebuilt ({data.rates_source}): log the rates faster (PX4 '
                      'SDLOG_PROFILE high rate, ArduPilot fast RATE)')
-    if data.command_source.startswith(REBUILT):
-        notes.append(f'signals rebuilt: the torque command was logged too slowly for the rate '
-                     f'loop; {data.command_source}')
+    if logged is None and (how := rebuilt(data)) is not None:
+        notes.append(f'signals rebuilt: {how}')   # a command logged too slowly
     bad = [f'{ax} (phase margin {st["phase_margin_deg"]:.0f} deg, gain margin '
            f'{st["gain_margin_db"]:.1f} dB)' if st['gain_margin_db'] is not None else
            f'{ax} (phase margin {st["phase_margin_deg"]:.0f} deg)'

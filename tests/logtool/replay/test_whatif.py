@@ -228,3 +228,22 @@ def test_autopilot_on_the_model_reproduces_the_rates_of_modern_px4_logs(name: st
         assert w.flights['px4'].metrics[axis]['rate_r2'] >= 0.8, axis
     rebuilt = any('rebuilt without the aliasing' in n for n in w.notes)
     assert rebuilt == name.startswith('fsyrh')
+
+
+def test_what_if_flies_on_the_command_the_model_was_fitted_on() -> None:
+    """auterion_esc_status logs its torque command at 9.6 Hz; the rate-loop model is fitted on
+    the command PX4's law rebuilt at 31 Hz (logtool.tuning.slow_command), and the what-if
+    flights reconstruct their disturbance from that same command (logtool.tuning.data.rebuilt):
+    PX4 on the model measured 0.98 / 0.99 on roll / pitch (0.78 / 0.89 from the 9.6 Hz
+    snapshots interpolated)."""
+    import warnings
+
+    from tests.conftest import fixture_log
+
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore')
+        log = open_log(fixture_log('auterion_esc_status_log.ulg'))
+    w = what_if(log, ['autopilot'])
+    assert any('rebuilt by the rate law' in n for n in w.notes)
+    for axis in ('roll', 'pitch'):
+        assert w.flights['px4'].metrics[axis]['rate_r2'] >= 0.9, axis
