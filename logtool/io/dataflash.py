@@ -72,6 +72,7 @@ class DataflashReader:
         buf = map_file(path)  # memory-mapped: no copy of the file in process memory
         pos, types, issues = scan(buf, path)
         decoded, n = decode_types(buf, pos, types), len(pos)
+        issues += _misnamed(decoded)
         del buf, pos, types
         return assemble(path, self.format, decoded, n, issues, mapping=mapping)
 
@@ -94,6 +95,22 @@ def decode_types(buf: np.ndarray, pos: np.ndarray, types: np.ndarray) -> list[De
             groups = [(fmt, idx) for _, fmt in versions]
         out.extend(DecodedType(fmt, sel, _decode_bodies(buf, pos[sel], fmt))
                    for fmt, sel in groups if len(sel))
+    return out
+
+
+def _misnamed(decoded: list[DecodedType]) -> list[ImportIssue]:
+    """One issue per definition whose column names do not match its field count (a damaged
+    FMT record: its columns are decoded by position and may carry the wrong names)."""
+    out, seen = [], set()
+    for d in decoded:
+        fmt = d.fmt
+        if fmt.columns and len(fmt.columns) != len(fmt.format) and fmt not in seen:
+            seen.add(fmt)
+            out.append(ImportIssue('corrupt', f'the format of {fmt.name or "?"} (type '
+                                   f'{fmt.type}) names {len(fmt.columns)} columns for '
+                                   f'{len(fmt.format)} fields: its FMT record is damaged, so '
+                                   'its columns may carry the wrong names', topic=fmt.name,
+                                   t=float(d.index[0]) if len(d.index) else None))
     return out
 
 
@@ -328,8 +345,11 @@ def _instance_fields(decoded: list[DecodedType]) -> dict[str, str]:
             continue
         for ftype, units in zip(d.columns['FmtType'].tolist(), d.columns['UnitIds'].tolist(),
                                 strict=True):
-            target = by_type.get(int(ftype))
-            if target is not None:
+            try:   # a damaged FMT can redefine FMTU with text columns: skip what is not a type
+                target = by_type.get(int(ftype))
+            except (TypeError, ValueError):
+                continue
+            if target is not None and isinstance(units, str):
                 k = units.find('#')
                 marked[target.name] = (target.columns[k] if 0 <= k < len(target.columns)
                                        else None)

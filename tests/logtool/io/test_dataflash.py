@@ -284,6 +284,19 @@ def test_cut_or_corrupted_bin_gives_partial_log_or_one_error(name: str, data: st
 
 
 @pytest.mark.fixture_logs
+def test_a_damaged_fmt_record_is_an_issue_not_a_crash(tmp_path: Path) -> None:
+    # found by the test above: four bytes into FMTU's FMT record shift its column names by
+    # one, so 'FmtType' named a text field and the instance lookup raised ValueError
+    raw = bytearray(_DAMAGE_SOURCES[TEXT_SOURCE])
+    raw[200:204] = b'\x00\x00\x00,'
+    result = read_damaged(bytes(raw[:57103]), tmp_path / 'damaged.bin')
+    assert isinstance(result, FlightLog)
+    damaged = [i for i in result.issues if i.topic == 'FMTU']
+    assert len(damaged) == 1 and damaged[0].kind == 'corrupt'
+    assert '5 columns for 4 fields' in damaged[0].detail
+
+
+@pytest.mark.fixture_logs
 @settings(max_examples=25, deadline=None, suppress_health_check=[FIXTURE_CHECK])
 @given(fraction=st.floats(0.0, 1.0))
 def test_a_cut_inside_a_message_is_reported_as_truncated(fraction: float, tmp_path: Path) -> None:
