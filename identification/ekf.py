@@ -55,11 +55,7 @@ LEVEL_START_S = 1.0       # s of level flight the filter starts in (after a take
 CLIMB_SPEED = 1.0         # m/s, vertical speed above which the vehicle is not yet level
 DELAYS_S = np.arange(0.0, 0.0405, 0.01)  # coarse grid of command-to-rotor delays [s]
 DELAY_WINDOW_S = 10.0
-# 1-sigma error of the EKF's own delay, in RPM sample intervals: its RPM likelihood over the delay
-# grid is not smooth between samples (random-21, 50 Hz RPM: -7009, -2078, -1919, -2055, -7564 at
-# 0, 5, 10, 15, 25 ms), so its curvature is no standard error; the maximum lands 10-15 ms from the
-# true ~0 ms at 50 Hz RPM (0.5-0.75 intervals), on it at 200 Hz
-DELAY_SD_INTERVALS = 0.5
+DELAY_FINE_S = 0.00125   # finest spacing of the delay search [s]
 TUNE_WINDOW_S = 30.0
 CHI2_1_MEDIAN = 0.4549  # median of a chi-square variable with one degree of freedom
 Q_W_RANGE = (2e-4, 5e-3)  # per-step rotor-speed process std, fraction of the hover speed
@@ -199,9 +195,34 @@ class _Filter:
         self.ck_p = np.full((4, N_PARAM), np.nan)
         ll, count = run(x, P, self.q if q is None else q, self.pri.nominal, self.geo,
                         self.consts, sigma, g.gyro, g.acc, g.vb, g.rot, g.rpm, g.tau, seg,
+                        _rotor_start(g, seg),
                         self.r if r is None else r, np.array(use), BOUNDS, ISLOG, innov, svar,
                         ckpt, self.ck_x, self.ck_p)
         return x, P, ll, count, innov, svar
+
+
+def _rotor_start(g: _Grid, seg: np.ndarray) -> np.ndarray:
+    """Rotor speeds at each segment's first step, (S, n, 2): value [rad/s] interpolated between
+    the RPM samples around it, and the variance of that interpolation, (half the change between
+    them)^2. The first step rarely holds an RPM sample (RPM at 50-200 Hz, steps at the IMU
+    rate); a rotor state started at zero there took a first innovation of the whole hover speed
+    into the motor parameters through their cross-covariance (random-21: C_r -8 %, T_m -35 %
+    started from the truth)."""
+    have = np.flatnonzero(np.isfinite(g.rpm).all(axis=1))
+    out = np.zeros((len(seg), g.rpm.shape[1], 2))
+    if not len(have):
+        return out
+    t_s = g.t[have] + g.tau[have]
+    for s, (k0, _) in enumerate(seg):
+        t0 = g.t[k0]
+        j = int(np.clip(np.searchsorted(t_s, t0), 1, max(1, len(have) - 1)))
+        a, b = have[max(j - 1, 0)], have[min(j, len(have) - 1)]
+        wa, wb = g.rpm[a], g.rpm[b]
+        span = t_s[min(j, len(have) - 1)] - t_s[max(j - 1, 0)]
+        frac = float(np.clip((t0 - t_s[max(j - 1, 0)]) / span, 0.0, 1.0)) if span > 0 else 0.0
+        out[s, :, 0] = wa + frac * (wb - wa)
+        out[s, :, 1] = (0.5 * (wb - wa)) ** 2
+    return out
 
 
 def _window(seg: np.ndarray, steps: int) -> np.ndarray:
@@ -215,12 +236,16 @@ def _window(seg: np.ndarray, steps: int) -> np.ndarray:
     return np.array(out, dtype=np.int64).reshape(-1, 2)
 
 
-def _delay(flt: _Filter, seg: np.ndarray) -> float:
-    """Command-to-rotor delay [s] of maximum likelihood over DELAYS_S, parabola-refined.
+def _delay(flt: _Filter, seg: np.ndarray) -> tuple[float, float]:
+    """Command-to-rotor delay [s] of maximum likelihood over DELAYS_S, refined, and the
+    standard error [s] its likelihood curvature gives (over the scored half window).
 
-    Each trial delay runs the filter (gyro and RPM) from the priors over the first
-    DELAY_WINDOW_S; the score is the gyro and RPM log-likelihood of the window's second half,
-    after the motor parameters have converged (the start transient would swamp the delay).
+    Each trial delay runs the filter on the RPM alone from the priors over the first
+    DELAY_WINDOW_S; the score is the RPM log-likelihood of the window's second half, after the
+    motor parameters have converged (the start transient would swamp the delay). The RPM
+    measures the rotors directly; the gyro's likelihood also moved with the body model's errors
+    (random-18, true 8.9 ms: the gyro's maximum at 0 ms, 520 above its value at 7.5 ms, the
+    RPM's at 10-12.5 ms).
     """
     win = _window(seg, round(DELAY_WINDOW_S / flt.g.dt))
     late = np.zeros(len(flt.g.t), dtype=bool)
@@ -228,26 +253,29 @@ def _delay(flt: _Filter, seg: np.ndarray) -> float:
         late[(k0 + k1) // 2:k1] = True
 
     def score(d: float) -> float:
-        *_, innov, svar = flt.run(win, d, (True, False, True))
-        y, s = innov[late[:len(innov)], :3], svar[late[:len(innov)], :3]
-        ok = np.isfinite(y)
-        return (-0.5 * float(np.sum(np.log(s[ok]) + y[ok] ** 2 / s[ok]))
-                + float(np.nansum(innov[late[:len(innov)], 7])))
+        *_, innov, _ = flt.run(win, d, (False, False, True))
+        return float(np.nansum(innov[late[:len(innov)], 7]))
 
-    # coarse grid, then its best point's neighbours at half the spacing, then a parabola
-    step = DELAYS_S[1] - DELAYS_S[0]
+    # coarse grid, then halving the spacing around the best point down to DELAY_FINE_S, then
+    # a parabola through the best and its neighbours there: the RPM likelihood peaks within
+    # about a millisecond (random-00: curvature 7 per ms^2), far inside the coarse spacing
     ll = {float(d): score(float(d)) for d in DELAYS_S}
     best = max(ll, key=ll.__getitem__)
-    for d in (best - step / 2, best + step / 2):
-        if DELAYS_S[0] <= d <= DELAYS_S[-1]:
-            ll[d] = score(d)
-    best = max(ll, key=ll.__getitem__)
-    lo, hi = ll.get(best - step / 2), ll.get(best + step / 2)
+    step = float(DELAYS_S[1] - DELAYS_S[0])
+    while step > DELAY_FINE_S * 1.01:
+        step /= 2
+        for d in (best - step, best + step):
+            if DELAYS_S[0] <= d <= DELAYS_S[-1] and d not in ll:
+                ll[d] = score(d)
+        best = max(ll, key=ll.__getitem__)
+    lo, hi = ll.get(best - step), ll.get(best + step)
     if lo is None or hi is None:
-        return best
+        return best, step
     den = lo - 2 * ll[best] + hi
-    frac = 0.5 * (lo - hi) / den if den < 0 else 0.0
-    return float(best + np.clip(frac, -0.5, 0.5) * step / 2)
+    if den >= 0:
+        return best, step
+    frac = float(np.clip(0.5 * (lo - hi) / den, -0.5, 0.5))
+    return best + frac * step, step / math.sqrt(-den)
 
 
 def _tune(flt: _Filter, seg: np.ndarray, delay: float) -> tuple[np.ndarray, np.ndarray]:
@@ -299,6 +327,16 @@ def _drift(ck_x: np.ndarray, ck_p: np.ndarray) -> np.ndarray:
     dv = np.maximum(-np.diff(ck_p, axis=0), DRIFT_FLOOR * ck_p[1:])
     ratio = np.nanmax(d2 / dv, axis=0)
     return np.maximum(np.nan_to_num(ratio, nan=1.0), 1.0)
+
+
+def _hold_sd(sig: FlightSignals) -> float:
+    """Delay error [s] the ESC's hold leaves: it holds each output for one loop period (the
+    command log's interval where the loop rate is unknown) from an instant the log does not
+    give, uniform over the period: period / sqrt(12). The search's own curvature is sharper
+    (0.1-0.5 ms) than the errors it makes against the sweep's effective delays (transport plus
+    half the 250 Hz loop's hold: sd 0.85 ms, 40 cases)."""
+    rate = sig.loop_rate_hz or sig.rates.get('motor', 0.0)
+    return 1.0 / rate / math.sqrt(12.0) if rate > 0 else 0.0
 
 
 def _delay_sensitivity(flt: _Filter, seg: np.ndarray, delay: float, sd: float, q: np.ndarray,
@@ -377,14 +415,13 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe, *,
         return {k: not_identifiable(k, why, method='ekf') for k in NAMES}
     pri = priors(sig, m, frame)
     flt = _Filter(sig, g, frame, pri, seg)
-    delay = _delay(flt, seg)
+    delay, delay_curv = _delay(flt, seg)
     q, r = _tune(flt, seg, delay)
     x, P, _, count, innov, svar = flt.run(seg, delay, (True, True, True), q, r)
     mult = x[flt.ip:flt.ib]
     widen = np.sqrt(_drift(flt.ck_x, flt.ck_p) * _colour(innov, svar))
     cov = P[flt.ip:flt.ib, flt.ip:flt.ib] * np.outer(widen, widen)
-    t_rpm = sig.raw['rotor_speed'].index.to_numpy(dtype=np.float64)
-    delay_sd = DELAY_SD_INTERVALS * float(np.median(np.diff(t_rpm))) if len(t_rpm) > 1 else 0.0
+    delay_sd = max(delay_curv, _hold_sd(sig))
     sens = _delay_sensitivity(flt, seg, delay, delay_sd, q, r, mult)
     cov = cov + np.outer(sens, sens)
     note = (f'independent EKF at {1 / g.dt:.0f} Hz over {count} updates from physical priors; '

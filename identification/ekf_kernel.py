@@ -7,17 +7,20 @@ State layout (N rotors; body FRD, world NED, SI):
                    is internal, so no modelled rotor acceleration enters the yaw dynamics)
     x[IP:IP+12]    parameter states: log(parameter / nominal) for the positive ones, else
                    parameter / nominal (J_r/J_zz; f stored absolute):
-                   C_r, w_c (steady speed at s_h), a = 1/T_m, c_T, b_x = 1/J_xx,
+                   k_h (slope of the steady speed at s_h), w_c (steady speed at s_h),
+                   a = 1/T_m, c_T, b_x = 1/J_xx,
                    b_y = 1/J_yy, k_z = c_M/J_zz, j_z = J_r/J_zz, C_d_x, C_d_y, C_d_z,
                    f (thrust curve, PX4 THR_MDL_FAC form)
     x[IB:IB+3]     accelerometer bias [m/s^2]
     x[IV:IV+2]     horizontal wind, north and east [m/s] (random walk)
     x[ID:ID+3]     unmodelled angular acceleration per axis [rad/s^2] (random walk)
 Process (exact first-order motor with the thrust curve, Euler rigid body with rotor terms):
-    w_ss = w_c + C_r (u(s) - u(s_h)),  u(s) = sqrt(f s^2 + (1 - f) s),
+    w_ss = w_c + k_h (u(s) - u(s_h)) / u'(s_h),  u(s) = sqrt(f s^2 + (1 - f) s),
     w+ = w + (1 - exp(-a dt)) (w_ss - w)
-(centred on the hover command s_h: the steady speed there, w_c, and the slope C_r are nearly
-uncorrelated; w_b = w_c - C_r u(0 -> s_h) follows)
+(centred on the hover command s_h: hover data fix the speed w_c and slope k_h there, linearly,
+and f only bends the map away from it; C_r = k_h / u'(s_h) and w_b = w_c - C_r u(s_h) follow.
+With C_r itself as the state a hover start moved C_r and f along their ridge of equal slope:
+random-02 from the true values ran C_r to its bound within 1.3 s)
     p' = b_x (c_T sum(-y_i w_i^2) + J_r q W - (J_zz - J_yy) q r) + d_p
     q' = b_y (c_T sum(x_i w_i^2) - J_r p W - (J_xx - J_zz) r p) + d_q
     L' = k_z sum(s_i w_i^2) - (J_yy - J_xx)/J_zz p q + d_r,  r = L + j_z sum(s_i w_i)
@@ -36,7 +39,7 @@ from numba import njit
 
 N_PARAM = 12
 N_EXTRA = N_PARAM + 3 + 2 + 3   # parameters, accel bias, wind, torque disturbance
-P_CR, P_WB, P_A, P_CT, P_BX, P_BY, P_KZ, P_JZ, P_CDX, P_CDY, P_CDZ, P_F = range(N_PARAM)
+P_KH, P_WB, P_A, P_CT, P_BX, P_BY, P_KZ, P_JZ, P_CDX, P_CDY, P_CDZ, P_F = range(N_PARAM)
 GATE2 = 25.0        # specific force: squared normalised innovation above which it is skipped
 MIN_U2 = 1e-6       # floor of the thrust-curve radicand
 
@@ -147,11 +150,11 @@ def _structure(n: int, ip: int, idd: int) -> tuple[np.ndarray, np.ndarray]:
     fcols = np.zeros((n + 3, n + 12), dtype=np.int64)
     fcnt = np.zeros(n + 3, dtype=np.int64)
     for i in range(n):
-        fcols[i, :5] = (i, ip + P_CR, ip + P_WB, ip + P_A, ip + P_F)
+        fcols[i, :5] = (i, ip + P_KH, ip + P_WB, ip + P_A, ip + P_F)
         fcnt[i] = 5
     extra = ((ip + P_CT, ip + P_BX, ip + P_JZ, idd, -1, -1, -1),
              (ip + P_CT, ip + P_BY, ip + P_JZ, idd + 1, -1, -1, -1),
-             (ip + P_KZ, ip + P_JZ, ip + P_CR, ip + P_WB, ip + P_A, ip + P_F, idd + 2))
+             (ip + P_KZ, ip + P_JZ, ip + P_KH, ip + P_WB, ip + P_A, ip + P_F, idd + 2))
     for a in range(3):
         c = 0
         for k in range(n + 3):
@@ -169,7 +172,8 @@ def _structure(n: int, ip: int, idd: int) -> tuple[np.ndarray, np.ndarray]:
 def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.ndarray,
         consts: np.ndarray, sigma: np.ndarray, gyro: np.ndarray, acc: np.ndarray,
         vb: np.ndarray, rot: np.ndarray, rpm: np.ndarray, tau: np.ndarray,
-        seg: np.ndarray, r_meas: np.ndarray, use: np.ndarray, bounds: np.ndarray,
+        seg: np.ndarray, w0: np.ndarray, r_meas: np.ndarray, use: np.ndarray,
+        bounds: np.ndarray,
         islog: np.ndarray,
         innov: np.ndarray, svar: np.ndarray, ckpt: np.ndarray, ck_x: np.ndarray,
         ck_p: np.ndarray) -> tuple[float, int]:
@@ -185,6 +189,9 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
         gyro, acc: (K, 3); vb: body velocity (K, 3); rot: body->NED rotations (K, 3, 3).
         rpm: RPM samples mapped to steps (K, n), NaN where none; tau: their offset [s] (K,).
         seg: (S, 2) step ranges [k0, k1) of the segments to run.
+        w0: (S, n, 2) rotor speeds at each segment's first step [rad/s] and the variance of
+            their interpolation between RPM samples [(rad/s)^2] (the RPM's own variance is
+            consts[3]).
         r_meas: Measurement variances: gyro (3), accel (3), RPM (1).
         use: Which groups update: [gyro, accel, rpm].
         bounds: (N_PARAM, 2) bounds of the parameter states (clipped after each update).
@@ -211,7 +218,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
     Ph = np.zeros(dim)
     hidx = np.zeros(dim, dtype=np.int64)
     hval = np.zeros(dim)
-    dwp = np.zeros((n, 4))      # d w+_i / d (C_r, w_b, a, f) multipliers
+    dwp = np.zeros((n, 4))      # d w+_i / d (k_h, w_c, a, f) states
     wnew = np.zeros(n)
     uu = np.zeros(n)
     th = np.zeros(N_PARAM)
@@ -224,8 +231,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
         k0, k1 = seg[s_i, 0], seg[s_i, 1]
         # fresh fast states at each segment start: rotor speeds and rates from the measurements
         for i in range(n):
-            if math.isfinite(rpm[k0, i]):
-                x[i] = rpm[k0, i]
+            x[i] = w0[s_i, i, 0]
         for j in range(3):
             x[n + j] = gyro[k0, j] if math.isfinite(gyro[k0, j]) else 0.0
         _values(x, ip, nom, islog, th, dv)
@@ -236,16 +242,19 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
                 P[i, j] = 0.0
                 P[j, i] = 0.0
         for i in range(n):
-            P[i, i] = r_w0
+            P[i, i] = r_w0 + w0[s_i, i, 1]
         for j in range(3):
             P[n + j, n + j] = r_p0
         for k in range(k0, k1 - 1):
             _values(x, ip, nom, islog, th, dv)
-            c_r, w_b, a, c_t = th[P_CR], th[P_WB], th[P_A], th[P_CT]
+            k_h, w_c, a, c_t = th[P_KH], th[P_WB], th[P_A], th[P_CT]
             b_x, b_y, k_z, j_z = th[P_BX], th[P_BY], th[P_KZ], th[P_JZ]
             f = x[ip + P_F]
             u_h = math.sqrt(max(f * s_h * s_h + (1.0 - f) * s_h, MIN_U2))
-            du_h = (s_h * s_h - s_h) / (2.0 * u_h)
+            du_h = (s_h * s_h - s_h) / (2.0 * u_h)            # d u(s_h) / d f
+            n_h = 2.0 * f * s_h + 1.0 - f
+            up_h = n_h / (2.0 * u_h)                           # u'(s_h)
+            dup_h = (2.0 * s_h - 1.0) / (2.0 * u_h) - n_h * du_h / (2.0 * u_h * u_h)
             j_xx, j_yy = 1.0 / b_x, 1.0 / b_y
             jzz = jzz_file if jzz_file > 0.0 else j_xx + j_yy
             g_r = j_z * jzz      # J_r [kg m^2]
@@ -261,14 +270,17 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
                 g = f * sg * sg + (1.0 - f) * sg
                 u = math.sqrt(max(g, MIN_U2))
                 uu[i] = u
-                ss[i] = w_b + c_r * (u - u_h)
+                v = (u - u_h) / up_h
+                ss[i] = w_c + k_h * v
                 w = x[i]
                 err = ss[i] - w
                 wnew[i] = w + phi * err
-                dwp[i, 0] = phi * (u - u_h) * dv[P_CR]
+                dwp[i, 0] = phi * v * dv[P_KH]
                 dwp[i, 1] = phi * dv[P_WB]
                 dwp[i, 2] = dt * e * err * dv[P_A]
-                dwp[i, 3] = phi * c_r * ((sg * sg - sg) / (2.0 * u) - du_h)
+                dv_f = (((sg * sg - sg) / (2.0 * u) - du_h) * up_h - (u - u_h) * dup_h) / (
+                    up_h * up_h)
+                dwp[i, 3] = phi * k_h * dv_f
                 w2 = w * w
                 tx -= geo[i, 1] * w2
                 ty += geo[i, 0] * w2
@@ -289,7 +301,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
                     F[i, j] = 0.0
             for i in range(n):
                 F[i, i] = e
-                F[i, ip + P_CR] = dwp[i, 0]
+                F[i, ip + P_KH] = dwp[i, 0]
                 F[i, ip + P_WB] = dwp[i, 1]
                 F[i, ip + P_A] = dwp[i, 2]
                 F[i, ip + P_F] = dwp[i, 3]

@@ -20,15 +20,15 @@ from identification.ekf_kernel import (
     P_CDX,
     P_CDY,
     P_CDZ,
-    P_CR,
     P_CT,
     P_F,
     P_JZ,
+    P_KH,
     P_KZ,
     P_WB,
 )
 from identification.segments import Masks
-from identification.signals import FlightSignals, finite_median, row_mean
+from identification.signals import FlightSignals, commands_complete, finite_median, row_mean
 from logtool.airframe import Airframe
 from logtool.dsp import welch
 
@@ -98,10 +98,11 @@ def commands_at(sig: FlightSignals, t: np.ndarray, delay: float, dt: float,
     shape (len(t), N): the mean of SUB_SAMPLES points per step, so a command that changes
     inside a step (a delay that is no whole number of steps) enters in proportion.
 
-    Commands logged at least every SLOW_COMMANDS EKF steps are held (the autopilot holds its
-    output); slower logs are interpolated between their samples (a hold would lag them by half
-    an interval and hide what the controller did in between). Only the steps where `need` is
-    True are computed (zeros elsewhere).
+    A log of every controller output is held (the ESC holds each); snapshots of a faster loop,
+    or a log slower than every SLOW_COMMANDS EKF steps, are interpolated between their samples
+    (a hold lags them by half an interval on average, which the delay then absorbed: the EKF's
+    delay came out 1-4 ms short at 100-125 Hz logs of a 250 Hz loop). Only the steps where
+    `need` is True are computed (zeros elsewhere).
     """
     raw = sig.raw.get('motor')
     if raw is None:
@@ -109,7 +110,7 @@ def commands_at(sig: FlightSignals, t: np.ndarray, delay: float, dt: float,
     tr = raw.index.to_numpy(dtype=np.float64)
     vals = raw.to_numpy(dtype=np.float64)
     rate = sig.rates.get('motor', 0.0)
-    slow = rate > 0 and 1.0 / rate >= SLOW_COMMANDS * dt
+    slow = (rate > 0 and 1.0 / rate >= SLOW_COMMANDS * dt) or not commands_complete(raw, sig)
     sel = np.arange(len(t)) if need is None else np.flatnonzero(need)
     ts = (t[sel, None] + (np.arange(SUB_SAMPLES) + 0.5) / SUB_SAMPLES * dt - delay).ravel()
     out = np.zeros((len(t), vals.shape[1]))
@@ -132,6 +133,16 @@ def commands_at(sig: FlightSignals, t: np.ndarray, delay: float, dt: float,
     return out
 
 
+def hover_curve(s_h: float, f: float) -> tuple[float, float, float, float]:
+    """The thrust curve u(s) = sqrt(f s^2 + (1 - f) s) at the hover command s_h: u, du/df,
+    u' = du/ds and du'/df there (the kernel's motor map is centred on it)."""
+    u_h = math.sqrt(max(f * s_h**2 + (1 - f) * s_h, 1e-6))
+    du_h = (s_h**2 - s_h) / (2 * u_h)
+    n_h = 2 * f * s_h + 1 - f
+    up_h = n_h / (2 * u_h)
+    return u_h, du_h, up_h, (2 * s_h - 1) / (2 * u_h) - n_h * du_h / (2 * u_h**2)
+
+
 def mean_arm(frame: Airframe) -> float:
     """Mean horizontal rotor distance from the centre [m]."""
     return float(np.mean([math.hypot(r.x, r.y) for r in frame.rotors]))
@@ -149,8 +160,8 @@ def priors(sig: FlightSignals, m: Masks, frame: Airframe) -> Priors:
     c_t = frame.mass * (f_z if math.isfinite(f_z) and f_z > 0.5 * G else G) / w2
     arm = mean_arm(frame)
     f0 = THR_CURVE[0]
-    u_h = math.sqrt(max(f0 * s_h**2 + (1 - f0) * s_h, 1e-6))
-    c_r = (1.0 - W_B_SHARE) * w_h / u_h
+    u_h, _, up_h, _ = hover_curve(s_h, f0)
+    k_h = (1.0 - W_B_SHARE) * w_h / u_h * up_h   # the slope at hover of C_r u(s) + w_b
     source = {'c_T': 'hover: m f_z / sum w^2', 'C_r': 'hover speed and command with '
               f'w_b = {W_B_SHARE:.0%} of it', 'w_c': 'hover speed',
               'T_m': f'{T_M_PRIOR * 1e3:.0f} ms'}
@@ -166,14 +177,14 @@ def priors(sig: FlightSignals, m: Masks, frame: Airframe) -> Priors:
     j_zz = float(frame.J_zz) if frame.J_zz is not None else J_ZZ_OVER_J_XX * j_xx
     c_m = float(frame.c_M) if frame.c_M is not None else CM_OVER_CT_PER_ARM * arm * c_t
     nominal = np.zeros(N_PARAM)
-    nominal[[P_CR, P_WB, P_A, P_CT]] = c_r, w_h, 1.0 / T_M_PRIOR, c_t
+    nominal[[P_KH, P_WB, P_A, P_CT]] = k_h, w_h, 1.0 / T_M_PRIOR, c_t
     nominal[[P_BX, P_BY, P_KZ, P_JZ]] = 1.0 / j_xx, 1.0 / j_yy, c_m / j_zz, JR_OVER_JZZ
     nominal[[P_CDX, P_CDY, P_CDZ]] = DRAG_PER_ARM2 * arm**2
     nominal[P_F] = 1.0
     mean = np.zeros(N_PARAM)   # log(parameter / nominal), except J_r/J_zz and f (linear)
     mean[P_JZ] = 1.0
     mean[P_F] = f0
-    sd[[P_CR, P_WB, P_A, P_CT]] = 0.5, 0.1, 0.6, 0.2
+    sd[[P_KH, P_WB, P_A, P_CT]] = 0.5, 0.1, 0.6, 0.2
     sd[[P_BX, P_BY]] = sd_j
     sd[P_KZ] = 0.6
     sd[P_JZ] = 2.0

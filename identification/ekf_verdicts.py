@@ -21,18 +21,18 @@ from identification.ekf_kernel import (
     P_CDX,
     P_CDY,
     P_CDZ,
-    P_CR,
     P_CT,
     P_F,
     P_JZ,
+    P_KH,
     P_KZ,
     P_WB,
 )
-from identification.ekf_setup import BOUNDS, ISLOG, Priors
+from identification.ekf_setup import BOUNDS, ISLOG, Priors, hover_curve
 from identification.estimate import ParameterEstimate, estimated, not_identifiable
 from logtool.airframe import Airframe
 
-REL_MAX = {P_CR: 0.05, P_WB: 0.10, P_A: 0.3, P_CT: 0.05, P_BX: 0.1, P_BY: 0.1, P_KZ: 0.1,
+REL_MAX = {P_KH: 0.05, P_WB: 0.10, P_A: 0.3, P_CT: 0.05, P_BX: 0.1, P_BY: 0.1, P_KZ: 0.1,
            P_JZ: 0.4, P_CDX: 0.3, P_CDY: 0.3, P_CDZ: 0.3}
 SHRINK = 0.3
 # States the EKF estimates but does not claim: their posteriors are overconfident on simulated
@@ -46,7 +46,7 @@ NOT_CLAIMED = {
              'overconfident on simulated truth (95 % coverage 47-76 %, C_d_z up to 94 % off); the '
              'least-squares fit with the wind unknown per segment is the estimate of drag'),
 }
-ADVICE = {P_CR: 'vary the throttle (climbs and descents)', P_WB: 'vary the throttle',
+ADVICE = {P_KH: 'vary the throttle (climbs and descents)', P_WB: 'vary the throttle',
           P_A: 'fly fast throttle or attitude steps', P_CT: 'hover and climb',
           P_BX: 'fly roll doublets or chirps', P_BY: 'fly pitch doublets or chirps',
           P_KZ: 'fly yaw doublets', P_JZ: 'fly fast yaw doublets (rotor speeds must change fast)',
@@ -58,20 +58,26 @@ ADVICE = {P_CR: 'vary the throttle (climbs and descents)', P_WB: 'vary the throt
 def physical(mult: np.ndarray, cov: np.ndarray, pri: Priors) -> tuple[np.ndarray, np.ndarray]:
     """Parameter values and standard errors in SI from the multipliers and their covariance.
 
-    Order: C_r, w_b, T_m, c_T, J_xx, J_yy, c_M/J_zz, J_r/J_zz, C_d_x, C_d_y, C_d_z, f; w_b =
-    w_c - C_r u(s_h) and the inverses (T_m, J) through the first-order Jacobian.
+    Order: C_r, w_b, T_m, c_T, J_xx, J_yy, c_M/J_zz, J_r/J_zz, C_d_x, C_d_y, C_d_z, f; C_r =
+    k_h / u'(s_h) and w_b = w_c - C_r u(s_h) from the hover slope and speed states, the inverses
+    (T_m, J) through the first-order Jacobian.
     """
     nom = pri.nominal
     val = np.where(ISLOG, nom * np.exp(mult), nom * mult)
     Jac = np.diag(np.where(ISLOG, val, nom))
     s_h, f = pri.hover['sigma_h'], mult[P_F]
-    u_h = math.sqrt(max(f * s_h**2 + (1 - f) * s_h, 1e-6))
+    u_h, du_h, up_h, dup_h = hover_curve(s_h, f)
+    k_h, w_c = val[P_KH], val[P_WB]
     out = val.copy()
-    out[P_WB] = val[P_WB] - val[P_CR] * u_h
+    out[P_KH] = c_r = k_h / up_h
+    out[P_WB] = w_c - c_r * u_h
+    Jac[P_KH] = 0.0
+    Jac[P_KH, P_KH] = c_r
+    Jac[P_KH, P_F] = -c_r * dup_h / up_h
     Jac[P_WB] = 0.0
-    Jac[P_WB, P_WB] = val[P_WB]
-    Jac[P_WB, P_CR] = -val[P_CR] * u_h
-    Jac[P_WB, P_F] = -val[P_CR] * (s_h**2 - s_h) / (2 * u_h)
+    Jac[P_WB, P_WB] = w_c
+    Jac[P_WB, P_KH] = -c_r * u_h
+    Jac[P_WB, P_F] = -k_h * (du_h * up_h - u_h * dup_h) / up_h**2
     for j in (P_A, P_BX, P_BY):
         out[j] = 1.0 / val[j]
         Jac[j, j] = -1.0 / val[j]   # d(1/v)/dx = -1/v for v = nom exp(x)
@@ -101,11 +107,11 @@ def verdicts(mult: np.ndarray, cov: np.ndarray, pri: Priors, frame: Airframe,
                      f'not determine it; {ADVICE[j]}')
         else:
             ok[j] = None
-    for j in (P_CR, P_WB, P_CDX, P_CDY, P_CDZ):
+    for j in (P_KH, P_WB, P_CDX, P_CDY, P_CDZ):
         if ok[j] is None:
-            ok[j] = NOT_CLAIMED['motor' if j in (P_CR, P_WB) else 'drag']
+            ok[j] = NOT_CLAIMED['motor' if j in (P_KH, P_WB) else 'drag']
     out: dict[str, ParameterEstimate] = {}
-    names = {P_CR: 'C_r', P_WB: 'w_b', P_A: 'T_m', P_CT: 'c_T', P_BX: 'J_xx', P_BY: 'J_yy',
+    names = {P_KH: 'C_r', P_WB: 'w_b', P_A: 'T_m', P_CT: 'c_T', P_BX: 'J_xx', P_BY: 'J_yy',
              P_KZ: 'c_M_over_J_zz', P_JZ: 'J_r_over_J_zz', P_CDX: 'C_d_x', P_CDY: 'C_d_y',
              P_CDZ: 'C_d_z'}
     for j, name in names.items():

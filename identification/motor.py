@@ -30,10 +30,9 @@ from identification.motor_response import (
     sse,
 )
 from identification.segments import labels_for
-from identification.signals import FlightSignals
+from identification.signals import FlightSignals, commands_complete
 from identification.telemetry import MIN_DYNAMIC_RATE_HZ
 from logtool.model import resample
-from logtool.model.timebase import sample_rate
 
 MIN_SAMPLES_S = 5.0  # s of usable data
 
@@ -53,13 +52,6 @@ class MotorFit:
     resolution: float
     curve: float = 1.0
     curve_se: float = float('nan')
-
-
-def commands_complete(mot: pd.DataFrame, sig: FlightSignals) -> bool:
-    """True when the command log runs at the controller's loop rate (or, that rate unknown,
-    at the grid rate): every command the ESC held is in the log."""
-    rate = sample_rate(mot.index.to_numpy(dtype=np.float64))
-    return bool(rate >= 0.9 * (sig.loop_rate_hz or sig.fs))
 
 
 def grid_commands(mot: pd.DataFrame, sig: FlightSignals) -> np.ndarray:

@@ -299,6 +299,14 @@ def _shifted_gram(x: np.ndarray, xp: np.ndarray, fp: np.ndarray,
     return sxx - np.outer(sx, sx) / n, sxy - np.outer(sx, sy) / n
 
 
+def commands_complete(mot: pd.DataFrame, sig: FlightSignals) -> bool:
+    """True when the command log runs at the controller's loop rate (or, that rate unknown,
+    at the grid rate): every command the ESC held is in the log, so holding each sample is
+    exact; a slower log holds snapshots of a faster command, best interpolated between them."""
+    rate = sample_rate(mot.index.to_numpy(dtype=np.float64))
+    return bool(rate >= 0.9 * (sig.loop_rate_hz or sig.fs))
+
+
 def _frame_rate(frame: pd.DataFrame) -> float:
     rate = sample_rate(frame.index.to_numpy(dtype=np.float64))
     return 0.0 if np.isnan(rate) else rate

@@ -124,14 +124,21 @@ def test_simulated_flight_without_rpm_cannot_give_motor(tmp_path: Path) -> None:
     assert result.throttle_map.th2s == pytest.approx(1 / (4 * frame.C_r**2 * frame.c_T), rel=0.1)
 
 
-def test_ekf_states_its_delay_error_with_slow_rpm(tmp_path: Path) -> None:
-    """50 Hz RPM: the EKF's own delay lands 10 ms late and T_m trades against it on the collective
-    steps; conditional on that delay T_m was stated -20.6 % off at 5 %. Its stated errors now
-    carry the delay's (half an RPM interval), so no value is claimed wrongly."""
+def test_ekf_finds_its_delay_with_slow_rpm(tmp_path: Path) -> None:
+    """50 Hz RPM, no transport delay, every command logged. The EKF's delay had landed 10 ms
+    late (T_m -20.6 % off, stated 5 %): its rotor states started at zero where a segment began
+    between RPM samples, and the first innovation ran the motor parameters off. Now the delay
+    comes out at 0 and T_m within 0.5 %; the stated delay error is the ESC hold's."""
+    import re
+
     frame = _full_airframe(21)
     log = _fly(frame, tmp_path, seed=7, esc_hz=50.0, duration=60.0)
     result = identify_airframe(log, _owner(frame), method='both')
     assert result.ekf is not None
     _check(result.ekf, _truth(frame), 2.0, sigma=True, label='random-21 seed 7 ekf',
-           optional=('C_d_x', 'C_d_y', 'C_d_z', 'C_r', 'w_b', 'T_m'))
-    assert '+- 10.0 ms' in result.ekf['c_T'].note
+           optional=('C_d_x', 'C_d_y', 'C_d_z', 'C_r', 'w_b'))
+    got = re.search(r'delay ([\d.]+) \+- ([\d.]+) ms', result.ekf['c_T'].note)
+    assert got is not None
+    delay, sd = float(got[1]), float(got[2])
+    assert abs(delay) <= 2 * sd and sd == pytest.approx(1e3 / 250 / 12**0.5, abs=0.05)
+    assert result.ekf['T_m'].value == pytest.approx(frame.T_m, rel=0.02)
