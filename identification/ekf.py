@@ -64,6 +64,9 @@ MIN_STEPS = 500      # EKF steps of in-air data with RPM needed
 MIN_RATE_HZ = 50.0   # slowest EKF step rate (IMU log rate) that resolves motor and rate dynamics
 WIND_WALK = 0.02     # m/s per sqrt(s): the mean wind drifts; gusts and turbulence are model error
 TORQUE_WALK = 0.1    # rad/s^2 per sqrt(s): unmodelled angular acceleration (trim, CG, rotor spread)
+VEL_SD = 0.1         # m/s, error of the log's velocity (the autopilot's estimate), before tuning
+FORCE_SD = 0.3       # m/s^2, unmodelled specific force per step (gusts), before tuning
+GRAVITY_SD = 0.015   # m/s^2, local gravity against the standard G (9.780-9.832 m/s^2)
 PARAM_WALK = 1e-10        # random-walk variance per step of each multiplier
 @dataclass(frozen=True)
 class _Grid:
@@ -80,6 +83,8 @@ class _Grid:
     air: np.ndarray
     drag: bool
     climb: np.ndarray
+    vel: np.ndarray       # logged NED velocity samples at their nearest step, NaN elsewhere
+    vel_grid: np.ndarray  # NED velocity interpolated at every step (segment starts)
 
 
 def _grid(sig: FlightSignals, m: Masks, rate_hz: float) -> _Grid:
@@ -101,7 +106,16 @@ def _grid(sig: FlightSignals, m: Masks, rate_hz: float) -> _Grid:
     air = m.in_air[idx] & m.rpm[idx]
     climb = np.zeros(len(idx), dtype=bool) if sig.vel_ned is None else \
         np.abs(np.nan_to_num(sig.vel_ned[idx, 2])) > CLIMB_SPEED
-    return _Grid(t, dt, sig.gyro[idx], sig.accel[idx], vb, rot, rpm, tau, air, drag, climb)
+    vel = np.full((len(idx), 3), np.nan)
+    vel_grid = np.zeros((len(idx), 3))
+    if drag and 'velocity' in sig.raw:
+        vr = sig.raw['velocity']
+        kv = np.round((vr.index.to_numpy(dtype=np.float64) - t[0]) / dt).astype(np.int64)
+        okv = (kv >= 0) & (kv < len(idx))
+        vel[kv[okv]] = vr.to_numpy(dtype=np.float64)[okv, :3]
+        vel_grid = np.nan_to_num(sig.vel_ned[idx])  # type: ignore[index]
+    return _Grid(t, dt, sig.gyro[idx], sig.accel[idx], vb, rot, rpm, tau, air, drag, climb,
+                 vel, vel_grid)
 
 
 def _segments(g: _Grid, seconds: float) -> tuple[np.ndarray, list[Segment]]:
@@ -135,7 +149,8 @@ class _Filter:
         self.sig, self.g, self.pri = sig, g, pri
         n = frame.n_rotors
         self.n = n
-        self.ip, self.ib, self.iv, self.idd, self.dim = layout(n)
+        self.ip, self.ib, self.iv, self.idd, self.ig, self.dim = layout(n)
+        self.velocity = g.drag and bool(np.isfinite(g.vel[:, 0]).any())
         self.geo = np.array([[r.x, r.y, float(r.spin), math.cos(r.tilt)] for r in frame.rotors])
         self.need = np.zeros(len(g.t), dtype=bool)   # the steps any pass runs over
         for k0, k1 in seg:
@@ -145,7 +160,7 @@ class _Filter:
         fs = 1.0 / g.dt
         self.r = np.array([*(white_noise_std(g.gyro[air, j], fs) ** 2 for j in range(3)),
                            *(white_noise_std(g.acc[air, j], fs) ** 2 for j in range(3)),
-                           r_rpm**2])
+                           r_rpm**2, *([VEL_SD**2] * 3)])
         self.consts = np.array([g.dt, frame.mass, float(frame.J_zz or 0.0), (3 * r_rpm) ** 2,
                                 9 * float(np.max(self.r[:3])), pri.hover['sigma_h']])
         w_h = pri.hover['w_h']
@@ -155,7 +170,8 @@ class _Filter:
         q[self.ip:self.ib] = PARAM_WALK
         q[self.ib:self.iv] = 1e-12
         q[self.iv:self.idd] = WIND_WALK**2 * g.dt if g.drag else 0.0
-        q[self.idd:] = TORQUE_WALK**2 * g.dt
+        q[self.idd:self.ig] = TORQUE_WALK**2 * g.dt
+        q[n + 3:n + 6] = (FORCE_SD * g.dt) ** 2
         if not g.drag:
             q[self.ip + np.array([P_CDX, P_CDY, P_CDZ])] = 0.0
         self.q = q
@@ -171,10 +187,11 @@ class _Filter:
         P[self.ip:self.ib, self.ip:self.ib] = np.diag(sd**2)
         P[self.ib:self.iv, self.ib:self.iv] = np.eye(3) * 0.3**2
         P[self.iv:self.idd, self.iv:self.idd] = np.eye(2) * (5.0**2 if self.g.drag else 0.0)
-        P[self.idd:, self.idd:] = np.eye(3) * 1.0
+        P[self.idd:self.ig, self.idd:self.ig] = np.eye(3) * 1.0
+        P[self.ig, self.ig] = GRAVITY_SD**2 if self.velocity else 0.0
         return x, P
 
-    def run(self, seg: np.ndarray, delay: float, use: tuple[bool, bool, bool],
+    def run(self, seg: np.ndarray, delay: float, use: tuple[bool, bool, bool, bool],
             q: np.ndarray | None = None, r: np.ndarray | None = None,
             mult: np.ndarray | None = None
             ) -> tuple[np.ndarray, np.ndarray, float, int, np.ndarray, np.ndarray]:
@@ -185,8 +202,9 @@ class _Filter:
             need[k0:k1] = True
         sigma = commands_at(self.sig, g.t, delay, g.dt, need)
         rows = int(seg[:, 1].max()) if len(seg) else 0   # steps past seg's end stay unwritten
-        innov = np.full((rows, 8), np.nan)
-        svar = np.full((rows, 8), np.nan)
+        innov = np.full((rows, 11), np.nan)
+        svar = np.full((rows, 11), np.nan)
+        use = (*use[:3], use[3] and self.velocity)
         # checkpoints at each sixth of the second half of the steps run (`_drift`; the first
         # half holds the convergence from the priors)
         steps = np.concatenate([np.arange(k0 + 1, k1) for k0, k1 in seg])
@@ -194,8 +212,8 @@ class _Filter:
         self.ck_x = np.full((4, N_PARAM), np.nan)
         self.ck_p = np.full((4, N_PARAM), np.nan)
         ll, count = run(x, P, self.q if q is None else q, self.pri.nominal, self.geo,
-                        self.consts, sigma, g.gyro, g.acc, g.vb, g.rot, g.rpm, g.tau, seg,
-                        _rotor_start(g, seg),
+                        self.consts, sigma, g.gyro, g.acc, g.vb, g.rot, g.rpm, g.tau, g.vel,
+                        seg, _rotor_start(g, seg), g.vel_grid[seg[:, 0]],
                         self.r if r is None else r, np.array(use), BOUNDS, ISLOG, innov, svar,
                         ckpt, self.ck_x, self.ck_p)
         return x, P, ll, count, innov, svar
@@ -253,7 +271,7 @@ def _delay(flt: _Filter, seg: np.ndarray) -> tuple[float, float]:
         late[(k0 + k1) // 2:k1] = True
 
     def score(d: float) -> float:
-        *_, innov, _ = flt.run(win, d, (False, False, True))
+        *_, innov, _ = flt.run(win, d, (False, False, True, False))
         return float(np.nansum(innov[late[:len(innov)], 7]))
 
     # coarse grid, then halving the spacing around the best point down to DELAY_FINE_S, then
@@ -288,7 +306,7 @@ def _tune(flt: _Filter, seg: np.ndarray, delay: float) -> tuple[np.ndarray, np.n
     spread), added to its variance.
     """
     win = _window(seg, round(TUNE_WINDOW_S / flt.g.dt))
-    *_, innov, svar = flt.run(win, delay, (True, True, True))
+    *_, innov, svar = flt.run(win, delay, (True, True, True, True))
     half = np.zeros(len(innov), dtype=bool)
     for k0, k1 in win:
         half[(k0 + k1) // 2:k1] = True
@@ -309,6 +327,15 @@ def _tune(flt: _Filter, seg: np.ndarray, delay: float) -> tuple[np.ndarray, np.n
             every = max(1.0, len(y) / ok.sum())   # steps between RPM samples
             q_w = (v - r[6]) ** 2 / v / every if v > r[6] else 0.0
             q[:n] = float(np.clip(q_w, *(np.array(Q_W_RANGE) * flt.pri.hover['w_h']) ** 2))
+    for j in range(3):   # velocity: a directly measured state, like the RPM
+        y = innov[half, 8 + j]
+        ok = np.isfinite(y)
+        if ok.sum() < 50:
+            continue
+        v = float(np.median(y[ok] ** 2)) / CHI2_1_MEDIAN
+        every = max(1.0, len(y) / ok.sum())
+        rv = r[7 + j]
+        q[n + 3 + j] = max((v - rv) ** 2 / v / every, 1e-10) if v > rv else 1e-10
     return q, r
 
 
@@ -353,7 +380,7 @@ def _delay_sensitivity(flt: _Filter, seg: np.ndarray, delay: float, sd: float, q
         return np.zeros_like(mult)
     lo = max(float(DELAYS_S[0]), delay - sd)
     hi = min(float(DELAYS_S[-1]), delay + sd)
-    pts = [(d, flt.run(seg, d, (True, True, True), q, r)[0][flt.ip:flt.ib])
+    pts = [(d, flt.run(seg, d, (True, True, True, True), q, r)[0][flt.ip:flt.ib])
            for d in (lo, hi) if abs(d - delay) > 1e-9]
     if len(pts) == 2:
         (d0, x0), (d1, x1) = pts
@@ -417,7 +444,7 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe, *,
     flt = _Filter(sig, g, frame, pri, seg)
     delay, delay_curv = _delay(flt, seg)
     q, r = _tune(flt, seg, delay)
-    x, P, _, count, innov, svar = flt.run(seg, delay, (True, True, True), q, r)
+    x, P, _, count, innov, svar = flt.run(seg, delay, (True, True, True, True), q, r)
     mult = x[flt.ip:flt.ib]
     widen = np.sqrt(_drift(flt.ck_x, flt.ck_p) * _colour(innov, svar))
     cov = P[flt.ip:flt.ib, flt.ip:flt.ib] * np.outer(widen, widen)

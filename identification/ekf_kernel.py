@@ -5,6 +5,9 @@ State layout (N rotors; body FRD, world NED, SI):
     x[N:N+3]       body rates p, q [rad/s] and the yaw momentum L = r - j_z sum(s_i w_i)
                    [rad/s] (vehicle and rotors about z over J_zz: the rotors' reaction torque
                    is internal, so no modelled rotor acceleration enters the yaw dynamics)
+    x[N+3:N+6]     velocity, NED [m/s]: the modelled specific force (thrust and drag, no
+                   accelerometer bias) integrated, measured by the log's velocity; this is what
+                   makes the accelerometer bias observable apart from c_T
     x[IP:IP+12]    parameter states: log(parameter / nominal) for the positive ones, else
                    parameter / nominal (J_r/J_zz; f stored absolute):
                    k_h (slope of the steady speed at s_h), w_c (steady speed at s_h),
@@ -14,6 +17,7 @@ State layout (N rotors; body FRD, world NED, SI):
     x[IB:IB+3]     accelerometer bias [m/s^2]
     x[IV:IV+2]     horizontal wind, north and east [m/s] (random walk)
     x[ID:ID+3]     unmodelled angular acceleration per axis [rad/s^2] (random walk)
+    x[IG]          local gravity minus the standard G [m/s^2] (9.780-9.832 on Earth)
 Process (exact first-order motor with the thrust curve, Euler rigid body with rotor terms):
     w_ss = w_c + k_h (u(s) - u(s_h)) / u'(s_h),  u(s) = sqrt(f s^2 + (1 - f) s),
     w+ = w + (1 - exp(-a dt)) (w_ss - w)
@@ -26,8 +30,9 @@ random-02 from the true values ran C_r to its bound within 1.3 s)
     L' = k_z sum(s_i w_i^2) - (J_yy - J_xx)/J_zz p q + d_r,  r = L + j_z sum(s_i w_i)
 (equivalent to r' = k_z sum(s_i w_i^2) + j_z sum(s_i w_i') - ... + d_r)
 with W = sum s_i w_i, J_r = j_z J_zz (J_zz from the airframe file, else J_xx + J_yy).
+    v' = (G + dg) e_D + R f_model,  f_model = -C_d v_a|v_a|/m - e_z c_T sum(c_i w_i^2)/m
 Measurements (sequential scalar updates, 5-sigma gate): gyro; specific force
-f = -C_d v_a|v_a|/m (+ thrust on z) + bias with the air velocity v_a = v_body - R^T wind; RPM.
+f = f_model + bias with the air velocity v_a = v_body - R^T wind; RPM; velocity (NED).
 """
 
 from __future__ import annotations
@@ -38,16 +43,19 @@ import numpy as np
 from numba import njit
 
 N_PARAM = 12
-N_EXTRA = N_PARAM + 3 + 2 + 3   # parameters, accel bias, wind, torque disturbance
+N_EXTRA = N_PARAM + 3 + 2 + 3 + 1   # parameters, accel bias, wind, torque disturbance, gravity
+N_FAST = 6          # body states after the rotor speeds: p, q, L, v_N, v_E, v_D
+G = 9.80665         # standard gravity [m/s^2]
 P_KH, P_WB, P_A, P_CT, P_BX, P_BY, P_KZ, P_JZ, P_CDX, P_CDY, P_CDZ, P_F = range(N_PARAM)
 GATE2 = 25.0        # specific force: squared normalised innovation above which it is skipped
 MIN_U2 = 1e-6       # floor of the thrust-curve radicand
 
 
-def layout(n: int) -> tuple[int, int, int, int, int]:
-    """Return (IP, IB, IV, ID, dim) for n rotors."""
-    ip = n + 3
-    return ip, ip + N_PARAM, ip + N_PARAM + 3, ip + N_PARAM + 5, n + 3 + N_EXTRA
+def layout(n: int) -> tuple[int, int, int, int, int, int]:
+    """Return (IP, IB, IV, ID, IG, dim) for n rotors."""
+    ip = n + N_FAST
+    return (ip, ip + N_PARAM, ip + N_PARAM + 3, ip + N_PARAM + 5, ip + N_PARAM + 8,
+            n + N_FAST + N_EXTRA)
 
 
 @njit(cache=True, error_model='numpy')
@@ -146,9 +154,9 @@ def _value(x: np.ndarray, ip: int, nom: np.ndarray, islog: np.ndarray, th: np.nd
 
 @njit(cache=True, error_model='numpy')
 def _structure(n: int, ip: int, idd: int) -> tuple[np.ndarray, np.ndarray]:
-    """Non-zero columns of the Jacobian's fast-state rows (rotor speeds, then p, q, r)."""
-    fcols = np.zeros((n + 3, n + 12), dtype=np.int64)
-    fcnt = np.zeros(n + 3, dtype=np.int64)
+    """Non-zero columns of the Jacobian's fast-state rows (rotor speeds, p, q, L, velocity)."""
+    fcols = np.zeros((n + N_FAST, n + 12), dtype=np.int64)
+    fcnt = np.zeros(n + N_FAST, dtype=np.int64)
     for i in range(n):
         fcols[i, :5] = (i, ip + P_KH, ip + P_WB, ip + P_A, ip + P_F)
         fcnt[i] = 5
@@ -165,14 +173,25 @@ def _structure(n: int, ip: int, idd: int) -> tuple[np.ndarray, np.ndarray]:
                 fcols[n + a, c] = k
                 c += 1
         fcnt[n + a] = c
+    iv = ip + N_PARAM + 3
+    for a in range(3):   # velocity: rotors, itself, c_T, drag, wind, gravity
+        c = 0
+        for k in range(n):
+            fcols[n + 3 + a, c] = k
+            c += 1
+        for k in (n + 3 + a, ip + P_CT, ip + P_CDX, ip + P_CDY, ip + P_CDZ, iv, iv + 1,
+                  idd + 3):
+            fcols[n + 3 + a, c] = k
+            c += 1
+        fcnt[n + 3 + a] = c
     return fcols, fcnt
 
 
 @njit(cache=True, error_model='numpy')
 def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.ndarray,
         consts: np.ndarray, sigma: np.ndarray, gyro: np.ndarray, acc: np.ndarray,
-        vb: np.ndarray, rot: np.ndarray, rpm: np.ndarray, tau: np.ndarray,
-        seg: np.ndarray, w0: np.ndarray, r_meas: np.ndarray, use: np.ndarray,
+        vb: np.ndarray, rot: np.ndarray, rpm: np.ndarray, tau: np.ndarray, vel: np.ndarray,
+        seg: np.ndarray, w0: np.ndarray, v0: np.ndarray, r_meas: np.ndarray, use: np.ndarray,
         bounds: np.ndarray,
         islog: np.ndarray,
         innov: np.ndarray, svar: np.ndarray, ckpt: np.ndarray, ck_x: np.ndarray,
@@ -188,33 +207,38 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
         sigma: Commands at the step times (already delayed), (K, n).
         gyro, acc: (K, 3); vb: body velocity (K, 3); rot: body->NED rotations (K, 3, 3).
         rpm: RPM samples mapped to steps (K, n), NaN where none; tau: their offset [s] (K,).
+        vel: Logged NED velocity samples mapped to steps (K, 3), NaN where none.
         seg: (S, 2) step ranges [k0, k1) of the segments to run.
         w0: (S, n, 2) rotor speeds at each segment's first step [rad/s] and the variance of
             their interpolation between RPM samples [(rad/s)^2] (the RPM's own variance is
             consts[3]).
-        r_meas: Measurement variances: gyro (3), accel (3), RPM (1).
-        use: Which groups update: [gyro, accel, rpm].
+        v0: (S, 3) NED velocity at each segment's first step [m/s] (variance r_meas[7:10]).
+        r_meas: Measurement variances: gyro (3), accel (3), RPM (1), velocity (3).
+        use: Which groups update: [gyro, accel, rpm, velocity] (velocity also switches its
+            propagation: it needs the attitude and body velocity).
         bounds: (N_PARAM, 2) bounds of the parameter states (clipped after each update).
         islog: Per parameter, True when its state is log(parameter / nominal) (positive
             parameters: no bound is reached in practice), else parameter / nominal.
-        innov, svar: (K, 8) out: innovation and its predicted variance per channel
-            (gyro 3, accel 3, first RPM), NaN where not updated; innov[:, 7] the RPM
-            log-likelihood of the step (all rotors).
+        innov, svar: (K, 11) out: innovation and its predicted variance per channel
+            (gyro 3, accel 3, first RPM, -, velocity 3), NaN where not updated; innov[:, 7]
+            the RPM log-likelihood of the step (all rotors).
         ckpt: Steps after which the parameters are recorded, increasing; ck_x, ck_p: out,
             (len(ckpt), N_PARAM) multipliers and their variances there.
     """
     n = geo.shape[0]
-    ip = n + 3
+    ip = n + N_FAST
     ib = ip + N_PARAM
     iv = ib + 3
     idd = iv + 2
+    ig = idd + 3
+    nf = n + N_FAST
     dim = x.shape[0]
     dt, m, jzz_file, r_w0, r_p0 = consts[0], consts[1], consts[2], consts[3], consts[4]
     s_h = consts[5]
     F = np.zeros((dim, dim))
     fcols, fcnt = _structure(n, ip, idd)
-    rows = np.zeros((n + 3, dim))
-    blk = np.zeros((n + 3, n + 3))
+    rows = np.zeros((nf, dim))
+    blk = np.zeros((nf, nf))
     Ph = np.zeros(dim)
     hidx = np.zeros(dim, dtype=np.int64)
     hval = np.zeros(dim)
@@ -224,6 +248,9 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
     th = np.zeros(N_PARAM)
     dv = np.zeros(N_PARAM)
     ss = np.zeros(n)
+    dvel = np.zeros(3)
+    fmod = np.zeros(3)    # modelled specific force, body [m/s^2]
+    vair = np.zeros(3)    # air-relative velocity, body [m/s]
     loglik = 0.0
     count = 0
     c_next = 0
@@ -237,7 +264,9 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
         _values(x, ip, nom, islog, th, dv)
         for i in range(n):
             x[n + 2] -= th[P_JZ] * geo[i, 2] * x[i]   # yaw momentum L = r - j_z sum(s_i w_i)
-        for i in range(n + 3):
+        for j in range(3):
+            x[n + 3 + j] = v0[s_i, j]
+        for i in range(nf):
             for j in range(dim):
                 P[i, j] = 0.0
                 P[j, i] = 0.0
@@ -245,6 +274,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
             P[i, i] = r_w0 + w0[s_i, i, 1]
         for j in range(3):
             P[n + j, n + j] = r_p0
+            P[n + 3 + j, n + 3 + j] = r_meas[7 + j] if use[3] else 0.0
         for k in range(k0, k1 - 1):
             _values(x, ip, nom, islog, th, dv)
             k_h, w_c, a, c_t = th[P_KH], th[P_WB], th[P_A], th[P_CT]
@@ -296,7 +326,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
             qd = b_y * ay + x[idd + 1]
             ld = k_z * tz - cz * p * qq + x[idd + 2]
             # Jacobian rows of the fast states (the rest of F is the identity)
-            for i in range(n + 3):
+            for i in range(nf):
                 for j in range(dim):
                     F[i, j] = 0.0
             for i in range(n):
@@ -327,11 +357,45 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
             F[n + 2, n + 1] = -dt * cz * p
             F[n + 2, ip + P_KZ] = dt * tz * dv[P_KZ]
             F[n + 2, idd + 2] = dt
+            for j in range(3):
+                F[n + 3 + j, n + 3 + j] = 1.0
+            if use[3]:   # velocity: gravity plus the modelled specific force, in NED
+                _values(x, ip, nom, islog, th, dv)
+                thrust = 0.0
+                for i in range(n):
+                    thrust += geo[i, 3] * x[i] * x[i]
+                for j in range(3):
+                    vair[j] = vb[k, j] - (rot[k, 0, j] * x[iv] + rot[k, 1, j] * x[iv + 1])
+                    fmod[j] = -th[P_CDX + j] * vair[j] * abs(vair[j]) / m
+                fmod[2] -= c_t * thrust / m
+                for a in range(3):
+                    r_ = n + 3 + a
+                    acc_a = G + x[ig] if a == 2 else 0.0
+                    for j in range(3):
+                        acc_a += rot[k, a, j] * fmod[j]
+                    dvel[a] = dt * acc_a
+                    for i in range(n):
+                        F[r_, i] = -dt * rot[k, a, 2] * 2.0 * c_t * geo[i, 3] * x[i] / m
+                    F[r_, ip + P_CT] = -dt * rot[k, a, 2] * thrust / m * dv[P_CT]
+                    for j in range(3):
+                        F[r_, ip + P_CDX + j] = (-dt * rot[k, a, j] * vair[j] * abs(vair[j]) / m
+                                                 * dv[P_CDX + j])
+                    for c in range(2):
+                        sw = 0.0
+                        for j in range(3):
+                            sw += (rot[k, a, j] * 2.0 * th[P_CDX + j] * abs(vair[j])
+                                   * rot[k, c, j] / m)
+                        F[r_, iv + c] = dt * sw
+                    if a == 2:
+                        F[r_, ig] = dt
             for i in range(n):
                 x[i] = wnew[i]
             x[n] = p + dt * pd
             x[n + 1] = qq + dt * qd
             x[n + 2] = ell + dt * ld
+            if use[3]:
+                for a in range(3):
+                    x[n + 3 + a] += dvel[a]
             _sparse_propagate(P, F, fcols, fcnt, q, rows, blk)
             kk = k + 1
             # gyro
@@ -424,6 +488,21 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
                             svar[kk, 6] = s
                             innov[kk, 7] = 0.0
                         innov[kk, 7] -= 0.5 * (math.log(s) + y * y / s)
+                        loglik -= 0.5 * (math.log(s) + y * y / s)
+                        count += 1
+            # velocity (NED), at the log's own velocity samples
+            if use[3] and math.isfinite(vel[kk, 0]):
+                for j in range(3):
+                    z = vel[kk, j]
+                    if not math.isfinite(z):
+                        continue
+                    hidx[0] = n + 3 + j
+                    hval[0] = 1.0
+                    y = z - x[n + 3 + j]
+                    s, ok = _scalar(x, P, hidx, hval, 1, y, r_meas[7 + j], Ph, GATE2)
+                    if ok:
+                        innov[kk, 8 + j] = y
+                        svar[kk, 8 + j] = s
                         loglik -= 0.5 * (math.log(s) + y * y / s)
                         count += 1
             for j in range(N_PARAM):

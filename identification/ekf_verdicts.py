@@ -3,8 +3,8 @@ the posterior, not the prior, decided each parameter.
 
 A parameter is identified when its posterior standard deviation is at most REL_MAX of its value
 and at most SHRINK of its prior standard deviation, and its state stayed inside its bounds;
-otherwise it is not identifiable with the numbers that decided and what to fly. The motor map
-(C_r, w_b) and drag are estimated but not claimed (NOT_CLAIMED says why). c_M, J_zz and J_r
+otherwise it is not identifiable with the numbers that decided and what to fly. Drag is
+estimated but not claimed (NOT_CLAIMED says why). c_M, J_zz and J_r
 combine an identified ratio with the airframe file's value (uncertainties combined).
 """
 
@@ -38,13 +38,10 @@ SHRINK = 0.3
 # States the EKF estimates but does not claim: their posteriors are overconfident on simulated
 # truth (20 random airframes, ULog and DataFlash, realism and wind on, December 2026).
 NOT_CLAIMED = {
-    'motor': ('not claimed by the EKF: its command-to-speed states (C_r, w_b with the '
-              'thrust-curve factor) are biased on simulated truth (C_r 8/20 and w_b 0/20 within '
-              '1.5x the tolerances, 95 % coverage 55 % and 0 %); the least-squares motor fit is '
-              'the estimate of the motor map'),
     'drag': ('not claimed by the EKF: its drag states, with the wind as a state, are '
-             'overconfident on simulated truth (95 % coverage 47-76 %, C_d_z up to 94 % off); the '
-             'least-squares fit with the wind unknown per segment is the estimate of drag'),
+             'overconfident on simulated truth (95 % coverage 70-90 % on C_d_x, up to 10x off '
+             'where the flight barely moved); the least-squares fit with the wind unknown per '
+             'segment is the estimate of drag'),
 }
 ADVICE = {P_KH: 'vary the throttle (climbs and descents)', P_WB: 'vary the throttle',
           P_A: 'fly fast throttle or attitude steps', P_CT: 'hover and climb',
@@ -107,9 +104,9 @@ def verdicts(mult: np.ndarray, cov: np.ndarray, pri: Priors, frame: Airframe,
                      f'not determine it; {ADVICE[j]}')
         else:
             ok[j] = None
-    for j in (P_KH, P_WB, P_CDX, P_CDY, P_CDZ):
+    for j in (P_CDX, P_CDY, P_CDZ):
         if ok[j] is None:
-            ok[j] = NOT_CLAIMED['motor' if j in (P_KH, P_WB) else 'drag']
+            ok[j] = NOT_CLAIMED['drag']
     out: dict[str, ParameterEstimate] = {}
     names = {P_KH: 'C_r', P_WB: 'w_b', P_A: 'T_m', P_CT: 'c_T', P_BX: 'J_xx', P_BY: 'J_yy',
              P_KZ: 'c_M_over_J_zz', P_JZ: 'J_r_over_J_zz', P_CDX: 'C_d_x', P_CDY: 'C_d_y',

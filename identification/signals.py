@@ -358,6 +358,7 @@ def build_signals(log: FlightLog, n_rotors: int, *, align_rpm: bool = True) -> F
     if log.has('velocity'):
         vel_f = log.channel('velocity')
         rates['velocity'] = _frame_rate(vel_f)
+        raw['velocity'] = vel_f
         vel = resample(vel_f, t).to_numpy()
         if R is not None:
             vb = np.einsum('nji,nj->ni', R, vel)

@@ -39,8 +39,14 @@ def test_ekf_recovers_truth_from_priors(flight) -> None:
         err = est.value - true[name]
         assert abs(err) <= tol * true[name], f'{name}: {est.value:.5g} vs {true[name]:.5g}'
         assert abs(err) <= 4 * est.stderr, f'{name}: {err:.3g} > 4 x {est.stderr:.3g}'
-    for name in ('C_r', 'w_b', 'C_d_x', 'C_d_y', 'C_d_z'):   # estimated, not claimed
+    for name in ('C_d_x', 'C_d_y', 'C_d_z'):   # estimated, not claimed
         assert not ekf[name].identifiable and 'not claimed' in ekf[name].reason, name
+    for name in ('C_r', 'w_b'):   # claimed where the posterior decides, then honestly
+        est = ekf[name]
+        if est.identifiable:
+            assert abs(est.value - true[name]) <= 3 * est.stderr, name
+        else:
+            assert 'posterior std' in est.reason, name
     assert 'physical priors' in (ekf['c_T'].note or '')
     assert ekf['c_M'].identifiable and ekf['c_M'].extra['provenance'] == 'combined'
     assert not ekf['J_zz'].identifiable  # c_M not in the file
@@ -63,7 +69,8 @@ def test_hover_only_verdicts_from_the_posterior() -> None:
     ekf = identify_airframe(log, FX450.airframe(), method='ekf').parameters
     for name in ('J_xx', 'J_yy', 'c_M_over_J_zz', 'C_d_x', 'C_d_y'):
         assert not ekf[name].identifiable, f'{name}: {ekf[name].value}'
-        assert 'posterior std' in ekf[name].reason or 'bound' in ekf[name].reason
+        assert 'posterior std' in ekf[name].reason or 'bound' in ekf[name].reason or (
+            name.startswith('C_d') and 'not claimed' in ekf[name].reason)
     assert ekf['c_T'].identifiable  # hover alone gives m g = c_T sum w^2
     assert ekf['c_T'].value == pytest.approx(FX450.c_T, rel=0.03)
 

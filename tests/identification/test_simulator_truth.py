@@ -49,6 +49,11 @@ def _truth(frame: Airframe) -> dict[str, float]:
     return out
 
 
+def _unclaimed(name: str):
+    from identification.estimate import not_identifiable
+    return not_identifiable(name, 'checked against its stated errors instead')
+
+
 def _check(params: dict, truth: dict[str, float], scale: float, *, sigma: bool, label: str,
            optional: tuple[str, ...] = ()) -> None:
     """Every parameter within scale x TOL (and 3 sigma); an `optional` one may instead be
@@ -88,13 +93,17 @@ def test_simulated_flight_truth(tmp_path: Path, label: str, draw: int | None, es
     _check(result.parameters, truth, 1.0, sigma=True, label=f'{label} ls', optional=drag)
     if result.ekf is not None:
         # the independent EKF claims what its posterior decides, never a wrong value; it
-        # estimates but does not claim the motor map and drag (identification.ekf_verdicts)
-        # (its stated errors carry its own delay's error: random-21's 50 Hz RPM leaves T_m,
-        # which trades against the delay on the collective steps, not identifiable)
-        _check(result.ekf, truth, 2.0, sigma=True, label=f'{label} ekf',
-               optional=(*drag, 'C_r', 'w_b', 'T_m'))
+        # estimates but does not claim drag (identification.ekf_verdicts); its motor map
+        # is claimed with the errors its thrust-curve factor leaves (w_b, an extrapolation
+        # to zero command, up to 10 %), so it is held to its stated errors only
+        motor = {k: result.ekf[k] for k in ('C_r', 'w_b')}
+        _check({**result.ekf, **{k: _unclaimed(k) for k in motor}}, truth, 2.0, sigma=True,
+               label=f'{label} ekf', optional=(*drag, 'C_r', 'w_b', 'T_m'))
         assert all(result.ekf[n].identifiable for n in ('c_T', 'J_xx', 'J_yy'))
-        for name in ('C_r', 'w_b', *drag):   # not claimed, or not determined by the posterior
+        for name, est in motor.items():
+            assert (abs(est.value - truth[name]) <= 3 * est.stderr if est.identifiable
+                    else bool(est.reason)), f'{label} ekf {name}'
+        for name in drag:   # not claimed, or not determined by the posterior
             assert not result.ekf[name].identifiable and result.ekf[name].reason
     assert result.alignment['rpm_behind_imu_s'] == pytest.approx(0.01, abs=0.004)  # ESC delay
     assert not result.parameters['J_zz'].identifiable  # needs c_M, which the owner lacks
