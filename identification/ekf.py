@@ -344,15 +344,16 @@ def _drift(ck_x: np.ndarray, ck_p: np.ndarray) -> np.ndarray:
 
     For a consistent filter the change of an estimate from one checkpoint to the next has
     variance P_before - P_after; model error the noise model does not hold (rotor spread,
-    turbulence) makes it move further. The factor is the largest ratio over the three changes
-    (the mean left 95 % intervals covering the truth in 29-84 % of the sweep's cases, the
-    largest in 40-95 %), at least 1. The expected variance is floored at DRIFT_FLOOR of the
-    later variance (an estimate whose variance no longer shrinks still moves with its random
-    walk).
+    turbulence, command sampling) makes it move further. The factor is the pooled ratio of the
+    three changes' squares to their expected variances, at least 1 (the largest single ratio,
+    used while the filter's rotor states started at zero, made the 95 % intervals cover 100 %
+    of the sweep's cases at median |z| 0.1-0.4; pooled, 95-100 % on ULog and 75-100 % on
+    DataFlash). The expected variance is floored at DRIFT_FLOOR of the later variance (an
+    estimate whose variance no longer shrinks still moves with its random walk).
     """
     d2 = np.diff(ck_x, axis=0) ** 2
     dv = np.maximum(-np.diff(ck_p, axis=0), DRIFT_FLOOR * ck_p[1:])
-    ratio = np.nanmax(d2 / dv, axis=0)
+    ratio = np.nansum(d2, axis=0) / np.nansum(dv, axis=0)
     return np.maximum(np.nan_to_num(ratio, nan=1.0), 1.0)
 
 
