@@ -52,7 +52,7 @@ from logtool.sim.kernel import (
 )
 from logtool.sim.manoeuvres import Reference, make_reference
 from logtool.sim.realism import Realism
-from logtool.sim.rigid_body import N_BODY, P_CM, P_GROUND, P_MASS, P_TM_DOWN
+from logtool.sim.rigid_body import N_BODY, P_CM, P_G, P_GROUND, P_MASS, P_TM_DOWN
 from logtool.sim.rotors import hover_speed, hover_state, hover_throttle, quad_x_plant
 from logtool.sim.streams import log_streams
 
@@ -243,6 +243,7 @@ def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None =
     prm = plant.prm.copy()
     prm[P_MASS] += faults.added_mass
     prm[P_TM_DOWN] *= realism.motor_down_ratio
+    prm[P_G] = realism.gravity
     if realism.ground or on_ground:
         prm[P_GROUND] = 0.0
     r_pos = plant.r_pos - np.asarray(faults.cg_offset, dtype=np.float64)

@@ -64,11 +64,12 @@ def random_airframe(seed: int, *, rotor_inertia: bool = True) -> Airframe:
 
 def random_realism(seed: int) -> Realism:
     """Draw realism switches: thrust curve 0.5-1, c_T spread 1-4 %, motor delay 0-10 ms,
-    raw IMU at 1 kHz with the logged sample the latest raw one."""
+    raw IMU at 1 kHz with the logged sample the latest raw one, local gravity anywhere on
+    Earth (9.780-9.832 m/s^2)."""
     rng = np.random.default_rng([seed, 8])
-    return Realism(thr_mdl_fac=float(rng.uniform(0.5, 1.0)),
-                   ct_spread=float(rng.uniform(0.01, 0.04)),
-                   motor_delay_s=float(rng.uniform(0.0, 0.01)), imu_sample_rate_hz=1000.0)
+    thr, spread, delay = rng.uniform(0.5, 1.0), rng.uniform(0.01, 0.04), rng.uniform(0.0, 0.01)
+    return Realism(thr_mdl_fac=float(thr), ct_spread=float(spread), motor_delay_s=float(delay),
+                   imu_sample_rate_hz=1000.0, gravity=float(rng.uniform(9.780, 9.832)))
 
 
 def random_wind(seed: int, *, mean: float = 4.0, turbulence: float = 0.5) -> Disturbances:

@@ -43,6 +43,8 @@ class Realism:
         ground: A flat ground at z = 0 NED (`altitude` m below the start): a falling vehicle
             hits it (impact spike in the accelerometer), a crash disarms, it comes to rest.
             On by default: a nominal flight never reaches it; False lets a vehicle fall on.
+        gravity: Local gravity [m/s^2] (9.780 at the equator to 9.832 at the poles; the
+            estimators assume the standard 9.80665 with an allowance for it).
     """
 
     thr_mdl_fac: float = 1.0
@@ -53,6 +55,7 @@ class Realism:
     imu_average: bool = False
     blades: int = 2
     ground: bool = True
+    gravity: float = 9.80665
 
     def __post_init__(self) -> None:
         rate = self.imu_sample_rate_hz
@@ -65,7 +68,8 @@ class Realism:
                   (rate is None or (math.isfinite(rate) and 10.0 <= rate <= 100_000.0),
                    f'IMU sample rate {rate} Hz not in [10, 100000]'),
                   (isinstance(self.blades, int) and 1 <= self.blades <= 12,
-                   f'blades {self.blades} not an integer in [1, 12]'))
+                   f'blades {self.blades} not an integer in [1, 12]'),
+                  (9.7 <= self.gravity <= 9.9, f'gravity {self.gravity} m/s^2 not in [9.7, 9.9]'))
         for ok, msg in checks:
             if not ok:
                 raise RealismError(msg)

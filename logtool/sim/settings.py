@@ -18,6 +18,7 @@
     imu_average = false
     blades = 2
     ground = true
+    gravity = 9.80665            # m/s^2, local gravity (9.780-9.832)
 
 Rotor inertia is the airframe's [propulsion] J_r.
 """

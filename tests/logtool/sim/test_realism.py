@@ -67,6 +67,20 @@ def test_wind_drag_follows_the_air_relative_velocity():
     assert np.linalg.norm(drag_b[:, :2].mean(axis=0)) > 0.3          # a real force [N]
 
 
+def test_local_gravity_sets_the_hover_thrust():
+    # at the pole (9.832 m/s^2) the hover needs 0.26 % more thrust than at the standard G: the
+    # rotors spin 0.13 % faster, and the truth keeps the value flown
+    res = _fly(FX450, realism=Realism(gravity=9.832))
+    k = res.t > 12.0
+    w = res.state[k, N_BODY:].mean()
+    assert w == pytest.approx(hover_speed(FX450, g=9.832), rel=2e-4)
+    assert w / hover_speed(FX450) - 1 == pytest.approx(0.5 * (9.832 / GRAVITY - 1), abs=3e-4)
+    assert res.truth['realism']['gravity'] == 9.832
+    assert 9.780 <= random_realism(3).gravity <= 9.832
+    with pytest.raises(ValueError, match='gravity'):
+        Realism(gravity=1.6)
+
+
 def test_thrust_curve_changes_the_hover_command_as_px4_models_it():
     f = 0.5
     res = _fly(FX450, realism=Realism(thr_mdl_fac=f))
