@@ -47,6 +47,7 @@ OPTIONS: Final[dict[str, tuple[float, float, str, bool]]] = {
     'thr_mdl_fac': (0.0, 1.0, '', False),
     'ct_spread': (0.0, 0.5, '', False),
     'blades': (1.0, 8.0, '', False),
+    'gravity': (9.7, 9.9, 'm/s^2', False),
 }
 # options given as "a,b,c" text -> largest magnitude allowed per component
 VECTORS: Final[dict[str, tuple[float, str]]] = {
