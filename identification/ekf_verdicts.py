@@ -39,9 +39,9 @@ SHRINK = 0.3
 # truth (20 random airframes, ULog and DataFlash, realism and wind on, December 2026).
 NOT_CLAIMED = {
     'drag': ('not claimed by the EKF: its drag states, with the wind as a state, are '
-             'overconfident on simulated truth (95 % coverage 70-90 % on C_d_x, up to 10x off '
-             'where the flight barely moved); the least-squares fit with the wind unknown per '
-             'segment is the estimate of drag'),
+             'overconfident on simulated truth (95 % coverage of C_d_x 70 % on ULog and 85 % '
+             'on DataFlash, 3 of 20 ULog cases 10-15x off); the least-squares fit with the '
+             'wind unknown per segment is the estimate of drag'),
 }
 ADVICE = {P_KH: 'vary the throttle (climbs and descents)', P_WB: 'vary the throttle',
           P_A: 'fly fast throttle or attitude steps', P_CT: 'hover and climb',
