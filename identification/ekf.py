@@ -62,7 +62,7 @@ Q_W_RANGE = (2e-4, 5e-3)  # per-step rotor-speed process std, fraction of the ho
 DRIFT_FLOOR = 0.1
 MIN_STEPS = 500      # EKF steps of in-air data with RPM needed
 MIN_RATE_HZ = 50.0   # slowest EKF step rate (IMU log rate) that resolves motor and rate dynamics
-WIND_WALK = 0.1      # m/s per sqrt(s): the mean wind drifts (0.55 m/s in 30 s); gusts are model error
+WIND_WALK = 0.1      # m/s per sqrt(s): the mean wind drifts (0.55 m/s in 30 s); gusts: model error
 TORQUE_WALK = 0.1    # rad/s^2 per sqrt(s): unmodelled angular acceleration (trim, CG, rotor spread)
 VEL_SD = 0.1         # m/s, error of the log's velocity (the autopilot's estimate), before tuning
 FORCE_SD = 0.3       # m/s^2, unmodelled specific force per step (gusts), before tuning
@@ -224,8 +224,8 @@ def _rotor_start(g: _Grid, seg: np.ndarray) -> np.ndarray:
     the RPM samples around it, and the variance of that interpolation, (half the change between
     them)^2. The first step rarely holds an RPM sample (RPM at 50-200 Hz, steps at the IMU
     rate); a rotor state started at zero there took a first innovation of the whole hover speed
-    into the motor parameters through their cross-covariance (random-21: C_r -8 %, T_m -35 %
-    started from the truth)."""
+    into the motor parameters through their cross-covariance (sweep airframe 1000: C_r -8 %,
+    T_m -35 % started from the truth)."""
     have = np.flatnonzero(np.isfinite(g.rpm).all(axis=1))
     out = np.zeros((len(seg), g.rpm.shape[1], 2))
     if not len(have):
@@ -262,8 +262,8 @@ def _delay(flt: _Filter, seg: np.ndarray) -> tuple[float, float]:
     DELAY_WINDOW_S; the score is the RPM log-likelihood of the window's second half, after the
     motor parameters have converged (the start transient would swamp the delay). The RPM
     measures the rotors directly; the gyro's likelihood also moved with the body model's errors
-    (random-18, true 8.9 ms: the gyro's maximum at 0 ms, 520 above its value at 7.5 ms, the
-    RPM's at 10-12.5 ms).
+    (sweep airframe 1018, true 8.9 ms: the gyro's maximum at 0 ms, 520 above its value at
+    7.5 ms, the RPM's at 10-12.5 ms).
     """
     win = _window(seg, round(DELAY_WINDOW_S / flt.g.dt))
     late = np.zeros(len(flt.g.t), dtype=bool)
@@ -276,7 +276,7 @@ def _delay(flt: _Filter, seg: np.ndarray) -> tuple[float, float]:
 
     # coarse grid, then halving the spacing around the best point down to DELAY_FINE_S, then
     # a parabola through the best and its neighbours there: the RPM likelihood peaks within
-    # about a millisecond (random-00: curvature 7 per ms^2), far inside the coarse spacing
+    # about a millisecond (sweep airframe 1000: curvature 7 per ms^2), far inside the coarse spacing
     ll = {float(d): score(float(d)) for d in DELAYS_S}
     best = max(ll, key=ll.__getitem__)
     step = float(DELAYS_S[1] - DELAYS_S[0])

@@ -24,7 +24,7 @@ Process (exact first-order motor with the thrust curve, Euler rigid body with ro
 (centred on the hover command s_h: hover data fix the speed w_c and slope k_h there, linearly,
 and f only bends the map away from it; C_r = k_h / u'(s_h) and w_b = w_c - C_r u(s_h) follow.
 With C_r itself as the state a hover start moved C_r and f along their ridge of equal slope:
-random-02 from the true values ran C_r to its bound within 1.3 s)
+sweep airframe 1002 (bench/sweep_identify.py) from the true values ran C_r to its bound in 1.3 s)
     p' = b_x (c_T sum(-y_i w_i^2) + J_r q W - (J_zz - J_yy) q r) + d_p
     q' = b_y (c_T sum(x_i w_i^2) - J_r p W - (J_xx - J_zz) r p) + d_q
     L' = k_z sum(s_i w_i^2) - (J_yy - J_xx)/J_zz p q + d_r,  r = L + j_z sum(s_i w_i)
