@@ -67,6 +67,7 @@ TORQUE_WALK = 0.1    # rad/s^2 per sqrt(s): unmodelled angular acceleration (tri
 VEL_SD = 0.1         # m/s, error of the log's velocity (the autopilot's estimate), before tuning
 FORCE_SD = 0.3       # m/s^2, unmodelled specific force per step (gusts), before tuning
 GRAVITY_SD = 0.015   # m/s^2, local gravity against the standard G (9.780-9.832 m/s^2)
+VEL_START_SD = 10.0  # m/s, velocity state's start where the log has no velocity there
 PARAM_WALK = 1e-10        # random-walk variance per step of each multiplier
 @dataclass(frozen=True)
 class _Grid:
@@ -84,7 +85,7 @@ class _Grid:
     drag: bool
     climb: np.ndarray
     vel: np.ndarray       # logged NED velocity samples at their nearest step, NaN elsewhere
-    vel_grid: np.ndarray  # NED velocity interpolated at every step (segment starts)
+    vel_grid: np.ndarray  # NED velocity interpolated at every step (segment starts), NaN: none
 
 
 def _grid(sig: FlightSignals, m: Masks, rate_hz: float) -> _Grid:
@@ -107,13 +108,13 @@ def _grid(sig: FlightSignals, m: Masks, rate_hz: float) -> _Grid:
     climb = np.zeros(len(idx), dtype=bool) if sig.vel_ned is None else \
         np.abs(np.nan_to_num(sig.vel_ned[idx, 2])) > CLIMB_SPEED
     vel = np.full((len(idx), 3), np.nan)
-    vel_grid = np.zeros((len(idx), 3))
+    vel_grid = np.full((len(idx), 3), np.nan)
     if drag and 'velocity' in sig.raw:
         vr = sig.raw['velocity']
         kv = np.round((vr.index.to_numpy(dtype=np.float64) - t[0]) / dt).astype(np.int64)
         okv = (kv >= 0) & (kv < len(idx))
         vel[kv[okv]] = vr.to_numpy(dtype=np.float64)[okv, :3]
-        vel_grid = np.nan_to_num(sig.vel_ned[idx])  # type: ignore[index]
+        vel_grid = sig.vel_ned[idx]  # type: ignore[index]
     return _Grid(t, dt, sig.gyro[idx], sig.accel[idx], vb, rot, rpm, tau, air, drag, climb,
                  vel, vel_grid)
 
@@ -213,7 +214,7 @@ class _Filter:
         self.ck_p = np.full((4, N_PARAM), np.nan)
         ll, count = run(x, P, self.q if q is None else q, self.pri.nominal, self.geo,
                         self.consts, sigma, g.gyro, g.acc, g.vb, g.rot, g.rpm, g.tau, g.vel,
-                        seg, _rotor_start(g, seg), g.vel_grid[seg[:, 0]],
+                        seg, _rotor_start(g, seg), _velocity_start(g, seg),
                         self.r if r is None else r, np.array(use), BOUNDS, ISLOG, innov, svar,
                         ckpt, self.ck_x, self.ck_p)
         return x, P, ll, count, innov, svar
@@ -241,6 +242,16 @@ def _rotor_start(g: _Grid, seg: np.ndarray) -> np.ndarray:
         out[s, :, 0] = wa + frac * (wb - wa)
         out[s, :, 1] = (0.5 * (wb - wa)) ** 2
     return out
+
+
+def _velocity_start(g: _Grid, seg: np.ndarray) -> np.ndarray:
+    """NED velocity at each segment's first step, (S, 3, 2): value [m/s] and an added variance,
+    VEL_START_SD^2 where the log has no velocity there (the state starts at 0 and the first
+    velocity samples set it; a confident wrong start would move the parameters, as a rotor
+    state started at zero did)."""
+    v = g.vel_grid[seg[:, 0]] if len(seg) else np.zeros((0, 3))
+    bad = ~np.isfinite(v)
+    return np.stack([np.where(bad, 0.0, v), np.where(bad, VEL_START_SD**2, 0.0)], axis=-1)
 
 
 def _window(seg: np.ndarray, steps: int) -> np.ndarray:

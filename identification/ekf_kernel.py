@@ -212,7 +212,8 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
         w0: (S, n, 2) rotor speeds at each segment's first step [rad/s] and the variance of
             their interpolation between RPM samples [(rad/s)^2] (the RPM's own variance is
             consts[3]).
-        v0: (S, 3) NED velocity at each segment's first step [m/s] (variance r_meas[7:10]).
+        v0: (S, 3, 2) NED velocity at each segment's first step [m/s] and a variance added to
+            the measurement's r_meas[7:10] (large where the log has none there).
         r_meas: Measurement variances: gyro (3), accel (3), RPM (1), velocity (3).
         use: Which groups update: [gyro, accel, rpm, velocity] (velocity also switches its
             propagation: it needs the attitude and body velocity).
@@ -265,7 +266,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
         for i in range(n):
             x[n + 2] -= th[P_JZ] * geo[i, 2] * x[i]   # yaw momentum L = r - j_z sum(s_i w_i)
         for j in range(3):
-            x[n + 3 + j] = v0[s_i, j]
+            x[n + 3 + j] = v0[s_i, j, 0]
         for i in range(nf):
             for j in range(dim):
                 P[i, j] = 0.0
@@ -274,7 +275,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
             P[i, i] = r_w0 + w0[s_i, i, 1]
         for j in range(3):
             P[n + j, n + j] = r_p0
-            P[n + 3 + j, n + 3 + j] = r_meas[7 + j] if use[3] else 0.0
+            P[n + 3 + j, n + 3 + j] = r_meas[7 + j] + v0[s_i, j, 1] if use[3] else 0.0
         for k in range(k0, k1 - 1):
             _values(x, ip, nom, islog, th, dv)
             k_h, w_c, a, c_t = th[P_KH], th[P_WB], th[P_A], th[P_CT]

@@ -97,3 +97,30 @@ def test_commands_enter_in_proportion_to_a_fractional_delay(flight) -> None:
     half = commands_at(sig, t, 0.5 * dt, dt)
     whole = commands_at(sig, t, dt, dt)
     assert np.allclose(half, 0.5 * (held + whole), atol=1e-12)
+
+
+def test_fast_states_start_from_the_measurements_between_samples() -> None:
+    """A segment's first step rarely holds an RPM or velocity sample: the rotor speeds start
+    interpolated between RPM samples (they started at zero, and the first innovation of the
+    whole hover speed ran the motor parameters off), and a velocity the log lacks there
+    starts uncertain, not at a confident zero."""
+    from identification.ekf import _Grid, _rotor_start, _velocity_start
+
+    k = 10
+    t = np.arange(k) * 0.004
+    rpm = np.full((k, 2), np.nan)
+    rpm[1], rpm[6] = (800.0, 900.0), (820.0, 880.0)
+    tau = np.zeros(k)
+    vel_grid = np.full((k, 3), np.nan)
+    vel_grid[5] = (1.0, -2.0, 0.5)
+    z3 = np.zeros((k, 3))
+    g = _Grid(t, 0.004, z3, z3, z3, np.zeros((k, 3, 3)), rpm, tau, np.ones(k, bool), True,
+              np.zeros(k, bool), np.full((k, 3), np.nan), vel_grid)
+    seg = np.array([[3, 9], [5, 9]])
+    w0 = _rotor_start(g, seg)
+    np.testing.assert_allclose(w0[0, :, 0], [808.0, 892.0])       # 2/5 of the way from 1 to 6
+    np.testing.assert_allclose(w0[0, :, 1], [100.0, 100.0])       # (half the change)^2
+    v0 = _velocity_start(g, seg)
+    assert np.all(v0[0, :, 0] == 0.0) and np.all(v0[0, :, 1] >= 100.0)
+    np.testing.assert_allclose(v0[1, :, 0], [1.0, -2.0, 0.5])
+    assert np.all(v0[1, :, 1] == 0.0)
