@@ -332,8 +332,8 @@ def _tune(flt: _Filter, seg: np.ndarray, delay: float) -> tuple[np.ndarray, np.n
         v = float(np.median(y[ok] ** 2)) / CHI2_1_MEDIAN  # robust to the start transient
         if j < 3:
             q[n + j] = max((v - r[j]) ** 2 / v, 1e-10) if v > r[j] else 1e-10
-        elif j < 6:
-            r[j] += max(0.0, v - float(np.mean(s[ok])))
+        elif j < 6:   # unmodelled force; correlated (aliased vibration) carries less
+            r[j] = (r[j] + max(0.0, v - float(np.mean(s[ok])))) * _ar_factor(y[ok] / np.sqrt(s[ok]))
         else:
             every = max(1.0, len(y) / ok.sum())   # steps between RPM samples
             q_w = (v - r[6]) ** 2 / v / every if v > r[6] else 0.0
@@ -348,6 +348,15 @@ def _tune(flt: _Filter, seg: np.ndarray, delay: float) -> tuple[np.ndarray, np.n
         rv = r[7 + j]
         q[n + 3 + j] = max((v - rv) ** 2 / v / every, 1e-10) if v > rv else 1e-10
     return q, r
+
+
+def _ar_factor(z: np.ndarray) -> float:
+    """(1 + rho) / (1 - rho) of a normalised innovation series' lag-1 correlation rho (clipped
+    to [0, 0.95]): how many samples carry the information of one white sample."""
+    z = z - z.mean()
+    zz = float(np.sum(z * z))   # np.sum, not BLAS dot: 3-8 ms per call on a busy machine
+    rho = float(np.clip(np.sum(z[1:] * z[:-1]) / zz, 0.0, 0.95)) if zz > 0 else 0.0
+    return (1 + rho) / (1 - rho)
 
 
 def _drift(ck_x: np.ndarray, ck_p: np.ndarray) -> np.ndarray:
@@ -415,11 +424,7 @@ def _colour(innov: np.ndarray, svar: np.ndarray) -> np.ndarray:
         ok = np.isfinite(innov[:, j])
         if ok.sum() < 100:
             continue
-        z = innov[ok, j] / np.sqrt(svar[ok, j])
-        z = z - z.mean()
-        zz = float(np.sum(z * z))   # np.sum, not BLAS dot: 3-8 ms per call on a busy machine
-        rho = float(np.clip(np.sum(z[1:] * z[:-1]) / zz, 0.0, 0.95)) if zz > 0 else 0.0
-        per[j] = (1 + rho) / (1 - rho)
+        per[j] = _ar_factor(innov[ok, j] / np.sqrt(svar[ok, j]))
     median = float(np.nanmedian(per)) if np.isfinite(per).any() else 1.0
     out = np.full(N_PARAM, median)
     for param, axis in ((P_BX, 0), (P_BY, 1), (P_KZ, 2), (P_JZ, 2)):
