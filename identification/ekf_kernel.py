@@ -369,25 +369,25 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
                     vair[j] = vb[k, j] - (rot[k, 0, j] * x[iv] + rot[k, 1, j] * x[iv + 1])
                     fmod[j] = -th[P_CDX + j] * vair[j] * abs(vair[j]) / m
                 fmod[2] -= c_t * thrust / m
-                for a in range(3):
-                    r_ = n + 3 + a
-                    acc_a = G + x[ig] if a == 2 else 0.0
+                for ax in range(3):
+                    r_ = n + 3 + ax
+                    acc_a = G + x[ig] if ax == 2 else 0.0
                     for j in range(3):
-                        acc_a += rot[k, a, j] * fmod[j]
-                    dvel[a] = dt * acc_a
+                        acc_a += rot[k, ax, j] * fmod[j]
+                    dvel[ax] = dt * acc_a
                     for i in range(n):
-                        F[r_, i] = -dt * rot[k, a, 2] * 2.0 * c_t * geo[i, 3] * x[i] / m
-                    F[r_, ip + P_CT] = -dt * rot[k, a, 2] * thrust / m * dv[P_CT]
+                        F[r_, i] = -dt * rot[k, ax, 2] * 2.0 * c_t * geo[i, 3] * x[i] / m
+                    F[r_, ip + P_CT] = -dt * rot[k, ax, 2] * thrust / m * dv[P_CT]
                     for j in range(3):
-                        F[r_, ip + P_CDX + j] = (-dt * rot[k, a, j] * vair[j] * abs(vair[j]) / m
+                        F[r_, ip + P_CDX + j] = (-dt * rot[k, ax, j] * vair[j] * abs(vair[j]) / m
                                                  * dv[P_CDX + j])
                     for c in range(2):
                         sw = 0.0
                         for j in range(3):
-                            sw += (rot[k, a, j] * 2.0 * th[P_CDX + j] * abs(vair[j])
+                            sw += (rot[k, ax, j] * 2.0 * th[P_CDX + j] * abs(vair[j])
                                    * rot[k, c, j] / m)
                         F[r_, iv + c] = dt * sw
-                    if a == 2:
+                    if ax == 2:
                         F[r_, ig] = dt
             for i in range(n):
                 x[i] = wnew[i]
@@ -395,8 +395,8 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
             x[n + 1] = qq + dt * qd
             x[n + 2] = ell + dt * ld
             if use[3]:
-                for a in range(3):
-                    x[n + 3 + a] += dvel[a]
+                for ax in range(3):
+                    x[n + 3 + ax] += dvel[ax]
             _sparse_propagate(P, F, fcols, fcnt, q, rows, blk)
             kk = k + 1
             # gyro
