@@ -26,13 +26,13 @@ from identification.ekf_kernel import (
     P_KH,
     P_KZ,
     P_WB,
+    G,
 )
 from identification.segments import Masks
 from identification.signals import FlightSignals, commands_complete, finite_median, row_mean
 from logtool.airframe import Airframe
 from logtool.dsp import welch
 
-G = 9.80665
 SLOW_COMMANDS = 3.0      # commands logged slower than every 3rd EKF step are interpolated
 SUB_SAMPLES = 4         # command samples averaged per EKF step
 NOISE_BAND = (0.3, 0.48)  # fraction of the sample rate where the white sensor floor is read

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from logtool.errors import LogtoolError
+from logtool.sim.rigid_body import GRAVITY
 
 
 class RealismError(LogtoolError, ValueError):
@@ -44,7 +45,7 @@ class Realism:
             hits it (impact spike in the accelerometer), a crash disarms, it comes to rest.
             On by default: a nominal flight never reaches it; False lets a vehicle fall on.
         gravity: Local gravity [m/s^2] (9.780 at the equator to 9.832 at the poles; the
-            estimators assume the standard 9.80665 with an allowance for it).
+            estimators assume the standard GRAVITY, 9.80665, with an allowance for it).
     """
 
     thr_mdl_fac: float = 1.0
@@ -55,7 +56,7 @@ class Realism:
     imu_average: bool = False
     blades: int = 2
     ground: bool = True
-    gravity: float = 9.80665
+    gravity: float = GRAVITY
 
     def __post_init__(self) -> None:
         rate = self.imu_sample_rate_hz
