@@ -3,8 +3,8 @@ the posterior, not the prior, decided each parameter.
 
 A parameter is identified when its posterior standard deviation is at most REL_MAX of its value
 and at most SHRINK of its prior standard deviation, and its state stayed inside its bounds;
-otherwise it is not identifiable with the numbers that decided and what to fly. Drag is
-estimated but not claimed (NOT_CLAIMED says why). c_M, J_zz and J_r
+otherwise it is not identifiable with the numbers that decided and what to fly. Drag and
+J_r/J_zz are estimated but not claimed (NOT_CLAIMED says why). c_M, J_zz and J_r
 combine an identified ratio with the airframe file's value (uncertainties combined).
 """
 
@@ -42,6 +42,9 @@ NOT_CLAIMED = {
              'overconfident on simulated truth (95 % coverage of C_d_x 70 % on ULog and 85 % '
              'on DataFlash, 3 of 20 ULog cases 10-15x off); the least-squares fit with the '
              'wind unknown per segment is the estimate of drag'),
+    'rotor_inertia': ('not claimed by the EKF: its J_r/J_zz is biased on simulated truth '
+                      '(median +1.6 % ULog, +1.2 % DataFlash, 95 % coverage 63-68 %); the '
+                      'least-squares yaw fit is the estimate of J_r/J_zz'),
 }
 ADVICE = {P_KH: 'vary the throttle (climbs and descents)', P_WB: 'vary the throttle',
           P_A: 'fly fast throttle or attitude steps', P_CT: 'hover and climb',
@@ -104,9 +107,9 @@ def verdicts(mult: np.ndarray, cov: np.ndarray, pri: Priors, frame: Airframe,
                      f'not determine it; {ADVICE[j]}')
         else:
             ok[j] = None
-    for j in (P_CDX, P_CDY, P_CDZ):
+    for j in (P_CDX, P_CDY, P_CDZ, P_JZ):
         if ok[j] is None:
-            ok[j] = NOT_CLAIMED['drag']
+            ok[j] = NOT_CLAIMED['rotor_inertia' if j == P_JZ else 'drag']
     out: dict[str, ParameterEstimate] = {}
     names = {P_KH: 'C_r', P_WB: 'w_b', P_A: 'T_m', P_CT: 'c_T', P_BX: 'J_xx', P_BY: 'J_yy',
              P_KZ: 'c_M_over_J_zz', P_JZ: 'J_r_over_J_zz', P_CDX: 'C_d_x', P_CDY: 'C_d_y',
