@@ -323,31 +323,30 @@ def _tune(flt: _Filter, seg: np.ndarray, delay: float) -> tuple[np.ndarray, np.n
         half[(k0 + k1) // 2:k1] = True
     q, r = flt.q.copy(), flt.r.copy()
     n = flt.n
-    for j in range(7):
+    for j in (*range(7), 8, 9, 10):   # gyro, accel, RPM, velocity
         y = innov[half, j]
         s = svar[half, j]
         ok = np.isfinite(y)
         if ok.sum() < 50:
             continue
         v = float(np.median(y[ok] ** 2)) / CHI2_1_MEDIAN  # robust to the start transient
+        every = max(1.0, len(y) / ok.sum())   # steps between samples (RPM, velocity)
         if j < 3:
-            q[n + j] = max((v - r[j]) ** 2 / v, 1e-10) if v > r[j] else 1e-10
+            q[n + j] = max(_walk_variance(v, r[j], 1.0), 1e-10)
         elif j < 6:   # unmodelled force; correlated (aliased vibration) carries less
             r[j] = (r[j] + max(0.0, v - float(np.mean(s[ok])))) * _ar_factor(y[ok] / np.sqrt(s[ok]))
-        else:
-            every = max(1.0, len(y) / ok.sum())   # steps between RPM samples
-            q_w = (v - r[6]) ** 2 / v / every if v > r[6] else 0.0
-            q[:n] = float(np.clip(q_w, *(np.array(Q_W_RANGE) * flt.pri.hover['w_h']) ** 2))
-    for j in range(3):   # velocity: a directly measured state, like the RPM
-        y = innov[half, 8 + j]
-        ok = np.isfinite(y)
-        if ok.sum() < 50:
-            continue
-        v = float(np.median(y[ok] ** 2)) / CHI2_1_MEDIAN
-        every = max(1.0, len(y) / ok.sum())
-        rv = r[7 + j]
-        q[n + 3 + j] = max((v - rv) ** 2 / v / every, 1e-10) if v > rv else 1e-10
+        elif j == 6:
+            q[:n] = float(np.clip(_walk_variance(v, r[6], every),
+                                  *(np.array(Q_W_RANGE) * flt.pri.hover['w_h']) ** 2))
+        else:   # velocity state j - 8, its measurement r[j - 1]
+            q[n + j - 5] = max(_walk_variance(v, r[j - 1], every), 1e-10)
     return q, r
+
+
+def _walk_variance(v: float, r: float, every: float) -> float:
+    """Per-step process variance of a directly measured random-walk state whose innovations
+    have variance v under measurement variance r, measured every `every` steps."""
+    return (v - r) ** 2 / v / every if v > r else 0.0
 
 
 def _ar_factor(z: np.ndarray) -> float:

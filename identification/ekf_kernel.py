@@ -59,6 +59,17 @@ def layout(n: int) -> tuple[int, int, int, int, int, int]:
 
 
 @njit(cache=True, error_model='numpy')
+def hover_curve(s_h: float, f: float) -> tuple[float, float, float, float]:
+    """The thrust curve u(s) = sqrt(f s^2 + (1 - f) s) at the hover command s_h: u, du/df,
+    u' = du/ds and du'/df there (the motor map is centred on it)."""
+    u_h = math.sqrt(max(f * s_h * s_h + (1.0 - f) * s_h, MIN_U2))
+    du_h = (s_h * s_h - s_h) / (2.0 * u_h)
+    n_h = 2.0 * f * s_h + 1.0 - f
+    return u_h, du_h, n_h / (2.0 * u_h), (2.0 * s_h - 1.0) / (2.0 * u_h) - n_h * du_h / (
+        2.0 * u_h * u_h)
+
+
+@njit(cache=True, error_model='numpy')
 def _sym_update(P: np.ndarray, Ph: np.ndarray, s: float) -> None:
     """P -= Ph Ph^T / s (a scalar measurement's covariance update), in place."""
     n = P.shape[0]
@@ -281,11 +292,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
             k_h, w_c, a, c_t = th[P_KH], th[P_WB], th[P_A], th[P_CT]
             b_x, b_y, k_z, j_z = th[P_BX], th[P_BY], th[P_KZ], th[P_JZ]
             f = x[ip + P_F]
-            u_h = math.sqrt(max(f * s_h * s_h + (1.0 - f) * s_h, MIN_U2))
-            du_h = (s_h * s_h - s_h) / (2.0 * u_h)            # d u(s_h) / d f
-            n_h = 2.0 * f * s_h + 1.0 - f
-            up_h = n_h / (2.0 * u_h)                           # u'(s_h)
-            dup_h = (2.0 * s_h - 1.0) / (2.0 * u_h) - n_h * du_h / (2.0 * u_h * u_h)
+            u_h, du_h, up_h, dup_h = hover_curve(s_h, f)
             j_xx, j_yy = 1.0 / b_x, 1.0 / b_y
             jzz = jzz_file if jzz_file > 0.0 else j_xx + j_yy
             g_r = j_z * jzz      # J_r [kg m^2]
@@ -361,7 +368,6 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
             for j in range(3):
                 F[n + 3 + j, n + 3 + j] = 1.0
             if use[3]:   # velocity: gravity plus the modelled specific force, in NED
-                _values(x, ip, nom, islog, th, dv)
                 thrust = 0.0
                 for i in range(n):
                     thrust += geo[i, 3] * x[i] * x[i]

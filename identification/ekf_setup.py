@@ -27,6 +27,7 @@ from identification.ekf_kernel import (
     P_KZ,
     P_WB,
     G,
+    hover_curve,
 )
 from identification.segments import Masks
 from identification.signals import FlightSignals, commands_complete, finite_median, row_mean
@@ -131,16 +132,6 @@ def commands_at(sig: FlightSignals, t: np.ndarray, delay: float, dt: float,
             v = vals[ok, j][np.clip(k, 0, ok.sum() - 1)]
         out[sel, j] = np.clip(v.reshape(len(sel), SUB_SAMPLES).mean(axis=1), 0.0, 1.0)
     return out
-
-
-def hover_curve(s_h: float, f: float) -> tuple[float, float, float, float]:
-    """The thrust curve u(s) = sqrt(f s^2 + (1 - f) s) at the hover command s_h: u, du/df,
-    u' = du/ds and du'/df there (the kernel's motor map is centred on it)."""
-    u_h = math.sqrt(max(f * s_h**2 + (1 - f) * s_h, 1e-6))
-    du_h = (s_h**2 - s_h) / (2 * u_h)
-    n_h = 2 * f * s_h + 1 - f
-    up_h = n_h / (2 * u_h)
-    return u_h, du_h, up_h, (2 * s_h - 1) / (2 * u_h) - n_h * du_h / (2 * u_h**2)
 
 
 def mean_arm(frame: Airframe) -> float:

@@ -27,8 +27,9 @@ from identification.ekf_kernel import (
     P_KH,
     P_KZ,
     P_WB,
+    hover_curve,
 )
-from identification.ekf_setup import BOUNDS, ISLOG, Priors, hover_curve
+from identification.ekf_setup import BOUNDS, ISLOG, Priors
 from identification.estimate import ParameterEstimate, estimated, not_identifiable
 from logtool.airframe import Airframe
 
