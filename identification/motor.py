@@ -17,7 +17,7 @@ import pandas as pd
 
 from identification import least_squares
 from identification.estimate import ParameterEstimate, estimated, not_identifiable
-from identification.motor_integral import WINDOW_S, IntegralFit, fit_integral
+from identification.motor_integral import BLOCK_S, WINDOW_S, IntegralFit, fit_integral
 from identification.motor_response import (
     TM_BOUNDS,
     Samples,
@@ -155,15 +155,17 @@ def fit_motor(sig: FlightSignals, use: np.ndarray,
         # the output-error covariance assumes white residuals at the RPM samples. From
         # snapshots of a faster loop it holds neither the command sampling nor the thrust-curve
         # trade-off the window fit measures: their difference is a measured part of its error.
-        # From a complete log it is the reference (every sample's dynamics, exact response);
-        # its stderr grows by the ratio of their difference to their combined error.
+        # From a complete log its stderr grows by the ratio of their difference to their
+        # combined error, and a floor. Either way the map with the smaller stated relative
+        # variance is given: on the complete (250 Hz) sweep logs the window fit's w_b was
+        # 0.003-0.03 % off where the output-error fit's was 0.1-0.6 %.
         diff = np.abs(np.array([C_r - integral.C_r, w_b - integral.w_b]))
         if snapshots:
             se[:2] = np.hypot(se[:2], diff)
         else:   # Birge ratio: the two disagree by more than their errors allow
             se[:2] *= np.maximum(1.0, diff / np.hypot(se[:2], integral.se[:2]))
             se[:2] = np.hypot(se[:2], COMPLETE_LOG_FLOOR * np.abs([C_r, w_b]))
-    if integral is not None and (not oe_ok or (snapshots and _rel_var(
+    if integral is not None and (not oe_ok or (_rel_var(
             integral.C_r, integral.w_b, integral.se) < _rel_var(C_r, w_b, se))):
         return _integral_result(integral, est_t, d, resolution, segs, spread, r_mot, oe_ok,
                                 (C_r, w_b, se[:2]))
@@ -272,7 +274,7 @@ def _integral_result(fit: IntegralFit, est_t: ParameterEstimate, d: float, resol
              f'thrust-curve factor f = {fit.f:.3f} +- {se[2]:.3f}')
     note = (f'window-integral fit ({fit.n_windows} window-rotor rows of {WINDOW_S:g} s, '
             f'{"command means regressed on speed means" if fit.reverse else "least squares"}, '
-            f'block-bootstrap stderr), {shape}, '
+            f'cluster-robust stderr over {BLOCK_S:g} s blocks), {shape}, '
             f'effective lag {fit.lag * 1e3:.1f} ms' + other)
     curve = {'thrust_curve_factor': fit.f, 'thrust_curve_factor_stderr': float(se[2]),
              'thrust_curve_model': 'w = C_r sqrt(f s^2 + (1 - f) s) + w_b (PX4 THR_MDL_FAC / '

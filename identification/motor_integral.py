@@ -23,9 +23,9 @@ slope at their mean command (the residual in command units at every f), with one
 f is profiled on F_GRID ([0, 1]) and refined by exact evaluations, then tested against the
 affine map (`curve_test`): where the bend is not significant the affine map is given, with
 what the bend the data cannot exclude would make of C_r and w_b in their errors. Standard
-errors come from a block bootstrap over windows (BLOCK_S blocks, f re-profiled on a local grid
-in every replicate) and the even-vs-odd snapshot difference: the window-to-window scatter, the
-f-w_b trade-off and the snapshot phase are in them.
+errors are cluster-robust (HAC, the fit linearised in every parameter, f included, scores
+summed per BLOCK_S block, `robust_cov`): the window-to-window scatter, the snapshots' sampling
+error (the reverse regression's residual) and the f-w_b trade-off are in them.
 """
 
 from __future__ import annotations
@@ -40,8 +40,7 @@ from identification.motor_kernel import curve_shape
 from logtool.optim import minimize_bounded
 
 WINDOW_S = 0.5           # s per window
-BLOCK_S = 2.0            # s per bootstrap block
-N_BOOT = 200
+BLOCK_S = 2.0            # s per block of correlated windows (robust_cov)
 # thrust-curve factors profiled: PX4 THR_MDL_FAC's range; beyond 1 the shape has a dead band
 # below s = (f - 1) / f, which lets a deep descent's low commands fake a second minimum
 F_GRID = np.round(np.arange(0.0, 1.001, 0.1), 3)
@@ -56,7 +55,7 @@ class IntegralFit:
     Attributes:
         C_r: Motor gain [rad/s per unit command]; w_b: bias [rad/s]; f: thrust-curve factor;
         lag: fitted end-point coefficient [s] (T_m plus residual delay).
-        se: Bootstrap standard errors of (C_r, w_b, f, lag).
+        se: Cluster-robust standard errors of (C_r, w_b, f, lag) (robust_cov).
         n_windows: Window-rotor rows used; rms: weighted residual RMS [rad/s];
         span: 5th / 95th percentile of the window-mean command shapes; reverse: the command
         means were the regressand (snapshot log) rather than the regressor (complete log).
@@ -263,26 +262,7 @@ def _solve(s: np.ndarray, reverse: bool) -> tuple[np.ndarray, np.ndarray]:
     return theta, sse
 
 
-def _profile(theta: np.ndarray, sse: np.ndarray, grid: np.ndarray) -> np.ndarray:
-    """(C_r, w_b, f, lag) at the f minimising the residual (parabola through the minimum of the
-    uniform grid), per leading index: theta (..., nf, 4), sse (..., nf) -> (..., 4)."""
-    k = np.clip(np.argmin(sse, axis=-1), 1, len(grid) - 2)
-    idx = np.indices(k.shape)
-    s0 = sse[(*idx, k - 1)]
-    s1 = sse[(*idx, k)]
-    s2 = sse[(*idx, k + 1)]
-    den = s0 - 2 * s1 + s2
-    off = np.where(den > 0, 0.5 * (s0 - s2) / np.where(den > 0, den, 1.0), 0.0)
-    off = np.clip(off, -1.0, 1.0)
-    f = grid[k] + off * (grid[1] - grid[0])
-    lo = np.where(off < 0, k - 1, k)
-    frac = np.where(off < 0, 1.0 + off, off)[..., None]
-    th = (1 - frac) * theta[(*idx, lo)] + frac * theta[(*idx, lo + 1)]
-    return np.concatenate([th[..., :2], f[..., None], th[..., 2:3]], axis=-1)
-
-
 HUBER_K = 1.5   # residuals beyond this many robust standard deviations are down-weighted
-LOCAL_SPAN = 0.1   # the bootstrap profiles f on +- this around the estimate (11 points)
 
 
 def _refine(rows: _Rows, reverse: bool, lo: float, hi: float, tol: float) -> float:
@@ -327,29 +307,54 @@ def _estimate(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.nd
     return np.r_[theta[:2], f, theta[2], theta[3]], rows
 
 
-def _boot_sums(s: np.ndarray, block: np.ndarray, seed: int) -> np.ndarray:
-    """(N_BOOT, nf, NS) summed cross products of block-bootstrap replicates: blocks of windows
-    resampled (s: per-window sums (nf, m, NS))."""
-    blocks = np.unique(block, return_inverse=True)[1]
-    nb = int(blocks.max()) + 1
-    per_block = np.zeros((s.shape[0], nb, NS))
-    np.add.at(per_block, (slice(None), blocks), s)
-    rng = np.random.default_rng(seed)
-    counts = rng.multinomial(nb, np.full(nb, 1.0 / nb), size=N_BOOT).astype(float)
-    return np.einsum('bk,fkc->bfc', counts, per_block)
+def robust_cov(rows: _Rows, est: np.ndarray, reverse: bool, fit_f: bool = True) -> np.ndarray:
+    """Cluster-robust covariance of (C_r, w_b, lag, delta[, f]) at the estimate `est`
+    (C_r, w_b, f, lag, delta): the weighted fit linearised in every parameter (f by a central
+    difference of the rows), its scores summed per BLOCK_S block (overlapping windows and slow
+    model errors correlate neighbouring residuals, not blocks apart) and sandwiched between the
+    inverse normal matrix. Each block's residuals are first scaled by (I - H_kk)^(-1/2), H_kk
+    its leverage (Bell-McCaffrey CR2): a flight's excitation sits in a few blocks (collective
+    steps, descents), whose own residuals the fit has pulled towards zero.
 
-
-def _bootstrap(rows: _Rows, grid: np.ndarray, reverse: bool, seed: int) -> np.ndarray:
-    """(N_BOOT, 4) replicates of (C_r, w_b, f, lag): blocks of windows resampled, f profiled
-    on `grid` in each (held at grid[0] for a one-point grid)."""
-    boot = _boot_sums(_sums(rows.at(grid), reverse), rows.block, seed)
-    try:
-        if len(grid) == 1:
-            th = _solve(boot, reverse)[0][:, 0]
-            return np.column_stack([th[:, :2], np.full(len(th), grid[0]), th[:, 2]])
-        return _profile(*_solve(boot, reverse), grid)
-    except np.linalg.LinAlgError:
-        return np.full((N_BOOT, 4), np.nan)
+    It replaced a block bootstrap, whose replicates drop or repeat those blocks: that moved f
+    and w_b 3-7x more than their errors (simulated sweep, 38 airframes: bootstrap median |z|
+    0.08-0.13). Sweep of 40 + 40 airframes with this covariance: C_r median |z| 0.55 / 0.42,
+    95 % coverage 97.5 / 95 %; w_b 0.53 / 0.61, 97.5 / 95 % (ULog / DataFlash); without the
+    leverage scaling w_b covered 90 / 82.5 %.
+    """
+    c_r, w_b, f, lag, delta = (float(v) for v in est)
+    lo, hi = max(f - 1e-4, 0.0), min(f + 1e-4, 1.0)
+    at = rows.at(np.array([f, lo, hi]))
+    x, xd, y, d = at.x[0], at.xd[0], at.y, at.d
+    dx = (at.x[2] - at.x[1]) / (hi - lo)
+    dxd = (at.xd[2] - at.xd[1]) / (hi - lo)
+    g = at.weight
+    if reverse:   # x = (y - w_b - lag d) / C_r - delta xd, residual in command units
+        if at.sbar is not None:
+            g = g / _slope(at.sbar, f) ** 2
+        speed = y - w_b - lag * d
+        r = x - (speed / c_r - delta * xd)
+        # the residual's derivatives (forward: the model's; a column's sign changes no variance)
+        cols = [speed / c_r ** 2, np.full_like(y, 1.0 / c_r), d / c_r, xd, dx + delta * dxd]
+    else:         # y = C_r (x + delta xd) + w_b + lag d
+        r = y - (c_r * (x + delta * xd) + w_b + lag * d)
+        cols = [x + delta * xd, np.ones_like(y), d, c_r * xd, c_r * (dx + delta * dxd)]
+    jac = np.stack([c.ravel() for c in cols[:5 if fit_f else 4]], axis=1)
+    root = np.sqrt(g.ravel())
+    jac *= root[:, None]
+    res = r.ravel() * root
+    inv = np.linalg.inv(jac.T @ jac)
+    block = np.repeat(rows.block, y.shape[1])
+    scores = np.zeros((int(block.max()) + 1, jac.shape[1]))
+    for k in range(len(scores)):
+        idx = np.flatnonzero(block == k)
+        if not len(idx):
+            continue
+        jk = jac[idx]
+        # CR2: the block's residuals scaled by (I - H_kk)^(-1/2), its leverage removed
+        val, vec = np.linalg.eigh(np.eye(len(idx)) - jk @ inv @ jk.T)
+        scores[k] = jk.T @ (vec @ ((vec.T @ res[idx]) / np.sqrt(np.maximum(val, 1e-6))))
+    return inv @ (scores.T @ scores) @ inv
 
 
 CHI2_1_95 = 3.841   # 95 % point of a chi-square variable with one degree of freedom
@@ -369,7 +374,7 @@ class CurveTest:
         significant: The free f fits better than f = 1 by more than the 95 % threshold.
         f_free: The profiled f; delta_sse: residual sum of squares at f = 1 minus at f_free
         (_solve's units); threshold: CHI2_1_95 times the effective residual variance;
-        inflation: block-bootstrap over white-noise variance of C_r at f_free (overlapping
+        inflation: cluster-robust over white-noise variance of C_r at f_free (overlapping
         windows and slow model errors make the window residuals correlated).
         f_low, c_r_range, w_b_range: the lowest f whose residual is within the threshold of the
         best, and C_r, w_b [rad/s] over the factors from there to 1 (what the bend the data
@@ -386,7 +391,7 @@ class CurveTest:
     w_b_range: tuple[float, float] = (math.nan, math.nan)
 
 
-def curve_test(rows: _Rows, reverse: bool, f: float, seed: int) -> CurveTest:
+def curve_test(rows: _Rows, reverse: bool, f: float) -> CurveTest:
     """Likelihood-ratio test of the profiled thrust-curve factor f against f = 1."""
     s = _sums(rows.at(np.array([f, 1.0])), reverse)
     total = s.sum(axis=1)
@@ -397,8 +402,9 @@ def curve_test(rows: _Rows, reverse: bool, f: float, seed: int) -> CurveTest:
     b0_var = sse[0] / dof \
         * np.linalg.inv(total[0, :16].reshape(4, 4))[0, 0]
     white = b0_var * c_r ** 4 if reverse else b0_var
-    boot = _solve(_boot_sums(s[:1], rows.block, seed), reverse)[0][:, 0, 0]
-    inflation = max(1.0, float(np.var(boot, ddof=1) / white)) if white > 0 else 1.0
+    t0 = theta[0]
+    robust = robust_cov(rows, np.r_[t0[:2], f, t0[2:]], reverse, fit_f=False)[0, 0]
+    inflation = max(1.0, float(robust / white)) if white > 0 else 1.0
     threshold = CHI2_1_95 * inflation * float(sse[0]) / dof
     delta = float(sse[1] - sse[0])
     # the factors tried: the best, a coarse grid down RANGE_SPAN and a fine one near the best
@@ -413,8 +419,8 @@ def curve_test(rows: _Rows, reverse: bool, f: float, seed: int) -> CurveTest:
 
 
 def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.ndarray,
-                 sigma: np.ndarray, *, delay: float, held: bool, reverse: bool, hold_s: float = 0.0,
-                 seed: int = 0) -> IntegralFit | None:
+                 sigma: np.ndarray, *, delay: float, held: bool, reverse: bool,
+                 hold_s: float = 0.0) -> IntegralFit | None:
     """Window-integral motor map (see the module docstring).
 
     Args:
@@ -440,26 +446,15 @@ def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.nda
     args = (t_rpm[finite], w[finite], starts)
     try:
         est, rows = _estimate(*args, t_cmd, sigma, delay, held, hold_s, reverse)
-        test = curve_test(rows, reverse, float(est[2]), seed)
+        test = curve_test(rows, reverse, float(est[2]))
         f_fixed = None if test.significant else 1.0
         if f_fixed is not None:   # the affine map explains the windows as well: f = 1
             est, rows = _estimate(*args, t_cmd, sigma, delay, held, hold_s, reverse, f_fixed)
-        # a snapshot log: the even and the odd snapshots alone (each at half the rate, at
-        # other phases of the loop) differ by about twice the error the sampling leaves
-        halves = [] if held else [_estimate(*args, t_cmd[k::2], sigma[k::2], delay, held,
-                                            hold_s, reverse, f_fixed)[0] for k in (0, 1)]
+        cov = robust_cov(rows, est, reverse, fit_f=f_fixed is None)
     except np.linalg.LinAlgError:
         return None
-    sampling = np.abs(halves[0] - halves[1])[:4] / 2 if halves else np.zeros(4)
-    if f_fixed is not None:
-        reps = _bootstrap(rows, np.array([f_fixed]), reverse, seed)
-    else:
-        local = np.linspace(max(est[2] - LOCAL_SPAN, 0.0), min(est[2] + LOCAL_SPAN, 1.0), 11)
-        reps = _bootstrap(rows, local, reverse, seed)
-        edge = np.mean((reps[:, 2] <= local[0] + 1e-9) | (reps[:, 2] >= local[-1] - 1e-9))
-        if edge > 0.05 and (local[0] > 0.0 or local[-1] < 1.0):   # wider than the local grid
-            reps = _bootstrap(rows, F_GRID, reverse, seed)
-    se = np.hypot(np.nanstd(reps, axis=0, ddof=1), sampling)
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    se = np.array([sd[0], sd[1], sd[4] if f_fixed is None else 0.0, sd[2]])
     if f_fixed is not None:   # the bend the data cannot exclude is in the stated error
         for i, (lo, hi) in enumerate((test.c_r_range, test.w_b_range)):
             se[i] = np.hypot(se[i], max(abs(est[i] - lo), abs(hi - est[i])) / 1.96)
