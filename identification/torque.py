@@ -313,9 +313,29 @@ def _yaw_between_samples(sig: FlightSignals, use: np.ndarray, spin: np.ndarray,
                                   res.quality, res.residual)
 
 
+# the mixer's other modes as roll / pitch regressors: collective, the other axis, yaw (c_T w^2
+# sums); see fit_roll_pitch
+COUPLED = ('collective', 'other_axis', 'yaw_mode')
+# relative error floor of J_xx / J_yy: the rigid-body model's own error. With the coupled modes
+# the LS sweep (40 + 40 airframes) was +0.14-0.27 % off on average, spread 0.25 %, the two axes'
+# errors correlated (0.5-0.9) and not in the residuals; their 95 % coverage was 80-95 %, with
+# this floor 92.5-100 % (median |z| 0.69-0.77)
+J_REL_FLOOR = 0.002
+
+
 def fit_roll_pitch(sig: FlightSignals, use: np.ndarray, pos: np.ndarray, spin: np.ndarray,
                    c_T: ParameterEstimate) -> dict[str, ParameterEstimate]:
-    """Fit J_xx, J_yy with the rotor geometry `pos` (N, 3) [m, FRD] and the identified c_T."""
+    """Fit J_xx, J_yy with the rotor geometry `pos` (N, 3) [m, FRD] and the identified c_T.
+
+    Rotors differ in thrust by a few % (c_T spread) and the CG sits off the rotors' centre, so
+    each of the mixer's other modes (collective, the other axis, yaw) puts a torque on this
+    axis that the controller trims with this axis' own differential. Modelled with one c_T
+    about the centre, that trim is regressor variation with no acceleration, which biases
+    1/J down: J_xx / J_yy came out +0.8 % on average, up to 4-7 % (LS sweep, 40 + 40
+    airframes). The three modes (`COUPLED`) are regressors too, and J comes from this axis'
+    own mode, whose coefficient the spread leaves unchanged to first order (the mean c_T is
+    what the thrust fit gives): sweep mean error +0.14-0.27 %, max 0.94 / 1.01 % (ULog / .bin).
+    """
     names = ('J_xx', 'J_yy')
     if sig.omega is None:
         why = 'the log has no usable rotor-speed (RPM) telemetry'
@@ -329,17 +349,19 @@ def fit_roll_pitch(sig: FlightSignals, use: np.ndarray, pos: np.ndarray, spin: n
     torques = (-(w2 @ pos[:, 1]), w2 @ pos[:, 0])
     crosses = (g[:, 1] * g[:, 2], g[:, 2] * g[:, 0])
     gyros = (sig.match_rpm(g[:, 1]) * spin_w, -sig.match_rpm(g[:, 0]) * spin_w)
+    collective, yaw_mode = w2.sum(axis=1), w2 @ spin
     out = {}
     for axis, (name, label) in enumerate(zip(names, ('roll', 'pitch'), strict=True)):
         regs = {'k': torques[axis], 'cross': sig.match_rpm(crosses[axis]),
-                'gyroscopic': gyros[axis]}
+                'gyroscopic': gyros[axis], **dict(zip(COUPLED, (
+                    collective, torques[1 - axis], yaw_mode), strict=True))}
         res, why, rms = _axis_fit(sig, use, axis, regs, label,
-                                  gyro_matched=('k', 'gyroscopic'))
+                                  gyro_matched=('k', 'gyroscopic', *COUPLED))
         if res is None:
             out[name] = not_identifiable(name, why, excitation=rms)
             continue
         b, be = res['k']
-        rel = math.hypot(be / b, relative_stderr(c_T))
+        rel = math.hypot(be / b, relative_stderr(c_T), J_REL_FLOOR)
         out[name] = estimated(name, 1.0 / b, rel / b, fit=res.quality,
                               segments=labels_for(use, sig, label),
                               condition=res.quality.condition, excitation=rms,
