@@ -42,7 +42,7 @@ from identification.ekf_setup import (
     rpm_noise_std,
     white_noise_std,
 )
-from identification.ekf_verdicts import verdicts
+from identification.ekf_verdicts import jacobian, verdicts
 from identification.estimate import ParameterEstimate, not_identifiable
 from identification.segments import Masks, Segment, runs
 from identification.signals import FlightSignals
@@ -82,6 +82,7 @@ class _Grid:
     rpm: np.ndarray
     tau: np.ndarray
     air: np.ndarray
+    spin: np.ndarray      # armed on the ground with every rotor turning and RPM present
     drag: bool
     climb: np.ndarray
     vel: np.ndarray       # logged NED velocity samples at their nearest step, NaN elsewhere
@@ -105,6 +106,7 @@ def _grid(sig: FlightSignals, m: Masks, rate_hz: float) -> _Grid:
     rpm[k[ok]] = raw.to_numpy(dtype=np.float64)[ok]
     tau[k[ok]] = t_rpm[ok] - t[k[ok]]
     air = m.in_air[idx] & m.rpm[idx]
+    spin = m.ground_spin[idx] & m.rpm[idx]
     climb = np.zeros(len(idx), dtype=bool) if sig.vel_ned is None else \
         np.abs(np.nan_to_num(sig.vel_ned[idx, 2])) > CLIMB_SPEED
     vel = np.full((len(idx), 3), np.nan)
@@ -115,8 +117,29 @@ def _grid(sig: FlightSignals, m: Masks, rate_hz: float) -> _Grid:
         okv = (kv >= 0) & (kv < len(idx))
         vel[kv[okv]] = vr.to_numpy(dtype=np.float64)[okv, :3]
         vel_grid = sig.vel_ned[idx]  # type: ignore[index]
-    return _Grid(t, dt, sig.gyro[idx], sig.accel[idx], vb, rot, rpm, tau, air, drag, climb,
-                 vel, vel_grid)
+    return _Grid(t, dt, sig.gyro[idx], sig.accel[idx], vb, rot, rpm, tau, air, spin, drag,
+                 climb, vel, vel_grid)
+
+
+def _rotor_segments(g: _Grid, seg: np.ndarray) -> tuple[np.ndarray, list[Segment]]:
+    """Step ranges (>= 1 s) where only the rotors are modelled: armed on the ground with the
+    rotors turning, and the flight before the first full segment (the take-off). The idle and
+    the climb hold the low and high commands that bend the thrust curve: least squares took the
+    same data for its motor map (sweep: C_r within 0.2 % where it was 0.3-2.7 % off from the
+    air alone)."""
+    first = int(seg[0, 0]) if len(seg) else len(g.t)
+    before = np.zeros(len(g.t), dtype=bool)
+    before[:first] = True
+    mask = g.spin | (g.air & before)
+    out, segs = [], []
+    for run_ in runs(mask, g.t, 'ekf-rotor', min_s=1.0):
+        k0 = int(np.searchsorted(g.t, run_.t0))
+        k1 = int(np.searchsorted(g.t, run_.t1)) + 1
+        if k0 < first and k1 > first:
+            k1 = first
+        out.append((k0, k1))
+        segs.append(run_)
+    return np.array(out, dtype=np.int64).reshape(-1, 2), segs
 
 
 def _segments(g: _Grid, seconds: float) -> tuple[np.ndarray, list[Segment]]:
@@ -194,9 +217,11 @@ class _Filter:
 
     def run(self, seg: np.ndarray, delay: float, use: tuple[bool, bool, bool, bool],
             q: np.ndarray | None = None, r: np.ndarray | None = None,
-            mult: np.ndarray | None = None
+            mult: np.ndarray | None = None, body: np.ndarray | None = None
             ) -> tuple[np.ndarray, np.ndarray, float, int, np.ndarray, np.ndarray]:
+        """One pass over `seg` from the priors (kernel.run; `body` False: rotor-only)."""
         x, P = self.start(mult)
+        body = np.ones(len(seg), dtype=np.bool_) if body is None else body
         g = self.g
         need = np.zeros(len(g.t), dtype=bool)   # the kernel reads commands only on seg's steps
         for k0, k1 in seg:
@@ -208,13 +233,14 @@ class _Filter:
         use = (*use[:3], use[3] and self.velocity)
         # checkpoints at each sixth of the second half of the steps run (`_drift`; the first
         # half holds the convergence from the priors)
-        steps = np.concatenate([np.arange(k0 + 1, k1) for k0, k1 in seg])
+        steps = np.concatenate([np.arange(k0 + 1, k1) for (k0, k1), b in zip(seg, body,
+                                                                              strict=True) if b])
         ckpt = steps[np.minimum(len(steps) - 1, (np.arange(3, 7) * len(steps)) // 6)]
         self.ck_x = np.full((4, N_PARAM), np.nan)
-        self.ck_p = np.full((4, N_PARAM), np.nan)
+        self.ck_p = np.full((4, N_PARAM, N_PARAM), np.nan)
         ll, count = run(x, P, self.q if q is None else q, self.pri.nominal, self.geo,
                         self.consts, sigma, g.gyro, g.acc, g.vb, g.rot, g.rpm, g.tau, g.vel,
-                        seg, _rotor_start(g, seg), _velocity_start(g, seg),
+                        seg, body, _rotor_start(g, seg), _velocity_start(g, seg),
                         self.r if r is None else r, np.array(use), BOUNDS, ISLOG, innov, svar,
                         ckpt, self.ck_x, self.ck_p)
         return x, P, ll, count, innov, svar
@@ -358,20 +384,32 @@ def _ar_factor(z: np.ndarray) -> float:
     return (1 + rho) / (1 - rho)
 
 
-def _drift(ck_x: np.ndarray, ck_p: np.ndarray) -> np.ndarray:
-    """Variance factor per parameter from how far its estimate moved between checkpoints.
+def _drift(ck_x: np.ndarray, ck_p: np.ndarray, pri: Priors) -> np.ndarray:
+    """Variance factor per SI parameter (`ekf_verdicts.physical`'s order) from how far its
+    estimate moved between checkpoints.
 
     For a consistent filter the change of an estimate from one checkpoint to the next has
     variance P_before - P_after; model error the noise model does not hold (rotor spread,
     turbulence, command sampling) makes it move further. The factor is the pooled ratio of the
-    three changes' squares to their expected variances, at least 1 (the largest single ratio,
-    used while the filter's rotor states started at zero, made the 95 % intervals cover 100 %
-    of the sweep's cases at median |z| 0.1-0.4; pooled, 95-100 % on ULog and 75-100 % on
-    DataFlash). The expected variance is floored at DRIFT_FLOOR of the later variance (an
-    estimate whose variance no longer shrinks still moves with its random walk).
+    three changes' squares to their expected variances, at least 1. It is taken of the SI
+    values (C_r = k_h / u'(s_h) from two states), not of the states: along the ridge of the hover
+    slope k_h and the curve f both states wander while C_r holds, and their factors (up to 250,
+    sweep airframe 2004) made C_r's 95 % intervals 10x too wide. The expected variance is
+    floored at DRIFT_FLOOR of the later variance (an estimate whose variance no longer shrinks
+    still moves with its random walk).
     """
-    d2 = np.diff(ck_x, axis=0) ** 2
-    dv = np.maximum(-np.diff(ck_p, axis=0), DRIFT_FLOOR * ck_p[1:])
+    vals, var = [], []
+    for x, P in zip(ck_x, ck_p, strict=True):
+        if not np.all(np.isfinite(x)):
+            vals.append(np.full(len(x), np.nan))
+            var.append(np.full(len(x), np.nan))
+            continue
+        v, Jac = jacobian(x, pri)
+        vals.append(v)
+        var.append(np.diag(Jac @ P @ Jac.T))
+    d2 = np.diff(np.array(vals), axis=0) ** 2
+    p = np.array(var)
+    dv = np.maximum(-np.diff(p, axis=0), DRIFT_FLOOR * p[1:])
     ratio = np.nansum(d2, axis=0) / np.nansum(dv, axis=0)
     return np.maximum(np.nan_to_num(ratio, nan=1.0), 1.0)
 
@@ -386,8 +424,8 @@ def _hold_sd(sig: FlightSignals) -> float:
     return 1.0 / rate / math.sqrt(12.0) if rate > 0 else 0.0
 
 
-def _delay_sensitivity(flt: _Filter, seg: np.ndarray, delay: float, sd: float, q: np.ndarray,
-                       r: np.ndarray, mult: np.ndarray) -> np.ndarray:
+def _delay_sensitivity(flt: _Filter, seg: np.ndarray, body: np.ndarray, delay: float,
+                       sd: float, q: np.ndarray, r: np.ndarray, mult: np.ndarray) -> np.ndarray:
     """Change of the parameter states for a delay error of sd [s] (central difference
     of two more passes, one-sided at the grid's ends); its outer product joins the covariance.
 
@@ -400,7 +438,7 @@ def _delay_sensitivity(flt: _Filter, seg: np.ndarray, delay: float, sd: float, q
         return np.zeros_like(mult)
     lo = max(float(DELAYS_S[0]), delay - sd)
     hi = min(float(DELAYS_S[-1]), delay + sd)
-    pts = [(d, flt.run(seg, d, (True, True, True, True), q, r)[0][flt.ip:flt.ib])
+    pts = [(d, flt.run(seg, d, (True, True, True, True), q, r, body=body)[0][flt.ip:flt.ib])
            for d in (lo, hi) if abs(d - delay) > 1e-9]
     if len(pts) == 2:
         (d0, x0), (d1, x1) = pts
@@ -460,14 +498,18 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe, *,
     flt = _Filter(sig, g, frame, pri, seg)
     delay, delay_curv = _delay(flt, seg)
     q, r = _tune(flt, seg, delay)
-    x, P, _, count, innov, svar = flt.run(seg, delay, (True, True, True, True), q, r)
+    rseg, rsegments = _rotor_segments(g, seg)
+    body = np.r_[np.ones(len(seg), dtype=np.bool_), np.zeros(len(rseg), dtype=np.bool_)]
+    every = np.vstack([seg, rseg])
+    x, P, _, count, innov, svar = flt.run(every, delay, (True, True, True, True), q, r,
+                                          body=body)
     mult = x[flt.ip:flt.ib]
-    widen = np.sqrt(_drift(flt.ck_x, flt.ck_p) * _colour(innov, svar))
-    cov = P[flt.ip:flt.ib, flt.ip:flt.ib] * np.outer(widen, widen)
+    widen = np.sqrt(_drift(flt.ck_x, flt.ck_p, pri) * _colour(innov, svar))
+    cov = P[flt.ip:flt.ib, flt.ip:flt.ib]
     delay_sd = max(delay_curv, _hold_sd(sig))
-    sens = _delay_sensitivity(flt, seg, delay, delay_sd, q, r, mult)
-    cov = cov + np.outer(sens, sens)
+    sens = _delay_sensitivity(flt, every, body, delay, delay_sd, q, r, mult)
     note = (f'independent EKF at {1 / g.dt:.0f} Hz over {count} updates from physical priors; '
             f'command-to-rotor delay {delay * 1e3:.1f} +- {delay_sd * 1e3:.1f} ms (own maximum '
             f'likelihood; its error is in the stated errors); thrust curve f = {mult[P_F]:.2f}')
-    return verdicts(mult, cov, pri, frame, tuple(s.label for s in segments), note)
+    return verdicts(mult, cov, pri, frame, tuple(s.label for s in (*segments, *rsegments)),
+                    note, widen, sens)

@@ -202,8 +202,8 @@ def _structure(n: int, ip: int, idd: int) -> tuple[np.ndarray, np.ndarray]:
 def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.ndarray,
         consts: np.ndarray, sigma: np.ndarray, gyro: np.ndarray, acc: np.ndarray,
         vb: np.ndarray, rot: np.ndarray, rpm: np.ndarray, tau: np.ndarray, vel: np.ndarray,
-        seg: np.ndarray, w0: np.ndarray, v0: np.ndarray, r_meas: np.ndarray, use: np.ndarray,
-        bounds: np.ndarray,
+        seg: np.ndarray, body: np.ndarray, w0: np.ndarray, v0: np.ndarray,
+        r_meas: np.ndarray, use: np.ndarray, bounds: np.ndarray,
         islog: np.ndarray,
         innov: np.ndarray, svar: np.ndarray, ckpt: np.ndarray, ck_x: np.ndarray,
         ck_p: np.ndarray) -> tuple[float, int]:
@@ -220,6 +220,9 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
         rpm: RPM samples mapped to steps (K, n), NaN where none; tau: their offset [s] (K,).
         vel: Logged NED velocity samples mapped to steps (K, 3), NaN where none.
         seg: (S, 2) step ranges [k0, k1) of the segments to run.
+        body: (S,) False for a rotor-only segment (armed on the ground, the take-off): there
+            only the RPM updates; the rigid body, not free or not yet level, is not measured
+            (its states restart at the next segment).
         w0: (S, n, 2) rotor speeds at each segment's first step [rad/s] and the variance of
             their interpolation between RPM samples [(rad/s)^2] (the RPM's own variance is
             consts[3]).
@@ -235,7 +238,8 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
             (gyro 3, accel 3, first RPM, -, velocity 3), NaN where not updated; innov[:, 7]
             the RPM log-likelihood of the step (all rotors).
         ckpt: Steps after which the parameters are recorded, increasing; ck_x, ck_p: out,
-            (len(ckpt), N_PARAM) multipliers and their variances there.
+            (len(ckpt), N_PARAM) multipliers and (len(ckpt), N_PARAM, N_PARAM) their
+            covariance there.
     """
     n = geo.shape[0]
     ip = n + N_FAST
@@ -268,6 +272,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
     c_next = 0
     for s_i in range(seg.shape[0]):
         k0, k1 = seg[s_i, 0], seg[s_i, 1]
+        u_gyro, u_acc, u_vel = use[0] and body[s_i], use[1] and body[s_i], use[3] and body[s_i]
         # fresh fast states at each segment start: rotor speeds and rates from the measurements
         for i in range(n):
             x[i] = w0[s_i, i, 0]
@@ -286,7 +291,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
             P[i, i] = r_w0 + w0[s_i, i, 1]
         for j in range(3):
             P[n + j, n + j] = r_p0
-            P[n + 3 + j, n + 3 + j] = r_meas[7 + j] + v0[s_i, j, 1] if use[3] else 0.0
+            P[n + 3 + j, n + 3 + j] = r_meas[7 + j] + v0[s_i, j, 1] if u_vel else 0.0
         for k in range(k0, k1 - 1):
             _values(x, ip, nom, islog, th, dv)
             k_h, w_c, a, c_t = th[P_KH], th[P_WB], th[P_A], th[P_CT]
@@ -367,7 +372,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
             F[n + 2, idd + 2] = dt
             for j in range(3):
                 F[n + 3 + j, n + 3 + j] = 1.0
-            if use[3]:   # velocity: gravity plus the modelled specific force, in NED
+            if u_vel:   # velocity: gravity plus the modelled specific force, in NED
                 thrust = 0.0
                 for i in range(n):
                     thrust += geo[i, 3] * x[i] * x[i]
@@ -400,13 +405,13 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
             x[n] = p + dt * pd
             x[n + 1] = qq + dt * qd
             x[n + 2] = ell + dt * ld
-            if use[3]:
+            if u_vel:
                 for ax in range(3):
                     x[n + 3 + ax] += dvel[ax]
             _sparse_propagate(P, F, fcols, fcnt, q, rows, blk)
             kk = k + 1
             # gyro
-            if use[0]:
+            if u_gyro:
                 for j in range(3):
                     z = gyro[kk, j]
                     if not math.isfinite(z):
@@ -435,7 +440,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
                         loglik -= 0.5 * (math.log(s) + y * y / s)
                         count += 1
             # specific force
-            if use[1] and math.isfinite(vb[kk, 0]):
+            if u_acc and math.isfinite(vb[kk, 0]):
                 for j in range(3):
                     z = acc[kk, j]
                     if not math.isfinite(z):
@@ -498,7 +503,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
                         loglik -= 0.5 * (math.log(s) + y * y / s)
                         count += 1
             # velocity (NED), at the log's own velocity samples
-            if use[3] and math.isfinite(vel[kk, 0]):
+            if u_vel and math.isfinite(vel[kk, 0]):
                 for j in range(3):
                     z = vel[kk, j]
                     if not math.isfinite(z):
@@ -521,6 +526,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
             while c_next < ckpt.shape[0] and kk >= ckpt[c_next]:
                 for j in range(N_PARAM):
                     ck_x[c_next, j] = x[ip + j]
-                    ck_p[c_next, j] = P[ip + j, ip + j]
+                    for jj in range(N_PARAM):
+                        ck_p[c_next, j, jj] = P[ip + j, ip + jj]
                 c_next += 1
     return loglik, count

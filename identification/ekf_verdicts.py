@@ -43,6 +43,10 @@ NOT_CLAIMED = {
              'overconfident on simulated truth (95 % coverage of C_d_x 70 % on ULog and 85 % '
              'on DataFlash, 3 of 20 ULog cases 10-15x off); the least-squares fit with the '
              'wind unknown per segment is the estimate of drag'),
+    'w_b': ('not claimed by the EKF: its w_b (the map extrapolated to zero command) is '
+            'overconfident on simulated truth (median 1.8 / 2.4 % off against 0.14 / 0.22 % for '
+            'least squares, 95 % coverage 84 % on DataFlash; on one of 20 clean flights 31 % off '
+            'at 6.5 standard errors); the least-squares motor map is the estimate of w_b'),
     'rotor_inertia': ('not claimed by the EKF: its J_r/J_zz is biased on simulated truth '
                       '(median +1.6 % ULog, +1.2 % DataFlash, 95 % coverage 63-68 %); the '
                       'least-squares yaw fit is the estimate of J_r/J_zz'),
@@ -56,13 +60,8 @@ ADVICE = {P_KH: 'vary the throttle (climbs and descents)', P_WB: 'vary the throt
 
 
 
-def physical(mult: np.ndarray, cov: np.ndarray, pri: Priors) -> tuple[np.ndarray, np.ndarray]:
-    """Parameter values and standard errors in SI from the multipliers and their covariance.
-
-    Order: C_r, w_b, T_m, c_T, J_xx, J_yy, c_M/J_zz, J_r/J_zz, C_d_x, C_d_y, C_d_z, f; C_r =
-    k_h / u'(s_h) and w_b = w_c - C_r u(s_h) from the hover slope and speed states, the inverses
-    (T_m, J) through the first-order Jacobian.
-    """
+def jacobian(mult: np.ndarray, pri: Priors) -> tuple[np.ndarray, np.ndarray]:
+    """Parameter values in SI and their Jacobian with respect to the states (`physical`)."""
     nom = pri.nominal
     val = np.where(ISLOG, nom * np.exp(mult), nom * mult)
     Jac = np.diag(np.where(ISLOG, val, nom))
@@ -82,15 +81,34 @@ def physical(mult: np.ndarray, cov: np.ndarray, pri: Priors) -> tuple[np.ndarray
     for j in (P_A, P_BX, P_BY):
         out[j] = 1.0 / val[j]
         Jac[j, j] = -1.0 / val[j]   # d(1/v)/dx = -1/v for v = nom exp(x)
-    se = np.sqrt(np.clip(np.diag(Jac @ cov @ Jac.T), 0.0, None))
-    return out, se
+    return out, Jac
+
+
+def physical(mult: np.ndarray, cov: np.ndarray, pri: Priors, widen: np.ndarray | None = None,
+             sens: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Parameter values and standard errors in SI from the multipliers and their covariance.
+
+    Order: C_r, w_b, T_m, c_T, J_xx, J_yy, c_M/J_zz, J_r/J_zz, C_d_x, C_d_y, C_d_z, f; C_r =
+    k_h / u'(s_h) and w_b = w_c - C_r u(s_h) from the hover slope and speed states, the inverses
+    (T_m, J) through the first-order Jacobian. `widen` scales each standard error (model error,
+    per SI parameter); `sens` (states) adds a fully correlated error after it (the delay's).
+    """
+    out, Jac = jacobian(mult, pri)
+    var = np.clip(np.diag(Jac @ cov @ Jac.T), 0.0, None)
+    if widen is not None:
+        var = var * widen**2
+    if sens is not None:
+        var = var + (Jac @ sens) ** 2
+    return out, np.sqrt(var)
 
 
 def verdicts(mult: np.ndarray, cov: np.ndarray, pri: Priors, frame: Airframe,
-              segs: tuple[str, ...], note: str) -> dict[str, ParameterEstimate]:
-    """Estimates from the posterior states; identified when the posterior decides."""
-    val, se = physical(mult, cov, pri)
-    sd_m = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+             segs: tuple[str, ...], note: str, widen: np.ndarray | None = None,
+             sens: np.ndarray | None = None) -> dict[str, ParameterEstimate]:
+    """Estimates from the posterior states; identified when the posterior decides (`widen`,
+    `sens` as in `physical`; the prior-shrink test reads the widened state std)."""
+    val, se = physical(mult, cov, pri, widen, sens)
+    sd_m = np.sqrt(np.clip(np.diag(cov), 0.0, None)) * (1.0 if widen is None else widen)
     ok: dict[int, str | None] = {}
     for j, rel_max in REL_MAX.items():
         rel = se[j] / abs(val[j]) if val[j] else math.inf
@@ -108,9 +126,9 @@ def verdicts(mult: np.ndarray, cov: np.ndarray, pri: Priors, frame: Airframe,
                      f'not determine it; {ADVICE[j]}')
         else:
             ok[j] = None
-    for j in (P_CDX, P_CDY, P_CDZ, P_JZ):
+    for j in (P_CDX, P_CDY, P_CDZ, P_JZ, P_WB):
         if ok[j] is None:
-            ok[j] = NOT_CLAIMED['rotor_inertia' if j == P_JZ else 'drag']
+            ok[j] = NOT_CLAIMED['rotor_inertia' if j == P_JZ else 'w_b' if j == P_WB else 'drag']
     out: dict[str, ParameterEstimate] = {}
     names = {P_KH: 'C_r', P_WB: 'w_b', P_A: 'T_m', P_CT: 'c_T', P_BX: 'J_xx', P_BY: 'J_yy',
              P_KZ: 'c_M_over_J_zz', P_JZ: 'J_r_over_J_zz', P_CDX: 'C_d_x', P_CDY: 'C_d_y',

@@ -39,14 +39,13 @@ def test_ekf_recovers_truth_from_priors(flight) -> None:
         err = est.value - true[name]
         assert abs(err) <= tol * true[name], f'{name}: {est.value:.5g} vs {true[name]:.5g}'
         assert abs(err) <= 4 * est.stderr, f'{name}: {err:.3g} > 4 x {est.stderr:.3g}'
-    for name in ('C_d_x', 'C_d_y', 'C_d_z'):   # estimated, not claimed
+    for name in ('C_d_x', 'C_d_y', 'C_d_z', 'w_b'):   # estimated, not claimed
         assert not ekf[name].identifiable and 'not claimed' in ekf[name].reason, name
-    for name in ('C_r', 'w_b'):   # claimed where the posterior decides, then honestly
-        est = ekf[name]
-        if est.identifiable:
-            assert abs(est.value - true[name]) <= 3 * est.stderr, name
-        else:
-            assert 'posterior std' in est.reason, name
+    est = ekf['C_r']   # claimed where the posterior decides, then honestly
+    if est.identifiable:
+        assert abs(est.value - true['C_r']) <= 3 * est.stderr
+    else:
+        assert 'posterior std' in est.reason
     assert 'physical priors' in (ekf['c_T'].note or '')
     assert ekf['c_M'].identifiable and ekf['c_M'].extra['provenance'] == 'combined'
     assert not ekf['J_zz'].identifiable  # c_M not in the file
@@ -114,8 +113,8 @@ def test_fast_states_start_from_the_measurements_between_samples() -> None:
     vel_grid = np.full((k, 3), np.nan)
     vel_grid[5] = (1.0, -2.0, 0.5)
     z3 = np.zeros((k, 3))
-    g = _Grid(t, 0.004, z3, z3, z3, np.zeros((k, 3, 3)), rpm, tau, np.ones(k, bool), True,
-              np.zeros(k, bool), np.full((k, 3), np.nan), vel_grid)
+    g = _Grid(t, 0.004, z3, z3, z3, np.zeros((k, 3, 3)), rpm, tau, np.ones(k, bool),
+              np.zeros(k, bool), True, np.zeros(k, bool), np.full((k, 3), np.nan), vel_grid)
     seg = np.array([[3, 9], [5, 9]])
     w0 = _rotor_start(g, seg)
     np.testing.assert_allclose(w0[0, :, 0], [808.0, 892.0])       # 2/5 of the way from 1 to 6
@@ -124,3 +123,41 @@ def test_fast_states_start_from_the_measurements_between_samples() -> None:
     assert np.all(v0[0, :, 0] == 0.0) and np.all(v0[0, :, 1] >= 100.0)
     np.testing.assert_allclose(v0[1, :, 0], [1.0, -2.0, 0.5])
     assert np.all(v0[1, :, 1] == 0.0)
+
+
+def test_rotor_only_segments_are_the_idle_and_the_take_off() -> None:
+    """Armed on the ground with the rotors turning, and the flight before the first full
+    segment (the take-off climb), run rotor-only after the flight segments."""
+    from identification.ekf import _Grid, _rotor_segments
+
+    k = 1000
+    t = np.arange(k) * 0.01
+    spin = (t >= 1.0) & (t < 3.0)          # idle on the ground, 2 s
+    air = t >= 3.0                          # take-off at 3 s, level flight from 5 s
+    z3 = np.zeros((k, 3))
+    g = _Grid(t, 0.01, z3, z3, z3, np.zeros((k, 3, 3)), np.full((k, 4), np.nan), np.zeros(k),
+              air, spin, True, np.zeros(k, bool), np.full((k, 3), np.nan),
+              np.full((k, 3), np.nan))
+    seg = np.array([[500, 1000]])
+    rseg, labels = _rotor_segments(g, seg)
+    assert rseg.tolist() == [[100, 500]]    # idle and climb: one run, cut at the flight
+    assert labels[0].label.startswith('ekf-rotor 1.')
+
+
+@pytest.mark.slow
+def test_ekf_motor_map_takes_the_idle_and_the_take_off() -> None:
+    """Sweep airframe .bin 2000 (50 Hz commands, 200 Hz RPM) flown as flown (idle on the
+    ground, a climb, the sequence). From the level flight alone the EKF's C_r was 6.3 % off
+    (thrust-curve factor 24 % off); with the idle and the climb run rotor-only, measured
+    C_r +0.0002 % (w_b is estimated, not claimed); sweep 20 + 20: C_r max
+    1.30 / 1.25 %, was 3.75 / 6.31 %."""
+    import sys
+
+    from tests.conftest import REPO
+
+    sys.path.insert(0, str(REPO / 'bench'))
+    from sweep_identify import run_case
+
+    rows = run_case('.bin', 2000, method='ekf')['rows']
+    assert rows['C_r']['identified'] and abs(rows['C_r']['error']) <= 0.005, rows['C_r']
+    assert abs(rows['C_r']['z']) <= 3.0, rows['C_r']
