@@ -231,11 +231,11 @@ class _Filter:
         innov = np.full((rows, 11), np.nan)
         svar = np.full((rows, 11), np.nan)
         use = (*use[:3], use[3] and self.velocity)
-        # checkpoints at each sixth of the second half of the steps run (`_drift`; the first
-        # half holds the convergence from the priors)
-        steps = np.concatenate([np.arange(k0 + 1, k1) for (k0, k1), b in zip(seg, body,
-                                                                              strict=True) if b])
-        ckpt = steps[np.minimum(len(steps) - 1, (np.arange(3, 7) * len(steps)) // 6)]
+        # checkpoints at each sixth of the second half of the flight's steps (`_drift`; the
+        # first half holds the convergence from the priors), counted in the order run: the
+        # flight's segments come first, rotor-only ones after
+        n_steps = int(np.maximum(seg[:, 1] - seg[:, 0] - 1, 0)[body].sum())
+        ckpt = np.maximum(1, (np.arange(3, 7) * n_steps) // 6)
         self.ck_x = np.full((4, N_PARAM), np.nan)
         self.ck_p = np.full((4, N_PARAM, N_PARAM), np.nan)
         ll, count = run(x, P, self.q if q is None else q, self.pri.nominal, self.geo,

@@ -237,7 +237,8 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
         innov, svar: (K, 11) out: innovation and its predicted variance per channel
             (gyro 3, accel 3, first RPM, -, velocity 3), NaN where not updated; innov[:, 7]
             the RPM log-likelihood of the step (all rotors).
-        ckpt: Steps after which the parameters are recorded, increasing; ck_x, ck_p: out,
+        ckpt: Counts of steps run (in the order of seg) after which the parameters are
+            recorded, increasing; ck_x, ck_p: out,
             (len(ckpt), N_PARAM) multipliers and (len(ckpt), N_PARAM, N_PARAM) their
             covariance there.
     """
@@ -270,6 +271,7 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
     loglik = 0.0
     count = 0
     c_next = 0
+    done = 0   # steps run so far, in the order of seg
     for s_i in range(seg.shape[0]):
         k0, k1 = seg[s_i, 0], seg[s_i, 1]
         u_gyro, u_acc, u_vel = use[0] and body[s_i], use[1] and body[s_i], use[3] and body[s_i]
@@ -523,7 +525,8 @@ def run(x: np.ndarray, P: np.ndarray, q: np.ndarray, nom: np.ndarray, geo: np.nd
                     x[ip + j] = bounds[j, 0]
                 elif v > bounds[j, 1]:
                     x[ip + j] = bounds[j, 1]
-            while c_next < ckpt.shape[0] and kk >= ckpt[c_next]:
+            done += 1
+            while c_next < ckpt.shape[0] and done >= ckpt[c_next]:
                 for j in range(N_PARAM):
                     ck_x[c_next, j] = x[ip + j]
                     for jj in range(N_PARAM):
