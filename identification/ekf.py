@@ -11,6 +11,8 @@ The model (`identification.ekf_kernel`) carries the rotor terms least squares ha
 rotor acceleration J_r w' in yaw, rotor gyroscopic torque in roll and pitch), a PX4-style
 thrust curve, the accelerometer bias, an unmodelled angular acceleration per axis and the
 horizontal wind (drag acts on the air-relative velocity). The recursion is numba (cache=True).
+It runs over the level flight, then the rotors alone over the armed idle and the take-off
+(`_rotor_segments`).
 """
 
 from __future__ import annotations
@@ -124,9 +126,10 @@ def _grid(sig: FlightSignals, m: Masks, rate_hz: float) -> _Grid:
 def _rotor_segments(g: _Grid, seg: np.ndarray) -> tuple[np.ndarray, list[Segment]]:
     """Step ranges (>= 1 s) where only the rotors are modelled: armed on the ground with the
     rotors turning, and the flight before the first full segment (the take-off). The idle and
-    the climb hold the low and high commands that bend the thrust curve: least squares took the
-    same data for its motor map (sweep: C_r within 0.2 % where it was 0.3-2.7 % off from the
-    air alone)."""
+    the climb hold the low and high commands that bend the thrust curve, as in the least-squares
+    motor map. EKF sweep 20 + 20 (ULog / .bin): C_r max 3.8 / 6.3 % -> 1.3 / 1.3 % off. They
+    run after the flight: run first, the flight that follows pulled C_r back to 0.8 / 1.0 %
+    off at the median (the parameter walk weights what comes last)."""
     first = int(seg[0, 0]) if len(seg) else len(g.t)
     before = np.zeros(len(g.t), dtype=bool)
     before[:first] = True
@@ -427,7 +430,8 @@ def _hold_sd(sig: FlightSignals) -> float:
 def _delay_sensitivity(flt: _Filter, seg: np.ndarray, body: np.ndarray, delay: float,
                        sd: float, q: np.ndarray, r: np.ndarray, mult: np.ndarray) -> np.ndarray:
     """Change of the parameter states for a delay error of sd [s] (central difference
-    of two more passes, one-sided at the grid's ends); its outer product joins the covariance.
+    of two more passes over the same segments, one-sided at the grid's ends); it joins the
+    stated errors after their widening (`ekf_verdicts.physical`'s `sens`).
 
     The motor lag and the transport delay trade against each other (a ramp's response gives
     their sum): on random-21 T_m moves -1.6 ms per ms of delay, and a posterior conditional

@@ -8,8 +8,10 @@ s_i = +1 CCW seen from above, rotor inertia J_r (rotor momentum h_z = -J_r sum s
 The J_r terms are the rotor gyroscopic torque (roll, pitch) and the reaction torque of
 accelerating rotors (yaw), which dominates yaw on real multirotors. Each axis is a regression of
 the angular acceleration (zero-phase low-pass, then differentiated) on the modelled torque (same
-low-pass), the rotor term, the inertia cross term and a constant. Both sides pass the same
-zero-phase filter and the fast gyro side the RPM stream's sample-and-interpolate operator
+low-pass), the rotor term, the inertia cross term and a constant (roll and pitch also on the
+mixer's other modes, whose torque a thrust spread or CG offset couples in: `fit_roll_pitch`).
+Both sides pass the same zero-phase filter and the fast gyro side the RPM stream's
+sample-and-interpolate operator
 (`FlightSignals.match_rpm`), so neither side is attenuated more than the other.
 Yaw determines c_M/J_zz and J_r/J_zz; roll and pitch give 1/J with the identified c_T.
 The verdict comes from the estimate itself: identifiable when its own (HAC) relative standard
