@@ -512,7 +512,10 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe, *,
     cov = P[flt.ip:flt.ib, flt.ip:flt.ib]
     delay_sd = max(delay_curv, _hold_sd(sig))
     sens = _delay_sensitivity(flt, every, body, delay, delay_sd, q, r, mult)
-    note = (f'independent EKF at {1 / g.dt:.0f} Hz over {count} updates from physical priors; '
+    rotor_only = ('; the rotors alone over the armed idle and the take-off (segments '
+                  'ekf-rotor)' if len(rseg) else '')
+    note = (f'independent EKF at {1 / g.dt:.0f} Hz over {count} updates from physical priors'
+            f'{rotor_only}; '
             f'command-to-rotor delay {delay * 1e3:.1f} +- {delay_sd * 1e3:.1f} ms (own maximum '
             f'likelihood; its error is in the stated errors); thrust curve f = {mult[P_F]:.2f}')
     return verdicts(mult, cov, pri, frame, tuple(s.label for s in (*segments, *rsegments)),
