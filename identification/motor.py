@@ -150,6 +150,8 @@ def fit_motor(sig: FlightSignals, use: np.ndarray,
     snapshots = 'motor' in sig.raw and not commands_complete(sig.raw['motor'], sig)
     oe_ok = not (snapshots and r_mot < MIN_MAP_RATE_HZ)
     integral = _integral_map(sig, use if unsaturated is None else use & unsaturated, d)
+    if snapshots and integral is not None and est_t.identifiable:
+        est_t = _integral_lag(integral, est_t, segs)
     spread = float(np.std(smp.sigma[use]))
     if integral is not None:
         # the output-error covariance assumes white residuals at the RPM samples. From
@@ -303,6 +305,31 @@ def _integral_result(fit: IntegralFit, est_t: ParameterEstimate, d: float, resol
         est_w = _w_b_undetermined(fit.w_b, float(se[1]), np.array(fit.span), fit.f,
                                   float(se[2]), r_mot, spread, None)
     return MotorFit(est_c, est_w, est_t, d, resolution, fit.f, float(se[2]))
+
+
+def _integral_lag(fit: IntegralFit, oe: ParameterEstimate,
+                  segs: tuple[str, ...]) -> ParameterEstimate:
+    """T_m from the window-integral fit (its <w>' coefficient) for commands logged as snapshots.
+
+    The output-error fit reads the interpolated snapshots as the exact input; their sampling
+    error then shows in the modelled speed and not in the measured one, and a longer lag smooths
+    it away (errors in variables). LS sweep, 20 + 20 airframes: at 50 Hz command logs T_m came
+    out +3.9 % on average from the output-error fit, +0.35 % from the window fit, whose reverse
+    regression puts that error in the regressand; at 100 Hz +0.8 % against +0.3 %. The OE fit
+    stays the estimate of complete logs (exact there). The stderr is the window fit's
+    (cluster-robust) with the motor model's floor T_M_REL_FLOOR.
+    """
+    lag = float(fit.lag)
+    se = float(np.hypot(fit.se[3], T_M_REL_FLOOR * lag))
+    if not (np.isfinite(se) and lag > 0.0 and se <= 0.3 * lag):
+        return oe
+    return estimated('T_m', lag, se, segments=segs,
+                     note=(f'window-integral fit (the <w>\' coefficient, command means '
+                           f'regressed on speed means): commands logged as snapshots bias the '
+                           f'output-error '
+                           f'fit, {float(oe.value) * 1e3:.1f} +- {float(oe.stderr) * 1e3:.1f} ms, '
+                           f'up (errors in variables); stderr cluster-robust with a '
+                           f'{T_M_REL_FLOOR:.1%} model floor'))
 
 
 def _command_sampling_error(sig: FlightSignals, smp: Samples, fitted: np.ndarray,

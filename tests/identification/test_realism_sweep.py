@@ -271,3 +271,19 @@ def test_blade_pass_folded_by_a_slow_accelerometer_is_no_pole_count_error() -> N
         assert finding is not None and finding.code == 'pole_count_unchecked', finding
         res = identify_airframe(log, Airframe(fr.name, fr.mass, fr.rotors, J_zz=fr.J_zz))
     assert res.parameters['c_T'].identifiable, res.parameters['c_T'].reason
+
+
+@pytest.mark.slow
+def test_motor_lag_from_50_hz_command_snapshots() -> None:
+    """Sweep airframe .bin 2000 logs its motor commands at 50 Hz (snapshots of the 250 Hz loop):
+    the output-error fit reads their sampling error as input and lengthens T_m to smooth it
+    (+5.4 % there); T_m comes from the window-integral fit, measured +0.07 %."""
+    import sys
+
+    from tests.conftest import REPO
+
+    sys.path.insert(0, str(REPO / 'bench'))
+    from sweep_identify import run_case
+
+    row = run_case('.bin', 2000)['rows']['T_m']
+    assert row['identified'] and abs(row['error']) <= 0.01 and abs(row['z']) <= 3.0, row
