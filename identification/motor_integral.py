@@ -344,16 +344,15 @@ def robust_cov(rows: _Rows, est: np.ndarray, reverse: bool, fit_f: bool = True) 
     jac *= root[:, None]
     res = r.ravel() * root
     inv = np.linalg.inv(jac.T @ jac)
+    # rows are window-major and the windows in time order: each block is one contiguous run
     block = np.repeat(rows.block, y.shape[1])
-    scores = np.zeros((int(block.max()) + 1, jac.shape[1]))
-    for k in range(len(scores)):
-        idx = np.flatnonzero(block == k)
-        if not len(idx):
-            continue
-        jk = jac[idx]
+    edges = np.flatnonzero(np.diff(block)) + 1
+    scores = np.zeros((len(edges) + 1, jac.shape[1]))
+    for k, (a, b) in enumerate(zip(np.r_[0, edges], np.r_[edges, len(block)], strict=True)):
+        jk = jac[a:b]
         # CR2: the block's residuals scaled by (I - H_kk)^(-1/2), its leverage removed
-        val, vec = np.linalg.eigh(np.eye(len(idx)) - jk @ inv @ jk.T)
-        scores[k] = jk.T @ (vec @ ((vec.T @ res[idx]) / np.sqrt(np.maximum(val, 1e-6))))
+        val, vec = np.linalg.eigh(np.eye(b - a) - jk @ inv @ jk.T)
+        scores[k] = jk.T @ (vec @ ((vec.T @ res[a:b]) / np.sqrt(np.maximum(val, 1e-6))))
     return inv @ (scores.T @ scores) @ inv
 
 
