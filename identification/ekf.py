@@ -12,7 +12,7 @@ rotor acceleration J_r w' in yaw, rotor gyroscopic torque in roll and pitch), a 
 thrust curve, the accelerometer bias, an unmodelled angular acceleration per axis and the
 horizontal wind (drag acts on the air-relative velocity). The recursion is numba (cache=True).
 It runs over the level flight, then the rotors alone over the armed idle and the take-off
-(`_rotor_segments`).
+(`_rotor_segments`), with the RPM read at the roll/pitch alignment (`_rpm_shift`).
 """
 
 from __future__ import annotations
@@ -99,14 +99,7 @@ def _grid(sig: FlightSignals, m: Masks, rate_hz: float) -> _Grid:
     drag = sig.v_body is not None and sig.R is not None
     vb = np.nan_to_num(sig.v_body[idx]) if drag else np.zeros((len(idx), 3))  # type: ignore
     rot = np.nan_to_num(sig.R[idx]) if drag else np.zeros((len(idx), 3, 3))  # type: ignore
-    raw = sig.raw['rotor_speed']
-    t_rpm = raw.index.to_numpy(dtype=np.float64) - sig.rpm_delay
-    k = np.round((t_rpm - t[0]) / dt).astype(np.int64)
-    ok = (k >= 0) & (k < len(idx))
-    rpm = np.full((len(idx), raw.shape[1]), np.nan)
-    tau = np.zeros(len(idx))
-    rpm[k[ok]] = raw.to_numpy(dtype=np.float64)[ok]
-    tau[k[ok]] = t_rpm[ok] - t[k[ok]]
+    rpm, tau = _rpm_steps(sig, t, dt, _rpm_shift(sig))
     air = m.in_air[idx] & m.rpm[idx]
     spin = m.ground_spin[idx] & m.rpm[idx]
     climb = np.zeros(len(idx), dtype=bool) if sig.vel_ned is None else \
@@ -121,6 +114,35 @@ def _grid(sig: FlightSignals, m: Masks, rate_hz: float) -> _Grid:
         vel_grid = sig.vel_ned[idx]  # type: ignore[index]
     return _Grid(t, dt, sig.gyro[idx], sig.accel[idx], vb, rot, rpm, tau, air, spin, drag,
                  climb, vel, vel_grid)
+
+
+def _rpm_shift(sig: FlightSignals) -> float:
+    """Shift [s] from the global RPM-to-IMU alignment to the one of roll and pitch alone, at
+    which the filter reads the RPM, as the least-squares yaw fit does (0 where that one is not
+    determined). The yaw rate holds J_r/J_zz sum(s_i w_i) at once, so c_M/J_zz moves with the
+    alignment, by up to 20 % per ms where the rotors' reaction torque dominates yaw: sweep
+    airframe .bin 2021 (J_r/c_M 684 s) was +9.7 % off read at the global alignment, -0.5 %
+    read 0.5 ms earlier, +2.1 % here. EKF sweep, 40 + 40 (ULog / .bin): c_M/J_zz within
+    4.5 % 94 / 79 -> 94 / 95 % of the identified, median 1.3 / 1.7 -> 1.0 / 0.9 % off. The
+    alignment's own error is not added to the stated errors: the checkpoint drift (`_drift`)
+    holds it (median |z| 0.44 / 0.36 without it)."""
+    got = sig.attitude_alignment()
+    return 0.0 if got is None else got[0]
+
+
+def _rpm_steps(sig: FlightSignals, t: np.ndarray, dt: float, shift: float
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """RPM samples at their nearest EKF step (NaN where none) and their offset [s] past it,
+    the RPM stream's time stamps moved back by the signals' RPM delay plus `shift` [s]."""
+    raw = sig.raw['rotor_speed']
+    t_rpm = raw.index.to_numpy(dtype=np.float64) - sig.rpm_delay - shift
+    k = np.round((t_rpm - t[0]) / dt).astype(np.int64)
+    ok = (k >= 0) & (k < len(t))
+    rpm = np.full((len(t), raw.shape[1]), np.nan)
+    tau = np.zeros(len(t))
+    rpm[k[ok]] = raw.to_numpy(dtype=np.float64)[ok]
+    tau[k[ok]] = t_rpm[ok] - t[k[ok]]
+    return rpm, tau
 
 
 def _rotor_segments(g: _Grid, seg: np.ndarray) -> tuple[np.ndarray, list[Segment]]:

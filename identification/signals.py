@@ -76,6 +76,17 @@ class FlightSignals:
         """Return the number of grid samples."""
         return len(self.t)
 
+    def attitude_alignment(self) -> tuple[float, float] | None:
+        """(shift, stderr) [s] from the global RPM-to-IMU alignment (`rpm_delay`) to the one of
+        roll and pitch alone (`rpm_imu_delays`), at which the yaw fits read the RPM; None where
+        that one is not determined or the global one was not made."""
+        if not math.isfinite(self.rpm_delay_se):
+            return None
+        d, se = self.rpm_delay_attitude
+        if not math.isfinite(se) or not RPM_DELAY_RANGE_S[0] < d < RPM_DELAY_RANGE_S[1]:
+            return None
+        return d - self.rpm_delay, se
+
     def match_rpm(self, x: np.ndarray) -> np.ndarray:
         """Pass a grid signal through the RPM stream's sample-and-interpolate operator.
 
@@ -175,6 +186,12 @@ def estimate_delay(x: np.ndarray, y: np.ndarray, fs: float, *, max_lag_s: float 
 
 
 RPM_DELAY_RANGE_S = (-0.03, 0.1)
+ALIGN_FLOOR_S = 1.5e-4  # s, least alignment error assumed: 0.03-0.2 ms measured on the sweep
+# the yaw fit reads the RPM at the alignment of roll and pitch alone: the global RPM-to-IMU
+# alignment also fits the body-z force, which the collective steps' vertical drag and wind pull
+# (sweep case .ulg 1015: 8.86 ms for a true 10 ms at +- 0.1 ms stated, 6.97 ms over the first
+# 12 s alone; roll and pitch alone 9.91 ms), and c_M/J_zz moves ~6.6 % per ms with it
+# (1015: -7.3 % off at 1.6 %)
 
 
 def rpm_imu_delays(t: np.ndarray, fs: float, gyro: np.ndarray, accel: np.ndarray,

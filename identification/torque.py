@@ -34,7 +34,7 @@ from identification.estimate import (
     relative_stderr,
 )
 from identification.segments import labels_for
-from identification.signals import RPM_DELAY_RANGE_S, FlightSignals, lowpass
+from identification.signals import ALIGN_FLOOR_S, FlightSignals, lowpass
 from identification.thrust import analysis_cutoff
 
 MAX_REL_SE = 0.05     # relative standard error above which an estimate is not determined
@@ -119,14 +119,6 @@ def _axis_fit(sig: FlightSignals, use: np.ndarray, axis: int, regressors: dict[s
     return res, None, rms
 
 
-ALIGN_FLOOR_S = 1.5e-4  # s, least alignment error assumed: 0.03-0.2 ms measured on the sweep
-# the yaw fit reads the RPM at the alignment of roll and pitch alone: the global RPM-to-IMU
-# alignment also fits the body-z force, which the collective steps' vertical drag and wind pull
-# (sweep case .ulg 1015: 8.86 ms for a true 10 ms at +- 0.1 ms stated, 6.97 ms over the first
-# 12 s alone; roll and pitch alone 9.91 ms), and c_M/J_zz moves ~6.6 % per ms with it
-# (1015: -7.3 % off at 1.6 %)
-
-
 def _shifted(x: np.ndarray, samples: float) -> np.ndarray:
     """x read `samples` grid samples later (x(t + d)), linear interpolation, ends held."""
     if samples == 0.0:
@@ -141,18 +133,6 @@ def _lstsq_resid(A: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     sc[sc == 0] = 1.0
     theta = np.linalg.lstsq(A / sc, y, rcond=None)[0] / sc
     return theta, y - A @ theta
-
-
-def _attitude_alignment(sig: FlightSignals) -> tuple[float, float] | None:
-    """(shift, stderr) [s] from the global RPM-to-IMU alignment to the one of roll and pitch
-    alone (`signals.rpm_imu_delays`); None where that one is not determined or the global one
-    was not made."""
-    if not math.isfinite(sig.rpm_delay_se):
-        return None
-    d, se = sig.rpm_delay_attitude
-    if not math.isfinite(se) or not RPM_DELAY_RANGE_S[0] < d < RPM_DELAY_RANGE_S[1]:
-        return None
-    return d - sig.rpm_delay, se
 
 
 def _alignment_se(sig: FlightSignals, use: np.ndarray, acc: np.ndarray,
@@ -201,7 +181,7 @@ def fit_yaw(sig: FlightSignals, use: np.ndarray, spin: np.ndarray, J_zz: float |
     regs = {'k': np.nan_to_num(sig.omega2) @ spin,   # low-passed in _axis_fit, so d/dt first
             'j_r': np.gradient(np.nan_to_num(sig.omega) @ spin, 1.0 / sig.fs),
             'cross': sig.match_rpm(g[:, 0] * g[:, 1])}
-    realign = _attitude_alignment(sig)
+    realign = sig.attitude_alignment()
     res, why, rms = _axis_fit(sig, use, 2, regs, 'yaw', rpm_cols=('k', 'j_r'), realign=realign)
     form = 'the yaw equation on the grid'
     if sig.rates.get('rotor_speed', math.inf) <= SLOW_RPM_HZ:
