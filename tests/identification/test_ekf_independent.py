@@ -8,7 +8,10 @@ and drag not identifiable with the posterior's reason; no RPM, nothing.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+import pandas as pd
 import pytest
 
 from identification import identify_airframe
@@ -161,3 +164,44 @@ def test_ekf_motor_map_takes_the_idle_and_the_take_off() -> None:
     rows = run_case('.bin', 2000, method='ekf')['rows']
     assert rows['C_r']['identified'] and abs(rows['C_r']['error']) <= 0.005, rows['C_r']
     assert abs(rows['C_r']['z']) <= 3.0, rows['C_r']
+
+
+@pytest.mark.slow
+def test_ekf_yaw_reads_the_rpm_at_the_roll_pitch_alignment() -> None:
+    """Sweep airframe .bin 2021 (J_r/c_M 684 s, 200 Hz RPM, 100 Hz commands): the rotors'
+    reaction torque dominates its yaw, so c_M/J_zz moves by ~20 % per ms of RPM-to-IMU
+    alignment. Read at the global alignment (which also fits the body-z force) the EKF was
+    +9.7 % off; at the roll/pitch one, as the least-squares yaw fit reads it, measured +2.1 %
+    (z +1.6)."""
+    import sys
+
+    from tests.conftest import REPO
+
+    sys.path.insert(0, str(REPO / 'bench'))
+    from sweep_identify import run_case
+
+    rows = run_case('.bin', 2021, method='ekf')['rows']
+    row = rows['c_M_over_J_zz']
+    assert row['identified'] and abs(row['error']) <= 0.045, row
+    assert abs(row['z']) <= 3.0, row
+
+
+def test_rpm_shift_is_the_roll_pitch_alignment() -> None:
+    """The EKF moves the RPM stream by the roll/pitch alignment's offset from the global one,
+    and not at all where that one is undetermined."""
+    import dataclasses
+
+    from identification.ekf import _rpm_shift, _rpm_steps
+    from identification.signals import FlightSignals
+
+    t = np.arange(100) * 0.01
+    raw = pd.DataFrame({'m1': np.arange(100.0)}, index=t + 0.0102)
+    sig = FlightSignals(t=t, fs=100.0, gyro=np.zeros((100, 3)), accel=np.zeros((100, 3)),
+                        R=None, vel_ned=None, v_body=None, sigma=None, omega=None, rates={},
+                        rpm_delay=0.01, raw={'rotor_speed': raw}, rpm_delay_se=1e-4,
+                        rpm_delay_attitude=(0.0095, 2e-4))
+    assert _rpm_shift(sig) == pytest.approx(-0.0005)
+    _, tau = _rpm_steps(sig, t, 0.01, _rpm_shift(sig))
+    assert tau[10] == pytest.approx(0.0007)          # 10.2 ms stamp - 9.5 ms alignment
+    undetermined = dataclasses.replace(sig, rpm_delay_attitude=(0.0095, math.inf))
+    assert _rpm_shift(undetermined) == 0.0
