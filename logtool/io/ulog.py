@@ -274,9 +274,12 @@ def _motor_from_outputs(topics: Topics, pwm: PwmRange, n_rotors: int | None
                         ) -> RawChannel | None:
     """Normalised motor commands from the busiest actuator_outputs instance (legacy PX4).
 
-    Instances are main PWM, aux PWM or UAVCAN; the motors are on the instance whose first
-    n outputs move the most. PWM [us] uses the PWM range parameters; values above 2500 are
-    UAVCAN raw commands (0..8191).
+    Instances are main PWM, aux PWM or UAVCAN; the motors are on the instance with at least n
+    outputs (`noutputs`, where logged) whose first n outputs each move: the largest of their
+    smallest spread over time. An instance driving fewer channels pads the rest with zeros,
+    which a spread over all values took for motion (toopazo's octo-coax: the 4-output aux
+    instance, held at 1500 us, over the 8 motors of the main one). PWM [us] uses the PWM range
+    parameters; values above 2500 are UAVCAN raw commands (0..8191).
     """
     n = n_rotors or 4
     best, best_spread = None, 0.0
@@ -284,8 +287,11 @@ def _motor_from_outputs(topics: Topics, pwm: PwmRange, n_rotors: int | None
     for key in topics:
         if key.split('.')[0] != 'actuator_outputs' or not set(cols) <= set(topics.columns(key)):
             continue
+        if 'noutputs' in topics.columns(key) and len(topics.times(key)) and \
+                np.nanmax(topics.column(key, 'noutputs')) < n:
+            continue
         values = np.column_stack([topics.column(key, c) for c in cols]).astype(np.float64)
-        spread = float(np.nanstd(values)) if len(values) > 1 else 0.0
+        spread = float(np.min(np.nanstd(values, axis=0))) if len(values) > 1 else 0.0
         if spread > best_spread:
             best, best_spread = (topics.times(key), values), spread
     if best is None:

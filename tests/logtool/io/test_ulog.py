@@ -155,3 +155,16 @@ def test_intact_files_are_not_truncated() -> None:
         if 'corrupt' in name:
             continue
         assert not _open_quiet(fixture_log(name)).truncated, name
+
+
+def test_motors_are_the_output_instance_driving_every_motor() -> None:
+    """toopazo's octo-coax (PX4 v1.7) logs actuator_outputs twice: the main instance drives the
+    8 motors (noutputs 8), the aux one 4 channels held at 1500 us and zeros beyond. The motor
+    channel is the main one: 8 motors that each move in the air (it was the aux one, padded
+    with zeros, m5-m8 NaN)."""
+    log = open_log(fixture_log('toopazo_firefly_octocoax_log_78_2019-5-30.ulg'))
+    motors = log.channel('motor')
+    assert motors.shape[1] == 8
+    air = motors.to_numpy()[(motors.index > 10.0) & (motors.index < 90.0)]
+    assert np.isfinite(air).all()
+    assert (air.std(axis=0) > 0.03).all() and (air.mean(axis=0) > 0.3).all()
