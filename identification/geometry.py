@@ -1,36 +1,18 @@
 """Airframe geometry from the log's parameters when no airframe file is given.
 
 PX4 v1.13+: CA_ROTOR_COUNT and CA_ROTORn_PX/PY/PZ [m, FRD], spin from the sign of CA_ROTORn_KM
-(+ = CCW seen from above). PX4 before (a mixer file chosen by the airframe's start script):
-SYS_AUTOSTART's airframe group, 4000-4999 "Quadrotor x" (mixer quad_x: motor 1 front right
-CCW, 2 rear left CCW, 3 front left CW, 4 rear right CW) and 5000-5999 "Quadrotor +" (quad_plus:
-1 right, 2 left CCW; 3 front, 4 rear CW), the groups of PX4's ROMFS init.d/airframes.
-ArduPilot: FRAME_CLASS/FRAME_TYPE give the motor angles and spins (quad X and +). Neither
-older PX4 nor ArduPilot logs hold the arm length, which must then be given.
+(+ = CCW seen from above). PX4 before: the mixer of the airframe's SYS_AUTOSTART group, and
+ArduPilot: FRAME_CLASS/FRAME_TYPE (Q_FRAME_* on a QuadPlane, FRAME on Copter 3.4), both from the
+autopilots' own motor tables (`logtool.control.motor_layouts`). Neither older PX4 nor ArduPilot logs
+hold the arm length, which must then be given.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
-from typing import Final
 
 from logtool.airframe import Airframe, Rotor
 from logtool.errors import LogtoolError
-
-# ArduPilot (FRAME_CLASS, FRAME_TYPE) -> motor angles [deg, clockwise from the nose], +1 CCW
-ARDUPILOT_FRAMES: Final[dict[tuple[int, int], tuple[tuple[float, int], ...]]] = {
-    (1, 1): ((45.0, 1), (-135.0, 1), (-45.0, -1), (135.0, -1)),   # quad X
-    (1, 0): ((90.0, 1), (-90.0, 1), (0.0, -1), (180.0, -1)),      # quad +
-}
-
-
-# PX4 SYS_AUTOSTART airframe group -> the same angles and spins (the quad_x / quad_plus mixers
-# number and spin their motors as ArduPilot's quad X / + do)
-PX4_GROUPS: Final[dict[range, tuple[tuple[float, int], ...]]] = {
-    range(4000, 5000): ARDUPILOT_FRAMES[(1, 1)],
-    range(5000, 6000): ARDUPILOT_FRAMES[(1, 0)],
-}
 
 
 class GeometryError(LogtoolError):
@@ -38,12 +20,17 @@ class GeometryError(LogtoolError):
 
 
 def rotors_from_log(parameters: Mapping[str, float | int | str], *,
-                    arm_length: float | None = None) -> tuple[tuple[Rotor, ...] | None, list[str]]:
+                    arm_length: float | None = None, n_motors: int | None = None
+                    ) -> tuple[tuple[Rotor, ...] | None, list[str]]:
     """Rotor positions [m, FRD] and spins from log parameters, and what is missing for them.
 
-    PX4 logs give positions; ArduPilot logs give motor angles only, so their rotors are at
-    `arm_length` (None: nothing can be placed, and the arm length is named as missing).
+    PX4 logs give positions; ArduPilot and older PX4 logs give the layout only, so their rotors
+    are at `arm_length` times the table's unit positions (None: nothing can be placed, and the
+    arm length is named as missing). `n_motors`: the log's motor count, which Copter 3.4's
+    FRAME needs (its frame class was built into the firmware).
     """
+    from logtool.control.motor_layouts import ardupilot_factors, ardupilot_frame, px4_legacy_layout
+
     if 'CA_ROTOR_COUNT' in parameters:
         n = int(parameters['CA_ROTOR_COUNT'])
         keys = [k for i in range(n) for k in (f'CA_ROTOR{i}_PX', f'CA_ROTOR{i}_PY')]
@@ -55,27 +42,31 @@ def rotors_from_log(parameters: Mapping[str, float | int | str], *,
                            float(parameters.get(f'CA_ROTOR{i}_PZ', 0.0)),
                            'ccw' if float(parameters.get(f'CA_ROTOR{i}_KM', 0.05)) >= 0
                            else 'cw') for i in range(n)), []
-    if 'FRAME_CLASS' in parameters:
-        key = (int(parameters['FRAME_CLASS']), int(parameters.get('FRAME_TYPE', 1)))
-        layout = ARDUPILOT_FRAMES.get(key)
-        if layout is None:
-            return None, [f'rotor geometry for ArduPilot FRAME_CLASS/FRAME_TYPE {key} '
-                          '(only quad X and + are known)']
+    frame = ardupilot_frame(parameters, n_motors)
+    if frame is not None:
+        factors = ardupilot_factors(*frame)
+        if factors is None or not (factors[:, 2] != 0).all():
+            why = 'not in AP_MotorsMatrix' if factors is None else 'motors without yaw torque'
+            return None, [f'rotor geometry for ArduPilot FRAME_CLASS/FRAME_TYPE {frame} ({why})']
+        layout = [(p, -r, y) for r, p, y in factors]
         what = 'ArduPilot logs carry motor angles'
     elif 'SYS_AUTOSTART' in parameters and 'MC_ROLLRATE_P' in parameters:
         autostart = int(float(parameters['SYS_AUTOSTART']))
-        layout = next((v for k, v in PX4_GROUPS.items() if autostart in k), None)
-        if layout is None:
+        got = px4_legacy_layout(autostart)
+        if got is None:
             return None, [f'rotor geometry for PX4 airframe SYS_AUTOSTART {autostart} (no '
-                          'CA_ROTOR* parameters; only the quad X and + groups are known)']
+                          'CA_ROTOR* parameters, and its airframe group\'s mixer is not known)']
+        layout = list(got)
         what = 'PX4 logs before v1.13 carry the airframe group'
     else:
         return None, ['rotor geometry (no PX4 CA_ROTOR* or ArduPilot FRAME_CLASS parameters)']
+    if n_motors is not None and len(layout) != n_motors:
+        return None, [f'rotor geometry: the frame parameters give {len(layout)} motors, the log '
+                      f'drives {n_motors}']
     if arm_length is None:
         return None, [f'the arm length ({what}, not distances: --arm-length M)']
-    return tuple(Rotor(arm_length * math.cos(math.radians(a)),
-                       arm_length * math.sin(math.radians(a)), 0.0,
-                       'ccw' if s > 0 else 'cw') for a, s in layout), []
+    return tuple(Rotor(arm_length * x, arm_length * y, 0.0, 'ccw' if s > 0 else 'cw')
+                 for x, y, s in layout), []
 
 
 def airframe_from_log(parameters: Mapping[str, float | int | str], *, mass: float | None,

@@ -88,11 +88,7 @@ def rotor_layout(log: FlightLog, airframe: Airframe | None, n: int) -> tuple[Rot
         return tuple(airframe.rotors)
     from identification.geometry import rotors_from_log
 
-    params = log.parameters
-    if 'FRAME_CLASS' not in params and 'FRAME' in params and n == 4:
-        # ArduCopter before 3.5: FRAME 0 = quad +, 1 = quad X (same motor order as FRAME_TYPE)
-        params = {'FRAME_CLASS': 1, 'FRAME_TYPE': int(params['FRAME'])}
-    rotors, _ = rotors_from_log(params, arm_length=1.0)
+    rotors, _ = rotors_from_log(log.parameters, arm_length=1.0, n_motors=n)
     return tuple(rotors) if rotors is not None and len(rotors) == n else None
 
 

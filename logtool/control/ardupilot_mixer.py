@@ -18,9 +18,9 @@ the throttle (RATE.AOut = get_throttle()) and the throttle/attitude priority, as
     rpy_i = rp_i + y Yf_i;  scale = 1/(high - low) if high - low > 1, min -avg_max/low if
         avg_max + low < 0;  scale < 1 sets all three flags
 
-Factors: roll cos(angle + 90 deg), pitch cos(angle), yaw +1 CCW / -1 CW, each normalised to a
-largest magnitude of 0.5 (AP_MotorsMatrix::normalise_rpy_factors). Quad frames only
-(FRAME_CLASS 1: PLUS, X, H); other frames return None.
+Factors: the frame's table (logtool.control.motor_layouts: roll cos(angle + 90 deg), pitch
+cos(angle), yaw +1 CCW / -1 CW), each axis normalised to a largest magnitude of 0.5
+(AP_MotorsMatrix::normalise_rpy_factors); frames without a table return None.
 """
 
 from __future__ import annotations
@@ -33,35 +33,22 @@ from numba import njit
 from logtool._typing import Float1D, Float2D
 from logtool.control.px4_rate import param_float
 
-# FRAME_TYPE -> motor (angle [deg], yaw factor) in ArduPilot's motor order (setup_quad_matrix)
-QUAD_FRAMES: dict[int, tuple[tuple[float, float], ...]] = {
-    0: ((90.0, 1.0), (-90.0, 1.0), (0.0, -1.0), (180.0, -1.0)),         # PLUS
-    1: ((45.0, 1.0), (-135.0, 1.0), (-45.0, -1.0), (135.0, -1.0)),      # X
-    3: ((45.0, -1.0), (-135.0, -1.0), (-45.0, 1.0), (135.0, 1.0)),      # H (X, yaw reversed)
-}
 
+def frame_factors(params: Mapping[str, float | int | str], n_motors: int | None = None
+                  ) -> Float2D | None:
+    """Normalised (roll, pitch, yaw) factors (3, m) of the log's frame
+    (`logtool.control.motor_layouts`), else None (a frame AP_MotorsMatrix does not set up, or no
+    frame parameters)."""
+    from logtool.control.motor_layouts import ardupilot_factors, ardupilot_frame
 
-def quad_factors(params: Mapping[str, float | int | str]) -> Float2D | None:
-    """Normalised (roll, pitch, yaw) factors (3, 4) of the log's quad frame, else None.
-
-    FRAME_CLASS 1 (quad) with FRAME_TYPE 0/1/3; Copter 3.x's FRAME (0 PLUS, 1 X, 3 H) when
-    FRAME_CLASS is absent.
-    """
-    if 'FRAME_CLASS' in params:
-        if int(param_float(params, 'FRAME_CLASS', -1)) != 1:
-            return None
-        ftype = int(param_float(params, 'FRAME_TYPE', 1))
-    elif 'FRAME' in params:
-        ftype = int(param_float(params, 'FRAME', -1))
-    else:
+    frame = ardupilot_frame(params, n_motors)
+    raw = None if frame is None else ardupilot_factors(*frame)
+    if raw is None:
         return None
-    if ftype not in QUAD_FRAMES:
-        return None
-    ang = np.radians([a for a, _ in QUAD_FRAMES[ftype]])
-    f = np.vstack([np.cos(ang + 0.5 * np.pi), np.cos(ang),
-                   np.array([y for _, y in QUAD_FRAMES[ftype]])])
+    f = raw.T.copy()
     f[np.abs(f) < 1e-6] = 0.0
-    return 0.5 * f / np.abs(f).max(axis=1, keepdims=True)
+    top = np.abs(f).max(axis=1, keepdims=True)
+    return np.where(top > 0, 0.5 * f / np.where(top > 0, top, 1.0), 0.0)
 
 
 @njit(cache=True)
@@ -125,15 +112,17 @@ def mixer_limits(rpy: np.ndarray, thr: np.ndarray, avg_max: np.ndarray, thr_max:
 def limits_from_log(params: Mapping[str, float | int | str], rpy: Float2D, throttle: Float1D,
                     in_air: np.ndarray, hover: Float1D | None = None,
                     lift_max: Float1D | None = None,
-                    thr_limit: Float1D | None = None) -> np.ndarray | None:
-    """The mixer's limit flags (n, 3) from logged outputs, or None for a non-quad frame.
+                    thr_limit: Float1D | None = None,
+                    n_motors: int | None = None) -> np.ndarray | None:
+    """The mixer's limit flags (n, 3) from logged outputs, or None for an unknown frame.
 
     Args:
         rpy: RATE.ROut/POut/YOut (n, 3). throttle: RATE.AOut (n,). in_air: (n,) selects
             ATC_THR_MIX_MAX (else ATC_THR_MIX_MIN). hover: CTUN.ThH (n,) or None
             (MOT_THST_HOVER). lift_max, thr_limit: MOTB.LiftMax / ThLimit (n,) or None.
+        n_motors: The log's motor count (Copter 3.x's FRAME is a frame type only).
     """
-    factors = quad_factors(params)
+    factors = frame_factors(params, n_motors)
     if factors is None:
         return None
     n = len(throttle)

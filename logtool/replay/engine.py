@@ -341,11 +341,12 @@ def _ardupilot_limits(log: FlightLog, inputs: ReplayInputs,
     t = inputs.t
     hover = topic_on(log, 'CTUN', ['ThH'], t, method='previous')
     motb = topic_on(log, 'MOTB', ['LiftMax', 'ThLimit'], t, method='previous')
+    n_motors = log.channel('motor').shape[1] if log.has('motor') else None
     return limits_from_log(inputs.parameters, inputs['torque_setpoint'],
                            -inputs['thrust_setpoint'][:, 2], active,
                            None if hover is None else hover[:, 0],
                            None if motb is None else motb[:, 0],
-                           None if motb is None else motb[:, 1])
+                           None if motb is None else motb[:, 1], n_motors)
 
 
 STACKS: Final[dict[str, Callable[[FlightLog, Gains | None], ReplayResult]]] = {

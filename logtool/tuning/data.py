@@ -119,7 +119,7 @@ def layout_matrix(log: FlightLog, n: int) -> np.ndarray | None:
     """
     from identification.geometry import rotors_from_log
 
-    rotors, _ = rotors_from_log(log.parameters, arm_length=1.0)
+    rotors, _ = rotors_from_log(log.parameters, arm_length=1.0, n_motors=n)
     if rotors is None or len(rotors) != n:
         return None
     x = np.array([r.x for r in rotors])

@@ -120,7 +120,8 @@ def test_geometry_errors_name_the_gap() -> None:
 
 def test_px4_before_v1_13_takes_the_airframe_groups_layout() -> None:
     """No CA_ROTOR*: SYS_AUTOSTART 4xxx is PX4's quad_x (1 front right CCW, 2 rear left CCW,
-    3 front left CW, 4 rear right CW), 5xxx quad_plus; other groups say what is missing."""
+    3 front left CW, 4 rear right CW), 5xxx quad_plus, 12xxx octa_cox; a group whose mixer is
+    not known (8xxx octo x) says what is missing."""
     px4 = {'MC_ROLLRATE_P': 0.15}
     with pytest.raises(GeometryError, match='arm length'):
         airframe_from_log({**px4, 'SYS_AUTOSTART': 4050}, mass=1.0)
@@ -130,8 +131,13 @@ def test_px4_before_v1_13_takes_the_airframe_groups_layout() -> None:
     plus = airframe_from_log({**px4, 'SYS_AUTOSTART': 5001}, mass=1.0, arm_length=0.2).rotors
     assert [round(r.y / 0.2) for r in plus] == [1, -1, 0, 0]
     assert [round(r.x / 0.2) for r in plus] == [0, 0, 1, -1]
-    with pytest.raises(GeometryError, match='SYS_AUTOSTART 12001'):
-        airframe_from_log({**px4, 'SYS_AUTOSTART': 12001}, mass=1.0, arm_length=0.2)
+    with pytest.raises(GeometryError, match='SYS_AUTOSTART 8001'):
+        airframe_from_log({**px4, 'SYS_AUTOSTART': 8001}, mass=1.0, arm_length=0.2)
+    # 12xxx octo coax (octa_cox.toml): 1 front right CCW, 2 front left CW, 3 rear left CCW ...
+    octo = airframe_from_log({**px4, 'SYS_AUTOSTART': 12001}, mass=1.0, arm_length=0.2).rotors
+    assert [(np.sign(r.x), np.sign(r.y), r.direction) for r in octo] == [
+        (1, 1, 'ccw'), (1, -1, 'cw'), (-1, -1, 'ccw'), (-1, 1, 'cw'),
+        (1, -1, 'ccw'), (1, 1, 'cw'), (-1, 1, 'ccw'), (-1, -1, 'cw')]
 
 
 def test_cli_c_T_of_a_fault_flight_with_a_bad_fit_is_not_identifiable(tmp_path: Path) -> None:

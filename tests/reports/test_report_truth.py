@@ -64,7 +64,8 @@ def test_log_without_rpm_says_what_is_missing(tmp_path) -> None:
         warnings.simplefilter('ignore', LogImportWarning)
         log = open_log(fixture_log('pyulog_sample.ulg'))   # 2016 PX4 quad: no ESC telemetry
     no_frame = build_report(log).to_dict()['sections']['identification']
-    assert 'mass' in no_frame['missing'] and 'rotor geometry' in no_frame['missing']
+    # SYS_AUTOSTART 10020: the quadrotor-wide group's layout, at an arm length the log lacks
+    assert 'mass' in no_frame['missing'] and 'arm length' in no_frame['missing']
     owner = tmp_path / 'quad.toml'
     owner.write_text(OWNER.read_text().replace('mass = 2.125', 'mass = 1.5'))
     ident = build_report(log, airframe=owner).to_dict()['sections']['identification']

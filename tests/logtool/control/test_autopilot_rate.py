@@ -145,13 +145,20 @@ def test_px4_derivative_holds_over_repeated_time_stamps() -> None:
 
 
 def test_ardupilot_quad_x_mixer_factors_and_limits() -> None:
-    from logtool.control.ardupilot_mixer import limits_from_log, quad_factors
+    from logtool.control.ardupilot_mixer import frame_factors, limits_from_log
 
-    f = quad_factors({'FRAME_CLASS': 1, 'FRAME_TYPE': 1})
+    f = frame_factors({'FRAME_CLASS': 1, 'FRAME_TYPE': 1})
     assert f is not None
     # motor 1 front-right CCW: roll -0.5, pitch +0.5, yaw +0.5 (AP_MotorsMatrix, normalised)
     np.testing.assert_allclose(f[:, 0], [-0.5, 0.5, 0.5], atol=1e-12)
-    assert quad_factors({'FRAME_CLASS': 2, 'FRAME_TYPE': 1}) is None          # hexa: not here
+    # hexa X: motor 1 at 90 deg (right) CW, motor 5 at 30 deg CCW; roll's largest is 1 -> 0.5
+    h = frame_factors({'FRAME_CLASS': 2, 'FRAME_TYPE': 1})
+    assert h is not None and h.shape == (3, 6)
+    np.testing.assert_allclose(h[:, 0], [-0.5, 0.0, -0.5], atol=1e-12)
+    np.testing.assert_allclose(h[:, 4], [-0.25, 0.5, 0.5], atol=1e-12)
+    assert frame_factors({'FRAME': 1}) is None                   # Copter 3.4: needs the count
+    np.testing.assert_allclose(frame_factors({'FRAME': 1}, 4), f)
+    assert frame_factors({'FRAME_CLASS': 7, 'FRAME_TYPE': 0}) is None      # tricopter
     params = {'FRAME_CLASS': 1, 'FRAME_TYPE': 1, 'ATC_THR_MIX_MAX': 0.5,
               'ATC_THR_MIX_MIN': 0.1, 'MOT_THST_HOVER': 0.35, 'MOT_YAW_HEADROOM': 200}
     rpy = np.array([[0.0, 0.0, 0.0],      # nothing asked
