@@ -332,6 +332,8 @@ def dataflash_channels(topics: Topics, params: Mapping[str, float], lines: list[
         channels = build_channels(topics, mapping_table('dataflash', mapping), n_motors=n_motors,
                                   pwm=pwm, raw=True)
         set_motors(channels, topics, 'RCOU', 'C{n}', params, n_motors, pwm)
+        if raw_gyro_filtered(params):
+            channels.pop('gyro_raw', None)
         speed = esc_rotor_speed(topics, n_motors)
         if speed is not None:
             channels['rotor_speed'] = speed
@@ -352,6 +354,14 @@ def dataflash_channels(topics: Topics, params: Mapping[str, float], lines: list[
                         else version_line(head), hardware=board_name(head) or (
                             'SITL' if sitl else None))
     return channels, source
+
+
+def raw_gyro_filtered(params: Mapping[str, float]) -> bool:
+    """True where GYR holds the filtered samples: INS_RAW_LOG_OPT bit 2 (post filter) without
+    bit 3 (pre and post, the filtered copies then at instance + gyro count), as
+    AP_InertialSensor_Backend::log_gyro_raw writes them."""
+    opt = param_int(params, 'INS_RAW_LOG_OPT') or 0
+    return bool(opt & 4) and not opt & 8
 
 
 def _as_topics(topics: Mapping[str, pd.DataFrame]) -> Topics:

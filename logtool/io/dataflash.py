@@ -280,6 +280,7 @@ def build_topics(decoded: list[DecodedType], t_msg: np.ndarray) -> tuple[Topics,
     while decoded:
         d = decoded.pop()
         t = t_msg[d.index]
+        _sample_seconds(d, t)
         split = _instances(d, instances.get(d.fmt.name))
         cols: list[dict[str, np.ndarray]] = [{} for _ in split]
         for name in list(d.columns):  # column by column: one column is copied at a time
@@ -292,6 +293,19 @@ def build_topics(decoded: list[DecodedType], t_msg: np.ndarray) -> tuple[Topics,
                                               t if rows is None else t[rows], part))
         del d, t, cols
     return Topics({key: _join(p) for key, p in parts.items()}), instances
+
+
+def _sample_seconds(d: DecodedType, t: np.ndarray) -> None:
+    """A sensor sample stamp (SampleUS [us]: the raw IMU's GYR / ACC) becomes seconds on the
+    log clock, t + (SampleUS - TimeUS) 1e-6, in place, as ULog's timestamp_sample does: those
+    messages are written in bursts, so TimeUS is the write time and SampleUS the sample's."""
+    if 'SampleUS' not in d.columns or 'TimeUS' not in d.columns or \
+            d.fmt.time_field() != ('TimeUS', 1e-6):
+        return
+    with np.errstate(invalid='ignore', over='ignore'):
+        lag = (d.columns['SampleUS'].astype(np.float64)
+               - d.columns['TimeUS'].astype(np.float64)) * 1e-6
+    d.columns['SampleUS'] = t + lag
 
 
 def _clock(decoded: list[DecodedType], n: int) -> np.ndarray | None:

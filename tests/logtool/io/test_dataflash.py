@@ -549,3 +549,45 @@ def test_repeated_time_column_is_no_traceback(tmp_path: Path) -> None:
     np.testing.assert_allclose(log.topics['ATT'].index, [0, 1e-3, 2e-3, 3e-3, 4e-3])
     ref = Reference(DFReader.DFReader_binary(str(path)))
     assert [m.TimeUS for m in ref.messages['ATT']] == [0, 1000, 2000, 3000, 4000]
+
+
+def _fmt(type_id: int, name: str, fmt: str, cols: str, length: int) -> bytes:
+    return (b'\xa3\x95\x80' + struct.pack('<BB', type_id, length) + name.encode().ljust(4, b'\0')
+            + fmt.encode().ljust(16, b'\0') + cols.encode().ljust(64, b'\0'))
+
+
+def _raw_gyro_log(path: Path, raw_log_opt: float) -> None:
+    """GYR at 1 kHz (SampleUS) written in bursts of ten (TimeUS), pre-filter at instance 0 and
+    its filtered copy at instance 1 (0 + the gyro count, 1), an 80 Hz tone 0.1 / 0.01 rad/s."""
+    out = [_fmt(128, 'FMT', 'BBnNZ', 'Type,Length,Name,Format,Columns', 89),
+           _fmt(200, 'GYR', 'QBQfff', 'TimeUS,I,SampleUS,GyrX,GyrY,GyrZ', 32),
+           _fmt(201, 'PARM', 'QNf', 'TimeUS,Name,Value', 31),
+           b'\xa3\x95\xc9' + struct.pack('<Q', 1_000_000) + b'INS_RAW_LOG_OPT'.ljust(16, b'\0')
+           + struct.pack('<f', raw_log_opt)]
+    sample_us = 1_000_000 + np.arange(2000) * 1000
+    for i, s_us in enumerate(sample_us):
+        write_us = int(sample_us[(i // 10) * 10 + 9]) + 500
+        tone = np.sin(2 * np.pi * 80 * (s_us - 1_000_000) * 1e-6)
+        for inst, amp in ((0, 0.1), (1, 0.01)):
+            out.append(b'\xa3\x95\xc8' + struct.pack('<QBQfff', write_us, inst, int(s_us),
+                                                     amp * tone, 0.0, 0.0))
+    path.write_bytes(b''.join(out))
+
+
+def test_raw_gyro_takes_each_samples_own_time_and_the_pre_filter_instance(tmp_path) -> None:
+    """INS_RAW_LOG_OPT 9 (primary gyro, pre and post filter): gyro_raw is GYR instance 0 on
+    SampleUS, 1 ms apart, not on the bursts' TimeUS; with 4 (post filter only) GYR holds the
+    filtered samples and is no raw gyro."""
+    path = tmp_path / 'gyr.bin'
+    _raw_gyro_log(path, 9)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(path)
+    raw = log.channel('gyro_raw')
+    assert len(raw) == 2000
+    np.testing.assert_allclose(np.diff(raw.index.to_numpy()), 1e-3, atol=1e-9)
+    assert raw['x'].abs().max() == pytest.approx(0.1, rel=0.01)      # instance 0: pre-filter
+    _raw_gyro_log(path, 4)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        assert not open_log(path).has('gyro_raw')
