@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from logtool._typing import Float1D
 from logtool.model import FlightLog, median_rate, resample, uniform_grid
 from logtool.model.intervals import runs
 
@@ -106,6 +107,17 @@ def uniform(log: FlightLog, name: str) -> tuple[np.ndarray, np.ndarray, float] |
     return grid, values, rate
 
 
+def covered(samples: Float1D, grid: Float1D, rate: float) -> np.ndarray:
+    """Grid points within 1.5 sample intervals of a logged sample: not inside a gap (a logger
+    dropout, the pause between two batch-sampler bursts), where the resampled values are a
+    straight line between the gap's ends that no Welch segment may hold."""
+    if len(samples) < 2:
+        return np.zeros(len(grid), dtype=bool)
+    k = np.clip(np.searchsorted(samples, grid), 1, len(samples) - 1)
+    near = np.minimum(np.abs(grid - samples[k - 1]), np.abs(samples[k] - grid))
+    return near <= 1.5 / rate
+
+
 def spectrum(values: np.ndarray, rate: float,
              nper: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Welch PSD per column: (f [Hz], psd (m, k) [unit^2/Hz]), 1 s segments at most.
@@ -177,6 +189,20 @@ def dominant_peaks(f: np.ndarray, psd: np.ndarray, *, f_min: float = 10.0,
              'prominence_db': float(props['prominences'][i])} for i in order]
 
 
+RAW_RATE_HZ = 1000.0   # a gyro logged slower may hold motor lines folded down from above rate / 2
+
+
+def folded_from(f_hz: float, rate_hz: float) -> list[float]:
+    """The frequencies [Hz] up to RAW_RATE_HZ that a peak at f_hz of a log sampled at rate_hz
+    may have folded down from (k rate -/+ f), at most four; [] for a log at RAW_RATE_HZ or
+    faster. Motor lines sit at 50-600 Hz: a slower log cannot tell them from the fold."""
+    if rate_hz >= RAW_RATE_HZ or not rate_hz > 0:
+        return []
+    cands = sorted({k * rate_hz + s * f_hz for k in range(1, 1 + int(RAW_RATE_HZ // rate_hz) + 1)
+                    for s in (-1.0, 1.0)})
+    return [round(float(x), 1) for x in cands if f_hz < x <= RAW_RATE_HZ][:4]
+
+
 def recommend_filters(peaks: list[dict[str, float]], rate: float) -> dict[str, float | None]:
     """Low-pass below the first peak (never under the control band), notch on the strongest."""
     if not peaks:
@@ -199,13 +225,16 @@ def fastest_gyro(log: FlightLog) -> str | None:
 def _in_air_spectrum(log: FlightLog, name: str, u: tuple[np.ndarray, np.ndarray, float],
                      notes: list[str]) -> Spectrum | None:
     t, values, rate = u
-    air = log.phases.analysis_mask(t)
+    air = log.phases.analysis_mask(t) & covered(log.channel(name).index.to_numpy(), t, rate)
     found = spectrum_in_air(values, rate, air)
     if found is None:
         notes.append(f'{name}: no in-air stretch long enough for a spectrum.')
         return None
     f, psd = found
-    return Spectrum(name, UNITS.get(name, ''), rate, f, psd, dominant_peaks(f, psd),
+    peaks = dominant_peaks(f, psd)
+    for p in peaks:
+        p['folded_from_hz'] = folded_from(p['f_hz'], rate)
+    return Spectrum(name, UNITS.get(name, ''), rate, f, psd, peaks,
                     [float(v) for v in values[air].std(axis=0)], float(air.sum() / rate))
 
 

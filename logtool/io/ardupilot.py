@@ -334,6 +334,10 @@ def dataflash_channels(topics: Topics, params: Mapping[str, float], lines: list[
         set_motors(channels, topics, 'RCOU', 'C{n}', params, n_motors, pwm)
         if raw_gyro_filtered(params):
             channels.pop('gyro_raw', None)
+        if 'gyro_raw' not in channels:
+            batches = batch_gyro(topics, params)
+            if batches is not None:
+                channels['gyro_raw'] = batches
         speed = esc_rotor_speed(topics, n_motors)
         if speed is not None:
             channels['rotor_speed'] = speed
@@ -362,6 +366,50 @@ def raw_gyro_filtered(params: Mapping[str, float]) -> bool:
     AP_InertialSensor_Backend::log_gyro_raw writes them."""
     opt = param_int(params, 'INS_RAW_LOG_OPT') or 0
     return bool(opt & 4) and not opt & 8
+
+
+ISB_GYRO: Final = 1   # ISBH.type of a gyro batch (0: accelerometer)
+
+
+def batch_gyro(topics: Topics, params: Mapping[str, float]) -> RawChannel | None:
+    """The first IMU's pre-filter gyro [rad/s] from the batch sampler (INS_LOG_BAT_MASK):
+    ISBH opens batch N (type, instance, mul, smp_cnt, SampleUS of its first sample, smp_rate),
+    ISBD rows (N, seqno) carry 32 int16 samples per axis, x / mul. Batches are short bursts
+    with gaps between them; the samples keep their own times. None without batches, or where
+    INS_LOG_BAT_OPT samples after the filters only (bit 1 without bit 2 or bit 0, which add
+    the filtered copies at instance + IMU count, AP_InertialSensor::BatchSampler)."""
+    need_h = ('N', 'type', 'instance', 'mul', 'smp_cnt', 'SampleUS', 'smp_rate')
+    if 'ISBH' not in topics or 'ISBD' not in topics or \
+            not set(need_h) <= set(topics.columns('ISBH')):
+        return None
+    opt = param_int(params, 'INS_LOG_BAT_OPT') or 0
+    if opt & 2 and not opt & 5:
+        return None
+    cols = [f'{a}[{k}]' for a in 'xyz' for k in range(32)]
+    if not {'N', 'seqno', *cols} <= set(topics.columns('ISBD')):
+        return None
+    h = {c: np.asarray(topics.column('ISBH', c)) for c in need_h}
+    n_d = np.asarray(topics.column('ISBD', 'N')).astype(np.int64)
+    seq = np.asarray(topics.column('ISBD', 'seqno')).astype(np.int64)
+    data = np.column_stack([np.asarray(topics.column('ISBD', c), np.float64) for c in cols])
+    t_out, v_out = [], []
+    for i in np.flatnonzero((h['type'] == ISB_GYRO) & (h['instance'] == 0)):
+        rows = np.flatnonzero(n_d == int(h['N'][i]))
+        rows = rows[np.argsort(seq[rows], kind='stable')]
+        rate, mul = float(h['smp_rate'][i]), float(h['mul'][i])
+        if not len(rows) or not rate > 0 or not mul > 0 or \
+                not np.array_equal(seq[rows], np.arange(len(rows))):   # a lost piece: skip
+            continue
+        v = data[rows].reshape(len(rows), 3, 32).transpose(0, 2, 1).reshape(-1, 3) / mul
+        v = v[:int(h['smp_cnt'][i])]
+        t_out.append(float(h['SampleUS'][i]) + np.arange(len(v)) / rate)
+        v_out.append(v)
+    if not t_out:
+        return None
+    t = np.concatenate(t_out)
+    v = np.concatenate(v_out)
+    order = np.argsort(t, kind='stable')
+    return channel_arrays('gyro_raw', t[order], {a: v[order, j] for j, a in enumerate('xyz')})
 
 
 def _as_topics(topics: Mapping[str, pd.DataFrame]) -> Topics:

@@ -115,6 +115,20 @@ def has_dynamic_notch(filters: list[GyroFilter]) -> bool:
     return any(f.kind == 'dynamic notch' for f in filters)
 
 
+def fold_caveat(peak: Mapping[str, Any], rate_hz: float | None = None) -> str:
+    """'' for a peak the log resolves, else why a static notch at it needs a faster log: the
+    peak may be a motor line folded down (`model_noise.folded_from`)."""
+    folded = list(peak.get('folded_from_hz') or [])
+    if not folded:
+        return ''
+    at = f' logged at {rate_hz:.0f} Hz,' if rate_hz else ''
+    return (f';{at} the {peak["f_hz"]:.0f} Hz peak may be a line at '
+            f'{", ".join(f"{x:.0f}" for x in folded)} Hz folded down: confirm it on the raw gyro '
+            'at its sensor rate (PX4 SDLOG_PROFILE high-rate or IMU FIFO; ArduPilot '
+            'INS_LOG_BAT_MASK or INS_RAW_LOG_OPT) before setting a static notch, or use the '
+            'ESC-RPM notch')
+
+
 def notch_needed(peaks: list[dict[str, float]],
                  filters: list[GyroFilter]) -> dict[str, float] | None:
     """The strongest gyro noise peak that no active filter attends to, or None.

@@ -314,7 +314,7 @@ def _filter_proposals(params: Mapping[str, Any], ap: str, crossover: Mapping[str
         return out
     f0, bw = float(peak['f_hz']), float(max(2 * peak['width_hz'], 0.2 * peak['f_hz']))
     rule = (f'notch on the unattended gyro peak {f0:.0f} Hz ({peak["prominence_db"]:.0f} dB), '
-            'bandwidth max(2 x its width, 20 % of it)')
+            'bandwidth max(2 x its width, 20 % of it)' + flt.fold_caveat(peak))
     if ap == 'px4':
         for name, v in (('IMU_GYRO_NF0_FRQ', f0), ('IMU_GYRO_NF0_BW', bw)):
             if name in params:

@@ -24,7 +24,7 @@ from logtool.analysis.model_noise import (
     uniform,
 )
 from logtool.model import FlightLog
-from logtool.tuning.filters import gyro_filters, notch_needed
+from logtool.tuning.filters import fold_caveat, gyro_filters, notch_needed
 from reports.airborne import missing_channels, scope
 from reports.figures import COLORS, decimate, figure, to_svg
 from reports.model import Figure, Finding, Section, Table
@@ -68,15 +68,19 @@ def build(log: FlightLog, spectra: NoiseSpectra | None = None,
             paragraphs.append('Gyro noise peaks are attended by the filters already active '
                               '(see the filter table): no further notch is advised.')
         if name == gyro and advice.get('notch_hz') and unattended is not None:
+            folded = fold_caveat(peaks[0], sp.rate_hz)
             paragraphs.append(
                 f'Gyro filter recommendation: low-pass at {advice["lowpass_hz"]:.0f} Hz (70 % of '
                 f'the lowest noise peak, {min(p["f_hz"] for p in peaks):.0f} Hz, not below the '
                 f'{CONTROL_BAND_HZ:.0f} Hz control band); notch at {advice["notch_hz"]:.0f} Hz, '
-                f'bandwidth {advice["notch_bandwidth_hz"]:.0f} Hz (strongest peak).')
-            findings.append(Finding(1, f'Set a gyro notch at {advice["notch_hz"]:.0f} Hz '
-                                    f'(bandwidth {advice["notch_bandwidth_hz"]:.0f} Hz)',
-                                    f'gyro noise peak {peaks[0]["prominence_db"]:.0f} dB above '
-                                    f'its surroundings at {peaks[0]["f_hz"]:.0f} Hz', 'noise'))
+                f'bandwidth {advice["notch_bandwidth_hz"]:.0f} Hz (strongest peak){folded}.')
+            title = (f'Confirm the gyro noise peak at {advice["notch_hz"]:.0f} Hz on a raw-rate '
+                     'log before notching it: this log may fold a motor line onto it' if folded
+                     else f'Set a gyro notch at {advice["notch_hz"]:.0f} Hz (bandwidth '
+                     f'{advice["notch_bandwidth_hz"]:.0f} Hz)')
+            findings.append(Finding(1, title, f'gyro noise peak {peaks[0]["prominence_db"]:.0f} '
+                                    f'dB above its surroundings at {peaks[0]["f_hz"]:.0f} Hz'
+                                    + folded, 'noise'))
         if name == gyro and spectra.spectrogram is not None:
             figures.append(_spectrogram(spectra.spectrogram))
         if name == gyro == 'gyro_raw' and spectra.filtered is not None:

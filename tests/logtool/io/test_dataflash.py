@@ -591,3 +591,53 @@ def test_raw_gyro_takes_each_samples_own_time_and_the_pre_filter_instance(tmp_pa
     with warnings.catch_warnings():
         warnings.simplefilter('ignore', LogImportWarning)
         assert not open_log(path).has('gyro_raw')
+
+
+def _batch_log(path: Path, bat_opt: float | None) -> None:
+    """Two batch-sampler bursts of the first IMU's gyro (ISBH type 1, instance 0, mul 938,
+    64 samples at 1 kHz from SampleUS), 2 s apart, an 80 Hz tone of 0.1 rad/s on x, and an
+    accelerometer batch (type 0) that must not be taken for the gyro."""
+    out = [_fmt(128, 'FMT', 'BBnNZ', 'Type,Length,Name,Format,Columns', 89),
+           _fmt(150, 'ISBH', 'QHBBHHQf', 'TimeUS,N,type,instance,mul,smp_cnt,SampleUS,smp_rate',
+                31),
+           _fmt(151, 'ISBD', 'QHHaaa', 'TimeUS,N,seqno,x,y,z', 207),
+           _fmt(201, 'PARM', 'QNf', 'TimeUS,Name,Value', 31)]
+    if bat_opt is not None:
+        out.append(b'\xa3\x95\xc9' + struct.pack('<Q', 1_000_000)
+                   + b'INS_LOG_BAT_OPT'.ljust(16, b'\0') + struct.pack('<f', bat_opt))
+    zeros = np.zeros(32, '<i2').tobytes()
+    for n, (kind, start_us) in enumerate(((1, 1_000_000), (0, 2_000_000), (1, 3_000_000)), 1):
+        out.append(b'\xa3\x95\x96' + struct.pack('<QHBBHHQf', start_us + 70_000, n, kind, 0, 938,
+                                                 64, start_us, 1000.0))
+        for seq in range(2):
+            k = seq * 32 + np.arange(32)
+            x = np.round(938 * 0.1 * np.sin(2 * np.pi * 80 * k / 1000) * kind).astype('<i2')
+            out.append(b'\xa3\x95\x97' + struct.pack('<QHH', start_us + 80_000, n, seq)
+                       + x.tobytes() + zeros + zeros)
+    path.write_bytes(b''.join(out))
+
+
+def test_batch_sampler_gyro_is_the_raw_gyro_on_its_sample_times(tmp_path) -> None:
+    """ISBH/ISBD (INS_LOG_BAT_MASK): the gyro batches become gyro_raw, each sample at SampleUS
+    + k / smp_rate, x / mul in rad/s, the gap between bursts kept; INS_LOG_BAT_OPT 2 (after
+    the filters only) gives no raw gyro."""
+    from logtool.analysis.model_noise import covered
+
+    path = tmp_path / 'batches.bin'
+    _batch_log(path, 0)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(path)
+    raw = log.channel('gyro_raw')
+    t = raw.index.to_numpy()
+    assert len(raw) == 128
+    np.testing.assert_allclose(t[:3], [0.0, 0.001, 0.002], atol=1e-9)
+    np.testing.assert_allclose(t[64], 2.0, atol=1e-9)               # the second gyro burst
+    assert raw['x'].abs().max() == pytest.approx(0.1, rel=0.01)
+    grid = np.arange(0.0, 2.1, 0.001)
+    inside = covered(t, grid, 1000.0)
+    assert inside[:64].all() and not inside[100:1990].any() and inside[2000:2063].all()
+    _batch_log(path, 2)
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        assert not open_log(path).has('gyro_raw')
