@@ -31,6 +31,7 @@ from logtool.model.pwm import PwmRange, px4_pwm_range
 from logtool.model.timebase import (
     count_in,
     late_start,
+    sample_rate,
     time_fence,
     time_outliers_each,
     to_seconds,
@@ -103,6 +104,11 @@ class UlogReader:
             motor = _motor_from_outputs(topics, pwm, n_rotors)
             if motor is not None:
                 channels['motor'] = motor
+        fifo = _gyro_from_fifo(topics)
+        if fifo is not None and (
+                'gyro_raw' not in channels
+                or sample_rate(fifo.t) > 1.5 * sample_rate(channels['gyro_raw'].t)):
+            channels['gyro_raw'] = fifo
         if 'rotor_speed' in channels:
             count = (topics.column('esc_status', 'esc_count')
                      if 'esc_count' in topics.columns('esc_status') else None)
@@ -302,6 +308,33 @@ def _motor_from_outputs(topics: Topics, pwm: PwmRange, n_rotors: int | None
     else:
         norm = np.column_stack([pwm.normalize(values[:, i], i) for i in range(n)])
     return channel_arrays('motor', t, {f'm{i + 1}': norm[:, i] for i in range(n)})
+
+
+def _gyro_from_fifo(topics: Topics) -> RawChannel | None:
+    """The first gyro's every sample [rad/s] from sensor_gyro_fifo (PX4 v1.11+, the IMU FIFO
+    logging profile): each message holds `samples` int16 counts per axis, `dt` [us] apart, the
+    last at timestamp_sample; rad/s = count x scale, axes as the message gives them (FRD board
+    frame). None without the topic or a usable message."""
+    key = 'sensor_gyro_fifo'
+    need = ('timestamp_sample', 'dt', 'scale', 'samples', 'x[0]', 'y[0]', 'z[0]')
+    if key not in topics or not set(need) <= set(topics.columns(key)):
+        return None
+    cols = topics.columns(key)
+    width = sum(1 for k in range(64) if f'x[{k}]' in cols)
+    ts = np.asarray(topics.column(key, 'timestamp_sample'), np.float64)
+    dt = np.asarray(topics.column(key, 'dt'), np.float64) * 1e-6
+    scale = np.asarray(topics.column(key, 'scale'), np.float64)
+    n = np.clip(np.asarray(topics.column(key, 'samples'), np.int64), 0, width)
+    ok = np.isfinite(ts) & (dt > 0) & (scale > 0) & (n > 0)
+    if not ok.any():
+        return None
+    k = np.arange(width)
+    use = ok[:, None] & (k[None, :] < n[:, None])
+    t = (ts[:, None] + (k[None, :] - (n[:, None] - 1)) * dt[:, None])[use]
+    axes = {a: (np.column_stack([np.asarray(topics.column(key, f'{a}[{j}]'), np.float64)
+                                 for j in range(width)]) * scale[:, None])[use] for a in 'xyz'}
+    order = np.argsort(t, kind='stable')
+    return channel_arrays('gyro_raw', t[order], {a: v[order] for a, v in axes.items()})
 
 
 def _valid_esc(rotor: RawChannel, esc_count: np.ndarray | None) -> RawChannel:

@@ -168,3 +168,43 @@ def test_motors_are_the_output_instance_driving_every_motor() -> None:
     air = motors.to_numpy()[(motors.index > 10.0) & (motors.index < 90.0)]
     assert np.isfinite(air).all()
     assert (air.std(axis=0) > 0.03).all() and (air.mean(axis=0) > 0.3).all()
+
+
+def test_gyro_fifo_is_the_raw_gyro_at_the_sensor_rate(tmp_path) -> None:
+    """sensor_gyro_fifo (IMU FIFO logging): 8 int16 samples per message, 1 ms apart, the last at
+    timestamp_sample, rad/s = count x scale; gyro_raw takes every sample at 1 kHz over the
+    250 Hz sensor_combined."""
+    from logtool.io.write_ulog import T0_US, Topic, encode_ulog
+
+    n_msg, per = 500, 8
+    last_us = T0_US + 10_000 + (np.arange(n_msg) + 1) * per * 1000 - 1000   # last sample [us]
+    t_all = (np.arange(n_msg * per) * 1000 + 10_000) * 1e-6
+    tone = np.round(0.1 * np.sin(2 * np.pi * 80 * t_all) / 1e-3).reshape(n_msg, per)
+    x = np.zeros((n_msg, 32), np.int16)
+    x[:, :per] = tone
+    fifo = Topic('sensor_gyro_fifo', (
+        ('uint64_t', 'timestamp', 0), ('uint64_t', 'timestamp_sample', 0),
+        ('uint32_t', 'device_id', 0), ('float', 'dt', 0), ('float', 'scale', 0),
+        ('uint8_t', 'samples', 0), ('int16_t', 'x', 32), ('int16_t', 'y', 32),
+        ('int16_t', 'z', 32)),
+        {'timestamp': last_us + 300, 'timestamp_sample': last_us,
+         'device_id': np.ones(n_msg, np.uint32), 'dt': np.full(n_msg, 1000.0),
+         'scale': np.full(n_msg, 1e-3), 'samples': np.full(n_msg, per, np.uint8),
+         'x': x, 'y': np.zeros_like(x), 'z': np.zeros_like(x)})
+    t_sc = np.arange(0, 4.0, 0.004)
+    combined = Topic('sensor_combined', (('uint64_t', 'timestamp', 0), ('float', 'gyro_rad', 3),
+                                         ('float', 'accelerometer_m_s2', 3)),
+                     {'timestamp': T0_US + np.round(t_sc * 1e6).astype(np.int64),
+                      'gyro_rad': np.zeros((len(t_sc), 3)),
+                      'accelerometer_m_s2': np.tile([0.0, 0.0, -9.81], (len(t_sc), 1))})
+    path = tmp_path / 'fifo.ulg'
+    path.write_bytes(encode_ulog([fifo, combined], parameters={'SYS_AUTOSTART': 4001},
+                                 info={'sys_name': 'PX4'}))
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(path)
+    raw = log.channel('gyro_raw')
+    assert len(raw) == n_msg * per
+    np.testing.assert_allclose(np.diff(raw.index.to_numpy()), 1e-3, atol=1e-6)
+    assert raw['x'].abs().max() == pytest.approx(0.1, rel=0.01)
+    assert (raw['y'] == 0).all()
