@@ -551,6 +551,12 @@ def test_repeated_time_column_is_no_traceback(tmp_path: Path) -> None:
     assert [m.TimeUS for m in ref.messages['ATT']] == [0, 1000, 2000, 3000, 4000]
 
 
+def _open_quiet(path: Path) -> FlightLog:
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        return open_log(path)
+
+
 def _fmt(type_id: int, name: str, fmt: str, cols: str, length: int) -> bytes:
     return (b'\xa3\x95\x80' + struct.pack('<BB', type_id, length) + name.encode().ljust(4, b'\0')
             + fmt.encode().ljust(16, b'\0') + cols.encode().ljust(64, b'\0'))
@@ -580,17 +586,13 @@ def test_raw_gyro_takes_each_samples_own_time_and_the_pre_filter_instance(tmp_pa
     filtered samples and is no raw gyro."""
     path = tmp_path / 'gyr.bin'
     _raw_gyro_log(path, 9)
-    with warnings.catch_warnings():
-        warnings.simplefilter('ignore', LogImportWarning)
-        log = open_log(path)
+    log = _open_quiet(path)
     raw = log.channel('gyro_raw')
     assert len(raw) == 2000
     np.testing.assert_allclose(np.diff(raw.index.to_numpy()), 1e-3, atol=1e-9)
     assert raw['x'].abs().max() == pytest.approx(0.1, rel=0.01)      # instance 0: pre-filter
     _raw_gyro_log(path, 4)
-    with warnings.catch_warnings():
-        warnings.simplefilter('ignore', LogImportWarning)
-        assert not open_log(path).has('gyro_raw')
+    assert not _open_quiet(path).has('gyro_raw')
 
 
 def _batch_log(path: Path, bat_opt: float | None) -> None:
@@ -625,9 +627,7 @@ def test_batch_sampler_gyro_is_the_raw_gyro_on_its_sample_times(tmp_path) -> Non
 
     path = tmp_path / 'batches.bin'
     _batch_log(path, 0)
-    with warnings.catch_warnings():
-        warnings.simplefilter('ignore', LogImportWarning)
-        log = open_log(path)
+    log = _open_quiet(path)
     raw = log.channel('gyro_raw')
     t = raw.index.to_numpy()
     assert len(raw) == 128
@@ -638,6 +638,4 @@ def test_batch_sampler_gyro_is_the_raw_gyro_on_its_sample_times(tmp_path) -> Non
     inside = covered(t, grid, 1000.0)
     assert inside[:64].all() and not inside[100:1990].any() and inside[2000:2063].all()
     _batch_log(path, 2)
-    with warnings.catch_warnings():
-        warnings.simplefilter('ignore', LogImportWarning)
-        assert not open_log(path).has('gyro_raw')
+    assert not _open_quiet(path).has('gyro_raw')
