@@ -88,7 +88,8 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
     if np.isfinite(gyro_rate) and gyro_rate < 200:
         findings.append(Finding(
             1, 'Log the gyro faster (high-rate logging profile) for noise and step analysis',
-            f'gyro logged at {gyro_rate:.0f} Hz: spectra end at {gyro_rate / 2:.0f} Hz', 'summary'))
+            f'gyro logged at {gyro_rate:.0f} Hz: spectra end at {gyro_rate / 2:.0f} Hz'
+            + logging_advice(log), 'summary'))
     figures = []
     spans = mode_spans(log)
     if spans or log.phases.armed:
@@ -182,3 +183,41 @@ def _mode_timeline(log: FlightLog, spans: list[tuple[str, float, float]]) -> str
         ax.set_yticks([])
         ax.set_xlabel('time [s]')
         return to_svg(fig)
+
+
+def logging_advice(log: FlightLog) -> str:
+    """'; ' + the autopilot's own logging bits for the rate loop and the raw gyro that this log
+    did not set (with the value it had); '' for other sources or where they are all set. PX4:
+    SDLOG_PROFILE bits 4 (high rate) and 8 (raw gyro FIFO); ArduCopter: LOG_BITMASK bits 0
+    (ATTITUDE_FAST) and 12 (PID), and the batch sampler INS_LOG_BAT_MASK or raw IMU logging
+    INS_RAW_LOG_OPT."""
+    ap = str(log.source.autopilot or '').lower()
+    p = log.parameters
+
+    def value(name: str) -> int | None:
+        v = p.get(name)
+        return int(float(v)) if isinstance(v, int | float) else None
+
+    def unset(name: str, bits: tuple[tuple[int, str], ...]) -> list[str]:
+        have = value(name)
+        return [f'{name} bit {b} (+{1 << b}, {what})' for b, what in bits
+                if have is None or not have & (1 << b)]
+
+    if ap == 'px4':
+        todo = unset('SDLOG_PROFILE', ((4, 'high rate: rates, setpoints, actuators'),
+                                       (8, 'the raw gyro FIFO, for filter tuning')))
+        now = value('SDLOG_PROFILE')
+    elif ap == 'ardupilot':
+        todo = unset('LOG_BITMASK', ((0, 'ATTITUDE_FAST: RATE and ATT at the loop rate'),
+                                     (12, 'PID: PIDR/PIDP/PIDY')))
+        if not value('INS_LOG_BAT_MASK') and not value('INS_RAW_LOG_OPT'):
+            todo.append('INS_LOG_BAT_MASK = 1 (batch sampler) or INS_RAW_LOG_OPT (every gyro '
+                        'sample), for filter tuning')
+        now = value('LOG_BITMASK')
+    else:
+        return ''
+    if not todo:
+        return ''
+    name = 'SDLOG_PROFILE' if ap == 'px4' else 'LOG_BITMASK'
+    return (f'; set {"; ".join(todo)} (this log: {name} = '
+            f'{"not logged" if now is None else now})')

@@ -60,3 +60,21 @@ def test_log_that_never_flew_says_so_and_nothing_above_info() -> None:
     report = build_report(log)
     assert report.findings[0].code == 'no_flight'
     assert {f.severity for f in report.findings} == {'info'}
+
+
+@pytest.mark.fixture_logs
+@pytest.mark.parametrize(('name', 'said'), [
+    ('rrc_hw_quad_goodprop_hover1.BIN', ['LOG_BITMASK bit 0 ', 'LOG_BITMASK bit 12 ',
+                                         'INS_LOG_BAT_MASK = 1', 'LOG_BITMASK = 176126']),
+    ('fsyrh_log_61_2024-2-6.ulg', ['SDLOG_PROFILE bit 4 ', 'SDLOG_PROFILE bit 8 ',
+                                   'SDLOG_PROFILE = 1'])])
+def test_slow_gyro_advice_names_the_autopilots_unset_logging_bits(name: str,
+                                                                  said: list[str]) -> None:
+    """ArduCopter 4.1 logging RATE at 10 Hz (LOG_BITMASK 176126: ATTITUDE_FAST and PID unset,
+    no batch sampler) and PX4 on the default profile (SDLOG_PROFILE 1) are told which bits to
+    set, with the value the log had."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(fixture_log(name))
+    found = [f for f in build_report(log).findings if f.code == 'log_rate']
+    assert found and all(s in found[0].evidence for s in said), found
