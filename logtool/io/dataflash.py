@@ -295,6 +295,9 @@ def build_topics(decoded: list[DecodedType], t_msg: np.ndarray) -> tuple[Topics,
     return Topics({key: _join(p) for key, p in parts.items()}), instances
 
 
+MAX_SAMPLE_LAG_S = 1.0   # a sensor sample is written within this of its sampling
+
+
 def _sample_seconds(d: DecodedType, t: np.ndarray) -> None:
     """A sensor sample stamp (SampleUS [us]: the raw IMU's GYR / ACC) becomes seconds on the
     log clock, t + (SampleUS - TimeUS) 1e-6, in place, as ULog's timestamp_sample does: those
@@ -305,7 +308,8 @@ def _sample_seconds(d: DecodedType, t: np.ndarray) -> None:
     with np.errstate(invalid='ignore', over='ignore'):
         lag = (d.columns['SampleUS'].astype(np.float64)
                - d.columns['TimeUS'].astype(np.float64)) * 1e-6
-    d.columns['SampleUS'] = t + lag
+    # a damaged stamp (more than MAX_SAMPLE_LAG_S from its write time) keeps the write time
+    d.columns['SampleUS'] = t + np.where(np.abs(lag) <= MAX_SAMPLE_LAG_S, lag, 0.0)
 
 
 def _clock(decoded: list[DecodedType], n: int) -> np.ndarray | None:

@@ -325,7 +325,9 @@ def _gyro_from_fifo(topics: Topics) -> RawChannel | None:
     dt = np.asarray(topics.column(key, 'dt'), np.float64) * 1e-6
     scale = np.asarray(topics.column(key, 'scale'), np.float64)
     n = np.clip(np.asarray(topics.column(key, 'samples'), np.int64), 0, width)
-    ok = np.isfinite(ts) & (dt > 0) & (scale > 0) & (n > 0)
+    # a damaged stamp (not within a second of the message's own time) drops the message
+    near = np.abs(ts - np.asarray(topics.times(key), np.float64)) <= 1.0
+    ok = np.isfinite(ts) & near & (dt > 0) & (scale > 0) & (n > 0)
     if not ok.any():
         return None
     k = np.arange(width)

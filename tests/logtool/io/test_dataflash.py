@@ -562,7 +562,7 @@ def _fmt(type_id: int, name: str, fmt: str, cols: str, length: int) -> bytes:
             + fmt.encode().ljust(16, b'\0') + cols.encode().ljust(64, b'\0'))
 
 
-def _raw_gyro_log(path: Path, raw_log_opt: float) -> None:
+def _raw_gyro_log(path: Path, raw_log_opt: float, damaged: int | None = None) -> None:
     """GYR at 1 kHz (SampleUS) written in bursts of ten (TimeUS), pre-filter at instance 0 and
     its filtered copy at instance 1 (0 + the gyro count, 1), an 80 Hz tone 0.1 / 0.01 rad/s."""
     out = [_fmt(128, 'FMT', 'BBnNZ', 'Type,Length,Name,Format,Columns', 89),
@@ -574,8 +574,9 @@ def _raw_gyro_log(path: Path, raw_log_opt: float) -> None:
     for i, s_us in enumerate(sample_us):
         write_us = int(sample_us[(i // 10) * 10 + 9]) + 500
         tone = np.sin(2 * np.pi * 80 * (s_us - 1_000_000) * 1e-6)
+        stamp = 2**60 if i == damaged else int(s_us)
         for inst, amp in ((0, 0.1), (1, 0.01)):
-            out.append(b'\xa3\x95\xc8' + struct.pack('<QBQfff', write_us, inst, int(s_us),
+            out.append(b'\xa3\x95\xc8' + struct.pack('<QBQfff', write_us, inst, stamp,
                                                      amp * tone, 0.0, 0.0))
     path.write_bytes(b''.join(out))
 
@@ -593,6 +594,9 @@ def test_raw_gyro_takes_each_samples_own_time_and_the_pre_filter_instance(tmp_pa
     assert raw['x'].abs().max() == pytest.approx(0.1, rel=0.01)      # instance 0: pre-filter
     _raw_gyro_log(path, 4)
     assert not _open_quiet(path).has('gyro_raw')
+    _raw_gyro_log(path, 9, damaged=700)     # one damaged SampleUS keeps its write time
+    t = _open_quiet(path).channel('gyro_raw').index.to_numpy()
+    assert len(t) == 2000 and t.max() < 2.1
 
 
 def _batch_log(path: Path, bat_opt: float | None) -> None:
