@@ -69,3 +69,31 @@ def test_a_layout_whose_motor_count_is_not_the_logs_is_refused() -> None:
     assert rotors is None and 'give 4 motors, the log drives 6' in missing[0]
     rotors, _ = rotors_from_log(px4, arm_length=1.0, n_motors=4)
     assert rotors is not None and rotors[0].x > 0 and rotors[0].y > 0
+
+
+@pytest.mark.parametrize('key', sorted(ARDUPILOT))
+def test_a_weak_rotor_is_named_right_or_not_at_all_on_every_frame(key: tuple[int, int]) -> None:
+    """The weak-rotor test (logtool.analysis.rotor: roll/pitch trim within cosine 0.9 of one
+    rotor's signature, the yaw trim 0.4-3x its pattern) on each frame's layout, one rotor at a
+    time needing 10 % more command: it names that rotor and no other. (Y4 leaves its motors 1
+    and 4 unnamed; frames whose motors make no yaw torque have no layout.)"""
+    from identification.geometry import rotors_from_log
+    from logtool.analysis.rotor import WEAK_COSINE, YAW_RATIO, rotor_signatures, split_trim
+
+    n = len(ARDUPILOT[key])
+    rotors, _ = rotors_from_log({'FRAME_CLASS': key[0], 'FRAME_TYPE': key[1]}, arm_length=1.0,
+                                n_motors=n)
+    if rotors is None:
+        pytest.skip('no yaw torque on some motors: no layout')
+    g = rotor_signatures(rotors)
+    for i in range(n):
+        mean = np.full(n, 0.5)
+        mean[i] += 0.05
+        c = split_trim(rotors, mean)
+        assert c is not None
+        cos = g[:, 1:3] @ c[1:3] / (np.linalg.norm(g[:, 1:3], axis=1) * np.linalg.norm(c[1:3]))
+        with np.errstate(divide='ignore', invalid='ignore'):   # Y4's motors 1, 4: no yaw
+            ratio = c[3] / (g[:, 3] * 0.05)
+        named = set(np.flatnonzero((cos >= WEAK_COSINE) & (ratio >= YAW_RATIO[0])
+                                   & (ratio <= YAW_RATIO[1])))
+        assert named <= {i}, (key, i + 1, sorted(j + 1 for j in named))
