@@ -304,8 +304,13 @@ def _filter_proposals(params: Mapping[str, Any], ap: str, crossover: Mapping[str
         out.append(_keep(params, 'IMU_DGYRO_CUTOFF', 'no change: set by the D-term noise, '
                          'which the rate model does not hold'))
     peak = flt.notch_needed(list(peaks), active)
-    if peak is None:
+    folded = flt.fold_caveat(peak) if peak is not None else ''
+    if peak is None or folded:
+        # a peak the log may have folded down gets no static notch: set at the fold, the notch
+        # would miss the motor line it stands for
         why = ('a dynamic notch is active' if flt.has_dynamic_notch(active) else
+               f'the unattended gyro peak {peak["f_hz"]:.0f} Hz is not resolved{folded}'
+               if peak is not None else
                'no unattended gyro noise peak' if peaks else 'no gyro spectrum above 10 Hz')
         out.extend(_keep(params, name, f'no change: {why}')
                    for name in (('IMU_GYRO_NF0_FRQ', 'IMU_GYRO_NF0_BW') if ap == 'px4'
@@ -314,7 +319,7 @@ def _filter_proposals(params: Mapping[str, Any], ap: str, crossover: Mapping[str
         return out
     f0, bw = float(peak['f_hz']), float(max(2 * peak['width_hz'], 0.2 * peak['f_hz']))
     rule = (f'notch on the unattended gyro peak {f0:.0f} Hz ({peak["prominence_db"]:.0f} dB), '
-            'bandwidth max(2 x its width, 20 % of it)' + flt.fold_caveat(peak))
+            'bandwidth max(2 x its width, 20 % of it)')
     if ap == 'px4':
         for name, v in (('IMU_GYRO_NF0_FRQ', f0), ('IMU_GYRO_NF0_BW', bw)):
             if name in params:

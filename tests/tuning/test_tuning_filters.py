@@ -46,3 +46,19 @@ def test_phase_lag() -> None:
     assert 0.0 < lp.phase_deg(30.0) < lp.phase_deg(60.0) < 90.0
     notch = GyroFilter('notch', 100.0, 20.0, {}, 'n')
     assert 0.0 < notch.phase_deg(2 * math.pi * 50.0) < 20.0      # lag below the notch
+
+
+def test_no_static_notch_at_a_peak_the_log_may_have_folded() -> None:
+    """A 51 Hz peak in a 250 Hz log (it may be a 199 Hz line folded down) keeps
+    IMU_GYRO_NF0_FRQ as flown, saying why; the same peak from a 1 kHz log gets the notch."""
+    from logtool.analysis.model_noise import folded_from
+    from logtool.tuning.recommend import _filter_proposals
+
+    params = {'IMU_GYRO_CUTOFF': 80.0, 'IMU_GYRO_NF0_FRQ': 0.0, 'IMU_GYRO_NF0_BW': 20.0}
+    peak = {'f_hz': 51.0, 'width_hz': 3.0, 'prominence_db': 19.0}
+    slow = _filter_proposals(params, 'px4', {}, [{**peak, 'folded_from_hz':
+                                                  folded_from(51.0, 250.0)}], [])
+    nf0 = next(p for p in slow if p.name == 'IMU_GYRO_NF0_FRQ')
+    assert nf0.proposed == nf0.current == 0.0 and '199' in nf0.rule and 'raw gyro' in nf0.rule
+    fast = _filter_proposals(params, 'px4', {}, [{**peak, 'folded_from_hz': []}], [])
+    assert next(p for p in fast if p.name == 'IMU_GYRO_NF0_FRQ').proposed == 51.0
