@@ -84,6 +84,9 @@ def simulate(
     esc_delay: Annotated[float, typer.Option('--esc-delay', help='ESC delay [s].')] = 0.01,
     esc_quantum: Annotated[float, typer.Option(
         '--esc-quantum', help='ESC RPM telemetry quantisation [rpm].')] = 10.0,
+    raw_gyro: Annotated[bool, typer.Option(
+        '--raw-gyro', help='Also log every raw gyro sample (DataFlash GYR, ULog '
+        'sensor_gyro_fifo); needs a raw IMU (--imu-sample-rate or vibration).')] = False,
     ctrl_rate: Annotated[float, typer.Option('--ctrl-rate', help='Controller rate [Hz].')] = 250.0,
     log_rate: Annotated[float, typer.Option(
         '--log-rate', help='Rate-loop topics log rate [Hz].')] = 250.0,
@@ -193,7 +196,8 @@ def simulate(
                                 blades=blades, ground=ground, gravity=gravity)
             sensors = _override(SensorConfig(imu_rate_hz=imu_rate, esc_rate_hz=esc_rate,
                                              esc_delay_s=esc_delay, esc_rpm_quantum=esc_quantum,
-                                             est_rate_hz=est_rate, battery_rate_hz=battery_rate),
+                                             est_rate_hz=est_rate, battery_rate_hz=battery_rate,
+                                             raw_gyro_log=raw_gyro),
                                 r_internal=battery_r)
             config = SimConfig(
                 manoeuvre=manoeuvre, duration=duration, seed=seed, ctrl_rate_hz=ctrl_rate,

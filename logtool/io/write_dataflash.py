@@ -1,7 +1,7 @@
 """Write log streams as an ArduPilot DataFlash .bin file (ArduCopter 4.x message formats).
 
-Messages are `A3 95 <type> <body>`; FMT records (type 128) define IMU, RATE, ATT, RCOU, ESC,
-BAT, CTUN, XKF1, MODE, PARM, MSG, VIBE, EV with ArduPilot's names, format codes and FMTU
+Messages are `A3 95 <type> <body>`; FMT records (type 128) define IMU, GYR, RATE, ATT, RCOU,
+ESC, BAT, CTUN, XKF1, MODE, PARM, MSG, VIBE, EV with ArduPilot's names, format codes and FMTU
 unit/multiplier strings (copied from a 4.2 SITL log). Format codes c/C/e/E carry value x 100
 as integers, as ArduPilot writes them; pymavlink divides them back. Input streams:
 logtool/sim/streams.py (SI).
@@ -64,6 +64,7 @@ SPECS: Final = {s.name: s for s in (
     DfSpec(162, 'IMU', 'QBffffffIIfBBHH',
            'TimeUS,I,GyrX,GyrY,GyrZ,AccX,AccY,AccZ,EG,EA,T,GH,AH,GHz,AHz',
            's#EEEooo--O--zz', 'F-000000-----00'),
+    DfSpec(165, 'GYR', 'QBQfff', 'TimeUS,I,SampleUS,GyrX,GyrY,GyrZ', 's#sEEE', 'F-F000'),
     DfSpec(103, 'RATE', 'Qffffffffffff', 'TimeUS,RDes,R,ROut,PDes,P,POut,YDes,Y,YOut,ADes,A,AOut',
            'skk-kk-kk-oo-', 'F?????????BB-'),
     DfSpec(100, 'ATT', 'QccccCCCCB',
@@ -129,6 +130,8 @@ def df_messages(streams: Streams, *, n_motors: int, parameters: Mapping[str, flo
     """
     out: list[tuple[np.ndarray, np.ndarray]] = []
     used = [s for s in SPECS.values() if s.name != 'FMT']
+    if 'gyro_raw' in streams:   # raw IMU logging of the primary gyro, before the filters
+        parameters = {**parameters, 'INS_RAW_LOG_OPT': 1.0}
 
     def add(name: str, t: np.ndarray, values: dict) -> None:
         ts = _us(t)
@@ -162,6 +165,12 @@ def df_messages(streams: Streams, *, n_motors: int, parameters: Mapping[str, flo
         add('IMU', s['t'], {'I': 0, 'GyrX': s['gyro_x'], 'GyrY': s['gyro_y'], 'GyrZ': s['gyro_z'],
                             'AccX': s['accel_x'], 'AccY': s['accel_y'], 'AccZ': s['accel_z'],
                             'T': 25.0, 'GH': 1, 'AH': 1, 'GHz': round(rate), 'AHz': round(rate)})
+    if 'gyro_raw' in streams:   # every sample on SampleUS, written in bursts of ten (TimeUS)
+        s = streams['gyro_raw']
+        t = np.asarray(s['t'], dtype=np.float64)
+        burst = np.minimum((np.arange(len(t)) // 10) * 10 + 9, len(t) - 1)
+        add('GYR', t[burst], {'I': 0, 'SampleUS': _us(t), 'GyrX': s['gyro_x'],
+                              'GyrY': s['gyro_y'], 'GyrZ': s['gyro_z']})
     if 'landed' in streams:  # ArduCopter events: armed at the start, land detector changes
         s = streams['landed']
         flying = np.asarray(s['landed']) == 0

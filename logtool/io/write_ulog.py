@@ -10,6 +10,7 @@ carries one esc_report per motor instead of 8, with the fields a bidirectional-D
 
 from __future__ import annotations
 
+import math
 import struct
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -147,6 +148,37 @@ def _xyz(s: Mapping[str, np.ndarray], names: str = 'xyz') -> np.ndarray:
     return np.column_stack([s[c] for c in names])
 
 
+FIFO_SAMPLES: Final = 8        # samples per sensor_gyro_fifo message (of its 32)
+FIFO_SCALE: Final = math.radians(2000.0) / 32768.0   # rad/s per count: a +-2000 deg/s gyro
+
+
+def _gyro_fifo_topic(streams: dict[str, Mapping[str, np.ndarray]], add: Callable) -> None:
+    """sensor_gyro_fifo (SDLOG_PROFILE bit 8): every raw gyro sample, FIFO_SAMPLES per message,
+    int16 counts of FIFO_SCALE, dt apart, the last at timestamp_sample (the message's time)."""
+    s = streams['gyro_raw']
+    t = np.asarray(s['t'], dtype=np.float64)
+    n = len(t) // FIFO_SAMPLES
+    if n < 1:
+        return
+    t = t[:n * FIFO_SAMPLES].reshape(n, FIFO_SAMPLES)
+    streams['gyro_fifo'] = {'t': t[:, -1]}
+    counts = {}
+    for ax in 'xyz':
+        c = np.zeros((n, 32), dtype=np.int16)
+        v = np.asarray(s[f'gyro_{ax}'], dtype=np.float64)[:n * FIFO_SAMPLES]
+        c[:, :FIFO_SAMPLES] = np.clip(np.round(v / FIFO_SCALE), -32768, 32767).reshape(
+            n, FIFO_SAMPLES)
+        counts[ax] = c
+    add('sensor_gyro_fifo', 'gyro_fifo',
+        [('uint64_t', 'timestamp_sample', 0), ('uint32_t', 'device_id', 0), ('float', 'dt', 0),
+         ('float', 'scale', 0), ('uint8_t', 'samples', 0), ('int16_t', 'x', 32),
+         ('int16_t', 'y', 32), ('int16_t', 'z', 32)],
+        {'timestamp_sample': _us(t[:, -1]), 'device_id': np.ones(n, dtype=np.uint32),
+         'dt': np.full(n, 1e6 * float(np.median(np.diff(t, axis=1)))),
+         'scale': np.full(n, FIFO_SCALE), 'samples': np.full(n, FIFO_SAMPLES, dtype=np.uint8),
+         **counts})
+
+
 def px4_topics(streams: Streams, *, n_motors: int, pwm_min: float = 1000.0,
                pwm_max: float = 2000.0) -> list[Topic]:
     """Map log streams (SI) to PX4 uORB topics with PX4's field names and units."""
@@ -170,6 +202,8 @@ def px4_topics(streams: Streams, *, n_motors: int, pwm_min: float = 1000.0,
              'gyro_integral_dt': np.full(len(s['t']), round(1e6 * np.median(np.diff(s['t'])))),
              'accelerometer_integral_dt': np.full(len(s['t']),
                                                   round(1e6 * np.median(np.diff(s['t']))))})
+    if 'gyro_raw' in streams:
+        _gyro_fifo_topic(streams, add)
     if 'vibration' in streams:
         _vibration_topics(streams, add)
     stamped = [('uint64_t', 'timestamp_sample', 0)]

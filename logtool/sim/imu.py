@@ -120,8 +120,10 @@ def resonance(t: Float1D, config: SimConfig) -> Float2D:
 
 def imu_streams(t: Float1D, xs: Float2D, fs: Float2D, w_hover: float, config: SimConfig,
                 rng: np.random.Generator) -> tuple[dict[str, Float1D], Float2D,
-                                                   dict[str, Float1D], dict[str, Any]]:
-    """Return the logged IMU stream, its biases (2, 3), the vibration stream and a truth note."""
+                                                   dict[str, Float1D], dict[str, Any],
+                                                   dict[str, Float1D] | None]:
+    """Return the logged IMU stream, its biases (2, 3), the vibration stream, a truth note and
+    the raw gyro at the raw IMU rate (SensorConfig.raw_gyro_log with a raw IMU, else None)."""
     cfg, faults, realism = config.sensors, config.faults, config.realism
     limit = faults.accel_range_g * GRAVITY
     raw = faults.vibration_g > 0 or faults.vibration_gyro > 0 \
@@ -137,7 +139,7 @@ def imu_streams(t: Float1D, xs: Float2D, fs: Float2D, w_hover: float, config: Si
         vib = vibration_metrics(stream['t'], np.clip(acc, -limit, limit), gyro, clipped,
                                 cfg.imu_rate_hz)
         info = {'raw_rate_hz': None, 'log_rate_hz': cfg.imu_rate_hz, 'decimation': 'none'}
-        return stream, bias, vib, info
+        return stream, bias, vib, info, None
     raw_hz = realism.imu_sample_rate_hz or config.physics_rate_hz
     t_raw = np.arange(0.0, t[-1] - 0.5 / raw_hz, 1.0 / raw_hz)
     omega = np.column_stack([np.interp(t_raw, t, xs[:, 10 + i]) for i in range(3)])
@@ -178,4 +180,6 @@ def imu_streams(t: Float1D, xs: Float2D, fs: Float2D, w_hover: float, config: Si
             'decimation': 'mean' if realism.imu_average else 'latest sample (aliasing)',
             'blade_pass_hz_hover': realism.blades * w_hover / (2 * np.pi),
             'clipped_samples': int(np.any(clipped, axis=1).sum())}
-    return stream, bias, vib, info
+    raw_gyro = ({'t': t_raw, **{f'gyro_{ax}': omega[:, i] for i, ax in enumerate('xyz')}}
+                if cfg.raw_gyro_log else None)
+    return stream, bias, vib, info, raw_gyro

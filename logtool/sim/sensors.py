@@ -36,6 +36,9 @@ class SensorConfig:
         capacity_mah: Capacity [mAh]; r_internal: pack resistance [ohm].
         efficiency: Electrical-to-shaft efficiency of motors and ESCs.
         i_avionics: Constant avionics current [A].
+        raw_gyro_log: Also log every raw gyro sample, as the autopilots' raw IMU logging does
+            (DataFlash GYR of INS_RAW_LOG_OPT, ULog sensor_gyro_fifo); needs a raw IMU
+            (Realism.imu_sample_rate_hz, or vibration).
     """
 
     imu_rate_hz: float = 250.0
@@ -58,6 +61,7 @@ class SensorConfig:
     r_internal: float = 0.03
     efficiency: float = 0.7
     i_avionics: float = 0.5
+    raw_gyro_log: bool = False
 
     def __post_init__(self) -> None:
         for name in ('imu_rate_hz', 'esc_rate_hz', 'est_rate_hz', 'battery_rate_hz',
@@ -76,7 +80,7 @@ class SensorConfig:
                    f'{self.v_full} V and efficiency {self.efficiency} <= 1 are needed')
             raise ValueError(msg)
 
-    def to_dict(self) -> dict[str, float | int]:
+    def to_dict(self) -> dict[str, float | int | bool]:
         """Return the settings as a plain dictionary (for truth.json)."""
         return asdict(self)
 

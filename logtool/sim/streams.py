@@ -99,8 +99,10 @@ def log_streams(t: Float1D, xs: Float2D, fs: Float2D, t_ctrl: Float1D, reference
     est = sensors.sample_indices(len(t_ctrl), config.ctrl_rate_hz,
                                  min(cfg.est_rate_hz, config.ctrl_rate_hz))
     streams: Streams = {}
-    streams['imu'], imu_bias, streams['vibration'], imu_info = imu.imu_streams(
+    streams['imu'], imu_bias, streams['vibration'], imu_info, raw_gyro = imu.imu_streams(
         t, xs, fs, hover_speed(frame), config, rng)
+    if raw_gyro is not None:
+        streams['gyro_raw'] = raw_gyro
     streams['angular_velocity'] = _cols(t_ctrl[fast], 'xyz', meas[fast, 10:13])
     streams['attitude'] = _cols(t_ctrl[est], 'wxyz', meas[est, 6:10])
     heading = quat_to_euler(meas[est, 6:10])[:, 2]
