@@ -122,7 +122,7 @@ def _rpm_shift(sig: FlightSignals) -> float:
     determined). The yaw rate holds J_r/J_zz sum(s_i w_i) at once, so c_M/J_zz moves with the
     alignment, by up to 20 % per ms where the rotors' reaction torque dominates yaw: sweep
     airframe .bin 2021 (J_r/c_M 684 s) was +9.7 % off read at the global alignment, -0.5 %
-    read 0.5 ms earlier, +2.1 % here. EKF sweep, 40 + 40 (ULog / .bin): c_M/J_zz within
+    at a 0.5 ms smaller RPM delay, +2.1 % here. EKF sweep, 40 + 40 (ULog / .bin): c_M/J_zz within
     4.5 % 94 / 79 -> 94 / 95 % of the identified, median 1.3 / 1.7 -> 1.0 / 0.9 % off. The
     alignment's own error is not added to the stated errors: the checkpoint drift (`_drift`)
     holds it (median |z| 0.44 / 0.36 without it)."""
