@@ -389,13 +389,23 @@ def batch_gyro(topics: Topics, params: Mapping[str, float]) -> RawChannel | None
     if not {'N', 'seqno', *cols} <= set(topics.columns('ISBD')):
         return None
     h = {c: np.asarray(topics.column('ISBH', c)) for c in need_h}
+    n_h = h['N'].astype(np.int64)
     n_d = np.asarray(topics.column('ISBD', 'N')).astype(np.int64)
     seq = np.asarray(topics.column('ISBD', 'seqno')).astype(np.int64)
     data = np.column_stack([np.asarray(topics.column('ISBD', c), np.float64) for c in cols])
+    # each piece belongs to the latest header of its N at or before it (N is a 16-bit counter
+    # that wraps on a long log); pieces then sorted by their header, in seqno order
+    key_h = (n_h << 40) | np.round(topics.times('ISBH') * 1e6).astype(np.int64)
+    by_key = np.argsort(key_h, kind='stable')
+    j = np.searchsorted(key_h[by_key], (n_d << 40) | np.round(topics.times('ISBD') * 1e6)
+                        .astype(np.int64), 'right') - 1
+    owner = by_key[np.maximum(j, 0)]
+    owner[(j < 0) | (n_h[owner] != n_d)] = -1
+    order = np.lexsort((seq, owner))
+    starts = np.searchsorted(owner[order], np.arange(len(n_h) + 1))
     t_out, v_out = [], []
     for i in np.flatnonzero((h['type'] == ISB_GYRO) & (h['instance'] == 0)):
-        rows = np.flatnonzero(n_d == int(h['N'][i]))
-        rows = rows[np.argsort(seq[rows], kind='stable')]
+        rows = order[starts[i]:starts[i + 1]]
         rate, mul = float(h['smp_rate'][i]), float(h['mul'][i])
         if not len(rows) or not rate > 0 or not mul > 0 or \
                 not np.array_equal(seq[rows], np.arange(len(rows))):   # a lost piece: skip

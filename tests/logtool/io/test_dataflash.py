@@ -601,8 +601,9 @@ def test_raw_gyro_takes_each_samples_own_time_and_the_pre_filter_instance(tmp_pa
 
 def _batch_log(path: Path, bat_opt: float | None) -> None:
     """Two batch-sampler bursts of the first IMU's gyro (ISBH type 1, instance 0, mul 938,
-    64 samples at 1 kHz from SampleUS), 2 s apart, an 80 Hz tone of 0.1 rad/s on x, and an
-    accelerometer batch (type 0) that must not be taken for the gyro."""
+    64 samples at 1 kHz from SampleUS), 2 s apart and with the same batch number N, an 80 Hz
+    tone of 0.1 rad/s on x, and an accelerometer batch (type 0) between them that must not be
+    taken for the gyro."""
     out = [_fmt(128, 'FMT', 'BBnNZ', 'Type,Length,Name,Format,Columns', 89),
            _fmt(150, 'ISBH', 'QHBBHHQf', 'TimeUS,N,type,instance,mul,smp_cnt,SampleUS,smp_rate',
                 31),
@@ -612,7 +613,8 @@ def _batch_log(path: Path, bat_opt: float | None) -> None:
         out.append(b'\xa3\x95\xc9' + struct.pack('<Q', 1_000_000)
                    + b'INS_LOG_BAT_OPT'.ljust(16, b'\0') + struct.pack('<f', bat_opt))
     zeros = np.zeros(32, '<i2').tobytes()
-    for n, (kind, start_us) in enumerate(((1, 1_000_000), (0, 2_000_000), (1, 3_000_000)), 1):
+    # the third batch's N repeats the first's: the 16-bit counter wraps on a long log
+    for n, kind, start_us in ((1, 1, 1_000_000), (2, 0, 2_000_000), (1, 1, 3_000_000)):
         out.append(b'\xa3\x95\x96' + struct.pack('<QHBBHHQf', start_us + 70_000, n, kind, 0, 938,
                                                  64, start_us, 1000.0))
         for seq in range(2):
