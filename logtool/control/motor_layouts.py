@@ -116,11 +116,11 @@ def ardupilot_frame(params: Mapping[str, float | int | str], n_motors: int | Non
     """(FRAME_CLASS, FRAME_TYPE) of an ArduPilot log: Copter's, a QuadPlane's Q_FRAME_CLASS /
     Q_FRAME_TYPE, or Copter 3.4's FRAME (a frame type only, the class built into the firmware:
     taken from `n_motors`, 4 quad, 6 hexa or Y6 (type 10), 8 octa). None when neither is logged."""
-    def num(key: str, default: float) -> int:
-        try:
-            return int(float(params.get(key, default)))
-        except (TypeError, ValueError):
-            return int(default)
+    from logtool.io.ardupilot import param_int
+
+    def num(key: str, default: int) -> int:
+        got = param_int(params, key)
+        return default if got is None else got
 
     if 'FRAME_CLASS' in params:
         return num('FRAME_CLASS', -1), num('FRAME_TYPE', 1)

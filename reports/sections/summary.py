@@ -191,12 +191,12 @@ def logging_advice(log: FlightLog) -> str:
     SDLOG_PROFILE bits 4 (high rate) and 8 (raw gyro FIFO); ArduCopter: LOG_BITMASK bits 0
     (ATTITUDE_FAST) and 12 (PID), and the batch sampler INS_LOG_BAT_MASK or raw IMU logging
     INS_RAW_LOG_OPT."""
+    from logtool.io.ardupilot import param_int
+
     ap = str(log.source.autopilot or '').lower()
-    p = log.parameters
 
     def value(name: str) -> int | None:
-        v = p.get(name)
-        return int(float(v)) if isinstance(v, int | float) else None
+        return param_int(log.parameters, name)
 
     def unset(name: str, bits: tuple[tuple[int, str], ...]) -> list[str]:
         have = value(name)
