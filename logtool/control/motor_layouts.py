@@ -20,6 +20,7 @@ from typing import Final
 
 import numpy as np
 
+from logtool._params import param_int
 from logtool._typing import Float2D
 
 Factors = tuple[tuple[float, float, float], ...]   # per motor: roll, pitch, yaw
@@ -116,8 +117,6 @@ def ardupilot_frame(params: Mapping[str, float | int | str], n_motors: int | Non
     """(FRAME_CLASS, FRAME_TYPE) of an ArduPilot log: Copter's, a QuadPlane's Q_FRAME_CLASS /
     Q_FRAME_TYPE, or Copter 3.4's FRAME (a frame type only, the class built into the firmware:
     taken from `n_motors`, 4 quad, 6 hexa or Y6 (type 10), 8 octa). None when neither is logged."""
-    from logtool.io.ardupilot import param_int
-
     def num(key: str, default: int) -> int:
         got = param_int(params, key)
         return default if got is None else got

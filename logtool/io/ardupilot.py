@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING, Final
 
 import numpy as np
 
+from logtool._params import param_int
 from logtool.io.mapping import (
     Mapping_,
     build_channels,
@@ -216,15 +217,6 @@ def board_name(lines: Iterable[str]) -> str | None:
         if m:
             return m.group(1)
     return None
-
-
-def param_int(params: Mapping[str, float | int | str], name: str) -> int | None:
-    """Return an integer parameter, or None if absent, text, non-finite or out of range."""
-    value = params.get(name)
-    if isinstance(value, str) or value is None:
-        return None
-    value = float(value)
-    return int(value) if math.isfinite(value) and abs(value) < 1e6 else None
 
 
 def frame_from(params: Mapping[str, float | int | str], lines: Iterable[str],

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from logtool._params import param_int
 from logtool.model import FlightLog, median_rate, severity_rank
 from reports.airborne import missing_channels, scope, shade
 from reports.figures import COLORS, figure, to_svg
@@ -191,8 +192,6 @@ def logging_advice(log: FlightLog) -> str:
     SDLOG_PROFILE bits 4 (high rate) and 8 (raw gyro FIFO); ArduCopter: LOG_BITMASK bits 0
     (ATTITUDE_FAST) and 12 (PID), and the batch sampler INS_LOG_BAT_MASK or raw IMU logging
     INS_RAW_LOG_OPT."""
-    from logtool.io.ardupilot import param_int
-
     ap = str(log.source.autopilot or '').lower()
 
     def value(name: str) -> int | None:
