@@ -1,16 +1,18 @@
 """Least-squares identification sweep over random airframes with the realism switched on.
 
-Usage: nice -n 10 python bench/sweep_identify.py [--n 20] [--duration 79] [--jobs 2]
+Usage: nice -n 10 python bench/sweep_identify.py [--n 20] [--duration 88] [--jobs 2]
        [--method ls] [--thr-mdl-fac F] [--manoeuvre M] [--out TABLE.md] [--json OUT]
 
 Per format (ULog and DataFlash) `--n` random quad-X airframes (logtool.sim.random_frames) fly the
-identification flight as flown (3 s armed idle on the ground, a 3 s climb, the 73 s
-identification sequence; `--manoeuvre identification` starts it hovering, as before December
-2026) with rotor inertia, thrust curve, c_T spread, motor delay, 1 kHz
-IMU, wind with gusts and turbulence, blade-pass vibration and logging drawn in 50-250 Hz. Each
-case reports, per parameter, the relative error against the truth the simulator used and whether
-the 95 % interval (1.96 stderr) covers it; the table gives median / p90 / max |error|, the share
-within the issue-13 tolerance and the coverage.
+identification flight as flown (`identification_flight`: 1.5 s at the armed idle on the
+ground, the 1.5 s take-off throttle slew, a 3 s climb, the 73 s identification sequence, a 5 s
+descent, the land detector's 1.5 s and the idle to the end; `--manoeuvre
+identification_takeoff` ends in the air, `identification` starts hovering) with rotor
+inertia, thrust curve, c_T spread, motor delay, 1 kHz IMU, wind with gusts and turbulence,
+blade-pass vibration and logging drawn in 50-250 Hz. Each case reports, per parameter, the
+relative error against the truth the simulator used and whether the 95 % interval (1.96
+stderr) covers it; the table gives median / p90 / max |error|, the share within the issue-13
+tolerance and the coverage.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ SEED_BASE = {'.ulg': 1000, '.bin': 2000}
 
 def case_settings(suffix: str, seed: int, duration: float,
                   thr_mdl_fac: float | None = None,
-                  manoeuvre: str = 'identification_takeoff') -> tuple[Any, Any]:
+                  manoeuvre: str = 'identification_flight') -> tuple[Any, Any]:
     """Return (airframe, SimConfig) of one sweep case: every realism switch on, rates drawn
     (`thr_mdl_fac`: a fixed motor thrust curve instead of the drawn one)."""
     from dataclasses import replace
@@ -71,9 +73,9 @@ def truth_of(frame: Any, result: Any) -> dict[str, float]:
             'C_d_z': frame.C_d_z}
 
 
-def run_case(suffix: str, seed: int, duration: float = 79.0, method: str = 'ls',
+def run_case(suffix: str, seed: int, duration: float = 88.0, method: str = 'ls',
              thr_mdl_fac: float | None = None,
-             manoeuvre: str = 'identification_takeoff') -> dict[str, Any]:
+             manoeuvre: str = 'identification_flight') -> dict[str, Any]:
     """Simulate, save, open and identify one case; return its settings and per-parameter rows."""
     from identification import identify_airframe
     from logtool import open_log
@@ -162,10 +164,11 @@ def main() -> int:
     """Run the sweep and write the Markdown table (and optionally the raw JSON)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--n', type=int, default=20)
-    parser.add_argument('--duration', type=float, default=79.0)
-    parser.add_argument('--manoeuvre', default='identification_takeoff',
-                        help='identification_takeoff (3 s armed idle on the ground, a 3 s climb, '
-                             'the sequence) or identification (starts hovering)')
+    parser.add_argument('--duration', type=float, default=88.0)
+    parser.add_argument('--manoeuvre', default='identification_flight',
+                        help='identification_flight (armed on the ground, take-off, the sequence, '
+                             'landing), identification_takeoff (ends in the air) or '
+                             'identification (starts hovering)')
     parser.add_argument('--jobs', type=int, default=2)
     parser.add_argument('--method', default='ls', choices=('ls', 'ekf', 'both'))
     parser.add_argument('--out', type=Path, default=None)

@@ -45,6 +45,8 @@ BLOCK_S = 2.0            # s per block of correlated windows (robust_cov)
 # below s = (f - 1) / f, which lets a deep descent's low commands fake a second minimum
 F_GRID = np.round(np.arange(0.0, 1.001, 0.1), 3)
 MIN_WINDOWS = 20
+FROZEN_S = 0.2      # s: an RPM reading held this long is quantised (or held), not a speed
+MAX_FROZEN_GROUPS = 8   # held-reading groups whose error is propagated one by one
 MEMO_FACTORS = 64   # thrust-curve factors whose window rows are kept
 
 
@@ -417,6 +419,64 @@ def curve_test(rows: _Rows, reverse: bool, f: float) -> CurveTest:
                      (float(th[near, 1].min()), float(th[near, 1].max())))
 
 
+def frozen_runs(t: np.ndarray, w: np.ndarray, min_s: float = FROZEN_S) -> np.ndarray:
+    """(k, N) RPM samples where the rotor's reading stays at one value for at least min_s [s]:
+    quantised telemetry (ESC RPM in steps of a few rpm) at a steady speed, or a held reading."""
+    n = len(t)
+    out = np.zeros(w.shape, dtype=bool)
+    for j in range(w.shape[1]):
+        start = np.flatnonzero(np.r_[True, w[1:, j] != w[:-1, j]])
+        end = np.r_[start[1:], n]
+        long = (end - start > 1) & (t[end - 1] - t[start] >= min_s)
+        edge = np.zeros(n + 1, dtype=np.int64)
+        np.add.at(edge, start[long], 1)
+        np.add.at(edge, end[long], -1)
+        out[:, j] = np.cumsum(edge[:n]) > 0
+    return out
+
+
+def _frozen_groups(t: np.ndarray, w: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+    """Held-reading runs grouped in time (every rotor held over one stretch shares its
+    error: the armed idle holds all at one speed), the MAX_FROZEN_GROUPS largest one by
+    one and the rest as one; with each rotor's reading step [rad/s] (its smallest change)."""
+    held = frozen_runs(t, w)
+    anyh = held.any(axis=1)
+    if not anyh.any():
+        return [], np.zeros(w.shape[1])
+    label = np.cumsum(np.r_[anyh[:1], anyh[1:] & ~anyh[:-1]]) * anyh
+    sizes = np.bincount(label)[1:]
+    order = np.argsort(sizes)[::-1] + 1
+    groups = [held & (label == g)[:, None] for g in order[:MAX_FROZEN_GROUPS]]
+    if len(order) > MAX_FROZEN_GROUPS:
+        groups.append(held & np.isin(label, order[MAX_FROZEN_GROUPS:])[:, None])
+    step = np.zeros(w.shape[1])
+    for j in range(w.shape[1]):
+        dw = np.abs(np.diff(w[:, j]))
+        dw = dw[np.isfinite(dw) & (dw > 0)]
+        step[j] = float(dw.min()) if len(dw) else 0.0
+    return groups, step
+
+
+def _quantisation_se(args: tuple[np.ndarray, np.ndarray, np.ndarray], est: np.ndarray,
+                     fit: tuple, f_fixed: float | None) -> np.ndarray:
+    """Error of (C_r, w_b, f, lag) from readings held at one value (`_frozen_groups`).
+
+    A held run's mean is off by a fixed part of a reading step, uniform (sd step / sqrt 12),
+    that no number of samples averages out: at the armed idle (1.5 s at one command, 10 rpm
+    steps) it put w_b 0.3-1 % off at 4-5 stated standard errors on simulated flights, and the
+    idle is the fit's lowest command, so it cannot be left out (without it w_b was 2-3x
+    further off). Each group's effect is the change of the fit when its readings move by
+    that sd; groups add in variance."""
+    t, w, starts = args
+    groups, step = _frozen_groups(t, w)
+    var = np.zeros(4)
+    for g in groups:
+        moved = w + g * (step / math.sqrt(12.0))
+        other, _ = _estimate(t, moved, starts, *fit, f_fixed)
+        var += (other[:4] - est[:4]) ** 2
+    return np.sqrt(var)
+
+
 def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.ndarray,
                  sigma: np.ndarray, *, delay: float, held: bool, reverse: bool,
                  hold_s: float = 0.0) -> IntegralFit | None:
@@ -450,10 +510,12 @@ def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.nda
         if f_fixed is not None:   # the affine map explains the windows as well: f = 1
             est, rows = _estimate(*args, t_cmd, sigma, delay, held, hold_s, reverse, f_fixed)
         cov = robust_cov(rows, est, reverse, fit_f=f_fixed is None)
+        quant = _quantisation_se(args, est, (t_cmd, sigma, delay, held, hold_s, reverse),
+                                 f_fixed)
     except np.linalg.LinAlgError:
         return None
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    se = np.array([sd[0], sd[1], sd[4] if f_fixed is None else 0.0, sd[2]])
+    se = np.hypot(np.array([sd[0], sd[1], sd[4] if f_fixed is None else 0.0, sd[2]]), quant)
     if f_fixed is not None:   # the bend the data cannot exclude is in the stated error
         for i, (lo, hi) in enumerate((test.c_r_range, test.w_b_range)):
             se[i] = np.hypot(se[i], max(abs(est[i] - lo), abs(hi - est[i])) / 1.96)

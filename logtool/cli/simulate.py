@@ -75,7 +75,7 @@ def simulate(
         'collective_steps, '
         'attitude_doublets, '
         'rate_doublets, chirps, yaw_steps, velocity_steps, u_track, identification, '
-        'identification_takeoff.',
+        'identification_takeoff, identification_flight (armed on the ground to landed).',
     )] = 'identification',
     duration: Annotated[float, typer.Option('--duration', help='Flight time [s].')] = 60.0,
     seed: Annotated[int, typer.Option('--seed', help='Random seed.')] = 0,

@@ -17,6 +17,7 @@ from the repository root with:
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field
 from typing import Any, Final
 
@@ -57,6 +58,7 @@ from logtool.sim.rotors import hover_speed, hover_state, hover_throttle, quad_x_
 from logtool.sim.streams import log_streams
 
 IDLE_COMMAND: Final = 0.05  # armed idle on the ground [0, 1]
+TAKEOFF_SLEW_S: Final = 1.5  # s, idle-to-hover collective slew before the take-off
 
 
 @dataclass(frozen=True, slots=True)
@@ -239,7 +241,9 @@ def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None =
     on_ground = reference.on_ground
     x0 = hover_state(frame, plant, altitude=0.0 if on_ground else config.altitude)
     if on_ground:   # at rest on the ground, rotors at the armed idle (0.05 command)
-        x0[N_BODY:] = plant.C_r * IDLE_COMMAND + plant.w_b
+        fac = realism.thr_mdl_fac
+        u_idle = math.sqrt(fac * IDLE_COMMAND**2 + (1.0 - fac) * IDLE_COMMAND)
+        x0[N_BODY:] = plant.C_r * u_idle + plant.w_b
     prm = plant.prm.copy()
     prm[P_MASS] += faults.added_mass
     prm[P_TM_DOWN] *= realism.motor_down_ratio
@@ -248,8 +252,15 @@ def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None =
         prm[P_GROUND] = 0.0
     r_pos = plant.r_pos - np.asarray(faults.cg_offset, dtype=np.float64)
     motor = _motor_table(plant.n_rotors, faults, realism, config.seed)
+    # armed on the ground before the take-off: idle, then the collective slewed to hover over
+    # at most half of that time (none where the flight never takes off)
+    idle_ticks = int(np.count_nonzero(t_ctrl < t_ctrl[0] + reference.idle_s))
+    ramp_ticks = 0 if idle_ticks >= n_ticks else \
+        min(round(TAKEOFF_SLEW_S * config.ctrl_rate_hz), idle_ticks // 2)
     opts = np.array([realism.thr_mdl_fac, round(realism.motor_delay_s * config.physics_rate_hz),
-                     float(faults.battery_sag), float(faults.esc_compensated)])
+                     float(faults.battery_sag), float(faults.esc_compensated),
+                     idle_ticks, IDLE_COMMAND, sigma_h, ramp_ticks,
+                     np.count_nonzero(t_ctrl < t_ctrl[0] + reference.landed_s)])
     bat = _battery_array(config.sensors)
     # C_r and w_b hold at the full pack's voltage under the nominal hover load
     bat[B_VREF] = pack_state(hover_state(frame, plant), float(prm[P_CM]), motor[:, :2].copy(),

@@ -11,7 +11,15 @@ autopilot disarms (outputs 0, motors stop) from that tick on.
 
 Motor table `motor` (n, 6), one row per rotor: [c_T factor, c_M factor, loss fraction,
 loss start t (inf: none), failure t (inf: none), failure floor (-1: output left free)].
-Options `opts`: [thr_mdl_fac, delay steps, battery sag (0/1), ESC compensated (0/1)].
+Options `opts`: [thr_mdl_fac, delay steps, battery sag (0/1), ESC compensated (0/1), idle
+ticks, idle command, hover command, ramp ticks, landed tick]: the first idle ticks are armed
+on the ground
+before the take-off: every output at the idle command with no control (ArduPilot's ground-idle
+spool state, PX4's landed idle), then over their last ramp ticks the attitude control runs
+and the collective is slewed from the idle to the hover command (ArduCopter's take-off
+throttle slew, TKOFF_SLEW_TIME; PX4's smooth take-off ramp). The position and velocity loops
+take over after the idle ticks, with the vertical integrator where it started (the hover).
+From the landed tick on (the land detector has decided) the outputs are at the idle again.
 Battery `bat`: [pack V full, pack V empty, capacity (A s), R internal (ohm), efficiency,
 avionics current (A), V_ref (V) at which C_r and w_b hold].
 """
@@ -25,7 +33,7 @@ import numpy as np
 from numba import njit
 
 from logtool.control.mixer import mix_quad_x
-from logtool.control.pid import N_OUT, cascade_step
+from logtool.control.pid import N_OUT, O_FORCE, S_VI, cascade_step
 from logtool.sim.rigid_body import (
     N_BODY,
     P_CM,
@@ -102,6 +110,9 @@ def closed_loop(x0: np.ndarray, dt: float, div: int, n_ticks: int, prm: np.ndarr
         r_gain[i, 0] = motor[i, M_CT]
         r_gain[i, 1] = motor[i, M_CM]
     thr_fac, delay, sag, compensated = opts[0], int(opts[1]), opts[2] > 0, opts[3] > 0
+    idle_ticks, idle_cmd, hover_cmd, ramp = int(opts[4]), opts[5], opts[6], int(opts[7])
+    vi_hover = cstate[S_VI + 2]
+    landed = int(opts[8])
     cm = prm[P_CM]
     dtc = dt * div
     used = 0.0
@@ -133,8 +144,17 @@ def closed_loop(x0: np.ndarray, dt: float, div: int, n_ticks: int, prm: np.ndarr
             meas[j, i] = x[i] + n_pos[j, i]
             meas[j, 3 + i] = x[3 + i] + n_vel[j, i]
             meas[j, 10 + i] = x[10 + i] + n_gyro[j, i]
-        cascade_step(gains, cstate, meas[j, 0:3], meas[j, 3:6], q, meas[j, 10:13], ref[j],
-                     dtc, out)
+        if j < idle_ticks - ramp or j >= landed:   # armed idle on the ground: no control
+            out[:] = 0.0
+            out[O_FORCE] = idle_cmd / mix_g[0]
+        else:
+            if j == idle_ticks:   # the take-off: the vertical loop starts at the hover
+                cstate[S_VI + 2] = vi_hover
+            cascade_step(gains, cstate, meas[j, 0:3], meas[j, 3:6], q, meas[j, 10:13], ref[j],
+                         dtc, out)
+            if j < idle_ticks:   # the take-off slew: attitude control, collective slewed
+                frac = (j - (idle_ticks - ramp) + 1) / ramp
+                out[O_FORCE] = (idle_cmd + frac * (hover_cmd - idle_cmd)) / mix_g[0]
         sat[j] = mix_quad_x(out[9], out[10:13], mix_g, mix_m, sigmas[j], sig[j])
         ctrl[j] = out
         scale = volt / bat[B_VREF] if sag and not compensated else 1.0

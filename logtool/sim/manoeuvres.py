@@ -9,6 +9,7 @@ Positions are relative to the hover point (0, 0, -altitude). All functions are v
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Final
@@ -22,6 +23,8 @@ from logtool.errors import LogtoolError
 NAV_POSCTL: Final = 2
 NAV_AUTO_MISSION: Final = 3
 GROUND_SETPOINT: Final = 3.0  # m below the ground: a landed vehicle's thrust falls to idle
+LAND_DETECT_S: Final = 1.5   # s from touch-down to the land detector's decision (thrust
+                             # falling meanwhile), after which the outputs are at idle
 
 
 class ManoeuvreError(LogtoolError, ValueError):
@@ -34,12 +37,19 @@ class Reference:
 
     on_ground: the flight starts at rest on the ground (z = 0 NED, the simulator adds the
     ground plane) instead of hovering at the altitude.
+    idle_s: the first idle_s seconds are spun up and armed on the ground before the take-off:
+    every output at the armed idle and the controller not yet running, as ArduPilot's
+    ground-idle spool state (MOT_SPIN_ARM) and PX4's landed idle hold them.
+    landed_s: from this time [s] on the vehicle has landed (its land detector has decided)
+    and the outputs are back at the armed idle (inf: it does not land).
     """
 
     t: Float1D
     ref: Float2D
     nav_state: np.ndarray
     on_ground: bool = False
+    idle_s: float = 0.0
+    landed_s: float = math.inf
 
 
 def _empty(t: Float1D, altitude: float) -> Float2D:
@@ -210,6 +220,17 @@ def u_track(t: Float1D, *, altitude: float = 3.0, length: float = 30.0, width: f
     return Reference(t, ref, np.full(len(t), NAV_AUTO_MISSION, dtype=np.uint8))
 
 
+def _min_jerk_step(t: Float1D, t0: float, duration: float) -> tuple[Float1D, Float1D, Float1D]:
+    """0 -> 1 minimum-jerk (quintic) step on [t0, t0 + duration): value, rate [1/s], second
+    derivative [1/s^2]; the acceleration starts and ends at zero, as a take-off's climb does."""
+    tau = np.clip((t - t0) / duration, 0.0, 1.0)
+    inside = (t >= t0) & (t < t0 + duration)
+    value = tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+    rate = np.where(inside, 30.0 * tau**2 * (1.0 - tau) ** 2 / duration, 0.0)
+    acc = np.where(inside, 60.0 * tau * (1.0 - tau) * (1.0 - 2.0 * tau) / duration**2, 0.0)
+    return value, rate, acc
+
+
 def _smooth_step(t: Float1D, t0: float, duration: float) -> tuple[Float1D, Float1D, Float1D]:
     """0 -> 1 cosine step on [t0, t0 + duration): value, rate [1/s], second derivative."""
     tau = np.clip((t - t0) / duration, 0.0, 1.0)
@@ -243,14 +264,16 @@ def takeoff_hover_land(t: Float1D, *, altitude: float = 5.0, idle: float = 3.0,
     ref[:, R_AFF + 2] = -altitude * (a_up - a_down)
     ground = (t < t_up) | (t >= t_down + t_desc)
     ref[ground, R_POS + 2] = GROUND_SETPOINT
-    return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8), on_ground=True)
+    return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8), on_ground=True,
+                     idle_s=idle, landed_s=t_down + t_desc + LAND_DETECT_S)
 
 
 def ground_idle(t: Float1D, *, altitude: float = 5.0) -> Reference:
     """Armed on the ground, motors at idle, never taking off (a ground run); altitude unused."""
     ref = _empty(t, 0.0)
     ref[:, R_POS + 2] = GROUND_SETPOINT
-    return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8), on_ground=True)
+    return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8), on_ground=True,
+                     idle_s=float(t[-1] - t[0]) + 1.0)
 
 
 # (name, nominal duration [s]) of the identification sequence; 73 s in all. The last leg flies east
@@ -259,6 +282,7 @@ def ground_idle(t: Float1D, *, altitude: float = 5.0) -> Reference:
 _ID_SEQUENCE: Final = (('hover', 3.0), ('collective_steps', 6.0), ('velocity_x', 13.0),
                        ('attitude_doublets', 6.0), ('chirps', 15.0), ('yaw_steps', 4.0),
                        ('rate_doublets', 3.0), ('velocity_y', 10.0), ('velocity_y_fast', 13.0))
+ID_SEQUENCE_S: Final = sum(d for _, d in _ID_SEQUENCE)   # 73 s
 
 
 def identification(t: Float1D, *, altitude: float = 5.0) -> Reference:
@@ -290,7 +314,7 @@ def identification_takeoff(t: Float1D, *, altitude: float = 5.0, idle: float = 3
         raise ManoeuvreError(msg)
     ref = _empty(t, altitude)
     t_up = t[0] + idle
-    up, v_up, a_up = _smooth_step(t, t_up, climb)
+    up, v_up, a_up = _min_jerk_step(t, t_up, climb)
     early = t < t_up + climb
     ref[early, R_POS + 2] = -altitude * up[early]
     ref[early, R_VFF + 2] = -altitude * v_up[early]
@@ -298,7 +322,37 @@ def identification_takeoff(t: Float1D, *, altitude: float = 5.0, idle: float = 3
     ref[t < t_up, R_POS + 2] = GROUND_SETPOINT
     late = ~early
     ref[late] = identification(t[late], altitude=altitude).ref
-    return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8), on_ground=True)
+    return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8), on_ground=True,
+                     idle_s=idle)
+
+
+def identification_flight(t: Float1D, *, altitude: float = 5.0, idle: float = 3.0,
+                          climb: float = 3.0, descent: float = 5.0) -> Reference:
+    """An identification flight from arming to landing: `identification_takeoff` with the
+    sequence flown once (73 s; cut where the flight is shorter than 86.5 s), then a descent
+    to the ground in `descent` s, the land detector's LAND_DETECT_S with the thrust falling,
+    and the armed idle to the end (at least 1 s). The landing gives the motor map a second
+    idle and the falling thrust."""
+    ground = descent + LAND_DETECT_S + 1.0
+    flown = min(ID_SEQUENCE_S, float(t[-1] - t[0]) - idle - climb - ground)
+    if flown < 1.0:
+        msg = f'identification_flight needs at least {idle + climb + ground + 1.0:g} s'
+        raise ManoeuvreError(msg)
+    t_end = t[0] + idle + climb + flown
+    ref = identification_takeoff(t, altitude=altitude, idle=idle, climb=climb).ref
+    after = t >= t_end
+    last = int(np.flatnonzero(~after)[-1])
+    ref[after] = 0.0
+    ref[after, R_POS:R_POS + 2] = ref[last, R_POS:R_POS + 2]
+    ref[after, R_MASK:R_MASK + 3] = 1.0
+    ref[after, R_YAW] = ref[last, R_YAW]
+    down, v_down, a_down = _min_jerk_step(t, t_end, descent)
+    ref[after, R_POS + 2] = -altitude * (1.0 - down[after])
+    ref[after, R_VFF + 2] = altitude * v_down[after]
+    ref[after, R_AFF + 2] = altitude * a_down[after]
+    ref[t >= t_end + descent, R_POS + 2] = GROUND_SETPOINT
+    return Reference(t, ref, np.full(len(t), NAV_POSCTL, dtype=np.uint8), on_ground=True,
+                     idle_s=idle, landed_s=t_end + descent + LAND_DETECT_S)
 
 
 def _segment(name: str, tau: Float1D, altitude: float) -> Reference:
@@ -329,6 +383,7 @@ MANOEUVRES: Final[dict[str, Callable[..., Reference]]] = {
     'u_track': u_track,
     'identification': identification,
     'identification_takeoff': identification_takeoff,
+    'identification_flight': identification_flight,
     'takeoff_hover_land': takeoff_hover_land,
     'ground_idle': ground_idle,
 }

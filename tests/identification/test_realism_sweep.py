@@ -141,9 +141,12 @@ def test_motor_map_uses_the_armed_idle_on_the_ground() -> None:
     """Thrust curves just short of affine (f 0.93-0.99), commands logged at 100 Hz, flown as a
     real identification flight (3 s armed idle on the ground, a climb, the sequence): the map
     takes the idle and the take-off (segment 'armed+rpm' from 1 s after arming). Where it tells
-    the bend (4 of these 6), C_r lands within 0.2 % and w_b within 1 %; started in the air the
+    the bend (4 of these 6), C_r lands within 0.3 % and w_b within 1.5 %; started in the air the
     same four had C_r 0.3-2.7 % off, w_b identified on one (1.5 % off), two taken for affine
-    (measured December 2026). Where it does not (f 0.99: C_r 0.5 %, w_b 4.4 % off) the stated
+    (measured December 2026). Since the simulated idle is steady (every output at the idle
+    command, then the take-off slew, as the autopilots hold it) its RPM sits on one 10 rpm
+    step: .bin 2008 (f 0.98) has w_b -1.4 % at z -0.85 and C_r +0.20 %, the others within
+    0.44 % and 0.07 %. Where it does not (f 0.99: C_r 0.5 %, w_b 4.4 % off) the stated
     errors still cover it. f 0.97 sits at the test's edge: with the bootstrap's inflation the
     bend was not told (C_r 1.3 %, w_b 8.5 % off); with the cluster-robust one it is (f 0.977 +-
     0.004, C_r -0.25 %, w_b +1.8 %, |z| 1.5)."""
@@ -153,7 +156,7 @@ def test_motor_map_uses_the_armed_idle_on_the_ground() -> None:
         assert got['segments'] and got['segments'][0].startswith('armed+rpm 1.'), got['segments']
         bent = got['extra']['motor_map_model'] == 'thrust_curve'
         assert told is None or bent == told, (suffix, seed, got)
-        for k, tol in (('C_r', 0.002), ('w_b', 0.01)):
+        for k, tol in (('C_r', 0.003), ('w_b', 0.015)):
             assert got[k] is not None, (suffix, seed, k)
             err, z = got[k]
             assert abs(z) <= 3.0 and (abs(err) <= tol or not told), (suffix, seed, k, got)
@@ -287,3 +290,47 @@ def test_motor_lag_from_50_hz_command_snapshots() -> None:
 
     row = run_case('.bin', 2000)['rows']['T_m']
     assert row['identified'] and abs(row['error']) <= 0.01 and abs(row['z']) <= 3.0, row
+
+
+def test_frozen_runs_are_readings_held_at_one_value() -> None:
+    """A reading repeated for >= FROZEN_S is held (a quantised speed standing still); a reading
+    that changes every sample, or repeats only briefly, is not."""
+    from identification.motor_integral import FROZEN_S, frozen_runs
+
+    t = np.arange(0.0, 2.0, 0.01)
+    w = np.column_stack([np.where(t < 0.5, 345.575, 345.575 + 100.0 * (t - 0.5)),
+                         np.round(300.0 + 10.0 * np.sin(7.0 * t), 3)])
+    w[100:105, 1] = w[100, 1]              # held for 40 ms only
+    got = frozen_runs(t, w)
+    assert got[:, 0].sum() == np.count_nonzero(t < 0.5) + 1 and not got[:, 1].any()
+    assert FROZEN_S > 0.05
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(('suffix', 'seed'), [('.ulg', 1000), ('.bin', 2039)])
+def test_a_held_rpm_reading_at_the_idle_is_in_the_motor_map_error(suffix, seed,
+                                                                     monkeypatch) -> None:
+    """At the armed idle every rotor holds one command, so its ESC RPM (10 rpm steps) sits on
+    one step and the idle's mean speed is off by up to half a step whatever the number of
+    samples. The idle is the map's lowest command, so w_b follows it. Measured on these two
+    (40 s, commands at 250 Hz): w_b -0.26 / -0.74 % off; without the held-reading term the
+    stated errors gave z -4.1 / -5.2 (C_r 2.9 / 8.3), with it -0.95 / -1.45 (C_r 0.8 / 1.1)."""
+    import identification.motor_integral as mi
+
+    fr = random_airframe(seed)
+    cfg = SimConfig(manoeuvre='identification_takeoff', duration=40.0, seed=seed,
+                    log_rate_hz=250.0, sensors=SensorConfig(esc_rate_hz=100.0),
+                    realism=random_realism(seed), disturbances=random_wind(seed))
+    owner = Airframe(fr.name, fr.mass, fr.rotors, J_zz=fr.J_zz)
+    with tempfile.TemporaryDirectory() as d:
+        path, _ = save_flight(simulate(fr, cfg), Path(d) / f'f{suffix}', groundtruth=False)
+
+        def z_of() -> dict[str, float]:
+            p = identify_airframe(open_log(path), owner).parameters
+            return {k: (p[k].value - getattr(fr, k)) / p[k].stderr for k in ('C_r', 'w_b')}
+
+        honest = z_of()
+        monkeypatch.setattr(mi, '_quantisation_se', lambda *a, **k: np.zeros(4))
+        without = z_of()
+    assert abs(honest['C_r']) <= 2.0 and abs(honest['w_b']) <= 2.0, honest
+    assert max(abs(without['C_r']), abs(without['w_b'])) > 3.0, without

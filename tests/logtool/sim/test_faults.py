@@ -24,6 +24,7 @@ from logtool.sim import (
     save_flight,
     simulate,
 )
+from logtool.sim.flight import IDLE_COMMAND
 from logtool.sim.random_frames import random_airframe
 from logtool.sim.rigid_body import GRAVITY, N_BODY
 from logtool.sim.rotors import hover_speed, hover_throttle
@@ -290,6 +291,17 @@ def test_logs_carry_land_detector_arming_and_vibration(tmp_path, suffix):
     assert np.asarray(log.topics.column(topic, field))[-1] > 0
 
 
+def _assert_armed_idle_then_slew(result, t_up: float) -> None:
+    """Armed on the ground before a take-off at t_up [s], as ArduPilot and PX4 hold it: every
+    output at the idle command for the first half, then the collective slewed up to the hover
+    command over the second (the attitude control running, the mean rising steadily)."""
+    t = result.reference.t
+    np.testing.assert_allclose(result.sigma[t < 0.5 * t_up - 0.01], IDLE_COMMAND)
+    slew = result.sigma[(t >= 0.5 * t_up) & (t < t_up)].mean(axis=1)
+    assert slew[0] < IDLE_COMMAND + 0.02 and np.all(np.diff(slew) > 0.0)
+    assert slew[-1] == pytest.approx(hover_throttle(FX450), abs=0.01)
+
+
 @pytest.mark.parametrize('suffix', ['.ulg', '.bin'])
 def test_takeoff_hover_land_has_one_takeoff_one_landing_and_idles_on_the_ground(tmp_path,
                                                                                suffix):
@@ -297,8 +309,9 @@ def test_takeoff_hover_land_has_one_takeoff_one_landing_and_idles_on_the_ground(
     result = simulate(FX450, SimConfig(manoeuvre='takeoff_hover_land', duration=40.0, seed=4))
     t = result.reference.t
     assert result.state[0, 2] == 0.0 and result.state[:, 2].min() < -4.9
-    assert result.sigma[(t > 2.0) & (t < 3.0)].max() < 0.1           # idle before take-off
-    assert result.sigma[t > 39.5].max() < 0.1                         # and after landing
+    _assert_armed_idle_then_slew(result, t_up=3.0)
+    # the land detector decides 1.5 s after the touch-down (37 s): the outputs go to idle
+    np.testing.assert_allclose(result.sigma[t > 38.6], IDLE_COMMAND)
     log = open_log(save_flight(result, tmp_path / f'f{suffix}')[0])
     ph = log.phases
     assert len(ph.takeoffs) == 1 and 3.0 < ph.takeoffs[0] < 8.0
@@ -312,9 +325,8 @@ def test_identification_takeoff_idles_then_flies_the_sequence(tmp_path):
     from logtool.io import open_log
     result = simulate(FX450, SimConfig(manoeuvre='identification_takeoff', duration=30.0,
                                        seed=4))
-    t = result.reference.t
     assert result.state[0, 2] == 0.0 and result.state[:, 2].min() < -4.5
-    assert result.sigma[(t > 1.5) & (t < 3.0)].max() < 0.1             # armed idle
+    _assert_armed_idle_then_slew(result, t_up=3.0)
     log = open_log(save_flight(result, tmp_path / 'f.ulg')[0])
     assert len(log.phases.takeoffs) == 1 and 3.0 < log.phases.takeoffs[0] < 6.0
     sig = build_signals(log, 4)
