@@ -15,7 +15,11 @@ import pytest
 
 from identification import identify_airframe
 from logtool.analysis import CODES
-from logtool.analysis.detectors.estimates import DISAGREE_SIGMAS, estimate_disagreement
+from logtool.analysis.detectors.estimates import (
+    COMPARED,
+    estimate_disagreement,
+    sigma_limit,
+)
 from tests.identification.id_synthetic import FX450, synthetic_flight
 
 
@@ -41,9 +45,14 @@ def test_disagreement_beyond_the_combined_uncertainty_is_a_finding(result) -> No
                       'confidence'}
     assert 'c_T' in d['title'] and '10.0 x' in d['evidence'] and d['code'] in CODES
     assert d['axis'] is None and d['motor'] is None and 0 < d['confidence'] <= 1
-    # just inside the limit: no finding
-    inside = dict(result.ekf, c_T=dataclasses.replace(
-        ekf, value=ls.value + 0.99 * DISAGREE_SIGMAS * comb))
+    # just inside the limit: no finding; the limit is the family-wise one over the parameters
+    # both identify, above the 1.96 of a single comparison
+    both = sum(1 for k in COMPARED if result.parameters[k].identifiable
+               and result.ekf[k].identifiable)
+    limit = sigma_limit(both)
+    assert 2.3 < limit < 3.1 and sigma_limit(1) == pytest.approx(1.96, abs=0.01)
+    assert f'limit {limit:.2f} x' in d['evidence']
+    inside = dict(result.ekf, c_T=dataclasses.replace(ekf, value=ls.value + 0.99 * limit * comb))
     assert estimate_disagreement(dataclasses.replace(result, ekf=inside)) == []
 
 
