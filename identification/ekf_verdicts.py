@@ -37,16 +37,15 @@ REL_MAX = {P_KH: 0.05, P_WB: 0.10, P_A: 0.3, P_CT: 0.05, P_BX: 0.1, P_BY: 0.1, P
            P_JZ: 0.4, P_CDX: 0.3, P_CDY: 0.3, P_CDZ: 0.3}
 SHRINK = 0.3
 # States the EKF estimates but does not claim: their posteriors are overconfident on simulated
-# truth (20 random airframes, ULog and DataFlash, realism and wind on, December 2026).
+# truth (20 random airframes, ULog and DataFlash, realism and wind on, December 2026). w_b is
+# claimed since the simulated armed idle is steady (as the autopilots hold it): its 95 %
+# coverage went from 84 % on the old ramping idle to 97 / 97 % (40 + 40, the take-off-to-
+# landing flight), errors median 0.9 / 1.4 %, p90 3.9 / 5.9 %: honest, but wide.
 NOT_CLAIMED = {
     'drag': ('not claimed by the EKF: its drag states, with the wind as a state, are '
              'overconfident on simulated truth (95 % coverage of C_d_x 70 % on ULog and 85 % '
              'on DataFlash, 3 of 20 ULog cases 10-15x off); the least-squares fit with the '
              'wind unknown per segment is the estimate of drag'),
-    'w_b': ('not claimed by the EKF: its w_b (the map extrapolated to zero command) is '
-            'overconfident on simulated truth (median 1.8 / 2.4 % off against 0.14 / 0.22 % for '
-            'least squares, 95 % coverage 84 % on DataFlash; on one of 20 clean flights 31 % off '
-            'at 6.5 standard errors); the least-squares motor map is the estimate of w_b'),
     'rotor_inertia': ('not claimed by the EKF: its J_r/J_zz is biased on simulated truth '
                       '(median +1.6 % ULog, +1.2 % DataFlash, 95 % coverage 63-68 %); the '
                       'least-squares yaw fit is the estimate of J_r/J_zz'),
@@ -126,9 +125,9 @@ def verdicts(mult: np.ndarray, cov: np.ndarray, pri: Priors, frame: Airframe,
                      f'not determine it; {ADVICE[j]}')
         else:
             ok[j] = None
-    for j in (P_CDX, P_CDY, P_CDZ, P_JZ, P_WB):
+    for j in (P_CDX, P_CDY, P_CDZ, P_JZ):
         if ok[j] is None:
-            ok[j] = NOT_CLAIMED['rotor_inertia' if j == P_JZ else 'w_b' if j == P_WB else 'drag']
+            ok[j] = NOT_CLAIMED['rotor_inertia' if j == P_JZ else 'drag']
     out: dict[str, ParameterEstimate] = {}
     names = {P_KH: 'C_r', P_WB: 'w_b', P_A: 'T_m', P_CT: 'c_T', P_BX: 'J_xx', P_BY: 'J_yy',
              P_KZ: 'c_M_over_J_zz', P_JZ: 'J_r_over_J_zz', P_CDX: 'C_d_x', P_CDY: 'C_d_y',

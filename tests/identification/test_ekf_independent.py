@@ -42,13 +42,14 @@ def test_ekf_recovers_truth_from_priors(flight) -> None:
         err = est.value - true[name]
         assert abs(err) <= tol * true[name], f'{name}: {est.value:.5g} vs {true[name]:.5g}'
         assert abs(err) <= 4 * est.stderr, f'{name}: {err:.3g} > 4 x {est.stderr:.3g}'
-    for name in ('C_d_x', 'C_d_y', 'C_d_z', 'w_b'):   # estimated, not claimed
+    for name in ('C_d_x', 'C_d_y', 'C_d_z'):   # estimated, not claimed
         assert not ekf[name].identifiable and 'not claimed' in ekf[name].reason, name
-    est = ekf['C_r']   # claimed where the posterior decides, then honestly
-    if est.identifiable:
-        assert abs(est.value - true['C_r']) <= 3 * est.stderr
-    else:
-        assert 'posterior std' in est.reason
+    for name in ('C_r', 'w_b'):   # claimed where the posterior decides, then honestly
+        est = ekf[name]
+        if est.identifiable:
+            assert abs(est.value - true[name]) <= 3 * est.stderr, name
+        else:
+            assert 'posterior std' in est.reason, name
     assert 'physical priors' in (ekf['c_T'].note or '')
     assert ekf['c_M'].identifiable and ekf['c_M'].extra['provenance'] == 'combined'
     assert not ekf['J_zz'].identifiable  # c_M not in the file
@@ -152,7 +153,7 @@ def test_ekf_motor_map_takes_the_idle_and_the_take_off() -> None:
     """Sweep airframe .bin 2000 (50 Hz commands, 200 Hz RPM) flown as flown (idle on the
     ground, a climb, the sequence). From the level flight alone the EKF's C_r was 6.3 % off
     (thrust-curve factor 24 % off); with the idle and the climb run rotor-only, measured
-    C_r +0.0002 % (w_b is estimated, not claimed); sweep 20 + 20: C_r max
+    C_r +0.0002 % (before the idle was steady; w_b was then not claimed); sweep 20 + 20: C_r max
     1.30 / 1.25 %, was 3.75 / 6.31 %."""
     import sys
 
