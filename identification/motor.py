@@ -274,10 +274,17 @@ def _integral_result(fit: IntegralFit, est_t: ParameterEstimate, d: float, resol
              f'{test.w_b_range[0]:.4g}-{test.w_b_range[1]:.4g} rad/s, and the stderr covers '
              'that' if affine and test is not None else
              f'thrust-curve factor f = {fit.f:.3f} +- {se[2]:.3f}')
+    held = ''
+    if fit.held is not None:
+        groups, step, hse = fit.held
+        held = (f'; the stderr includes +-{hse[1]:.2g} rad/s on w_b and +-{hse[0]:.2g} on C_r '
+                f'for {groups} stretch{"es" if groups > 1 else ""} where the RPM reading held '
+                f'one value (telemetry steps of {step * 60 / (2 * np.pi):.3g} rpm: a steady '
+                'speed, the armed idle above all, is known only to within a step)')
     note = (f'window-integral fit ({fit.n_windows} window-rotor rows of {WINDOW_S:g} s, '
             f'{"command means regressed on speed means" if fit.reverse else "least squares"}, '
             f'cluster-robust stderr over {BLOCK_S:g} s blocks), {shape}, '
-            f'effective lag {fit.lag * 1e3:.1f} ms' + other)
+            f'effective lag {fit.lag * 1e3:.1f} ms' + held + other)
     curve = {'thrust_curve_factor': fit.f, 'thrust_curve_factor_stderr': float(se[2]),
              'thrust_curve_model': 'w = C_r sqrt(f s^2 + (1 - f) s) + w_b (PX4 THR_MDL_FAC / '
                                    'ArduPilot MOT_THST_EXPO form; f = 1 affine)',

@@ -25,7 +25,9 @@ affine map (`curve_test`): where the bend is not significant the affine map is g
 what the bend the data cannot exclude would make of C_r and w_b in their errors. Standard
 errors are cluster-robust (HAC, the fit linearised in every parameter, f included, scores
 summed per BLOCK_S block, `robust_cov`): the window-to-window scatter, the snapshots' sampling
-error (the reverse regression's residual) and the f-w_b trade-off are in them.
+error (the reverse regression's residual) and the f-w_b trade-off are in them, and so is the
+error of RPM readings held at one value (a quantised telemetry at a steady speed, the armed
+idle above all: `_quantisation_se`).
 """
 
 from __future__ import annotations
@@ -76,6 +78,7 @@ class IntegralFit:
     span: tuple[float, float]
     reverse: bool
     curve: CurveTest | None = None
+    held: tuple[int, float, np.ndarray] | None = None   # held-reading groups, step, their se
 
 
 def _shape(sigma: np.ndarray, f: float) -> np.ndarray:
@@ -458,8 +461,9 @@ def _frozen_groups(t: np.ndarray, w: np.ndarray) -> tuple[list[np.ndarray], np.n
 
 
 def _quantisation_se(args: tuple[np.ndarray, np.ndarray, np.ndarray], est: np.ndarray,
-                     fit: tuple, f_fixed: float | None) -> np.ndarray:
-    """Error of (C_r, w_b, f, lag) from readings held at one value (`_frozen_groups`).
+                     fit: tuple, f_fixed: float | None) -> tuple[int, float, np.ndarray]:
+    """(groups, median reading step [rad/s], error of (C_r, w_b, f, lag)) from readings held at
+    one value (`_frozen_groups`).
 
     A held run's mean is off by a fixed part of a reading step, uniform (sd step / sqrt 12),
     that no number of samples averages out: at the armed idle (1.5 s at one command, 10 rpm
@@ -474,7 +478,7 @@ def _quantisation_se(args: tuple[np.ndarray, np.ndarray, np.ndarray], est: np.nd
         moved = w + g * (step / math.sqrt(12.0))
         other, _ = _estimate(t, moved, starts, *fit, f_fixed)
         var += (other[:4] - est[:4]) ** 2
-    return np.sqrt(var)
+    return len(groups), float(np.median(step)), np.sqrt(var)
 
 
 def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.ndarray,
@@ -515,7 +519,7 @@ def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.nda
     except np.linalg.LinAlgError:
         return None
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    se = np.hypot(np.array([sd[0], sd[1], sd[4] if f_fixed is None else 0.0, sd[2]]), quant)
+    se = np.hypot(np.array([sd[0], sd[1], sd[4] if f_fixed is None else 0.0, sd[2]]), quant[2])
     if f_fixed is not None:   # the bend the data cannot exclude is in the stated error
         for i, (lo, hi) in enumerate((test.c_r_range, test.w_b_range)):
             se[i] = np.hypot(se[i], max(abs(est[i] - lo), abs(hi - est[i])) / 1.96)
@@ -525,4 +529,4 @@ def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.nda
     lo, hi = np.percentile(xa, [5, 95])
     return IntegralFit(float(est[0]), float(est[1]), float(est[2]), float(est[3]), se,
                        int(rows.y.size), float(np.sqrt(np.mean(res * res))),
-                       (float(lo), float(hi)), reverse, test)
+                       (float(lo), float(hi)), reverse, test, quant if quant[0] else None)

@@ -314,7 +314,9 @@ def test_a_held_rpm_reading_at_the_idle_is_in_the_motor_map_error(suffix, seed,
     one step and the idle's mean speed is off by up to half a step whatever the number of
     samples. The idle is the map's lowest command, so w_b follows it. Measured on these two
     (40 s, commands at 250 Hz): w_b -0.26 / -0.74 % off; without the held-reading term the
-    stated errors gave z -4.1 / -5.2 (C_r 2.9 / 8.3), with it -0.95 / -1.45 (C_r 0.8 / 1.1)."""
+    stated errors gave z -4.1 / -5.2 (C_r 2.9 / 8.3), with it -0.95 / -1.45 (C_r 0.8 / 1.1);
+    on .bin 2039 the output-error map (complete log) is given, its stderr widened by the
+    difference to the window fit's."""
     import identification.motor_integral as mi
 
     fr = random_airframe(seed)
@@ -327,9 +329,13 @@ def test_a_held_rpm_reading_at_the_idle_is_in_the_motor_map_error(suffix, seed,
 
         def z_of() -> dict[str, float]:
             p = identify_airframe(open_log(path), owner).parameters
+            notes.append((p['w_b'].extra.get('motor_map_method'), p['w_b'].note or ''))
             return {k: (p[k].value - getattr(fr, k)) / p[k].stderr for k in ('C_r', 'w_b')}
 
+        notes: list[tuple[str, str]] = []
         honest = z_of()
+        method, note = notes[0]   # the window-integral map says what its stderr holds
+        assert method != 'window_integral' or 'held one value (telemetry steps of 10 rpm' in note
         monkeypatch.setattr(mi, '_quantisation_se', lambda *a, **k: np.zeros(4))
         without = z_of()
     assert abs(honest['C_r']) <= 2.0 and abs(honest['w_b']) <= 2.0, honest
