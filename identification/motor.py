@@ -75,9 +75,14 @@ W_B_MAX_REL_SE = 0.1     # w_b beyond this relative standard error is not determ
 # (250 Hz logs: C_r 0.02-0.06 %, w_b 0.1-0.7 % off at stated errors of 0.01 % / 0.1 %)
 COMPLETE_LOG_FLOOR = np.array([0.0005, 0.005])
 MIN_MAP_RATE_HZ = 120.0  # Hz: slower snapshots of a faster loop give no motor map (sweep)
-# relative error floor of T_m: the first-order motor model's own error (simulated sweep: fits
-# stating 0.01-0.05 % missed by 0.04-1.1 %, 2 of 19 ULog cases outside 1.96 stated errors)
-T_M_REL_FLOOR = 0.005
+# relative error floor of T_m: the first-order motor model's own error, and its trade with
+# the command-to-RPM delay fitted beside it. Simulated sweep: fits stating 0.01-0.05 % missed
+# by 0.04-1.1 % (2 of 19 ULog cases outside 1.96 stated errors); on the take-off-to-landing
+# flight (40 + 40) two complete 250 Hz DataFlash logs fitted the delay 1.5 / 2.5 ms off and
+# T_m +1.3 / +1.8 % (z 2.2 / 3.0 at a 0.5 % floor); coverage 95 / 85 % at 0.5 %, 97.5 / 92.5 %
+# at 1 %. A real motor's lag also changes with speed (aerodynamic load ~ w^2), so a constant
+# T_m stated better than 1 % claims more than the model holds.
+T_M_REL_FLOOR = 0.01
 
 
 def fit_motor(sig: FlightSignals, use: np.ndarray,
