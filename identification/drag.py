@@ -6,16 +6,19 @@ coefficient refitted with it). The air-relative body velocity is v_r = R^T (v_NE
 navigation filter's ground velocity less the wind W_s, constant over each in-air segment s of
 about SEGMENT_S seconds (north, east, down). C_d, b, k and every W_s are fitted jointly by
 nonlinear least squares on the low-passed, decimated data; the covariance is the HAC one of the
-linearised problem at the optimum. Drag is told apart from the wind only where the body's speed
-through the air changes within segments (legs flown in different directions, speed changes);
-in a hover the drag of a constant wind is a constant force like the bias, and C_d is not
-identifiable, with that reason.
+linearised problem at the optimum, with the change of C_d when the pieces are half as long
+(a gust inside a piece: on simulated flights a 1.1-1.7 m/s gust during the 6 m/s north leg
+put C_d_x +13-26 % off at z 2-5 with 30 s pieces alone). Drag is told apart from the wind
+only where the body's speed through the air changes within segments (legs flown in different
+directions, speed changes); in a hover the drag of a constant wind is a constant force like
+the bias, and C_d is not identifiable, with that reason.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import cast
 
 import numpy as np
 from scipy import sparse
@@ -44,8 +47,8 @@ FIT_RATE_HZ = 10.0   # decimated rate of the nonlinear fit
 NAMES = ('C_d_x', 'C_d_y', 'C_d_z')
 
 
-def _segments(ok: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Segment index (-1: unused) of each sample: in-air runs cut into ~SEGMENT_S pieces."""
+def _segments(ok: np.ndarray, t: np.ndarray, length: float = SEGMENT_S) -> np.ndarray:
+    """Segment index (-1: unused) of each sample: in-air runs cut into ~`length` s pieces."""
     seg = np.full(len(ok), -1)
     k = 0
     idx = np.flatnonzero(ok)
@@ -54,7 +57,7 @@ def _segments(ok: np.ndarray, t: np.ndarray) -> np.ndarray:
     breaks = np.flatnonzero(np.diff(idx) > 1)
     for run in np.split(idx, breaks + 1):
         dur = t[run[-1]] - t[run[0]]
-        pieces = max(1, round(dur / SEGMENT_S))
+        pieces = max(1, round(dur / length))
         edges = np.linspace(t[run[0]], t[run[-1]] + 1e-9, pieces + 1)
         seg[run] = k + np.clip(np.searchsorted(edges, t[run], side='right') - 1, 0, pieces - 1)
         k += pieces
@@ -95,51 +98,13 @@ def _levenberg_marquardt(resid: Callable[[np.ndarray], np.ndarray],
     return x
 
 
-def fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEstimate,
-             spin_axis_z: np.ndarray) -> dict[str, ParameterEstimate]:
-    """Fit C_d_x, C_d_y, C_d_z and the wind per segment on the samples `use` (in air), once
-    with the accelerometer's specific force and once with the specific force the navigation
-    velocity's derivative gives, R^T (v' - g); per axis the one with the smaller relative
-    stderr is kept (`specific_force_source` in extra). A blade-pass vibration aliased into the
-    band by the IMU's sampling is an in-band accelerometer error that no filter removes; the
-    velocity does not carry it (simulated random airframes with 0.5-2 g aliased vibration:
-    C_d from the accelerometer not separable from the wind, from the velocity 2-9 % off)."""
-    if sig.v_body is None or sig.vel_ned is None or sig.R is None:
-        why = 'the log has no velocity and attitude to form the body velocity'
-        return {k: not_identifiable(k, why) for k in NAMES}
-    acc = _fit_drag(sig, use, mass, c_T, spin_axis_z, sig.accel,
-                    'the accelerometer')
-    nav = _fit_drag(sig, use, mass, c_T, spin_axis_z, nav_specific_force(sig),
-                    "the navigation velocity's derivative")
-    return {name: more_precise(acc[name], nav[name]) for name in NAMES}
-
-
-def _fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEstimate,
-              spin_axis_z: np.ndarray, force: np.ndarray, source: str
-              ) -> dict[str, ParameterEstimate]:
-    """fit_drag on one specific force [m/s^2, body FRD] on the grid, NaN where missing, named
-    by `source`."""
-    fc = min(analysis_cutoff(sig, 'velocity', 'accel', 'attitude', cap=5.0), 5.0)
-    have_z = sig.omega is not None and c_T.identifiable
-    step = max(1, int(sig.fs / FIT_RATE_HZ))
-    vel = lowpass(np.nan_to_num(sig.vel_ned), sig.fs, fc)[::step]
-    f = lowpass(np.nan_to_num(force), sig.fs, fc)[::step]
-    R = sig.R[::step]
-    s2 = (lowpass(np.nan_to_num(sig.omega2) @ spin_axis_z, sig.fs, fc)[::step] if have_z
-          else np.zeros(len(f)))
-    finite = np.all(np.isfinite(sig.v_body), axis=1) & np.all(np.isfinite(force), axis=1)
-    ok = (use & finite)[::step]
-    ok &= np.all(np.isfinite(R.reshape(len(R), -1)), axis=1)
-    t = sig.t[::step]
-    seg = _segments(ok, t)
-    n_seg = int(seg.max()) + 1
-    vb_ground = np.einsum('nji,nj->ni', R, vel)
-    spread = [float(np.ptp(vb_ground[ok, a])) if ok.any() else 0.0 for a in range(3)]
-    peak = [float(np.max(np.abs(vb_ground[ok, a]))) if ok.any() else 0.0 for a in range(3)]
-    if ok.sum() < 3 * FIT_RATE_HZ or n_seg < 1:
-        why = f'only {ok.sum() / FIT_RATE_HZ:.1f} s of in-air data with velocity and attitude'
-        return {k: not_identifiable(k, why) for k in NAMES}
-    Ro, fo, so, sego, velo = R[ok], f[ok], s2[ok], seg[ok], vel[ok]
+def _solve(Ro: np.ndarray, fo: np.ndarray, so: np.ndarray, velo: np.ndarray,
+           sego: np.ndarray, n_seg: int, mass: float, have_z: bool, k0: float,
+           covariance: bool = True) -> tuple[np.ndarray, least_squares.LsResult | None]:
+    """Fit theta = (C_d (3), bias x, y, thrust k, wind (3 per segment)) by Levenberg-Marquardt
+    on the in-air rows (attitude Ro, specific force fo, sum of w^2 so, NED velocity velo, each
+    row's segment sego); return it and the linearised fit (HAC covariance; None without
+    `covariance`)."""
     y = -mass * fo                                   # (n, 3): drag + thrust - bias
 
     # theta: C_d (3), bias x, y (2), thrust k (1), wind (3 per segment)
@@ -190,9 +155,10 @@ def _fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEs
         return sparse.csr_matrix((vals.reshape(-1)[order], pattern.indices, pattern.indptr),
                                  shape=pattern.shape)
 
-    k0 = float(c_T.value) if have_z else 0.0  # type: ignore[arg-type]
     x0 = np.r_[np.full(3, 0.01 * mass), 0.0, 0.0, k0, np.zeros(3 * n_seg)]
     th = _levenberg_marquardt(resid, jac, x0)
+    if not covariance:
+        return th, None
     J = -jac(th).toarray()
     keep_cols = np.ones(len(th), dtype=bool)
     if not have_z:
@@ -204,6 +170,64 @@ def _fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEs
     # the linearised problem (J dtheta ~ r + J theta) gives the HAC covariance
     lin = least_squares.fit(J[rows][:, keep_cols], (r + J @ th)[rows],
                             [n for n, k in zip(names, keep_cols, strict=True) if k])
+    return th, lin
+
+
+def fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEstimate,
+             spin_axis_z: np.ndarray) -> dict[str, ParameterEstimate]:
+    """Fit C_d_x, C_d_y, C_d_z and the wind per segment on the samples `use` (in air), once
+    with the accelerometer's specific force and once with the specific force the navigation
+    velocity's derivative gives, R^T (v' - g); per axis the one with the smaller relative
+    stderr is kept (`specific_force_source` in extra). A blade-pass vibration aliased into the
+    band by the IMU's sampling is an in-band accelerometer error that no filter removes; the
+    velocity does not carry it (simulated random airframes with 0.5-2 g aliased vibration:
+    C_d from the accelerometer not separable from the wind, from the velocity 2-9 % off)."""
+    if sig.v_body is None or sig.vel_ned is None or sig.R is None:
+        why = 'the log has no velocity and attitude to form the body velocity'
+        return {k: not_identifiable(k, why) for k in NAMES}
+    acc = _fit_drag(sig, use, mass, c_T, spin_axis_z, sig.accel,
+                    'the accelerometer')
+    nav = _fit_drag(sig, use, mass, c_T, spin_axis_z, nav_specific_force(sig),
+                    "the navigation velocity's derivative")
+    return {name: more_precise(acc[name], nav[name]) for name in NAMES}
+
+
+def _fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEstimate,
+              spin_axis_z: np.ndarray, force: np.ndarray, source: str
+              ) -> dict[str, ParameterEstimate]:
+    """fit_drag on one specific force [m/s^2, body FRD] on the grid, NaN where missing, named
+    by `source`."""
+    fc = min(analysis_cutoff(sig, 'velocity', 'accel', 'attitude', cap=5.0), 5.0)
+    have_z = sig.omega is not None and c_T.identifiable
+    step = max(1, int(sig.fs / FIT_RATE_HZ))
+    vel = lowpass(np.nan_to_num(sig.vel_ned), sig.fs, fc)[::step]
+    f = lowpass(np.nan_to_num(force), sig.fs, fc)[::step]
+    R = sig.R[::step]
+    s2 = (lowpass(np.nan_to_num(sig.omega2) @ spin_axis_z, sig.fs, fc)[::step] if have_z
+          else np.zeros(len(f)))
+    finite = np.all(np.isfinite(sig.v_body), axis=1) & np.all(np.isfinite(force), axis=1)
+    ok = (use & finite)[::step]
+    ok &= np.all(np.isfinite(R.reshape(len(R), -1)), axis=1)
+    t = sig.t[::step]
+    seg = _segments(ok, t)
+    n_seg = int(seg.max()) + 1
+    vb_ground = np.einsum('nji,nj->ni', R, vel)
+    spread = [float(np.ptp(vb_ground[ok, a])) if ok.any() else 0.0 for a in range(3)]
+    peak = [float(np.max(np.abs(vb_ground[ok, a]))) if ok.any() else 0.0 for a in range(3)]
+    if ok.sum() < 3 * FIT_RATE_HZ or n_seg < 1:
+        why = f'only {ok.sum() / FIT_RATE_HZ:.1f} s of in-air data with velocity and attitude'
+        return {k: not_identifiable(k, why) for k in NAMES}
+    Ro, fo, so, velo = R[ok], f[ok], s2[ok], vel[ok]
+    k0 = float(c_T.value) if have_z else 0.0  # type: ignore[arg-type]
+    th, fitted = _solve(Ro, fo, so, velo, seg[ok], n_seg, mass, have_z, k0)
+    lin = cast(least_squares.LsResult, fitted)
+    # the wind is a step function of SEGMENT_S pieces: a gust inside one is drag error the
+    # residuals do not show. The fit with pieces half as long follows the wind closer; the
+    # change of C_d between the two is in the stated error
+    seg_alt = _segments(ok, t, SEGMENT_S / 2)
+    alt = _solve(Ro, fo, so, velo, seg_alt[ok], int(seg_alt.max()) + 1, mass, have_z, k0,
+                 covariance=False)[0]
+    piece = np.abs(th[:3] - alt[:3])
     winds = th[6:].reshape(n_seg, 3)
     wind_note = (f'wind fitted per segment ({n_seg} of ~{SEGMENT_S:.0f} s), NED mean '
                  f'{np.round(winds.mean(axis=0), 2).tolist()} m/s')
@@ -221,6 +245,7 @@ def _fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEs
                 'descents (z)', excitation=spread[axis])
             continue
         c, ce = lin[name]
+        ce = float(np.hypot(ce, piece[axis]))
         if not math.isfinite(ce) or ce > MAX_REL_SE * abs(c) or c <= 0:
             out[name] = not_identifiable(
                 name, f'drag and wind cannot be separated on body {"xyz"[axis]}: {c:.3g} +- '

@@ -340,3 +340,22 @@ def test_a_held_rpm_reading_at_the_idle_is_in_the_motor_map_error(suffix, seed,
         without = z_of()
     assert abs(honest['C_r']) <= 2.0 and abs(honest['w_b']) <= 2.0, honest
     assert max(abs(without['C_r']), abs(without['w_b'])) > 3.0, without
+
+
+@pytest.mark.slow
+def test_a_gust_inside_a_wind_piece_is_in_the_drag_error() -> None:
+    """Sweep airframes .ulg 1005 and 1007: a 1.1-1.7 m/s gust against the 6 m/s north leg
+    raises the airspeed for 2-3 s inside one 30 s wind piece, and C_d_x comes out +24 / +13 %
+    (measured). With 30 s pieces alone that stood at z 4.9 / 2.8; with the change against
+    15 s pieces in the error, z 2.8 / 1.4."""
+    import sys
+
+    from tests.conftest import REPO
+
+    sys.path.insert(0, str(REPO / 'bench'))
+    from sweep_identify import run_case
+
+    for seed, worst in ((1005, 3.0), (1007, 2.0)):
+        row = run_case('.ulg', seed)['rows']['C_d_x']
+        assert row['identified'] and 0.1 < row['error'] < 0.3, (seed, row)
+        assert abs(row['z']) <= worst, (seed, row)
