@@ -172,11 +172,11 @@ def fit_motor(sig: FlightSignals, use: np.ndarray,
         else:   # Birge ratio: the two disagree by more than their errors allow
             se[:2] *= np.maximum(1.0, diff / np.hypot(se[:2], integral.se[:2]))
             se[:2] = np.hypot(se[:2], COMPLETE_LOG_FLOOR * np.abs([C_r, w_b]))
-        if integral.held is not None:
+        if integral.held_rpm is not None:
             # readings held on one step bias both fits alike (so their difference misses it):
             # the window fit's measure of it joins this fit's error (.bin 2037, 250 Hz: C_r
             # +0.32 % at z 6.0, w_b -1.9 % at z -3.8 without it)
-            se[:2] = np.hypot(se[:2], integral.held[2][:2])
+            se[:2] = np.hypot(se[:2], integral.held_rpm[2][:2])
     if integral is not None and (not oe_ok or (_rel_var(
             integral.C_r, integral.w_b, integral.se) < _rel_var(C_r, w_b, se))):
         return _integral_result(integral, est_t, d, resolution, segs, spread, r_mot, oe_ok,
@@ -194,8 +194,8 @@ def fit_motor(sig: FlightSignals, use: np.ndarray,
                               est_t, d, resolution)
     note = (f'output-error fit through the thrust curve, factor f = {f:.3f} +- {se[4]:.3f}; '
             f'stderr includes the command log rate ({sampling[0]:.3g} rad/s on C_r)')
-    if integral is not None and integral.held is not None:
-        note += _held_note(integral.held)
+    if integral is not None and integral.held_rpm is not None:
+        note += _held_note(integral.held_rpm)
     if integral is not None:
         note += (f'; the window-integral fit gave C_r {integral.C_r:.5g} +- {integral.se[0]:.2g}, '
                  f'w_b {integral.w_b:.4g} +- {integral.se[1]:.2g} ('
@@ -286,7 +286,7 @@ def _integral_result(fit: IntegralFit, est_t: ParameterEstimate, d: float, resol
              f'{test.w_b_range[0]:.4g}-{test.w_b_range[1]:.4g} rad/s, and the stderr covers '
              'that' if affine and test is not None else
              f'thrust-curve factor f = {fit.f:.3f} +- {se[2]:.3f}')
-    held = '' if fit.held is None else _held_note(fit.held)
+    held = '' if fit.held_rpm is None else _held_note(fit.held_rpm)
     note = (f'window-integral fit ({fit.n_windows} window-rotor rows of {WINDOW_S:g} s, '
             f'{"command means regressed on speed means" if fit.reverse else "least squares"}, '
             f'cluster-robust stderr over {BLOCK_S:g} s blocks), {shape}, '
@@ -321,7 +321,7 @@ def _integral_result(fit: IntegralFit, est_t: ParameterEstimate, d: float, resol
 
 
 def _held_note(held: tuple[int, float, np.ndarray]) -> str:
-    """What the stated error holds for RPM readings held on one step (IntegralFit.held)."""
+    """What the stated error holds for RPM readings held on one step (IntegralFit.held_rpm)."""
     groups, step, hse = held
     return (f'; the stderr includes +-{hse[1]:.2g} rad/s on w_b and +-{hse[0]:.2g} on C_r for '
             f'{groups} stretch{"es" if groups > 1 else ""} where the RPM reading held one value '

@@ -78,7 +78,7 @@ class IntegralFit:
     span: tuple[float, float]
     reverse: bool
     curve: CurveTest | None = None
-    held: tuple[int, float, np.ndarray] | None = None   # held-reading groups, step, their se
+    held_rpm: tuple[int, float, np.ndarray] | None = None   # held RPM: groups, step, their se
 
 
 def _shape(sigma: np.ndarray, f: float) -> np.ndarray:

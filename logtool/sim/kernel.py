@@ -12,14 +12,14 @@ autopilot disarms (outputs 0, motors stop) from that tick on.
 Motor table `motor` (n, 6), one row per rotor: [c_T factor, c_M factor, loss fraction,
 loss start t (inf: none), failure t (inf: none), failure floor (-1: output left free)].
 Options `opts`: [thr_mdl_fac, delay steps, battery sag (0/1), ESC compensated (0/1), idle
-ticks, idle command, hover command, ramp ticks, landed tick]: the first idle ticks are armed
-on the ground
-before the take-off: every output at the idle command with no control (ArduPilot's ground-idle
-spool state, PX4's landed idle), then over their last ramp ticks the attitude control runs
-and the collective is slewed from the idle to the hover command (ArduCopter's take-off
-throttle slew, TKOFF_SLEW_TIME; PX4's smooth take-off ramp). The position and velocity loops
-take over after the idle ticks, with the vertical integrator where it started (the hover).
-From the landed tick on (the land detector has decided) the outputs are at the idle again.
+ticks, idle command, hover command, ramp ticks, landed tick]. The first idle ticks are armed
+on the ground before the take-off: every output at the idle command with no control
+(ArduPilot's ground-idle spool state, PX4's landed idle), then over their last ramp ticks the
+attitude control runs and the collective is slewed from the idle to the hover command
+(ArduCopter's take-off throttle slew, TKOFF_SLEW_TIME; PX4's smooth take-off ramp). The
+position and velocity loops take over after the idle ticks, with the vertical integrator where
+it started (the hover). From the landed tick on (the land detector has decided) the outputs
+are at the idle again.
 Battery `bat`: [pack V full, pack V empty, capacity (A s), R internal (ohm), efficiency,
 avionics current (A), V_ref (V) at which C_r and w_b hold].
 """

@@ -37,9 +37,10 @@ class Reference:
 
     on_ground: the flight starts at rest on the ground (z = 0 NED, the simulator adds the
     ground plane) instead of hovering at the altitude.
-    idle_s: the first idle_s seconds are spun up and armed on the ground before the take-off:
-    every output at the armed idle and the controller not yet running, as ArduPilot's
-    ground-idle spool state (MOT_SPIN_ARM) and PX4's landed idle hold them.
+    idle_s: the first idle_s seconds are armed on the ground before the take-off: every output
+    at the armed idle with no control, as ArduPilot's ground-idle spool state (MOT_SPIN_ARM)
+    and PX4's landed idle hold them, then (the last flight.TAKEOFF_SLEW_S, at most half of
+    them) the collective slewed to the hover command, as the autopilots' take-off does.
     landed_s: from this time [s] on the vehicle has landed (its land detector has decided)
     and the outputs are back at the armed idle (inf: it does not land).
     """
