@@ -265,7 +265,9 @@ def _fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEs
                               segments=labels_for(use, sig, 'drag'),
                               condition=lin.quality.condition,
                               note=f'relative airspeed, specific force from {source}: '
-                                   f'{wind_note}')
+                                   f'{wind_note}; the stderr includes +-{piece[axis]:.2g} '
+                                   f'for the wind pieces\' length (the fit with '
+                                   f'{SEGMENT_S / 2:.0f} s pieces: a gust inside one)')
         out[name].extra['wind_ned_m_s'] = [np.round(w, 3).tolist() for w in winds]
         out[name].extra['specific_force_source'] = source
     return out
