@@ -438,11 +438,14 @@ def frozen_runs(t: np.ndarray, w: np.ndarray, min_s: float = FROZEN_S) -> np.nda
     return out
 
 
-def _frozen_groups(t: np.ndarray, w: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
-    """Held-reading runs grouped in time (every rotor held over one stretch shares its
+def _frozen_groups(t: np.ndarray, w: np.ndarray, used: np.ndarray
+                   ) -> tuple[list[np.ndarray], np.ndarray]:
+    """Held-reading runs among the `used` samples (those the windows may cover: a long held
+    reading outside them, such as a stopped rotor before arming, moves nothing and must not
+    take a group's place), grouped in time (every rotor held over one stretch shares its
     error: the armed idle holds all at one speed), the MAX_FROZEN_GROUPS largest one by
     one and the rest as one; with each rotor's reading step [rad/s] (its smallest change)."""
-    held = frozen_runs(t, w)
+    held = frozen_runs(t, w) & used[:, None]
     anyh = held.any(axis=1)
     if not anyh.any():
         return [], np.zeros(w.shape[1])
@@ -460,8 +463,9 @@ def _frozen_groups(t: np.ndarray, w: np.ndarray) -> tuple[list[np.ndarray], np.n
     return groups, step
 
 
-def _quantisation_se(args: tuple[np.ndarray, np.ndarray, np.ndarray], est: np.ndarray,
-                     fit: tuple, f_fixed: float | None) -> tuple[int, float, np.ndarray]:
+def _quantisation_se(args: tuple[np.ndarray, np.ndarray, np.ndarray], used: np.ndarray,
+                     est: np.ndarray, fit: tuple, f_fixed: float | None
+                     ) -> tuple[int, float, np.ndarray]:
     """(groups, median reading step [rad/s], error of (C_r, w_b, f, lag)) from readings held at
     one value (`_frozen_groups`).
 
@@ -472,7 +476,7 @@ def _quantisation_se(args: tuple[np.ndarray, np.ndarray, np.ndarray], est: np.nd
     further off). Each group's effect is the change of the fit when its readings move by
     that sd; groups add in variance."""
     t, w, starts = args
-    groups, step = _frozen_groups(t, w)
+    groups, step = _frozen_groups(t, w, used)
     var = np.zeros(4)
     for g in groups:
         moved = w + g * (step / math.sqrt(12.0))
@@ -514,8 +518,8 @@ def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.nda
         if f_fixed is not None:   # the affine map explains the windows as well: f = 1
             est, rows = _estimate(*args, t_cmd, sigma, delay, held, hold_s, reverse, f_fixed)
         cov = robust_cov(rows, est, reverse, fit_f=f_fixed is None)
-        quant = _quantisation_se(args, est, (t_cmd, sigma, delay, held, hold_s, reverse),
-                                 f_fixed)
+        quant = _quantisation_se(args, ok[finite], est,
+                                 (t_cmd, sigma, delay, held, hold_s, reverse), f_fixed)
     except np.linalg.LinAlgError:
         return None
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))

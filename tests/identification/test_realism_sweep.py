@@ -336,7 +336,7 @@ def test_a_held_rpm_reading_at_the_idle_is_in_the_motor_map_error(suffix, seed,
         honest = z_of()
         method, note = notes[0]   # the window-integral map says what its stderr holds
         assert method != 'window_integral' or 'held one value (telemetry steps of 10 rpm' in note
-        monkeypatch.setattr(mi, '_quantisation_se', lambda *a, **k: np.zeros(4))
+        monkeypatch.setattr(mi, '_quantisation_se', lambda *a, **k: (0, 0.0, np.zeros(4)))
         without = z_of()
     assert abs(honest['C_r']) <= 2.0 and abs(honest['w_b']) <= 2.0, honest
     assert max(abs(without['C_r']), abs(without['w_b'])) > 3.0, without
