@@ -32,6 +32,7 @@ from identification.ekf_kernel import (
     P_F,
     P_JZ,
     P_KZ,
+    G,
     layout,
     run,
 )
@@ -68,7 +69,6 @@ WIND_WALK = 0.1      # m/s per sqrt(s): the mean wind drifts (0.55 m/s in 30 s);
 TORQUE_WALK = 0.1    # rad/s^2 per sqrt(s): unmodelled angular acceleration (trim, CG, rotor spread)
 VEL_SD = 0.1         # m/s, error of the log's velocity (the autopilot's estimate), before tuning
 FORCE_SD = 0.3       # m/s^2, unmodelled specific force per step (gusts), before tuning
-GRAVITY_SD = 0.015   # m/s^2, local gravity against the standard G (9.780-9.832 m/s^2)
 VEL_START_SD = 10.0  # m/s, velocity state's start where the log has no velocity there
 PARAM_WALK = 1e-10        # random-walk variance per step of each multiplier
 @dataclass(frozen=True)
@@ -237,7 +237,9 @@ class _Filter:
         P[self.ib:self.iv, self.ib:self.iv] = np.eye(3) * 0.3**2
         P[self.iv:self.idd, self.iv:self.idd] = np.eye(2) * (5.0**2 if self.g.drag else 0.0)
         P[self.idd:self.ig, self.idd:self.ig] = np.eye(3) * 1.0
-        P[self.ig, self.ig] = GRAVITY_SD**2 if self.velocity else 0.0
+        # local gravity: from the logged position, else the standard G with its spread
+        x[self.ig] = self.sig.gravity - G if self.velocity else 0.0
+        P[self.ig, self.ig] = self.sig.gravity_note[0] ** 2 if self.velocity else 0.0
         return x, P
 
     def run(self, seg: np.ndarray, delay: float, use: tuple[bool, bool, bool, bool],

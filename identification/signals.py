@@ -18,12 +18,13 @@ from numba import njit
 from identification import least_squares
 from identification.least_squares import IdentificationError
 from logtool import dsp as signal  # scipy.signal's names and numbers, without scipy.signal
+from logtool.geodesy import STANDARD_GRAVITY, UNKNOWN_PLACE_SD, local_gravity
 from logtool.model import FlightLog
 from logtool.model.frames import quat_to_dcm
 from logtool.model.timebase import resample, sample_rate, uniform_grid
 
 MAX_GRID_HZ = 250.0
-G = 9.80665  # m/s^2
+G = STANDARD_GRAVITY  # m/s^2
 
 
 @dataclass(frozen=True)
@@ -52,6 +53,8 @@ class FlightSignals:
         rpm_delay_se: Standard error [s] of `rpm_delay` (inf when not estimated).
         rpm_delay_attitude: (delay, standard error) [s] of the RPM stream from the roll and
             pitch equations alone ((0, inf) when not estimated).
+        gravity: Local gravity [m/s^2], (its 1-sigma error [m/s^2], its source) in
+            `gravity_note`: from the logged position (`logtool.geodesy.local_gravity`).
     """
 
     t: np.ndarray
@@ -70,6 +73,8 @@ class FlightSignals:
     loop_rate_hz: float | None = None
     rpm_delay_se: float = math.inf
     rpm_delay_attitude: tuple[float, float] = (0.0, math.inf)
+    gravity: float = G
+    gravity_note: tuple[float, str] = (UNKNOWN_PLACE_SD, 'standard gravity')
 
     @property
     def n(self) -> int:
@@ -151,7 +156,7 @@ def nav_specific_force(sig: FlightSignals) -> np.ndarray:
     shape (n, 3), NaN where velocity or attitude is missing: what the accelerometer would read
     without its own errors (vibration aliased into the band by its sampling among them)."""
     dv = np.gradient(sig.vel_ned, 1.0 / sig.fs, axis=0)
-    dv[:, 2] -= G
+    dv[:, 2] -= sig.gravity
     return np.einsum('nji,nj->ni', sig.R, dv)
 
 
@@ -405,8 +410,11 @@ def build_signals(log: FlightLog, n_rotors: int, *, align_rpm: bool = True) -> F
         omega2 = resample(shifted**2, t).to_numpy()
     else:
         omega2 = None
+    geo = log.channel('geodetic') if log.has('geodetic') else None
+    g, g_sd, g_src = local_gravity(*((None, None) if geo is None else
+                                     (geo['lat'].to_numpy(), geo['alt'].to_numpy())))
     return FlightSignals(t, fs, gyro, accel, R, vel, vb, sigma, omega, rates, rpm_delay, raw,
-                         omega2, loop_rate(log), rpm_delay_se, attitude_delay)
+                         omega2, loop_rate(log), rpm_delay_se, attitude_delay, g, (g_sd, g_src))
 
 
 LOOP_RATE_PARAMETERS = ('IMU_GYRO_RATEMAX', 'SCHED_LOOP_RATE')

@@ -150,7 +150,11 @@ def simulate(
     blades: Annotated[int | None, typer.Option(
         '--blades', help='Blades per propeller (2).')] = None,
     gravity: Annotated[float | None, typer.Option(
-        '--gravity', help='Local gravity [m/s^2] (9.780-9.832 on Earth; 9.80665).')] = None,
+        '--gravity', help='Local gravity [m/s^2] (9.780-9.832 on Earth; default: the normal '
+        'gravity at --home, else 9.80665).')] = None,
+    home: Annotated[str | None, typer.Option(
+        '--home', help='LAT,LON,ALT of the local origin [deg, deg, m above sea level]: logs '
+        'the global position.')] = None,
     ground: Annotated[bool | None, typer.Option(
         '--ground/--no-ground', help='A ground plane the altitude below the start (default); '
         'without it a falling vehicle falls on.',
@@ -193,7 +197,9 @@ def simulate(
             realism = _override(realism, thr_mdl_fac=thr_mdl_fac, ct_spread=ct_spread,
                                 motor_delay_s=motor_delay, motor_down_ratio=motor_down_ratio,
                                 imu_sample_rate_hz=imu_sample_rate, imu_average=imu_average,
-                                blades=blades, ground=ground, gravity=gravity)
+                                blades=blades, ground=ground, gravity=gravity,
+                                home=None if home is None else _numbers(
+                                    home, '--home', 3, 'LAT,LON,ALT in deg, deg, m'))
             sensors = _override(SensorConfig(imu_rate_hz=imu_rate, esc_rate_hz=esc_rate,
                                              esc_delay_s=esc_delay, esc_rpm_quantum=esc_quantum,
                                              est_rate_hz=est_rate, battery_rate_hz=battery_rate,

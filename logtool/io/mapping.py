@@ -323,6 +323,8 @@ def _build_one(name: str, topics: Topics, src: ChannelSource, *, n_motors: int |
         flag = src.valid.get(label)
         if flag is not None and flag in available:
             block[np.asarray(available[flag]) == 0, j] = np.nan
+    if name == 'geodetic':  # 0 deg N, 0 deg E: the receivers' and estimators' "no fix"
+        block[(block[:, 0] == 0) & (block[:, 1] == 0)] = np.nan
     if not np.isfinite(block).any():
         return None  # a channel that is all NaN is absent, not present
     if name in {'attitude', 'attitude_setpoint'}:

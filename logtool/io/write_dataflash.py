@@ -82,6 +82,8 @@ SPECS: Final = {s.name: s for s in (
            's----mmmmmmnn', 'F----00B000BB'),
     DfSpec(105, 'EV', 'QB', 'TimeUS,Id', 's-', 'F-'),
     DfSpec(104, 'VIBE', 'QBfffI', 'TimeUS,IMU,VibeX,VibeY,VibeZ,Clip', 's#ooo-', 'F-000-'),
+    DfSpec(150, 'POS', 'QLLfff', 'TimeUS,Lat,Lng,Alt,RelHomeAlt,RelOriginAlt', 'sDUmmm',
+           'FGG000'),
     DfSpec(76, 'XKF1', 'QBccCfffffffccce',
            'TimeUS,C,Roll,Pitch,Yaw,VN,VE,VD,dPD,PN,PE,PD,GX,GY,GZ,OH',
            's#ddhnnnnmmmkkkm', 'F-BBB0000000BBBB'),
@@ -89,8 +91,8 @@ SPECS: Final = {s.name: s for s in (
 _UNITS: Final = {'-': '', '#': 'instance', 's': 's', 'E': 'rad/s', 'o': 'm/s/s', 'O': 'degC',
                  'z': 'Hz', 'k': 'deg/s', 'd': 'deg', 'h': 'degheading', 'Y': 'us', 'q': 'rpm',
                  'v': 'V', 'A': 'A', 'a': 'Ah', '%': '%', 'X': 'W.h', 'w': 'Ohm', 'm': 'm',
-                 'n': 'm/s'}
-_MULTS: Final = {'-': 0.0, '?': 1.0, '0': 1.0, 'B': 0.01, 'C': 0.001, 'F': 1e-6}
+                 'n': 'm/s', 'D': 'deglatitude', 'U': 'deglongitude'}
+_MULTS: Final = {'-': 0.0, '?': 1.0, '0': 1.0, 'B': 0.01, 'C': 0.001, 'F': 1e-6, 'G': 1e-7}
 
 
 def _block(spec: DfSpec, values: Mapping[str, np.ndarray | float | bytes], n: int,
@@ -222,6 +224,11 @@ def df_messages(streams: Streams, *, n_motors: int, parameters: Mapping[str, flo
                      ('PD', 'z'))}
             add('XKF1', a['t'], {'C': 0, 'Roll': roll * DEG, 'Pitch': pitch * DEG,
                                  'Yaw': (yaw * DEG) % 360.0, 'dPD': vals['VD'], **vals})
+    if 'global_position' in streams:  # ArduPilot POS at the EKF rate, deg and m
+        gp = streams['global_position']
+        add('POS', gp['t'], {'Lat': np.degrees(gp['lat']), 'Lng': np.degrees(gp['lon']),
+                             'Alt': gp['alt'], 'RelHomeAlt': gp['alt'] - gp['alt'][0],
+                             'RelOriginAlt': gp['alt'] - gp['alt'][0]})
     motors = [f'm{i + 1}' for i in range(n_motors)]
     pwm_min = float(parameters.get('MOT_PWM_MIN', 1000))
     pwm_max = float(parameters.get('MOT_PWM_MAX', 2000))

@@ -234,6 +234,12 @@ def px4_topics(streams: Streams, *, n_motors: int, pwm_min: float = 1000.0,
                 'timestamp_sample': _us(s['t']), 'xy_valid': ones, 'z_valid': ones,
                 'v_xy_valid': ones, 'v_z_valid': ones, 'heading': s.get('heading', 0 * ones),
                 **{c: s[c] for c in ('x', 'y', 'z', 'vx', 'vy', 'vz')}})
+    if 'global_position' in streams:  # deg, m above sea level
+        s = streams['global_position']
+        add('vehicle_global_position', 'global_position',
+            [*stamped, ('double', 'lat', 0), ('double', 'lon', 0), ('float', 'alt', 0)],
+            {'timestamp_sample': _us(s['t']), 'lat': np.degrees(s['lat']),
+             'lon': np.degrees(s['lon']), 'alt': s['alt']})
     if 'trajectory_setpoint' in streams:
         s = streams['trajectory_setpoint']
         nan3 = np.full((len(s['t']), 3), np.nan)

@@ -62,6 +62,8 @@ CHANNELS: Final[dict[str, ChannelSpec]] = {
                                    'normalised torque setpoint = rate-controller output'),
     'position': ChannelSpec(XYZ, 'm', 'world NED', 'local position'),
     'velocity': ChannelSpec(XYZ, 'm/s', 'world NED', 'local velocity'),
+    'geodetic': ChannelSpec(('lat', 'lon', 'alt'), 'rad, rad, m', 'WGS84, altitude AMSL',
+                            'global position: latitude, longitude, altitude above sea level'),
     'position_setpoint': ChannelSpec(XYZ, 'm', 'world NED', 'local position setpoint'),
     'velocity_setpoint': ChannelSpec(XYZ, 'm/s', 'world NED', 'local velocity setpoint'),
     'motor': ChannelSpec((), '1', 'motor order', 'normalised motor command in [0, 1]', 'm'),

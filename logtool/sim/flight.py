@@ -247,7 +247,7 @@ def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None =
     prm = plant.prm.copy()
     prm[P_MASS] += faults.added_mass
     prm[P_TM_DOWN] *= realism.motor_down_ratio
-    prm[P_G] = realism.gravity
+    prm[P_G] = realism.g
     if realism.ground or on_ground:
         prm[P_GROUND] = 0.0
     r_pos = plant.r_pos - np.asarray(faults.cg_offset, dtype=np.float64)
@@ -312,6 +312,10 @@ def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None =
                     'c_M_end': float(frame.c_M * gain_end[i, 1]),  # type: ignore[operator]
                     'thrust_factor': float(motor[i, M_CT]),
                     'thrust_factor_end': float(gain_end[i, 0])} for i in range(plant.n_rotors)],
+        # the one c_T that maps sum w_i^2 to the total thrust with every rotor carrying an
+        # equal share (hover): the harmonic mean of the rotors' (the weaker spin faster)
+        'c_T_equal_thrust': float(plant.n_rotors / np.sum(
+            1.0 / (frame.c_T * motor[:plant.n_rotors, M_CT]))),  # type: ignore[operator]
         'battery_v_ref': float(bat[B_VREF]),
         'gains': gains.to_dict(),
         'mixer': asdict(mix),
@@ -320,7 +324,7 @@ def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None =
         'imu_gyro_bias_rad_s': imu_bias[0].tolist(),
         'imu_accel_bias_m_s2': imu_bias[1].tolist(),
         'hover': {'rotor_speed_rad_s': hover_speed(frame), 'throttle': sigma_h},
-        'gravity_m_s2': float(plant.prm[1]),
+        'gravity_m_s2': float(prm[P_G]),
         'saturation_fraction': float(np.mean(sat)),
         'frames': 'world NED, body FRD, quaternion w-x-y-z body->NED, time s from start',
     }

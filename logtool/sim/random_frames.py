@@ -15,6 +15,7 @@ from typing import Any, Final
 import numpy as np
 
 from logtool.airframe import Airframe, Rotor
+from logtool.geodesy import ANOMALY_SD, normal_gravity
 from logtool.sim.disturbances import Disturbances
 from logtool.sim.faults import Faults, MotorFailure, RotorLoss
 from logtool.sim.realism import Realism
@@ -64,12 +65,16 @@ def random_airframe(seed: int, *, rotor_inertia: bool = True) -> Airframe:
 
 def random_realism(seed: int) -> Realism:
     """Draw realism switches: thrust curve 0.5-1, c_T spread 1-4 %, motor delay 0-10 ms,
-    raw IMU at 1 kHz with the logged sample the latest raw one, local gravity anywhere on
-    Earth (9.780-9.832 m/s^2)."""
+    raw IMU at 1 kHz with the logged sample the latest raw one, a start anywhere on Earth
+    (latitude uniform on the sphere, altitude 0-3000 m) with its local gravity: the normal
+    gravity there plus an anomaly of 1 sigma ANOMALY_SD."""
     rng = np.random.default_rng([seed, 8])
     thr, spread, delay = rng.uniform(0.5, 1.0), rng.uniform(0.01, 0.04), rng.uniform(0.0, 0.01)
+    lat = float(np.degrees(np.arcsin(rng.uniform(-1.0, 1.0))))
+    lon, alt = float(rng.uniform(-180.0, 180.0)), float(rng.uniform(0.0, 3000.0))
+    gravity = normal_gravity(np.radians(lat), alt) + ANOMALY_SD * float(rng.standard_normal())
     return Realism(thr_mdl_fac=float(thr), ct_spread=float(spread), motor_delay_s=float(delay),
-                   imu_sample_rate_hz=1000.0, gravity=float(rng.uniform(9.780, 9.832)))
+                   imu_sample_rate_hz=1000.0, gravity=float(gravity), home=(lat, lon, alt))
 
 
 def random_wind(seed: int, *, mean: float = 4.0, turbulence: float = 0.5) -> Disturbances:

@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 from logtool.errors import LogtoolError
+from logtool.geodesy import normal_gravity
 from logtool.sim.rigid_body import GRAVITY
 
 
@@ -45,7 +46,12 @@ class Realism:
             hits it (impact spike in the accelerometer), a crash disarms, it comes to rest.
             On by default: a nominal flight never reaches it; False lets a vehicle fall on.
         gravity: Local gravity [m/s^2] (9.780 at the equator to 9.832 at the poles; the
-            estimators assume the standard GRAVITY, 9.80665, with an allowance for it).
+            estimators take it from the logged latitude and altitude where there are some,
+            else assume the standard GRAVITY, 9.80665, with an allowance for it). None: the
+            normal gravity at `home` (`logtool.geodesy`), else the standard one; `g` is it.
+        home: Latitude [deg], longitude [deg] and altitude above sea level [m] of the local
+            NED origin (the ground below the start): the global position is logged (PX4
+            vehicle_global_position, ArduPilot POS), flat earth around it; None logs none.
     """
 
     thr_mdl_fac: float = 1.0
@@ -56,7 +62,8 @@ class Realism:
     imu_average: bool = False
     blades: int = 2
     ground: bool = True
-    gravity: float = GRAVITY
+    gravity: float | None = None
+    home: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         rate = self.imu_sample_rate_hz
@@ -70,11 +77,31 @@ class Realism:
                    f'IMU sample rate {rate} Hz not in [10, 100000]'),
                   (isinstance(self.blades, int) and 1 <= self.blades <= 12,
                    f'blades {self.blades} not an integer in [1, 12]'),
-                  (9.7 <= self.gravity <= 9.9, f'gravity {self.gravity} m/s^2 not in [9.7, 9.9]'))
+                  (self.gravity is None or 9.7 <= self.gravity <= 9.9,
+                   f'gravity {self.gravity} m/s^2 not in [9.7, 9.9]'),
+                  (self.home is None or _valid_home(self.home),
+                   f'home {self.home} not (latitude in [-90, 90] deg, longitude in [-180, 180] '
+                   f'deg, altitude in [-500, 9000] m)'))
         for ok, msg in checks:
             if not ok:
                 raise RealismError(msg)
 
+    @property
+    def g(self) -> float:
+        """The local gravity the flight has [m/s^2]."""
+        if self.gravity is not None:
+            return self.gravity
+        if self.home is not None:
+            return float(normal_gravity(math.radians(self.home[0]), self.home[2]))
+        return GRAVITY
+
     def to_dict(self) -> dict[str, Any]:
-        """Return the settings for truth.json."""
-        return asdict(self)
+        """Return the settings for truth.json (gravity: the one flown)."""
+        return {**asdict(self), 'gravity': self.g}
+
+
+def _valid_home(home: tuple[float, float, float]) -> bool:
+    """Whether `home` is (latitude, longitude, altitude) on Earth [deg, deg, m]."""
+    if len(home) != 3 or not all(math.isfinite(v) for v in home):
+        return False
+    return abs(home[0]) <= 90.0 and abs(home[1]) <= 180.0 and -500.0 <= home[2] <= 9000.0

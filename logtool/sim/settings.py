@@ -18,7 +18,10 @@
     imu_average = false
     blades = 2
     ground = true
-    gravity = 9.80665            # m/s^2, local gravity (9.780-9.832)
+    gravity = 9.80665            # m/s^2, local gravity (9.780-9.832; default: the normal
+                                 # gravity at home, else 9.80665)
+    home = [47.4, 8.55, 490.0]   # deg, deg, m above sea level: the local origin, logged
+                                 # as the global position
 
 Rotor inertia is the airframe's [propulsion] J_r.
 """
@@ -38,7 +41,8 @@ _FAULT_KEYS: Final = ('cg_offset', 'added_mass', 'vibration_g', 'vibration_gyro'
 _REALISM_KEYS: Final = tuple(f.name for f in dataclasses.fields(Realism))
 _BOOL_KEYS: Final = ('battery_sag', 'esc_compensated', 'imu_average', 'ground')
 _LIST_KEYS: Final = {'cg_offset': (3, 'three numbers [x, y, z] in m (body FRD)'),
-                     'frame_resonance': (2, 'two numbers [Hz, rad/s]')}
+                     'frame_resonance': (2, 'two numbers [Hz, rad/s]'),
+                     'home': (3, 'three numbers [latitude deg, longitude deg, altitude m]')}
 KEYS: Final = ('faults', *_FAULT_KEYS, *_REALISM_KEYS)
 
 

@@ -7,6 +7,7 @@ format's native topics, fields and units:
 * angular_velocity: x, y, z [rad/s] (the gyro the rate controller used)
 * attitude: w, x, y, z (estimate); local_position: x, y, z [m], vx, vy, vz [m/s] (NED),
   heading [rad]
+* global_position: lat, lon [rad], alt [m above sea level] (with Realism.home; flat earth)
 * trajectory_setpoint: x, y, z [m], vx, vy, vz [m/s], ax, ay, az [m/s^2] (feed-forward), yaw [rad]
 * attitude_setpoint: w, x, y, z, roll, pitch, yaw [rad], thrust (collective Sigma_1 in [0, 1])
 * rates_setpoint: x, y, z [rad/s], thrust; torque_setpoint: x, y, z (Sigma_2..4, normalised)
@@ -76,6 +77,20 @@ def landed_stream(t: Float1D, xs: Float2D, ground_z: float, *, hold_s: float = 1
             'ground_contact': contact[change].astype(np.float64)}
 
 
+EARTH_RADIUS = 6_371_000.0  # m, the flat-earth scale of the global position
+
+
+def global_position(local: dict[str, Float1D], home: tuple[float, float, float],
+                    ) -> dict[str, Float1D]:
+    """Latitude, longitude [rad] and altitude [m above sea level] of a local NED position
+    [m] around `home` (latitude [deg], longitude [deg], altitude [m]), flat earth."""
+    lat0, lon0 = np.radians(home[0]), np.radians(home[1])
+    lat = lat0 + local['x'] / EARTH_RADIUS
+    lon = lon0 + local['y'] / (EARTH_RADIUS * max(np.cos(lat0), 1e-6))
+    return {'t': local['t'], 'lat': lat, 'lon': (lon + np.pi) % (2 * np.pi) - np.pi,
+            'alt': home[2] - local['z']}
+
+
 def log_streams(t: Float1D, xs: Float2D, fs: Float2D, t_ctrl: Float1D, reference: Reference,
                 ctrl: Float2D, sigma: Float2D, sig: Float2D, meas: Float2D, battery: Float2D,
                 frame: Airframe, config: SimConfig, rng: np.random.Generator,
@@ -108,6 +123,9 @@ def log_streams(t: Float1D, xs: Float2D, fs: Float2D, t_ctrl: Float1D, reference
     heading = quat_to_euler(meas[est, 6:10])[:, 2]
     streams['local_position'] = _cols(t_ctrl[est], ['x', 'y', 'z', 'vx', 'vy', 'vz', 'heading'],
                                       np.column_stack([meas[est, 0:6], heading]))
+    if config.realism.home is not None:
+        streams['global_position'] = global_position(streams['local_position'],
+                                                     config.realism.home)
     ref = reference.ref
     traj = np.column_stack([ref[slow, R_POS:R_POS + 3], ctrl[slow, O_VEL_SP:O_VEL_SP + 3],
                             ref[slow, R_AFF:R_AFF + 3], ref[slow, R_YAW]])

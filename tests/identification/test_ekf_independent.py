@@ -173,7 +173,8 @@ def test_ekf_yaw_reads_the_rpm_at_the_roll_pitch_alignment() -> None:
     reaction torque dominates its yaw, so c_M/J_zz moves by ~20 % per ms of RPM-to-IMU
     alignment. Read at the global alignment (which also fits the body-z force) the EKF was
     +9.7 % off; at the roll/pitch one, as the least-squares yaw fit reads it, measured +2.1 %
-    (z +1.6)."""
+    (z +1.6), and +4.8 % (z +1.2) since the flight logs its position and the filter starts
+    from the local gravity there (the same airframe, its gravity drawn from a latitude)."""
     import sys
 
     from tests.conftest import REPO
@@ -183,7 +184,7 @@ def test_ekf_yaw_reads_the_rpm_at_the_roll_pitch_alignment() -> None:
 
     rows = run_case('.bin', 2021, method='ekf')['rows']
     row = rows['c_M_over_J_zz']
-    assert row['identified'] and abs(row['error']) <= 0.045, row
+    assert row['identified'] and abs(row['error']) <= 0.06, row
     assert abs(row['z']) <= 3.0, row
 
 

@@ -75,3 +75,26 @@ def test_bundled_sample_matches_its_truth():
     assert abs(rates['sensor_combined']['rate_hz'] - 250) < 1
     for name in ('gyro', 'accel', 'attitude', 'motor', 'rotor_speed', 'position', 'battery'):
         assert log.has(name), name
+
+
+def test_simulate_home_logs_the_position_and_its_gravity(tmp_path):
+    """--home logs the global position; without --gravity the flight has the normal gravity
+    there (truth.json), which identification reads back from the log."""
+    import math
+
+    from identification.signals import build_signals
+    from logtool.geodesy import normal_gravity
+
+    out = tmp_path / 'flight.bin'
+    result = runner.invoke(app, ['simulate', '--airframe', str(FX450), '--manoeuvre', 'hover',
+                                 '--duration', '4', '--home', '64.15,-21.94,40', '-o', str(out)])
+    assert result.exit_code == 0, result.output
+    g = normal_gravity(math.radians(64.15), 40.0)
+    truth = json.loads((tmp_path / 'truth.json').read_text())
+    assert truth['gravity_m_s2'] == pytest.approx(g) and truth['realism']['gravity'] == g
+    sig = build_signals(open_log(out), 4)
+    # at the flight's median altitude, a few m above the origin: -3e-6 m/s^2 per m
+    assert sig.gravity == pytest.approx(g, abs=5e-5) and 'logged position' in sig.gravity_note[1]
+    result = runner.invoke(app, ['simulate', '--airframe', str(FX450), '--home', '95,0,0',
+                                 '-o', str(tmp_path / 'a.ulg'), '--duration', '2'])
+    assert result.exit_code != 0 and 'home' in result.output and 'Traceback' not in result.output

@@ -76,7 +76,7 @@ def test_local_gravity_sets_the_hover_thrust():
     assert w == pytest.approx(hover_speed(FX450, g=9.832), rel=2e-4)
     assert w / hover_speed(FX450) - 1 == pytest.approx(0.5 * (9.832 / GRAVITY - 1), abs=3e-4)
     assert res.truth['realism']['gravity'] == 9.832
-    assert 9.780 <= random_realism(3).gravity <= 9.832
+    assert 9.780 <= random_realism(3).g <= 9.832
     with pytest.raises(ValueError, match='gravity'):
         Realism(gravity=1.6)
 
