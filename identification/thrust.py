@@ -73,8 +73,8 @@ def fit_thrust(sig: FlightSignals, use: np.ndarray, mass: float,
     *rows, covered = _nav_rows(sig, nav_gate, mass, s2_raw)
     nav = _fit_thrust(sig, covered, mass, *rows,
                       "the navigation velocity (window integrals)",
-                      (sig.gravity_note[0], f'1 sigma of the local gravity taken: '
-                                            f'{sig.gravity:.4f} m/s^2, {sig.gravity_note[1]}'),
+                      (sig.gravity_note[0], f'error of the local gravity taken, '
+                                            f'{sig.gravity:.4f} m/s^2: {sig.gravity_note[1]}'),
                       check)
     return (nav if more_precise(acc, nav) is nav else acc), check
 
@@ -94,7 +94,8 @@ def _accel_rows(sig: FlightSignals, gate: np.ndarray, mass: float, s2_raw: np.nd
         cols.append(lowpass(sig.match_rpm(w * np.abs(w)), sig.fs, fc))
     ok = gate & np.isfinite(sig.accel[:, 2])
     A = np.column_stack(cols)[ok]
-    return A, -mass * fz[ok], np.ones(int(ok.sum())), float(np.mean(np.abs(fz[ok])))
+    mean_fz = float(np.mean(np.abs(fz[ok]))) if ok.any() else 1.0
+    return A, -mass * fz[ok], np.ones(int(ok.sum())), mean_fz
 
 
 def _nav_rows(sig: FlightSignals, gate: np.ndarray, mass: float, s2_raw: np.ndarray,
@@ -155,7 +156,8 @@ def _fit_thrust(sig: FlightSignals, gate: np.ndarray, mass: float, A: np.ndarray
     c_b, ce_b = with_bias['c_T']
     if ce_b < 0.01 * abs(c_b) and with_bias['accel_bias'][1] < allowance[0]:
         res, c, ce = with_bias, c_b, ce_b
-        bias_note = f'constant z force error fitted: {-with_bias["accel_bias"][0]:+.3f} m/s^2'
+        bias_note = (f'constant z force error fitted: {-with_bias["accel_bias"][0]:+.4f} m/s^2 '
+                     f'({allowance[1]})')
     else:
         res = least_squares.fit(A, y, names)
         c, ce = res['c_T']
