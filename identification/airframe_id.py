@@ -186,7 +186,8 @@ def identify_airframe(log: FlightLog, airframe: Airframe, *, method: str = 'ls',
     primary = ekf if method == 'ekf' and ekf is not None else ls
     hover_sigma = (finite_median(row_mean(sig.sigma[m.hover]))
                    if sig.sigma is not None and m.hover.any() else None)
-    derived = derived_constants(primary, airframe, hover_throttle_logged=hover_sigma)
+    derived = derived_constants(primary, airframe, hover_throttle_logged=hover_sigma,
+                                gravity=sig.gravity)
     derived['c_T_hover_check'] = hover_check.get('c_T_hover')
     alignment = {'rpm_behind_imu_s': sig.rpm_delay, 'rpm_behind_command_s': cmd_delay}
     return IdentificationResult(airframe, primary, ekf if method == 'both' else None, derived,

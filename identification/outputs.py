@@ -44,25 +44,27 @@ def provenance(est: ParameterEstimate | None) -> str | None:
 
 
 def derived_constants(params: Mapping[str, ParameterEstimate], frame: Airframe,
-                      *, hover_throttle_logged: float | None = None) -> dict[str, Any]:
-    """Return th2s, tx2s, ty2s, tz2s, b per channel, hover, thrust-to-weight (SI; None: unknown)."""
+                      *, hover_throttle_logged: float | None = None,
+                      gravity: float = G) -> dict[str, Any]:
+    """Return th2s, tx2s, ty2s, tz2s, b per channel, hover, thrust-to-weight (SI; None: unknown)
+    at the local `gravity` [m/s^2] (the flight's, from its logged position)."""
     src: dict[str, str] = {}
     c_T, c_M = _pick('c_T', params, frame, src), _pick('c_M', params, frame, src)
     C_r, w_b = _pick('C_r', params, frame, src), _pick('w_b', params, frame, src)
     J = [_pick(k, params, frame, src) for k in ('J_xx', 'J_yy', 'J_zz')]
     m, n, l_r = frame.mass, frame.n_rotors, frame.arm_length
-    out: dict[str, Any] = {'mass': m, 'n_rotors': n, 'l_r': l_r}
+    out: dict[str, Any] = {'mass': m, 'n_rotors': n, 'l_r': l_r, 'gravity': gravity}
     ts = tau_sigma_gains(c_T, c_M or math.inf, C_r, l_r) if C_r and c_T and l_r else None
     out['th2s'] = ts.th2s if ts else None
     out['tx2s'] = out['ty2s'] = ts.tx2s if ts else None
     out['tz2s'] = ts.tz2s if ts and c_M else None
     out['b'] = {'roll': 1 / J[0] if J[0] else None, 'pitch': 1 / J[1] if J[1] else None,
                 'yaw': 1 / J[2] if J[2] else None, 'x': 1 / m, 'y': 1 / m, 'z': -1 / m}
-    w_h = math.sqrt(m * G / (n * c_T)) if c_T else None
+    w_h = math.sqrt(m * gravity / (n * c_T)) if c_T else None
     out['hover_rotor_speed'] = w_h
     out['hover_throttle'] = (w_h - w_b) / C_r if w_h and C_r and w_b is not None else None
     out['hover_throttle_logged'] = hover_throttle_logged
-    out['thrust_to_weight'] = (n * c_T * (C_r + w_b) ** 2 / (m * G)
+    out['thrust_to_weight'] = (n * c_T * (C_r + w_b) ** 2 / (m * gravity)
                                if c_T and C_r and w_b is not None else None)
     out['c_M_over_c_T'] = c_M / c_T if c_M and c_T else None
     out['sources'] = src

@@ -28,6 +28,11 @@ def test_derived_constants_match_the_digest_for_fx450() -> None:
     assert d['hover_throttle'] == pytest.approx(0.681, abs=0.005)
     assert d['b']['roll'] == pytest.approx(1 / 0.0211) and d['b']['z'] == pytest.approx(-1 / 2.125)
     assert d['sources']['c_T'] == 'airframe file'
+    # at the flight's local gravity (from its logged position): hover speed ~ sqrt(g)
+    polar = derived_constants({}, frame, gravity=9.8322)
+    assert polar['gravity'] == 9.8322 and d['gravity'] == pytest.approx(9.80665)
+    assert polar['hover_rotor_speed'] / d['hover_rotor_speed'] == \
+        pytest.approx((9.8322 / 9.80665) ** 0.5)
 
 
 def test_identified_values_override_file_and_toml_round_trips(tmp_path: Path) -> None:
