@@ -250,7 +250,10 @@ def _fit_drag(sig: FlightSignals, use: np.ndarray, mass: float, c_T: ParameterEs
             out[name] = not_identifiable(
                 name, f'drag and wind cannot be separated on body {"xyz"[axis]}: {c:.3g} +- '
                 f'{ce:.2g} with the wind unknown per segment (speed through the air must change '
-                'within a segment: fly fast legs in opposite directions, not only hover)',
+                'within a segment: fly ' + ('fast climbs and descents, >= '
+                                            f'{MIN_SPEED_Z:g} m/s' if axis == 2 else
+                                            'fast legs in opposite directions')
+                + ', not only hover)',
                 fit=lin.quality, excitation=spread[axis], condition=lin.quality.condition)
             continue
         if axis == 2 and ce > MAX_REL_SE_Z * c:
