@@ -17,7 +17,13 @@ import pandas as pd
 
 from identification import least_squares
 from identification.estimate import ParameterEstimate, estimated, not_identifiable
-from identification.motor_integral import BLOCK_S, WINDOW_S, IntegralFit, fit_integral
+from identification.motor_integral import (
+    BLOCK_S,
+    CHI2_1_95,
+    WINDOW_S,
+    IntegralFit,
+    fit_integral,
+)
 from identification.motor_response import (
     TM_BOUNDS,
     Samples,
@@ -28,6 +34,7 @@ from identification.motor_response import (
     profile_curve,
     search,
     sse,
+    thrust_curve,
 )
 from identification.segments import labels_for
 from identification.signals import FlightSignals, commands_complete
@@ -375,7 +382,18 @@ def _command_sampling_error(sig: FlightSignals, smp: Samples, fitted: np.ndarray
 
 
 def _steady(sig: FlightSignals, use: np.ndarray, resolution: float) -> MotorFit:
-    """Steady map only: samples whose command stayed within 0.01 over the last 0.5 s."""
+    """Steady map only: samples whose command stayed within 0.01 over the last 0.5 s.
+
+    w = C_r u(s) + w_b through the thrust curve u(s) = sqrt(f s^2 + (1 - f) s), f profiled
+    over [0, 1]: steady samples usually sit at two commands (the armed idle and hover), which
+    an affine map joins exactly whatever the motor's curve, and w_b, the speed extrapolated to
+    zero command, then follows the curve assumed (sweep flight .bin 2000 with its RPM at 10 Hz,
+    f 0.66: the affine map's w_b +97 % at z 1469, C_r +3.1 % at z 28). Each steady operating
+    point counts once (`_steady_points`); the best f is given, and C_r and w_b over the factors
+    the data do not exclude are in their stated errors (there: C_r +3.3 % at z 0.4, w_b
+    refused; auterion_esc_status: C_r 441 +- 75, w_b refused, where the affine map said
+    9 +- 2 rad/s).
+    """
     k = max(2, int(0.5 * sig.fs))
     sigma = fill_commands(sig.sigma)  # type: ignore[arg-type]
     win = np.lib.stride_tricks.sliding_window_view(sigma, k, axis=0)
@@ -391,17 +409,76 @@ def _steady(sig: FlightSignals, use: np.ndarray, resolution: float) -> MotorFit:
         why = f'{rates}: too few steady samples ({ok.sum()}) for the motor map'
         return MotorFit(not_identifiable('C_r', why), not_identifiable('w_b', why), tm, 0.0,
                         resolution)
-    s, w = sigma[ok], sig.omega[ok]  # type: ignore[index]
-    res = least_squares.fit(np.c_[s, np.ones_like(s)], w, ('C_r', 'w_b'))
+    s, w = _steady_points(sigma[ok], sig.omega[ok])  # type: ignore[index]
+    if len(s) < 3:
+        why = (f'{rates}: steady RPM at {len(s)} command level{"s" if len(s) != 1 else ""} '
+               f'only ({", ".join(f"{x:.2f}" for x in s)}); with the thrust curve unknown that '
+               'does not fix the motor map')
+        return MotorFit(not_identifiable('C_r', why), not_identifiable('w_b', why), tm, 0.0,
+                        resolution)
+    f, (c_lo, c_hi), (b_lo, b_hi), f_low = _steady_curve(s, w)
+    res = least_squares.fit(np.c_[thrust_curve(s, f), np.ones_like(s)], w, ('C_r', 'w_b'))
     (c, ce), (b, be) = res['C_r'], res['w_b']
+    ce = float(np.hypot(ce, max(c - c_lo, c_hi - c) / 1.96))
+    be = float(np.hypot(be, max(b - b_lo, b_hi - b) / 1.96))
     segs = labels_for(ok.any(axis=1), sig, 'steady')
-    note = f'steady-segment fit only ({rates})'
+    curve = (f'thrust-curve factor f = {f:.2f}, the factors {f_low:.2f}-1 not excluded: C_r '
+             f'{c_lo:.4g}-{c_hi:.4g}, w_b {b_lo:.4g}-{b_hi:.4g} rad/s over them, in the stderr')
+    note = f'steady-segment fit only ({rates}); {curve}'
+    extra = {'thrust_curve_factor': f, 'thrust_curve_factor_lowest': f_low,
+             'motor_map_method': 'steady', 'w_b_at_thrust_curve_factor': b,
+             'C_r_range_with_bend': [c_lo, c_hi], 'w_b_range_with_bend': [b_lo, b_hi]}
     if np.ptp(s) < 0.05 or res.quality.r2 < 0.5 or ce > 0.2 * abs(c):
-        why = (f'{rates}: steady commands span only {np.ptp(s):.3f} (R^2 {res.quality.r2:.2f}); '
-               'the motor map is not determined')
+        why = (f'{rates}: steady commands span {np.ptp(s):.3f} (R^2 {res.quality.r2:.2f}); '
+               f'the motor map is not determined ({curve})')
         return MotorFit(not_identifiable('C_r', why, condition=res.quality.condition),
                         not_identifiable('w_b', why, condition=res.quality.condition), tm, 0.0,
                         resolution)
-    return MotorFit(estimated('C_r', c, ce, fit=res.quality, segments=segs, note=note),
-                    estimated('w_b', b, be, fit=res.quality, segments=segs, note=note), tm, 0.0,
-                    resolution)
+    est_c = estimated('C_r', c, ce, fit=res.quality, segments=segs, note=note)
+    est_w = estimated('w_b', b, be, fit=res.quality, segments=segs, note=note)
+    est_c.extra.update(extra)
+    est_w.extra.update(extra)
+    if be > W_B_MAX_REL_SE * abs(b):
+        est_w = not_identifiable(
+            'w_b', f'{rates}: w_b = {b:.4g} +- {be:.2g} rad/s (need <= {W_B_MAX_REL_SE:.0%}): '
+            f'the speed extrapolated to zero command follows the thrust curve, which the steady '
+            f'commands ({np.min(s):.2f}-{np.max(s):.2f}) do not fix ({curve}); log the RPM and '
+            'the motor outputs faster (>= 20 Hz) so the map comes from the flight\'s dynamics',
+            condition=res.quality.condition)
+    return MotorFit(est_c, est_w, tm, 0.0, resolution, f)
+
+
+STEADY_BIN = 0.01   # command bin [0, 1] of one steady operating point
+STEADY_MIN = 5      # samples a steady operating point needs
+
+
+def _steady_points(s: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean command and rotor speed [rad/s] of each steady operating point (STEADY_BIN of
+    command, >= STEADY_MIN samples over the rotors): a held command is one point however long
+    it is held (the armed idle, thousands of samples at one value, held RPM readings)."""
+    key = np.round(s / STEADY_BIN).astype(np.int64)
+    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
+    keep = cnt >= STEADY_MIN
+    return (np.bincount(inv, s)[keep] / cnt[keep], np.bincount(inv, w)[keep] / cnt[keep])
+
+
+def _steady_curve(s: np.ndarray, w: np.ndarray, n: int = 51
+                  ) -> tuple[float, tuple[float, float], tuple[float, float], float]:
+    """Profile the thrust-curve factor over the steady operating points (s, w): (best f, C_r
+    range, w_b range over the factors within the 95 % likelihood-ratio threshold of the best,
+    the lowest of them). The points' scatter about the curve is the noise; with three points
+    there is none left to measure, and every factor in [0, 1] is kept."""
+    grid = np.linspace(0.0, 1.0, n)
+    ones = np.ones_like(s)
+    theta, sse_f = np.zeros((n, 2)), np.zeros(n)
+    for i, f in enumerate(grid):
+        A = np.c_[thrust_curve(s, f), ones]
+        theta[i] = np.linalg.lstsq(A, w, rcond=None)[0]
+        r = w - A @ theta[i]
+        sse_f[i] = float(r @ r)
+    best = int(np.argmin(sse_f))
+    dof = len(s) - 3
+    near = (sse_f - sse_f[best] <= CHI2_1_95 * sse_f[best] / dof if dof > 0
+            else np.ones(n, dtype=bool))
+    return (float(grid[best]), (float(theta[near, 0].min()), float(theta[near, 0].max())),
+            (float(theta[near, 1].min()), float(theta[near, 1].max())), float(grid[near][0]))

@@ -262,10 +262,10 @@ def _yaw_between_samples(sig: FlightSignals, use: np.ndarray, spin: np.ndarray,
     t_raw = raw.index.to_numpy(dtype=np.float64) - sig.rpm_delay - shift
     gz, pq = sig.gyro[:, 2], sig.gyro[:, 0] * sig.gyro[:, 1]
 
-    def system(offset: float) -> tuple[np.ndarray, np.ndarray] | None:
+    def system(offset: float, every: int = 1) -> tuple[np.ndarray, np.ndarray] | None:
         tr = t_raw - offset
         ok = (tr >= sig.t[0]) & (tr <= sig.t[-1]) & np.all(np.isfinite(w), axis=1)
-        tr, wk = tr[ok], w[ok]
+        tr, wk = tr[ok][::every], w[ok][::every]
         if len(tr) < 3:
             return None
         s2, s1 = (wk**2) @ spin, wk @ spin
@@ -273,7 +273,7 @@ def _yaw_between_samples(sig: FlightSignals, use: np.ndarray, spin: np.ndarray,
         inside = np.interp(tr, sig.t, use.astype(np.float64)) > 0.999
         dt = np.diff(tr)
         good = inside[1:] & inside[:-1] & (dt > 0) & (dt < 3 * np.median(dt))
-        if good.sum() < MIN_SAMPLES_S * sig.rates.get('rotor_speed', sig.fs):
+        if good.sum() < MIN_SAMPLES_S * sig.rates.get('rotor_speed', sig.fs) / every:
             return None
         y = np.diff(r)[good] / dt[good]
         A = np.column_stack([(0.5 * (s2[1:] + s2[:-1]))[good], (np.diff(s1) / dt)[good],
@@ -291,6 +291,13 @@ def _yaw_between_samples(sig: FlightSignals, use: np.ndarray, spin: np.ndarray,
     if early is None or late is None:
         return None
     extra = np.abs(_lstsq_resid(*late)[0] - _lstsq_resid(*early)[0]) / 2.0
+    # the trapezoid means over an interval err as its length squared where the rotors change
+    # speed within it (RPM intervals near the motor lag): from every second sample the error
+    # is 4x, so a third of the difference is this fit's (Richardson). Simulated 10 Hz RPM:
+    # c_M/J_zz 14-21 % off at z 3.7-4.6 without it
+    coarse = system(0.0, every=2)
+    if coarse is not None:
+        extra = np.hypot(extra, np.abs(_lstsq_resid(*coarse)[0] - res.theta) / 3.0)
     return least_squares.LsResult(res.theta, res.cov + np.diag(extra**2), res.names,
                                   res.quality, res.residual)
 

@@ -37,7 +37,13 @@ def test_auterion_slow_real_esc_rpm_is_consistent_or_not_identifiable() -> None:
         hover = p['c_T'].note
         assert hover and 'hover check' in hover
         assert 1e-7 < p['c_T'].value < 1e-3
+    # steady RPM at 3.2 Hz over hover commands only (0.30-0.63): the thrust curve is open, so
+    # w_b (the speed extrapolated to zero command) is not determined; the affine map gave
+    # 9.1 +- 2.1 rad/s, an artefact of assuming f = 1 (over f in [0, 1]: -182 to 7 rad/s)
+    assert not p['w_b'].identifiable and 'thrust curve' in p['w_b'].reason
     if p['C_r'].identifiable:
+        assert 'thrust-curve factor' in p['C_r'].note
+    if p['C_r'].identifiable and p['w_b'].identifiable:
         sigma_h = result.derived['hover_throttle']
         assert 0.2 < sigma_h < 0.9
         assert 1.0 < result.derived['thrust_to_weight'] < 8.0
@@ -80,11 +86,17 @@ def test_auterion_motor_map_takes_the_idle_after_landing() -> None:
     """auterion_esc_status: after the landing (42.9 s) the commands sit at 0.3 with the rotors at
     140 rad/s until disarming (43.9 s); the map takes that idle (its steady run ends after the
     landing) and passes through it within 1 % (0.2 % measured; 1.2 % before the armed time on
-    the ground was used, C_r 433 +- 13, w_b 12 +- 7 against 439 +- 5, 8 +- 2 now)."""
+    the ground was used, C_r 433 +- 13, w_b 12 +- 7 against 439 +- 5, 8 +- 2 with the affine
+    map). The steady map now profiles the thrust curve: these steady points (0.30-0.63) leave
+    it open, so w_b is not given and C_r's error holds its range over the curves (441 +- 75,
+    440.6-584.1); at the best factor the map still passes through the idle."""
     log = open_log(fixture_log('auterion_esc_status_log.ulg'))
     p = identify_airframe(log, _quad_x(1.5, 0.125)).parameters
-    assert p['C_r'].identifiable and p['w_b'].identifiable
+    assert p['C_r'].identifiable and not p['w_b'].identifiable
     # the steady-segment map (RPM at 3.2 Hz) has a steady run that ends after the landing
     ends = [float(s.split('-')[-1].split()[0]) for s in p['C_r'].segments]
     assert max(ends) > 43.0
-    assert p['C_r'].value * 0.3 + p['w_b'].value == pytest.approx(140.2, rel=0.01)
+    f = p['C_r'].extra['thrust_curve_factor']
+    w_b = p['C_r'].extra['w_b_at_thrust_curve_factor']
+    assert p['C_r'].value * math.sqrt(f * 0.09 + (1 - f) * 0.3) + w_b == \
+        pytest.approx(140.2, rel=0.01)
