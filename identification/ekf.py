@@ -49,6 +49,7 @@ from identification.ekf_verdicts import jacobian, verdicts
 from identification.estimate import ParameterEstimate, not_identifiable
 from identification.segments import Masks, Segment, runs
 from identification.signals import FlightSignals
+from identification.telemetry import MIN_DYNAMIC_RATE_HZ
 from logtool.airframe import Airframe
 
 NAMES = ('c_T', 'c_M', 'c_M_over_J_zz', 'C_r', 'w_b', 'T_m', 'J_xx', 'J_yy', 'J_zz', 'C_d_x',
@@ -542,5 +543,27 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe, *,
             f'{rotor_only}; '
             f'command-to-rotor delay {delay * 1e3:.1f} +- {delay_sd * 1e3:.1f} ms (own maximum '
             f'likelihood; its error is in the stated errors); thrust curve f = {mult[P_F]:.2f}')
-    return verdicts(mult, cov, pri, frame, tuple(s.label for s in (*segments, *rsegments)),
-                    note, widen, sens)
+    out = verdicts(mult, cov, pri, frame, tuple(s.label for s in (*segments, *rsegments)),
+                   note, widen, sens)
+    return _slow_rpm_refusals(out, sig.rates.get('rotor_speed', 0.0))
+
+
+# what the rotor-speed states carry between RPM samples: below MIN_DYNAMIC_RATE_HZ the samples
+# are further apart than the motor lag, and the posterior of these is overconfident
+RPM_DYNAMIC = ('C_r', 'w_b', 'T_m', 'c_M_over_J_zz', 'c_M', 'J_zz', 'J_r_over_J_zz', 'J_r')
+
+
+def _slow_rpm_refusals(out: dict[str, ParameterEstimate], rpm_rate: float
+                       ) -> dict[str, ParameterEstimate]:
+    """The EKF's verdicts with the motor map, T_m and the yaw terms refused where the RPM is
+    logged below MIN_DYNAMIC_RATE_HZ. Sweep flights with 10 Hz RPM claimed them at z up to 6.5
+    (.ulg 1004: w_b -10 %, T_m -17 %; .bin 2005: T_m -36 % at z -5.1; c_M/J_zz at z 3.0-3.1)."""
+    if not 0.0 < rpm_rate < MIN_DYNAMIC_RATE_HZ:
+        return out
+    why = (f'the RPM is logged at {rpm_rate:.1f} Hz (< {MIN_DYNAMIC_RATE_HZ:.0f} Hz): its samples '
+           'lie further apart than the motor lag, so the EKF\'s rotor speeds between them are its '
+           'own model, not data, and its posterior of this is overconfident')
+    for name in RPM_DYNAMIC:
+        if name in out and out[name].identifiable:
+            out[name] = not_identifiable(name, why, method='ekf')
+    return out
