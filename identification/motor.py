@@ -78,6 +78,7 @@ def grid_commands(mot: pd.DataFrame, sig: FlightSignals) -> np.ndarray:
 
 
 W_B_MAX_REL_SE = 0.1     # w_b beyond this relative standard error is not determined
+T_M_RESOLVE = 0.75       # T_m is resolved where the samples lie at most this x T_m apart
 # relative error floor of (C_r, w_b) from complete command logs, measured on the simulated sweep
 # (250 Hz logs: C_r 0.02-0.06 %, w_b 0.1-0.7 % off at stated errors of 0.01 % / 0.1 %)
 COMPLETE_LOG_FLOOR = np.array([0.0005, 0.005])
@@ -164,6 +165,15 @@ def fit_motor(sig: FlightSignals, use: np.ndarray,
     integral = _integral_map(sig, use if unsaturated is None else use & unsaturated, d)
     if snapshots and integral is not None and est_t.identifiable:
         est_t = _integral_lag(integral, est_t, segs)
+    if est_t.identifiable and resolution > T_M_RESOLVE * float(est_t.value):
+        # sweep flights with 25 Hz RPM (40 ms apart, T_m 30-80 ms): T_m 32-52 % short at
+        # z -4 to -7.4 in 9 of 12; with 50 Hz RPM (up to 0.67 T_m apart) within 10 % in all
+        est_t = not_identifiable(
+            'T_m', f'RPM at {r_rpm:.0f} Hz and commands at {r_mot:.0f} Hz are '
+            f'{resolution * 1e3:.0f} ms apart, more than {T_M_RESOLVE:g} of the fitted T_m '
+            f'({float(est_t.value) * 1e3:.1f} ms): a lag that short is not resolved; log the '
+            f'RPM and the motor outputs at >= {2.0 / (T_M_RESOLVE * float(est_t.value)):.0f} Hz',
+            fit=lin.quality, segments=segs)
     spread = float(np.std(smp.sigma[use]))
     if integral is not None:
         # the output-error covariance assumes white residuals at the RPM samples. From

@@ -1,5 +1,6 @@
-"""ESC RPM at 10 Hz (PX4 logs esc_status at about that rate): what it cannot give is refused,
-and nothing is stated more precisely than it is (bench/sweep_identify.py flights)."""
+"""ESC RPM at 10-25 Hz (ESC telemetry is often logged that slowly; the real auterion_esc_status
+has 3.2 Hz): what it cannot give is refused, and nothing is stated more precisely than it is
+(bench/sweep_identify.py flights)."""
 
 from __future__ import annotations
 
@@ -17,6 +18,36 @@ from logtool.sim import save_flight, simulate
 from tests.conftest import REPO
 
 
+def _identify(suffix: str, seed: int, esc_hz: float, method: str = 'ls'
+              ) -> tuple[dict, dict[str, float]]:
+    """A sweep flight (bench/sweep_identify.py) with its ESC RPM at `esc_hz`: (estimates,
+    truth)."""
+    sys.path.insert(0, str(REPO / 'bench'))
+    from sweep_identify import case_settings, truth_of
+
+    frame, cfg = case_settings(suffix, seed, 88.0)
+    cfg = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, esc_rate_hz=esc_hz))
+    result = simulate(frame, cfg)
+    with tempfile.TemporaryDirectory() as d:
+        path, _ = save_flight(result, Path(d) / f'f{suffix}', groundtruth=False)
+        ident = identify_airframe(open_log(path), Airframe(frame.name, frame.mass, frame.rotors,
+                                                           J_zz=frame.J_zz), method=method)
+    return ident.parameters, truth_of(frame, result)
+
+
+@pytest.mark.slow
+def test_25_hz_rpm_refuses_a_motor_lag_it_cannot_resolve() -> None:
+    """.ulg 1012, RPM at 25 Hz (40 ms apart) and commands at 50 Hz: T_m came out -51 % at
+    z -7.4 (9 of 12 such flights -32 to -52 % at z -4 to -7.4); the samples lie further apart
+    than 0.75 T_m, so it is refused, and the rest stays within 3 stderr."""
+    p, truth = _identify('.ulg', 1012, 25.0)
+    assert not p['T_m'].identifiable and 'not resolved' in p['T_m'].reason
+    assert p['C_r'].identifiable and p['c_M_over_J_zz'].identifiable
+    for name, true in truth.items():
+        if p[name].identifiable:
+            assert abs(p[name].value - true) <= 3.0 * p[name].stderr, name
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(('suffix', 'seed'), [('.bin', 2000), ('.ulg', 1001)])
 def test_ten_hz_rpm_never_gives_a_confident_wrong_value(suffix: str, seed: int) -> None:
@@ -25,18 +56,7 @@ def test_ten_hz_rpm_never_gives_a_confident_wrong_value(suffix: str, seed: int) 
     off at z 3.7-4.6 (trapezoid means over 100 ms RPM intervals, near the motor lag). Now the
     steady map profiles the curve (w_b refused, C_r +3.3 % at z 0.4) and the yaw fit carries its
     discretisation error (refused at 10 Hz)."""
-    sys.path.insert(0, str(REPO / 'bench'))
-    from sweep_identify import case_settings, truth_of
-
-    frame, cfg = case_settings(suffix, seed, 88.0)
-    cfg = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, esc_rate_hz=10.0))
-    result = simulate(frame, cfg)
-    with tempfile.TemporaryDirectory() as d:
-        path, _ = save_flight(result, Path(d) / f'f{suffix}', groundtruth=False)
-        ident = identify_airframe(open_log(path), Airframe(frame.name, frame.mass, frame.rotors,
-                                                           J_zz=frame.J_zz))
-    truth = truth_of(frame, result)
-    p = ident.parameters
+    p, truth = _identify(suffix, seed, 10.0)
     assert not p['T_m'].identifiable and '10.0 Hz' in p['T_m'].reason
     for name, true in truth.items():
         est = p[name]
@@ -54,20 +74,10 @@ def test_ekf_refuses_the_rotor_dynamics_at_ten_hz_rpm() -> None:
     claim stays within 3 of its stderr."""
     from identification.ekf import RPM_DYNAMIC
 
-    sys.path.insert(0, str(REPO / 'bench'))
-    from sweep_identify import case_settings, truth_of
-
-    frame, cfg = case_settings('.ulg', 1004, 88.0)
-    cfg = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, esc_rate_hz=10.0))
-    result = simulate(frame, cfg)
-    with tempfile.TemporaryDirectory() as d:
-        path, _ = save_flight(result, Path(d) / 'f.ulg', groundtruth=False)
-        ident = identify_airframe(open_log(path), Airframe(frame.name, frame.mass, frame.rotors,
-                                                           J_zz=frame.J_zz), method='ekf')
-    p = ident.parameters
+    p, truth = _identify('.ulg', 1004, 10.0, 'ekf')
     for name in RPM_DYNAMIC:
         assert not p[name].identifiable
     assert 'logged at 10.0 Hz' in p['T_m'].reason
-    for name, true in truth_of(frame, result).items():
+    for name, true in truth.items():
         if p[name].identifiable:
             assert abs(p[name].value - true) <= 3.0 * p[name].stderr, name
