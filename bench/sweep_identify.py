@@ -1,7 +1,8 @@
 """Least-squares identification sweep over random airframes with the realism switched on.
 
 Usage: nice -n 10 python bench/sweep_identify.py [--n 20] [--duration 88] [--jobs 2]
-       [--method ls] [--thr-mdl-fac F] [--manoeuvre M] [--out TABLE.md] [--json OUT]
+       [--method ls] [--thr-mdl-fac F] [--esc-rate HZ] [--manoeuvre M] [--out TABLE.md]
+       [--json OUT]
 
 Per format (ULog and DataFlash) `--n` random quad-X airframes (logtool.sim.random_frames) fly the
 identification flight as flown (`identification_flight`: 1.5 s at the armed idle on the
@@ -39,9 +40,11 @@ SEED_BASE = {'.ulg': 1000, '.bin': 2000}
 
 def case_settings(suffix: str, seed: int, duration: float,
                   thr_mdl_fac: float | None = None,
-                  manoeuvre: str = 'identification_flight') -> tuple[Any, Any]:
+                  manoeuvre: str = 'identification_flight',
+                  esc_rate_hz: float | None = None) -> tuple[Any, Any]:
     """Return (airframe, SimConfig) of one sweep case: every realism switch on, rates drawn
-    (`thr_mdl_fac`: a fixed motor thrust curve instead of the drawn one)."""
+    (`thr_mdl_fac`: a fixed motor thrust curve instead of the drawn one; `esc_rate_hz`: the
+    ESC RPM at that rate instead of the drawn one, the other draws unchanged)."""
     from dataclasses import replace
 
     from logtool.sim import SensorConfig, SimConfig
@@ -53,7 +56,8 @@ def case_settings(suffix: str, seed: int, duration: float,
     log_rate = float(rng.choice([50.0, 100.0, 125.0, 250.0]))
     esc_rate = float(rng.choice([50.0, 100.0, 200.0]))
     imu_rate = float(rng.choice([125.0, 250.0]))
-    sensors = SensorConfig(imu_rate_hz=imu_rate, esc_rate_hz=esc_rate)
+    sensors = SensorConfig(imu_rate_hz=imu_rate,
+                           esc_rate_hz=esc_rate if esc_rate_hz is None else esc_rate_hz)
     realism = random_realism(seed)
     if thr_mdl_fac is not None:
         realism = replace(realism, thr_mdl_fac=thr_mdl_fac)
@@ -77,14 +81,15 @@ def truth_of(frame: Any, result: Any) -> dict[str, float]:
 
 def run_case(suffix: str, seed: int, duration: float = 88.0, method: str = 'ls',
              thr_mdl_fac: float | None = None,
-             manoeuvre: str = 'identification_flight') -> dict[str, Any]:
+             manoeuvre: str = 'identification_flight',
+             esc_rate_hz: float | None = None) -> dict[str, Any]:
     """Simulate, save, open and identify one case; return its settings and per-parameter rows."""
     from identification import identify_airframe
     from logtool import open_log
     from logtool.airframe import Airframe
     from logtool.sim import save_flight, simulate
 
-    frame, cfg = case_settings(suffix, seed, duration, thr_mdl_fac, manoeuvre)
+    frame, cfg = case_settings(suffix, seed, duration, thr_mdl_fac, manoeuvre, esc_rate_hz)
     result = simulate(frame, cfg)
     with tempfile.TemporaryDirectory() as d:
         path, _ = save_flight(result, Path(d) / f'f{suffix}', groundtruth=False)
@@ -105,7 +110,7 @@ def run_case(suffix: str, seed: int, duration: float = 88.0, method: str = 'ls',
             'thr_mdl_fac': cfg.realism.thr_mdl_fac, 'rows': rows}
 
 
-def _one(args: tuple[str, int, float, str, float | None, str]) -> dict[str, Any]:
+def _one(args: tuple[str, int, float, str, float | None, str, float | None]) -> dict[str, Any]:
     try:
         return run_case(*args)
     except Exception as err:  # a failed case is a row of the table
@@ -143,12 +148,13 @@ def markdown(summary: list[dict[str, Any]], cases: list[dict[str, Any]], args: A
         return '-' if x is None else f'{100 * x:.2f} %'
 
     curve = '0.5-1' if args.thr_mdl_fac is None else f'{args.thr_mdl_fac:g}'
+    esc = '50/100/200 Hz' if args.esc_rate is None else f'{args.esc_rate:g} Hz'
     lines = [f'# LS identification sweep ({args.n} airframes per format, {args.duration:g} s '
              f'{args.manoeuvre} flight, method {args.method})', '',
              f'Realism on in every case: rotor inertia, thrust curve (THR_MDL_FAC {curve}), c_T '
              'spread 1-4 %, motor delay 0-10 ms, 1 kHz raw IMU, wind up to 4 m/s with gust and '
              'turbulence, blade-pass vibration 0.5-2 g; motor/rate logging drawn from 50, 100, '
-             '125, 250 Hz, ESC RPM 50/100/200 Hz, IMU 125/250 Hz. Owner file: mass, rotors, J_zz.',
+             f'125, 250 Hz, ESC RPM {esc}, IMU 125/250 Hz. Owner file: mass, rotors, J_zz.',
              '', '| format | parameter | identified | median | p90 | max | within tol (tol) | '
              '95 % coverage |', '|---|---|---|---|---|---|---|---|']
     lines.extend(f"| {r['format']} | {r['parameter']} | {r['identified']}/{r['n']} | "
@@ -177,9 +183,12 @@ def main() -> int:
     parser.add_argument('--json', type=Path, default=None)
     parser.add_argument('--thr-mdl-fac', type=float, default=None,
                         help='fixed motor thrust curve (1: affine speed map) instead of 0.5-1')
+    parser.add_argument('--esc-rate', type=float, default=None,
+                        help='ESC RPM rate [Hz] instead of the drawn 50/100/200 (real ESC '
+                             'telemetry is often logged at 3-25 Hz)')
     args = parser.parse_args()
-    jobs = [(s, SEED_BASE[s] + i, args.duration, args.method, args.thr_mdl_fac, args.manoeuvre)
-            for s in FORMATS for i in range(args.n)]
+    jobs = [(s, SEED_BASE[s] + i, args.duration, args.method, args.thr_mdl_fac, args.manoeuvre,
+             args.esc_rate) for s in FORMATS for i in range(args.n)]
     if args.jobs > 1:
         from multiprocessing import get_context
         with get_context('spawn').Pool(args.jobs) as pool:

@@ -4,7 +4,6 @@ has 3.2 Hz): what it cannot give is refused, and nothing is stated more precisel
 
 from __future__ import annotations
 
-import dataclasses
 import sys
 import tempfile
 from pathlib import Path
@@ -25,8 +24,7 @@ def _identify(suffix: str, seed: int, esc_hz: float, method: str = 'ls'
     sys.path.insert(0, str(REPO / 'bench'))
     from sweep_identify import case_settings, truth_of
 
-    frame, cfg = case_settings(suffix, seed, 88.0)
-    cfg = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, esc_rate_hz=esc_hz))
+    frame, cfg = case_settings(suffix, seed, 88.0, esc_rate_hz=esc_hz)
     result = simulate(frame, cfg)
     with tempfile.TemporaryDirectory() as d:
         path, _ = save_flight(result, Path(d) / f'f{suffix}', groundtruth=False)
