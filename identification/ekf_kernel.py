@@ -42,10 +42,12 @@ import math
 import numpy as np
 from numba import njit
 
+from logtool.geodesy import STANDARD_GRAVITY
+
 N_PARAM = 12
 N_EXTRA = N_PARAM + 3 + 2 + 3 + 1   # parameters, accel bias, wind, torque disturbance, gravity
 N_FAST = 6          # body states after the rotor speeds: p, q, L, v_N, v_E, v_D
-G = 9.80665         # standard gravity [m/s^2]
+G = STANDARD_GRAVITY  # m/s^2
 P_KH, P_WB, P_A, P_CT, P_BX, P_BY, P_KZ, P_JZ, P_CDX, P_CDY, P_CDZ, P_F = range(N_PARAM)
 GATE2 = 25.0        # specific force: squared normalised innovation above which it is skipped
 MIN_U2 = 1e-6       # floor of the thrust-curve radicand

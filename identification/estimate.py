@@ -193,6 +193,13 @@ def relative_stderr(est: ParameterEstimate) -> float:
     return abs(est.stderr / est.value)
 
 
+def range_stderr(se: float, value: float, lo: float, hi: float) -> float:
+    """`se` widened by a range [lo, hi] of values the data do not exclude (a model choice they
+    cannot make, such as the thrust-curve factor): its farther end from `value` taken as a
+    95 % bound."""
+    return math.hypot(se, max(abs(value - lo), abs(hi - value)) / 1.96)
+
+
 def more_precise(a: ParameterEstimate, b: ParameterEstimate) -> ParameterEstimate:
     """Return b where its relative stderr is smaller than a's (a not identifiable counts as
     infinite), else a: the choice between two fits of one parameter on different data."""

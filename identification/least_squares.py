@@ -148,3 +148,10 @@ def fit(A: np.ndarray, y: np.ndarray, names: Sequence[str], *,
     rms = float(np.sqrt(np.mean(resid**2)))
     quality = FitQuality(r2=r2, rms=rms, condition=condition, n=n, n_eff=n_eff)
     return LsResult(theta, cov, tuple(names), quality, resid)
+
+
+def richardson_error(fine: np.ndarray, coarse: np.ndarray) -> np.ndarray:
+    """Discretisation error of a second-order estimate (trapezoid means, linear interpolation
+    of sampled data) from the same fit on every second sample: that one errs 4x as much, so a
+    third of their difference is the fine one's (Richardson)."""
+    return np.abs(np.asarray(coarse) - np.asarray(fine)) / 3.0

@@ -16,7 +16,12 @@ import numpy as np
 import pandas as pd
 
 from identification import least_squares
-from identification.estimate import ParameterEstimate, estimated, not_identifiable
+from identification.estimate import (
+    ParameterEstimate,
+    estimated,
+    not_identifiable,
+    range_stderr,
+)
 from identification.motor_integral import (
     BLOCK_S,
     CHI2_1_95,
@@ -146,12 +151,12 @@ def fit_motor(sig: FlightSignals, use: np.ndarray,
              'thrust_curve_model': 'w = C_r sqrt(f s^2 + (1 - f) s) + w_b (PX4 THR_MDL_FAC / '
                                    'ArduPilot MOT_THST_EXPO form; f = 1 affine)',
              'motor_map_method': 'output_error'}
-    if T_m < 0.5 * resolution or T_m <= TM_BOUNDS[0] * 1.01 or se[2] > 0.3 * T_m:
+    if T_m <= TM_BOUNDS[0] * 1.01 or se[2] > 0.3 * T_m:
         est_t = not_identifiable(
             'T_m', f'fitted T_m = {T_m * 1e3:.1f} ms (stderr {se[2] * 1e3:.1f} ms) is not '
             'resolved: '
             f'RPM at {r_rpm:.0f} Hz and commands at {r_mot:.0f} Hz resolve time constants down to '
-            f'about {0.5 * resolution * 1e3:.0f} ms', fit=lin.quality, segments=segs)
+            f'about {resolution / T_M_RESOLVE * 1e3:.0f} ms', fit=lin.quality, segments=segs)
     else:
         est_t = estimated('T_m', T_m, se[2], fit=lin.quality, segments=segs,
                           note=(f'output-error first-order fit; stderr includes '
@@ -159,15 +164,16 @@ def fit_motor(sig: FlightSignals, use: np.ndarray,
                                 f'command-to-RPM delay '
                                 f'{d * 1e3:.1f} +- {se[3] * 1e3:.1f} ms fitted with it; '
                                 f'sample-rate limit '
-                                f'~{0.5 * resolution * 1e3:.0f} ms'))
+                                f'~{resolution / T_M_RESOLVE * 1e3:.0f} ms'))
     snapshots = 'motor' in sig.raw and not commands_complete(sig.raw['motor'], sig)
     oe_ok = not (snapshots and r_mot < MIN_MAP_RATE_HZ)
     integral = _integral_map(sig, use if unsaturated is None else use & unsaturated, d)
     if snapshots and integral is not None and est_t.identifiable:
         est_t = _integral_lag(integral, est_t, segs)
     if est_t.identifiable and resolution > T_M_RESOLVE * float(est_t.value):
-        # sweep flights with 25 Hz RPM (40 ms apart, T_m 30-80 ms): T_m 32-52 % short at
-        # z -4 to -7.4 in 9 of 12; with 50 Hz RPM (up to 0.67 T_m apart) within 10 % in all
+        # the one sample-rate rule for both fits' T_m. Sweep flights with 25 Hz RPM (40 ms
+        # apart, T_m 30-80 ms): T_m 32-52 % short at z -4 to -7.4 in 9 of 12; with 50 Hz RPM
+        # (up to 0.67 T_m apart) within 10 % in all
         est_t = not_identifiable(
             'T_m', f'RPM at {r_rpm:.0f} Hz and commands at {r_mot:.0f} Hz are '
             f'{resolution * 1e3:.0f} ms apart, more than {T_M_RESOLVE:g} of the fitted T_m '
@@ -429,8 +435,7 @@ def _steady(sig: FlightSignals, use: np.ndarray, resolution: float) -> MotorFit:
     f, (c_lo, c_hi), (b_lo, b_hi), f_low = _steady_curve(s, w)
     res = least_squares.fit(np.c_[thrust_curve(s, f), np.ones_like(s)], w, ('C_r', 'w_b'))
     (c, ce), (b, be) = res['C_r'], res['w_b']
-    ce = float(np.hypot(ce, max(c - c_lo, c_hi - c) / 1.96))
-    be = float(np.hypot(be, max(b - b_lo, b_hi - b) / 1.96))
+    ce, be = range_stderr(ce, c, c_lo, c_hi), range_stderr(be, b, b_lo, b_hi)
     segs = labels_for(ok.any(axis=1), sig, 'steady')
     curve = (f'thrust-curve factor f = {f:.2f}, the factors {f_low:.2f}-1 not excluded: C_r '
              f'{c_lo:.4g}-{c_hi:.4g}, w_b {b_lo:.4g}-{b_hi:.4g} rad/s over them, in the stderr')

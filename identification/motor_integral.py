@@ -38,6 +38,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy import sparse
 
+from identification import least_squares
+from identification.estimate import range_stderr
 from identification.motor_kernel import curve_shape
 from logtool.optim import minimize_bounded
 
@@ -521,19 +523,19 @@ def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.nda
         quant = _quantisation_se(args, ok[finite], est,
                                  (t_cmd, sigma, delay, held, hold_s, reverse), f_fixed)
         # the window integrals of the sampled speeds err as the sample interval squared where
-        # the speed bends between samples (RPM intervals near T_m): from every second sample
-        # the error is 4x, so a third of the change is this fit's (Richardson). Sweep flights
-        # with 25 Hz RPM: C_r -0.4 % at z -3.4 to -4.1 without it
+        # the speed bends between samples (RPM intervals near T_m): `richardson_error` from
+        # every second sample. Sweep flights with 25 Hz RPM: C_r -0.4 % at z -3.4 to -4.1
+        # without it
         coarse, _ = _estimate(args[0][::2], args[1][::2], starts, t_cmd, sigma, delay, held,
                               hold_s, reverse, f_fixed)
     except np.linalg.LinAlgError:
         return None
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
     se = np.hypot(np.array([sd[0], sd[1], sd[4] if f_fixed is None else 0.0, sd[2]]), quant[2])
-    se = np.hypot(se, np.abs(coarse[:4] - est[:4]) / 3.0)
+    se = np.hypot(se, least_squares.richardson_error(est[:4], coarse[:4]))
     if f_fixed is not None:   # the bend the data cannot exclude is in the stated error
         for i, (lo, hi) in enumerate((test.c_r_range, test.w_b_range)):
-            se[i] = np.hypot(se[i], max(abs(est[i] - lo), abs(hi - est[i])) / 1.96)
+            se[i] = range_stderr(float(se[i]), float(est[i]), lo, hi)
     rows = rows.at(np.array([est[2]]))
     xa = rows.x[0]
     res = rows.y - (est[0] * (xa + est[4] * rows.xd[0]) + est[1] + est[3] * rows.d)

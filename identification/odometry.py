@@ -24,9 +24,10 @@ from identification.estimate import ParameterEstimate, estimated, not_identifiab
 from identification.signals import derivative, lowpass
 from identification.torque import MAX_REL_SE, file_stderr
 from logtool.airframe import Airframe
+from logtool.geodesy import STANDARD_GRAVITY
 from logtool.model import FlightLog
 
-G = 9.80665
+G = STANDARD_GRAVITY
 ODOM_CUTOFF_HZ = 5.0
 MIN_SPEED = 50.0  # rad/s: every rotor spinning (in the air)
 

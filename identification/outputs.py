@@ -17,8 +17,9 @@ from typing import Any
 from identification.estimate import PARAMETERS, ParameterEstimate
 from logtool.airframe import Airframe, dump_airframe
 from logtool.control.mixer import tau_sigma_gains
+from logtool.geodesy import STANDARD_GRAVITY
 
-G = 9.80665
+G = STANDARD_GRAVITY
 AIRFRAME_KEYS = ('c_T', 'c_M', 'C_r', 'w_b', 'T_m', 'J_r', 'J_xx', 'J_yy', 'J_zz', 'C_d_x', 'C_d_y',
                  'C_d_z')
 

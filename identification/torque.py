@@ -292,12 +292,12 @@ def _yaw_between_samples(sig: FlightSignals, use: np.ndarray, spin: np.ndarray,
         return None
     extra = np.abs(_lstsq_resid(*late)[0] - _lstsq_resid(*early)[0]) / 2.0
     # the trapezoid means over an interval err as its length squared where the rotors change
-    # speed within it (RPM intervals near the motor lag): from every second sample the error
-    # is 4x, so a third of the difference is this fit's (Richardson). Simulated 10 Hz RPM:
-    # c_M/J_zz 14-21 % off at z 3.7-4.6 without it
+    # speed within it (RPM intervals near the motor lag): `richardson_error` from every second
+    # sample. Simulated 10 Hz RPM: c_M/J_zz 14-21 % off at z 3.7-4.6 without it
     coarse = system(0.0, every=2)
     if coarse is not None:
-        extra = np.hypot(extra, np.abs(_lstsq_resid(*coarse)[0] - res.theta) / 3.0)
+        extra = np.hypot(extra, least_squares.richardson_error(res.theta,
+                                                               _lstsq_resid(*coarse)[0]))
     return least_squares.LsResult(res.theta, res.cov + np.diag(extra**2), res.names,
                                   res.quality, res.residual)
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from logtool.analysis.context import Flight, deg, sustained
 from logtool.analysis.findings import Finding, span
+from logtool.geodesy import STANDARD_GRAVITY
 from logtool.model import resample
 
 ERROR_LIMIT = np.radians(30.0)
@@ -30,7 +31,7 @@ TILT_HOLD_S = 0.3
 TILT_COMMANDED = np.radians(45.0)
 BRIDGE_S = 0.2           # a tumbling vehicle dips back under a limit this briefly [s]
 IMPACT_G = 3.0
-G = 9.80665
+G = STANDARD_GRAVITY
 CRASH_WINDOW_S = 10.0
 MIN_AIR_S = 1.0          # less than this in the air is not a flight
 BENCH_CLIMB_M = 0.3     # a take-off climbs more than this [m]

@@ -46,6 +46,7 @@ import numpy as np
 from logtool.errors import MappingError
 from logtool.model.channels import (
     CHANNELS,
+    NO_DATA_WHEN_ZERO,
     RawChannel,
     channel_arrays,
     channel_block,
@@ -323,8 +324,10 @@ def _build_one(name: str, topics: Topics, src: ChannelSource, *, n_motors: int |
         flag = src.valid.get(label)
         if flag is not None and flag in available:
             block[np.asarray(available[flag]) == 0, j] = np.nan
-    if name == 'geodetic':  # 0 deg N, 0 deg E: the receivers' and estimators' "no fix"
-        block[(block[:, 0] == 0) & (block[:, 1] == 0)] = np.nan
+    zero = NO_DATA_WHEN_ZERO.get(name)
+    if zero:   # a row whose `zero` columns are all exactly 0 holds no data
+        cols = [list(rules).index(c) for c in zero]
+        block[np.all(block[:, cols] == 0, axis=1)] = np.nan
     if not np.isfinite(block).any():
         return None  # a channel that is all NaN is absent, not present
     if name in {'attitude', 'attitude_setpoint'}:

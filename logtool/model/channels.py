@@ -76,6 +76,11 @@ CHANNELS: Final[dict[str, ChannelSpec]] = {
 }
 
 
+# columns whose values all exactly 0 mark a row as no data in every source of the channel: a
+# fix at 0 deg N, 0 deg E is the receivers' and estimators' "no fix"
+NO_DATA_WHEN_ZERO: Final[dict[str, tuple[str, ...]]] = {'geodetic': ('lat', 'lon')}
+
+
 def numbered(prefix: str, n: int) -> list[str]:
     """Return the column names of a numbered channel: m1..mN or ch1..chN."""
     return [f'{prefix}{i + 1}' for i in range(n)]

@@ -27,6 +27,8 @@ from typing import Final
 import numpy as np
 from numba import njit
 
+from logtool.geodesy import STANDARD_GRAVITY
+
 P_MASS: Final = 0
 P_G: Final = 1
 P_JXX: Final = 2
@@ -48,7 +50,7 @@ GROUND_K: Final = 900.0
 GROUND_C: Final = 60.0
 GROUND_FRICTION: Final = 5.0
 N_BODY: Final = 13  # p, v, q, w
-GRAVITY: Final = 9.80665
+GRAVITY: Final = STANDARD_GRAVITY
 MAX_ROTORS: Final = 16
 UNIT_GAIN: Final = np.ones((MAX_ROTORS, 2))  # nominal rotors (a numba compile-time constant)
 

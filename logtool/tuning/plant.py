@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from logtool.geodesy import STANDARD_GRAVITY
 from logtool.model import FlightLog
 from logtool.tuning.closed_loop import PlantParams
 from logtool.tuning.data import RateData, rate_data
@@ -26,7 +27,7 @@ RELATIVE_SE_MAX = 0.3   # b must be known to 30 % (1 standard error)
 MIN_AIR_S = 5.0         # in-air, unsaturated time an axis fit needs [s]
 MIN_RATE_HZ = 20.0      # gyro/command rate below which delay and lag are not resolvable
 CURVE_SPAN = 0.2        # collective 5-95 % span needed to fit the thrust curve
-G = 9.80665
+G = STANDARD_GRAVITY
 
 
 @dataclass(frozen=True, slots=True)
