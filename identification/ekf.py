@@ -4,13 +4,15 @@ Nothing is taken from the least-squares stage: the filter starts from physical p
 (`identification.ekf_setup`: mass, geometry and any inertia from the airframe file, the hover
 point of the log), reads its sensor noise from each stream's spectrum floor, finds the command-
 to-rotor delay itself (maximum likelihood over a grid of delays), sets its process noise and
-model-error variances from its own innovations (covariance matching on a tuning pass), and gives
+model-error variances from its own innovations (covariance matching on a tuning pass; the
+unmodelled force on the velocity by innovation whiteness over the flight, `_force_walk`), and gives
 its own verdicts from the posterior (`identification.ekf_verdicts`): a parameter is identified when
 its posterior standard deviation is small against the value and against the prior.
 The model (`identification.ekf_kernel`) carries the rotor terms least squares has (spin-signed
 rotor acceleration J_r w' in yaw, rotor gyroscopic torque in roll and pitch), a PX4-style
 thrust curve, the accelerometer bias, an unmodelled angular acceleration per axis and the
-horizontal wind (drag acts on the air-relative velocity). The recursion is numba (cache=True).
+horizontal wind (drag acts on the air-relative velocity; body x / y specific force as 10 Hz
+block means, `_block_xy`). The recursion is numba (cache=True).
 It runs over the level flight, then the rotors alone over the armed idle and the take-off
 (`_rotor_segments`), with the RPM read at the roll/pitch alignment (`_rpm_shift`).
 """
@@ -68,7 +70,12 @@ MIN_STEPS = 500      # EKF steps of in-air data with RPM needed
 MIN_RATE_HZ = 50.0   # slowest EKF step rate (IMU log rate) that resolves motor and rate dynamics
 WIND_WALK = 0.1      # m/s per sqrt(s): the mean wind drifts (0.55 m/s in 30 s); gusts: model error
 TORQUE_WALK = 0.1    # rad/s^2 per sqrt(s): unmodelled angular acceleration (trim, CG, rotor spread)
-VEL_SD = 0.1         # m/s, error of the log's velocity (the autopilot's estimate), before tuning
+VEL_FLOOR = 0.005    # m/s, least white error of the log's velocity (the autopilot's estimate)
+FORCE_WALKS = (0.0, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8)  # m/s^2/sqrt(Hz): unmodelled force tried
+WIND_WALK_ALT = 3.0  # the other wind walk tried, times WIND_WALK (`_wind_sensitivity`)
+WHITE_S = 3.0        # s, horizon over which the velocity innovations must be white
+TRANSIENT_S = 5.0    # s, start of a segment left out of the whiteness test
+ACC_XY_HZ = 10.0     # rate of the block means of the body x / y specific force
 FORCE_SD = 0.3       # m/s^2, unmodelled specific force per step (gusts), before tuning
 VEL_START_SD = 10.0  # m/s, velocity state's start where the log has no velocity there
 PARAM_WALK = 1e-10        # random-walk variance per step of each multiplier
@@ -101,6 +108,7 @@ def _grid(sig: FlightSignals, m: Masks, rate_hz: float) -> _Grid:
     vb = np.nan_to_num(sig.v_body[idx]) if drag else np.zeros((len(idx), 3))  # type: ignore
     rot = np.nan_to_num(sig.R[idx]) if drag else np.zeros((len(idx), 3, 3))  # type: ignore
     rpm, tau = _rpm_steps(sig, t, dt, _rpm_shift(sig))
+    acc = _block_xy(sig.accel[idx], dt)
     air = m.in_air[idx] & m.rpm[idx]
     spin = m.ground_spin[idx] & m.rpm[idx]
     climb = np.zeros(len(idx), dtype=bool) if sig.vel_ned is None else \
@@ -113,8 +121,42 @@ def _grid(sig: FlightSignals, m: Masks, rate_hz: float) -> _Grid:
         okv = (kv >= 0) & (kv < len(idx))
         vel[kv[okv]] = vr.to_numpy(dtype=np.float64)[okv, :3]
         vel_grid = sig.vel_ned[idx]  # type: ignore[index]
-    return _Grid(t, dt, sig.gyro[idx], sig.accel[idx], vb, rot, rpm, tau, air, spin, drag,
+    return _Grid(t, dt, sig.gyro[idx], acc, vb, rot, rpm, tau, air, spin, drag,
                  climb, vel, vel_grid)
+
+
+def _block_xy(acc: np.ndarray, dt: float) -> np.ndarray:
+    """The specific force with body x and y as means over blocks of 1 / ACC_XY_HZ [s], one
+    sample per block (NaN between). They hold only drag, the accelerometer bias and the wind:
+    the blade-pass vibration the IMU log aliases (2-5 m/s^2 rms on simulated flights, beating
+    near 0 Hz) took them as force at 250 Hz: from the first 0.2 s of level flight the drag
+    states ran to 20-40x their prior (sweep airframe 1000: C_d_x +1455 % at z 27)."""
+    k = max(1, round(1.0 / (ACC_XY_HZ * dt)))
+    out = acc.copy()
+    out[:, :2] = np.nan
+    n = len(acc) // k
+    if n:
+        blocks = acc[:n * k, :2].reshape(n, k, 2)
+        ok = np.isfinite(blocks)
+        count = ok.sum(axis=1)
+        mean = np.where(ok, blocks, 0.0).sum(axis=1) / np.maximum(count, 1)
+        out[np.arange(n) * k + k // 2, :2] = np.where(count > 0, mean, np.nan)
+    return out
+
+
+def _velocity_noise(sig: FlightSignals) -> np.ndarray:
+    """White error [m/s] of the log's NED velocity per axis, from the floor of its spectrum
+    (at least VEL_FLOOR): the autopilot's estimate is smooth, its slow errors and the unmodelled
+    force are the process noise `_force_walk` finds."""
+    raw = sig.raw.get('velocity')
+    if raw is None or len(raw) < 16:
+        return np.full(3, VEL_FLOOR)
+    from logtool.model import median_rate
+
+    fs = median_rate(raw.index.to_numpy(dtype=np.float64))
+    vals = raw.to_numpy(dtype=np.float64)
+    return np.array([max(white_noise_std(vals[:, j], fs), VEL_FLOOR) if fs > 0 else VEL_FLOOR
+                     for j in range(3)])
 
 
 def _rpm_shift(sig: FlightSignals) -> float:
@@ -208,9 +250,11 @@ class _Filter:
         air = g.air & self.need
         r_rpm = rpm_noise_std(sig.raw['rotor_speed'].to_numpy(dtype=np.float64))
         fs = 1.0 / g.dt
+        xy_hz = fs / max(1, round(fs / ACC_XY_HZ))   # `_block_xy`'s rate
         self.r = np.array([*(white_noise_std(g.gyro[air, j], fs) ** 2 for j in range(3)),
-                           *(white_noise_std(g.acc[air, j], fs) ** 2 for j in range(3)),
-                           r_rpm**2, *([VEL_SD**2] * 3)])
+                           *(white_noise_std(g.acc[air, j], fs if j == 2 else xy_hz) ** 2
+                             for j in range(3)),
+                           r_rpm**2, *(_velocity_noise(sig) ** 2)])
         self.consts = np.array([g.dt, frame.mass, float(frame.J_zz or 0.0), (3 * r_rpm) ** 2,
                                 9 * float(np.max(self.r[:3])), pri.hover['sigma_h']])
         w_h = pri.hover['w_h']
@@ -377,7 +421,7 @@ def _tune(flt: _Filter, seg: np.ndarray, delay: float) -> tuple[np.ndarray, np.n
         half[(k0 + k1) // 2:k1] = True
     q, r = flt.q.copy(), flt.r.copy()
     n = flt.n
-    for j in (*range(7), 8, 9, 10):   # gyro, accel, RPM, velocity
+    for j in range(7):   # gyro, accel, RPM (the velocity: `_force_walk`)
         y = innov[half, j]
         s = svar[half, j]
         ok = np.isfinite(y)
@@ -392,9 +436,56 @@ def _tune(flt: _Filter, seg: np.ndarray, delay: float) -> tuple[np.ndarray, np.n
         elif j == 6:
             q[:n] = float(np.clip(_walk_variance(v, r[6], every),
                                   *(np.array(Q_W_RANGE) * flt.pri.hover['w_h']) ** 2))
-        else:   # velocity state j - 8, its measurement r[j - 1]
-            q[n + j - 5] = max(_walk_variance(v, r[j - 1], every), 1e-10)
+    if flt.velocity:
+        q[n + 3:n + 6] = _force_walk(flt, seg, delay, q, r) ** 2 * flt.g.dt
     return q, r
+
+
+def _force_walk(flt: _Filter, seg: np.ndarray, delay: float, q: np.ndarray, r: np.ndarray
+                ) -> np.ndarray:
+    """Unmodelled specific force [m/s^2/sqrt(Hz)] per NED axis: the least of FORCE_WALKS
+    whose velocity innovations over the whole flight `seg` are white over WHITE_S (Bartlett
+    long-run variance of the normalised innovations at most 1; innovation whiteness, Mehra
+    1970). The first TRANSIENT_S of each segment (the start from the priors) is left out.
+
+    Gusts and turbulence push the vehicle with a force the drag of a slowly walking wind does
+    not hold; its effect on one step is below the log's velocity noise, so a variance match
+    finds none, but over seconds the innovations stay correlated (lag 1-2 s autocorrelation
+    0.2-0.4 on simulated flights with gusts), and a filter without it put the gusts into drag:
+    C_d_x +22 % at a stated 3 % (sweep airframe 1025)."""
+    n = flt.n
+    out = np.full(3, FORCE_WALKS[-1])
+    todo = np.ones(3, dtype=bool)
+    half = np.zeros(int(seg[:, 1].max()), dtype=bool)
+    for k0, k1 in seg:
+        half[k0 + round(TRANSIENT_S / flt.g.dt):k1] = True
+    for walk in FORCE_WALKS:
+        qt = q.copy()
+        qt[n + 3:n + 6] = walk**2 * flt.g.dt
+        *_, innov, svar = flt.run(seg, delay, (True, True, True, True), qt, r)
+        for a in np.flatnonzero(todo):
+            y, s = innov[half, 8 + a], svar[half, 8 + a]
+            ok = np.isfinite(y)
+            if ok.sum() < 50:
+                out[a], todo[a] = walk, False
+                continue
+            every = float(np.median(np.diff(np.flatnonzero(ok)))) * flt.g.dt
+            if _long_run(y[ok] / np.sqrt(s[ok]), max(1, round(WHITE_S / every))) <= 1.0:
+                out[a], todo[a] = walk, False
+        if not todo.any():
+            break
+    return out
+
+
+def _long_run(z: np.ndarray, lags: int) -> float:
+    """Bartlett long-run variance over the variance of a series (1: white) up to `lags`."""
+    z = z - z.mean()
+    zz = float(np.sum(z * z))
+    if zz <= 0 or len(z) <= lags:
+        return 1.0
+    k = np.arange(1, lags + 1)
+    ac = np.array([np.sum(z[j:] * z[:-j]) for j in k]) / zz
+    return float(1.0 + 2.0 * np.sum((1.0 - k / (lags + 1)) * ac))
 
 
 def _walk_variance(v: float, r: float, every: float) -> float:
@@ -478,6 +569,22 @@ def _delay_sensitivity(flt: _Filter, seg: np.ndarray, body: np.ndarray, delay: f
     return (x1 - x0) / (d1 - d0) * sd
 
 
+def _wind_sensitivity(flt: _Filter, seg: np.ndarray, body: np.ndarray, delay: float,
+                      q: np.ndarray, r: np.ndarray, mult: np.ndarray) -> np.ndarray:
+    """Change of the parameter states when the wind walks WIND_WALK_ALT times as fast (one more
+    pass); it joins the stated errors as the delay's does. The walk is a design choice the
+    data do not fix (the gusts are the unmodelled force of `_force_walk`), and drag moves with
+    it as least squares' drag moves with the wind pieces' length: on simulated flights with
+    gusts C_d_x changed by 0-13 % between 0.1 and 0.3 m/s/sqrt(s), against stated errors of
+    2-7 %. Zero without the drag model; non-finite where the pass diverges."""
+    if not flt.g.drag:
+        return np.zeros_like(mult)
+    qa = q.copy()
+    qa[flt.iv:flt.idd] *= WIND_WALK_ALT**2
+    alt = flt.run(seg, delay, (True, True, True, True), qa, r, body=body)[0][flt.ip:flt.ib]
+    return alt - mult
+
+
 def _colour(innov: np.ndarray, svar: np.ndarray) -> np.ndarray:
     """Variance factor per parameter from the AR(1) factor (1 + rho) / (1 - rho) of the
     normalised innovations (correlated innovations carry less information): the median over
@@ -536,7 +643,8 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe, *,
     widen = np.sqrt(_drift(flt.ck_x, flt.ck_p, pri) * _colour(innov, svar))
     cov = P[flt.ip:flt.ib, flt.ip:flt.ib]
     delay_sd = max(delay_curv, _hold_sd(sig))
-    sens = _delay_sensitivity(flt, every, body, delay, delay_sd, q, r, mult)
+    sens = np.vstack([_delay_sensitivity(flt, every, body, delay, delay_sd, q, r, mult),
+                      _wind_sensitivity(flt, every, body, delay, q, r, mult)])
     rotor_only = ('; the rotors alone over the armed idle and the take-off (segments '
                   'ekf-rotor)' if len(rseg) else '')
     note = (f'independent EKF at {1 / g.dt:.0f} Hz over {count} updates from physical priors'
@@ -549,15 +657,19 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe, *,
 
 
 # what the rotor-speed states carry between RPM samples: below MIN_DYNAMIC_RATE_HZ the samples
-# are further apart than the motor lag, and the posterior of these is overconfident
-RPM_DYNAMIC = ('C_r', 'w_b', 'T_m', 'c_M_over_J_zz', 'c_M', 'J_zz', 'J_r_over_J_zz', 'J_r')
+# are further apart than the motor lag, and the posterior of these is overconfident. J_xx /
+# J_yy: the roll and pitch torques are differences of those rotor speeds; 10 + 10 sweep
+# flights at 10 Hz RPM had them +0.3..+9.6 % off, 95 % coverage 55-90 %, z up to 5.9
+RPM_DYNAMIC = ('C_r', 'w_b', 'T_m', 'c_M_over_J_zz', 'c_M', 'J_zz', 'J_r_over_J_zz', 'J_r',
+               'J_xx', 'J_yy')
 
 
 def _slow_rpm_refusals(out: dict[str, ParameterEstimate], rpm_rate: float
                        ) -> dict[str, ParameterEstimate]:
-    """The EKF's verdicts with the motor map, T_m and the yaw terms refused where the RPM is
-    logged below MIN_DYNAMIC_RATE_HZ. Sweep flights with 10 Hz RPM claimed them at z up to 6.5
-    (.ulg 1004: w_b -10 %, T_m -17 %; .bin 2005: T_m -36 % at z -5.1; c_M/J_zz at z 3.0-3.1)."""
+    """The EKF's verdicts with the motor map, T_m, the inertia and the yaw terms refused where
+    the RPM is logged below MIN_DYNAMIC_RATE_HZ. Sweep flights with 10 Hz RPM claimed them at z
+    up to 6.5 (.ulg 1004: w_b -10 %, T_m -17 %; .bin 2005: T_m -36 % at z -5.1; c_M/J_zz at z
+    3.0-3.1; .ulg 1009: J_xx / J_yy +5 % at z 5-6)."""
     if not 0.0 < rpm_rate < MIN_DYNAMIC_RATE_HZ:
         return out
     why = (f'the RPM is logged at {rpm_rate:.1f} Hz (< {MIN_DYNAMIC_RATE_HZ:.0f} Hz): its samples '

@@ -53,7 +53,7 @@ ISLOG[[P_JZ, P_F]] = False                  # J_r/J_zz (may come out ~0) and f i
 BOUNDS = np.array([[-math.log(5.0), math.log(5.0)]] * N_PARAM)   # a factor 5 from the prior
 BOUNDS[P_F] = (0.0, 1.0)
 BOUNDS[P_JZ] = (-10.0, 20.0)
-BOUNDS[[P_CDX, P_CDY, P_CDZ]] = (-math.log(50.0), math.log(50.0))
+BOUNDS[[P_CDX, P_CDY, P_CDZ]] = (-math.log(10.0), math.log(10.0))
 # verdict: posterior relative std at most this, and at most SHRINK of the prior std
 
 

@@ -33,19 +33,27 @@ from identification.ekf_setup import BOUNDS, ISLOG, Priors
 from identification.estimate import ParameterEstimate, estimated, not_identifiable
 from logtool.airframe import Airframe
 
+# drag: least squares' bar (identification.drag.MAX_REL_SE); at 0.3 two of 80 sweep flights
+# claimed C_d_y ~89 % low at a stated 22-29 % (the state run towards zero, where its
+# sensitivity vanishes)
 REL_MAX = {P_KH: 0.05, P_WB: 0.10, P_A: 0.3, P_CT: 0.05, P_BX: 0.1, P_BY: 0.1, P_KZ: 0.1,
-           P_JZ: 0.4, P_CDX: 0.3, P_CDY: 0.3, P_CDZ: 0.3}
+           P_JZ: 0.4, P_CDX: 0.2, P_CDY: 0.2, P_CDZ: 0.2}
 SHRINK = 0.3
 # States the EKF estimates but does not claim: their posteriors are overconfident on simulated
 # truth (20 random airframes, ULog and DataFlash, realism and wind on, December 2026). w_b is
 # claimed since the simulated armed idle is steady (as the autopilots hold it): its 95 %
 # coverage went from 84 % on the old ramping idle to 97 / 97 % (40 + 40, the take-off-to-
 # landing flight), errors median 0.9 / 1.4 %, p90 3.9 / 5.9 %: honest, but wide.
+# C_d_x and C_d_y are claimed: with the specific force's x / y as 10 Hz block means, the gusts
+# as process noise (`ekf._force_walk`) and the wind walk's effect in the stated errors, the
+# 40 + 40 sweep (bench/sweep_identify.py --method ekf, ULog / DataFlash) had C_d_x within
+# 22.5 % in 100 / 100 % of the claimed flights (95 % coverage 89 / 92 %), C_d_y 100 / 100 %
+# (100 / 97 %); before, 3 of 20 ULog flights were 10-15x off.
 NOT_CLAIMED = {
-    'drag': ('not claimed by the EKF: its drag states, with the wind as a state, are '
-             'overconfident on simulated truth (95 % coverage of C_d_x 70 % on ULog and 85 % '
-             'on DataFlash, 3 of 20 ULog cases 10-15x off); the least-squares fit with the '
-             'wind unknown per segment is the estimate of drag'),
+    'drag': ('not claimed by the EKF: its z drag is biased on simulated truth (median +40 %, '
+             '12 % of 80 flights within 22.5 %, 95 % coverage 59-72 %): the filter has no '
+             'vertical wind, and the thrust beside it is 100-500 times the z drag; the '
+             'least-squares fit with the wind unknown per segment is the estimate of it'),
     'rotor_inertia': ('not claimed by the EKF: its J_r/J_zz is biased on simulated truth '
                       '(median +1.6 % ULog, +1.2 % DataFlash, 95 % coverage 63-68 %); the '
                       'least-squares yaw fit is the estimate of J_r/J_zz'),
@@ -90,14 +98,15 @@ def physical(mult: np.ndarray, cov: np.ndarray, pri: Priors, widen: np.ndarray |
     Order: C_r, w_b, T_m, c_T, J_xx, J_yy, c_M/J_zz, J_r/J_zz, C_d_x, C_d_y, C_d_z, f; C_r =
     k_h / u'(s_h) and w_b = w_c - C_r u(s_h) from the hover slope and speed states, the inverses
     (T_m, J) through the first-order Jacobian. `widen` scales each standard error (model error,
-    per SI parameter); `sens` (states) adds a fully correlated error after it (the delay's).
+    per SI parameter); `sens` (states, one row per source: the delay's, the wind walk's) adds
+    fully correlated errors after it.
     """
     out, Jac = jacobian(mult, pri)
     var = np.clip(np.diag(Jac @ cov @ Jac.T), 0.0, None)
     if widen is not None:
         var = var * widen**2
     if sens is not None:
-        var = var + (Jac @ sens) ** 2
+        var = var + np.sum((np.atleast_2d(sens) @ Jac.T) ** 2, axis=0)
     return out, np.sqrt(var)
 
 
@@ -125,7 +134,7 @@ def verdicts(mult: np.ndarray, cov: np.ndarray, pri: Priors, frame: Airframe,
                      f'not determine it; {ADVICE[j]}')
         else:
             ok[j] = None
-    for j in (P_CDX, P_CDY, P_CDZ, P_JZ):
+    for j in (P_CDZ, P_JZ):
         if ok[j] is None:
             ok[j] = NOT_CLAIMED['rotor_inertia' if j == P_JZ else 'drag']
     out: dict[str, ParameterEstimate] = {}

@@ -42,8 +42,13 @@ def test_ekf_recovers_truth_from_priors(flight) -> None:
         err = est.value - true[name]
         assert abs(err) <= tol * true[name], f'{name}: {est.value:.5g} vs {true[name]:.5g}'
         assert abs(err) <= 4 * est.stderr, f'{name}: {err:.3g} > 4 x {est.stderr:.3g}'
-    for name in ('C_d_x', 'C_d_y', 'C_d_z'):   # estimated, not claimed
-        assert not ekf[name].identifiable and 'not claimed' in ekf[name].reason, name
+    for name in ('C_d_x', 'C_d_y'):   # claimed where the posterior decides, then honestly
+        est = ekf[name]
+        if est.identifiable:
+            assert abs(est.value - true[name]) <= 3 * est.stderr, name
+        else:
+            assert 'posterior std' in est.reason or 'bound' in est.reason, name
+    assert not ekf['C_d_z'].identifiable and 'not claimed' in ekf['C_d_z'].reason
     for name in ('C_r', 'w_b'):   # claimed where the posterior decides, then honestly
         est = ekf[name]
         if est.identifiable:
@@ -207,3 +212,31 @@ def test_rpm_shift_is_the_roll_pitch_alignment() -> None:
     assert tau[10] == pytest.approx(0.0007)          # 10.2 ms stamp - 9.5 ms alignment
     undetermined = dataclasses.replace(sig, rpm_delay_attitude=(0.0095, math.inf))
     assert _rpm_shift(undetermined) == 0.0
+
+
+def test_body_xy_specific_force_as_block_means() -> None:
+    """x and y (drag, bias, wind only) enter as 10 Hz block means; z stays at every step."""
+    from identification.ekf import ACC_XY_HZ, _block_xy
+
+    rng = np.random.default_rng(5)
+    dt = 0.004
+    acc = rng.standard_normal((1000, 3))
+    acc[3:20, 0] = np.nan   # a gap inside the first block
+    out = _block_xy(acc, dt)
+    k = round(1.0 / (ACC_XY_HZ * dt))
+    assert np.isfinite(out[:, 0]).sum() == len(acc) // k
+    assert out[k // 2, 0] == pytest.approx(np.nanmean(acc[:k, 0]))
+    assert out[k + k // 2, 1] == pytest.approx(acc[k:2 * k, 1].mean())
+    assert np.array_equal(out[:, 2], acc[:, 2])
+
+
+def test_long_run_variance_tells_white_from_correlated() -> None:
+    from identification.ekf import _long_run
+
+    rng = np.random.default_rng(6)
+    white = rng.standard_normal(20000)
+    ar = np.zeros_like(white)
+    for i in range(1, len(ar)):   # AR(1), rho 0.5: long-run / variance = 3
+        ar[i] = 0.5 * ar[i - 1] + white[i]
+    assert _long_run(white, 50) == pytest.approx(1.0, abs=0.1)
+    assert _long_run(ar, 50) == pytest.approx(3.0, rel=0.15)

@@ -68,8 +68,9 @@ def test_ten_hz_rpm_never_gives_a_confident_wrong_value(suffix: str, seed: int) 
 @pytest.mark.slow
 def test_ekf_refuses_the_rotor_dynamics_at_ten_hz_rpm() -> None:
     """The EKF on .ulg 1004 with 10 Hz RPM claimed w_b -10 % at z -6.5 and T_m -17 % at
-    z -5.5: below 20 Hz it no longer claims the motor map, T_m or the yaw terms; what it does
-    claim stays within 3 of its stderr."""
+    z -5.5, and J_xx / J_yy +5 % at z 5-6 on .ulg 1009: below 20 Hz it no longer claims the
+    motor map, T_m, the inertia or the yaw terms; what it does claim (c_T, drag) stays within 3
+    of its stderr."""
     from identification.ekf import RPM_DYNAMIC
 
     p, truth = _identify('.ulg', 1004, 10.0, 'ekf')
