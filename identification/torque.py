@@ -351,11 +351,19 @@ def fit_roll_pitch(sig: FlightSignals, use: np.ndarray, pos: np.ndarray, spin: n
             out[name] = not_identifiable(name, why, excitation=rms)
             continue
         b, be = res['k']
-        rel = math.hypot(be / b, relative_stderr(c_T), J_REL_FLOOR)
+        # the gyro stream's operator on the regressors is a model of the logging, not data:
+        # the fit without it brackets the discretisation error (LS sweep .ulg 1006, 50 Hz
+        # RPM and gyro: J_xx -0.75 % with it, +0.31 % without; J_xx 95 % coverage on ULog
+        # 87.5 -> 97.5 %, .bin unchanged 97.5 %). Zero where the gyro is on the grid.
+        plain, _, _ = _axis_fit(sig, use, axis, regs, label)
+        operator = abs(plain['k'][0] - b) if plain is not None else 0.0
+        rel = math.hypot(be / b, operator / b, relative_stderr(c_T), J_REL_FLOOR)
         out[name] = estimated(name, 1.0 / b, rel / b, fit=res.quality,
                               segments=labels_for(use, sig, label),
                               condition=res.quality.condition, excitation=rms,
                               note=f'{label} dynamics with the identified c_T and the rotor '
-                                   f'gyroscopic term; b = 1/{name} = {b:.4g} 1/(kg m^2)')
+                                   f'gyroscopic term; b = 1/{name} = {b:.4g} 1/(kg m^2); the '
+                                   f'stderr includes +-{operator / b:.2%} for the gyro log\'s '
+                                   'sampling (the fit without its operator)')
         out[name].extra['provenance'] = 'identified'
     return out
