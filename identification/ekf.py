@@ -50,7 +50,7 @@ from identification.ekf_setup import (
 from identification.ekf_verdicts import jacobian, verdicts
 from identification.estimate import ParameterEstimate, not_identifiable
 from identification.segments import Masks, Segment, runs
-from identification.signals import FlightSignals
+from identification.signals import FlightSignals, row_mean
 from identification.telemetry import MIN_DYNAMIC_RATE_HZ
 from logtool.airframe import Airframe
 
@@ -131,17 +131,20 @@ def _block_xy(acc: np.ndarray, dt: float) -> np.ndarray:
     the blade-pass vibration the IMU log aliases (2-5 m/s^2 rms on simulated flights, beating
     near 0 Hz) took them as force at 250 Hz: from the first 0.2 s of level flight the drag
     states ran to 20-40x their prior (sweep airframe 1000: C_d_x +1455 % at z 27)."""
-    k = max(1, round(1.0 / (ACC_XY_HZ * dt)))
+    k = _block_steps(dt)
     out = acc.copy()
     out[:, :2] = np.nan
     n = len(acc) // k
     if n:
         blocks = acc[:n * k, :2].reshape(n, k, 2)
-        ok = np.isfinite(blocks)
-        count = ok.sum(axis=1)
-        mean = np.where(ok, blocks, 0.0).sum(axis=1) / np.maximum(count, 1)
-        out[np.arange(n) * k + k // 2, :2] = np.where(count > 0, mean, np.nan)
+        out[np.arange(n) * k + k // 2, :2] = np.column_stack([row_mean(blocks[:, :, j])
+                                                              for j in range(2)])
     return out
+
+
+def _block_steps(dt: float) -> int:
+    """EKF steps of dt [s] in one `_block_xy` block."""
+    return max(1, round(1.0 / (ACC_XY_HZ * dt)))
 
 
 def _velocity_noise(sig: FlightSignals) -> np.ndarray:
@@ -151,9 +154,7 @@ def _velocity_noise(sig: FlightSignals) -> np.ndarray:
     raw = sig.raw.get('velocity')
     if raw is None or len(raw) < 16:
         return np.full(3, VEL_FLOOR)
-    from logtool.model import median_rate
-
-    fs = median_rate(raw.index.to_numpy(dtype=np.float64))
+    fs = sig.rates.get('velocity', 0.0)
     vals = raw.to_numpy(dtype=np.float64)
     return np.array([max(white_noise_std(vals[:, j], fs), VEL_FLOOR) if fs > 0 else VEL_FLOOR
                      for j in range(3)])
@@ -250,7 +251,7 @@ class _Filter:
         air = g.air & self.need
         r_rpm = rpm_noise_std(sig.raw['rotor_speed'].to_numpy(dtype=np.float64))
         fs = 1.0 / g.dt
-        xy_hz = fs / max(1, round(fs / ACC_XY_HZ))   # `_block_xy`'s rate
+        xy_hz = fs / _block_steps(g.dt)   # `_block_xy`'s rate
         self.r = np.array([*(white_noise_std(g.gyro[air, j], fs) ** 2 for j in range(3)),
                            *(white_noise_std(g.acc[air, j], fs if j == 2 else xy_hz) ** 2
                              for j in range(3)),

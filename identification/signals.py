@@ -103,15 +103,20 @@ class FlightSignals:
             return x
         return self.match_stream('rotor_speed', x)
 
+    def resamples(self, name: str) -> bool:
+        """Whether `match_stream(name, ...)` changes a signal: the stream is kept and logged
+        below about the grid rate."""
+        return name in self.raw and self.rates.get(name, 0) < 0.9 * self.fs
+
     def match_stream(self, name: str, x: np.ndarray) -> np.ndarray:
         """Pass a grid signal through the sample-and-interpolate operator of stream `name`
         ('rotor_speed' read `rpm_delay` earlier, 'gyro'); x itself where that stream is not
         kept or is logged at about the grid rate. A gyro logged at 50 Hz beside a 125 Hz
         accelerometer (the grid) is such a stream: the regressors of its angular acceleration
         need its operator too (sweep case .ulg 1012: J_xx / J_yy +0.9 % at z +3.4 without)."""
-        raw = self.raw.get(name)
-        if raw is None or self.rates.get(name, 0) >= 0.9 * self.fs:
+        if not self.resamples(name):
             return x
+        raw = self.raw[name]
         tr = raw.index.to_numpy(dtype=np.float64) - (self.rpm_delay if name == 'rotor_speed'
                                                      else 0.0)
         tr = tr[(tr >= self.t[0]) & (tr <= self.t[-1])]

@@ -355,7 +355,7 @@ def fit_roll_pitch(sig: FlightSignals, use: np.ndarray, pos: np.ndarray, spin: n
         # the fit without it brackets the discretisation error (LS sweep .ulg 1006, 50 Hz
         # RPM and gyro: J_xx -0.75 % with it, +0.31 % without; J_xx 95 % coverage on ULog
         # 87.5 -> 97.5 %, .bin unchanged 97.5 %). Zero where the gyro is on the grid.
-        plain, _, _ = _axis_fit(sig, use, axis, regs, label)
+        plain = _axis_fit(sig, use, axis, regs, label)[0] if sig.resamples('gyro') else None
         operator = abs(plain['k'][0] - b) if plain is not None else 0.0
         rel = math.hypot(be / b, operator / b, relative_stderr(c_T), J_REL_FLOOR)
         out[name] = estimated(name, 1.0 / b, rel / b, fit=res.quality,
