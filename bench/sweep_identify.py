@@ -69,10 +69,12 @@ def case_settings(suffix: str, seed: int, duration: float,
 
 
 def truth_of(frame: Any, result: Any) -> dict[str, float]:
-    """True values of the swept parameters (c_T: the equal-thrust one, the harmonic mean over
-    the rotors' spread factors, which is what sum w_i^2 determines: with the arithmetic mean
-    the LS c_T was 0.03-0.05 % low on average, up to 0.32 %, at z down to -10.7)."""
-    c_t = float(result.truth['c_T_equal_thrust'])
+    """True values of the swept parameters (c_T: the trimmed hover's, which is what sum w_i^2
+    determines, logtool.sim.flight.trimmed_hover_c_t. Against the rotors' arithmetic mean the
+    LS c_T was 0.03-0.05 % low on average, up to 0.32 %, at z down to -10.7; against their
+    harmonic mean, the equal-share value, +0.015 % on average, up to +0.18 % at z 5.4, 95 %
+    coverage 89 % on 100 ULog flights: the yaw balance does not let the rotors share equally)."""
+    c_t = float(result.truth['c_T_trimmed_hover'])
     return {'C_r': frame.C_r, 'w_b': frame.w_b, 'c_T': c_t,
             'c_M_over_J_zz': frame.c_M / frame.J_zz, 'J_xx': frame.J_xx, 'J_yy': frame.J_yy,
             'T_m': frame.T_m, 'C_d_x': frame.C_d_x, 'C_d_y': frame.C_d_y,

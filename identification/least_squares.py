@@ -86,7 +86,7 @@ def hac_scores_cov(scores: np.ndarray, block: int) -> np.ndarray:
 
 
 def fit(A: np.ndarray, y: np.ndarray, names: Sequence[str], *,
-        weights: np.ndarray | None = None) -> LsResult:
+        weights: np.ndarray | None = None, floor: bool = True) -> LsResult:
     """Solve the weighted least-squares problem y ~ A theta.
 
     Args:
@@ -94,6 +94,9 @@ def fit(A: np.ndarray, y: np.ndarray, names: Sequence[str], *,
         y: Regressand, shape (n,).
         names: One label per column of A.
         weights: Optional non-negative sample weights, shape (n,).
+        floor: Keep the covariance at least the classic n_eff one. Off for rows that are
+            differences over shared end points (window integrals of a velocity): their
+            errors cancel in sums of neighbours, which only the HAC sees.
 
     Raises:
         IdentificationError: Fewer samples than parameters, or non-finite data.
@@ -138,7 +141,7 @@ def fit(A: np.ndarray, y: np.ndarray, names: Sequence[str], *,
         cov_hac = bread @ meat @ bread
         # never below the n_eff covariance: batch means underestimate with few blocks
         d_hac = np.maximum(np.diag(cov_hac), 1e-300)
-        up = np.sqrt(np.maximum(np.diag(cov_s) / d_hac, 1.0))
+        up = np.sqrt(np.maximum(np.diag(cov_s) / d_hac, 1.0)) if floor else np.ones(p)
         cov_s = cov_hac * np.outer(up, up)
         cov = cov_s / np.outer(scale, scale)
     ybar = np.average(y, weights=None if weights is None else sw**2)

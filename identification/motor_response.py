@@ -258,6 +258,10 @@ def _gauss_newton_steps(smp: Samples, T_m: float, d: float, f: float, *, steps: 
     return np.array([C_r, w_b, T_m, d, f]), lin  # type: ignore[return-value]
 
 
+PROFILE_STEP = 0.05     # coarse grid of the thrust-curve profile
+PROFILE_XTOL = 2e-4     # its refined minimum's tolerance in f
+
+
 def profile_curve(smp: Samples, T_m: float, d: float, f: float, n_eff: float
                    ) -> tuple[float, float, np.ndarray]:
     """Profile the residual over the thrust-curve factor f at fixed (T_m, delay).
@@ -268,21 +272,43 @@ def profile_curve(smp: Samples, T_m: float, d: float, f: float, n_eff: float
     the standard error it puts on (C_r, w_b) (their change across that interval, over 2 x 1.96).
     """
     span = CURVE_BOUNDS[1] - CURVE_BOUNDS[0]
-    fs_ = np.clip(f + 0.05 * np.arange(-4, 5), *CURVE_BOUNDS)
+    fs_ = np.clip(f + PROFILE_STEP * np.arange(-4, 5), *CURVE_BOUNDS)
     fs_ = np.unique(fs_)
     costs = np.array([sse(smp, T_m, d, float(x))[0] for x in fs_])
     k = int(np.argmin(costs))
     sel = slice(max(k - 2, 0), min(k + 3, len(fs_)))
-    a, b, _ = np.polyfit(fs_[sel] - fs_[k], costs[sel], 2) if len(fs_[sel]) >= 3 else (0, 0, 0)
-    f_opt = float(np.clip(fs_[k] - b / (2 * a), *CURVE_BOUNDS)) if a > 0 else float(fs_[k])
-    sse_opt = sse(smp, T_m, d, f_opt)[0]
+    a, _, _ = np.polyfit(fs_[sel] - fs_[k], costs[sel], 2) if len(fs_[sel]) >= 3 else (0, 0, 0)
+    # the residual is not quadratic in f over the coarse grid (on a 250 Hz DataFlash sweep
+    # flight the grid's parabola put f 0.01 past the minimum, 20 stated errors, and w_b
+    # +6.7 %): the minimum by a bounded search between the grid's neighbours, the curvature
+    # from a parabola across the interval's own width
+    f_opt, sse_opt = _bounded_min(lambda x: sse(smp, T_m, d, x)[0],
+                                  float(fs_[max(k - 1, 0)]), float(fs_[min(k + 1, len(fs_) - 1)]))
     crit = 1.96**2 * sse_opt / max(n_eff, 1.0)
+    if a > 0:
+        h = float(np.clip(np.sqrt(crit / a), PROFILE_XTOL * 10, PROFILE_STEP))
+        pts = np.unique(np.clip(f_opt + h * np.arange(-1, 2), *CURVE_BOUNDS))
+        if len(pts) == 3:
+            c3 = np.array([sse(smp, T_m, d, float(x))[0] for x in pts])
+            a_loc = float(np.polyfit(pts - f_opt, c3, 2)[0])
+            a = a_loc if a_loc > 0 else a
     half = float(np.sqrt(crit / a)) if a > 0 else span
     half = min(half, span)
     lo = float(np.clip(f_opt - half, *CURVE_BOUNDS))
     hi = float(np.clip(f_opt + half, *CURVE_BOUNDS))
     th_lo, th_hi = sse(smp, T_m, d, lo)[1], sse(smp, T_m, d, hi)[1]
     return f_opt, half / 1.96, np.abs(th_hi - th_lo) / (2 * 1.96)
+
+
+def _bounded_min(cost, lo: float, hi: float) -> tuple[float, float]:
+    """(argmin, min) of a unimodal cost on [lo, hi] (Brent, to PROFILE_XTOL)."""
+    from scipy.optimize import minimize_scalar
+
+    if hi <= lo:
+        return lo, float(cost(lo))
+    res = minimize_scalar(cost, bounds=(lo, hi), method='bounded',
+                          options={'xatol': PROFILE_XTOL})
+    return float(res.x), float(res.fun)
 
 
 CURVE_MATERIAL = 0.02   # relative residual reduction a thrust curve must bring to be used

@@ -75,7 +75,7 @@ def fit_thrust(sig: FlightSignals, use: np.ndarray, mass: float,
                       "the navigation velocity (window integrals)",
                       (sig.gravity_note[0], f'error of the local gravity taken, '
                                             f'{sig.gravity:.4f} m/s^2: {sig.gravity_note[1]}'),
-                      check)
+                      check, shared_ends=True)
     return (nav if more_precise(acc, nav) is nav else acc), check
 
 
@@ -137,11 +137,16 @@ def _windows(gate: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _fit_thrust(sig: FlightSignals, gate: np.ndarray, mass: float, A: np.ndarray,
                 y: np.ndarray, span: np.ndarray, mean_fz: float, source: str,
-                allowance: tuple[float, str], check: dict[str, float]) -> ParameterEstimate:
+                allowance: tuple[float, str], check: dict[str, float], *,
+                shared_ends: bool = False) -> ParameterEstimate:
     """c_T from the rows (A = [sum w^2, w|w|], y = -m f_z, each row's span: 1 for a sample,
     its length [s] for a window integral; the mean |f_z| [m/s^2]) of `source`, over the gated
     samples `gate`; `allowance`: the constant error [m/s^2] of that force, and what it is, in
-    the error where it cannot be fitted."""
+    the error where it cannot be fitted. `shared_ends`: consecutive rows share an end point
+    (window integrals), so the velocity's error cancels between them and the covariance is the
+    HAC's alone (least_squares.fit `floor`): with the classic floor the stated errors were
+    2.3x / 3.5x the errors (median |z| 0.29 / 0.19, ULog / DataFlash, 100 + 100 sweep
+    flights)."""
     if gate.sum() < MIN_SAMPLES_S * sig.fs or len(y) < 3:
         return not_identifiable('c_T', f'only {gate.sum() / sig.fs:.1f} s of usable in-air data '
                                 f'with RPM and |v_z| < {THRUST_GATE_SPEED} m/s')
@@ -152,14 +157,15 @@ def _fit_thrust(sig: FlightSignals, gate: np.ndarray, mass: float, A: np.ndarray
     # a constant force error b adds m b to the regressand: fit it where the thrust varies
     # enough to separate it from c_T and the data determine it better than its allowance,
     # else fall back to none and widen the error by the allowance
-    with_bias = least_squares.fit(np.c_[A, mass * span], y, [*names, 'accel_bias'])
+    with_bias = least_squares.fit(np.c_[A, mass * span], y, [*names, 'accel_bias'],
+                                  floor=not shared_ends)
     c_b, ce_b = with_bias['c_T']
     if ce_b < 0.01 * abs(c_b) and with_bias['accel_bias'][1] < allowance[0]:
         res, c, ce = with_bias, c_b, ce_b
         bias_note = (f'constant z force error fitted: {-with_bias["accel_bias"][0]:+.4f} m/s^2 '
                      f'({allowance[1]})')
     else:
-        res = least_squares.fit(A, y, names)
+        res = least_squares.fit(A, y, names, floor=not shared_ends)
         c, ce = res['c_T']
         rel_bias = allowance[0] / max(mean_fz, 1e-6)
         ce = float(np.hypot(ce, rel_bias * c))

@@ -323,7 +323,7 @@ def fit_roll_pitch(sig: FlightSignals, use: np.ndarray, pos: np.ndarray, spin: n
     1/J down: J_xx / J_yy came out +0.8 % on average, up to 4-7 % (LS sweep, 40 + 40
     airframes). The three modes (`COUPLED`) are regressors too, and J comes from this axis'
     own mode, whose coefficient the spread leaves unchanged to first order (the thrust fit
-    gives the equal-thrust c_T, the harmonic mean of the rotors'): sweep mean error
+    gives the trimmed hover's c_T, sum c_i w_i^2 / sum w_i^2): sweep mean error
     +0.14-0.27 %, max 0.94 / 1.01 % (ULog / .bin).
     """
     names = ('J_xx', 'J_yy')

@@ -54,7 +54,7 @@ from logtool.sim.kernel import (
 from logtool.sim.manoeuvres import Reference, make_reference
 from logtool.sim.realism import Realism
 from logtool.sim.rigid_body import N_BODY, P_CM, P_G, P_GROUND, P_MASS, P_TM_DOWN
-from logtool.sim.rotors import hover_speed, hover_state, hover_throttle, quad_x_plant
+from logtool.sim.rotors import Plant, hover_speed, hover_state, hover_throttle, quad_x_plant
 from logtool.sim.streams import log_streams
 
 IDLE_COMMAND: Final = 0.05  # armed idle on the ground [0, 1]
@@ -199,6 +199,25 @@ def _motor_table(n: int, faults: Faults, realism: Realism, seed: int) -> Float2D
     return motor
 
 
+def trimmed_hover_c_t(plant: Plant, c_t: Float1D, c_m: Float1D) -> float:
+    """The one c_T that maps sum w_i^2 to the total thrust in a trimmed hover (what a hover's
+    rotor speeds determine): the squared speeds u give a thrust with zero roll, pitch and yaw
+    torque, and c_T = sum c_i u_i / sum u_i. With a c_T spread the
+    weaker rotors spin faster, and the yaw balance moves thrust between the two spin
+    directions, so the rotors do not carry equal shares: on sweep flights with a 1-4 % spread
+    this is 0.01-0.15 % above the rotors' harmonic mean (the equal-share value).
+
+    Args:
+        plant: Rotor positions, thrust axes and spins (FRD).
+        c_t, c_m: Each rotor's thrust and drag-torque coefficients, shape (n,).
+    """
+    force = c_t[:, None] * plant.r_axis                        # N per unit w^2, (n, 3)
+    torque = np.cross(plant.r_pos, force) - (plant.r_spin * c_m)[:, None] * plant.r_axis
+    a = np.vstack([-force[:, 2], torque.T])                    # thrust up, roll, pitch, yaw
+    u = np.linalg.lstsq(a, np.r_[1.0, 0.0, 0.0, 0.0], rcond=None)[0]
+    return float(np.sum(c_t * u) / np.sum(u))
+
+
 def _battery_array(cfg: sensors.SensorConfig) -> Float1D:
     """kernel.closed_loop's battery vector; V_ref is set from the starting state later."""
     return np.array([cfg.cells * cfg.v_full, cfg.cells * cfg.v_empty, cfg.capacity_mah * 3.6,
@@ -312,10 +331,8 @@ def simulate(frame: Airframe, config: SimConfig, *, gains: CascadeGains | None =
                     'c_M_end': float(frame.c_M * gain_end[i, 1]),  # type: ignore[operator]
                     'thrust_factor': float(motor[i, M_CT]),
                     'thrust_factor_end': float(gain_end[i, 0])} for i in range(plant.n_rotors)],
-        # the one c_T that maps sum w_i^2 to the total thrust with every rotor carrying an
-        # equal share (hover): the harmonic mean of the rotors' (the weaker spin faster)
-        'c_T_equal_thrust': float(plant.n_rotors / np.sum(
-            1.0 / (frame.c_T * motor[:plant.n_rotors, M_CT]))),  # type: ignore[operator]
+        'c_T_trimmed_hover': trimmed_hover_c_t(plant, frame.c_T * motor[:plant.n_rotors, M_CT],
+                                               frame.c_M * motor[:plant.n_rotors, M_CM]),
         'battery_v_ref': float(bat[B_VREF]),
         'gains': gains.to_dict(),
         'mixer': asdict(mix),

@@ -210,7 +210,7 @@ def test_drag_from_the_navigation_velocity_when_vibration_aliases() -> None:
             log = open_log(path)
             res = identify_airframe(log, Airframe(fr.name, fr.mass, fr.rotors, J_zz=fr.J_zz))
         c_t = res.parameters['c_T']
-        true_c_t = result.truth['c_T_equal_thrust']
+        true_c_t = result.truth['c_T_trimmed_hover']
         assert abs(c_t.value / true_c_t - 1) <= 0.01 and abs(c_t.value - true_c_t) <= 3 * \
             c_t.stderr, (c_t.value / true_c_t - 1, c_t.extra)
         est = res.parameters['C_d_x']
