@@ -71,7 +71,13 @@ MIN_RATE_HZ = 50.0   # slowest EKF step rate (IMU log rate) that resolves motor 
 WIND_WALK = 0.1      # m/s per sqrt(s): the mean wind drifts (0.55 m/s in 30 s); gusts: model error
 TORQUE_WALK = 0.1    # rad/s^2 per sqrt(s): unmodelled angular acceleration (trim, CG, rotor spread)
 VEL_FLOOR = 0.005    # m/s, least white error of the log's velocity (the autopilot's estimate)
-FORCE_WALKS = (0.0, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8)  # m/s^2/sqrt(Hz): unmodelled force tried
+# m/s^2/sqrt(Hz): unmodelled force tried. Not 0: air is never still, and with none the
+# velocity innovations stayed white on a branch where the wind ran to 17-23 m/s and the drag to
+# 0.08-0.1 of its value (a large wind's drag is near linear in the airspeed, so it mimics the
+# drag's slope): 3 of 200 sweep flights claimed C_d 90 % low at z -66 to -148
+FORCE_WALKS = (0.02, 0.05, 0.1, 0.2, 0.4, 0.8)
+WIND_MAX = 15.0      # m/s: a multirotor flight test's wind is below this; a larger EKF wind
+                     # is the drag-wind trade above, and its drag is not claimed
 WIND_WALK_ALT = 3.0  # the other wind walk tried, times WIND_WALK (`_wind_sensitivity`)
 WHITE_S = 3.0        # s, horizon over which the velocity innovations must be white
 TRANSIENT_S = 5.0    # s, start of a segment left out of the whiteness test
@@ -654,7 +660,21 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe, *,
             f'likelihood; its error is in the stated errors); thrust curve f = {mult[P_F]:.2f}')
     out = verdicts(mult, cov, pri, frame, tuple(s.label for s in (*segments, *rsegments)),
                    note, widen, sens)
+    _implausible_wind(out, x[flt.iv:flt.idd])
     return _slow_rpm_refusals(out, sig.rates.get('rotor_speed', 0.0))
+
+
+def _implausible_wind(out: dict[str, ParameterEstimate], wind: np.ndarray) -> None:
+    """Refuse the drag where the EKF's wind (north, east [m/s]) exceeds WIND_MAX."""
+    speed = float(np.hypot(*wind))
+    if speed <= WIND_MAX:
+        return
+    why = (f'the EKF\'s wind ran to {speed:.0f} m/s (more than {WIND_MAX:.0f} m/s): a large '
+           'wind with a small drag mimics the drag\'s slope, so drag and wind are traded, '
+           'not identified')
+    for name in ('C_d_x', 'C_d_y', 'C_d_z'):
+        if name in out and out[name].identifiable:
+            out[name] = not_identifiable(name, why, method='ekf')
 
 
 # what the rotor-speed states carry between RPM samples: below MIN_DYNAMIC_RATE_HZ the samples

@@ -13,7 +13,7 @@ import numpy as np
 
 from identification import least_squares
 from identification.motor_kernel import interpolate_rows, lag_response
-from logtool.optim import nelder_mead
+from logtool.optim import minimize_bounded, nelder_mead
 
 TM_BOUNDS = (0.003, 0.5)  # s
 MAX_DELAY_S = 0.06
@@ -302,12 +302,9 @@ def profile_curve(smp: Samples, T_m: float, d: float, f: float, n_eff: float
 
 def _bounded_min(cost, lo: float, hi: float) -> tuple[float, float]:
     """(argmin, min) of a unimodal cost on [lo, hi] (Brent, to PROFILE_XTOL)."""
-    from scipy.optimize import minimize_scalar
-
     if hi <= lo:
         return lo, float(cost(lo))
-    res = minimize_scalar(cost, bounds=(lo, hi), method='bounded',
-                          options={'xatol': PROFILE_XTOL})
+    res = minimize_bounded(cost, (lo, hi), xatol=PROFILE_XTOL)
     return float(res.x), float(res.fun)
 
 
