@@ -50,7 +50,7 @@ from identification.ekf_setup import (
 from identification.ekf_verdicts import jacobian, verdicts
 from identification.estimate import ParameterEstimate, not_identifiable
 from identification.segments import Masks, Segment, runs
-from identification.signals import FlightSignals, row_mean
+from identification.signals import FlightSignals, commands_complete, row_mean
 from identification.telemetry import MIN_DYNAMIC_RATE_HZ
 from logtool.airframe import Airframe
 
@@ -661,7 +661,34 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe, *,
     out = verdicts(mult, cov, pri, frame, tuple(s.label for s in (*segments, *rsegments)),
                    note, widen, sens)
     _implausible_wind(out, x[flt.iv:flt.idd])
+    _snapshot_lag_refusal(out, sig)
     return _slow_rpm_refusals(out, sig.rates.get('rotor_speed', 0.0))
+
+
+# the EKF's T_m from command snapshots rises with their interval / T_m (100 + 100 sweep flights,
+# interval / true T_m: 0.1-0.15 +1.8 % mean, 0.2-0.3 +6.9 % (95 % coverage 88 %), 0.3-0.45
+# +10.6 % (within 15 % in 80 %), 0.45-0.8 +17.6 % (coverage 38 %)): the command rebuilt between
+# snapshots is not what the rotors got (a centred hold instead of the interpolation was no
+# better: T_m +26 / +37 % on two of these flights)
+T_M_SNAPSHOT = 0.3
+
+
+def _snapshot_lag_refusal(out: dict[str, ParameterEstimate], sig: FlightSignals) -> None:
+    """Refuse T_m where the commands are snapshots of a faster loop logged more than
+    T_M_SNAPSHOT of the EKF's T_m apart."""
+    est, rate = out.get('T_m'), sig.rates.get('motor', 0.0)
+    if est is None or not est.identifiable or rate <= 0 or 'motor' not in sig.raw \
+            or commands_complete(sig.raw['motor'], sig):
+        return
+    gap, t_m = 1.0 / rate, float(est.value)  # type: ignore[arg-type]
+    if gap <= T_M_SNAPSHOT * t_m:
+        return
+    out['T_m'] = not_identifiable(
+        'T_m', f'the motor commands are snapshots of a faster loop logged every '
+        f'{gap * 1e3:.0f} ms, more than {T_M_SNAPSHOT:g} of the EKF\'s T_m ({t_m * 1e3:.0f} ms): '
+        'the command it rebuilds between them is not what the rotors got, and the lag comes '
+        f'out long; log the motor outputs at >= {1.0 / (T_M_SNAPSHOT * t_m):.0f} Hz',
+        method='ekf')
 
 
 def _implausible_wind(out: dict[str, ParameterEstimate], wind: np.ndarray) -> None:
