@@ -37,7 +37,11 @@ from identification.segments import labels_for
 from identification.signals import ALIGN_FLOOR_S, FlightSignals, lowpass
 from identification.thrust import analysis_cutoff
 
-MAX_REL_SE = 0.05     # relative standard error above which an estimate is not determined
+# relative standard error above which an estimate is not determined (the EKF's bar for the same
+# three, ekf_verdicts.REL_MAX). At 5 %, 2 of 100 ULog sweep flights (100 Hz logs, 125 Hz IMU,
+# yaw-acceleration RMS 2 rad/s^2) had c_M/J_zz refused at 7.2-8.1 %, their errors 5.3 / -11.3 %
+# within 1.6 stated errors
+MAX_REL_SE = 0.10
 MAX_REL_SE_JR = 0.4   # J_r is a small term: 40 % still informs
 MAX_VIF = 1e3         # variance inflation of the effectiveness column (collinearity)
 # RPM telemetry at or below this rate [Hz] (samples 17 ms or more apart, about the motor lag)
@@ -111,7 +115,11 @@ def _axis_fit(sig: FlightSignals, use: np.ndarray, axis: int, regressors: dict[s
     vif = _vif(A, 0)
     rel = ke / abs(k) if k else math.inf
     if k <= 0 or rel > MAX_REL_SE or vif > MAX_VIF:
-        return None, (f'{label} axis not excited enough to determine the effectiveness: '
+        # a fit that explains the motion but not precisely enough is not an unexcited axis
+        what = (f'{label} axis not excited enough to determine the effectiveness'
+                if res.quality.r2 < 0.5 else f'the {label} effectiveness is not determined '
+                'precisely enough')
+        return None, (f'{what}: '
                       f'{k:.3g} +- {ke:.2g} (relative standard error {rel:.1%}, need <= '
                       f'{MAX_REL_SE:.0%}), variance inflation {vif:.3g}, R^2 '
                       f'{res.quality.r2:.2f}, angular-acceleration RMS {rms:.2f} rad/s^2; '
