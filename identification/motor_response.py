@@ -7,6 +7,7 @@ Rotor speeds w [rad/s], commands sigma in [0, 1], times [s] on the identificatio
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -300,7 +301,7 @@ def profile_curve(smp: Samples, T_m: float, d: float, f: float, n_eff: float
     return f_opt, half / 1.96, np.abs(th_hi - th_lo) / (2 * 1.96)
 
 
-def _bounded_min(cost, lo: float, hi: float) -> tuple[float, float]:
+def _bounded_min(cost: Callable[[float], float], lo: float, hi: float) -> tuple[float, float]:
     """(argmin, min) of a unimodal cost on [lo, hi] (Brent, to PROFILE_XTOL)."""
     if hi <= lo:
         return lo, float(cost(lo))

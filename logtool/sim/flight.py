@@ -202,10 +202,10 @@ def _motor_table(n: int, faults: Faults, realism: Realism, seed: int) -> Float2D
 def trimmed_hover_c_t(plant: Plant, c_t: Float1D, c_m: Float1D) -> float:
     """The one c_T that maps sum w_i^2 to the total thrust in a trimmed hover (what a hover's
     rotor speeds determine): the squared speeds u give a thrust with zero roll, pitch and yaw
-    torque, and c_T = sum c_i u_i / sum u_i. With a c_T spread the
-    weaker rotors spin faster, and the yaw balance moves thrust between the two spin
-    directions, so the rotors do not carry equal shares: on sweep flights with a 1-4 % spread
-    this is 0.01-0.15 % above the rotors' harmonic mean (the equal-share value).
+    torque, and c_T = sum c_i u_i / sum u_i. With a c_T spread the weaker rotors spin faster,
+    and the yaw balance moves thrust between the two spin directions, so the rotors do not
+    carry equal shares: on sweep flights with a 1-4 % spread this is up to about 0.2 % above
+    the rotors' harmonic mean (the equal-share value).
 
     Args:
         plant: Rotor positions, thrust axes and spins (FRD).
