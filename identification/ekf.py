@@ -592,6 +592,23 @@ def _wind_sensitivity(flt: _Filter, seg: np.ndarray, body: np.ndarray, delay: fl
     return alt - mult
 
 
+def _force_sensitivity(flt: _Filter, seg: np.ndarray, body: np.ndarray, delay: float,
+                       q: np.ndarray, r: np.ndarray, mult: np.ndarray) -> np.ndarray:
+    """Change of the parameter states when the unmodelled force walks one FORCE_WALKS step
+    faster on every axis (one more pass); it joins the stated errors as the wind walk's does:
+    `_force_walk` picks the least walk whose innovations are white, and a faster one fits the
+    data too. Zero without the velocity channel; non-finite where the pass diverges."""
+    if not flt.velocity:
+        return np.zeros_like(mult)
+    n = flt.n
+    walk = np.sqrt(q[n + 3:n + 6] / flt.g.dt)
+    up = np.array([min((w for w in FORCE_WALKS if w > x + 1e-12), default=x) for x in walk])
+    qa = q.copy()
+    qa[n + 3:n + 6] = up**2 * flt.g.dt
+    alt = flt.run(seg, delay, (True, True, True, True), qa, r, body=body)[0][flt.ip:flt.ib]
+    return alt - mult
+
+
 def _colour(innov: np.ndarray, svar: np.ndarray) -> np.ndarray:
     """Variance factor per parameter from the AR(1) factor (1 + rho) / (1 - rho) of the
     normalised innovations (correlated innovations carry less information): the median over
@@ -651,7 +668,8 @@ def ekf_estimates(sig: FlightSignals, m: Masks, frame: Airframe, *,
     cov = P[flt.ip:flt.ib, flt.ip:flt.ib]
     delay_sd = max(delay_curv, _hold_sd(sig))
     sens = np.vstack([_delay_sensitivity(flt, every, body, delay, delay_sd, q, r, mult),
-                      _wind_sensitivity(flt, every, body, delay, q, r, mult)])
+                      _wind_sensitivity(flt, every, body, delay, q, r, mult),
+                      _force_sensitivity(flt, every, body, delay, q, r, mult)])
     rotor_only = ('; the rotors alone over the armed idle and the take-off (segments '
                   'ekf-rotor)' if len(rseg) else '')
     note = (f'independent EKF at {1 / g.dt:.0f} Hz over {count} updates from physical priors'
