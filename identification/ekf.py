@@ -588,8 +588,7 @@ def _wind_sensitivity(flt: _Filter, seg: np.ndarray, body: np.ndarray, delay: fl
         return np.zeros_like(mult)
     qa = q.copy()
     qa[flt.iv:flt.idd] *= WIND_WALK_ALT**2
-    alt = flt.run(seg, delay, (True, True, True, True), qa, r, body=body)[0][flt.ip:flt.ib]
-    return alt - mult
+    return _pass_change(flt, seg, body, delay, qa, r, mult)
 
 
 def _force_sensitivity(flt: _Filter, seg: np.ndarray, body: np.ndarray, delay: float,
@@ -605,8 +604,13 @@ def _force_sensitivity(flt: _Filter, seg: np.ndarray, body: np.ndarray, delay: f
     up = np.array([min((w for w in FORCE_WALKS if w > x + 1e-12), default=x) for x in walk])
     qa = q.copy()
     qa[n + 3:n + 6] = up**2 * flt.g.dt
-    alt = flt.run(seg, delay, (True, True, True, True), qa, r, body=body)[0][flt.ip:flt.ib]
-    return alt - mult
+    return _pass_change(flt, seg, body, delay, qa, r, mult)
+
+
+def _pass_change(flt: _Filter, seg: np.ndarray, body: np.ndarray, delay: float,
+                 q: np.ndarray, r: np.ndarray, mult: np.ndarray) -> np.ndarray:
+    """Parameter states of a full pass with process noise `q`, less `mult` (the flight's)."""
+    return flt.run(seg, delay, (True, True, True, True), q, r, body=body)[0][flt.ip:flt.ib] - mult
 
 
 def _colour(innov: np.ndarray, svar: np.ndarray) -> np.ndarray:
@@ -701,12 +705,12 @@ def _snapshot_lag_refusal(out: dict[str, ParameterEstimate], sig: FlightSignals)
     gap, t_m = 1.0 / rate, float(est.value)  # type: ignore[arg-type]
     if gap <= T_M_SNAPSHOT * t_m:
         return
-    out['T_m'] = not_identifiable(
-        'T_m', f'the motor commands are snapshots of a faster loop logged every '
-        f'{gap * 1e3:.0f} ms, more than {T_M_SNAPSHOT:g} of the EKF\'s T_m ({t_m * 1e3:.0f} ms): '
-        'the command it rebuilds between them is not what the rotors got, and the lag comes '
-        f'out long; log the motor outputs at >= {1.0 / (T_M_SNAPSHOT * t_m):.0f} Hz',
-        method='ekf')
+    _refuse(out, ('T_m',),
+            f'the motor commands are snapshots of a faster loop logged every '
+            f'{gap * 1e3:.0f} ms, more than {T_M_SNAPSHOT:g} of the EKF\'s T_m '
+            f'({t_m * 1e3:.0f} ms): the command it rebuilds between them is not what the rotors '
+            f'got, and the lag comes out long; log the motor outputs at '
+            f'>= {1.0 / (T_M_SNAPSHOT * t_m):.0f} Hz')
 
 
 def _implausible_wind(out: dict[str, ParameterEstimate], wind: np.ndarray) -> None:
@@ -717,7 +721,12 @@ def _implausible_wind(out: dict[str, ParameterEstimate], wind: np.ndarray) -> No
     why = (f'the EKF\'s wind ran to {speed:.0f} m/s (more than {WIND_MAX:.0f} m/s): a large '
            'wind with a small drag mimics the drag\'s slope, so drag and wind are traded, '
            'not identified')
-    for name in ('C_d_x', 'C_d_y', 'C_d_z'):
+    _refuse(out, ('C_d_x', 'C_d_y', 'C_d_z'), why)
+
+
+def _refuse(out: dict[str, ParameterEstimate], names: tuple[str, ...], why: str) -> None:
+    """Mark the identified ones of `names` in `out` not identifiable by the EKF, for `why`."""
+    for name in names:
         if name in out and out[name].identifiable:
             out[name] = not_identifiable(name, why, method='ekf')
 
@@ -741,7 +750,5 @@ def _slow_rpm_refusals(out: dict[str, ParameterEstimate], rpm_rate: float
     why = (f'the RPM is logged at {rpm_rate:.1f} Hz (< {MIN_DYNAMIC_RATE_HZ:.0f} Hz): its samples '
            'lie further apart than the motor lag, so the EKF\'s rotor speeds between them are its '
            'own model, not data, and its posterior of this is overconfident')
-    for name in RPM_DYNAMIC:
-        if name in out and out[name].identifiable:
-            out[name] = not_identifiable(name, why, method='ekf')
+    _refuse(out, RPM_DYNAMIC, why)
     return out

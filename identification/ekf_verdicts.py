@@ -45,10 +45,10 @@ SHRINK = 0.3
 # coverage went from 84 % on the old ramping idle to 97 / 97 % (40 + 40, the take-off-to-
 # landing flight), errors median 0.9 / 1.4 %, p90 3.9 / 5.9 %: honest, but wide.
 # C_d_x and C_d_y are claimed: with the specific force's x / y as 10 Hz block means, the gusts
-# as process noise (`ekf._force_walk`) and the wind walk's effect in the stated errors, the
-# 40 + 40 sweep (bench/sweep_identify.py --method ekf, ULog / DataFlash) had C_d_x within
-# 22.5 % in 100 / 100 % of the claimed flights (95 % coverage 89 / 92 %), C_d_y 100 / 100 %
-# (100 / 97 %); before, 3 of 20 ULog flights were 10-15x off.
+# as process noise (`ekf._force_walk`, never zero) and the wind and force walks' effects in the
+# stated errors, the 100 + 100 sweep (bench/sweep_identify.py --method ekf, ULog / DataFlash)
+# claimed C_d_x on every flight, within 22.5 % on 100 / 99 % (95 % coverage 96 / 93 %), C_d_y
+# 99 / 100 % (96 / 96 %); before, 3 of 20 ULog flights were 10-15x off.
 NOT_CLAIMED = {
     'drag': ('not claimed by the EKF: its z drag is biased on simulated truth (median +40 %, '
              '12 % of 80 flights within 22.5 %, 95 % coverage 59-72 %): the filter has no '
@@ -98,8 +98,8 @@ def physical(mult: np.ndarray, cov: np.ndarray, pri: Priors, widen: np.ndarray |
     Order: C_r, w_b, T_m, c_T, J_xx, J_yy, c_M/J_zz, J_r/J_zz, C_d_x, C_d_y, C_d_z, f; C_r =
     k_h / u'(s_h) and w_b = w_c - C_r u(s_h) from the hover slope and speed states, the inverses
     (T_m, J) through the first-order Jacobian. `widen` scales each standard error (model error,
-    per SI parameter); `sens` (states, one row per source: the delay's, the wind walk's) adds
-    fully correlated errors after it.
+    per SI parameter); `sens` (states, one row per source: the delay's, the wind walk's, the
+    force walk's) adds fully correlated errors after it.
     """
     out, Jac = jacobian(mult, pri)
     var = np.clip(np.diag(Jac @ cov @ Jac.T), 0.0, None)

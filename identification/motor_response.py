@@ -7,7 +7,6 @@ Rotor speeds w [rad/s], commands sigma in [0, 1], times [s] on the identificatio
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -283,8 +282,10 @@ def profile_curve(smp: Samples, T_m: float, d: float, f: float, n_eff: float
     # flight the grid's parabola put f 0.01 past the minimum, 20 stated errors, and w_b
     # +6.7 %): the minimum by a bounded search between the grid's neighbours, the curvature
     # from a parabola across the interval's own width
-    f_opt, sse_opt = _bounded_min(lambda x: sse(smp, T_m, d, x)[0],
-                                  float(fs_[max(k - 1, 0)]), float(fs_[min(k + 1, len(fs_) - 1)]))
+    best = minimize_bounded(lambda x: sse(smp, T_m, d, x)[0],
+                            (float(fs_[max(k - 1, 0)]), float(fs_[min(k + 1, len(fs_) - 1)])),
+                            xatol=PROFILE_XTOL)
+    f_opt, sse_opt = float(best.x), float(best.fun)
     crit = 1.96**2 * sse_opt / max(n_eff, 1.0)
     if a > 0:
         h = float(np.clip(np.sqrt(crit / a), PROFILE_XTOL * 10, PROFILE_STEP))
@@ -299,14 +300,6 @@ def profile_curve(smp: Samples, T_m: float, d: float, f: float, n_eff: float
     hi = float(np.clip(f_opt + half, *CURVE_BOUNDS))
     th_lo, th_hi = sse(smp, T_m, d, lo)[1], sse(smp, T_m, d, hi)[1]
     return f_opt, half / 1.96, np.abs(th_hi - th_lo) / (2 * 1.96)
-
-
-def _bounded_min(cost: Callable[[float], float], lo: float, hi: float) -> tuple[float, float]:
-    """(argmin, min) of a unimodal cost on [lo, hi] (Brent, to PROFILE_XTOL)."""
-    if hi <= lo:
-        return lo, float(cost(lo))
-    res = minimize_bounded(cost, (lo, hi), xatol=PROFILE_XTOL)
-    return float(res.x), float(res.fun)
 
 
 CURVE_MATERIAL = 0.02   # relative residual reduction a thrust curve must bring to be used
