@@ -70,7 +70,7 @@ def build_report(log: FlightLog, *, airframe: Path | None = None, mass: float | 
             progress('Rendering')
         add(tracking.build(log, analysis.loops))
         add(noise.build(log, analysis.spectra, analysis.controller))
-        add(actuators.build(log))
+        add(actuators.build(log, analysis.actuators))
         add(identification.build(log, analysis.frame, analysis.identification,
                                  analysis.frame_why))
         sections.append(controller.build(log, analysis.model, analysis.model_sources,

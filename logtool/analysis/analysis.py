@@ -301,9 +301,10 @@ def _actuators(fl: Flight, until: float | None) -> dict[str, Any]:
         'at_ceiling': np.mean(u >= motors.AT_CEILING + 0.02, axis=0).tolist() if len(u) else [],
         'at_floor': np.mean(u <= 0.01, axis=0).tolist() if len(u) else []}
     if got is not None:
-        mean, coef, seconds, _ = got
-        out['hover'] = {'seconds': seconds, 'mean_command': mean.tolist(),
-                        'collective': float(coef[0]),
+        mean, coef, seconds, where = got
+        out['hover'] = {'seconds': seconds, 'basis': rotor.steady(fl, until)[1],
+                        'span_s': [float(where[0]), float(where[1])],
+                        'mean_command': mean.tolist(), 'collective': float(coef[0]),
                         'trim': dict(zip(('roll', 'pitch', 'yaw'), (coef[1:] / coef[0]).tolist(),
                                          strict=True))}
     return out

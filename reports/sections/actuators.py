@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from logtool.model import FlightLog, output_limits, resample, saturated
@@ -14,8 +16,14 @@ SAT_TOL = 0.01         # a command within this of the autopilot's limit is at it
 HOVER_VZ = 0.3         # m/s: |vertical speed| below this is hover
 
 
-def build(log: FlightLog) -> tuple[Section, list[Finding]]:
-    """Build the actuators section from the canonical 'motor' channel."""
+def build(log: FlightLog, measured: dict[str, Any] | None = None
+          ) -> tuple[Section, list[Finding]]:
+    """Build the actuators section from the canonical 'motor' channel.
+
+    `measured` is the flight analysis's actuator data (FlightAnalysis.actuators): where it
+    holds the steady trim (its 'hover': the steady hover, else the steady level flight), the
+    load split and the trim are those the findings state; else the whole in-air mean.
+    """
     where = scope(log)
     if not log.has('motor'):  # a log with no flight says that first (its outputs may be idle)
         return Section('actuators', 'Actuators', missing=where.note if not where.usable else
@@ -60,13 +68,22 @@ def build(log: FlightLog) -> tuple[Section, list[Finding]]:
     if not active.any():
         return Section('actuators', 'Actuators', missing='no motor command is finite while '
                        'flying', figures=(_plot(log, t, motor),)), []
-    spread = float((mean[active].max() - mean[active].min()) / mean[active].mean())
-    hardest = int(np.nanargmax(mean))
+    steady = (measured or {}).get('hover')
+    if steady is not None:   # the trim the findings state, on the samples they name
+        load = np.asarray(steady['mean_command'], dtype=np.float64)
+        trim = dict(steady['trim'], collective=float(steady['collective']))
+        basis = f'{steady["seconds"]:.0f} s of {steady["basis"]}'
+    else:
+        load, trim = mean, trim_components(log, mean)
+        basis = 'the whole time in the air (no steady hover or level flight to trim on)'
+    live = np.isfinite(load)
+    spread = float((load[live].max() - load[live].min()) / load[live].mean())
+    hardest = int(np.nanargmax(load))
     data['imbalance'] = float(spread)
-    paragraphs.append(f'Motor {hardest + 1} works hardest ({mean[hardest]:.3f} vs mean '
-                      f'{nan_mean(mean):.3f}; spread {100 * spread:.0f} %). '
-                      + _imbalance_meaning(spread))
-    trim = trim_components(log, mean)
+    data['trim_basis'] = basis
+    paragraphs.append(f'Over {basis}: motor {hardest + 1} works hardest ({load[hardest]:.3f} vs '
+                      f'mean {nan_mean(load):.3f}; spread {100 * spread:.0f} %). '
+                      + _imbalance_meaning(spread, trim is not None))
     if trim is not None:
         data['trim'] = trim
         paragraphs.append(_trim_meaning(trim))
@@ -154,9 +171,12 @@ def _trim_meaning(trim: dict[str, float]) -> str:
     return 'Trim split over the rotor layout: ' + ', '.join(parts) + f'; {verdict}'
 
 
-def _imbalance_meaning(spread: float) -> str:
+def _imbalance_meaning(spread: float, split: bool) -> str:
+    """What a load spread means; with the trim split known (`split`) that split says it."""
     if spread < 0.05:
         return 'The motors share the load evenly.'
+    if split:
+        return 'The trim split below says which axis carries it.'
     if spread < 0.1:
         return 'A mild imbalance: centre of gravity slightly off, or a yaw trim.'
     return ('A strong imbalance: the centre of gravity is off towards that motor, or its motor '

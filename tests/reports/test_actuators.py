@@ -1,12 +1,19 @@
-"""Motor trim decomposition on a layout with a known imbalance."""
+"""Motor trim decomposition on a layout with a known imbalance; the section states the
+findings' trim."""
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 import pytest
 
+from logtool import LogImportWarning, open_log
+from logtool.analysis import analyse
 from logtool.model import FlightLog, SourceInfo, make_channel
+from reports.sections import actuators
 from reports.sections.actuators import trim_components
+from tests.conftest import fixture_log
 
 # PX4 quad X: 1 front-right CCW, 2 rear-left CCW, 3 front-left CW, 4 rear-right CW
 PX4_QUAD_X = {'CA_ROTOR_COUNT': 4,
@@ -39,3 +46,23 @@ def test_trim_recovers_the_imbalance(mean, axis, share) -> None:
 
 def test_unknown_layout_gives_no_trim() -> None:
     assert trim_components(_log({}), np.array([0.5, 0.5, 0.5, 0.5])) is None
+
+
+def test_section_states_the_trim_the_findings_state() -> None:
+    """fsyrh octo (under 5 s of hover): the section's load split and trim are the steady
+    level flight's the yaw_trim finding states (+4.2 % yaw), not the whole in-air mean's
+    (+2.3 %, "well trimmed" before)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(fixture_log('fsyrh_log_61_2024-2-6.ulg'))
+    got = analyse(log, identify=False, replay=False)
+    yaw = [f for f in got.findings if f.code == 'yaw_trim']
+    assert len(yaw) == 1
+    section, _ = actuators.build(log, got.actuators)
+    hover = got.actuators['hover']
+    assert section.data['trim']['yaw'] == pytest.approx(hover['trim']['yaw'])
+    share = f'{100 * hover["trim"]["yaw"]:+.1f} %'
+    assert share in yaw[0].evidence
+    text = ' '.join(section.paragraphs)
+    assert f'yaw {share}' in text and 'steady level flight' in text
+    assert 'well trimmed' not in text
