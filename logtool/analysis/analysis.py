@@ -19,7 +19,7 @@ import numpy as np
 import pandas as pd
 
 from logtool.airframe import Airframe, load_airframe
-from logtool.analysis import damage, flight, motors, power, rotor, tuning, vibration
+from logtool.analysis import damage, failsafe, flight, motors, power, rotor, tuning, vibration
 from logtool.analysis.context import Flight, Phases, flight_phases
 from logtool.analysis.detectors.estimates import estimate_disagreement
 from logtool.analysis.findings import Finding, ordered
@@ -249,7 +249,9 @@ def detect(fl: Flight) -> tuple[list[Finding], dict[str, Any]]:
     found += motors.saturation(fl, until=until)
     found += vibration.vibration(fl, until=until)
     found += power.power(fl, until=until)
-    found += _messages(fl, critical)
+    fired, kinds = failsafe.failsafes(fl)
+    found += fired
+    found += _messages(fl, critical, fired, kinds)
     tracked, est = tuning.tracking(fl, until=until)
     found += tracked
     data['tracking'] = {'rate': est, 'until_s': until}
@@ -267,18 +269,21 @@ def gate(found: list[Finding]) -> list[Finding]:
     return found
 
 
-def _messages(fl: Flight, critical: list[Finding]) -> list[Finding]:
-    """The autopilot's error-or-worse messages in the air that no other finding explains."""
+def _messages(fl: Flight, critical: list[Finding], fired: list[Finding],
+              kinds: set[str]) -> list[Finding]:
+    """The autopilot's error-or-worse messages that no other finding (a crash or loss of
+    control, a failsafe of that kind in the air) explains."""
     msgs = fl.log.messages
     if msgs is None or not len(msgs):
         return []
     bad = msgs[msgs['severity'].isin(ERROR_SEVERITIES)]
     if not len(bad):
         return []
-    said = ' '.join(f.evidence for f in critical)
+    said = ' '.join(f.evidence for f in critical + fired)
     explained = bool(critical)   # the crash detector already read the crash/loss messages
     rows = [(float(t), str(txt)) for t, txt in zip(bad.index, bad['text'], strict=True)
-            if str(txt) not in said and not (explained and flight.is_failure_text(str(txt)))]
+            if str(txt) not in said and not (explained and flight.is_failure_text(str(txt)))
+            and not failsafe.mentions(str(txt), kinds)]
     if not rows:
         return []
     text = '; '.join(f'{t:.1f} s "{txt}"' for t, txt in rows[:4])

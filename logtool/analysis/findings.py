@@ -39,6 +39,8 @@ CODES: Final[dict[str, str]] = {
     'gyro_filter': 'a gyro noise peak a notch or low-pass filter should remove',
     'identification': 'a telemetry problem that limits airframe identification',
     'replay': 'a replay result worth a look',
+    'failsafe': "the autopilot's failsafe fired in the air (battery, RC or data link, "
+                'geofence, position estimate, kill switch or flight termination)',
     'autopilot_message': 'the autopilot reported an error or worse',
     'tuning_withheld': "the report sections' tuning advice withheld: the flight lost control",
     'estimate_disagreement': 'least squares and the EKF identify a parameter differently, beyond '
