@@ -7,8 +7,9 @@ battery level, land now", "Emergency battery level, land immediately", "Dangerou
 level!", "Manual control lost", "Data link lost", "Geofence ...", "Kill-switch engaged",
 "MANUAL KILL SWITCH ENGAGED", "Flight termination active"); ArduPilot's ERR records as imported
 (logtool.io.ardupilot_events: "FAILSAFE_RADIO: FAILSAFE_OCCURRED", FAILSAFE_BATT, FAILSAFE_GCS,
-FAILSAFE_FENCE, FAILSAFE_EKFINAV, ...) and its text messages ("Radio Failsafe", "Battery 1 is
-low 10.50V used ..."). Only messages inside an in-air interval count: on the ground a kill
+FAILSAFE_FENCE, FAILSAFE_EKFINAV, FAILSAFE_VIBE, "EKFCHECK: BAD_VARIANCE", "GPS: GLITCH", ...)
+and its text messages ("Radio Failsafe", "Battery 1 is low 10.50V used ...", "Vibration
+compensation ON"). Only messages inside an in-air interval count: on the ground a kill
 switch is how a pilot disarms, and a low-battery message is an arming check. Arming checks
 ("Preflight Fail: ...") and cleared failsafes are not triggers; a thrust-loss or
 loss-of-control failsafe is the loss-of-control detector's (logtool.analysis.flight).
@@ -43,9 +44,14 @@ KINDS: Final = (
     ('fence', re.compile(r'FAILSAFE_FENCE|geofence|fence (?:breach|violat)', re.I),
      'should_change', 'A geofence failsafe fired in the air'),
     ('estimator', re.compile(r'FAILSAFE_(?:EKFINAV|GPS|DEADRECKON|SENSORS)|ekf failsafe|'
+                             r'EKFCHECK: BAD_VARIANCE|GPS: GLITCH|gps glitch|'
                              r'navigation failure|position (?:estimate )?lost', re.I),
      'should_change', "The position estimate failed in the air (the estimator's failsafe): "
      'check GPS, compass and vibration'),
+    ('vibration', re.compile(r'FAILSAFE_VIBE|vibration compensation on', re.I),
+     'should_change', "The autopilot's vibration failsafe fired in the air (ArduPilot switched "
+     'its altitude control to vibration compensation): isolate the flight controller or '
+     'balance the propellers'),
     ('other', re.compile(r'failsafe', re.I),
      'worth_a_look', 'A failsafe fired in the air: read the messages around it'),
 )

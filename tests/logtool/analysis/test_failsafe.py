@@ -27,6 +27,12 @@ def _findings(name: str) -> list:
     ('FAILSAFE_FENCE: FAILSAFE_OCCURRED', 'fence'),
     ('FAILSAFE_EKFINAV: FAILSAFE_OCCURRED', 'estimator'),
     ('THRUST_LOSS_CHECK: FAILSAFE_OCCURRED', None),    # the loss-of-control detector's
+    ('EKFCHECK: BAD_VARIANCE', 'estimator'),
+    ('EKFCHECK: VARIANCE_CLEARED', None),
+    ('GPS: GLITCH', 'estimator'),
+    ('FAILSAFE_VIBE: FAILSAFE_OCCURRED', 'vibration'),
+    ('Vibration compensation ON', 'vibration'),
+    ('FAILSAFE_ADSB: FAILSAFE_OCCURRED', 'other'),
     ('Battery 1 is low 10.50V used 2000 mAh', 'battery'),
     ('Radio Failsafe', 'link'),
     ('Manual control lost', 'link'),
