@@ -302,7 +302,7 @@ def _actuators(fl: Flight, until: float | None) -> dict[str, Any]:
     out: dict[str, Any] = {
         'limits': {'floor': fl.limits.floor.tolist(), 'ceiling': fl.limits.ceiling.tolist(),
                    'source': fl.limits.source},
-        'live': fl.live.tolist(), 'in_air_samples': int(air.sum()),
+        'live': fl.live.tolist(), 'in_air_samples': int(air.sum()), 'until_s': until,
         'at_ceiling': np.mean(u >= motors.AT_CEILING + 0.02, axis=0).tolist() if len(u) else [],
         'at_floor': np.mean(u <= 0.01, axis=0).tolist() if len(u) else []}
     if got is not None:

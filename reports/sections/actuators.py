@@ -55,11 +55,14 @@ def build(log: FlightLog, measured: dict[str, Any] | None = None
                                           strict=True))
     data |= {'flying_s': flying_s, 'mean_command': mean.tolist(),
              'saturated_high': sat_high.tolist(), 'saturated_low': sat_low.tolist()}
-    hover = _hover_throttle(log, t, motor, fly)
+    until = (measured or {}).get('until_s')   # a critical event's time (failure, crash)
+    before = fly & (t < until) if until is not None else fly
+    hover = _hover_throttle(log, t, motor, before) if before.sum() >= 5 else None
     if hover is not None:
         data['hover_throttle'] = hover
+        upto = '' if until is None else f' before {until:.1f} s'
         paragraphs.append(f'Hover throttle (mean command in steady hover, else while '
-                          f'|v_z| < {HOVER_VZ} m/s, in the air): {hover:.3f}.')
+                          f'|v_z| < {HOVER_VZ} m/s, in the air{upto}): {hover:.3f}.')
         if hover > 0.7:
             findings.append(Finding(3, 'Reduce take-off weight or fit more thrust: hover '
                                     'throttle leaves too little control margin',
@@ -74,8 +77,11 @@ def build(log: FlightLog, measured: dict[str, Any] | None = None
         trim = dict(steady['trim'], collective=float(steady['collective']))
         basis = f'{steady["seconds"]:.0f} s of {steady["basis"]}'
     else:
-        load, trim = mean, trim_components(log, mean)
-        basis = 'the whole time in the air (no steady hover or level flight to trim on)'
+        load = nan_mean(motor[before], axis=0) if before.sum() >= 5 else mean
+        trim = trim_components(log, load) if before.sum() >= 5 else None
+        basis = ('the whole time in the air' if until is None else
+                 f'the time in the air before the critical event at {until:.1f} s') + \
+            ' (no steady hover or level flight to trim on)'
     live = np.isfinite(load)
     spread = float((load[live].max() - load[live].min()) / load[live].mean())
     hardest = int(np.nanargmax(load))

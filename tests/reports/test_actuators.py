@@ -66,3 +66,19 @@ def test_section_states_the_trim_the_findings_state() -> None:
     text = ' '.join(section.paragraphs)
     assert f'yaw {share}' in text and 'steady level flight' in text
     assert 'well trimmed' not in text
+
+
+def test_without_a_steady_window_the_trim_stops_at_a_failure() -> None:
+    """rrc_sitl motor 1 failure (ArduPilot SITL, no steady hover): the load split, trim and
+    hover throttle are those before the failure at 17.1 s (an ideal SITL frame: every trim
+    within 0.5 %), not the whole in-air mean with the crash in it (yaw -14.6 % before)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(fixture_log('rrc_sitl_quadx_motorfail_m1.bin'))
+    got = analyse(log, identify=False, replay=False)
+    assert 'hover' not in got.actuators
+    assert got.actuators['until_s'] == pytest.approx(17.12, abs=0.05)
+    section, _ = actuators.build(log, got.actuators)
+    assert max(abs(section.data['trim'][k]) for k in ('roll', 'pitch', 'yaw')) < 0.005
+    text = ' '.join(section.paragraphs)
+    assert 'before the critical event at 17.1 s' in text and 'before 17.1 s)' in text
