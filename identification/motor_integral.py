@@ -169,6 +169,12 @@ class _Rows:
             got = self.cache[f] = self.cache['wcd'] @ curve_shape(self.sigma, f)
         return got
 
+    def with_speeds(self, weights: tuple[sparse.csr_matrix, sparse.csr_matrix],
+                    w: np.ndarray) -> _Rows:
+        """The same command rows with rotor speeds w [rad/s] through `speed_weights` (the
+        command side, its products and weights, does not depend on the speeds)."""
+        return replace(self, y=weights[0] @ w, d=weights[1] @ w)
+
     def at(self, fvals: np.ndarray, weight: np.ndarray | None = None) -> _Rows:
         """The rows at thrust-curve factors fvals (and optionally other window weights)."""
         m = self.y.shape[0]
@@ -187,12 +193,19 @@ def _sampling_variance(wc: sparse.csr_matrix, sigma: np.ndarray) -> np.ndarray:
     return wc.multiply(wc) @ d2
 
 
+def speed_weights(t_rpm: np.ndarray, starts: np.ndarray
+                  ) -> tuple[sparse.csr_matrix, sparse.csr_matrix]:
+    """The windows' weights (phi, phi') of rotor-speed samples at t_rpm [s]."""
+    return (_weights(t_rpm, starts, WINDOW_S),
+            _weights(t_rpm, starts, WINDOW_S, derivative=True))
+
+
 def _rows(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.ndarray,
           sigma: np.ndarray, delay: float, held: bool, hold_s: float) -> _Rows:
     """Rows on F_GRID (commands outside every window are dropped first)."""
     width = WINDOW_S
-    y = _weights(t_rpm, starts, width) @ w
-    d = _weights(t_rpm, starts, width, derivative=True) @ w
+    wy, wdy = speed_weights(t_rpm, starts)
+    y, d = wy @ w, wdy @ w
     # a snapshot is the command the loop held for hold_s from its time stamp: its centre
     shift = delay + (0.0 if held else 0.5 * hold_s)
     i0 = max(int(np.searchsorted(t_cmd + shift, starts[0])) - 2, 0)
@@ -284,17 +297,15 @@ def _refine(rows: _Rows, reverse: bool, lo: float, hi: float, tol: float) -> flo
     return minimize_bounded(cost, (lo, hi), xatol=tol).x
 
 
-def _estimate(t_rpm: np.ndarray, w: np.ndarray, starts: np.ndarray, t_cmd: np.ndarray,
-              sigma: np.ndarray, delay: float, held: bool, hold_s: float, reverse: bool,
-              f_fixed: float | None = None) -> tuple[np.ndarray, _Rows]:
+def _estimate(rows: _Rows, reverse: bool, f_fixed: float | None = None
+              ) -> tuple[np.ndarray, _Rows]:
     """(C_r, w_b, f, lag, delay error) with f from the F_GRID profile refined exactly (or
-    `f_fixed`), and the rows (final weights).
+    `f_fixed`), and the rows (final weights), from the rows `_rows` gives.
 
     Huber re-weighting (one pass): a window whose residual is many times the robust scatter
     holds a command excursion the snapshots missed (a derivative kick between two of them)
     that the rotor speed shows; it is down-weighted rather than allowed to bend the curve.
     """
-    rows = _rows(t_rpm, w, starts, t_cmd, sigma, delay, held, hold_s)
     for it in range(2):
         if f_fixed is None:
             sse = _solve(_sums(rows, reverse).sum(axis=1), reverse)[1]
@@ -465,8 +476,9 @@ def _frozen_groups(t: np.ndarray, w: np.ndarray, used: np.ndarray
     return groups, step
 
 
-def _quantisation_se(args: tuple[np.ndarray, np.ndarray, np.ndarray], used: np.ndarray,
-                     est: np.ndarray, fit: tuple, f_fixed: float | None
+def _quantisation_se(t: np.ndarray, w: np.ndarray, rows: _Rows,
+                     weights: tuple[sparse.csr_matrix, sparse.csr_matrix], used: np.ndarray,
+                     est: np.ndarray, reverse: bool, f_fixed: float | None
                      ) -> tuple[int, float, np.ndarray]:
     """(groups, median reading step [rad/s], error of (C_r, w_b, f, lag)) from readings held at
     one value (`_frozen_groups`).
@@ -476,13 +488,13 @@ def _quantisation_se(args: tuple[np.ndarray, np.ndarray, np.ndarray], used: np.n
     steps) it put w_b 0.3-1 % off at 4-5 stated standard errors on simulated flights, and the
     idle is the fit's lowest command, so it cannot be left out (without it w_b was 2-3x
     further off). Each group's effect is the change of the fit when its readings move by
-    that sd; groups add in variance."""
-    t, w, starts = args
+    that sd; groups add in variance (the command rows `rows` are reused: only the speeds
+    move)."""
     groups, step = _frozen_groups(t, w, used)
     var = np.zeros(4)
     for g in groups:
         moved = w + g * (step / math.sqrt(12.0))
-        other, _ = _estimate(t, moved, starts, *fit, f_fixed)
+        other, _ = _estimate(rows.with_speeds(weights, moved), reverse, f_fixed)
         var += (other[:4] - est[:4]) ** 2
     return len(groups), float(np.median(step)), np.sqrt(var)
 
@@ -512,22 +524,23 @@ def fit_integral(t_rpm: np.ndarray, w: np.ndarray, ok: np.ndarray, t_cmd: np.nda
     starts = window_starts(t_rpm, ok)
     if len(starts) < MIN_WINDOWS:
         return None
-    args = (t_rpm[finite], w[finite], starts)
+    t_ok, w_ok = t_rpm[finite], w[finite]
     try:
-        est, rows = _estimate(*args, t_cmd, sigma, delay, held, hold_s, reverse)
+        base = _rows(t_ok, w_ok, starts, t_cmd, sigma, delay, held, hold_s)
+        est, rows = _estimate(base, reverse)
         test = curve_test(rows, reverse, float(est[2]))
         f_fixed = None if test.significant else 1.0
         if f_fixed is not None:   # the affine map explains the windows as well: f = 1
-            est, rows = _estimate(*args, t_cmd, sigma, delay, held, hold_s, reverse, f_fixed)
+            est, rows = _estimate(base, reverse, f_fixed)
         cov = robust_cov(rows, est, reverse, fit_f=f_fixed is None)
-        quant = _quantisation_se(args, ok[finite], est,
-                                 (t_cmd, sigma, delay, held, hold_s, reverse), f_fixed)
+        quant = _quantisation_se(t_ok, w_ok, base, speed_weights(t_ok, starts), ok[finite],
+                                 est, reverse, f_fixed)
         # the window integrals of the sampled speeds err as the sample interval squared where
         # the speed bends between samples (RPM intervals near T_m): `richardson_error` from
         # every second sample. Sweep flights with 25 Hz RPM: C_r -0.4 % at z -3.4 to -4.1
         # without it
-        coarse, _ = _estimate(args[0][::2], args[1][::2], starts, t_cmd, sigma, delay, held,
-                              hold_s, reverse, f_fixed)
+        coarse, _ = _estimate(base.with_speeds(speed_weights(t_ok[::2], starts), w_ok[::2]),
+                              reverse, f_fixed)
     except np.linalg.LinAlgError:
         return None
     sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
