@@ -83,6 +83,8 @@ def build(log: FlightLog, measured: dict[str, Any] | None = None
                  f'the time in the air before the critical event at {until:.1f} s') + \
             ' (no steady hover or level flight to trim on)'
     live = np.isfinite(load)
+    if not live.any():   # no finite command before the event: the in-air mean
+        load, live = mean, active
     spread = float((load[live].max() - load[live].min()) / load[live].mean())
     hardest = int(np.nanargmax(load))
     data['imbalance'] = float(spread)
