@@ -123,7 +123,7 @@ def build(log: FlightLog, measured: dict[str, Any] | None = None
                       f'(ceiling {ceiling}, floor {floor}: {limits.source}) while in the air.')
     paragraphs.insert(0, where.note)
     return Section('actuators', 'Actuators', tuple(paragraphs),
-                   (Table(('motor', 'mean command', 'at ceiling', 'at floor'), rows),),
+                   (Table(('motor', 'mean command in the air', 'at ceiling', 'at floor'), rows),),
                    (_plot(log, t, motor),), data=data), findings
 
 
