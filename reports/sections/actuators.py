@@ -14,6 +14,7 @@ from reports.stats import nan_mean, nan_median
 
 SAT_TOL = 0.01         # a command within this of the autopilot's limit is at it
 HOVER_VZ = 0.3         # m/s: |vertical speed| below this is hover
+LIFT_SHARE = 0.05      # a rotor above this share of its output range carries thrust
 
 
 def build(log: FlightLog, measured: dict[str, Any] | None = None
@@ -76,11 +77,15 @@ def build(log: FlightLog, measured: dict[str, Any] | None = None
         load = np.asarray(steady['mean_command'], dtype=np.float64)
         trim = dict(steady['trim'], collective=float(steady['collective']))
         basis = f'{steady["seconds"]:.0f} s of {steady["basis"]}'
-    else:
-        load = nan_mean(motor[before], axis=0) if before.sum() >= 5 else mean
-        trim = trim_components(log, load) if before.sum() >= 5 else None
-        basis = ('the whole time in the air' if until is None else
+    else:   # every rotor lifting: not a VTOL's forward flight with its lift motors off
+        span = np.maximum(limits.ceiling - limits.floor, 1e-9)
+        lifting = before & np.all((motor - limits.floor) / span > LIFT_SHARE, axis=1)
+        enough = lifting.sum() >= 5
+        load = nan_mean(motor[lifting], axis=0) if enough else mean
+        trim = trim_components(log, load) if enough else None
+        basis = ('the time in the air' if until is None else
                  f'the time in the air before the critical event at {until:.1f} s') + \
+            (f' with every rotor above {LIFT_SHARE:.0%} of its range' if enough else '') + \
             ' (no steady hover or level flight to trim on)'
     live = np.isfinite(load)
     if not live.any():   # no finite command before the event: the in-air mean

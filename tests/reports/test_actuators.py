@@ -82,3 +82,16 @@ def test_without_a_steady_window_the_trim_stops_at_a_failure() -> None:
     assert max(abs(section.data['trim'][k]) for k in ('roll', 'pitch', 'yaw')) < 0.005
     text = ' '.join(section.paragraphs)
     assert 'before the critical event at 17.1 s' in text and 'before 17.1 s)' in text
+
+
+def test_a_vtol_load_split_leaves_out_its_forward_flight() -> None:
+    """uavlogviewer_vtol (ArduPlane tilt-tricopter QuadPlane, SITL): in CIRCLE and GUIDED the
+    lift motors idle at their floor (m3 47 % of the in-air time), so the load split is taken
+    where every rotor lifts (QLOITER and QLAND), not over the whole in-air mean."""
+    with warnings.catch_warnings():
+        warnings.simplefilter('ignore', LogImportWarning)
+        log = open_log(fixture_log('uavlogviewer_vtol.tlog'))
+    got = analyse(log, identify=False, replay=False)
+    section, _ = actuators.build(log, got.actuators)
+    assert 'every rotor above 5%' in section.data['trim_basis']
+    assert section.data['saturated_low'][2] > 0.4   # the table keeps the whole in-air time
