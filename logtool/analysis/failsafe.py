@@ -58,6 +58,7 @@ KINDS: Final = (
 NOT_A_TRIGGER: Final = re.compile(r'preflight|arming|resolved|cleared|disengaged|\boff\b', re.I)
 MAX_LISTED = 5     # messages listed per finding
 JOIN_S = 2.0       # a generic "Failsafe activated" this close to a named one is part of it [s]
+ACTION_S = 5.0     # a flight-mode change this soon after a failsafe is its action [s]
 FULL_CELL = 3.7    # V per cell under load: a LiPo this high is not empty (power.LAND_WORTH 3.5)
 BATTERY_PARAMS: Final = ('BAT_LOW_THR', 'BAT_CRIT_THR', 'BAT_EMERGEN_THR', 'COM_LOW_BAT_ACT',
                          'BATT_LOW_VOLT', 'BATT_CRT_VOLT', 'BATT_LOW_MAH', 'BATT_CRT_MAH',
@@ -101,10 +102,27 @@ def failsafes(fl: Flight) -> tuple[list[Finding], set[str]]:
             continue
         listed = '; '.join(f'{ti:.1f} s "{text}"' for ti, text in rows[:MAX_LISTED])
         more = f' and {len(rows) - MAX_LISTED} more' if len(rows) > MAX_LISTED else ''
-        evidence = f'in the air: {listed}{more}' + _context(fl, kind, rows[0][0])
+        evidence = (f'in the air: {listed}{more}' + _context(fl, kind, rows[0][0])
+                    + _action(fl, rows[0][0]))
         found.append(Finding('failsafe', severity, title, evidence, span(rows[0][0], rows[-1][0]),
                              confidence=0.9, section='summary'))
     return found, set(fired)
+
+
+def _action(fl: Flight, t0: float) -> str:
+    """What the autopilot did: the flight-mode change within ACTION_S after t0 [s], if any."""
+    if not fl.log.has('mode'):
+        return ''
+    mode = fl.log.channel('mode')['mode']
+    t = mode.index.to_numpy(dtype=np.float64)
+    before = mode[t <= t0]
+    now = str(before.iloc[-1]) if len(before) else None
+    after = mode[(t > t0) & (t <= t0 + ACTION_S)]
+    for ti, name in zip(after.index, after.astype(str), strict=True):
+        if name != now:
+            return f'; the flight mode went {now or "?"} -> {name} at {float(ti):.1f} s'
+    return (f'; no flight-mode change followed within {ACTION_S:g} s'
+            + (f' (it stayed {now})' if now else ''))
 
 
 def _context(fl: Flight, kind: str, t0: float) -> str:

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import warnings
 
+import pandas as pd
 import pytest
 
 from logtool import LogImportWarning, open_log
 from logtool.analysis import analyse
-from logtool.analysis.failsafe import kind_of
+from logtool.analysis.failsafe import _action, kind_of
 from tests.conftest import fixture_log
 
 
@@ -61,7 +62,8 @@ def test_battery_failsafe_on_a_pack_the_settings_call_empty() -> None:
     assert len(battery) == 1 and battery[0].severity == 'should_change'
     assert battery[0].t == pytest.approx((23.83, 51.65), abs=0.05)
     for text in ('Critical battery level, land now', '3.79 V per cell', 'not an empty LiPo',
-                 'BAT1_V_EMPTY = 3.8', 'Failsafe activated'):
+                 'BAT1_V_EMPTY = 3.8', 'Failsafe activated',
+                 'no flight-mode change followed within 5 s (it stayed ALTCTL)'):
         assert text in battery[0].evidence
     kill = [f for f in fired if 'kill switch' in f.title]
     assert len(kill) == 1 and kill[0].severity == 'worth_a_look'
@@ -94,3 +96,27 @@ def test_no_failsafe_where_none_fired(name: str) -> None:
     """A clean hover, a clean flight, and a motor failure whose ERR THRUST_LOSS_CHECK
     FAILSAFE_OCCURRED is the loss of control's."""
     assert not [f for f in _findings(name) if f.code == 'failsafe']
+
+
+class _Log:
+    """The part of a FlightLog `_action` reads: a mode channel."""
+
+    def __init__(self, t: list[float], modes: list[str]) -> None:
+        self._mode = pd.DataFrame({'mode': modes}, index=pd.Index(t, name='t'))
+
+    def has(self, name: str) -> bool:
+        return name == 'mode'
+
+    def channel(self, name: str) -> pd.DataFrame:
+        return self._mode
+
+
+class _Flight:
+    def __init__(self, log: _Log) -> None:
+        self.log = log
+
+
+def test_the_failsafe_action_is_the_mode_change_after_it() -> None:
+    fl = _Flight(_Log([0.0, 30.0, 40.0], ['POSCTL', 'AUTO_RTL', 'AUTO_LAND']))
+    assert _action(fl, 28.5) == '; the flight mode went POSCTL -> AUTO_RTL at 30.0 s'   # type: ignore[arg-type]
+    assert _action(fl, 20.0).startswith('; no flight-mode change followed')   # type: ignore[arg-type]
