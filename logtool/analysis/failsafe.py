@@ -55,7 +55,8 @@ KINDS: Final = (
     ('other', re.compile(r'failsafe', re.I),
      'worth_a_look', 'A failsafe fired in the air: read the messages around it'),
 )
-NOT_A_TRIGGER: Final = re.compile(r'preflight|arming|resolved|cleared|disengaged|\boff\b', re.I)
+NOT_A_TRIGGER: Final = re.compile(r'preflight|arming|resolved|cleared|disengaged|deactivat|'
+                                   r'regained|restored|recovered|\boff\b', re.I)
 MAX_LISTED = 5     # messages listed per finding
 JOIN_S = 2.0       # a generic "Failsafe activated" this close to a named one is part of it [s]
 ACTION_S = 5.0     # a flight-mode change this soon after a failsafe is its action [s]

@@ -44,6 +44,9 @@ def _findings(name: str) -> list:
     ('[health_and_arming_checks] Preflight Fail: low battery', None),
     ('[commander] MANUAL KILL SWITCH ENGAGED', 'kill'),
     ('Kill-switch disengaged', None),
+    ('Failsafe mode deactivated', None),
+    ('Manual control regained after 2.1s', None),
+    ('Radio Failsafe Cleared', None),
     ('[failsafe] Failsafe activated', 'other'),
     ('RTL: start return at 491 m (3 m above destination)', None),
 ])
