@@ -294,22 +294,43 @@ def _messages(fl: Flight, critical: list[Finding], fired: list[Finding],
 
 
 def _actuators(fl: Flight, until: float | None) -> dict[str, Any]:
-    if not fl.has_motors:
+    """The motors' numbers the report renders: on a multirotor the output range, saturation and
+    the steady trim; on any vehicle with motor commands and no steady trim, the mean command
+    (and trim) where every rotor lifts, before a critical event at `until` [s]."""
+    if not fl.log.has('motor'):
         return {}
     air = fl.motor_in_air & (fl.motor_t < until if until is not None else True)
-    u = fl.unit[air] if air.any() else fl.unit[:0]
-    got = rotor.hover_trim(fl, until=until)
-    out: dict[str, Any] = {
-        'limits': {'floor': fl.limits.floor.tolist(), 'ceiling': fl.limits.ceiling.tolist(),
-                   'source': fl.limits.source},
-        'live': fl.live.tolist(), 'in_air_samples': int(air.sum()), 'until_s': until,
-        'at_ceiling': np.mean(u >= motors.AT_CEILING + 0.02, axis=0).tolist() if len(u) else [],
-        'at_floor': np.mean(u <= 0.01, axis=0).tolist() if len(u) else []}
-    if got is not None:
-        mean, coef, seconds, where = got
-        out['hover'] = {'seconds': seconds, 'basis': rotor.steady(fl, until)[1],
-                        'span_s': [float(where[0]), float(where[1])],
-                        'mean_command': mean.tolist(), 'collective': float(coef[0]),
-                        'trim': dict(zip(('roll', 'pitch', 'yaw'), (coef[1:] / coef[0]).tolist(),
-                                         strict=True))}
+    out: dict[str, Any] = {'until_s': until}
+    if fl.has_motors:
+        u = fl.unit[air] if air.any() else fl.unit[:0]
+        out |= {
+            'limits': {'floor': fl.limits.floor.tolist(), 'ceiling': fl.limits.ceiling.tolist(),
+                       'source': fl.limits.source},
+            'live': fl.live.tolist(), 'in_air_samples': int(air.sum()),
+            'at_ceiling': np.mean(u >= motors.AT_CEILING + 0.02, axis=0).tolist() if len(u)
+            else [],
+            'at_floor': np.mean(u <= 0.01, axis=0).tolist() if len(u) else []}
+        got = rotor.hover_trim(fl, until=until)
+        if got is not None:
+            mean, coef, seconds, _ = got
+            out['hover'] = {'seconds': seconds, 'basis': rotor.steady(fl, until)[1],
+                            'mean_command': mean.tolist(), **_trim(coef)}
+            return out
+    # no steady window: where every rotor lifts (not a VTOL's forward flight with its lift
+    # motors at the floor)
+    lift = air & np.all(fl.unit > rotor.LEVEL_SPIN, axis=1)
+    if lift.sum() >= 5:
+        mean = np.mean(fl.motor[lift], axis=0)
+        coef = rotor.split_trim(fl.rotors, mean) if fl.rotors is not None else None
+        dt = np.diff(fl.motor_t, append=fl.motor_t[-1])
+        out['lifting'] = {'seconds': float(dt[lift].sum()), 'mean_command': mean.tolist(),
+                          'rotor_floor_share': rotor.LEVEL_SPIN,
+                          **(_trim(coef) if coef is not None and coef[0] > 0.05 else {})}
     return out
+
+
+def _trim(coef: np.ndarray) -> dict[str, Any]:
+    """The collective and the roll/pitch/yaw trim as shares of it (rotor.split_trim's coef)."""
+    return {'collective': float(coef[0]),
+            'trim': dict(zip(('roll', 'pitch', 'yaw'), (coef[1:] / coef[0]).tolist(),
+                             strict=True))}

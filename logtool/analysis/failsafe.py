@@ -25,7 +25,7 @@ import numpy as np
 from logtool.analysis.context import Flight
 from logtool.analysis.findings import Finding, span
 from logtool.analysis.flight import is_failure_text
-from logtool.analysis.power import cell_count
+from logtool.analysis.power import pack_cells
 
 # (kind, pattern, severity, title); the first kind whose pattern matches names a message
 KINDS: Final = (
@@ -150,8 +150,8 @@ def _context(fl: Flight, kind: str, t0: float) -> str:
     if not now.any():
         return out
     v0 = float(v[now][-1])
-    rest = ok & (tb < fl.phases.in_air[0][0])
-    n, source = cell_count(fl, float(np.median(v[rest])) if rest.any() else float(np.max(v[ok])))
+    air = ok & fl.phases.in_air_mask(tb)
+    n, source = pack_cells(fl, tb, v, ok, air if air.any() else ok)
     full = (": under load that is not an empty LiPo (about 3.5 V), so the failsafe's "
             'settings below may read the charge too high' if v0 / n >= FULL_CELL else '')
     return (f'; the pack read {v0:.2f} V there, {v0 / n:.2f} V per cell ({n} cells: '

@@ -22,6 +22,7 @@ SAG_WORTH, SAG_SHOULD = 0.5, 0.8       # V per cell, rest to in-air minimum
 BROWNOUT_CELL = 3.0                    # V per cell in the air
 VCC_MIN = 4.5                          # V board supply
 ELASTIC_MIN_DV = 0.02                  # ln V range for the command-voltage fit
+REST_S = 30.0                          # s before take-off the resting voltage is read over
 ELASTIC_WINDOW_S = 5.0                 # hover averaged over windows this long [s]
 
 
@@ -32,6 +33,17 @@ def cell_count(fl: Flight, v_rest: float) -> tuple[int, str]:
         if isinstance(n, int | float) and n >= 1:
             return int(n), key
     return max(1, round(v_rest / 3.95)), f'{v_rest:.2f} V at rest / 3.95 V'
+
+
+def pack_cells(fl: Flight, t: np.ndarray, v: np.ndarray, ok: np.ndarray, air: np.ndarray
+               ) -> tuple[int, str]:
+    """Series cells (`cell_count`) with the resting voltage: the median over the REST_S before
+    the first take-off where the pack voltage v [V] at t [s] is `ok`, else its in-air maximum
+    (`air`)."""
+    t0 = fl.phases.in_air[0][0]
+    before = ok & (t < t0) & (t >= t0 - REST_S)
+    return cell_count(fl, float(np.median(v[before])) if before.sum() >= 3 else
+                      float(np.max(v[air])))
 
 
 def power(fl: Flight, *, until: float | None = None) -> list[Finding]:
@@ -48,9 +60,7 @@ def power(fl: Flight, *, until: float | None = None) -> list[Finding]:
         air &= t < until
     if air.sum() < 5:
         return []
-    before = ok & (t < ph.in_air[0][0]) & (t >= ph.in_air[0][0] - 30.0)
-    v_rest = float(np.median(v[before])) if before.sum() >= 3 else float(np.max(v[air]))
-    n, cells_from = cell_count(fl, v_rest)
+    n, cells_from = pack_cells(fl, t, v, ok, air)
     cur = bat['current'].to_numpy(dtype=float)
     findings = []
     sag = _load_sag(t[air], v[air], cur[air])

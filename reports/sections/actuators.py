@@ -14,7 +14,6 @@ from reports.stats import nan_mean, nan_median
 
 SAT_TOL = 0.01         # a command within this of the autopilot's limit is at it
 HOVER_VZ = 0.3         # m/s: |vertical speed| below this is hover
-LIFT_SHARE = 0.05      # a rotor above this share of its output range carries thrust
 
 
 def build(log: FlightLog, measured: dict[str, Any] | None = None
@@ -72,23 +71,26 @@ def build(log: FlightLog, measured: dict[str, Any] | None = None
     if not active.any():
         return Section('actuators', 'Actuators', missing='no motor command is finite while '
                        'flying', figures=(_plot(log, t, motor),)), []
+    # the trim the analysis measured (the findings' steady window, else where every rotor
+    # lifts before a critical event); the whole in-air mean only without it
     steady = (measured or {}).get('hover')
-    if steady is not None:   # the trim the findings state, on the samples they name
-        load = np.asarray(steady['mean_command'], dtype=np.float64)
-        trim = dict(steady['trim'], collective=float(steady['collective']))
+    lifting = (measured or {}).get('lifting')
+    got = steady or lifting
+    if got is not None:
+        load = np.asarray(got['mean_command'], dtype=np.float64)
+        trim = dict(got['trim'], collective=got['collective']) if 'trim' in got else None
+    else:
+        load, trim = mean, trim_components(log, mean)
+    if steady is not None:
         basis = f'{steady["seconds"]:.0f} s of {steady["basis"]}'
-    else:   # every rotor lifting: not a VTOL's forward flight with its lift motors off
-        span = np.maximum(limits.ceiling - limits.floor, 1e-9)
-        lifting = before & np.all((motor - limits.floor) / span > LIFT_SHARE, axis=1)
-        enough = lifting.sum() >= 5
-        load = nan_mean(motor[lifting], axis=0) if enough else mean
-        trim = trim_components(log, load) if enough else None
-        basis = ('the time in the air' if until is None else
-                 f'the time in the air before the critical event at {until:.1f} s') + \
-            (f' with every rotor above {LIFT_SHARE:.0%} of its range' if enough else '') + \
-            ' (no steady hover or level flight to trim on)'
+    else:
+        basis = (('the time in the air' if until is None else
+                  f'the time in the air before the critical event at {until:.1f} s')
+                 + (f' with every rotor above {lifting["rotor_floor_share"]:.0%} of its range'
+                    if lifting is not None else '')
+                 + ' (no steady hover or level flight to trim on)')
     live = np.isfinite(load)
-    if not live.any():   # no finite command before the event: the in-air mean
+    if not live.any():
         load, live = mean, active
     spread = float((load[live].max() - load[live].min()) / load[live].mean())
     hardest = int(np.nanargmax(load))
